@@ -1,0 +1,3 @@
+//! placeholder
+pub mod messages;
+pub use messages::*;

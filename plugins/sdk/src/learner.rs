@@ -1,0 +1,80 @@
+//! The safe Rust side of a learner: the [`Learner`] trait a plugin author implements.
+
+/// What the host tells a learner when it creates it: the shape of the problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnerSpec {
+    /// Number of actions (behaviors); action values are this long. At most 32 (mask bits).
+    pub n_actions: usize,
+    /// Number of event categories (ARAVQ model vectors) an observation's `category` can take.
+    pub n_categories: usize,
+    /// Length of an observation's `vector` (the model-vector dimension).
+    pub vector_len: usize,
+    /// Seed for every random choice the learner makes (initialisation, ties).
+    pub seed: u64,
+}
+
+/// One observation: an ARAVQ event. Learners choose their encoding (one-hot of `category`, or
+/// `vector`) in their own configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation<'a> {
+    /// Index of the winning model vector, `0..n_categories`.
+    pub category: u32,
+    /// The winning model vector itself, `vector_len` values.
+    pub vector: &'a [f32],
+}
+
+/// One step of an episode, as the learner learns from it.
+///
+/// Step t: the learner saw `observation` (with `feasible` the actions possible there), the
+/// action `action` was taken, `reward` followed (r_{t+1}), and `terminal` says whether the
+/// episode ended with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition<'a> {
+    /// Observation o_t.
+    pub observation: Observation<'a>,
+    /// Bit k set when action k was feasible at o_t.
+    pub feasible: u32,
+    /// Action a_t actually executed.
+    pub action: u32,
+    /// Reward r_{t+1} that followed a_t.
+    pub reward: f32,
+    /// The episode ended after this step.
+    pub terminal: bool,
+}
+
+/// A learner: a recurrent (or memoryless) action-value function that learns from transitions.
+///
+/// Calls within an episode are ordered: [`Learner::begin_episode`], then for every event either
+/// [`Learner::action_values`] (acting, no learning) or [`Learner::learn`] (learning from a known
+/// step). Both advance the learner's internal state (the recurrent memory) by one observation.
+pub trait Learner: Send + 'static {
+    /// Creates a learner for `spec` from the configuration text `config` (the learner's own
+    /// format; the built-ins use TOML; empty text means defaults).
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String>
+    where
+        Self: Sized;
+
+    /// Resets the per-episode state (recurrent activations, eligibility traces).
+    fn begin_episode(&mut self);
+
+    /// Advances the state by `observation` and writes one action value per action to `values`
+    /// (`values.len() == n_actions`). Does not learn.
+    fn action_values(
+        &mut self,
+        observation: &Observation<'_>,
+        feasible: u32,
+        values: &mut [f32],
+    ) -> Result<(), String>;
+
+    /// Advances the state by the transition's observation, writes the action values computed
+    /// there to `values`, and learns from the step (the update of a step completes when the next
+    /// observation, or the terminal flag, is known). Returns the TD error of the update completed
+    /// by this call, or 0.0 when none completed.
+    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String>;
+
+    /// Serializes everything needed to continue (weights, configuration, spec) as bytes.
+    fn save(&self) -> Result<Vec<u8>, String>;
+
+    /// Restores a learner from bytes written by [`Learner::save`] of the same learner.
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String>;
+}
