@@ -1,4 +1,41 @@
-//! placeholder (the lead is writing the bus API here)
+//! engram-bus: the message types of an engram pipeline and the typed iceoryx2 channels that
+//! carry them between processes, with the clock and the shutdown flag every node shares.
+//!
+//! - [`Bus`] — one process's connection to a pipeline; topics are iceoryx2 services named
+//!   `engram/<pipeline>/<topic>` ([`topics`]).
+//! - [`Publisher`] / [`Subscriber`] for fixed-size `#[repr(C)]` messages, [`SlicePublisher`] /
+//!   [`SliceSubscriber`] for `[f32]` payloads with a header ([`SensorHeader`], [`EventHeader`]).
+//!   Samples are written in place into shared memory; a receive spins briefly, then blocks on an
+//!   iceoryx2 event (no busy polling).
+//! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM.
+//!
+//! ```no_run
+//! use engram_bus::{topics, Bus, SensorHeader};
+//! # fn main() -> Result<(), engram_bus::BusError> {
+//! let bus = Bus::open("demo", "source")?;
+//! let sensors = bus.slice_topic::<SensorHeader>(topics::SENSORS)?.publisher(5)?;
+//! let reader = bus.slice_topic::<SensorHeader>(topics::SENSORS)?.subscriber()?;
+//! let header = SensorHeader { seq: 0, stamp_ns: 0, episode: 0, len: 5 };
+//! sensors.send(&header, &[0.1, 0.2, 0.3, 0.4, 1.0])?;
+//! let sample = reader.recv(Some(std::time::Duration::from_secs(1)))?;
+//! assert_eq!(sample.values()[4], 1.0);
+//! # Ok(())
+//! # }
+//! ```
+#![deny(missing_docs)]
+
+pub mod channel;
+pub mod clock;
+mod error;
 pub mod messages;
 pub mod schema;
+pub mod shutdown;
+pub mod topics;
+
+pub use channel::{
+    file_prefix, iceoryx2_config, validate_pipeline_name, Bus, BusOptions, Ipc, Publisher,
+    SlicePublisher, SliceSample, SliceSubscriber, SliceTopic, Subscriber, Topic,
+};
+pub use clock::{ClockMode, Ticker};
+pub use error::BusError;
 pub use messages::*;

@@ -1,0 +1,570 @@
+//! Typed iceoryx2 channels: a [`Bus`] per process, [`Publisher`]/[`Subscriber`] for fixed-size
+//! messages and [`SlicePublisher`]/[`SliceSubscriber`] for `[f32]` payloads with a header.
+//!
+//! Each topic is two iceoryx2 services of the same name, `engram/<pipeline>/<topic>`: a
+//! publish-subscribe service carrying the samples, and an event service a publisher notifies
+//! after each send, so a subscriber can block in the kernel instead of polling. A receive first
+//! spins for a few microseconds ([`BusOptions::spin`]) because a wake-up costs about ten times a
+//! shared-memory hop on these machines; then it blocks.
+
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+
+use crate::error::BusError;
+use crate::shutdown;
+
+/// The iceoryx2 service variant engram uses: inter-process, one thread per port.
+pub type Ipc = ipc::Service;
+
+/// Longest a blocking receive sleeps before it looks at the shutdown flag again.
+const SHUTDOWN_POLL: Duration = Duration::from_millis(100);
+
+/// Quality of service of every channel of a pipeline. All processes of one pipeline must use the
+/// same values (they come from the pipeline config).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BusOptions {
+    /// Samples a subscriber can hold before the publisher drops the oldest undelivered for it.
+    /// Default: 256 (over 50 s of sensors at 5 Hz; a recorder never falls that far behind).
+    pub buffer: usize,
+    /// Subscribers per topic. Default: 16.
+    pub max_subscribers: usize,
+    /// Publishers per topic. Default: 4.
+    pub max_publishers: usize,
+    /// How long a receive spins on shared memory before it blocks on the wake-up. Default: 20 µs.
+    pub spin: Duration,
+}
+
+impl Default for BusOptions {
+    fn default() -> Self {
+        Self {
+            buffer: 256,
+            max_subscribers: 16,
+            max_publishers: 4,
+            spin: Duration::from_micros(20),
+        }
+    }
+}
+
+/// One process's connection to a pipeline's bus.
+pub struct Bus {
+    node: Node<Ipc>,
+    pipeline: String,
+    options: BusOptions,
+}
+
+impl Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus")
+            .field("pipeline", &self.pipeline)
+            .field("options", &self.options)
+            .finish()
+    }
+}
+
+/// Checks a pipeline name: 1–32 characters of `a-z 0-9 _ -`.
+pub fn validate_pipeline_name(name: &str) -> Result<(), BusError> {
+    let ok = !name.is_empty()
+        && name.len() <= 32
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-');
+    if ok {
+        Ok(())
+    } else {
+        Err(BusError::InvalidName {
+            name: name.to_string(),
+            reason: "a pipeline name is 1-32 characters of a-z, 0-9, '_' and '-'".into(),
+        })
+    }
+}
+
+/// The iceoryx2 configuration of a pipeline: every file it creates (in `/dev/shm` and under the
+/// iceoryx2 root directory) starts with `engram_<pipeline>_`, so a pipeline's leftovers can be
+/// found and several pipelines never collide.
+pub fn iceoryx2_config(pipeline: &str) -> Result<iceoryx2::config::Config, BusError> {
+    validate_pipeline_name(pipeline)?;
+    let mut config = iceoryx2::config::Config::default();
+    config.global.prefix =
+        FileName::new(file_prefix(pipeline).as_bytes()).map_err(|e| BusError::InvalidName {
+            name: pipeline.to_string(),
+            reason: format!("{e:?}"),
+        })?;
+    Ok(config)
+}
+
+/// The prefix of every shared-memory and iceoryx2 file of `pipeline`.
+pub fn file_prefix(pipeline: &str) -> String {
+    format!("engram_{pipeline}_")
+}
+
+impl Bus {
+    /// Joins the bus of `pipeline` as the node `node_name`, with default options.
+    pub fn open(pipeline: &str, node_name: &str) -> Result<Self, BusError> {
+        Self::with_options(pipeline, node_name, BusOptions::default())
+    }
+
+    /// Joins the bus of `pipeline` as `node_name` with `options`.
+    pub fn with_options(
+        pipeline: &str,
+        node_name: &str,
+        options: BusOptions,
+    ) -> Result<Self, BusError> {
+        let config = iceoryx2_config(pipeline)?;
+        let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
+            name: node_name.to_string(),
+            reason: format!("{e:?}"),
+        })?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            // One handler for the whole process, see `shutdown`.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| BusError::Node {
+                pipeline: pipeline.to_string(),
+                node: node_name.to_string(),
+                reason: format!("{e:?}"),
+            })?;
+        // A node that was SIGKILLed leaves its ports behind; whoever joins next reclaims them.
+        let _ = node.try_cleanup_dead_nodes();
+        Ok(Self {
+            node,
+            pipeline: pipeline.to_string(),
+            options,
+        })
+    }
+
+    /// The pipeline this bus belongs to.
+    pub fn pipeline(&self) -> &str {
+        &self.pipeline
+    }
+
+    /// The options every channel of this bus uses.
+    pub fn options(&self) -> &BusOptions {
+        &self.options
+    }
+
+    /// The underlying iceoryx2 node, for what engram does not wrap.
+    pub fn node(&self) -> &Node<Ipc> {
+        &self.node
+    }
+
+    /// `engram/<pipeline>/<topic>`.
+    pub fn service_name(&self, topic: &str) -> String {
+        format!("engram/{}/{}", self.pipeline, topic)
+    }
+
+    fn name(&self, topic: &str) -> Result<(String, ServiceName), BusError> {
+        let full = self.service_name(topic);
+        let name = ServiceName::new(&full).map_err(|e| BusError::InvalidName {
+            name: full.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        Ok((full, name))
+    }
+
+    /// A topic of fixed-size messages `T`.
+    pub fn topic<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Topic<'_, T>, BusError> {
+        let (full, name) = self.name(topic)?;
+        let o = &self.options;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(o.buffer)
+            .history_size(0)
+            .max_subscribers(o.max_subscribers)
+            .max_publishers(o.max_publishers)
+            .open_or_create()
+            .map_err(|e| open_err(&full, "publish-subscribe service", e))?;
+        let events = self.events(&full, &name)?;
+        Ok(Topic {
+            bus: self,
+            full,
+            service,
+            events,
+        })
+    }
+
+    /// A topic of `[f32]` payloads with the header `H`.
+    pub fn slice_topic<H: Debug + ZeroCopySend + Copy + Default + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<SliceTopic<'_, H>, BusError> {
+        let (full, name) = self.name(topic)?;
+        let o = &self.options;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<[f32]>()
+            .user_header::<H>()
+            .subscriber_max_buffer_size(o.buffer)
+            .history_size(0)
+            .max_subscribers(o.max_subscribers)
+            .max_publishers(o.max_publishers)
+            .open_or_create()
+            .map_err(|e| open_err(&full, "publish-subscribe service", e))?;
+        let events = self.events(&full, &name)?;
+        Ok(SliceTopic {
+            bus: self,
+            full,
+            service,
+            events,
+        })
+    }
+
+    fn events(
+        &self,
+        full: &str,
+        name: &ServiceName,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, BusError> {
+        let o = &self.options;
+        self.node
+            .service_builder(name)
+            .event()
+            .max_notifiers(o.max_publishers)
+            .max_listeners(o.max_subscribers)
+            .open_or_create()
+            .map_err(|e| open_err(full, "event service", e))
+    }
+}
+
+fn open_err(topic: &str, what: &'static str, e: impl Debug) -> BusError {
+    BusError::Open {
+        topic: topic.to_string(),
+        what,
+        reason: format!("{e:?}"),
+    }
+}
+
+/// A fixed-size topic, from [`Bus::topic`]; makes its publishers and subscribers.
+pub struct Topic<'b, T: Debug + ZeroCopySend + Copy + 'static> {
+    bus: &'b Bus,
+    full: String,
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
+    /// A publisher on this topic.
+    pub fn publisher(&self) -> Result<Publisher<T>, BusError> {
+        let port = self
+            .service
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| open_err(&self.full, "publisher", e))?;
+        let notifier = self
+            .events
+            .notifier_builder()
+            .create()
+            .map_err(|e| open_err(&self.full, "notifier", e))?;
+        Ok(Publisher {
+            port,
+            notifier,
+            topic: self.full.clone(),
+        })
+    }
+
+    /// A subscriber on this topic.
+    pub fn subscriber(&self) -> Result<Subscriber<T>, BusError> {
+        let port = self
+            .service
+            .subscriber_builder()
+            .buffer_size(self.bus.options.buffer)
+            .create()
+            .map_err(|e| open_err(&self.full, "subscriber", e))?;
+        let listener = self
+            .events
+            .listener_builder()
+            .create()
+            .map_err(|e| open_err(&self.full, "listener", e))?;
+        Ok(Subscriber {
+            port,
+            listener,
+            topic: self.full.clone(),
+            spin: self.bus.options.spin,
+        })
+    }
+}
+
+/// Publishes fixed-size messages `T` and wakes the subscribers.
+pub struct Publisher<T: Debug + ZeroCopySend + Copy + 'static> {
+    port: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+    topic: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
+    /// Writes `msg` into shared memory, delivers it and wakes the subscribers. Returns how many
+    /// subscribers it reached.
+    pub fn send(&self, msg: &T) -> Result<usize, BusError> {
+        let sample = self
+            .port
+            .loan_uninit()
+            .map_err(|e| send_err(&self.topic, e))?;
+        let reached = sample
+            .write_payload(*msg)
+            .send()
+            .map_err(|e| send_err(&self.topic, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| send_err(&self.topic, e))?;
+        Ok(reached)
+    }
+
+    /// Full service name of the topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+fn send_err(topic: &str, e: impl Debug) -> BusError {
+    BusError::Send {
+        topic: topic.to_string(),
+        reason: format!("{e:?}"),
+    }
+}
+
+fn recv_err(topic: &str, e: impl Debug) -> BusError {
+    BusError::Receive {
+        topic: topic.to_string(),
+        reason: format!("{e:?}"),
+    }
+}
+
+/// Receives fixed-size messages `T`.
+pub struct Subscriber<T: Debug + ZeroCopySend + Copy + 'static> {
+    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    listener: Listener<Ipc>,
+    topic: String,
+    spin: Duration,
+}
+
+/// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
+/// Spins for `spin` first. The listener is drained before each check so a notification that
+/// belongs to a sample already taken never turns into a busy loop.
+fn wait_on<R>(
+    topic: &str,
+    listener: &Listener<Ipc>,
+    spin: Duration,
+    deadline: Option<Duration>,
+    mut ready: impl FnMut() -> Result<Option<R>, BusError>,
+) -> Result<R, BusError> {
+    if let Some(r) = ready()? {
+        return Ok(r);
+    }
+    let start = Instant::now();
+    if !spin.is_zero() {
+        while start.elapsed() < spin {
+            if let Some(r) = ready()? {
+                return Ok(r);
+            }
+            std::hint::spin_loop();
+        }
+    }
+    loop {
+        listener
+            .try_wait(|_| {})
+            .map_err(|e| recv_err(topic, e))?;
+        if let Some(r) = ready()? {
+            return Ok(r);
+        }
+        if shutdown::requested() {
+            return Err(BusError::Shutdown);
+        }
+        let mut slice = SHUTDOWN_POLL;
+        if let Some(d) = deadline {
+            let spent = start.elapsed();
+            if spent >= d {
+                return Err(BusError::Timeout {
+                    topic: topic.to_string(),
+                    timeout_ms: d.as_millis() as u64,
+                });
+            }
+            slice = slice.min(d - spent);
+        }
+        listener
+            .timed_wait(|_| {}, slice)
+            .map_err(|e| recv_err(topic, e))?;
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
+    /// The next message, if one is waiting. Never blocks.
+    pub fn try_recv(&self) -> Result<Option<T>, BusError> {
+        match self.port.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(recv_err(&self.topic, e)),
+        }
+    }
+
+    /// The next message, waiting for it (spin, then block) at most `deadline` (`None`: until
+    /// shutdown). Errors with [`BusError::Shutdown`] or [`BusError::Timeout`].
+    pub fn recv(&self, deadline: Option<Duration>) -> Result<T, BusError> {
+        wait_on(&self.topic, &self.listener, self.spin, deadline, || {
+            self.try_recv()
+        })
+    }
+
+    /// The wake-up listener, to attach this subscriber to an iceoryx2 `WaitSet`.
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Full service name of the topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// A slice topic, from [`Bus::slice_topic`].
+pub struct SliceTopic<'b, H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    bus: &'b Bus,
+    full: String,
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [f32], H>,
+    events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
+    /// A publisher for payloads of up to `max_len` values at first; longer ones make it allocate
+    /// a larger shared-memory segment (power-of-two growth).
+    pub fn publisher(&self, max_len: usize) -> Result<SlicePublisher<H>, BusError> {
+        let port = self
+            .service
+            .publisher_builder()
+            .initial_max_slice_len(max_len.max(1))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| open_err(&self.full, "publisher", e))?;
+        let notifier = self
+            .events
+            .notifier_builder()
+            .create()
+            .map_err(|e| open_err(&self.full, "notifier", e))?;
+        Ok(SlicePublisher {
+            port,
+            notifier,
+            topic: self.full.clone(),
+        })
+    }
+
+    /// A subscriber on this topic.
+    pub fn subscriber(&self) -> Result<SliceSubscriber<H>, BusError> {
+        let port = self
+            .service
+            .subscriber_builder()
+            .buffer_size(self.bus.options.buffer)
+            .create()
+            .map_err(|e| open_err(&self.full, "subscriber", e))?;
+        let listener = self
+            .events
+            .listener_builder()
+            .create()
+            .map_err(|e| open_err(&self.full, "listener", e))?;
+        Ok(SliceSubscriber {
+            port,
+            listener,
+            topic: self.full.clone(),
+            spin: self.bus.options.spin,
+        })
+    }
+}
+
+/// Publishes `[f32]` payloads with a header `H`.
+pub struct SlicePublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    port: iceoryx2::port::publisher::Publisher<Ipc, [f32], H>,
+    notifier: Notifier<Ipc>,
+    topic: String,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
+    /// Sends `header` with `values`, written straight into shared memory; wakes the subscribers.
+    pub fn send(&self, header: &H, values: &[f32]) -> Result<usize, BusError> {
+        let mut sample = self
+            .port
+            .loan_slice_uninit(values.len())
+            .map_err(|e| match e {
+                iceoryx2::port::LoanError::ExceedsMaxLoanSize => BusError::TooLarge {
+                    topic: self.topic.clone(),
+                    len: values.len(),
+                },
+                e => send_err(&self.topic, e),
+            })?;
+        *sample.user_header_mut() = *header;
+        let reached = sample
+            .write_from_slice(values)
+            .send()
+            .map_err(|e| send_err(&self.topic, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| send_err(&self.topic, e))?;
+        Ok(reached)
+    }
+
+    /// Full service name of the topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// A received slice sample: the header and the values, read in place from shared memory.
+pub struct SliceSample<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    sample: iceoryx2::sample::Sample<Ipc, [f32], H>,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSample<H> {
+    /// The header.
+    pub fn header(&self) -> &H {
+        self.sample.user_header()
+    }
+    /// The values.
+    pub fn values(&self) -> &[f32] {
+        self.sample.payload()
+    }
+}
+
+/// Receives `[f32]` payloads with a header `H`.
+pub struct SliceSubscriber<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    port: iceoryx2::port::subscriber::Subscriber<Ipc, [f32], H>,
+    listener: Listener<Ipc>,
+    topic: String,
+    spin: Duration,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSubscriber<H> {
+    /// The next sample, if one is waiting. Never blocks.
+    pub fn try_recv(&self) -> Result<Option<SliceSample<H>>, BusError> {
+        match self.port.receive() {
+            Ok(Some(sample)) => Ok(Some(SliceSample { sample })),
+            Ok(None) => Ok(None),
+            Err(e) => Err(recv_err(&self.topic, e)),
+        }
+    }
+
+    /// The next sample, waiting for it at most `deadline` (`None`: until shutdown).
+    pub fn recv(&self, deadline: Option<Duration>) -> Result<SliceSample<H>, BusError> {
+        wait_on(&self.topic, &self.listener, self.spin, deadline, || {
+            self.try_recv()
+        })
+    }
+
+    /// The wake-up listener, to attach this subscriber to an iceoryx2 `WaitSet`.
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Full service name of the topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}

@@ -1,0 +1,69 @@
+//! The bus's one error type.
+
+/// What went wrong on the bus. Every message names the topic (or service) involved.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The pipeline or topic name is not a valid iceoryx2 service name.
+    #[error("invalid name `{name}`: {reason}")]
+    InvalidName {
+        /// The offending name.
+        name: String,
+        /// Why iceoryx2 refused it.
+        reason: String,
+    },
+    /// Creating the iceoryx2 node failed.
+    #[error("cannot create the iceoryx2 node `{node}` of pipeline `{pipeline}`: {reason}")]
+    Node {
+        /// Pipeline name.
+        pipeline: String,
+        /// Node name.
+        node: String,
+        /// The iceoryx2 error.
+        reason: String,
+    },
+    /// Opening or creating a service, publisher, subscriber, notifier or listener failed.
+    #[error("cannot open {what} on topic `{topic}`: {reason}")]
+    Open {
+        /// Full service name, `engram/<pipeline>/<topic>`.
+        topic: String,
+        /// Which port (`publisher`, `subscriber`, `service`, …).
+        what: &'static str,
+        /// The iceoryx2 error.
+        reason: String,
+    },
+    /// Sending a sample failed.
+    #[error("cannot send on topic `{topic}`: {reason}")]
+    Send {
+        /// Full service name.
+        topic: String,
+        /// The iceoryx2 error.
+        reason: String,
+    },
+    /// Receiving a sample failed.
+    #[error("cannot receive on topic `{topic}`: {reason}")]
+    Receive {
+        /// Full service name.
+        topic: String,
+        /// The iceoryx2 error.
+        reason: String,
+    },
+    /// A slice sample was larger than the publisher can ever loan.
+    #[error("sample of {len} values on topic `{topic}` is too large")]
+    TooLarge {
+        /// Full service name.
+        topic: String,
+        /// Requested length.
+        len: usize,
+    },
+    /// Shutdown was requested (Ctrl-C, SIGTERM) while waiting.
+    #[error("shutdown requested")]
+    Shutdown,
+    /// A wait ran longer than its deadline (a peer is gone or stuck).
+    #[error("no message on topic `{topic}` within {timeout_ms} ms")]
+    Timeout {
+        /// Full service name.
+        topic: String,
+        /// The deadline that passed.
+        timeout_ms: u64,
+    },
+}
