@@ -2,7 +2,7 @@
 //! once here and shared by the recorder and replay.
 //!
 //! A recorded session is an MCAP file with the ROS 2 profile: every channel carries one of the
-//! [`Topic`]s below, its schema is the `ros2msg` text of [`Topic::schema_text`] (with the
+//! [`Channel`]s below, its schema is the `ros2msg` text of [`Channel::schema_text`] (with the
 //! `builtin_interfaces/Time` dependency appended after a `====` separator, as ROS 2 writes its
 //! MCAP files), and every message is CDR: little-endian, the 4-byte encapsulation header
 //! `00 01 00 00`, then the fields with XCDR1 alignment (a primitive of size n starts at an offset
@@ -24,20 +24,21 @@
 //! first `n_actions` entries only.
 //!
 //! ```
-//! use engram_bus::schema::{Message, Topic};
+//! use engram_bus::schema::{Channel, Message};
 //! use engram_bus::SensorHeader;
 //!
 //! let header = SensorHeader { seq: 3, stamp_ns: 1_500_000_000, episode: 0, len: 2 };
 //! let mut bytes = Vec::new();
 //! engram_bus::schema::encode_sensors(&header, &[0.25, 1.0], &mut bytes).unwrap();
 //! assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
-//! let back = Message::decode(Topic::Sensors, &bytes).unwrap();
+//! let back = Message::decode(Channel::Sensors, &bytes).unwrap();
 //! assert_eq!(back, Message::Sensors { header, values: vec![0.25, 1.0] });
 //! ```
 
 use crate::messages::{
     ActionValues, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader, MAX_ACTIONS,
 };
+use crate::topics;
 
 /// MCAP profile of a recorded session.
 pub const PROFILE: &str = "ros2";
@@ -255,9 +256,9 @@ pub enum SchemaError {
     UnknownTopic(String),
 }
 
-/// One of engram's topics, with the schema its channel carries in a recording.
+/// One of engram's topics as an MCAP channel of a recording: its topic name and schema.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Topic {
+pub enum Channel {
     /// `sensors`: [`SensorHeader`] + `[f32]`.
     Sensors,
     /// `odometry`: [`Odometry`].
@@ -272,62 +273,62 @@ pub enum Topic {
     Episode,
 }
 
-impl Topic {
+impl Channel {
     /// Every topic, in pipeline order.
-    pub const ALL: [Topic; 6] = [
-        Topic::Sensors,
-        Topic::Odometry,
-        Topic::Events,
-        Topic::Actions,
-        Topic::Motor,
-        Topic::Episode,
+    pub const ALL: [Channel; 6] = [
+        Channel::Sensors,
+        Channel::Odometry,
+        Channel::Events,
+        Channel::Actions,
+        Channel::Motor,
+        Channel::Episode,
     ];
 
     /// The bus topic name (`engram/<pipeline>/<name>` on iceoryx2).
     pub fn name(self) -> &'static str {
         match self {
-            Topic::Sensors => "sensors",
-            Topic::Odometry => "odometry",
-            Topic::Events => "events",
-            Topic::Actions => "actions",
-            Topic::Motor => "motor",
-            Topic::Episode => "episode",
+            Channel::Sensors => topics::SENSORS,
+            Channel::Odometry => topics::ODOMETRY,
+            Channel::Events => topics::EVENTS,
+            Channel::Actions => topics::ACTIONS,
+            Channel::Motor => topics::MOTOR,
+            Channel::Episode => topics::EPISODE,
         }
     }
 
     /// The MCAP channel topic: the bus name with a leading `/`, as ROS 2 names topics.
     pub fn mcap_topic(self) -> &'static str {
         match self {
-            Topic::Sensors => "/sensors",
-            Topic::Odometry => "/odometry",
-            Topic::Events => "/events",
-            Topic::Actions => "/actions",
-            Topic::Motor => "/motor",
-            Topic::Episode => "/episode",
+            Channel::Sensors => "/sensors",
+            Channel::Odometry => "/odometry",
+            Channel::Events => "/events",
+            Channel::Actions => "/actions",
+            Channel::Motor => "/motor",
+            Channel::Episode => "/episode",
         }
     }
 
     /// The ROS 2 type name of the channel's schema.
     pub fn schema_name(self) -> &'static str {
         match self {
-            Topic::Sensors => "engram_msgs/msg/SensorFrame",
-            Topic::Odometry => "engram_msgs/msg/Odometry",
-            Topic::Events => "engram_msgs/msg/Event",
-            Topic::Actions => "engram_msgs/msg/ActionValues",
-            Topic::Motor => "engram_msgs/msg/MotorCommand",
-            Topic::Episode => "engram_msgs/msg/EpisodeEvent",
+            Channel::Sensors => "engram_msgs/msg/SensorFrame",
+            Channel::Odometry => "engram_msgs/msg/Odometry",
+            Channel::Events => "engram_msgs/msg/Event",
+            Channel::Actions => "engram_msgs/msg/ActionValues",
+            Channel::Motor => "engram_msgs/msg/MotorCommand",
+            Channel::Episode => "engram_msgs/msg/EpisodeEvent",
         }
     }
 
     /// The `ros2msg` schema text, dependencies included.
     pub fn schema_text(self) -> &'static str {
         match self {
-            Topic::Sensors => SENSOR_FRAME_MSG,
-            Topic::Odometry => ODOMETRY_MSG,
-            Topic::Events => EVENT_MSG,
-            Topic::Actions => ACTION_VALUES_MSG,
-            Topic::Motor => MOTOR_COMMAND_MSG,
-            Topic::Episode => EPISODE_EVENT_MSG,
+            Channel::Sensors => SENSOR_FRAME_MSG,
+            Channel::Odometry => ODOMETRY_MSG,
+            Channel::Events => EVENT_MSG,
+            Channel::Actions => ACTION_VALUES_MSG,
+            Channel::Motor => MOTOR_COMMAND_MSG,
+            Channel::Episode => EPISODE_EVENT_MSG,
         }
     }
 
@@ -343,24 +344,24 @@ impl Topic {
 
     /// The topic named `name`: a bus name (`sensors`), an MCAP topic (`/sensors`) or a full bus
     /// service name (`engram/<pipeline>/sensors`).
-    pub fn from_name(name: &str) -> Result<Topic, SchemaError> {
+    pub fn from_name(name: &str) -> Result<Channel, SchemaError> {
         let last = name.rsplit('/').next().unwrap_or(name);
-        Topic::ALL
+        Channel::ALL
             .into_iter()
             .find(|t| t.name() == last)
             .ok_or_else(|| SchemaError::UnknownTopic(name.to_string()))
     }
 
     /// The topic whose schema is named `schema_name`.
-    pub fn from_schema_name(schema_name: &str) -> Result<Topic, SchemaError> {
-        Topic::ALL
+    pub fn from_schema_name(schema_name: &str) -> Result<Channel, SchemaError> {
+        Channel::ALL
             .into_iter()
             .find(|t| t.schema_name() == schema_name)
             .ok_or_else(|| SchemaError::UnknownTopic(schema_name.to_string()))
     }
 }
 
-impl std::fmt::Display for Topic {
+impl std::fmt::Display for Channel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
@@ -395,14 +396,14 @@ pub enum Message {
 
 impl Message {
     /// The topic of this message.
-    pub fn topic(&self) -> Topic {
+    pub fn topic(&self) -> Channel {
         match self {
-            Message::Sensors { .. } => Topic::Sensors,
-            Message::Odometry(_) => Topic::Odometry,
-            Message::Events { .. } => Topic::Events,
-            Message::Actions(_) => Topic::Actions,
-            Message::Motor(_) => Topic::Motor,
-            Message::Episode(_) => Topic::Episode,
+            Message::Sensors { .. } => Channel::Sensors,
+            Message::Odometry(_) => Channel::Odometry,
+            Message::Events { .. } => Channel::Events,
+            Message::Actions(_) => Channel::Actions,
+            Message::Motor(_) => Channel::Motor,
+            Message::Episode(_) => Channel::Episode,
         }
     }
 
@@ -458,10 +459,10 @@ impl Message {
     }
 
     /// Decodes a CDR message of `topic`.
-    pub fn decode(topic: Topic, bytes: &[u8]) -> Result<Message, SchemaError> {
+    pub fn decode(topic: Channel, bytes: &[u8]) -> Result<Message, SchemaError> {
         let mut r = CdrReader::new(topic.name(), bytes)?;
         let msg = match topic {
-            Topic::Sensors => {
+            Channel::Sensors => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 let values = r.f32_seq("values")?;
                 Message::Sensors {
@@ -474,7 +475,7 @@ impl Message {
                     values,
                 }
             }
-            Topic::Odometry => {
+            Channel::Odometry => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 Message::Odometry(Odometry {
                     seq,
@@ -488,7 +489,7 @@ impl Message {
                     omega: r.f64("omega")?,
                 })
             }
-            Topic::Events => {
+            Channel::Events => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 let winner = r.u32("winner")? as i32;
                 let model_count = r.u32("model_count")?;
@@ -513,7 +514,7 @@ impl Message {
                     model_vector,
                 }
             }
-            Topic::Actions => {
+            Channel::Actions => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 let action = r.u32("action")?;
                 let list = r.f32_seq("values")?;
@@ -536,7 +537,7 @@ impl Message {
                     values,
                 })
             }
-            Topic::Motor => {
+            Channel::Motor => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 Message::Motor(MotorCommand {
                     seq,
@@ -549,7 +550,7 @@ impl Message {
                     right: r.f32("right")?,
                 })
             }
-            Topic::Episode => {
+            Channel::Episode => {
                 let (stamp_ns, seq, episode) = r.prefix()?;
                 Message::Episode(EpisodeEvent {
                     seq,
@@ -574,9 +575,14 @@ pub fn encode_sensors(
     values: &[f32],
     out: &mut Vec<u8>,
 ) -> Result<(), SchemaError> {
-    check_len(Topic::Sensors, header.seq, header.len, values.len())?;
+    check_len(Channel::Sensors, header.seq, header.len, values.len())?;
     let mut w = CdrWriter::new(out, 24 + 4 * values.len());
-    w.prefix(Topic::Sensors, header.stamp_ns, header.seq, header.episode)?;
+    w.prefix(
+        Channel::Sensors,
+        header.stamp_ns,
+        header.seq,
+        header.episode,
+    )?;
     w.f32_seq(values);
     Ok(())
 }
@@ -584,7 +590,7 @@ pub fn encode_sensors(
 /// Appends the CDR encoding of an `odometry` estimate to `out`.
 pub fn encode_odometry(m: &Odometry, out: &mut Vec<u8>) -> Result<(), SchemaError> {
     let mut w = CdrWriter::new(out, 64);
-    w.prefix(Topic::Odometry, m.stamp_ns, m.seq, m.episode)?;
+    w.prefix(Channel::Odometry, m.stamp_ns, m.seq, m.episode)?;
     for v in [m.x, m.y, m.theta, m.v, m.omega] {
         w.f64(v);
     }
@@ -597,9 +603,9 @@ pub fn encode_event(
     model_vector: &[f32],
     out: &mut Vec<u8>,
 ) -> Result<(), SchemaError> {
-    check_len(Topic::Events, header.seq, header.len, model_vector.len())?;
+    check_len(Channel::Events, header.seq, header.len, model_vector.len())?;
     let mut w = CdrWriter::new(out, 32 + 4 * model_vector.len());
-    w.prefix(Topic::Events, header.stamp_ns, header.seq, header.episode)?;
+    w.prefix(Channel::Events, header.stamp_ns, header.seq, header.episode)?;
     w.u32(header.winner as u32);
     w.u32(header.model_count);
     w.u8((header.is_event != 0) as u8);
@@ -614,7 +620,7 @@ pub fn encode_actions(m: &ActionValues, out: &mut Vec<u8>) -> Result<(), SchemaE
     let n = m.n_actions as usize;
     if n > MAX_ACTIONS {
         return Err(SchemaError::FieldOutOfRange {
-            topic: Topic::Actions.name(),
+            topic: Channel::Actions.name(),
             seq: m.seq,
             field: "n_actions",
             value: n as u64,
@@ -622,7 +628,7 @@ pub fn encode_actions(m: &ActionValues, out: &mut Vec<u8>) -> Result<(), SchemaE
         });
     }
     let mut w = CdrWriter::new(out, 24 + 4 * n);
-    w.prefix(Topic::Actions, m.stamp_ns, m.seq, m.episode)?;
+    w.prefix(Channel::Actions, m.stamp_ns, m.seq, m.episode)?;
     w.u32(m.action);
     w.f32_seq(&m.values[..n]);
     Ok(())
@@ -631,7 +637,7 @@ pub fn encode_actions(m: &ActionValues, out: &mut Vec<u8>) -> Result<(), SchemaE
 /// Appends the CDR encoding of a `motor` command to `out`.
 pub fn encode_motor(m: &MotorCommand, out: &mut Vec<u8>) -> Result<(), SchemaError> {
     let mut w = CdrWriter::new(out, 40);
-    w.prefix(Topic::Motor, m.stamp_ns, m.seq, m.episode)?;
+    w.prefix(Channel::Motor, m.stamp_ns, m.seq, m.episode)?;
     w.u32(m.behavior);
     w.u32(m.feasible_mask);
     w.u8((m.decision != 0) as u8);
@@ -645,7 +651,7 @@ pub fn encode_episode(m: &EpisodeEvent, out: &mut Vec<u8>) -> Result<(), SchemaE
     for (field, value) in [("kind", m.kind), ("outcome", m.outcome)] {
         if value > u8::MAX as u32 {
             return Err(SchemaError::FieldOutOfRange {
-                topic: Topic::Episode.name(),
+                topic: Channel::Episode.name(),
                 seq: m.seq,
                 field,
                 value: value as u64,
@@ -654,7 +660,7 @@ pub fn encode_episode(m: &EpisodeEvent, out: &mut Vec<u8>) -> Result<(), SchemaE
         }
     }
     let mut w = CdrWriter::new(out, 40);
-    w.prefix(Topic::Episode, m.stamp_ns, m.seq, m.episode)?;
+    w.prefix(Channel::Episode, m.stamp_ns, m.seq, m.episode)?;
     w.u8(m.kind as u8);
     w.u8(m.outcome as u8);
     w.u32(m.cue);
@@ -663,7 +669,7 @@ pub fn encode_episode(m: &EpisodeEvent, out: &mut Vec<u8>) -> Result<(), SchemaE
     Ok(())
 }
 
-fn check_len(topic: Topic, seq: u64, header_len: u32, got: usize) -> Result<(), SchemaError> {
+fn check_len(topic: Channel, seq: u64, header_len: u32, got: usize) -> Result<(), SchemaError> {
     if header_len as usize != got {
         return Err(SchemaError::LengthMismatch {
             topic: topic.name(),
@@ -704,7 +710,7 @@ impl<'a> CdrWriter<'a> {
     /// stamp (Time), seq, episode: the fields every engram message starts with.
     fn prefix(
         &mut self,
-        topic: Topic,
+        topic: Channel,
         stamp_ns: u64,
         seq: u64,
         episode: u32,
@@ -929,7 +935,7 @@ mod tests {
         assert_eq!(out[4 + 28], 1);
         assert_eq!(&out[4 + 29..4 + 32], &[0, 0, 0]);
         assert_eq!(
-            Message::decode(Topic::Motor, &out).unwrap(),
+            Message::decode(Channel::Motor, &out).unwrap(),
             Message::Motor(m)
         );
     }
@@ -1033,7 +1039,7 @@ mod tests {
         sensors(1, &[1.0, 2.0, 3.0]).encode(&mut out).unwrap();
         for cut in 0..out.len() {
             assert!(
-                Message::decode(Topic::Sensors, &out[..cut]).is_err(),
+                Message::decode(Channel::Sensors, &out[..cut]).is_err(),
                 "cut at {cut}"
             );
         }
@@ -1041,18 +1047,18 @@ mod tests {
         let mut huge = out.clone();
         huge[24..28].copy_from_slice(&u32::MAX.to_le_bytes());
         assert!(matches!(
-            Message::decode(Topic::Sensors, &huge),
+            Message::decode(Channel::Sensors, &huge),
             Err(SchemaError::Truncated { .. })
         ));
         assert!(matches!(
-            Message::decode(Topic::Sensors, &[1, 0, 0, 0, 0]),
+            Message::decode(Channel::Sensors, &[1, 0, 0, 0, 0]),
             Err(SchemaError::BadEncapsulation { .. })
         ));
     }
 
     #[test]
     fn schema_texts_carry_the_time_dependency_once() {
-        for t in Topic::ALL {
+        for t in Channel::ALL {
             let text = t.schema_text();
             assert_eq!(text.matches(SEPARATOR).count(), 1, "{t}");
             assert!(text.contains("\nMSG: builtin_interfaces/Time\n"), "{t}");
@@ -1061,13 +1067,13 @@ mod tests {
             assert!(t
                 .msg_definition()
                 .contains("builtin_interfaces/Time stamp\n"));
-            assert_eq!(Topic::from_schema_name(t.schema_name()).unwrap(), t);
-            assert_eq!(Topic::from_name(t.mcap_topic()).unwrap(), t);
+            assert_eq!(Channel::from_schema_name(t.schema_name()).unwrap(), t);
+            assert_eq!(Channel::from_name(t.mcap_topic()).unwrap(), t);
             assert_eq!(
-                Topic::from_name(&format!("engram/p1/{}", t.name())).unwrap(),
+                Channel::from_name(&format!("engram/p1/{}", t.name())).unwrap(),
                 t
             );
         }
-        assert!(Topic::from_name("lidar").is_err());
+        assert!(Channel::from_name("lidar").is_err());
     }
 }
