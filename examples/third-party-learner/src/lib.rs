@@ -76,9 +76,12 @@ fn parse_config(config: &str) -> Result<(f32, f32, f32), String> {
         if line.is_empty() {
             continue;
         }
-        let (key, value) = line
-            .split_once('=')
-            .ok_or_else(|| format!("config line {}: expected key = value, got {line:?}", number + 1))?;
+        let (key, value) = line.split_once('=').ok_or_else(|| {
+            format!(
+                "config line {}: expected key = value, got {line:?}",
+                number + 1
+            )
+        })?;
         let value: f32 = value
             .trim()
             .parse()
@@ -137,7 +140,10 @@ impl Learner for TabularQ {
         let category = transition.observation.category as usize;
         let action = transition.action as usize;
         if action >= self.n_actions {
-            return Err(format!("action {action} is out of range 0..{}", self.n_actions));
+            return Err(format!(
+                "action {action} is out of range 0..{}",
+                self.n_actions
+            ));
         }
         values.copy_from_slice(&self.q[row]);
         let mut td = 0.0;
@@ -170,7 +176,10 @@ impl Learner for TabularQ {
             .ok_or("not a tabular-q checkpoint (bad magic)")?;
         let words: Vec<[u8; 4]> = body
             .chunks(4)
-            .map(|c| c.try_into().map_err(|_| "checkpoint length is not a multiple of 4"))
+            .map(|c| {
+                c.try_into()
+                    .map_err(|_| "checkpoint length is not a multiple of 4")
+            })
             .collect::<Result<_, _>>()?;
         let expected = 4 + self.q.len();
         if words.len() != expected
@@ -246,6 +255,8 @@ mod tests {
         other.load(&bytes).unwrap();
         assert_eq!(other, q);
         assert!(other.load(&bytes[..bytes.len() - 4]).is_err());
-        assert!(TabularQ::new(&spec(), "beta = 1").unwrap_err().contains("unknown key"));
+        assert!(TabularQ::new(&spec(), "beta = 1")
+            .unwrap_err()
+            .contains("unknown key"));
     }
 }

@@ -1,4 +1,154 @@
-//! placeholder docs (being written)
+//! engram's learner plugins: the C ABI, the safe [`Learner`] trait and [`export_learner!`]
+//! macro for authors, and the safe loader for hosts.
+//!
+//! A learner (the paper's RL-LSTM, a memoryless baseline, yours) is a shared library (`cdylib`)
+//! with a small C ABI. The host (`engram train`, the `policy` node, `engram plugins`) loads it at
+//! run time, so a learner is built, versioned and shipped apart from engram, in Rust or in C.
+//! The built-in learners are loaded through the same path as a third party's.
+//!
+//! # Key types
+//!
+//! - [`Learner`] with [`LearnerSpec`], [`Observation`], [`Transition`]: what an author
+//!   implements, in safe Rust. [`export_learner!`] turns it into a plugin.
+//! - [`LearnerPlugin`]: a loaded, checked plugin ([`LearnerPlugin::load`], [`resolve`] by name
+//!   or path, [`discover`] over a [`search_path`]); [`PluginInfo`] is its description.
+//! - [`LoadedLearner`]: a learner living in a plugin, with the [`Learner`] operations returning
+//!   [`PluginError`]s.
+//! - [`abi`]: the `#[repr(C)]` types and constants, mirrored by the C header
+//!   `plugins/sdk/include/engram_plugin.h` for C/C++ authors.
+//!
+//! # The contract
+//!
+//! The host calls `engram_plugin_abi_version()` first and refuses anything but
+//! [`abi::ABI_VERSION`] with an error naming both versions; then `engram_plugin_entry()` gives
+//! an append-only vtable: the description (name, version, description, `max_actions`) and the
+//! functions `create`, `destroy`, `begin_episode`, `action_values`, `learn`, `save`, `load`,
+//! `free_error`, `free_buffer`. Every function returns 0 or an error code with a message.
+//! Panics are caught at every export (a learner that panicked refuses further calls); memory is
+//! freed on the side that allocated it (checkpoint bytes and messages go back to the plugin);
+//! libraries are never unloaded. See [`abi`] for the layout.
+//!
+//! # Example: a learner, exported and driven through the ABI
+//!
+//! In a real plugin the [`export_learner!`] line is all you add; the host would then
+//! [`LearnerPlugin::load`] the built `.so`. Here the host side uses the vtable in-process so
+//! the example runs as it stands.
+//!
+//! ```
+//! use engram_plugin::{Learner, LearnerPlugin, LearnerSpec, Observation, Transition};
+//!
+//! /// Remembers the last reward of each action (a bandit, not a good learner).
+//! pub struct LastReward(Vec<f32>);
+//!
+//! impl Learner for LastReward {
+//!     fn new(spec: &LearnerSpec, _config: &str) -> Result<Self, String> {
+//!         Ok(LastReward(vec![0.0; spec.n_actions]))
+//!     }
+//!     fn begin_episode(&mut self) {}
+//!     fn action_values(&mut self, _: &Observation<'_>, _: u32, values: &mut [f32])
+//!         -> Result<(), String> {
+//!         values.copy_from_slice(&self.0);
+//!         Ok(())
+//!     }
+//!     fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+//!         values.copy_from_slice(&self.0);
+//!         let td = t.reward - self.0[t.action as usize];
+//!         self.0[t.action as usize] = t.reward;
+//!         Ok(td)
+//!     }
+//!     fn save(&self) -> Result<Vec<u8>, String> {
+//!         Ok(self.0.iter().flat_map(|v| v.to_le_bytes()).collect())
+//!     }
+//!     fn load(&mut self, bytes: &[u8]) -> Result<(), String> {
+//!         if bytes.len() != 4 * self.0.len() {
+//!             return Err(format!("expected {} bytes, got {}", 4 * self.0.len(), bytes.len()));
+//!         }
+//!         for (v, b) in self.0.iter_mut().zip(bytes.chunks_exact(4)) {
+//!             *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+//!         }
+//!         Ok(())
+//!     }
+//! }
+//!
+//! engram_plugin::export_learner!(
+//!     LastReward,
+//!     name = "last-reward",
+//!     version = "0.1.0",
+//!     description = "remembers the last reward of each action",
+//!     max_actions = 8,
+//! );
+//!
+//! # fn main() -> Result<(), engram_plugin::PluginError> {
+//! // SAFETY: the vtable is a static of this program.
+//! let plugin = unsafe {
+//!     LearnerPlugin::from_vtable(engram_plugin_entry(), std::path::Path::new("(built in)"))?
+//! };
+//! assert_eq!(plugin.info().name, "last-reward");
+//! let spec = LearnerSpec { n_actions: 2, n_categories: 1, vector_len: 0, seed: 0 };
+//! let mut learner = plugin.create(&spec, "")?;
+//! learner.begin_episode()?;
+//! let observation = Observation { category: 0, vector: &[] };
+//! let step = Transition { observation, feasible: 0b11, action: 1, reward: 2.0, terminal: true };
+//! let mut values = [0.0; 2];
+//! assert_eq!(learner.learn(&step, &mut values)?, 2.0);
+//! learner.action_values(&observation, 0b11, &mut values)?;
+//! assert_eq!(values, [0.0, 2.0]);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! # Example: a host
+//!
+//! ```no_run
+//! use engram_plugin::{resolve, search_path, LearnerSpec};
+//! use std::path::PathBuf;
+//!
+//! # fn main() -> Result<(), engram_plugin::PluginError> {
+//! // `--plugin-path` dirs, then ENGRAM_PLUGIN_PATH, then next to the executable.
+//! let dirs = search_path(&[PathBuf::from("/opt/engram/plugins")]);
+//! let plugin = resolve("rl-lstm", &dirs)?; // or a path to a .so
+//! println!("{} {} (ABI {})", plugin.info().name, plugin.info().version, plugin.info().abi_version);
+//! let spec = LearnerSpec { n_actions: 4, n_categories: 8, vector_len: 6, seed: 1 };
+//! let mut learner = plugin.create(&spec, "")?;
+//! learner.begin_episode()?;
+//! let checkpoint = learner.save()?;
+//! # let _ = checkpoint;
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! # How to write, build and load a learner plugin
+//!
+//! `examples/third-party-learner/` is a complete plugin written from these docs alone
+//! (tabular Q-learning on the event category); copy it to start.
+//!
+//! 1. **Write.** A crate with `crate-type = ["cdylib"]` (add `"rlib"` to unit-test it) that
+//!    depends on `engram-plugin`. Implement [`Learner`] for your type:
+//!    - `new(spec, config)`: `spec` gives the number of actions (at most 32: the feasibility
+//!      mask is a `u32`), of event categories and the model-vector length; `config` is the text
+//!      the user gave (your format; empty means defaults). Seed every random choice from
+//!      `spec.seed`.
+//!    - `begin_episode`: reset the recurrent state and traces.
+//!    - `action_values`: advance by one observation, write one value per action; no learning.
+//!    - `learn`: advance by the transition's observation, write the values computed there, and
+//!      learn; return the TD error of the update that completed.
+//!    - `save`/`load`: everything needed to continue, as bytes in your format.
+//!
+//!    Return `Err(message)` for anything the user can fix (the host shows it with the learner's
+//!    name and the call); a panic is caught too, but poisons the learner. Then invoke, once:
+//!    `engram_plugin::export_learner!(MyLearner, name = "my-learner", version = "0.1.0",
+//!    description = "...", max_actions = 32);`.
+//! 2. **Build.** `cargo build --release` (for the example:
+//!    `cargo build --release --manifest-path examples/third-party-learner/Cargo.toml`). Keep the
+//!    default `panic = "unwind"`. The library is `target/release/lib<crate>.so`; name the crate
+//!    `engram-<something>` so the file is `libengram_<something>.so`.
+//! 3. **Load.** `engram plugins PATH` loads and describes it (name, version, ABI, max actions);
+//!    put its directory in `ENGRAM_PLUGIN_PATH` or `--plugin-path` and use its name
+//!    (`engram train F.mcap --learner my-learner`), or pass the path itself.
+//!
+//! A C or C++ learner includes `plugins/sdk/include/engram_plugin.h`, fills an
+//! `EngramPluginVTable` and exports the two functions; `plugins/sdk/tests/c/c_plugin.c` is a
+//! complete one.
 #![deny(missing_docs)]
 
 pub mod abi;

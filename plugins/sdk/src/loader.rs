@@ -624,3 +624,47 @@ pub fn resolve(name_or_path: &str, search_path: &[PathBuf]) -> Result<LearnerPlu
             .collect(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paths(list: &[&str]) -> Vec<PathBuf> {
+        list.iter().map(PathBuf::from).collect()
+    }
+
+    #[test]
+    fn the_search_path_is_cli_then_env_then_next_to_the_executable() {
+        let found = search_path_from(
+            &paths(&["/cli/a", "/cli/b"]),
+            Some("/env/a::/env/b:/cli/a".into()),
+            Some("/opt/engram/bin/engram".into()),
+        );
+        assert_eq!(
+            found,
+            paths(&["/cli/a", "/cli/b", "/env/a", "/env/b", "/opt/engram/bin"])
+        );
+    }
+
+    #[test]
+    fn a_cargo_deps_directory_adds_its_parent() {
+        let found = search_path_from(&[], None, Some("/t/debug/deps/loader-1234".into()));
+        assert_eq!(found, paths(&["/t/debug/deps", "/t/debug"]));
+        assert!(search_path_from(&[], None, None).is_empty());
+    }
+
+    #[test]
+    fn only_shared_libraries_are_candidates_and_the_prefix_marks_plugins() {
+        let so = std::env::consts::DLL_SUFFIX;
+        assert!(is_shared_library(Path::new(&format!("/x/libfoo{so}"))));
+        assert!(!is_shared_library(Path::new("/x/libfoo.rlib")));
+        assert!(!is_shared_library(Path::new(&format!("/x/libfoo{so}.d"))));
+        let prefix = std::env::consts::DLL_PREFIX;
+        assert!(is_named_like_plugin(Path::new(&format!(
+            "/x/{prefix}engram_rl_lstm{so}"
+        ))));
+        assert!(!is_named_like_plugin(Path::new(&format!(
+            "/x/{prefix}m{so}"
+        ))));
+    }
+}

@@ -28,7 +28,15 @@ fn c_plugin() -> &'static Path {
         ));
         let mut command = Command::new(c_compiler());
         command
-            .args(["-std=c11", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-shared", "-fPIC"])
+            .args([
+                "-std=c11",
+                "-Wall",
+                "-Wextra",
+                "-Wpedantic",
+                "-Werror",
+                "-shared",
+                "-fPIC",
+            ])
             .arg("-I")
             .arg(sdk.join("include"))
             .arg("-o")
@@ -43,7 +51,9 @@ fn c_plugin() -> &'static Path {
 fn the_header_layout_matches_the_rust_abi() {
     type Layout = unsafe extern "C" fn(*mut usize, usize) -> usize;
     // SAFETY: the library is our own test plugin; it is leaked like every plugin.
-    let library = Box::leak(Box::new(unsafe { libloading::Library::new(c_plugin()) }.unwrap()));
+    let library = Box::leak(Box::new(
+        unsafe { libloading::Library::new(c_plugin()) }.unwrap(),
+    ));
     // SAFETY: the signature is the one c_plugin.c defines.
     let layout = unsafe { library.get::<Layout>(b"engram_test_layout") }.unwrap();
     let mut c = [0usize; 64];
@@ -149,10 +159,19 @@ fn a_plugin_written_in_c_loads_and_learns_through_the_rust_host() {
 
     let error = plugin.create(&spec, "verbose").unwrap_err();
     assert!(
-        matches!(&error, PluginError::Call { code: ENGRAM_ERR_LEARNER, op: "create", .. }),
+        matches!(
+            &error,
+            PluginError::Call {
+                code: ENGRAM_ERR_LEARNER,
+                op: "create",
+                ..
+            }
+        ),
         "{error:?}"
     );
-    assert!(error.to_string().ends_with("takes no configuration except halve=0"));
+    assert!(error
+        .to_string()
+        .ends_with("takes no configuration except halve=0"));
 }
 
 #[test]
@@ -174,7 +193,14 @@ fn the_header_compiles_as_cpp() {
     .unwrap();
     let mut command = Command::new(cxx);
     command
-        .args(["-std=c++11", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "-I"])
+        .args([
+            "-std=c++11",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-fsyntax-only",
+            "-I",
+        ])
         .arg(sdk.join("include"))
         .arg(&source);
     common::run_with_watchdog(command, Duration::from_secs(120));

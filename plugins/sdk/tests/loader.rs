@@ -3,8 +3,6 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use common::{fixture, scratch};
 use engram_plugin::abi::{ENGRAM_ERR_PANIC, ENGRAM_ERR_POISONED};
 use engram_plugin::{
@@ -73,7 +71,9 @@ fn a_good_plugin_describes_itself_and_runs_every_call() {
         .expect("action_values");
     assert_eq!(values, [2.5, 3.5, 4.5]);
     // td = reward - value(action) = 10 - 3.5; every value moves by it.
-    let td = learner.learn(&transition(1, 10.0), &mut values).expect("learn");
+    let td = learner
+        .learn(&transition(1, 10.0), &mut values)
+        .expect("learn");
     assert_eq!(td, 6.5);
     assert_eq!(values, [2.5, 3.5, 4.5], "values before the update");
     learner
@@ -111,9 +111,9 @@ fn the_host_checks_arguments_before_calling_the_plugin() {
     );
     let error = plugin.create(&spec(2), "not a number").unwrap_err();
     assert!(
-        error
-            .to_string()
-            .starts_with("learner test-constant failed in create (code 1): config must be a number"),
+        error.to_string().starts_with(
+            "learner test-constant failed in create (code 1): config must be a number"
+        ),
         "{error}"
     );
     let mut learner = plugin.create(&spec(2), "").expect("create");
@@ -142,7 +142,14 @@ fn a_plugin_of_another_abi_version_is_refused_before_its_entry_is_called() {
     let path = fixture("wrong-abi");
     let error = LearnerPlugin::load(&path).unwrap_err();
     assert!(
-        matches!(error, PluginError::AbiMismatch { found: 999, expected: 1, .. }),
+        matches!(
+            error,
+            PluginError::AbiMismatch {
+                found: 999,
+                expected: 1,
+                ..
+            }
+        ),
         "{error:?}"
     );
     assert_eq!(
@@ -161,7 +168,10 @@ fn a_plugin_without_its_entry_symbol_is_refused() {
     let error = LearnerPlugin::load(&path).unwrap_err();
     assert_eq!(
         error.to_string(),
-        format!("plugin {} has no symbol engram_plugin_entry", path.display())
+        format!(
+            "plugin {} has no symbol engram_plugin_entry",
+            path.display()
+        )
     );
     host_still_works();
 }
@@ -178,7 +188,11 @@ fn a_library_that_is_not_a_plugin_is_refused() {
         )
     );
     // A system library too, where there is one at a known place.
-    for libm in ["/lib/x86_64-linux-gnu/libm.so.6", "/usr/lib/libm.so.6", "/lib64/libm.so.6"] {
+    for libm in [
+        "/lib/x86_64-linux-gnu/libm.so.6",
+        "/usr/lib/libm.so.6",
+        "/lib64/libm.so.6",
+    ] {
         if std::path::Path::new(libm).is_file() {
             let error = LearnerPlugin::load(libm).unwrap_err();
             assert!(matches!(error, PluginError::NotAPlugin { .. }), "{error:?}");
@@ -228,7 +242,9 @@ fn a_panic_in_any_call_is_an_error_and_the_host_keeps_running() {
 
     let error = plugin.create(&s, "create").unwrap_err();
     match &error {
-        PluginError::Call { code, message, op, .. } => {
+        PluginError::Call {
+            code, message, op, ..
+        } => {
             assert_eq!((*code, *op), (ENGRAM_ERR_PANIC, "create"));
             assert_eq!(message, &panic_message("create"));
         }
@@ -241,7 +257,9 @@ fn a_panic_in_any_call_is_an_error_and_the_host_keeps_running() {
         ("action_values", |l| {
             l.action_values(&observation(), 0b11, &mut [0.0; 2])
         }),
-        ("learn", |l| l.learn(&transition(0, 1.0), &mut [0.0; 2]).map(drop)),
+        ("learn", |l| {
+            l.learn(&transition(0, 1.0), &mut [0.0; 2]).map(drop)
+        }),
         ("save", |l| l.save().map(drop)),
         ("load", |l| l.load(b"anything")),
     ];
@@ -264,7 +282,13 @@ fn a_panic_in_any_call_is_an_error_and_the_host_keeps_running() {
         // The learner is poisoned: its state may be half-updated.
         let error = learner.begin_episode().unwrap_err();
         assert!(
-            matches!(error, PluginError::Call { code: ENGRAM_ERR_POISONED, .. }),
+            matches!(
+                error,
+                PluginError::Call {
+                    code: ENGRAM_ERR_POISONED,
+                    ..
+                }
+            ),
             "{op}: {error:?}"
         );
         assert!(error.to_string().contains(&panic_message(op)), "{error}");
@@ -291,7 +315,11 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
 
     let search = vec![dir.join("does-not-exist"), dir.clone(), dir.clone()];
     let found = discover(&search);
-    let names: Vec<&str> = found.plugins.iter().map(|p| p.info().name.as_str()).collect();
+    let names: Vec<&str> = found
+        .plugins
+        .iter()
+        .map(|p| p.info().name.as_str())
+        .collect();
     assert_eq!(names, ["test-constant", "test-panicky"]);
     let mut rejected: Vec<(String, String)> = found
         .rejected
@@ -304,9 +332,15 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
     rejected.sort();
     assert_eq!(rejected.len(), 2, "{rejected:?}");
     assert_eq!(rejected[0].0, "libengram_future.so");
-    assert!(rejected[0].1.contains("has ABI version 999"), "{rejected:?}");
+    assert!(
+        rejected[0].1.contains("has ABI version 999"),
+        "{rejected:?}"
+    );
     assert_eq!(rejected[1].0, "libengram_impostor.so");
-    assert!(rejected[1].1.starts_with("not an engram learner plugin"), "{rejected:?}");
+    assert!(
+        rejected[1].1.starts_with("not an engram learner plugin"),
+        "{rejected:?}"
+    );
 
     // Resolve by name, by path, and fail clearly.
     let by_name = resolve("test-panicky", &search).expect("by name");
@@ -317,8 +351,14 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
     let error = resolve("rl-lstm", &search).unwrap_err();
     assert!(matches!(error, PluginError::NotFound { .. }), "{error:?}");
     let text = error.to_string();
-    assert!(text.starts_with("no learner plugin named \"rl-lstm\" in ["), "{text}");
-    assert!(text.ends_with("(found: [\"test-constant\", \"test-panicky\"])"), "{text}");
+    assert!(
+        text.starts_with("no learner plugin named \"rl-lstm\" in ["),
+        "{text}"
+    );
+    assert!(
+        text.ends_with("(found: [\"test-constant\", \"test-panicky\"])"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -330,12 +370,13 @@ fn learners_of_one_plugin_are_independent_and_can_move_threads() {
     let handle = std::thread::spawn(move || {
         let mut b = b;
         let mut values = [0.0; 2];
-        b.action_values(&observation(), 0b11, &mut values).expect("action_values");
+        b.action_values(&observation(), 0b11, &mut values)
+            .expect("action_values");
         values
     });
     assert_eq!(handle.join().expect("thread"), [0.0, 1.0]);
     let mut values = [0.0; 2];
-    a.action_values(&observation(), 0b11, &mut values).expect("action_values");
+    a.action_values(&observation(), 0b11, &mut values)
+        .expect("action_values");
     assert_eq!(values, [4.0, 5.0]);
-    let _ = PathBuf::new();
 }

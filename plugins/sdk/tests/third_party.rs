@@ -15,11 +15,14 @@ use engram_plugin::{
 
 /// Builds the example into `<target>/third-party-learner` and returns its library's path.
 fn build_example() -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples/third-party-learner/Cargo.toml");
+    let manifest =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/third-party-learner/Cargo.toml");
     let target = common::target_dir().join("third-party-learner");
     let profile = common::profile_dir();
-    let profile = profile.file_name().and_then(|n| n.to_str()).unwrap_or("debug");
+    let profile = profile
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("debug");
     let mut command = common::cargo();
     command
         .args(["build", "--quiet", "--manifest-path"])
@@ -68,7 +71,7 @@ fn the_third_party_example_builds_loads_and_learns() {
     // Found by name through ENGRAM_PLUGIN_PATH-style search, and listed by discovery.
     let dir = library.parent().unwrap().to_owned();
     let search = search_path_from(&[], Some(dir.clone().into_os_string()), None);
-    assert_eq!(search, [dir.clone()]);
+    assert_eq!(search, std::slice::from_ref(&dir));
     assert!(discover(&search).find("tabular-q").is_some());
     let found = resolve("tabular-q", &search).expect("resolve by name");
     assert_eq!(found.info().path, library);
@@ -99,7 +102,11 @@ fn the_third_party_example_builds_loads_and_learns() {
         .unwrap();
     assert!((at_end[1] - 1.0).abs() < 1e-3, "{at_end:?}");
     assert!((at_start[0] - 0.9).abs() < 1e-3, "{at_start:?}");
-    assert_eq!((at_start[1], at_end[0]), (0.0, 0.0), "untaken actions stay at 0");
+    assert_eq!(
+        (at_start[1], at_end[0]),
+        (0.0, 0.0),
+        "untaken actions stay at 0"
+    );
 
     let checkpoint = learner.save().expect("save");
     let mut restored = plugin.create(&spec, "").expect("create");

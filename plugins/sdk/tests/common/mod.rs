@@ -17,7 +17,10 @@ pub fn profile_dir() -> PathBuf {
 
 /// The target directory (`target`).
 pub fn target_dir() -> PathBuf {
-    profile_dir().parent().expect("profile dir has a parent").to_owned()
+    profile_dir()
+        .parent()
+        .expect("profile dir has a parent")
+        .to_owned()
 }
 
 /// Cargo's profile arguments matching this test binary's profile.
