@@ -2,9 +2,9 @@
 //! winning model vector's components as step lines below, each event (change of winner)
 //! marked by a vertical line through both panels.
 //!
-//! Text needs a TrueType font, loaded once at run time: `$ENGRAM_PLOT_FONT` if set, else
-//! DejaVu Sans from `/usr/share/fonts` (Debian `fonts-dejavu-core`), else the first `.ttf`
-//! found there. Without any font the plot is drawn without captions, tick labels or legend.
+//! Text needs a TrueType font, loaded once at run time: `$ENGRAM_PLOT_FONT` if set and
+//! readable, else DejaVu Sans from `/usr/share/fonts` (Debian `fonts-dejavu-core`), else the
+//! first `.ttf` found there. Without any font the plot is drawn without captions, tick labels or legend.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -26,48 +26,51 @@ const COLORS: [RGBColor; 8] = [
 ];
 const EVENT_COLOR: RGBColor = RGBColor(150, 150, 150);
 
-fn find_font() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("ENGRAM_PLOT_FONT") {
-        return Some(PathBuf::from(p));
-    }
-    for p in [
+/// Font files to try, in order: `$ENGRAM_PLOT_FONT`, the usual DejaVu Sans paths, then every
+/// `.ttf` under `/usr/share/fonts` (sorted, so the choice is stable).
+fn font_candidates() -> impl Iterator<Item = PathBuf> {
+    let env = std::env::var_os("ENGRAM_PLOT_FONT").map(PathBuf::from);
+    let fixed = [
         "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
         "/usr/share/fonts/dejavu/DejaVuSans.ttf",
         "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    ] {
-        if Path::new(p).is_file() {
-            return Some(PathBuf::from(p));
-        }
-    }
-    // Any TrueType font, depth-first, in a stable (sorted) order.
-    let mut stack = vec![PathBuf::from("/usr/share/fonts")];
-    while let Some(dir) = stack.pop() {
-        let Ok(rd) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
-        entries.sort();
-        for p in entries.iter().rev() {
-            if p.is_dir() {
-                stack.push(p.clone());
-            } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ttf")) {
-                return Some(p.clone());
+    ]
+    .map(PathBuf::from);
+    let any = std::iter::once(()).flat_map(|()| {
+        let mut found = Vec::new();
+        let mut stack = vec![PathBuf::from("/usr/share/fonts")];
+        while let Some(dir) = stack.pop() {
+            let Ok(rd) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            entries.sort();
+            for p in entries {
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("ttf")) {
+                    found.push(p);
+                }
             }
         }
-    }
-    None
+        found
+    });
+    env.into_iter().chain(fixed).chain(any)
 }
 
 /// The font file registered for plot text, if one was found and parsed (looked up once).
 pub fn plot_font() -> Option<&'static Path> {
     static FONT: OnceLock<Option<PathBuf>> = OnceLock::new();
     FONT.get_or_init(|| {
-        let path = find_font()?;
-        let bytes = std::fs::read(&path).ok()?;
-        // plotters keeps a 'static reference; the font is loaded once per process.
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).ok()?;
-        Some(path)
+        font_candidates().find(|path| {
+            let Ok(bytes) = std::fs::read(path) else {
+                return false;
+            };
+            // plotters keeps a 'static reference, so the bytes are leaked (once per process; a
+            // candidate that fails to parse leaks too, but the first DejaVu path normally works).
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok()
+        })
     })
     .as_deref()
 }
