@@ -1,1 +1,30 @@
-//! placeholder
+//! engram-sim: the T-maze of the paper as a simulated world, and the source node that puts it
+//! on the bus.
+//!
+//! - [`World`] — a differential-drive robot in a T-maze: kinematics at the physics rate, wall
+//!   collisions, 4 side-looking noisy IR sensors and a light sensor at the frame rate, wheel
+//!   odometry, the lamp (on = goal right), goals, rewards and the timeout. Pure and seeded.
+//! - [`SimConfig`] — every dimension, rate and noise figure, with the defaults documented.
+//!
+//! ```
+//! use engram_sim::{SimConfig, World, SENSOR_LEN};
+//! let mut world = World::new(SimConfig::default(), 7);
+//! world.begin_episode(0);
+//! let mut frame = [0.0f32; SENSOR_LEN];
+//! world.sense(&mut frame);
+//! // In the stem both walls are near: IR proximities well above 0.
+//! assert!(frame[..4].iter().filter(|v| **v > 0.2).count() >= 3);
+//! let step = world.step(0.15, 0.15); // drive forward one frame
+//! assert!(step.end.is_none());
+//! ```
+#![deny(missing_docs)]
+
+mod config;
+#[cfg(feature = "node")]
+pub mod node;
+mod world;
+
+pub use config::{
+    EpisodeConfig, Invalid, LightSchedule, MazeConfig, RobotConfig, SensorConfig, SimConfig,
+};
+pub use world::{EpisodeEnd, OdometryEstimate, Pose, StepResult, World, SENSOR_LEN, SENSOR_NAMES};

@@ -1,0 +1,430 @@
+//! The three hand-coded behaviors, their feasibility, and the wheel commands they give.
+
+use serde::{Deserialize, Serialize};
+
+/// A behavior the policy can choose. The index is the action number on the bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Behavior {
+    /// Follow the corridor, centred on the IR readings; at a junction, advance to its middle.
+    Forward = 0,
+    /// Turn 90° to the left on the spot, then follow the new corridor.
+    TurnLeft = 1,
+    /// Turn 90° to the right on the spot, then follow the new corridor.
+    TurnRight = 2,
+}
+
+/// Number of behaviors (actions).
+pub const N_BEHAVIORS: usize = 3;
+
+impl Behavior {
+    /// All behaviors, by action index.
+    pub const ALL: [Behavior; N_BEHAVIORS] =
+        [Behavior::Forward, Behavior::TurnLeft, Behavior::TurnRight];
+
+    /// The behavior with action index `i`.
+    pub fn from_index(i: usize) -> Option<Self> {
+        Self::ALL.get(i).copied()
+    }
+
+    /// Its action index.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Its name, as printed and documented.
+    pub fn name(self) -> &'static str {
+        match self {
+            Behavior::Forward => "forward",
+            Behavior::TurnLeft => "turn-left",
+            Behavior::TurnRight => "turn-right",
+        }
+    }
+}
+
+/// Tuning of the behaviors. Defaults suit the default simulated T-maze and the Pele robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExecutorConfig {
+    /// Forward speed. Default 0.15 m/s.
+    pub forward_speed: f64,
+    /// Largest turn rate on the spot. Default 1.0 rad/s.
+    pub turn_rate: f64,
+    /// IR proximity below which a side counts as open (both sensors of the side). Default 0.12.
+    pub open_threshold: f32,
+    /// Steering per unit of left−right proximity imbalance. Default 1.0 rad/s.
+    pub centering_gain: f64,
+    /// Steering per radian of heading error. Default 1.5 /s.
+    pub heading_gain: f64,
+    /// How far `forward` goes on after both sides opened, to stop in the junction's middle:
+    /// corridor_width/2 − IR forward offset, less the median filter's delay. Default 0.15 m.
+    pub junction_advance: f64,
+    /// Distance between the wheels (must match the robot). Default 0.15 m.
+    pub wheel_base: f64,
+    /// Sensor frame period, for turning without overshoot. Default 0.2 s.
+    pub frame_period: f64,
+    /// Frames in the median filter that feasibility reads (spikes and dropouts). Default 3.
+    pub filter_frames: usize,
+}
+
+impl Default for ExecutorConfig {
+    fn default() -> Self {
+        Self {
+            forward_speed: 0.15,
+            turn_rate: 1.0,
+            open_threshold: 0.12,
+            centering_gain: 1.0,
+            heading_gain: 1.5,
+            junction_advance: 0.15,
+            wheel_base: 0.15,
+            frame_period: 0.2,
+            filter_frames: 3,
+        }
+    }
+}
+
+impl ExecutorConfig {
+    /// Checks ranges; returns the bad key (below `executor`) and why.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let pos = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((k.to_string(), format!("must be a positive number, got {v}")))
+            }
+        };
+        pos("forward_speed", self.forward_speed)?;
+        pos("turn_rate", self.turn_rate)?;
+        pos("wheel_base", self.wheel_base)?;
+        pos("frame_period", self.frame_period)?;
+        if !(0.0..1.0).contains(&self.open_threshold) {
+            return Err((
+                "open_threshold".into(),
+                format!("must be in [0, 1), got {}", self.open_threshold),
+            ));
+        }
+        if self.junction_advance < 0.0 || !self.junction_advance.is_finite() {
+            return Err((
+                "junction_advance".into(),
+                format!("must be ≥ 0, got {}", self.junction_advance),
+            ));
+        }
+        if self.filter_frames == 0 || self.filter_frames > 15 {
+            return Err((
+                "filter_frames".into(),
+                format!("must be 1..=15, got {}", self.filter_frames),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the executor does this frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Left wheel speed, m/s.
+    pub left: f64,
+    /// Right wheel speed, m/s.
+    pub right: f64,
+    /// The behavior running.
+    pub behavior: Behavior,
+    /// Bit k set when behavior k is feasible now.
+    pub feasible: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Rotating { target: f64 },
+    Driving { heading: f64 },
+}
+
+/// Runs the behaviors: feed it each frame's sensors and odometry, tell it the action values at
+/// each event, and it gives the wheel speeds. Pure: no bus, no clock.
+#[derive(Debug, Clone)]
+pub struct Executor {
+    config: ExecutorConfig,
+    history: Vec<[f32; 4]>,
+    filtered: [f32; 4],
+    theta: f64,
+    position: (f64, f64),
+    behavior: Behavior,
+    phase: Phase,
+    values: [f32; N_BEHAVIORS],
+    /// Odometry position where both sides first opened during this drive.
+    opened_at: Option<(f64, f64)>,
+}
+
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut a = a % t;
+    if a > std::f64::consts::PI {
+        a -= t;
+    } else if a < -std::f64::consts::PI {
+        a += t;
+    }
+    a
+}
+
+fn snap(theta: f64) -> f64 {
+    let q = std::f64::consts::FRAC_PI_2;
+    (theta / q).round() * q
+}
+
+impl Executor {
+    /// An executor with `config`; starts each episode driving forward.
+    pub fn new(config: ExecutorConfig) -> Self {
+        let mut e = Self {
+            config,
+            history: Vec::new(),
+            filtered: [0.0; 4],
+            theta: 0.0,
+            position: (0.0, 0.0),
+            behavior: Behavior::Forward,
+            phase: Phase::Driving { heading: 0.0 },
+            values: [1.0, 0.0, 0.0],
+            opened_at: None,
+        };
+        e.begin_episode();
+        e
+    }
+
+    /// Resets to the start of an episode: forward, heading 0 (odometry restarts at 0).
+    pub fn begin_episode(&mut self) {
+        self.history.clear();
+        self.filtered = [0.5; 4];
+        self.theta = 0.0;
+        self.position = (0.0, 0.0);
+        self.behavior = Behavior::Forward;
+        self.phase = Phase::Driving { heading: 0.0 };
+        self.values = [1.0, 0.0, 0.0];
+        self.opened_at = None;
+    }
+
+    /// Takes this frame's IR readings (the first 4 sensor values) and odometry pose.
+    pub fn observe(&mut self, ir: &[f32], x: f64, y: f64, theta: f64) {
+        let mut r = [0.0f32; 4];
+        for (i, v) in ir.iter().take(4).enumerate() {
+            r[i] = if v.is_finite() { *v } else { 0.0 };
+        }
+        self.history.push(r);
+        if self.history.len() > self.config.filter_frames {
+            self.history.remove(0);
+        }
+        for i in 0..4 {
+            let mut col: Vec<f32> = self.history.iter().map(|h| h[i]).collect();
+            col.sort_by(|a, b| a.total_cmp(b));
+            self.filtered[i] = col[col.len() / 2];
+        }
+        self.theta = theta;
+        self.position = (x, y);
+    }
+
+    fn left_open(&self) -> bool {
+        let t = self.config.open_threshold;
+        self.filtered[0] < t && self.filtered[1] < t
+    }
+
+    fn right_open(&self) -> bool {
+        let t = self.config.open_threshold;
+        self.filtered[2] < t && self.filtered[3] < t
+    }
+
+    fn junction_reached(&self) -> bool {
+        match self.opened_at {
+            Some((x, y)) => {
+                let (px, py) = self.position;
+                ((px - x).powi(2) + (py - y).powi(2)).sqrt() >= self.config.junction_advance
+            }
+            None => false,
+        }
+    }
+
+    /// The feasibility mask now: bit k set when behavior k can run.
+    pub fn feasible(&self) -> u32 {
+        let both_open = self.left_open() && self.right_open();
+        let mut mask = 0;
+        if !(both_open && self.junction_reached()) {
+            mask |= 1 << Behavior::Forward.index();
+        }
+        if self.left_open() {
+            mask |= 1 << Behavior::TurnLeft.index();
+        }
+        if self.right_open() {
+            mask |= 1 << Behavior::TurnRight.index();
+        }
+        mask
+    }
+
+    /// The behavior to run for action values `values` given feasibility `mask`: the feasible one
+    /// with the highest value (ties: lowest index); `None` when nothing is feasible.
+    pub fn best_feasible(values: &[f32], mask: u32) -> Option<Behavior> {
+        let mut best: Option<(usize, f32)> = None;
+        for (i, v) in values.iter().take(N_BEHAVIORS).enumerate() {
+            if mask & (1 << i) == 0 {
+                continue;
+            }
+            let v = if v.is_finite() { *v } else { f32::NEG_INFINITY };
+            if best.is_none_or(|(_, b)| v > b) {
+                best = Some((i, v));
+            }
+        }
+        best.and_then(|(i, _)| Behavior::from_index(i))
+    }
+
+    /// At an event: chooses the best feasible behavior by `values` and starts it (a running
+    /// behavior chosen again carries on). Returns the behavior now running.
+    pub fn decide(&mut self, values: &[f32]) -> Behavior {
+        for (i, v) in values.iter().take(N_BEHAVIORS).enumerate() {
+            self.values[i] = *v;
+        }
+        // A turn, once begun, completes its 90°: half a turn leaves the robot facing a wall.
+        if matches!(self.phase, Phase::Rotating { .. }) {
+            return self.behavior;
+        }
+        let mask = self.feasible();
+        let Some(chosen) = Self::best_feasible(values, mask) else {
+            return self.behavior;
+        };
+        self.start(chosen);
+        chosen
+    }
+
+    fn start(&mut self, b: Behavior) {
+        if b == self.behavior && b == Behavior::Forward {
+            return;
+        }
+        self.behavior = b;
+        let base = snap(self.theta);
+        self.phase = match b {
+            Behavior::Forward => Phase::Driving { heading: base },
+            Behavior::TurnLeft => Phase::Rotating {
+                target: base + std::f64::consts::FRAC_PI_2,
+            },
+            Behavior::TurnRight => Phase::Rotating {
+                target: base - std::f64::consts::FRAC_PI_2,
+            },
+        };
+        self.opened_at = None;
+    }
+
+    /// The wheel command for this frame.
+    pub fn command(&mut self) -> Command {
+        let c = self.config.clone();
+        let (v, w) = match self.phase {
+            Phase::Rotating { target } => {
+                let err = wrap(target - self.theta);
+                if err.abs() < 0.03 {
+                    self.phase = Phase::Driving { heading: target };
+                    self.opened_at = None;
+                    self.drive(target)
+                } else {
+                    // Never more than ~60% of the remaining angle in one frame: no overshoot.
+                    let w = (0.6 * err / c.frame_period).clamp(-c.turn_rate, c.turn_rate);
+                    (0.0, w)
+                }
+            }
+            Phase::Driving { heading } => self.drive(heading),
+        };
+        let half = w * c.wheel_base / 2.0;
+        Command {
+            left: v - half,
+            right: v + half,
+            behavior: self.behavior,
+            feasible: self.feasible(),
+        }
+    }
+
+    fn drive(&mut self, heading: f64) -> (f64, f64) {
+        let c = &self.config;
+        let (lo, ro) = (self.left_open(), self.right_open());
+        if lo && ro {
+            if self.opened_at.is_none() {
+                self.opened_at = Some(self.position);
+            }
+            if self.junction_reached() {
+                return (0.0, 0.0);
+            }
+        }
+        let mut w = c.heading_gain * wrap(heading - self.theta);
+        if !lo && !ro {
+            let left = (self.filtered[0] + self.filtered[1]) as f64 / 2.0;
+            let right = (self.filtered[2] + self.filtered[3]) as f64 / 2.0;
+            // Closer to the left wall (higher proximity) → steer right.
+            w -= c.centering_gain * (left - right);
+        }
+        (c.forward_speed, w.clamp(-c.turn_rate / 2.0, c.turn_rate / 2.0))
+    }
+
+    /// The behavior running.
+    pub fn behavior(&self) -> Behavior {
+        self.behavior
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn corridor() -> [f32; 4] {
+        [0.5, 0.5, 0.5, 0.5]
+    }
+
+    #[test]
+    fn in_a_corridor_only_forward_is_feasible() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        e.observe(&corridor(), 0.0, 0.0, 0.0);
+        assert_eq!(e.feasible(), 0b001);
+    }
+
+    #[test]
+    fn an_infeasible_choice_falls_back_to_the_next_best_value() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        e.observe(&corridor(), 0.0, 0.0, 0.0);
+        // The policy prefers turning left, but there is a wall: forward (next best) runs.
+        assert_eq!(e.decide(&[0.2, 0.9, 0.5]), Behavior::Forward);
+    }
+
+    #[test]
+    fn forward_advances_into_a_junction_then_stops_and_only_turns_remain() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        let open = [0.0f32; 4];
+        e.observe(&open, 1.0, 0.0, 0.0);
+        let c = e.command();
+        assert!(c.left > 0.0 && c.right > 0.0, "still advancing: {c:?}");
+        assert_eq!(c.feasible & 1, 1);
+        e.observe(&open, 1.16, 0.0, 0.0);
+        let c = e.command();
+        assert_eq!((c.left, c.right), (0.0, 0.0));
+        assert_eq!(c.feasible, 0b110);
+    }
+
+    #[test]
+    fn a_turn_rotates_on_the_spot_towards_ninety_degrees() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        let open = [0.0f32; 4];
+        e.observe(&open, 0.0, 0.0, 0.0);
+        assert_eq!(e.decide(&[0.0, 1.0, 0.5]), Behavior::TurnLeft);
+        let c = e.command();
+        assert!(c.right > 0.0 && c.left < 0.0, "left turn spins ccw: {c:?}");
+        assert!((c.left + c.right).abs() < 1e-9, "on the spot");
+    }
+
+    #[test]
+    fn a_single_spike_does_not_change_feasibility() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        for _ in 0..3 {
+            e.observe(&corridor(), 0.0, 0.0, 0.0);
+        }
+        e.observe(&[0.0, 0.0, 0.5, 0.5], 0.0, 0.0, 0.0);
+        assert_eq!(e.feasible(), 0b001);
+    }
+
+    #[test]
+    fn best_feasible_ignores_masked_and_nan_values() {
+        assert_eq!(
+            Executor::best_feasible(&[f32::NAN, 0.1, 0.3], 0b111),
+            Some(Behavior::TurnRight)
+        );
+        assert_eq!(Executor::best_feasible(&[1.0, 0.1, 0.3], 0b010), Some(Behavior::TurnLeft));
+        assert_eq!(Executor::best_feasible(&[1.0, 0.1, 0.3], 0), None);
+    }
+}

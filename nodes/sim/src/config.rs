@@ -1,0 +1,317 @@
+//! The simulator's configuration: every dimension, rate and noise figure of the T-maze world.
+
+use serde::{Deserialize, Serialize};
+
+/// Geometry of the T-maze, in metres. The stem runs along +y from the start wall at y = 0 to the
+/// junction at y = `stem_length`; the bar (the two arms) spans y ∈ [stem_length,
+/// stem_length + corridor_width] and x ∈ [−arm_length − w/2, arm_length + w/2].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MazeConfig {
+    /// Length of the stem corridor from the start wall to the junction. Default 2.5 m.
+    pub stem_length: f64,
+    /// Width of every corridor. Default 0.5 m (the robot is 0.2 m across).
+    pub corridor_width: f64,
+    /// Length of each arm beyond the stem's side wall. Default 1.0 m.
+    pub arm_length: f64,
+    /// Depth of the goal zone at each arm's end. Default 0.3 m.
+    pub goal_depth: f64,
+    /// Distance of the lamp from the start wall, along the stem. Default 1.0 m.
+    pub lamp_position: f64,
+}
+
+impl Default for MazeConfig {
+    fn default() -> Self {
+        Self {
+            stem_length: 2.5,
+            corridor_width: 0.5,
+            arm_length: 1.0,
+            goal_depth: 0.3,
+            lamp_position: 1.0,
+        }
+    }
+}
+
+/// The robot's body and drive, modelled on the CSEM Pele (differential drive, ~0.2 m across).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    /// Body radius. Default 0.1 m.
+    pub radius: f64,
+    /// Distance between the wheels. Default 0.15 m.
+    pub wheel_base: f64,
+    /// Largest wheel speed the motors reach; commands are clamped to it. Default 0.3 m/s.
+    pub max_wheel_speed: f64,
+    /// Relative wheel slip: each wheel runs at command × (1 + N(0, σ)) per frame. Default 0.03.
+    pub wheel_slip: f64,
+    /// Relative noise of the wheel encoders that odometry integrates. Default 0.01.
+    pub encoder_noise: f64,
+    /// Start position noise (uniform ±, each axis). Default 0.03 m.
+    pub start_offset: f64,
+    /// Start heading noise (uniform ±). Default 0.05 rad.
+    pub start_heading_offset: f64,
+    /// Distance of the start position from the start wall. Default 0.3 m.
+    pub start_position: f64,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            radius: 0.1,
+            wheel_base: 0.15,
+            max_wheel_speed: 0.3,
+            wheel_slip: 0.03,
+            encoder_noise: 0.01,
+            start_offset: 0.03,
+            start_heading_offset: 0.05,
+            start_position: 0.3,
+        }
+    }
+}
+
+/// The 4 side-looking IR distance sensors (Sharp GP2D02-like) and the light sensor.
+///
+/// IR readings are *proximity* in [0, 1]: `(1/d − 1/max) / (1/min − 1/max)`, so 1 at the minimum
+/// range, 0 at or beyond the maximum (nothing seen) — the sensor's response is roughly inverse to
+/// distance. The noise is larger and more irregular than Gaussian, as on the real robot: Gaussian
+/// jitter plus spikes (a random reading) and dropouts (reads 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Nearest distance the IR sensors resolve. Default 0.1 m.
+    pub ir_min_range: f64,
+    /// Farthest distance the IR sensors see. Default 0.8 m.
+    pub ir_max_range: f64,
+    /// Sensor positions: distance ahead of (front pair) / behind (rear pair) the centre. Default 0.06 m.
+    pub ir_forward_offset: f64,
+    /// Sensor positions: distance to the side of the centre. Default 0.08 m.
+    pub ir_side_offset: f64,
+    /// Gaussian noise σ on IR proximity. Default 0.03.
+    pub ir_noise: f64,
+    /// Probability per reading of a spike (uniform random proximity). Default 0.02.
+    pub ir_spike_probability: f64,
+    /// Probability per reading of a dropout (reads 0). Default 0.01.
+    pub ir_dropout_probability: f64,
+    /// Light reading with the lamp off (ambient). Default 0.05.
+    pub light_ambient: f64,
+    /// Distance at which the lamp's reading falls to half. Default 0.35 m.
+    pub light_falloff: f64,
+    /// Gaussian noise σ on the light reading. Default 0.03.
+    pub light_noise: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            ir_min_range: 0.1,
+            ir_max_range: 0.8,
+            ir_forward_offset: 0.06,
+            ir_side_offset: 0.08,
+            ir_noise: 0.03,
+            ir_spike_probability: 0.02,
+            ir_dropout_probability: 0.01,
+            light_ambient: 0.05,
+            light_falloff: 0.35,
+            light_noise: 0.03,
+        }
+    }
+}
+
+/// Which episodes have the lamp on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LightSchedule {
+    /// On in even episodes, off in odd ones.
+    Alternate,
+    /// On or off with probability ½, from the seed.
+    Random,
+    /// Always on.
+    On,
+    /// Always off.
+    Off,
+}
+
+/// Episodes: rewards, timeout, the lamp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    /// Reward at the goal the lamp pointed at (paper: 1). Default 1.0.
+    pub reward_correct: f32,
+    /// Reward at the other goal (paper: −0.5). Default −0.5.
+    pub reward_wrong: f32,
+    /// Frames after which a stuck episode ends with reward 0. Default 600 (2 min at 5 Hz).
+    pub timeout_frames: u32,
+    /// Lamp schedule. Default alternate.
+    pub light: LightSchedule,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            reward_correct: 1.0,
+            reward_wrong: -0.5,
+            timeout_frames: 600,
+            light: LightSchedule::Alternate,
+        }
+    }
+}
+
+/// Everything the simulated world needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Sensor frame rate (paper: ~5 Hz). Default 5.0 Hz.
+    pub rate_hz: f64,
+    /// Physics integration rate; a multiple of `rate_hz` is best. Default 50.0 Hz.
+    pub physics_hz: f64,
+    /// Maze geometry.
+    pub maze: MazeConfig,
+    /// Robot body and drive.
+    pub robot: RobotConfig,
+    /// Sensors and their noise.
+    pub sensors: SensorConfig,
+    /// Episodes and rewards.
+    pub episode: EpisodeConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 5.0,
+            physics_hz: 50.0,
+            maze: MazeConfig::default(),
+            robot: RobotConfig::default(),
+            sensors: SensorConfig::default(),
+            episode: EpisodeConfig::default(),
+        }
+    }
+}
+
+/// A value out of its range: the key (dotted, below `sim`) and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Invalid {
+    /// Dotted key, e.g. `maze.corridor_width`.
+    pub key: String,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+impl SimConfig {
+    /// Checks every range; the first bad value comes back with its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        fn positive(key: &str, v: f64) -> Result<(), Invalid> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Invalid {
+                    key: key.into(),
+                    reason: format!("must be a positive number, got {v}"),
+                })
+            }
+        }
+        fn probability(key: &str, v: f64) -> Result<(), Invalid> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(Invalid {
+                    key: key.into(),
+                    reason: format!("must be a probability in [0, 1], got {v}"),
+                })
+            }
+        }
+        fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(Invalid {
+                    key: key.into(),
+                    reason: format!("must be ≥ 0, got {v}"),
+                })
+            }
+        }
+        positive("rate_hz", self.rate_hz)?;
+        positive("physics_hz", self.physics_hz)?;
+        if self.physics_hz < self.rate_hz {
+            return Err(Invalid {
+                key: "physics_hz".into(),
+                reason: format!(
+                    "must be at least rate_hz ({}), got {}",
+                    self.rate_hz, self.physics_hz
+                ),
+            });
+        }
+        let m = &self.maze;
+        positive("maze.stem_length", m.stem_length)?;
+        positive("maze.corridor_width", m.corridor_width)?;
+        positive("maze.arm_length", m.arm_length)?;
+        positive("maze.goal_depth", m.goal_depth)?;
+        if m.goal_depth >= m.arm_length {
+            return Err(Invalid {
+                key: "maze.goal_depth".into(),
+                reason: format!(
+                    "must be shorter than maze.arm_length ({}), got {}",
+                    m.arm_length, m.goal_depth
+                ),
+            });
+        }
+        if !(0.0..=m.stem_length).contains(&m.lamp_position) {
+            return Err(Invalid {
+                key: "maze.lamp_position".into(),
+                reason: format!("must lie in the stem, 0..={}, got {}", m.stem_length, m.lamp_position),
+            });
+        }
+        let r = &self.robot;
+        positive("robot.radius", r.radius)?;
+        if 2.0 * r.radius >= m.corridor_width {
+            return Err(Invalid {
+                key: "robot.radius".into(),
+                reason: format!(
+                    "the robot ({} m across) does not fit the corridor ({} m)",
+                    2.0 * r.radius,
+                    m.corridor_width
+                ),
+            });
+        }
+        positive("robot.wheel_base", r.wheel_base)?;
+        positive("robot.max_wheel_speed", r.max_wheel_speed)?;
+        non_negative("robot.wheel_slip", r.wheel_slip)?;
+        non_negative("robot.encoder_noise", r.encoder_noise)?;
+        non_negative("robot.start_offset", r.start_offset)?;
+        non_negative("robot.start_heading_offset", r.start_heading_offset)?;
+        if r.start_position < r.radius || r.start_position >= m.stem_length {
+            return Err(Invalid {
+                key: "robot.start_position".into(),
+                reason: format!(
+                    "must leave the robot inside the stem ({}..{}), got {}",
+                    r.radius, m.stem_length, r.start_position
+                ),
+            });
+        }
+        let s = &self.sensors;
+        positive("sensors.ir_min_range", s.ir_min_range)?;
+        if s.ir_max_range <= s.ir_min_range {
+            return Err(Invalid {
+                key: "sensors.ir_max_range".into(),
+                reason: format!(
+                    "must exceed sensors.ir_min_range ({}), got {}",
+                    s.ir_min_range, s.ir_max_range
+                ),
+            });
+        }
+        non_negative("sensors.ir_forward_offset", s.ir_forward_offset)?;
+        non_negative("sensors.ir_side_offset", s.ir_side_offset)?;
+        non_negative("sensors.ir_noise", s.ir_noise)?;
+        probability("sensors.ir_spike_probability", s.ir_spike_probability)?;
+        probability("sensors.ir_dropout_probability", s.ir_dropout_probability)?;
+        non_negative("sensors.light_ambient", s.light_ambient)?;
+        positive("sensors.light_falloff", s.light_falloff)?;
+        non_negative("sensors.light_noise", s.light_noise)?;
+        if self.episode.timeout_frames == 0 {
+            return Err(Invalid {
+                key: "episode.timeout_frames".into(),
+                reason: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}

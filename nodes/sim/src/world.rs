@@ -1,0 +1,373 @@
+//! The T-maze world: geometry, differential-drive kinematics, collisions, sensors, episodes.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{LightSchedule, SimConfig};
+
+/// Number of sensor values per frame: 4 IR proximities and the light reading.
+pub const SENSOR_LEN: usize = 5;
+/// Names of the sensor values, in frame order.
+pub const SENSOR_NAMES: [&str; SENSOR_LEN] = [
+    "ir_left_front",
+    "ir_left_rear",
+    "ir_right_front",
+    "ir_right_rear",
+    "light",
+];
+
+/// The robot's true pose in the maze frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// x, m (0 = stem centre line).
+    pub x: f64,
+    /// y, m (0 = start wall).
+    pub y: f64,
+    /// Heading, rad (π/2 = up the stem).
+    pub theta: f64,
+}
+
+/// The odometry estimate, integrated from (noisy) wheel encoders since the episode start.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OdometryEstimate {
+    /// x in the start frame (forward at start = +x), m.
+    pub x: f64,
+    /// y in the start frame (left at start = +y), m.
+    pub y: f64,
+    /// Heading change since start, rad.
+    pub theta: f64,
+    /// Measured forward speed, m/s.
+    pub v: f64,
+    /// Measured turn rate, rad/s.
+    pub omega: f64,
+}
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EpisodeEnd {
+    /// The goal the lamp pointed at.
+    Correct,
+    /// The other goal.
+    Wrong,
+    /// No goal within the timeout.
+    Timeout,
+}
+
+/// What a frame step produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResult {
+    /// Set when the episode ended in this step, with its reward.
+    pub end: Option<(EpisodeEnd, f32)>,
+    /// The robot touched a wall during this step (it stays where the contact happened).
+    pub collided: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    a: (f64, f64),
+    b: (f64, f64),
+}
+
+/// The simulated T-maze with its robot. Pure: no bus, no clock; time advances by
+/// [`World::step`], randomness comes from the seed.
+#[derive(Debug, Clone)]
+pub struct World {
+    config: SimConfig,
+    walls: Vec<Segment>,
+    polygon: Vec<(f64, f64)>,
+    rng: ChaCha8Rng,
+    pose: Pose,
+    odometry: OdometryEstimate,
+    episode: u32,
+    frame_in_episode: u32,
+    light_on: bool,
+    collisions: u64,
+}
+
+impl World {
+    /// A world from a validated config and a seed; call [`World::begin_episode`] first.
+    pub fn new(config: SimConfig, seed: u64) -> Self {
+        let m = &config.maze;
+        let (w, l, a) = (m.corridor_width, m.stem_length, m.arm_length);
+        let h = w / 2.0;
+        let polygon = vec![
+            (-h, 0.0),
+            (h, 0.0),
+            (h, l),
+            (a + h, l),
+            (a + h, l + w),
+            (-a - h, l + w),
+            (-a - h, l),
+            (-h, l),
+        ];
+        let walls = (0..polygon.len())
+            .map(|i| Segment {
+                a: polygon[i],
+                b: polygon[(i + 1) % polygon.len()],
+            })
+            .collect();
+        let start = Pose {
+            x: 0.0,
+            y: config.robot.start_position,
+            theta: std::f64::consts::FRAC_PI_2,
+        };
+        Self {
+            config,
+            walls,
+            polygon,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            pose: start,
+            odometry: OdometryEstimate::default(),
+            episode: 0,
+            frame_in_episode: 0,
+            light_on: true,
+            collisions: 0,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Puts the robot at the start (with its random offset), resets odometry, sets the lamp.
+    pub fn begin_episode(&mut self, episode: u32) {
+        let r = &self.config.robot;
+        let (o, ho) = (r.start_offset, r.start_heading_offset);
+        let dx = if o > 0.0 { self.rng.random_range(-o..=o) } else { 0.0 };
+        let dy = if o > 0.0 { self.rng.random_range(-o..=o) } else { 0.0 };
+        let dt = if ho > 0.0 { self.rng.random_range(-ho..=ho) } else { 0.0 };
+        self.pose = Pose {
+            x: dx,
+            y: r.start_position + dy,
+            theta: std::f64::consts::FRAC_PI_2 + dt,
+        };
+        self.odometry = OdometryEstimate::default();
+        self.episode = episode;
+        self.frame_in_episode = 0;
+        self.light_on = match self.config.episode.light {
+            LightSchedule::Alternate => episode % 2 == 0,
+            LightSchedule::Random => self.rng.random_bool(0.5),
+            LightSchedule::On => true,
+            LightSchedule::Off => false,
+        };
+    }
+
+    /// The current episode number.
+    pub fn episode(&self) -> u32 {
+        self.episode
+    }
+
+    /// Frames sensed so far in this episode.
+    pub fn frames_in_episode(&self) -> u32 {
+        self.frame_in_episode
+    }
+
+    /// Whether the lamp is on (goal right) in this episode.
+    pub fn light_on(&self) -> bool {
+        self.light_on
+    }
+
+    /// The true pose.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// Places the robot (tests, tools).
+    pub fn set_pose(&mut self, pose: Pose) {
+        self.pose = pose;
+    }
+
+    /// The odometry estimate.
+    pub fn odometry(&self) -> OdometryEstimate {
+        self.odometry
+    }
+
+    /// Wall contacts since creation.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Reads the sensors at the current pose into `out` (`SENSOR_LEN` values) and counts the frame.
+    pub fn sense(&mut self, out: &mut [f32; SENSOR_LEN]) {
+        let s = self.config.sensors.clone();
+        let p = self.pose;
+        let (c, si) = (p.theta.cos(), p.theta.sin());
+        // Sensor mounts: (forward, left) offsets and the side they look to (+1 left, −1 right).
+        let mounts = [
+            (s.ir_forward_offset, s.ir_side_offset, 1.0),
+            (-s.ir_forward_offset, s.ir_side_offset, 1.0),
+            (s.ir_forward_offset, -s.ir_side_offset, -1.0),
+            (-s.ir_forward_offset, -s.ir_side_offset, -1.0),
+        ];
+        for (i, (f, l, side)) in mounts.into_iter().enumerate() {
+            let origin = (p.x + f * c - l * si, p.y + f * si + l * c);
+            let dir = (-si * side, c * side);
+            let d = self.ray_distance(origin, dir);
+            out[i] = self.ir_reading(d) as f32;
+        }
+        out[4] = self.light_reading() as f32;
+        self.frame_in_episode += 1;
+    }
+
+    fn ir_reading(&mut self, distance: f64) -> f64 {
+        let s = &self.config.sensors;
+        let (lo, hi) = (s.ir_min_range, s.ir_max_range);
+        let d = distance.clamp(lo, hi);
+        let clean = (1.0 / d - 1.0 / hi) / (1.0 / lo - 1.0 / hi);
+        let (spike, dropout, sigma) = (s.ir_spike_probability, s.ir_dropout_probability, s.ir_noise);
+        let u: f64 = self.rng.random();
+        if u < spike {
+            return self.rng.random();
+        }
+        if u < spike + dropout {
+            return 0.0;
+        }
+        (clean + sigma * self.gaussian()).clamp(0.0, 1.0)
+    }
+
+    fn light_reading(&mut self) -> f64 {
+        let s = &self.config.sensors;
+        let m = &self.config.maze;
+        let mut v = s.light_ambient;
+        // The lamp hangs on the stem's wall; it is out of sight from the bar.
+        if self.light_on && self.pose.y < m.stem_length {
+            let d = ((self.pose.y - m.lamp_position).powi(2) + (m.corridor_width / 2.0).powi(2))
+                .sqrt();
+            let k = d / s.light_falloff;
+            v += (1.0 - s.light_ambient) / (1.0 + k * k);
+        }
+        let sigma = s.light_noise;
+        (v + sigma * self.gaussian()).clamp(0.0, 1.0)
+    }
+
+    fn gaussian(&mut self) -> f64 {
+        // Box-Muller; one value per call keeps the draw sequence simple to reason about.
+        let u1: f64 = self.rng.random::<f64>().max(1e-12);
+        let u2: f64 = self.rng.random();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// Distance along the ray from `o` in unit direction `d` to the nearest wall.
+    pub fn ray_distance_from(&self, o: (f64, f64), d: (f64, f64)) -> f64 {
+        self.ray_distance(o, d)
+    }
+
+    fn ray_distance(&self, o: (f64, f64), d: (f64, f64)) -> f64 {
+        let mut best = f64::INFINITY;
+        for w in &self.walls {
+            let e = (w.b.0 - w.a.0, w.b.1 - w.a.1);
+            let denom = d.0 * e.1 - d.1 * e.0;
+            if denom.abs() < 1e-12 {
+                continue;
+            }
+            let q = (w.a.0 - o.0, w.a.1 - o.1);
+            let t = (q.0 * e.1 - q.1 * e.0) / denom;
+            let u = (q.0 * d.1 - q.1 * d.0) / denom;
+            if t >= 0.0 && (0.0..=1.0).contains(&u) && t < best {
+                best = t;
+            }
+        }
+        best
+    }
+
+    fn inside(&self, x: f64, y: f64) -> bool {
+        // Even-odd rule over the maze polygon.
+        let mut inside = false;
+        let n = self.polygon.len();
+        for i in 0..n {
+            let (xi, yi) = self.polygon[i];
+            let (xj, yj) = self.polygon[(i + n - 1) % n];
+            if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
+                inside = !inside;
+            }
+        }
+        inside
+    }
+
+    /// True when the robot's body at (x, y) is inside the maze and touches no wall.
+    pub fn fits(&self, x: f64, y: f64) -> bool {
+        if !self.inside(x, y) {
+            return false;
+        }
+        let r = self.config.robot.radius;
+        self.walls.iter().all(|w| point_segment_distance((x, y), w) >= r)
+    }
+
+    /// Advances one sensor frame with wheel speeds `left`, `right` (m/s), then checks goals and
+    /// the timeout.
+    pub fn step(&mut self, left: f64, right: f64) -> StepResult {
+        let r = self.config.robot.clone();
+        let clamp = |v: f64| {
+            if v.is_finite() {
+                v.clamp(-r.max_wheel_speed, r.max_wheel_speed)
+            } else {
+                0.0
+            }
+        };
+        let (mut l, mut rr) = (clamp(left), clamp(right));
+        l *= 1.0 + r.wheel_slip * self.gaussian();
+        rr *= 1.0 + r.wheel_slip * self.gaussian();
+        let el = l * (1.0 + r.encoder_noise * self.gaussian());
+        let er = rr * (1.0 + r.encoder_noise * self.gaussian());
+        let substeps = (self.config.physics_hz / self.config.rate_hz).round().max(1.0) as usize;
+        let dt = 1.0 / self.config.rate_hz / substeps as f64;
+        let (v, w) = ((l + rr) / 2.0, (rr - l) / r.wheel_base);
+        let (ev, ew) = ((el + er) / 2.0, (er - el) / r.wheel_base);
+        let mut collided = false;
+        for _ in 0..substeps {
+            let p = self.pose;
+            let theta = p.theta + w * dt;
+            let mid = p.theta + w * dt / 2.0;
+            let (nx, ny) = (p.x + v * dt * mid.cos(), p.y + v * dt * mid.sin());
+            if self.fits(nx, ny) {
+                self.pose = Pose { x: nx, y: ny, theta };
+            } else {
+                // Contact: the wheels spin, the body only turns (if it can).
+                collided = true;
+                self.pose.theta = theta;
+            }
+            let o = &mut self.odometry;
+            let omid = o.theta + ew * dt / 2.0;
+            o.x += ev * dt * omid.cos();
+            o.y += ev * dt * omid.sin();
+            o.theta += ew * dt;
+        }
+        self.odometry.v = ev;
+        self.odometry.omega = ew;
+        if collided {
+            self.collisions += 1;
+        }
+        StepResult {
+            end: self.check_end(),
+            collided,
+        }
+    }
+
+    fn check_end(&self) -> Option<(EpisodeEnd, f32)> {
+        let m = &self.config.maze;
+        let e = &self.config.episode;
+        let edge = m.arm_length + m.corridor_width / 2.0 - m.goal_depth;
+        let p = self.pose;
+        if p.y > m.stem_length && p.x.abs() > edge {
+            let right = p.x > 0.0;
+            return Some(if right == self.light_on {
+                (EpisodeEnd::Correct, e.reward_correct)
+            } else {
+                (EpisodeEnd::Wrong, e.reward_wrong)
+            });
+        }
+        if self.frame_in_episode >= e.timeout_frames {
+            return Some((EpisodeEnd::Timeout, 0.0));
+        }
+        None
+    }
+}
+
+fn point_segment_distance(p: (f64, f64), s: &Segment) -> f64 {
+    let e = (s.b.0 - s.a.0, s.b.1 - s.a.1);
+    let len2 = e.0 * e.0 + e.1 * e.1;
+    let t = (((p.0 - s.a.0) * e.0 + (p.1 - s.a.1) * e.1) / len2).clamp(0.0, 1.0);
+    let c = (s.a.0 + t * e.0, s.a.1 + t * e.1);
+    ((p.0 - c.0).powi(2) + (p.1 - c.1).powi(2)).sqrt()
+}
