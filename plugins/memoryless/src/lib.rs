@@ -1,1 +1,524 @@
-//! placeholder
+//! engram's memoryless baseline learner: tabular Advantage(λ) learning on the current event
+//! only — one advantage value per (event category, action), no recurrent state. It is the
+//! control for RL-LSTM: on a task that needs memory (the T-maze's cue) it stays at chance.
+//!
+//! - [`Memoryless`] implements [`engram_plugin::Learner`] with the same step semantics as
+//!   `engram-rl-lstm` (eq. 9–11 of the paper with a table as the function approximator:
+//!   ∂A(s,a)/∂w is 1 for the visited entry, 0 elsewhere).
+//! - [`MemorylessConfig`] its TOML configuration (presets `"default"` and `"paper"`).
+//!
+//! # Example
+//!
+//! ```
+//! use engram_memoryless::Memoryless;
+//! use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+//!
+//! let spec = LearnerSpec { n_actions: 2, n_categories: 3, vector_len: 0, seed: 1 };
+//! let mut learner = Memoryless::new(&spec, "alpha = 0.5").unwrap();
+//! let mut values = [0.0; 2];
+//! learner.begin_episode();
+//! let td = learner
+//!     .learn(
+//!         &Transition {
+//!             observation: Observation { category: 2, vector: &[] },
+//!             feasible: 0b11,
+//!             action: 1,
+//!             reward: 1.0,
+//!             terminal: true,
+//!         },
+//!         &mut values,
+//!     )
+//!     .unwrap();
+//! // Terminal step from zero values: E = 0 + (1 - 0) / κ - 0 = 1 / 0.2.
+//! assert!((td - 5.0).abs() < 1e-6);
+//! let bytes = learner.save().unwrap();
+//! let mut copy = Memoryless::new(&spec, "").unwrap();
+//! copy.load(&bytes).unwrap();
+//! assert_eq!(copy.table(), learner.table());
+//! ```
+#![deny(missing_docs)]
+
+use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use serde::{Deserialize, Serialize};
+
+/// First bytes of every memoryless checkpoint.
+pub const MAGIC: [u8; 8] = *b"ENGRMEML";
+/// Checkpoint format version this build writes and reads.
+pub const VERSION: u32 = 1;
+const HEADER: usize = MAGIC.len() + 4;
+
+/// Everything that can go wrong creating, driving, saving or loading a [`Memoryless`].
+#[derive(Debug, thiserror::Error)]
+pub enum MemorylessError {
+    /// The configuration text is not valid TOML or has an unknown key / wrong type.
+    #[error("memoryless config: {0}")]
+    ConfigSyntax(String),
+    /// A configuration value is outside its allowed range.
+    #[error("memoryless config: `{key}` must be {expected}, got {got}")]
+    ConfigValue {
+        /// The TOML key.
+        key: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: String,
+    },
+    /// The spec cannot be served.
+    #[error("memoryless spec: `{field}` must be {expected}, got {got}")]
+    Spec {
+        /// The spec field.
+        field: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: usize,
+    },
+    /// An observation's category is not below `n_categories`.
+    #[error("observation category {got} out of range: n_categories is {n_categories}")]
+    Category {
+        /// The category given.
+        got: u32,
+        /// The spec's number of categories.
+        n_categories: usize,
+    },
+    /// The values slice has the wrong length.
+    #[error("values slice has {got} entries, expected n_actions {expected}")]
+    ValuesLen {
+        /// The spec's number of actions.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// The executed action is not below `n_actions`.
+    #[error("action {got} out of range: n_actions is {n_actions}")]
+    Action {
+        /// The action given.
+        got: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// The feasibility mask has no bit set below `n_actions`.
+    #[error("feasible mask {mask:#b} has no feasible action among n_actions {n_actions}")]
+    NoFeasibleAction {
+        /// The mask given.
+        mask: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// A step came after a terminal step without `begin_episode` in between.
+    #[error("step after a terminal step: call begin_episode first")]
+    AfterTerminal,
+    /// The checkpoint does not start with this learner's magic.
+    #[error("checkpoint: bad magic {got:?}, expected {expected:?} (not a memoryless checkpoint)")]
+    BadMagic {
+        /// The magic this crate writes.
+        expected: [u8; 8],
+        /// The first bytes found.
+        got: Vec<u8>,
+    },
+    /// The checkpoint was written by an incompatible format version.
+    #[error("checkpoint: format version {got}, this build reads version {expected}")]
+    Version {
+        /// The version this build reads.
+        expected: u32,
+        /// The version found.
+        got: u32,
+    },
+    /// The checkpoint body does not decode.
+    #[error("checkpoint: {0}")]
+    Decode(String),
+    /// The checkpoint is for a different problem shape.
+    #[error("checkpoint: `{field}` is {got}, expected {expected}")]
+    Mismatch {
+        /// What differs.
+        field: &'static str,
+        /// What this learner needs.
+        expected: usize,
+        /// What the checkpoint holds.
+        got: usize,
+    },
+}
+
+/// Configuration of a [`Memoryless`] learner. In TOML every key is optional on top of the
+/// preset (`preset = "default"` or `"paper"`); unknown keys are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MemorylessConfig {
+    /// Learning rate α. Default 0.05 (a table tolerates far larger steps than a network);
+    /// paper preset 1e-4.
+    pub alpha: f32,
+    /// Discount factor γ in `[0, 1]`. Default and paper 0.95.
+    pub gamma: f32,
+    /// Trace decay λ in `[0, 1]`. Default and paper 0.8.
+    pub lambda: f32,
+    /// Advantage scaling κ in `(0, 1]`; 1 is Q-learning. Default and paper 0.2.
+    pub kappa: f32,
+    /// Every table entry starts at this value. Default 0.
+    pub initial_value: f32,
+}
+
+impl Default for MemorylessConfig {
+    fn default() -> Self {
+        Self {
+            alpha: 0.05,
+            gamma: 0.95,
+            lambda: 0.8,
+            kappa: 0.2,
+            initial_value: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    preset: Option<String>,
+    alpha: Option<f32>,
+    gamma: Option<f32>,
+    lambda: Option<f32>,
+    kappa: Option<f32>,
+    initial_value: Option<f32>,
+}
+
+impl MemorylessConfig {
+    /// The paper's parameters: α = 1e-4, γ = 0.95, λ = 0.8, κ = 0.2.
+    pub fn paper() -> Self {
+        Self {
+            alpha: 1e-4,
+            ..Self::default()
+        }
+    }
+
+    /// Parses TOML text (empty text gives the defaults) and validates it.
+    pub fn from_toml(text: &str) -> Result<Self, MemorylessError> {
+        let raw: RawConfig =
+            toml::from_str(text).map_err(|e| MemorylessError::ConfigSyntax(e.to_string()))?;
+        let mut c = match raw.preset.as_deref() {
+            None | Some("default") => Self::default(),
+            Some("paper") => Self::paper(),
+            Some(other) => {
+                return Err(MemorylessError::ConfigValue {
+                    key: "preset",
+                    expected: "\"default\" or \"paper\"",
+                    got: format!("{other:?}"),
+                })
+            }
+        };
+        if let Some(v) = raw.alpha {
+            c.alpha = v;
+        }
+        if let Some(v) = raw.gamma {
+            c.gamma = v;
+        }
+        if let Some(v) = raw.lambda {
+            c.lambda = v;
+        }
+        if let Some(v) = raw.kappa {
+            c.kappa = v;
+        }
+        if let Some(v) = raw.initial_value {
+            c.initial_value = v;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), MemorylessError> {
+        let bad = |key, expected, got: f32| {
+            Err(MemorylessError::ConfigValue {
+                key,
+                expected,
+                got: got.to_string(),
+            })
+        };
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return bad("alpha", "a finite number >= 0", self.alpha);
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", "in [0, 1]", self.gamma);
+        }
+        if !(0.0..=1.0).contains(&self.lambda) {
+            return bad("lambda", "in [0, 1]", self.lambda);
+        }
+        if !(self.kappa > 0.0 && self.kappa <= 1.0) {
+            return bad("kappa", "in (0, 1]", self.kappa);
+        }
+        if !self.initial_value.is_finite() {
+            return bad("initial_value", "finite", self.initial_value);
+        }
+        Ok(())
+    }
+}
+
+/// The Advantage-learning TD error of eq. 9 (see `engram_rl_lstm::td_error`).
+fn td_error(v: f32, a: f32, reward: f32, gamma: f32, v_next: f32, kappa: f32) -> f32 {
+    v + (reward + gamma * v_next - v) / kappa - a
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    v: f32,
+    a: f32,
+    reward: f32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Record {
+    config: MemorylessConfig,
+    n_actions: u64,
+    n_categories: u64,
+    table: Vec<f32>,
+}
+
+/// Tabular Advantage(λ) on the current event: A(s, a) = table[category][a].
+#[derive(Debug, Clone)]
+pub struct Memoryless {
+    config: MemorylessConfig,
+    spec: LearnerSpec,
+    /// `n_categories × n_actions`, row-major.
+    table: Vec<f32>,
+    /// Eligibility traces, same layout.
+    traces: Vec<f32>,
+    pending: Option<Pending>,
+    terminated: bool,
+}
+
+impl Memoryless {
+    /// A learner for `spec` with `config`.
+    pub fn with_config(
+        spec: &LearnerSpec,
+        config: MemorylessConfig,
+    ) -> Result<Self, MemorylessError> {
+        config.validate()?;
+        if spec.n_actions == 0 || spec.n_actions > 32 {
+            return Err(MemorylessError::Spec {
+                field: "n_actions",
+                expected: "in 1..=32",
+                got: spec.n_actions,
+            });
+        }
+        if spec.n_categories == 0 {
+            return Err(MemorylessError::Spec {
+                field: "n_categories",
+                expected: "at least 1",
+                got: 0,
+            });
+        }
+        let n = spec.n_actions * spec.n_categories;
+        Ok(Self {
+            table: vec![config.initial_value; n],
+            traces: vec![0.0; n],
+            config,
+            spec: spec.clone(),
+            pending: None,
+            terminated: false,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MemorylessConfig {
+        &self.config
+    }
+
+    /// The advantage table, `n_categories × n_actions` row-major.
+    pub fn table(&self) -> &[f32] {
+        &self.table
+    }
+
+    fn row(&self, obs: &Observation<'_>) -> Result<usize, MemorylessError> {
+        if self.terminated {
+            return Err(MemorylessError::AfterTerminal);
+        }
+        if obs.category as usize >= self.spec.n_categories {
+            return Err(MemorylessError::Category {
+                got: obs.category,
+                n_categories: self.spec.n_categories,
+            });
+        }
+        Ok(obs.category as usize * self.spec.n_actions)
+    }
+
+    fn check_values(&self, values: &[f32]) -> Result<(), MemorylessError> {
+        if values.len() != self.spec.n_actions {
+            return Err(MemorylessError::ValuesLen {
+                expected: self.spec.n_actions,
+                got: values.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// [`Learner::learn`] with the crate's error type.
+    pub fn step(
+        &mut self,
+        tr: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, MemorylessError> {
+        self.check_values(values)?;
+        let n = self.spec.n_actions;
+        if tr.action as usize >= n {
+            return Err(MemorylessError::Action {
+                got: tr.action,
+                n_actions: n,
+            });
+        }
+        let row = self.row(&tr.observation)?;
+        let v_t = (0..n)
+            .filter(|&k| tr.feasible & (1 << k) != 0)
+            .map(|k| self.table[row + k])
+            .reduce(f32::max)
+            .ok_or(MemorylessError::NoFeasibleAction {
+                mask: tr.feasible,
+                n_actions: n,
+            })?;
+        values.copy_from_slice(&self.table[row..row + n]);
+        let a_t = self.table[row + tr.action as usize];
+        let c = &self.config;
+        let mut completed = 0.0;
+        if let Some(p) = self.pending.take() {
+            completed = td_error(p.v, p.a, p.reward, c.gamma, v_t, c.kappa);
+            let step = c.alpha * completed;
+            self.table
+                .iter_mut()
+                .zip(&self.traces)
+                .for_each(|(w, e)| *w += step * e);
+        }
+        let decay = c.gamma * c.lambda;
+        self.traces.iter_mut().for_each(|e| *e *= decay);
+        self.traces[row + tr.action as usize] += 1.0;
+        if tr.terminal {
+            completed = td_error(v_t, a_t, tr.reward, c.gamma, 0.0, c.kappa);
+            let step = c.alpha * completed;
+            self.table
+                .iter_mut()
+                .zip(&self.traces)
+                .for_each(|(w, e)| *w += step * e);
+            self.terminated = true;
+        } else {
+            self.pending = Some(Pending {
+                v: v_t,
+                a: a_t,
+                reward: tr.reward,
+            });
+        }
+        Ok(completed)
+    }
+
+    /// Checkpoint bytes: magic, version, then config, shape and table (bincode 2).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, MemorylessError> {
+        let record = Record {
+            config: self.config.clone(),
+            n_actions: self.spec.n_actions as u64,
+            n_categories: self.spec.n_categories as u64,
+            table: self.table.clone(),
+        };
+        let body = bincode::serde::encode_to_vec(&record, bincode::config::standard())
+            .map_err(|e| MemorylessError::Decode(format!("encoding failed: {e}")))?;
+        let mut bytes = Vec::with_capacity(HEADER + body.len());
+        bytes.extend_from_slice(&MAGIC);
+        bytes.extend_from_slice(&VERSION.to_le_bytes());
+        bytes.extend_from_slice(&body);
+        Ok(bytes)
+    }
+
+    /// Replaces configuration and table with a checkpoint's (same n_actions and
+    /// n_categories); resets the episode state.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), MemorylessError> {
+        if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
+            return Err(MemorylessError::BadMagic {
+                expected: MAGIC,
+                got: bytes[..bytes.len().min(MAGIC.len())].to_vec(),
+            });
+        }
+        if bytes.len() < HEADER {
+            return Err(MemorylessError::Decode(format!(
+                "truncated header: {} bytes, expected at least {HEADER}",
+                bytes.len()
+            )));
+        }
+        let version = u32::from_le_bytes(bytes[MAGIC.len()..HEADER].try_into().expect("4"));
+        if version != VERSION {
+            return Err(MemorylessError::Version {
+                expected: VERSION,
+                got: version,
+            });
+        }
+        let (rec, used): (Record, usize) =
+            bincode::serde::decode_from_slice(&bytes[HEADER..], bincode::config::standard())
+                .map_err(|e| MemorylessError::Decode(format!("body does not decode: {e}")))?;
+        if used != bytes.len() - HEADER {
+            return Err(MemorylessError::Decode(format!(
+                "{} trailing bytes after the body",
+                bytes.len() - HEADER - used
+            )));
+        }
+        rec.config.validate()?;
+        for (field, expected, got) in [
+            ("n_actions", self.spec.n_actions, rec.n_actions),
+            ("n_categories", self.spec.n_categories, rec.n_categories),
+            (
+                "table length",
+                self.spec.n_actions * self.spec.n_categories,
+                rec.table.len() as u64,
+            ),
+        ] {
+            if expected as u64 != got {
+                return Err(MemorylessError::Mismatch {
+                    field,
+                    expected,
+                    got: got as usize,
+                });
+            }
+        }
+        self.config = rec.config;
+        self.table = rec.table;
+        self.begin_episode();
+        Ok(())
+    }
+}
+
+impl Learner for Memoryless {
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+        MemorylessConfig::from_toml(config)
+            .and_then(|c| Self::with_config(spec, c))
+            .map_err(|e| e.to_string())
+    }
+
+    fn begin_episode(&mut self) {
+        self.traces.fill(0.0);
+        self.pending = None;
+        self.terminated = false;
+    }
+
+    fn action_values(
+        &mut self,
+        observation: &Observation<'_>,
+        _feasible: u32,
+        values: &mut [f32],
+    ) -> Result<(), String> {
+        let mut run = || -> Result<(), MemorylessError> {
+            self.check_values(values)?;
+            let row = self.row(observation)?;
+            values.copy_from_slice(&self.table[row..row + self.spec.n_actions]);
+            Ok(())
+        };
+        run().map_err(|e| e.to_string())?;
+        self.pending = None;
+        Ok(())
+    }
+
+    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+        self.step(transition, values).map_err(|e| e.to_string())
+    }
+
+    fn save(&self) -> Result<Vec<u8>, String> {
+        self.to_bytes().map_err(|e| e.to_string())
+    }
+
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String> {
+        self.restore(checkpoint).map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,1 +1,54 @@
-//! placeholder
+//! engram's RL-LSTM learner (paper §III): an LSTM with forget gates whose linear outputs are
+//! the advantage values A(s, a_k) of the actions, trained by Advantage learning with
+//! eligibility traces over LSTM's truncated-RTRL gradients — the paper's eq. 4–11, seeded and
+//! reproducible.
+//!
+//! - [`RlLstm`] implements [`engram_plugin::Learner`]: the learner a host drives.
+//! - [`RlLstmConfig`] its configuration (TOML, presets `"default"` and `"paper"`).
+//! - [`Lstm`] the network itself, public so each phase of an iteration can be measured.
+//! - [`tmaze`] the discrete T-maze of Bakker 2002, a benchmark for any learner.
+//!
+//! # Example
+//!
+//! ```
+//! use engram_plugin::{Learner, Observation, Transition};
+//! use engram_rl_lstm::{tmaze::TMaze, RlLstm};
+//!
+//! let spec = TMaze::spec(7);
+//! let mut learner = RlLstm::new(&spec, "preset = \"paper\"\ncells = 3").unwrap();
+//! learner.begin_episode();
+//! let mut values = [0.0; 3];
+//! for (t, category) in [0u32, 2, 3].into_iter().enumerate() {
+//!     let td = learner
+//!         .learn(
+//!             &Transition {
+//!                 observation: Observation { category, vector: &[] },
+//!                 feasible: if t < 2 { 0b001 } else { 0b110 },
+//!                 action: if t < 2 { 0 } else { 1 },
+//!                 reward: if t < 2 { 0.0 } else { 4.0 },
+//!                 terminal: t == 2,
+//!             },
+//!             &mut values,
+//!         )
+//!         .unwrap();
+//!     assert!(td.is_finite());
+//! }
+//! let bytes = learner.save().unwrap();
+//! let mut copy = RlLstm::new(&spec, "").unwrap();
+//! copy.load(&bytes).unwrap();
+//! assert_eq!(copy.network().weights(), learner.network().weights());
+//! ```
+#![deny(missing_docs)]
+
+mod checkpoint;
+mod config;
+mod error;
+mod learner;
+mod network;
+pub mod tmaze;
+
+pub use checkpoint::{MAGIC, VERSION};
+pub use config::{Encoding, RlLstmConfig};
+pub use error::RlLstmError;
+pub use learner::{max_feasible, td_error, RlLstm};
+pub use network::Lstm;

@@ -1,0 +1,101 @@
+//! The crate's one error type.
+
+/// Everything that can go wrong creating, driving, saving or loading an [`crate::RlLstm`].
+#[derive(Debug, thiserror::Error)]
+pub enum RlLstmError {
+    /// The configuration text is not valid TOML or has an unknown key / wrong type.
+    #[error("rl-lstm config: {0}")]
+    ConfigSyntax(String),
+    /// A configuration value is outside its allowed range.
+    #[error("rl-lstm config: `{key}` must be {expected}, got {got}")]
+    ConfigValue {
+        /// The TOML key.
+        key: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: String,
+    },
+    /// The learner spec cannot be served (for example too many actions).
+    #[error("rl-lstm spec: `{field}` must be {expected}, got {got}")]
+    Spec {
+        /// The [`engram_plugin::LearnerSpec`] field.
+        field: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// What was given.
+        got: usize,
+    },
+    /// An observation's category is not below `n_categories`.
+    #[error("observation category {got} out of range: n_categories is {n_categories}")]
+    Category {
+        /// The category given.
+        got: u32,
+        /// The spec's number of categories.
+        n_categories: usize,
+    },
+    /// An observation's vector has the wrong length for the vector encoding.
+    #[error("observation vector has {got} values, expected vector_len {expected}")]
+    VectorLen {
+        /// The spec's vector length.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// The output slice for action values has the wrong length.
+    #[error("values slice has {got} entries, expected n_actions {expected}")]
+    ValuesLen {
+        /// The spec's number of actions.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// The executed action is not below `n_actions`.
+    #[error("action {got} out of range: n_actions is {n_actions}")]
+    Action {
+        /// The action given.
+        got: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// The feasibility mask has no bit set below `n_actions`.
+    #[error("feasible mask {mask:#b} has no feasible action among n_actions {n_actions}")]
+    NoFeasibleAction {
+        /// The mask given.
+        mask: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// A step came after a terminal step without `begin_episode` in between.
+    #[error("step after a terminal step: call begin_episode first")]
+    AfterTerminal,
+    /// The checkpoint bytes do not start with this learner's magic.
+    #[error("checkpoint: bad magic {got:?}, expected {expected:?} (not an rl-lstm checkpoint)")]
+    BadMagic {
+        /// The magic this crate writes.
+        expected: [u8; 8],
+        /// The first bytes found (fewer when the input is shorter).
+        got: Vec<u8>,
+    },
+    /// The checkpoint was written by an incompatible format version.
+    #[error("checkpoint: format version {got}, this build reads version {expected}")]
+    Version {
+        /// The version this build reads.
+        expected: u32,
+        /// The version found.
+        got: u32,
+    },
+    /// The checkpoint body does not decode.
+    #[error("checkpoint: {0}")]
+    Decode(String),
+    /// The checkpoint decodes but is inconsistent or does not fit this learner.
+    #[error("checkpoint: `{field}` is {got}, expected {expected}")]
+    Mismatch {
+        /// What differs.
+        field: &'static str,
+        /// What this learner (or the checkpoint's own config) needs.
+        expected: usize,
+        /// What the checkpoint holds.
+        got: usize,
+    },
+}
