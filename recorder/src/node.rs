@@ -1,0 +1,552 @@
+//! The recorder node: subscribes to a pipeline's topics on the bus and writes them through a
+//! [`SessionWriter`].
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use engram_bus::schema::{self, Channel, SchemaError};
+use engram_bus::{
+    shutdown, ActionValues, Bus, BusError, BusOptions, EpisodeEvent, EpisodeKind, EventHeader, Ipc,
+    MotorCommand, Odometry, SensorHeader, SliceSubscriber, Subscriber,
+};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use serde::Serialize;
+
+use crate::session::{SessionOptions, SessionWriter};
+use crate::RecorderError;
+
+/// Longest the loop sleeps before it looks at its stop conditions again.
+const POLL: Duration = Duration::from_millis(100);
+
+/// Options of [`run_recorder`].
+#[derive(Clone)]
+pub struct RecorderOptions {
+    /// Pipeline to record (`engram/<pipeline>/<topic>`). Required.
+    pub pipeline: String,
+    /// Output file (replaced if it exists). Required.
+    pub output: PathBuf,
+    /// Topics to record. Default: all six.
+    pub channels: Vec<Channel>,
+    /// Bus options; must match the pipeline's. Default: [`BusOptions::default`].
+    pub bus: BusOptions,
+    /// iceoryx2 node name. Default: `recorder`.
+    pub node_name: String,
+    /// File options and metadata (its `channels` is replaced by [`RecorderOptions::channels`]).
+    /// Default: [`SessionOptions::default`] (flush every 500 ms).
+    pub session: SessionOptions,
+    /// Messages wait this long after arrival and are written in (stamp, topic) order, so the
+    /// file's order does not depend on how the wake-ups of the topics interleaved (episode
+    /// `Start` first, then sensors, odometry, events, actions, motor, other episode messages).
+    /// Zero writes in arrival order. Default: 20 ms.
+    pub reorder_window: Duration,
+    /// Stop after this much wall time. Default: none.
+    pub max_duration: Option<Duration>,
+    /// Stop when nothing arrived for this long (counted from the first message). Default: none.
+    pub idle_timeout: Option<Duration>,
+    /// Stop once this many episodes have ended (`episode` messages of kind `End`). Default: none.
+    pub stop_after_episodes: Option<u32>,
+    /// Stop when this flag is raised (besides SIGINT/SIGTERM through the bus's shutdown flag).
+    /// Default: none.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Called once every subscription exists, before the first message is waited for: a launcher
+    /// starts the publishers after it, so nothing is published before the recorder listens.
+    /// Default: none.
+    pub on_ready: Option<Arc<dyn Fn() + Send + Sync>>,
+}
+
+impl std::fmt::Debug for RecorderOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecorderOptions")
+            .field("pipeline", &self.pipeline)
+            .field("output", &self.output)
+            .field("channels", &self.channels)
+            .field("bus", &self.bus)
+            .field("node_name", &self.node_name)
+            .field("session", &self.session)
+            .field("reorder_window", &self.reorder_window)
+            .field("max_duration", &self.max_duration)
+            .field("idle_timeout", &self.idle_timeout)
+            .field("stop_after_episodes", &self.stop_after_episodes)
+            .field("stop", &self.stop.is_some())
+            .field("on_ready", &self.on_ready.is_some())
+            .finish()
+    }
+}
+
+impl RecorderOptions {
+    /// Options recording every topic of `pipeline` into `output`, the rest at their defaults.
+    pub fn new(pipeline: impl Into<String>, output: impl Into<PathBuf>) -> Self {
+        Self {
+            pipeline: pipeline.into(),
+            output: output.into(),
+            channels: Channel::ALL.to_vec(),
+            bus: BusOptions::default(),
+            node_name: "recorder".into(),
+            session: SessionOptions::default(),
+            reorder_window: Duration::from_millis(20),
+            max_duration: None,
+            idle_timeout: None,
+            stop_after_episodes: None,
+            stop: None,
+            on_ready: None,
+        }
+    }
+}
+
+/// Why the recorder stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// SIGINT/SIGTERM (the bus's shutdown flag).
+    Shutdown,
+    /// [`RecorderOptions::stop`] was raised.
+    StopFlag,
+    /// [`RecorderOptions::max_duration`] passed.
+    MaxDuration,
+    /// [`RecorderOptions::idle_timeout`] passed without a message.
+    Idle,
+    /// [`RecorderOptions::stop_after_episodes`] episodes ended.
+    Episodes,
+}
+
+/// Per-topic counts of a recording.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct TopicStats {
+    /// Samples taken from the bus.
+    pub received: u64,
+    /// Messages written to the file.
+    pub written: u64,
+    /// First `seq` seen.
+    pub first_seq: Option<u64>,
+    /// Last `seq` seen.
+    pub last_seq: Option<u64>,
+    /// Places where `seq` jumped forward by more than one (topics with one message per frame:
+    /// sensors, odometry, events, motor).
+    pub gaps: u64,
+    /// Messages missing at those places: dropped before the recorder got them.
+    pub missing: u64,
+    /// Samples whose `seq` was not above the previous one (a source restarted, or a replay looped).
+    pub seq_resets: u64,
+    /// Samples that could not be encoded (and were not written); see the log for which.
+    pub encode_errors: u64,
+}
+
+/// What [`run_recorder`] recorded.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordSummary {
+    /// The file written.
+    pub path: PathBuf,
+    /// Counts by topic name.
+    pub topics: BTreeMap<String, TopicStats>,
+    /// Chunks in the file.
+    pub chunks: u64,
+    /// Smallest and largest stamp recorded, ns.
+    pub stamp_range: Option<(u64, u64)>,
+    /// Wall time spent recording, s.
+    pub wall_time_s: f64,
+    /// Why recording stopped.
+    pub stopped_by: StopReason,
+}
+
+impl RecordSummary {
+    /// Messages written, all topics.
+    pub fn total_messages(&self) -> u64 {
+        self.topics.values().map(|t| t.written).sum()
+    }
+    /// Messages known to be lost (sequence gaps), all topics.
+    pub fn missing(&self) -> u64 {
+        self.topics.values().map(|t| t.missing).sum()
+    }
+    /// Messages that could not be encoded, all topics.
+    pub fn encode_errors(&self) -> u64 {
+        self.topics.values().map(|t| t.encode_errors).sum()
+    }
+}
+
+/// One subscription of the recorder.
+enum Port {
+    Sensors(SliceSubscriber<SensorHeader>),
+    Odometry(Subscriber<Odometry>),
+    Events(SliceSubscriber<EventHeader>),
+    Actions(Subscriber<ActionValues>),
+    Motor(Subscriber<MotorCommand>),
+    Episode(Subscriber<EpisodeEvent>),
+}
+
+/// A received sample, encoded: (seq, stamp_ns, order rank, encode result).
+type Received = (u64, u64, u8, Result<(), SchemaError>);
+
+impl Port {
+    fn open(bus: &Bus, ch: Channel) -> Result<Port, BusError> {
+        let name = ch.name();
+        Ok(match ch {
+            Channel::Sensors => Port::Sensors(bus.slice_topic(name)?.subscriber()?),
+            Channel::Odometry => Port::Odometry(bus.topic(name)?.subscriber()?),
+            Channel::Events => Port::Events(bus.slice_topic(name)?.subscriber()?),
+            Channel::Actions => Port::Actions(bus.topic(name)?.subscriber()?),
+            Channel::Motor => Port::Motor(bus.topic(name)?.subscriber()?),
+            Channel::Episode => Port::Episode(bus.topic(name)?.subscriber()?),
+        })
+    }
+
+    fn channel(&self) -> Channel {
+        match self {
+            Port::Sensors(_) => Channel::Sensors,
+            Port::Odometry(_) => Channel::Odometry,
+            Port::Events(_) => Channel::Events,
+            Port::Actions(_) => Channel::Actions,
+            Port::Motor(_) => Channel::Motor,
+            Port::Episode(_) => Channel::Episode,
+        }
+    }
+
+    fn listener(&self) -> &Listener<Ipc> {
+        match self {
+            Port::Sensors(s) => s.listener(),
+            Port::Odometry(s) => s.listener(),
+            Port::Events(s) => s.listener(),
+            Port::Actions(s) => s.listener(),
+            Port::Motor(s) => s.listener(),
+            Port::Episode(s) => s.listener(),
+        }
+    }
+
+    /// Takes one sample, if one is waiting, and encodes it into `buf`.
+    fn recv_one(&self, buf: &mut Vec<u8>) -> Result<Option<Received>, BusError> {
+        Ok(match self {
+            Port::Sensors(s) => s.try_recv()?.map(|x| {
+                let h = x.header();
+                let r = schema::encode_sensors(h, x.values(), buf);
+                (h.seq, h.stamp_ns, 1, r)
+            }),
+            Port::Odometry(s) => s
+                .try_recv()?
+                .map(|m| (m.seq, m.stamp_ns, 2, schema::encode_odometry(&m, buf))),
+            Port::Events(s) => s.try_recv()?.map(|x| {
+                let h = x.header();
+                let r = schema::encode_event(h, x.values(), buf);
+                (h.seq, h.stamp_ns, 3, r)
+            }),
+            Port::Actions(s) => s
+                .try_recv()?
+                .map(|m| (m.seq, m.stamp_ns, 4, schema::encode_actions(&m, buf))),
+            Port::Motor(s) => s
+                .try_recv()?
+                .map(|m| (m.seq, m.stamp_ns, 5, schema::encode_motor(&m, buf))),
+            Port::Episode(s) => s.try_recv()?.map(|m| {
+                let rank = if m.kind() == Some(EpisodeKind::Start) {
+                    0
+                } else {
+                    6
+                };
+                // End messages are counted for `stop_after_episodes`: mark them with rank 7.
+                let rank = if m.kind() == Some(EpisodeKind::End) {
+                    7
+                } else {
+                    rank
+                };
+                (m.seq, m.stamp_ns, rank, schema::encode_episode(&m, buf))
+            }),
+        })
+    }
+}
+
+/// Topics with one message per sensor frame, where a jump in `seq` is a lost message.
+fn is_dense(ch: Channel) -> bool {
+    matches!(
+        ch,
+        Channel::Sensors | Channel::Odometry | Channel::Events | Channel::Motor
+    )
+}
+
+struct Pending {
+    ch: Channel,
+    arrived: Instant,
+    bytes: Vec<u8>,
+}
+
+/// Holds messages for the reorder window and hands them out in (stamp, rank, arrival) order.
+struct Reorder {
+    window: Duration,
+    queue: BTreeMap<(u64, u8, u64), Pending>,
+    arrivals: u64,
+    pool: Vec<Vec<u8>>,
+}
+
+impl Reorder {
+    fn new(window: Duration) -> Self {
+        Reorder {
+            window,
+            queue: BTreeMap::new(),
+            arrivals: 0,
+            pool: Vec::new(),
+        }
+    }
+
+    fn buffer(&mut self) -> Vec<u8> {
+        let mut b = self.pool.pop().unwrap_or_default();
+        b.clear();
+        b
+    }
+
+    fn recycle(&mut self, b: Vec<u8>) {
+        // Keep small buffers only: a pool of 1 MB buffers would hold on to a lot of memory.
+        if self.pool.len() < 1024 && b.capacity() <= 64 * 1024 {
+            self.pool.push(b);
+        }
+    }
+
+    fn push(&mut self, stamp: u64, rank: u8, p: Pending) {
+        self.arrivals += 1;
+        self.queue.insert((stamp, rank, self.arrivals), p);
+    }
+
+    /// Writes every message whose window has passed (all of them when `all`).
+    fn emit<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        w: &mut SessionWriter<W>,
+        stats: &mut BTreeMap<Channel, TopicStats>,
+        all: bool,
+    ) -> Result<(), RecorderError> {
+        let now = Instant::now();
+        while let Some(entry) = self.queue.first_entry() {
+            if !all && now.duration_since(entry.get().arrived) < self.window {
+                break;
+            }
+            let ((stamp, _, _), p) = entry.remove_entry();
+            w.write_cdr(p.ch, stamp, &p.bytes)?;
+            stats.entry(p.ch).or_default().written += 1;
+            self.recycle(p.bytes);
+        }
+        Ok(())
+    }
+
+    /// Time until the oldest message is due.
+    fn next_due(&self) -> Option<Duration> {
+        self.queue
+            .values()
+            .map(|p| p.arrived)
+            .min()
+            .map(|t| (t + self.window).saturating_duration_since(Instant::now()))
+    }
+}
+
+/// Records the topics of a running pipeline into one MCAP file until a stop condition (SIGINT,
+/// SIGTERM, [`RecorderOptions::stop`], a deadline, idleness or an episode count), then finishes
+/// the file and returns what it holds.
+///
+/// The recorder waits on all its subscriptions at once (an iceoryx2 WaitSet; no polling), writes
+/// each sample as CDR, closes a chunk at least every `session.flush_interval`, and counts per
+/// topic what it received, wrote and found missing (sequence gaps).
+pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderError> {
+    if options.channels.is_empty() {
+        return Err(RecorderError::InvalidOption {
+            option: "channels",
+            value: "[]".into(),
+            expected: "at least one topic",
+        });
+    }
+    shutdown::install_handler();
+    let started = Instant::now();
+    let bus = Bus::with_options(&options.pipeline, &options.node_name, options.bus.clone())?;
+    let mut channels = options.channels.clone();
+    channels.sort();
+    channels.dedup();
+    let ports = channels
+        .iter()
+        .map(|&ch| Port::open(&bus, ch))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let mut session = options.session.clone();
+    session.channels = channels.clone();
+    if session.metadata.pipeline.is_empty() {
+        session.metadata.pipeline = options.pipeline.clone();
+    }
+    let mut writer = SessionWriter::create(&options.output, session)?;
+
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+    let _guards = ports
+        .iter()
+        .map(|p| waitset.attach_notification(p.listener()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+
+    if let Some(ready) = &options.on_ready {
+        ready();
+    }
+
+    let mut stats: BTreeMap<Channel, TopicStats> = channels
+        .iter()
+        .map(|&c| (c, TopicStats::default()))
+        .collect();
+    let mut reorder = Reorder::new(options.reorder_window);
+    let mut last_message: Option<Instant> = None;
+    let mut episodes_ended = 0u32;
+    let mut stop_at: Option<(Instant, StopReason)> = None;
+
+    let stopped_by = loop {
+        let mut got = false;
+        for port in &ports {
+            let ch = port.channel();
+            port.listener()
+                .try_wait(|_| {})
+                .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+            loop {
+                let mut buf = reorder.buffer();
+                let Some((seq, stamp, rank, encoded)) = port.recv_one(&mut buf)? else {
+                    reorder.recycle(buf);
+                    break;
+                };
+                got = true;
+                let st = stats.entry(ch).or_default();
+                st.received += 1;
+                match st.last_seq {
+                    Some(last) if seq > last + 1 && is_dense(ch) => {
+                        st.gaps += 1;
+                        st.missing += seq - last - 1;
+                    }
+                    Some(last) if seq <= last => st.seq_resets += 1,
+                    _ => {}
+                }
+                st.first_seq.get_or_insert(seq);
+                st.last_seq = Some(seq);
+                if rank == 7 {
+                    episodes_ended += 1;
+                }
+                match encoded {
+                    Ok(()) => {
+                        let p = Pending {
+                            ch,
+                            arrived: Instant::now(),
+                            bytes: buf,
+                        };
+                        if options.reorder_window.is_zero() {
+                            writer.write_cdr(ch, stamp, &p.bytes)?;
+                            st.written += 1;
+                            reorder.recycle(p.bytes);
+                        } else {
+                            reorder.push(stamp, rank.min(6), p);
+                        }
+                    }
+                    Err(e) => {
+                        st.encode_errors += 1;
+                        tracing::warn!("recorder: {e}; message not recorded");
+                        reorder.recycle(buf);
+                    }
+                }
+            }
+        }
+        let now = Instant::now();
+        if got {
+            last_message = Some(now);
+        }
+        reorder.emit(&mut writer, &mut stats, false)?;
+        writer.tick()?;
+
+        if stop_at.is_none() {
+            let reason = if shutdown::requested() {
+                Some(StopReason::Shutdown)
+            } else if options
+                .stop
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                Some(StopReason::StopFlag)
+            } else if options.max_duration.is_some_and(|d| started.elapsed() >= d) {
+                Some(StopReason::MaxDuration)
+            } else if options
+                .idle_timeout
+                .zip(last_message)
+                .is_some_and(|(d, t)| t.elapsed() >= d)
+            {
+                Some(StopReason::Idle)
+            } else if options
+                .stop_after_episodes
+                .is_some_and(|n| episodes_ended >= n)
+            {
+                Some(StopReason::Episodes)
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                // After the last episode ends, messages of its last frame may still be on their
+                // way: keep listening a little. Everything else stops at once.
+                let linger = if reason == StopReason::Episodes {
+                    Duration::from_millis(100)
+                } else {
+                    Duration::ZERO
+                };
+                stop_at = Some((now + linger, reason));
+            }
+        }
+        if let Some((at, reason)) = stop_at {
+            if now >= at {
+                break reason;
+            }
+        }
+
+        let mut timeout = POLL;
+        for d in [writer.until_flush(), reorder.next_due()]
+            .into_iter()
+            .flatten()
+        {
+            timeout = timeout.min(d);
+        }
+        if let Some((at, _)) = stop_at {
+            timeout = timeout.min(at.saturating_duration_since(now));
+        }
+        // Wake-ups are drained above; the callback has nothing to do.
+        waitset
+            .wait_and_process_once_with_timeout(
+                |_| CallbackProgression::Continue,
+                timeout.max(Duration::from_micros(100)),
+            )
+            .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+    };
+
+    reorder.emit(&mut writer, &mut stats, true)?;
+    let mut recording = BTreeMap::new();
+    recording.insert("stopped_by".to_string(), format!("{stopped_by:?}"));
+    for (ch, st) in &stats {
+        let name = ch.name();
+        recording.insert(format!("{name}.received"), st.received.to_string());
+        recording.insert(format!("{name}.written"), st.written.to_string());
+        recording.insert(format!("{name}.missing"), st.missing.to_string());
+        recording.insert(format!("{name}.gaps"), st.gaps.to_string());
+        recording.insert(
+            format!("{name}.encode_errors"),
+            st.encode_errors.to_string(),
+        );
+    }
+    let summary = writer.finish(Some(recording))?;
+    let out = RecordSummary {
+        path: options.output.clone(),
+        topics: stats
+            .into_iter()
+            .map(|(ch, st)| (ch.name().to_string(), st))
+            .collect(),
+        chunks: summary.chunks,
+        stamp_range: summary.stamp_range,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        stopped_by,
+    };
+    for (name, st) in &out.topics {
+        if st.missing > 0 {
+            tracing::warn!(
+                "recorder: topic {name}: {} messages missing in {} gaps (seq {}..{})",
+                st.missing,
+                st.gaps,
+                st.first_seq.unwrap_or(0),
+                st.last_seq.unwrap_or(0)
+            );
+        }
+    }
+    Ok(out)
+}
