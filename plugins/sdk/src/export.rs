@@ -722,4 +722,107 @@ mod tests {
             "{error}"
         );
     }
+
+    /// One operation of a property-test script.
+    #[derive(Debug, Clone)]
+    enum Op {
+        Begin,
+        Values {
+            category: u32,
+            feasible: u32,
+        },
+        Learn {
+            category: u32,
+            action: u32,
+            reward: f32,
+            terminal: bool,
+        },
+        SaveLoad,
+    }
+
+    fn op(
+        n_actions: u32,
+        n_categories: u32,
+    ) -> impl proptest::strategy::Strategy<Value = Op> + Clone {
+        use proptest::prelude::*;
+        prop_oneof![
+            Just(Op::Begin),
+            (0..n_categories, any::<u32>())
+                .prop_map(|(category, feasible)| Op::Values { category, feasible }),
+            (0..n_categories, 0..n_actions, -10.0f32..10.0, any::<bool>()).prop_map(
+                |(category, action, reward, terminal)| Op::Learn {
+                    category,
+                    action,
+                    reward,
+                    terminal
+                }
+            ),
+            Just(Op::SaveLoad),
+        ]
+    }
+
+    use proptest::strategy::Strategy as _;
+
+    proptest::proptest! {
+        /// Driving a learner through the C ABI gives bit-for-bit what calling it directly gives.
+        #[test]
+        fn the_abi_is_transparent(
+            (n_actions, n_categories, vector, script) in (1u32..=4, 1u32..=3, proptest::collection::vec(-1.0f32..1.0, 0..4))
+                .prop_flat_map(|(a, c, v)| (
+                    proptest::strategy::Just(a),
+                    proptest::strategy::Just(c),
+                    proptest::strategy::Just(v),
+                    proptest::collection::vec(op(a, c), 0..40),
+                ))
+        ) {
+            let spec = LearnerSpec {
+                n_actions: n_actions as usize,
+                n_categories: n_categories as usize,
+                vector_len: vector.len(),
+                seed: 0,
+            };
+            let mut direct = Averager::new(&spec, "").unwrap();
+            let plugin = plugin();
+            let mut hosted = plugin.create(&spec, "").unwrap();
+            let n = spec.n_actions;
+            for op in script {
+                let (mut a, mut b) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+                match op {
+                    Op::Begin => {
+                        direct.begin_episode();
+                        hosted.begin_episode().unwrap();
+                    }
+                    Op::Values { category, feasible } => {
+                        let obs = Observation { category, vector: &vector };
+                        direct.action_values(&obs, feasible, &mut a).unwrap();
+                        hosted.action_values(&obs, feasible, &mut b).unwrap();
+                    }
+                    Op::Learn { category, action, reward, terminal } => {
+                        let observation = Observation { category, vector: &vector };
+                        let t = Transition { observation, feasible: u32::MAX, action, reward, terminal };
+                        let td_direct = direct.learn(&t, &mut a).unwrap();
+                        let td_hosted = hosted.learn(&t, &mut b).unwrap();
+                        proptest::prop_assert_eq!(td_direct.to_bits(), td_hosted.to_bits());
+                    }
+                    Op::SaveLoad => {
+                        let bytes = hosted.save().unwrap();
+                        proptest::prop_assert_eq!(&bytes, &direct.save().unwrap());
+                        hosted = plugin.create(&spec, "").unwrap();
+                        hosted.load(&bytes).unwrap();
+                    }
+                }
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                proptest::prop_assert_eq!(bits(&a), bits(&b));
+            }
+        }
+
+        /// Arbitrary checkpoint bytes are refused or accepted, never a crash.
+        #[test]
+        fn arbitrary_checkpoints_never_crash(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..64)) {
+            let plugin = plugin();
+            let mut learner = plugin.create(&spec(3), "").unwrap();
+            let accepted = learner.load(&bytes).is_ok();
+            proptest::prop_assert_eq!(accepted, bytes.len() == 12);
+        }
+    }
 }
