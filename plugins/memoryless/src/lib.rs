@@ -522,3 +522,12 @@ impl Learner for Memoryless {
 
 #[cfg(test)]
 mod tests;
+
+// The plugin's C ABI (see engram-plugin): `--learner memoryless` loads this library.
+engram_plugin::export_learner!(
+    Memoryless,
+    name = "memoryless",
+    version = env!("CARGO_PKG_VERSION"),
+    description = "memoryless baseline: tabular Advantage(lambda) on the current event only",
+    max_actions = 32,
+);

@@ -40,7 +40,8 @@ fn updates_follow_eq_9_to_11_on_a_hand_computed_episode() {
     // Step 1 completes step 0's update and (terminal) its own.
     let td = l.learn(&tr(1, 0b10, 1, 1.0, true), &mut v).unwrap();
     // Step 0: E0 = V0 + (r1 + γ V1 − V0)/κ − A0 with V0 = 2, A0 = 1, V1 = −1 (only action 1).
-    let e0 = 2.0 + (0.5 + gamma * -1.0 - 2.0) / kappa - 1.0;
+    let v1 = -1.0;
+    let e0 = 2.0 + (0.5 + gamma * v1 - 2.0) / kappa - 1.0;
     assert!((e0 - -8.6).abs() < 1e-5);
     // Trace before it: e[0,0] = 1. After: table[0,0] = 1 + α e0.
     let t00 = 1.0 + alpha * e0;

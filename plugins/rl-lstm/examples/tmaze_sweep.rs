@@ -1,21 +1,19 @@
-//! Trains RL-LSTM (or the memoryless baseline) on the discrete T-maze for several corridor
+//! Trains RL-LSTM on the discrete T-maze for several corridor
 //! lengths and seeds, and prints how many episodes/iterations each run needed.
 //!
 //! ```text
 //! cargo run --release -p engram-rl-lstm --example tmaze_sweep -- \
-//!     [--learner rl-lstm|memoryless] [--lengths 10,20,30] [--seeds 5] [--budget 20000] \
+//!     [--lengths 10,20,30] [--seeds 5] [--budget 20000] \
 //!     [--config 'alpha = 0.002']
 //! ```
 use std::time::Instant;
 
-use engram_memoryless::Memoryless;
 use engram_plugin::Learner;
 use engram_rl_lstm::{tmaze::TMaze, RlLstm};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn main() {
-    let mut learner = "rl-lstm".to_string();
     let mut lengths = vec![10usize];
     let mut seeds = 5u64;
     let mut budget = 20_000usize;
@@ -24,7 +22,6 @@ fn main() {
     while let Some(a) = args.next() {
         let mut val = || args.next().expect("flag needs a value");
         match a.as_str() {
-            "--learner" => learner = val(),
             "--lengths" => {
                 lengths = val()
                     .split(',')
@@ -37,7 +34,7 @@ fn main() {
             other => panic!("unknown flag {other}"),
         }
     }
-    println!("learner {learner}, budget {budget} episodes, config {config:?}");
+    println!("rl-lstm, budget {budget} episodes, config {config:?}");
     println!("| N | solved | median episodes | median iterations | wall s |");
     println!("|---|---|---|---|---|");
     for &n in &lengths {
@@ -47,17 +44,10 @@ fn main() {
         for seed in 0..seeds {
             let spec = TMaze::spec(seed);
             let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
-            let out = match learner.as_str() {
-                "memoryless" => {
-                    let mut l = Memoryless::new(&spec, &config).expect("config");
-                    maze.train(&mut l, &mut rng, budget, 20, 5)
-                }
-                _ => {
-                    let mut l = RlLstm::new(&spec, &config).expect("config");
-                    maze.train(&mut l, &mut rng, budget, 20, 5)
-                }
-            }
-            .expect("training");
+            let mut learner = RlLstm::new(&spec, &config).expect("config");
+            let out = maze
+                .train(&mut learner, &mut rng, budget, 20, 5)
+                .expect("training");
             eprintln!("N={n} seed={seed}: {out:?}");
             if let Some(e) = out.solved_after {
                 solved.push((e, out.iterations));

@@ -32,7 +32,7 @@ pub enum Encoding {
 /// that solves the T-maze benchmark in far fewer iterations (see BENCHMARKS.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RlLstmConfig {
-    /// Learning rate α of eq. 10. Default 2e-3; paper 1e-4.
+    /// Learning rate α of eq. 10. Default 0.01; paper 1e-4.
     pub alpha: f32,
     /// Discount factor γ of eq. 9, in `[0, 1]`. Default and paper 0.95.
     pub gamma: f32,
@@ -46,33 +46,36 @@ pub struct RlLstmConfig {
     pub hidden: usize,
     /// Input encoding. Default [`Encoding::OneHot`].
     pub encoding: Encoding,
-    /// Weights start uniform in `[-init_range, init_range]`. Default 0.1.
+    /// Weights start uniform in `[-init_range, init_range]`. Default 0.3.
     pub init_range: f32,
-    /// Added to every input gate's bias weight at initialisation (negative: gates start
-    /// mostly closed, so the cells are not flooded by every event). Default -1.0.
+    /// Added to every input gate's bias weight at initialisation. Negative values start the
+    /// gates mostly closed (so the cells are not flooded by every event) but slow learning on
+    /// the T-maze (-1 takes ~1.6× the episodes of 0). Default 0.0.
     pub input_gate_bias: f32,
-    /// Added to every forget gate's bias weight at initialisation (positive: the cells start
-    /// by remembering, so a cue survives a long corridor). Default 3.0.
+    /// Added to every forget gate's bias weight at initialisation. Positive: the cells start
+    /// by remembering (σ(5) = 0.993 per step), so a cue survives a long corridor; at 1 the cue
+    /// fades and long corridors take many times longer. Default 5.0.
     pub forget_gate_bias: f32,
-    /// Added to every output gate's bias weight at initialisation (negative: cells start by
-    /// hiding their state). Default -1.0.
+    /// Added to every output gate's bias weight at initialisation. Negative values hide the
+    /// cells' state at first, which on the T-maze only delays learning (-1 takes ~2× the
+    /// episodes of 0). Default 0.0.
     pub output_gate_bias: f32,
 }
 
 impl Default for RlLstmConfig {
     fn default() -> Self {
         Self {
-            alpha: 2e-3,
+            alpha: 0.01,
             gamma: 0.95,
             lambda: 0.8,
             kappa: 0.2,
             cells: 4,
             hidden: 3,
             encoding: Encoding::OneHot,
-            init_range: 0.1,
-            input_gate_bias: -1.0,
-            forget_gate_bias: 3.0,
-            output_gate_bias: -1.0,
+            init_range: 0.3,
+            input_gate_bias: 0.0,
+            forget_gate_bias: 5.0,
+            output_gate_bias: 0.0,
         }
     }
 }

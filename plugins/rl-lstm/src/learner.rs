@@ -331,3 +331,240 @@ impl Learner for RlLstm {
         self.restore(checkpoint).map_err(|e| e.to_string())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tmaze::TMaze;
+    use proptest::prelude::*;
+
+    fn obs(category: u32) -> Observation<'static> {
+        Observation {
+            category,
+            vector: &[],
+        }
+    }
+
+    fn tr(
+        category: u32,
+        feasible: u32,
+        action: u32,
+        reward: f32,
+        terminal: bool,
+    ) -> Transition<'static> {
+        Transition {
+            observation: obs(category),
+            feasible,
+            action,
+            reward,
+            terminal,
+        }
+    }
+
+    fn learner(config: &str) -> RlLstm {
+        RlLstm::from_toml(&TMaze::spec(3), config).unwrap()
+    }
+
+    #[test]
+    fn td_error_matches_eq_9_by_hand() {
+        // V = 2, A = 1.5, r = 1, γ = 0.9, V' = 3, κ = 0.2:
+        // 2 + (1 + 2.7 − 2) / 0.2 − 1.5 = 2 + 8.5 − 1.5 = 9.
+        assert!((td_error(2.0, 1.5, 1.0, 0.9, 3.0, 0.2) - 9.0).abs() < 1e-5);
+        // Terminal (V' = 0): 2 + (−0.5 − 2) / 0.5 − 2 = 2 − 5 − 2 = −5.
+        assert!((td_error(2.0, 2.0, -0.5, 0.9, 0.0, 0.5) - -5.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn max_feasible_ignores_infeasible_actions() {
+        assert_eq!(max_feasible(&[5.0, 1.0, 2.0], 0b110), Some(2.0));
+        assert_eq!(max_feasible(&[5.0, 1.0, 2.0], 0b1000), None);
+    }
+
+    /// Runs two steps and checks the returned errors against eq. 9 on the values the learner
+    /// reported, and the weight change against α E e.
+    fn check_two_steps(kappa: f32) {
+        let cfg = format!("kappa = {kappa}\ngamma = 0.9\nalpha = 0.01\ninit_range = 0.5");
+        let mut l = learner(&cfg);
+        l.begin_episode();
+        let mut v0 = [0.0; 3];
+        assert_eq!(l.learn(&tr(0, 0b011, 1, 0.7, false), &mut v0).unwrap(), 0.0);
+        let g0 = l.network().gradient(); // ∂A(s_0, a_0)/∂w: the trace after step 0
+        let w0 = l.network().weights();
+        let mut v1 = [0.0; 3];
+        let td = l.learn(&tr(2, 0b101, 0, 0.0, false), &mut v1).unwrap();
+        let v_s0 = v0[0].max(v0[1]);
+        let v_s1 = v1[0].max(v1[2]);
+        let want = v_s0 + (0.7 + 0.9 * v_s1 - v_s0) / kappa - v0[1];
+        assert!((td - want).abs() < 1e-5, "td {td}, eq. 9 gives {want}");
+        if kappa == 1.0 {
+            let q = 0.7 + 0.9 * v_s1 - v0[1];
+            assert!((td - q).abs() < 1e-5, "κ = 1: td {td}, Q-learning {q}");
+        }
+        let w1 = l.network().weights();
+        for i in 0..w0.len() {
+            let dw = w1[i] - w0[i];
+            assert!((dw - 0.01 * td * g0[i]).abs() < 1e-6, "weight {i}: {dw}");
+        }
+    }
+
+    #[test]
+    fn learn_completes_the_previous_step_with_eq_9() {
+        check_two_steps(0.2);
+    }
+
+    #[test]
+    fn kappa_one_gives_q_learnings_error() {
+        check_two_steps(1.0);
+    }
+
+    #[test]
+    fn a_terminal_step_completes_with_its_reward_only() {
+        let mut l = learner("kappa = 0.5\nalpha = 0.0");
+        l.begin_episode();
+        let mut v = [0.0; 3];
+        l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap();
+        let td = l.learn(&tr(3, 0b110, 2, 4.0, true), &mut v).unwrap();
+        let vs = v[1].max(v[2]);
+        let want = vs + (4.0 - vs) / 0.5 - v[2];
+        assert!((td - want).abs() < 1e-5, "td {td}, want {want}");
+        let e = l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap_err();
+        assert!(e.to_string().contains("begin_episode"), "{e}");
+        l.begin_episode();
+        l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap();
+    }
+
+    #[test]
+    fn action_values_advance_the_state_without_learning() {
+        let mut l = learner("init_range = 0.5");
+        let w = l.network().weights();
+        l.begin_episode();
+        let mut a = [0.0; 3];
+        let mut b = [0.0; 3];
+        l.action_values(&obs(0), 0b1, &mut a).unwrap();
+        l.action_values(&obs(2), 0b1, &mut b).unwrap();
+        assert_eq!(l.network().weights(), w);
+        // The cue is remembered: the corridor's values depend on what came before.
+        l.begin_episode();
+        let mut c = [0.0; 3];
+        l.action_values(&obs(1), 0b1, &mut c).unwrap();
+        l.action_values(&obs(2), 0b1, &mut c).unwrap();
+        assert_ne!(b, c);
+    }
+
+    #[test]
+    fn bad_inputs_are_named_errors() {
+        let mut l = learner("");
+        l.begin_episode();
+        let mut v = [0.0; 3];
+        let msg = |r: Result<f32, RlLstmError>| r.unwrap_err().to_string();
+        assert!(msg(l.step(&tr(9, 1, 0, 0.0, false), &mut v)).contains("category 9"));
+        assert!(msg(l.step(&tr(0, 1, 3, 0.0, false), &mut v)).contains("action 3"));
+        assert!(msg(l.step(&tr(0, 0b1000, 0, 0.0, false), &mut v)).contains("no feasible"));
+        assert!(msg(l.step(&tr(0, 1, 0, 0.0, false), &mut [0.0; 2])).contains("n_actions 3"));
+        let mut vl = learner("encoding = \"vector\"");
+        vl.begin_episode();
+        let e = vl.values(
+            &Observation {
+                category: 0,
+                vector: &[1.0],
+            },
+            &mut v,
+        );
+        assert!(e.unwrap_err().to_string().contains("expected vector_len 3"));
+        let spec = LearnerSpec {
+            n_actions: 33,
+            ..TMaze::spec(0)
+        };
+        assert!(RlLstm::new(&spec, "").unwrap_err().contains("n_actions"));
+    }
+
+    #[test]
+    fn the_seed_decides_the_initial_weights() {
+        let a = RlLstm::new(&TMaze::spec(1), "").unwrap();
+        let b = RlLstm::new(&TMaze::spec(1), "").unwrap();
+        let c = RlLstm::new(&TMaze::spec(2), "").unwrap();
+        assert_eq!(a.network().weights(), b.network().weights());
+        assert_ne!(a.network().weights(), c.network().weights());
+    }
+
+    #[test]
+    fn checkpoints_round_trip_and_continue_identically() {
+        let maze = TMaze::new(4);
+        let mut a = learner("cells = 3\nhidden = 2");
+        for i in 0..30 {
+            maze.train_episode(&mut a, i % 2, 1 + (i / 2) % 2).unwrap();
+        }
+        let bytes = a.save().unwrap();
+        assert_eq!(&bytes[..8], &crate::MAGIC);
+        let mut b = learner(""); // different shape: the checkpoint's config wins
+        b.load(&bytes).unwrap();
+        assert_eq!(b.config(), a.config());
+        assert_eq!(b.network().weights(), a.network().weights());
+        maze.train_episode(&mut a, 1, 2).unwrap();
+        maze.train_episode(&mut b, 1, 2).unwrap();
+        assert_eq!(b.network().weights(), a.network().weights());
+    }
+
+    #[test]
+    fn bad_checkpoints_give_clear_errors() {
+        let a = learner("");
+        let bytes = a.save().unwrap();
+        let mut b = learner("");
+        let err = |b: &mut RlLstm, bytes: &[u8]| b.load(bytes).unwrap_err();
+        assert!(err(&mut b, b"").contains("bad magic"));
+        assert!(err(&mut b, b"ENGRMEML\x01\0\0\0").contains("bad magic"));
+        assert!(err(&mut b, &bytes[..10]).contains("truncated header"));
+        let mut v = bytes.clone();
+        v[8] = 2;
+        assert!(err(&mut b, &v).contains("format version 2"));
+        assert!(err(&mut b, &bytes[..bytes.len() - 1]).contains("does not decode"));
+        let mut long = bytes.clone();
+        long.push(0);
+        assert!(err(&mut b, &long).contains("trailing"));
+        let other = LearnerSpec {
+            n_actions: 4,
+            ..TMaze::spec(3)
+        };
+        let mut c = RlLstm::new(&other, "").unwrap();
+        let e = err(&mut c, &bytes);
+        assert!(e.contains("n_actions") && e.contains("expected 4"), "{e}");
+        // A failed load leaves the learner as it was.
+        assert_eq!(b.network().weights(), learner("").network().weights());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        #[test]
+        fn kappa_one_is_q_learning_for_any_values(
+            v in -10.0f32..10.0, a in -10.0f32..10.0, r in -5.0f32..5.0,
+            g in 0.0f32..1.0, vn in -10.0f32..10.0,
+        ) {
+            let q = r + g * vn - a;
+            prop_assert!((td_error(v, a, r, g, vn, 1.0) - q).abs() < 1e-4);
+        }
+
+        #[test]
+        fn advantage_error_scales_the_value_gap_by_one_over_kappa(
+            v in -10.0f32..10.0, a in -10.0f32..10.0, r in -5.0f32..5.0,
+            g in 0.0f32..1.0, vn in -10.0f32..10.0, k in 0.05f32..1.0,
+        ) {
+            // E − (V − A) = (r + γV' − V)/κ, eq. 9 rearranged.
+            let lhs = td_error(v, a, r, g, vn, k) - (v - a);
+            prop_assert!((lhs * k - (r + g * vn - v)).abs() < 1e-2);
+        }
+
+        #[test]
+        fn any_seed_and_shape_checkpoint_round_trips(
+            seed in 0u64..1000, cells in 1usize..6, hidden in 0usize..4,
+        ) {
+            let spec = TMaze::spec(seed);
+            let cfg = format!("cells = {cells}\nhidden = {hidden}");
+            let a = RlLstm::new(&spec, &cfg).unwrap();
+            let mut b = RlLstm::new(&spec, "").unwrap();
+            b.load(&a.save().unwrap()).unwrap();
+            prop_assert_eq!(b.network().weights(), a.network().weights());
+            prop_assert_eq!(b.config(), a.config());
+        }
+    }
+}

@@ -52,3 +52,13 @@ pub use config::{Encoding, RlLstmConfig};
 pub use error::RlLstmError;
 pub use learner::{max_feasible, td_error, RlLstm};
 pub use network::Lstm;
+
+// The plugin's C ABI (see engram-plugin): `--learner rl-lstm` loads this library.
+engram_plugin::export_learner!(
+    RlLstm,
+    name = "rl-lstm",
+    version = env!("CARGO_PKG_VERSION"),
+    description =
+        "the paper's learner: LSTM with forget gates, Advantage(lambda) over truncated RTRL",
+    max_actions = 32,
+);

@@ -457,7 +457,7 @@ mod tests {
     ) -> f32 {
         let eps = 1e-2f32;
         let base = net.weights();
-        let mut eval = |delta: f32| {
+        let eval = |delta: f32| {
             let mut n = net.clone();
             let mut w = base.clone();
             w[idx] += delta;
@@ -542,7 +542,7 @@ mod tests {
         let eps = 1e-2;
         let mut max_diff = 0.0f32;
         for idx in 0..3 * c * net.source_len() {
-            let mut eval = |d: f32| {
+            let eval = |d: f32| {
                 let mut n = net.clone();
                 let mut w = base.clone();
                 w[idx] += d;
