@@ -19,7 +19,8 @@
  * free_buffer. Memory is always freed by the side that allocated it. Never let a C++
  * exception cross these functions: catch it and return ENGRAM_ERR_PANIC.
  *
- * A learner handle is used by one thread at a time but may move between threads.
+ * A learner handle is used by one thread at a time but may move between threads; different
+ * handles may be used from different threads at the same time.
  */
 #ifndef ENGRAM_PLUGIN_H
 #define ENGRAM_PLUGIN_H

@@ -38,7 +38,8 @@
 //! Checkpoint bytes from `save` are likewise allocated by the plugin and returned through its
 //! `free_buffer`. Memory is always freed on the side that allocated it.
 //!
-//! A handle is used by one thread at a time, but may move between threads.
+//! A handle is used by one thread at a time, but may move between threads; different handles
+//! may be used from different threads at the same time.
 
 use std::ffi::{c_char, c_void};
 use std::mem::{offset_of, size_of};

@@ -84,6 +84,17 @@ pub enum PluginError {
         /// The plugin's message.
         message: String,
     },
+    /// Discovery found a second plugin with a learner name already taken earlier in the
+    /// search path; the first one wins.
+    #[error("plugin {path} is shadowed: learner {name} is already provided by {by}")]
+    Shadowed {
+        /// The file left out.
+        path: PathBuf,
+        /// The learner name both provide.
+        name: String,
+        /// The file that provides it first.
+        by: PathBuf,
+    },
     /// No learner of that name in the search path.
     #[error("no learner plugin named {name:?} in {searched:?} (found: {available:?})")]
     NotFound {

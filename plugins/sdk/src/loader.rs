@@ -528,10 +528,10 @@ pub struct Rejected {
 #[derive(Debug, Default)]
 pub struct Discovery {
     /// Every loadable learner, in search-path order; the first of a name wins, later ones with
-    /// the same name are left out.
+    /// the same name are listed in `rejected` as [`PluginError::Shadowed`].
     pub plugins: Vec<LearnerPlugin>,
     /// Files named like a plugin (`libengram_*`) or exporting the handshake that did not load
-    /// (wrong ABI version, missing entry, bad vtable, ...).
+    /// (wrong ABI version, missing entry, bad vtable, ...), and shadowed duplicates.
     pub rejected: Vec<Rejected>,
 }
 
@@ -584,11 +584,17 @@ pub fn discover(search_path: &[PathBuf]) -> Discovery {
             }
             seen_files.push(canonical);
             match LearnerPlugin::load(&path) {
-                Ok(plugin) => {
-                    if discovery.find(&plugin.info.name).is_none() {
-                        discovery.plugins.push(plugin);
+                Ok(plugin) => match discovery.find(&plugin.info.name) {
+                    None => discovery.plugins.push(plugin),
+                    Some(first) => {
+                        let error = PluginError::Shadowed {
+                            path: path.clone(),
+                            name: plugin.info.name.clone(),
+                            by: first.info.path.clone(),
+                        };
+                        discovery.rejected.push(Rejected { path, error });
                     }
-                }
+                },
                 Err(PluginError::NotAPlugin { .. } | PluginError::Open { .. })
                     if !is_named_like_plugin(&path) => {}
                 Err(error) => discovery.rejected.push(Rejected { path, error }),

@@ -313,7 +313,16 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
     }
     std::fs::write(dir.join("README.txt"), "not a library").expect("write");
 
-    let search = vec![dir.join("does-not-exist"), dir.clone(), dir.clone()];
+    // A later directory with a second copy of a learner: shadowed by the first.
+    let later = dir.join("later");
+    std::fs::create_dir(&later).expect("mkdir");
+    std::fs::copy(
+        fixture("constant"),
+        later.join("libengram_constant_copy.so"),
+    )
+    .expect("copy");
+
+    let search = vec![dir.join("does-not-exist"), dir.clone(), dir.clone(), later];
     let found = discover(&search);
     let names: Vec<&str> = found
         .plugins
@@ -330,7 +339,17 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
         })
         .collect();
     rejected.sort();
-    assert_eq!(rejected.len(), 2, "{rejected:?}");
+    assert_eq!(rejected.len(), 3, "{rejected:?}");
+    assert_eq!(rejected[0].0, "libengram_constant_copy.so");
+    assert_eq!(
+        rejected[0].1,
+        format!(
+            "plugin {} is shadowed: learner test-constant is already provided by {}",
+            dir.join("later/libengram_constant_copy.so").display(),
+            dir.join("libtest_plugin_constant.so").display()
+        )
+    );
+    let rejected = &rejected[1..];
     assert_eq!(rejected[0].0, "libengram_future.so");
     assert!(
         rejected[0].1.contains("has ABI version 999"),
