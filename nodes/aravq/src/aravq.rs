@@ -71,13 +71,14 @@ pub struct Aravq {
 #[inline]
 pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
     debug_assert_eq!(a.len(), b.len());
-    // Eight independent lanes let the compiler vectorize without reassociating floats, so the
-    // result is the same on every run.
-    let mut acc = [0.0f32; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    // Sixteen independent lanes (four SSE registers) let the compiler vectorize without
+    // reassociating floats (same result on every run) and hide the add latency.
+    const LANES: usize = 16;
+    let mut acc = [0.0f32; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
+        for k in 0..LANES {
             let d = x[k] - y[k];
             acc[k] += d * d;
         }
@@ -87,7 +88,11 @@ pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
         let d = x - y;
         tail += d * d;
     }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+    let mut s = [0.0f32; 4];
+    for k in 0..4 {
+        s[k] = (acc[k] + acc[k + 4]) + (acc[k + 8] + acc[k + 12]);
+    }
+    ((s[0] + s[2]) + (s[1] + s[3])) + tail
 }
 
 /// Index and squared distance of the model vector nearest to `x` (lowest index on ties).

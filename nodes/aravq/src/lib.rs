@@ -53,6 +53,8 @@ mod aravq;
 mod config;
 mod error;
 mod models;
+#[cfg(feature = "node")]
+pub mod node;
 #[cfg(feature = "plot")]
 pub mod plot;
 
