@@ -32,11 +32,31 @@ fn profile_args() -> Vec<String> {
     }
 }
 
-/// A scratch directory under the target directory, emptied first.
+/// A scratch directory under the target directory, emptied first, private to this process.
+///
+/// Those of earlier, finished test processes are removed (they hold megabytes of library
+/// copies); on systems without `/proc` they stay until `cargo clean`.
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = target_dir()
-        .join("engram-plugin-tests")
-        .join(format!("{name}-{}", std::process::id()));
+    let root = target_dir().join("engram-plugin-tests");
+    if let Ok(entries) = std::fs::read_dir(&root) {
+        for entry in entries.flatten() {
+            let file = entry.file_name();
+            let Some(pid) = file
+                .to_str()
+                .and_then(|f| f.strip_prefix(name))
+                .and_then(|f| f.strip_prefix('-'))
+                .and_then(|pid| pid.parse::<u32>().ok())
+            else {
+                continue;
+            };
+            let finished =
+                Path::new("/proc").is_dir() && !Path::new("/proc").join(pid.to_string()).exists();
+            if finished {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+    }
+    let dir = root.join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("create scratch dir");
     dir
