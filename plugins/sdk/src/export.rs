@@ -37,6 +37,23 @@ use crate::learner::{Learner, LearnerSpec, Observation, Transition};
 /// contain NUL bytes (a compile-time error) and `max_actions` must be in `1..=32` (also checked
 /// at compile time).
 ///
+/// ```compile_fail
+/// # use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+/// # struct L;
+/// # impl Learner for L {
+/// #     fn new(_: &LearnerSpec, _: &str) -> Result<Self, String> { Ok(L) }
+/// #     fn begin_episode(&mut self) {}
+/// #     fn action_values(&mut self, _: &Observation<'_>, _: u32, _: &mut [f32])
+/// #         -> Result<(), String> { Ok(()) }
+/// #     fn learn(&mut self, _: &Transition<'_>, _: &mut [f32]) -> Result<f32, String> { Ok(0.0) }
+/// #     fn save(&self) -> Result<Vec<u8>, String> { Ok(vec![]) }
+/// #     fn load(&mut self, _: &[u8]) -> Result<(), String> { Ok(()) }
+/// # }
+/// // 33 actions do not fit the 32-bit feasibility mask: a compile-time error.
+/// engram_plugin::export_learner!(L, name = "l", version = "0", description = "", max_actions = 33);
+/// # fn main() { let _ = engram_plugin_entry(); }
+/// ```
+///
 /// Because the symbols have fixed names, a crate that is both an `rlib` and a `cdylib` and is
 /// linked into one binary together with another plugin crate would define them twice; put the
 /// invocation behind a cargo feature or `#[cfg]` in that case.

@@ -150,6 +150,7 @@
 //! `EngramPluginVTable` and exports the two functions; `plugins/sdk/tests/c/c_plugin.c` is a
 //! complete one.
 #![deny(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod abi;
 mod error;
