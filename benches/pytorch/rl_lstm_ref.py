@@ -146,12 +146,13 @@ def bench(iterations, cells, hidden):
             net.learn(cat, 0b111, act, r, term)
 
     run(stream[:1000])  # warm-up
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     run(stream[1000:])
-    dt = time.perf_counter() - start
+    dt, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     print(f"torch {torch.__version__}, 1 thread, cells {cells}, hidden {hidden}, 8 one-hot inputs, "
-          f"3 actions: {iterations} iterations in {dt:.2f} s = {iterations / dt:.0f} iterations/s "
-          f"({dt / iterations * 1e6:.0f} us/iteration)")
+          f"3 actions: {iterations} iterations in {dt:.2f} s wall = {iterations / dt:.0f} iterations/s "
+          f"({dt / iterations * 1e6:.0f} us/iteration); CPU time {cpu / iterations * 1e6:.0f} us/iteration "
+          f"= {iterations / cpu:.0f} iterations/s")
 
 
 def main():

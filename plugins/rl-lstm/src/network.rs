@@ -43,7 +43,40 @@ const LANES: usize = 8;
 
 #[inline]
 fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    1.0 / (1.0 + exp(-x))
+}
+
+/// e^x for f32, branch-free so loops over slices vectorize (libm's `expf` is a call per value
+/// and was most of the forward pass). Cody–Waite range reduction x = n ln2 + r, |r| ≤ ln2/2,
+/// and a degree-6 polynomial for e^r: relative error below 3e-7 on [−87, 88] (tested against
+/// `f32::exp`); inputs outside are clamped, which sigmoids do not notice.
+#[inline]
+fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    // 1.5 · 2^23: adding it rounds to an integer held in the low mantissa bits.
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let big = x * LOG2E + ROUND;
+    let n = big - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.666_666_6e-1
+                    + r * (4.166_579_6e-2 + r * (8.333_452e-3 + r * 1.398_2e-3)))));
+    // 2^n from the integer in `big`'s mantissa.
+    let scale = f32::from_bits(((big.to_bits() as i32 - 0x4B40_0000 + 127) << 23) as u32);
+    p * scale
+}
+
+/// In place: every value becomes its logistic sigmoid.
+#[inline]
+fn sigmoid_slice(xs: &mut [f32]) {
+    for x in xs {
+        *x = sigmoid(*x);
+    }
 }
 
 /// Dot product of two equally long, `LANES`-padded slices, with lane-wise accumulators so the
@@ -65,11 +98,16 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     (s4[0] + s4[2]) + (s4[1] + s4[3])
 }
 
-/// `y = d·y + a·x` over equally long slices.
+/// Below this magnitude decayed traces and partials are set to zero: left alone they sink into
+/// subnormal floats within a few hundred steps of decay, which are ~100× slower on x86.
+const FLUSH: f32 = 1e-30;
+
+/// `y = d·y + a·x` over equally long slices, flushing tiny results to zero.
 #[inline]
 fn decay_axpy(y: &mut [f32], d: f32, a: f32, x: &[f32]) {
     for (yi, xi) in y.iter_mut().zip(x) {
-        *yi = d * *yi + a * xi;
+        let v = d * *yi + a * xi;
+        *yi = if v.abs() < FLUSH { 0.0 } else { v };
     }
 }
 
@@ -254,19 +292,21 @@ impl Lstm {
         self.u[n_in..n_in + c + h].copy_from_slice(&self.v[n_in..n_in + c + h]);
         let gate_rows = 4 * c + h;
         for r in 0..gate_rows {
-            self.act[r] = sigmoid(dot(&self.w[r * s..(r + 1) * s], &self.u));
+            self.act[r] = dot(&self.w[r * s..(r + 1) * s], &self.u);
         }
+        sigmoid_slice(&mut self.act);
         std::mem::swap(&mut self.z, &mut self.z_prev);
         for j in 0..c {
             let y_in = self.act[j];
             let y_fg = self.act[c + j];
             let g = 4.0 * self.act[2 * c + j] - 2.0;
+            self.z[j] = y_fg * self.z_prev[j] + y_in * g;
+        }
+        self.sz.copy_from_slice(&self.z);
+        sigmoid_slice(&mut self.sz);
+        for j in 0..c {
             let y_out = self.act[3 * c + j];
-            let z = y_fg * self.z_prev[j] + y_in * g;
-            self.z[j] = z;
-            let sz = sigmoid(z);
-            self.sz[j] = sz;
-            self.v[n_in + j] = y_out * (2.0 * sz - 1.0);
+            self.v[n_in + j] = y_out * (2.0 * self.sz[j] - 1.0);
         }
         self.v[..n_in].copy_from_slice(&self.u[..n_in]);
         self.v[n_in + c..n_in + c + h].copy_from_slice(&self.act[4 * c..4 * c + h]);
@@ -339,7 +379,10 @@ impl Lstm {
             if k == self.coef_k {
                 decay_axpy(t, decay, 1.0, &self.v);
             } else {
-                t.iter_mut().for_each(|x| *x *= decay);
+                t.iter_mut().for_each(|x| {
+                    let v = *x * decay;
+                    *x = if v.abs() < FLUSH { 0.0 } else { v };
+                });
             }
         }
     }
@@ -586,6 +629,43 @@ mod tests {
         for i in 0..e.len() {
             assert!((after[i] - before[i] - 0.1 * e[i]).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn long_decay_flushes_to_zero_instead_of_going_subnormal() {
+        let mut net = random_net(7, 3, 2, 1, 2, 0.5);
+        net.input_mut().copy_from_slice(&[1.0, 0.0, 0.0]);
+        net.forward();
+        net.update_partials();
+        net.prepare_gradient(0);
+        net.accumulate_traces(0.5);
+        net.input_mut().copy_from_slice(&[0.0, 0.0, 0.0]);
+        // Output 1's trace row only decays (0.5 per step): it crosses the subnormal range
+        // (1e-38 .. 1e-45) around step 130.
+        let sub = |v: &[f32]| v.iter().filter(|x| x.is_subnormal()).count();
+        for step in 0..200 {
+            net.forward();
+            net.update_partials();
+            net.accumulate_traces(0.5);
+            assert_eq!((sub(&net.e), sub(&net.p)), (0, 0), "step {step}");
+        }
+    }
+
+    #[test]
+    fn fast_exp_matches_std_exp() {
+        let mut worst = 0.0f32;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let rel = ((exp(x) - x.exp()) / x.exp()).abs();
+            worst = worst.max(rel);
+            x += 0.001_37;
+        }
+        assert!(worst < 3e-7, "worst relative error {worst}");
+        assert_eq!(exp(0.0), 1.0);
+        assert!(exp(-1000.0) >= 0.0 && exp(-1000.0) < 1e-37);
+        assert!(exp(1000.0).is_finite());
+        assert_eq!(sigmoid(-1000.0), 0.0f32.max(sigmoid(-1000.0)));
+        assert!((sigmoid(0.0) - 0.5).abs() < 1e-7);
     }
 
     #[test]
