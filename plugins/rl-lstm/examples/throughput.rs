@@ -82,10 +82,7 @@ fn main() {
         black_box(learner.learn(&tr, &mut values).unwrap());
     });
     let fmt = |(wall, cpu): (f64, Option<f64>)| match cpu {
-        Some(c) => format!(
-            "{c:7.1} ns CPU ({:5.2} M/s), {wall:7.1} ns wall",
-            1e3 / c
-        ),
+        Some(c) => format!("{c:7.1} ns CPU ({:5.2} M/s), {wall:7.1} ns wall", 1e3 / c),
         None => format!("{wall:7.1} ns wall ({:5.2} M/s)", 1e3 / wall),
     };
     println!("learn (full iteration)        {}", fmt(learn));
