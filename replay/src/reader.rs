@@ -148,6 +148,7 @@ pub enum CoreEvent {
 /// The sans-io reader core: see the module docs.
 pub struct ReaderCore {
     outer: LinearReader,
+    inner: LinearReader,
     options: ReadOptions,
     /// Offset of the next top-level record.
     offset: u64,
@@ -156,6 +157,9 @@ pub struct ReaderCore {
     channels: HashMap<u16, Arc<ChannelInfo>>,
     ending: Option<Ending>,
     data_end_seen: bool,
+    /// The file was written by engram, whose data section holds only header, metadata, chunk,
+    /// message index and data end records, each of its exact length: anything else is damage.
+    engram_layout: bool,
     at_eof: bool,
     chunks: u64,
 }
@@ -171,8 +175,16 @@ impl ReaderCore {
                 .with_validate_summary_section_crc(true)
                 .with_record_length_limit(limit),
         );
+        let inner = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true)
+                .with_prevalidate_chunk_crcs(true)
+                .with_record_length_limit(options.max_chunk_size),
+        );
         ReaderCore {
             outer,
+            inner,
             options,
             offset: MAGIC.len() as u64,
             queue: VecDeque::new(),
@@ -180,6 +192,7 @@ impl ReaderCore {
             channels: HashMap::new(),
             ending: None,
             data_end_seen: false,
+            engram_layout: false,
             at_eof: false,
             chunks: 0,
         }
@@ -301,6 +314,10 @@ impl ReaderCore {
             // The summary section repeats what the data section said; nothing new in it.
             return Ok(());
         }
+        if self.engram_layout {
+            check_engram_layout(opcode, data)
+                .map_err(|e| format!("record at byte {} is corrupt: {e}", self.offset))?;
+        }
         self.handle_record(opcode, data).map_err(|e| {
             format!(
                 "record (opcode 0x{opcode:02x}) at byte {} is corrupt: {e}",
@@ -310,37 +327,47 @@ impl ReaderCore {
     }
 
     fn read_chunk(&mut self, data: &[u8]) -> Result<(), String> {
-        let mut inner = LinearReader::new_with_options(
-            LinearReaderOptions::default()
-                .with_skip_start_magic(true)
-                .with_skip_end_magic(true)
-                .with_prevalidate_chunk_crcs(true)
-                .with_record_length_limit(self.options.max_chunk_size),
-        );
-        let mut whole = Vec::with_capacity(9 + data.len());
-        whole.push(op::CHUNK);
-        whole.extend_from_slice(&(data.len() as u64).to_le_bytes());
-        whole.extend_from_slice(data);
-        let mut given = false;
+        // The record must be exactly header + compressed data: a length that says more would
+        // make the reader skip the records that follow as "padding" before any CRC noticed.
+        // (parse_record cuts the data to compressed_size, so compute the layout here.)
+        let header = match mcap::parse_record(op::CHUNK, data).map_err(|e| e.to_string())? {
+            Record::Chunk { header, .. } => header,
+            _ => return Err("not a chunk record".into()),
+        };
+        let header_len = 40 + header.compression.len() as u64;
+        if header_len.checked_add(header.compressed_size) != Some(data.len() as u64) {
+            return Err(format!(
+                "chunk record is {} bytes long but its header ({header_len} bytes) says {} bytes of data follow",
+                data.len(),
+                header.compressed_size
+            ));
+        }
+        // One inner reader for all chunks keeps its zstd context from chunk to chunk. It gets the
+        // chunk record whole; when it asks for more, it has read every record of the chunk.
+        let inner = &mut self.inner;
+        let buf = inner.insert(9 + data.len());
+        buf[0] = op::CHUNK;
+        buf[1..9].copy_from_slice(&(data.len() as u64).to_le_bytes());
+        buf[9..].copy_from_slice(data);
+        inner.notify_read(9 + data.len());
         let mut records = Vec::new();
+        let mut taken = 0u64;
         loop {
             match inner.next_event() {
-                None => break,
+                None => return Err("chunk reader ended early".into()),
                 Some(Err(e)) => return Err(e.to_string()),
-                Some(Ok(LinearReadEvent::ReadRequest(_))) => {
-                    if given {
-                        inner.notify_read(0);
-                    } else {
-                        let buf = inner.insert(whole.len());
-                        buf[..whole.len()].copy_from_slice(&whole);
-                        inner.notify_read(whole.len());
-                        given = true;
-                    }
-                }
+                Some(Ok(LinearReadEvent::ReadRequest(_))) => break,
                 Some(Ok(LinearReadEvent::Record { opcode, data })) => {
+                    taken += 9 + data.len() as u64;
                     records.push((opcode, data.to_vec()));
                 }
             }
+        }
+        if taken != header.uncompressed_size {
+            return Err(format!(
+                "chunk records take {taken} bytes but the chunk header says {}",
+                header.uncompressed_size
+            ));
         }
         // The whole chunk checked out: now hand out its records.
         for (opcode, data) in records {
@@ -352,10 +379,13 @@ impl ReaderCore {
     fn handle_record(&mut self, opcode: u8, data: &[u8]) -> Result<(), String> {
         let record = mcap::parse_record(opcode, data).map_err(|e| e.to_string())?;
         match record {
-            Record::Header(h) => self.queue.push_back(Item::Header {
-                profile: h.profile,
-                library: h.library,
-            }),
+            Record::Header(h) => {
+                self.engram_layout = h.library.starts_with("engram-");
+                self.queue.push_back(Item::Header {
+                    profile: h.profile,
+                    library: h.library,
+                });
+            }
             Record::Schema { header, data } => {
                 self.schemas
                     .insert(header.id, (header.name, header.encoding, data.into_owned()));
@@ -416,6 +446,41 @@ impl ReaderCore {
             _ => {}
         }
         Ok(())
+    }
+}
+
+fn le_u32(data: &[u8], at: usize) -> Option<u64> {
+    let b = data.get(at..at + 4)?;
+    Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64)
+}
+
+/// Checks a top-level data-section record of an engram-written file: its opcode is one engram
+/// writes there and its length is exactly what its fields take. Without this a flipped length
+/// bit makes a reader skip whole chunks, or a flipped opcode turns an index into a message,
+/// before the data section CRC at the end could tell.
+fn check_engram_layout(opcode: u8, data: &[u8]) -> Result<(), String> {
+    let len = data.len() as u64;
+    let expected = match opcode {
+        op::HEADER => le_u32(data, 0).and_then(|p| Some(8 + p + le_u32(data, 4 + p as usize)?)),
+        op::METADATA => le_u32(data, 0).and_then(|n| Some(8 + n + le_u32(data, 4 + n as usize)?)),
+        op::MESSAGE_INDEX => le_u32(data, 2).filter(|n| n % 16 == 0).map(|n| 6 + n),
+        op::DATA_END => Some(4),
+        // Checked in read_chunk.
+        op::CHUNK => Some(len),
+        _ => {
+            return Err(format!(
+                "opcode 0x{opcode:02x} does not belong in the data section of an engram session"
+            ))
+        }
+    };
+    match expected {
+        Some(e) if e == len => Ok(()),
+        Some(e) => Err(format!(
+            "opcode 0x{opcode:02x} record is {len} bytes long but its fields take {e}"
+        )),
+        None => Err(format!(
+            "opcode 0x{opcode:02x} record of {len} bytes is too short for its fields"
+        )),
     }
 }
 
