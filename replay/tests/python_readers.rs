@@ -1,0 +1,117 @@
+//! Independent readers open our files: the Python `mcap` + `mcap-ros2-support` and `rosbags`
+//! packages decode every message of a recorded session and find what was published.
+//!
+//! Runs `tests/python/check_session.py` with the interpreter named by `ENGRAM_PYTHON` (a venv
+//! with `pip install mcap mcap-ros2-support rosbags`); without it the test says so and passes.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use engram_bus::schema::Message;
+use engram_replay::message_to_json;
+use serde_json::json;
+
+/// The interpreter to use, if configured.
+pub fn python() -> Option<PathBuf> {
+    std::env::var_os("ENGRAM_PYTHON").map(PathBuf::from)
+}
+
+/// Writes EXPECTED.json for `msgs` beside `session` and runs the checker on it.
+pub fn check_with_python(
+    python: &Path,
+    session: &Path,
+    msgs: &[Message],
+    metadata: serde_json::Value,
+) {
+    let expected = json!({
+        "messages": msgs.iter().map(|m| json!({
+            "topic": m.topic().mcap_topic(),
+            "log_time": m.stamp_ns(),
+            "msg": message_to_json(m),
+        })).collect::<Vec<_>>(),
+        "metadata": metadata,
+    });
+    let expected_path = session.with_extension("expected.json");
+    std::fs::write(
+        &expected_path,
+        serde_json::to_vec_pretty(&expected).unwrap(),
+    )
+    .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_session.py");
+    let out = Command::new(python)
+        .arg(&script)
+        .arg(session)
+        .arg(&expected_path)
+        .output()
+        .expect("run the Python checker");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("{stdout}{stderr}");
+    assert!(
+        out.status.success(),
+        "Python readers disagree:\n{stdout}\n{stderr}"
+    );
+    assert_eq!(
+        stdout.matches("all equal to what was published").count(),
+        3,
+        "{stdout}"
+    );
+    std::fs::remove_file(&expected_path).ok();
+}
+
+#[test]
+fn python_readers_decode_every_message_of_a_session() {
+    let Some(python) = python() else {
+        println!("ENGRAM_PYTHON is not set: skipping the Python reader check");
+        return;
+    };
+    let msgs = common::messages(3, 30);
+    let path = common::temp_path("python.mcap");
+    std::fs::write(&path, common::session_bytes(&msgs, 50)).unwrap();
+    check_with_python(
+        &python,
+        &path,
+        &msgs,
+        json!({"engram": {"pipeline": "fixture", "aravq.delta": "0.3", "aravq.epsilon": "0.8"}}),
+    );
+    std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn the_python_checker_notices_a_wrong_value_and_a_missing_message() {
+    let Some(python) = python() else {
+        println!("ENGRAM_PYTHON is not set: skipping the Python reader check");
+        return;
+    };
+    let msgs = common::messages(1, 10);
+    let path = common::temp_path("python-wrong.mcap");
+    std::fs::write(&path, common::session_bytes(&msgs, 50)).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_session.py");
+    let mut wrong = msgs.clone();
+    if let Message::Sensors { values, .. } = &mut wrong[1] {
+        values[0] += 0.5;
+    }
+    wrong.pop();
+    let expected = json!({ "messages": wrong.iter().map(|m| json!({
+        "topic": m.topic().mcap_topic(), "log_time": m.stamp_ns(), "msg": message_to_json(m),
+    })).collect::<Vec<_>>() });
+    let expected_path = path.with_extension("expected.json");
+    std::fs::write(&expected_path, expected.to_string()).unwrap();
+    let out = Command::new(python)
+        .arg(&script)
+        .arg(&path)
+        .arg(&expected_path)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stdout.contains("/sensors[0].values[0]"), "{stdout}");
+    assert!(
+        stdout.contains("expected 65 messages, read 66") || stdout.contains("messages, read"),
+        "{stdout}"
+    );
+    std::fs::remove_file(&path).ok();
+    std::fs::remove_file(&expected_path).ok();
+}
