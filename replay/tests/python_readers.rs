@@ -6,60 +6,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use common::{check_with_python, python};
+
+use std::path::Path;
 use std::process::Command;
 
 use engram_bus::schema::Message;
 use engram_replay::message_to_json;
 use serde_json::json;
-
-/// The interpreter to use, if configured.
-pub fn python() -> Option<PathBuf> {
-    std::env::var_os("ENGRAM_PYTHON").map(PathBuf::from)
-}
-
-/// Writes EXPECTED.json for `msgs` beside `session` and runs the checker on it.
-pub fn check_with_python(
-    python: &Path,
-    session: &Path,
-    msgs: &[Message],
-    metadata: serde_json::Value,
-) {
-    let expected = json!({
-        "messages": msgs.iter().map(|m| json!({
-            "topic": m.topic().mcap_topic(),
-            "log_time": m.stamp_ns(),
-            "msg": message_to_json(m),
-        })).collect::<Vec<_>>(),
-        "metadata": metadata,
-    });
-    let expected_path = session.with_extension("expected.json");
-    std::fs::write(
-        &expected_path,
-        serde_json::to_vec_pretty(&expected).unwrap(),
-    )
-    .unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_session.py");
-    let out = Command::new(python)
-        .arg(&script)
-        .arg(session)
-        .arg(&expected_path)
-        .output()
-        .expect("run the Python checker");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    println!("{stdout}{stderr}");
-    assert!(
-        out.status.success(),
-        "Python readers disagree:\n{stdout}\n{stderr}"
-    );
-    assert_eq!(
-        stdout.matches("all equal to what was published").count(),
-        3,
-        "{stdout}"
-    );
-    std::fs::remove_file(&expected_path).ok();
-}
 
 #[test]
 fn python_readers_decode_every_message_of_a_session() {

@@ -2,11 +2,14 @@
 #![allow(dead_code)]
 
 use std::io::Cursor;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use engram_bus::schema::Message;
 use engram_bus::{ActionValues, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader};
 use engram_recorder::{SessionMetadata, SessionOptions, SessionWriter};
-use engram_replay::{Ending, Item, ReadOptions, SessionReader};
+use engram_replay::{message_to_json, Ending, Item, ReadOptions, SessionReader};
+use serde_json::json;
 
 /// The messages of a small T-maze-like session: `episodes` episodes of `frames` frames, an ARAVQ
 /// event every 5 frames, each episode ending with a reward.
@@ -154,4 +157,52 @@ pub fn read_bytes(bytes: &[u8]) -> (Vec<Message>, Option<Ending>) {
 /// A path in the temp dir unique to this process and `name`.
 pub fn temp_path(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("engram-test-{}-{name}", std::process::id()))
+}
+
+/// The interpreter to use, if configured.
+pub fn python() -> Option<PathBuf> {
+    std::env::var_os("ENGRAM_PYTHON").map(PathBuf::from)
+}
+
+/// Writes EXPECTED.json for `msgs` beside `session` and runs the checker on it.
+pub fn check_with_python(
+    python: &Path,
+    session: &Path,
+    msgs: &[Message],
+    metadata: serde_json::Value,
+) {
+    let expected = json!({
+        "messages": msgs.iter().map(|m| json!({
+            "topic": m.topic().mcap_topic(),
+            "log_time": m.stamp_ns(),
+            "msg": message_to_json(m),
+        })).collect::<Vec<_>>(),
+        "metadata": metadata,
+    });
+    let expected_path = session.with_extension("expected.json");
+    std::fs::write(
+        &expected_path,
+        serde_json::to_vec_pretty(&expected).unwrap(),
+    )
+    .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_session.py");
+    let out = Command::new(python)
+        .arg(&script)
+        .arg(session)
+        .arg(&expected_path)
+        .output()
+        .expect("run the Python checker");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("{stdout}{stderr}");
+    assert!(
+        out.status.success(),
+        "Python readers disagree:\n{stdout}\n{stderr}"
+    );
+    assert_eq!(
+        stdout.matches("all equal to what was published").count(),
+        3,
+        "{stdout}"
+    );
+    std::fs::remove_file(&expected_path).ok();
 }
