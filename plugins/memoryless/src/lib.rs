@@ -270,7 +270,7 @@ struct Record {
     table: Vec<f32>,
 }
 
-/// Tabular Advantage(λ) on the current event: A(s, a) = table[category][a].
+/// Tabular Advantage(λ) on the current event: `A(s, a) = table[category][a]`.
 #[derive(Debug, Clone)]
 pub struct Memoryless {
     config: MemorylessConfig,

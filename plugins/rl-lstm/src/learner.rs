@@ -45,8 +45,12 @@ struct Pending {
 /// Per [`Learner::learn`] call (one iteration): forward pass on the observation, CEC partials,
 /// completion of the previous step's update with V(s_t) = max over the feasible actions
 /// (`w += α E_TD e`), then `e = γλ e + ∂A(s_t, a_t)/∂w`. A terminal step also completes its own
-/// update at once, with V(s_{t+1}) = 0 (target r_{t+1} only). [`Learner::action_values`]
-/// advances the state without learning and drops a pending update.
+/// update at once, with V(s_{t+1}) = 0 (target r_{t+1} only), and returns that error (the
+/// previous step's completes first, unreported). After a terminal step the next call must be
+/// [`Learner::begin_episode`]. [`Learner::action_values`] advances the state (activations and
+/// CEC partials) without learning and drops a pending update, so acting and learning do not mix
+/// within one episode: online learning needs the values of o_t before a_t is chosen, which the
+/// trait's `learn` (o_t and a_t together) cannot give without advancing the state twice.
 #[derive(Debug, Clone)]
 pub struct RlLstm {
     config: RlLstmConfig,

@@ -571,6 +571,22 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(8))]
+
+        #[test]
+        fn truncated_gradients_match_finite_differences_for_any_seed_and_length(
+            seed in 10u64..10_000, steps in 1usize..12,
+        ) {
+            check_rows(
+                seed,
+                steps,
+                &[Group::InputGate, Group::ForgetGate, Group::CellInput, Group::OutputGate,
+                  Group::Hidden, Group::Output],
+            );
+        }
+    }
+
     #[test]
     fn gradients_with_recurrence_differ_from_the_truncated_ones() {
         // The test above could pass vacuously if the recurrent inputs did not matter;
