@@ -1,1 +1,282 @@
-fn main() {}
+//! The `engram` command: parses flags and dispatches; the work is in the crates.
+
+mod config;
+mod launcher;
+mod node;
+mod session;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+use config::PipelineConfig;
+
+#[derive(Parser)]
+#[command(name = "engram", version, about = "Robots that learn what to remember (Bakker et al. 2003)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a pipeline: every node as its own process, joined by iceoryx2.
+    Run {
+        /// Pipeline config (TOML).
+        config: PathBuf,
+        /// Override a config value: `--set sim.maze.corridor_width=0.6`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Episodes to run (overrides pipeline.episodes).
+        #[arg(long)]
+        episodes: Option<u32>,
+        /// Print one JSON object with the summary instead of lines.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run one process of a pipeline (the launcher does this for you).
+    Node {
+        /// sim | aravq | executor | explore
+        kind: String,
+        /// Resolved pipeline config.
+        #[arg(long)]
+        config: PathBuf,
+        /// Write the node's report (counts, digests) here as JSON at exit.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Run the simulator with ARAVQ and the exploration policy in-process; report the model
+    /// vectors and events per episode, and draw a Fig. 5-style PNG.
+    Events {
+        /// Pipeline config (TOML).
+        #[arg(long, default_value = "configs/sim-tmaze.toml")]
+        config: PathBuf,
+        /// Override a config value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 12)]
+        episodes: u32,
+        /// Write the Fig. 5-style plot of the first light-on episode here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Print every event (episode, frame, winner).
+        #[arg(long)]
+        verbose: bool,
+    },
+    /// List the topics on the bus of a pipeline.
+    Topics {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+    },
+    /// Print every message on a topic until Ctrl-C.
+    Echo {
+        /// sensors | odometry | events | actions | motor | episode
+        topic: String,
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<u64>,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("engram: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Cmd::Run {
+            config,
+            mut set,
+            episodes,
+            json,
+        } => {
+            if let Some(n) = episodes {
+                set.push(format!("pipeline.episodes={n}"));
+            }
+            let cfg = PipelineConfig::load(&config, &set)?;
+            let summary = launcher::run(&cfg, &launcher::RunOptions { quiet: json })?;
+            if json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                print_summary(&summary);
+            }
+            Ok(())
+        }
+        Cmd::Node {
+            kind,
+            config,
+            report,
+        } => node::run(&kind, &config, report.as_deref()),
+        Cmd::Events {
+            config,
+            set,
+            episodes,
+            plot,
+            json,
+            verbose,
+        } => events(&PipelineConfig::load(&config, &set)?, episodes, plot, json, verbose),
+        Cmd::Topics { pipeline } => {
+            for t in engram_bus::topics::list(&pipeline)? {
+                println!("{:<32} {}", t.service, t.pattern);
+            }
+            Ok(())
+        }
+        Cmd::Echo {
+            topic,
+            pipeline,
+            count,
+        } => echo(&pipeline, &topic, count),
+    }
+}
+
+fn print_summary(s: &launcher::RunSummary) {
+    let n = s.episodes.len();
+    let count = |o: &str| s.episodes.iter().filter(|e| e.outcome == o).count();
+    println!(
+        "{n} episodes: {} correct, {} wrong, {} timeout; {} frames in {:.2} s ({:.0} frames/s)",
+        count("correct"),
+        count("wrong"),
+        count("timeout"),
+        s.frames,
+        s.seconds,
+        s.frames_per_second
+    );
+    for r in &s.nodes {
+        if !r.notes.is_empty() {
+            let notes: Vec<String> = r.notes.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            println!("  {:<9} {}", r.node, notes.join(", "));
+        }
+    }
+}
+
+fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {
+    use engram_bus::*;
+    shutdown::install_handler();
+    let bus = Bus::open(pipeline, "echo")?;
+    let mut seen = 0u64;
+    let done = |seen: u64| count.is_some_and(|c| seen >= c);
+    macro_rules! fixed {
+        ($t:ty) => {{
+            let sub = bus.topic::<$t>(topic)?.subscriber()?;
+            while !done(seen) {
+                match sub.recv(None) {
+                    Ok(m) => println!("{m:?}"),
+                    Err(BusError::Shutdown) => break,
+                    Err(e) => return Err(e.into()),
+                }
+                seen += 1;
+            }
+        }};
+    }
+    macro_rules! slice {
+        ($t:ty) => {{
+            let sub = bus.slice_topic::<$t>(topic)?.subscriber()?;
+            while !done(seen) {
+                match sub.recv(None) {
+                    Ok(m) => println!("{:?} {:?}", m.header(), m.values()),
+                    Err(BusError::Shutdown) => break,
+                    Err(e) => return Err(e.into()),
+                }
+                seen += 1;
+            }
+        }};
+    }
+    match topic {
+        topics::SENSORS => slice!(SensorHeader),
+        topics::EVENTS => slice!(EventHeader),
+        topics::ODOMETRY => fixed!(Odometry),
+        topics::ACTIONS => fixed!(ActionValues),
+        topics::MOTOR => fixed!(MotorCommand),
+        topics::EPISODE => fixed!(EpisodeEvent),
+        other => anyhow::bail!(
+            "unknown topic `{other}`; topics: {}",
+            topics::ALL.join(", ")
+        ),
+    }
+    Ok(())
+}
+
+fn events(
+    config: &PipelineConfig,
+    episodes: u32,
+    plot: Option<PathBuf>,
+    json: bool,
+    verbose: bool,
+) -> Result<()> {
+    let s = session::explore(config, episodes)?;
+    let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
+    let mean = per.iter().sum::<u32>() as f64 / per.len().max(1) as f64;
+    let (min, max) = (
+        per.iter().copied().min().unwrap_or(0),
+        per.iter().copied().max().unwrap_or(0),
+    );
+    let models = s.aravq.models();
+    if verbose {
+        for (t, f) in s.frames.iter().enumerate() {
+            if f.is_event {
+                println!("episode {:>3} frame {:>6} winner {:?} behavior {} mask {:03b} sensors {:.2?}", f.episode, t, f.winner, f.behavior, f.feasible, f.sensors);
+            }
+        }
+    }
+    if let Some(path) = &plot {
+        let first = s
+            .episodes
+            .iter()
+            .find(|e| e.light)
+            .map(|e| e.episode)
+            .unwrap_or(0);
+        let frames: Vec<&session::FrameTrace> =
+            s.frames.iter().filter(|f| f.episode == first).collect();
+        let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.to_vec()).collect();
+        let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();
+        engram_aravq::plot::plot_fig5(path, &raw, &winners, models, &["IR1", "IR2", "IR3", "IR4", "light"])?;
+    }
+    if json {
+        let vectors: Vec<Vec<f32>> = models.iter().map(|v| v.to_vec()).collect();
+        let eps: Vec<serde_json::Value> = s
+            .episodes
+            .iter()
+            .map(|e| serde_json::json!({"episode": e.episode, "light": e.light, "end": format!("{:?}", e.end).to_lowercase(), "frames": e.frames, "events": e.events}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"model_vectors": vectors, "events_per_episode": {"mean": mean, "min": min, "max": max}, "episodes": eps, "rejected": s.aravq.rejected()})
+        );
+        return Ok(());
+    }
+    println!("{} model vectors:", models.len());
+    for (i, v) in models.iter().enumerate() {
+        println!("  m{i}: {:.2?}", v);
+    }
+    println!("events per episode over {} episodes: mean {mean:.1}, min {min}, max {max}", per.len());
+    for e in &s.episodes {
+        println!(
+            "  episode {:>3}  light {:<3}  {:<8}  frames {:>4}  events {}",
+            e.episode,
+            if e.light { "on" } else { "off" },
+            format!("{:?}", e.end).to_lowercase(),
+            e.frames,
+            e.events
+        );
+    }
+    if let Some(p) = plot {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}

@@ -253,6 +253,11 @@ pub struct Topic<'b, T: Debug + ZeroCopySend + Copy + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
+    /// Subscribers connected to this topic now (all processes).
+    pub fn subscriber_count(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
     /// A publisher on this topic.
     pub fn publisher(&self) -> Result<Publisher<T>, BusError> {
         let port = self
@@ -391,9 +396,12 @@ fn wait_on<R>(
             }
             slice = slice.min(d - spent);
         }
-        listener
-            .timed_wait(|_| {}, slice)
-            .map_err(|e| recv_err(topic, e))?;
+        match listener.timed_wait(|_| {}, slice) {
+            Ok(_) => {}
+            // A signal (SIGTERM/SIGINT) woke the wait: look at the shutdown flag again.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(recv_err(topic, e)),
+        }
     }
 }
 
@@ -435,6 +443,11 @@ pub struct SliceTopic<'b, H: Debug + ZeroCopySend + Copy + Default + 'static> {
 }
 
 impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
+    /// Subscribers connected to this topic now (all processes).
+    pub fn subscriber_count(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
     /// A publisher for payloads of up to `max_len` values at first; longer ones make it allocate
     /// a larger shared-memory segment (power-of-two growth).
     pub fn publisher(&self, max_len: usize) -> Result<SlicePublisher<H>, BusError> {

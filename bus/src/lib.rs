@@ -28,6 +28,7 @@ pub mod channel;
 pub mod clock;
 mod error;
 pub mod messages;
+pub mod report;
 pub mod schema;
 pub mod shutdown;
 pub mod topics;
@@ -39,3 +40,4 @@ pub use channel::{
 pub use clock::{ClockMode, Ticker};
 pub use error::BusError;
 pub use messages::*;
+pub use report::{NodeReport, TopicCount};

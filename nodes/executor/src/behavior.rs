@@ -55,8 +55,8 @@ pub struct ExecutorConfig {
     pub centering_gain: f64,
     /// Steering per radian of heading error. Default 1.5 /s.
     pub heading_gain: f64,
-    /// How far `forward` goes on after both sides opened, to stop in the junction's middle:
-    /// corridor_width/2 − IR forward offset, less the median filter's delay. Default 0.15 m.
+    /// How far a turn drives on after its side opened, to rotate in the opening's middle:
+    /// corridor_width/2 − IR forward offset, less the median filter's delay. Default 0.16 m.
     pub junction_advance: f64,
     /// Distance between the wheels (must match the robot). Default 0.15 m.
     pub wheel_base: f64,
@@ -64,6 +64,9 @@ pub struct ExecutorConfig {
     pub frame_period: f64,
     /// Frames in the median filter that feasibility reads (spikes and dropouts). Default 3.
     pub filter_frames: usize,
+    /// Frames a blocked behavior waits for an event before the next-best feasible one by the
+    /// last action values runs. Default 15 (3 s at 5 Hz).
+    pub stall_frames: u32,
 }
 
 impl Default for ExecutorConfig {
@@ -74,10 +77,11 @@ impl Default for ExecutorConfig {
             open_threshold: 0.12,
             centering_gain: 1.0,
             heading_gain: 1.5,
-            junction_advance: 0.15,
+            junction_advance: 0.16,
             wheel_base: 0.15,
             frame_period: 0.2,
             filter_frames: 3,
+            stall_frames: 15,
         }
     }
 }
@@ -133,6 +137,8 @@ pub struct Command {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
+    /// A turn's first part: drive on until the opening's middle.
+    Approaching { heading: f64, target: f64 },
     Rotating { target: f64 },
     Driving { heading: f64 },
 }
@@ -149,8 +155,11 @@ pub struct Executor {
     behavior: Behavior,
     phase: Phase,
     values: [f32; N_BEHAVIORS],
-    /// Odometry position where both sides first opened during this drive.
-    opened_at: Option<(f64, f64)>,
+    /// Odometry positions where the left / right side opened (None while it is closed).
+    left_open_at: Option<(f64, f64)>,
+    right_open_at: Option<(f64, f64)>,
+    /// Frames the running behavior has been blocked (forward at a junction) with no decision.
+    stalled: u32,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -181,7 +190,9 @@ impl Executor {
             behavior: Behavior::Forward,
             phase: Phase::Driving { heading: 0.0 },
             values: [1.0, 0.0, 0.0],
-            opened_at: None,
+            left_open_at: None,
+            right_open_at: None,
+            stalled: 0,
         };
         e.begin_episode();
         e
@@ -196,7 +207,9 @@ impl Executor {
         self.behavior = Behavior::Forward;
         self.phase = Phase::Driving { heading: 0.0 };
         self.values = [1.0, 0.0, 0.0];
-        self.opened_at = None;
+        self.left_open_at = None;
+        self.right_open_at = None;
+        self.stalled = 0;
     }
 
     /// Takes this frame's IR readings (the first 4 sensor values) and odometry pose.
@@ -216,6 +229,10 @@ impl Executor {
         }
         self.theta = theta;
         self.position = (x, y);
+        let (lo, ro) = (self.left_open(), self.right_open());
+        let here = Some(self.position);
+        self.left_open_at = if lo { self.left_open_at.or(here) } else { None };
+        self.right_open_at = if ro { self.right_open_at.or(here) } else { None };
     }
 
     fn left_open(&self) -> bool {
@@ -228,8 +245,9 @@ impl Executor {
         self.filtered[2] < t && self.filtered[3] < t
     }
 
-    fn junction_reached(&self) -> bool {
-        match self.opened_at {
+    /// True when the robot has gone `junction_advance` past where the opening began.
+    fn advanced(&self, opened_at: Option<(f64, f64)>) -> bool {
+        match opened_at {
             Some((x, y)) => {
                 let (px, py) = self.position;
                 ((px - x).powi(2) + (py - y).powi(2)).sqrt() >= self.config.junction_advance
@@ -240,9 +258,10 @@ impl Executor {
 
     /// The feasibility mask now: bit k set when behavior k can run.
     pub fn feasible(&self) -> u32 {
+        // At a junction (open on both sides) there is nothing to follow straight on.
         let both_open = self.left_open() && self.right_open();
         let mut mask = 0;
-        if !(both_open && self.junction_reached()) {
+        if !both_open {
             mask |= 1 << Behavior::Forward.index();
         }
         if self.left_open() {
@@ -277,7 +296,7 @@ impl Executor {
             self.values[i] = *v;
         }
         // A turn, once begun, completes its 90°: half a turn leaves the robot facing a wall.
-        if matches!(self.phase, Phase::Rotating { .. }) {
+        if matches!(self.phase, Phase::Rotating { .. } | Phase::Approaching { .. }) {
             return self.behavior;
         }
         let mask = self.feasible();
@@ -294,27 +313,40 @@ impl Executor {
         }
         self.behavior = b;
         let base = snap(self.theta);
+        self.stalled = 0;
         self.phase = match b {
             Behavior::Forward => Phase::Driving { heading: base },
-            Behavior::TurnLeft => Phase::Rotating {
+            Behavior::TurnLeft => Phase::Approaching {
+                heading: base,
                 target: base + std::f64::consts::FRAC_PI_2,
             },
-            Behavior::TurnRight => Phase::Rotating {
+            Behavior::TurnRight => Phase::Approaching {
+                heading: base,
                 target: base - std::f64::consts::FRAC_PI_2,
             },
         };
-        self.opened_at = None;
     }
 
     /// The wheel command for this frame.
     pub fn command(&mut self) -> Command {
         let c = self.config.clone();
+        if let Phase::Approaching { heading, target } = self.phase {
+            let opening = if target > heading {
+                self.left_open_at
+            } else {
+                self.right_open_at
+            };
+            // Rotate once in the opening's middle (at once where no opening is seen).
+            if opening.is_none() || self.advanced(opening) {
+                self.phase = Phase::Rotating { target };
+            }
+        }
         let (v, w) = match self.phase {
+            Phase::Approaching { heading, .. } => (c.forward_speed, self.hold(heading)),
             Phase::Rotating { target } => {
                 let err = wrap(target - self.theta);
                 if err.abs() < 0.03 {
                     self.phase = Phase::Driving { heading: target };
-                    self.opened_at = None;
                     self.drive(target)
                 } else {
                     // Never more than ~60% of the remaining angle in one frame: no overshoot.
@@ -324,25 +356,38 @@ impl Executor {
             }
             Phase::Driving { heading } => self.drive(heading),
         };
+        let feasible = self.feasible();
+        // Blocked (forward at a junction) and no event came to choose again: after
+        // `stall_frames` the next-best feasible behavior by the last values runs.
+        if self.behavior == Behavior::Forward && feasible & 1 == 0 && v == 0.0 {
+            self.stalled += 1;
+            if self.stalled >= c.stall_frames {
+                let values = self.values;
+                if let Some(b) = Self::best_feasible(&values, feasible) {
+                    self.start(b);
+                }
+            }
+        }
         let half = w * c.wheel_base / 2.0;
         Command {
             left: v - half,
             right: v + half,
             behavior: self.behavior,
-            feasible: self.feasible(),
+            feasible,
         }
+    }
+
+    fn hold(&self, heading: f64) -> f64 {
+        let c = &self.config;
+        (c.heading_gain * wrap(heading - self.theta)).clamp(-c.turn_rate / 2.0, c.turn_rate / 2.0)
     }
 
     fn drive(&mut self, heading: f64) -> (f64, f64) {
         let c = &self.config;
         let (lo, ro) = (self.left_open(), self.right_open());
         if lo && ro {
-            if self.opened_at.is_none() {
-                self.opened_at = Some(self.position);
-            }
-            if self.junction_reached() {
-                return (0.0, 0.0);
-            }
+            // A junction: stop and wait for the policy to choose a turn.
+            return (0.0, 0.0);
         }
         let mut w = c.heading_gain * wrap(heading - self.theta);
         if !lo && !ro {
@@ -384,28 +429,42 @@ mod tests {
     }
 
     #[test]
-    fn forward_advances_into_a_junction_then_stops_and_only_turns_remain() {
+    fn forward_stops_at_a_junction_where_only_turns_remain() {
         let mut e = Executor::new(ExecutorConfig::default());
-        let open = [0.0f32; 4];
-        e.observe(&open, 1.0, 0.0, 0.0);
-        let c = e.command();
-        assert!(c.left > 0.0 && c.right > 0.0, "still advancing: {c:?}");
-        assert_eq!(c.feasible & 1, 1);
-        e.observe(&open, 1.16, 0.0, 0.0);
+        for _ in 0..3 {
+            e.observe(&[0.0f32; 4], 1.0, 0.0, 0.0);
+        }
         let c = e.command();
         assert_eq!((c.left, c.right), (0.0, 0.0));
         assert_eq!(c.feasible, 0b110);
     }
 
     #[test]
-    fn a_turn_rotates_on_the_spot_towards_ninety_degrees() {
+    fn a_turn_drives_to_the_openings_middle_before_rotating() {
         let mut e = Executor::new(ExecutorConfig::default());
-        let open = [0.0f32; 4];
-        e.observe(&open, 0.0, 0.0, 0.0);
+        for _ in 0..3 {
+            e.observe(&[0.0f32; 4], 0.0, 0.0, 0.0);
+        }
         assert_eq!(e.decide(&[0.0, 1.0, 0.5]), Behavior::TurnLeft);
         let c = e.command();
-        assert!(c.right > 0.0 && c.left < 0.0, "left turn spins ccw: {c:?}");
-        assert!((c.left + c.right).abs() < 1e-9, "on the spot");
+        assert!(c.left > 0.0 && (c.left - c.right).abs() < 0.05, "approaching: {c:?}");
+        e.observe(&[0.0f32; 4], 0.2, 0.0, 0.0);
+        let c = e.command();
+        assert!(c.right > 0.0 && c.left < 0.0, "rotating ccw: {c:?}");
+    }
+
+    #[test]
+    fn a_stalled_forward_falls_back_to_the_next_best_turn() {
+        let mut e = Executor::new(ExecutorConfig::default());
+        e.observe(&[0.5f32; 4], 0.0, 0.0, 0.0);
+        e.decide(&[1.0, 0.2, 0.6]);
+        for _ in 0..3 {
+            e.observe(&[0.0f32; 4], 0.5, 0.0, 0.0);
+        }
+        for _ in 0..20 {
+            e.command();
+        }
+        assert_eq!(e.behavior(), Behavior::TurnRight);
     }
 
     #[test]

@@ -1,1 +1,18 @@
-//! placeholder
+//! engram-policy: what fills the `policy` slot of a live pipeline — the exploration policy that
+//! collects training sessions, or a learner plugin (RL-LSTM, a baseline, a third party's).
+//!
+//! - [`Explorer`] / [`ExploreConfig`] — forward where possible, the episode's turn at the
+//!   junction, balanced over lamp states or seeded random.
+//! - [`node::Policy`] and [`node::run`] — one `actions` answer per ARAVQ event.
+//!
+//! ```
+//! use engram_policy::{Explorer, ExploreConfig};
+//! let explorer = Explorer::new(ExploreConfig::default(), 1);
+//! assert_eq!(explorer.values(0), [1.0, 0.0, 0.5]); // forward first, then right
+//! ```
+#![deny(missing_docs)]
+
+mod explore;
+pub mod node;
+
+pub use explore::{ExploreConfig, ExploreMode, Explorer};

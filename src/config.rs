@@ -1,0 +1,414 @@
+//! The pipeline configuration file: one TOML document, sections per node, every value checked
+//! before any process starts. Errors name the file, the line and the key.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+
+use engram_aravq::node::ExtractorOptions;
+use engram_aravq::AravqConfig;
+use engram_bus::ClockMode;
+use engram_executor::ExecutorConfig;
+use engram_policy::ExploreConfig;
+use engram_sim::SimConfig;
+
+/// `[pipeline]`: name, clock, seed, episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineSection {
+    /// Names the bus: services are `engram/<name>/<topic>`. Default "tmaze".
+    pub name: String,
+    /// lockstep (deterministic) or realtime. Default lockstep.
+    pub clock: ClockMode,
+    /// Seed of every random choice in the pipeline. Default 1.
+    pub seed: u64,
+    /// Episodes to run; 0 runs until stopped. Default 20.
+    pub episodes: u32,
+    /// Longest a node waits for a peer before it reports it gone. Default 10000 ms.
+    pub peer_timeout_ms: u64,
+}
+
+impl Default for PipelineSection {
+    fn default() -> Self {
+        Self {
+            name: "tmaze".into(),
+            clock: ClockMode::Lockstep,
+            seed: 1,
+            episodes: 20,
+            peer_timeout_ms: 10_000,
+        }
+    }
+}
+
+/// `[bus]`: channel quality of service, shared by every process of the pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BusSection {
+    /// Samples a subscriber can hold. Default 256.
+    pub buffer: usize,
+    /// Spin before blocking on a receive, µs. Default 20.
+    pub spin_us: u64,
+}
+
+impl Default for BusSection {
+    fn default() -> Self {
+        Self {
+            buffer: 256,
+            spin_us: 20,
+        }
+    }
+}
+
+/// Where sensor frames come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SourceKind {
+    /// The built-in T-maze simulator (`[sim]`).
+    Sim,
+}
+
+/// `[source]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SourceSection {
+    /// Source kind. Default sim.
+    pub kind: SourceKind,
+}
+
+impl Default for SourceSection {
+    fn default() -> Self {
+        Self {
+            kind: SourceKind::Sim,
+        }
+    }
+}
+
+/// What fills the policy slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// The exploration policy (`[explore]`).
+    Explore,
+}
+
+/// `[policy]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicySection {
+    /// Policy kind. Default explore.
+    pub kind: PolicyKind,
+}
+
+impl Default for PolicySection {
+    fn default() -> Self {
+        Self {
+            kind: PolicyKind::Explore,
+        }
+    }
+}
+
+/// The whole pipeline configuration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// `[pipeline]`.
+    pub pipeline: PipelineSection,
+    /// `[bus]`.
+    pub bus: BusSection,
+    /// `[source]`.
+    pub source: SourceSection,
+    /// `[sim]`: the simulated world.
+    pub sim: SimConfig,
+    /// `[aravq]`: the event extractor's parameters.
+    pub aravq: AravqConfig,
+    /// `[extractor]`: the extractor node's model-vector files.
+    pub extractor: ExtractorOptions,
+    /// `[executor]`: the behaviors.
+    pub executor: ExecutorConfig,
+    /// `[policy]`.
+    pub policy: PolicySection,
+    /// `[explore]`: the exploration policy.
+    pub explore: ExploreConfig,
+}
+
+/// A config problem: where, which key, what.
+#[derive(Debug, thiserror::Error)]
+#[error("{origin}{}: key `{key}`: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct ConfigError {
+    /// The file (or `--set k=v`).
+    pub origin: String,
+    /// 1-based line, when known.
+    pub line: Option<usize>,
+    /// Dotted key.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Line (1-based) of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The dotted key a byte offset sits on: the `[section]` above it plus the key on its line.
+fn key_at(text: &str, offset: usize) -> String {
+    let line_no = line_of(text, offset);
+    let mut section = String::new();
+    let mut key = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if t.starts_with('[') && !t.starts_with("[[") {
+            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+        }
+        if i + 1 == line_no {
+            if let Some((k, _)) = t.split_once('=') {
+                key = k.trim().trim_matches('"').to_string();
+            }
+            break;
+        }
+    }
+    match (section.is_empty(), key.is_empty()) {
+        (true, _) => key,
+        (false, true) => section,
+        (false, false) => format!("{section}.{key}"),
+    }
+}
+
+/// Line of dotted `key` (`sim.maze.corridor_width`) in `text`, by section headers and keys.
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    let mut section = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            continue;
+        }
+        if let Some((k, _)) = t.split_once('=') {
+            let k = k.trim().trim_matches('"');
+            let full = if section.is_empty() {
+                k.to_string()
+            } else {
+                format!("{section}.{k}")
+            };
+            if full == key {
+                return Some(i + 1);
+            }
+        }
+    }
+    None
+}
+
+fn from_toml_error(origin: &str, text: &str, e: toml::de::Error) -> ConfigError {
+    let (line, key) = match e.span() {
+        Some(span) => (Some(line_of(text, span.start)), key_at(text, span.start)),
+        None => (None, String::new()),
+    };
+    let mut message = e.message().trim().to_string();
+    // serde names the unknown field in the message; make it the key when the span missed it.
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        if let Some((field, _)) = rest.split_once('`') {
+            if !key.ends_with(field) {
+                message = format!("unknown key `{field}`: {message}");
+            }
+        }
+    }
+    ConfigError {
+        origin: origin.to_string(),
+        line,
+        key,
+        message,
+    }
+}
+
+/// Sets dotted `key` to `value` (parsed as a TOML value, else taken as a string) in `table`.
+fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<(), String> {
+    let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t.remove("v").expect("just parsed"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err("empty part in a dotted key".into());
+    }
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = match entry {
+            toml::Value::Table(inner) => inner,
+            _ => return Err(format!("`{p}` is a value, not a section")),
+        };
+    }
+    t.insert(parts[parts.len() - 1].to_string(), parsed);
+    Ok(())
+}
+
+impl PipelineConfig {
+    /// Reads `path`, applies `overrides` (`key=value`), checks every value.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            origin: origin.clone(),
+            line: None,
+            key: String::new(),
+            message: format!("cannot read the config file: {e}"),
+        })?;
+        Self::parse(&origin, &text, overrides)
+    }
+
+    /// As [`PipelineConfig::load`], from text; `origin` names it in errors.
+    pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        let mut config: PipelineConfig =
+            toml::from_str(text).map_err(|e| from_toml_error(origin, text, e))?;
+        let mut overridden = Vec::new();
+        if !overrides.is_empty() {
+            let mut table: toml::Table =
+                toml::from_str(text).map_err(|e| from_toml_error(origin, text, e))?;
+            for o in overrides {
+                let set_err = |message: String| ConfigError {
+                    origin: format!("--set {o}"),
+                    line: None,
+                    key: o.split('=').next().unwrap_or("").to_string(),
+                    message,
+                };
+                let (k, v) = o
+                    .split_once('=')
+                    .ok_or_else(|| set_err("expected key=value".into()))?;
+                set_key(&mut table, k.trim(), v.trim()).map_err(set_err)?;
+                overridden.push(k.trim().to_string());
+            }
+            let merged = toml::to_string(&table).expect("a table always serializes");
+            config = toml::from_str(&merged).map_err(|e| {
+                let mut err = from_toml_error("--set", &merged, e);
+                err.line = None;
+                err.origin = format!("--set {}", err.key);
+                err
+            })?;
+        }
+        config.validate().map_err(|(key, message)| {
+            if overridden.contains(&key) {
+                ConfigError {
+                    origin: format!("--set {key}"),
+                    line: None,
+                    key,
+                    message,
+                }
+            } else {
+                ConfigError {
+                    origin: origin.to_string(),
+                    line: line_of_key(text, &key),
+                    key,
+                    message,
+                }
+            }
+        })?;
+        Ok(config)
+    }
+
+    /// Checks ranges across sections; the error is (dotted key, message).
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        engram_bus::validate_pipeline_name(&self.pipeline.name)
+            .map_err(|e| ("pipeline.name".to_string(), e.to_string()))?;
+        if self.pipeline.peer_timeout_ms == 0 {
+            return Err((
+                "pipeline.peer_timeout_ms".into(),
+                "must be at least 1".into(),
+            ));
+        }
+        if self.bus.buffer == 0 || self.bus.buffer > 1 << 16 {
+            return Err((
+                "bus.buffer".into(),
+                format!("must be 1..=65536, got {}", self.bus.buffer),
+            ));
+        }
+        self.sim
+            .validate()
+            .map_err(|i| (format!("sim.{}", i.key), i.reason))?;
+        self.aravq
+            .validate(engram_sim::SENSOR_LEN)
+            .map_err(|e| match e {
+                engram_aravq::AravqError::InvalidConfig { field, reason, value } => {
+                    (format!("aravq.{field}"), format!("{reason} (got {value})"))
+                }
+                other => ("aravq".to_string(), other.to_string()),
+            })?;
+        self.executor
+            .validate()
+            .map_err(|(k, m)| (format!("executor.{k}"), m))?;
+        Ok(())
+    }
+
+    /// Bus options from `[bus]`.
+    pub fn bus_options(&self) -> engram_bus::BusOptions {
+        engram_bus::BusOptions {
+            buffer: self.bus.buffer,
+            spin: std::time::Duration::from_micros(self.bus.spin_us),
+            ..Default::default()
+        }
+    }
+
+    /// Writes the resolved config (what every child process reads).
+    pub fn write(&self, path: &Path) -> Result<PathBuf> {
+        std::fs::write(path, toml::to_string(self)?)?;
+        Ok(path.to_path_buf())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> ConfigError {
+        PipelineConfig::parse("test.toml", text, &[]).unwrap_err()
+    }
+
+    #[test]
+    fn the_shipped_config_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
+        PipelineConfig::load(&path, &[]).unwrap();
+    }
+
+    #[test]
+    fn bad_toml_names_file_and_line() {
+        let e = err("[pipeline]\nname = \"x\"\nseed = = 3\n");
+        assert_eq!(e.origin, "test.toml");
+        assert_eq!(e.line, Some(3));
+    }
+
+    #[test]
+    fn an_unknown_key_is_named_with_its_line() {
+        let e = err("[pipeline]\nname = \"x\"\n\n[sim.maze]\ncorridor_widht = 0.5\n");
+        assert_eq!(e.line, Some(5), "{e}");
+        assert!(e.to_string().contains("corridor_widht"), "{e}");
+    }
+
+    #[test]
+    fn a_wrong_type_is_named_with_its_line_and_key() {
+        let e = err("[sim]\nrate_hz = \"fast\"\n");
+        assert_eq!(e.line, Some(2));
+        assert_eq!(e.key, "sim.rate_hz", "{e}");
+    }
+
+    #[test]
+    fn an_out_of_range_value_is_named_with_its_line_and_key() {
+        let e = err("[pipeline]\nseed = 4\n\n[sim.maze]\ncorridor_width = -1.0\n");
+        assert_eq!(e.key, "sim.maze.corridor_width");
+        assert_eq!(e.line, Some(5), "{e}");
+        let e = err("[aravq]\nepsilon = 0.0\n");
+        assert_eq!(e.key, "aravq.epsilon");
+        assert_eq!(e.line, Some(2), "{e}");
+    }
+
+    #[test]
+    fn overrides_apply_and_their_errors_name_the_override() {
+        let c = PipelineConfig::parse("t", "", &["sim.maze.corridor_width=0.6".into()]).unwrap();
+        assert_eq!(c.sim.maze.corridor_width, 0.6);
+        let e = PipelineConfig::parse("t", "", &["sim.maze.corridor_width=0.1".into()])
+            .unwrap_err();
+        assert!(e.origin.starts_with("--set"), "{e}");
+        let e = PipelineConfig::parse("t", "", &["sim.nope=1".into()]).unwrap_err();
+        assert!(e.to_string().contains("nope"), "{e}");
+    }
+}

@@ -1,0 +1,110 @@
+//! The whole lockstep pipeline in one process, on the pure libraries: simulator → ARAVQ →
+//! policy → executor. It computes exactly what the multi-process lockstep pipeline computes
+//! (same order of operations per frame), for tools and reports that want traces without a bus.
+
+use anyhow::Result;
+use engram_aravq::Aravq;
+use engram_executor::Executor;
+use engram_policy::Explorer;
+use engram_sim::{EpisodeEnd, World, SENSOR_LEN};
+
+use crate::config::PipelineConfig;
+
+/// One frame of a session trace.
+#[derive(Debug, Clone)]
+pub struct FrameTrace {
+    /// Episode.
+    pub episode: u32,
+    /// Raw sensor values.
+    pub sensors: [f32; SENSOR_LEN],
+    /// ARAVQ's winner after this frame.
+    pub winner: Option<usize>,
+    /// Whether this frame was an event.
+    pub is_event: bool,
+    /// Behavior running (action index).
+    pub behavior: usize,
+    /// Feasibility mask.
+    pub feasible: u32,
+}
+
+/// One episode's outcome.
+#[derive(Debug, Clone)]
+pub struct EpisodeTrace {
+    /// Episode number.
+    pub episode: u32,
+    /// Lamp on.
+    pub light: bool,
+    /// How it ended.
+    pub end: EpisodeEnd,
+    /// Frames.
+    pub frames: u32,
+    /// Events in it.
+    pub events: u32,
+}
+
+/// Frames, episodes and the ARAVQ state after a session.
+pub struct Session {
+    /// Every frame.
+    pub frames: Vec<FrameTrace>,
+    /// Every episode.
+    pub episodes: Vec<EpisodeTrace>,
+    /// The extractor at the end (its model vectors).
+    pub aravq: Aravq,
+}
+
+/// Runs `episodes` episodes of the configured pipeline with the exploration policy.
+pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
+    let mut world = World::new(config.sim.clone(), config.pipeline.seed);
+    let mut aravq = match &config.extractor.models {
+        Some(p) => Aravq::with_models(config.aravq.clone(), engram_aravq::ModelSet::load(p)?)?,
+        None => Aravq::new(config.aravq.clone(), SENSOR_LEN)?,
+    };
+    let explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
+    let mut executor = Executor::new(config.executor.clone());
+    let mut frames = Vec::new();
+    let mut traces = Vec::new();
+    let mut buf = [0.0f32; SENSOR_LEN];
+    for episode in 0..episodes {
+        world.begin_episode(episode);
+        if episode > 0 {
+            aravq.reset_episode();
+        }
+        executor.begin_episode();
+        let mut events = 0;
+        loop {
+            world.sense(&mut buf);
+            let o = world.odometry();
+            executor.observe(&buf[..4], o.x, o.y, o.theta);
+            let step = aravq.step(&buf).ok();
+            let is_event = step.is_some_and(|s| s.is_event);
+            if is_event {
+                events += 1;
+                executor.decide(&explorer.values(episode));
+            }
+            let c = executor.command();
+            frames.push(FrameTrace {
+                episode,
+                sensors: buf,
+                winner: step.and_then(|s| s.winner),
+                is_event,
+                behavior: c.behavior.index(),
+                feasible: c.feasible,
+            });
+            if let Some((end, _)) = world.step(c.left, c.right).end {
+                traces.push(EpisodeTrace {
+                    episode,
+                    light: world.light_on(),
+                    end,
+                    frames: world.frames_in_episode(),
+                    events,
+                });
+                break;
+            }
+        }
+    }
+    Ok(Session {
+        frames,
+        episodes: traces,
+        aravq,
+    })
+}
