@@ -264,9 +264,10 @@ impl SimConfig {
         positive("robot.radius", r.radius)?;
         if 2.0 * r.radius >= m.corridor_width {
             return Err(Invalid {
-                key: "robot.radius".into(),
+                key: "maze.corridor_width".into(),
                 reason: format!(
-                    "the robot ({} m across) does not fit the corridor ({} m)",
+                    "must be wider than the robot (robot.radius {} m: {} m across), got {}",
+                    r.radius,
                     2.0 * r.radius,
                     m.corridor_width
                 ),

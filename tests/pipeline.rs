@@ -1,0 +1,211 @@
+//! The pipeline as real separate processes: `engram run` spawns `engram node …` children joined
+//! by iceoryx2 shared memory. These tests run the built binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn engram() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_engram"))
+}
+
+fn config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml")
+}
+
+fn unique(tag: &str) -> String {
+    format!("t{}-{tag}", std::process::id())
+}
+
+fn leftovers(pipeline: &str) -> Vec<PathBuf> {
+    let prefix = format!("engram_{pipeline}_");
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    found.push(e.path());
+                }
+            }
+        }
+    }
+    found
+}
+
+fn run_json(pipeline: &str, extra: &[&str]) -> serde_json::Value {
+    let out = engram()
+        .arg("run")
+        .arg(config())
+        .args(["--set", &format!("pipeline.name={pipeline}"), "--json"])
+        .args(extra)
+        .output()
+        .expect("engram runs");
+    assert!(
+        out.status.success(),
+        "engram run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
+}
+
+#[test]
+fn twenty_lockstep_episodes_reach_both_goals_with_the_lamp_on_and_off() {
+    let name = unique("twenty");
+    let s = run_json(&name, &["--episodes", "20"]);
+    let episodes = s["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 20);
+    for e in episodes {
+        assert_ne!(e["outcome"], "timeout", "{e}");
+        assert!(e["frames"].as_u64().unwrap() > 20, "{e}");
+    }
+    for goal in ["left", "right"] {
+        assert!(episodes.iter().any(|e| e["goal"] == goal), "no episode reached {goal}");
+    }
+    for light in [true, false] {
+        assert!(episodes.iter().any(|e| e["light"] == light));
+    }
+    // Every process did its part: the executor answered every frame the simulator sent.
+    let nodes = s["nodes"].as_array().unwrap();
+    let count = |node: &str, topic: &str| {
+        nodes
+            .iter()
+            .find(|n| n["node"] == node)
+            .and_then(|n| n["published"].as_array())
+            .and_then(|p| p.iter().find(|t| t["topic"] == topic))
+            .map(|t| t["count"].as_u64().unwrap())
+            .unwrap_or_else(|| panic!("{node} published nothing on {topic}: {s}"))
+    };
+    let frames = count("sim", "sensors");
+    assert_eq!(frames, s["frames"].as_u64().unwrap());
+    assert_eq!(count("executor", "motor"), frames);
+    assert_eq!(count("aravq", "events"), frames);
+    assert!(count("explore", "actions") >= 20 * 3, "a few decisions per episode");
+    assert!(leftovers(&name).is_empty(), "{:?}", leftovers(&name));
+}
+
+#[test]
+fn two_lockstep_runs_with_one_seed_are_identical_message_for_message() {
+    let digests = |s: &serde_json::Value| -> Vec<(String, String, u64, u64)> {
+        let mut d = Vec::new();
+        for n in s["nodes"].as_array().unwrap() {
+            for t in n["published"].as_array().unwrap() {
+                d.push((
+                    n["node"].as_str().unwrap().to_string(),
+                    t["topic"].as_str().unwrap().to_string(),
+                    t["count"].as_u64().unwrap(),
+                    t["digest"].as_u64().unwrap(),
+                ));
+            }
+        }
+        d.sort();
+        d
+    };
+    let a = run_json(&unique("same-a"), &["--episodes", "6"]);
+    let b = run_json(&unique("same-b"), &["--episodes", "6"]);
+    let c = run_json(&unique("other"), &["--episodes", "6", "--set", "pipeline.seed=99"]);
+    assert_eq!(digests(&a).len(), 6, "six topics published: {a}");
+    assert_eq!(digests(&a), digests(&b));
+    assert_ne!(digests(&a), digests(&c), "another seed, another session");
+}
+
+fn pids_of(pipeline: &str, kind: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if args.iter().any(|a| a == "node")
+            && args.iter().any(|a| a == kind)
+            && args.iter().any(|a| a.contains(&format!("engram-run-{pipeline}-")))
+        {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+#[test]
+fn a_child_killed_with_sigkill_is_reported_and_no_shared_memory_remains() {
+    let name = unique("kill");
+    let mut launcher = engram()
+        .arg("run")
+        .arg(config())
+        .args(["--set", &format!("pipeline.name={name}")])
+        // Realtime at 50 Hz, endless: the pipeline is surely running when the kill comes.
+        .args(["--set", "pipeline.clock=realtime", "--set", "sim.rate_hz=50"])
+        .args(["--set", "sim.physics_hz=500", "--episodes", "0"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let victim = loop {
+        if let Some(pid) = pids_of(&name, "executor").first() {
+            if !leftovers(&name).is_empty() {
+                break *pid;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "pipeline never came up");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(unsafe { kill(victim, 9) }, 0);
+    let watchdog = Instant::now();
+    let status = loop {
+        if let Some(s) = launcher.try_wait().unwrap() {
+            break s;
+        }
+        assert!(watchdog.elapsed() < Duration::from_secs(30), "launcher did not stop");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(!status.success());
+    assert!(stderr.contains("executor") && stderr.contains("signal 9"), "{stderr}");
+    for kind in ["sim", "aravq", "explore"] {
+        assert!(pids_of(&name, kind).is_empty(), "{kind} still running");
+    }
+    assert!(leftovers(&name).is_empty(), "{:?}", leftovers(&name));
+}
+
+extern "C" {
+    fn kill(pid: i32, sig: i32) -> i32;
+}
+
+fn bad_config(tag: &str, body: &str) -> (PathBuf, String) {
+    let name = unique(tag);
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, format!("[pipeline]\nname = \"{name}\"\n{body}")).unwrap();
+    (path, name)
+}
+
+#[test]
+fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
+    let cases = [
+        ("syntax", "seed = = 1\n", 3, "seed"),
+        ("unknown", "\n[sim.maze]\ncorridor_widht = 0.5\n", 5, "corridor_widht"),
+        ("type", "\n[sim]\nrate_hz = \"fast\"\n", 5, "sim.rate_hz"),
+        ("range", "\n[sim.maze]\ncorridor_width = 0.1\n", 5, "sim.maze.corridor_width"),
+    ];
+    for (tag, body, line, key) in cases {
+        let (path, name) = bad_config(tag, body);
+        let out = engram().arg("run").arg(&path).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{tag}: accepted");
+        assert!(
+            err.contains(&format!("{}:{line}", path.display())),
+            "{tag}: no file:line in {err}"
+        );
+        assert!(err.contains(key), "{tag}: key {key} not named in {err}");
+        assert!(leftovers(&name).is_empty(), "{tag}: the bus was touched");
+    }
+}
