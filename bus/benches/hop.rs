@@ -1,0 +1,595 @@
+//! One-hop latency of an engram channel against bare iceoryx2, between two real processes.
+//!
+//! `cargo bench -p engram-bus --bench hop`
+//!
+//! The binary is process A; it re-executes itself (`--echo VARIANT PID`) once per variant to
+//! become the echo process B. A sends an [`EpisodeEvent`] (40 bytes) carrying a sequence number
+//! on a `ping` topic, B sends it back on `pong`, A measures the round trip; one hop = RTT / 2.
+//! The variants run in alternating blocks of round trips (rotating which goes first) so that
+//! they share the machine's noise:
+//!
+//! - `engram spin`: [`Bus`] channels with the default [`BusOptions::spin`] (20 µs);
+//! - `engram block`: [`Bus`] channels with `spin = 0` (pure blocking wake-up);
+//! - `bare block`: iceoryx2 publish-subscribe + event services by hand, the receiver blocking in
+//!   `Listener::timed_wait` then `Subscriber::receive` (the wake-up engram uses, no wrapper);
+//! - `bare spin`: the same with the same bounded 20 µs spin on `receive()` before blocking.
+//!
+//! Bare iceoryx2 uses the same QoS as engram (buffers, port counts, discard backpressure) and a
+//! config whose prefix is `iox2_hop<pid>_`, so every file of a run can be found and removed.
+//!
+//! Environment: `HOP_TRIPS` (measured round trips per variant, default 25,000), `HOP_BLOCK`
+//! (round trips per block, default 500).
+
+use std::path::Path;
+use std::process::{Child, Command, ExitCode};
+use std::time::{Duration, Instant};
+
+use engram_bus::{file_prefix, Bus, BusOptions, EpisodeEvent, Ipc, Publisher, Subscriber};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+
+/// Sequence number that tells an echo process to answer once more and exit.
+const STOP: u64 = u64::MAX;
+/// Longest a side waits for one message before it declares the other side lost.
+const LOST: Duration = Duration::from_secs(3);
+/// Spin of the spinning variants: engram's default.
+const SPIN: Duration = Duration::from_micros(20);
+/// Round trips per variant before measuring.
+const WARMUP: usize = 2_000;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Variant {
+    EngramSpin,
+    EngramBlock,
+    BareBlock,
+    BareSpin,
+}
+
+const VARIANTS: [Variant; 4] = [
+    Variant::EngramSpin,
+    Variant::EngramBlock,
+    Variant::BareBlock,
+    Variant::BareSpin,
+];
+
+impl Variant {
+    fn key(self) -> &'static str {
+        match self {
+            Variant::EngramSpin => "engram_spin",
+            Variant::EngramBlock => "engram_block",
+            Variant::BareBlock => "bare_block",
+            Variant::BareSpin => "bare_spin",
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            Variant::EngramSpin => "engram, spin 20 µs (default)",
+            Variant::EngramBlock => "engram, spin 0 (blocking)",
+            Variant::BareBlock => "bare iceoryx2, blocking",
+            Variant::BareSpin => "bare iceoryx2, spin 20 µs",
+        }
+    }
+    fn from_key(key: &str) -> Option<Self> {
+        VARIANTS.into_iter().find(|v| v.key() == key)
+    }
+    fn spin(self) -> Duration {
+        match self {
+            Variant::EngramSpin | Variant::BareSpin => SPIN,
+            Variant::EngramBlock | Variant::BareBlock => Duration::ZERO,
+        }
+    }
+    fn is_engram(self) -> bool {
+        matches!(self, Variant::EngramSpin | Variant::EngramBlock)
+    }
+}
+
+type Res<T> = Result<T, String>;
+
+fn err(what: &str, e: impl std::fmt::Debug) -> String {
+    format!("{what}: {e:?}")
+}
+
+/// Engram pipeline of run `pid` (one per run, so runs never collide).
+fn pipeline(pid: u32) -> String {
+    format!("hop{pid}")
+}
+
+/// File prefix of the bare iceoryx2 config of run `pid`.
+fn bare_prefix(pid: u32) -> String {
+    format!("iox2_hop{pid}_")
+}
+
+/// One side of a ping-pong: sends on one topic, receives on the other.
+trait Side {
+    fn send(&self, msg: &EpisodeEvent) -> Res<()>;
+    /// The next message, waiting at most [`LOST`]; `None` when it did not come.
+    fn recv(&self) -> Res<Option<EpisodeEvent>>;
+    /// Whether the peer subscribes to the topic this side sends on.
+    fn peer_connected(&self) -> bool;
+}
+
+/// Engram channels. Ports do not borrow the bus; fields drop in order, the bus last.
+struct EngramSide {
+    tx: Publisher<EpisodeEvent>,
+    rx: Subscriber<EpisodeEvent>,
+    out: String,
+    bus: Bus,
+}
+
+impl EngramSide {
+    fn open(pid: u32, variant: Variant, echo: bool) -> Res<Self> {
+        let node = format!("{}_{}", variant.key(), if echo { "b" } else { "a" });
+        let options = BusOptions {
+            spin: variant.spin(),
+            ..Default::default()
+        };
+        let bus = Bus::with_options(&pipeline(pid), &node, options).map_err(|e| err("bus", e))?;
+        let ping = format!("{}_ping", variant.key());
+        let pong = format!("{}_pong", variant.key());
+        let (out, inn) = if echo { (pong, ping) } else { (ping, pong) };
+        // Subscriber first, so a peer that looks for it finds it before any sample is sent.
+        let rx = bus
+            .topic::<EpisodeEvent>(&inn)
+            .and_then(|t| t.subscriber())
+            .map_err(|e| err("subscriber", e))?;
+        let tx = bus
+            .topic::<EpisodeEvent>(&out)
+            .and_then(|t| t.publisher())
+            .map_err(|e| err("publisher", e))?;
+        Ok(Self { tx, rx, out, bus })
+    }
+}
+
+impl Side for EngramSide {
+    fn send(&self, msg: &EpisodeEvent) -> Res<()> {
+        self.tx
+            .send(msg)
+            .map(|_| ())
+            .map_err(|e| err("engram send", e))
+    }
+    fn recv(&self) -> Res<Option<EpisodeEvent>> {
+        match self.rx.recv(Some(LOST)) {
+            Ok(m) => Ok(Some(m)),
+            Err(engram_bus::BusError::Timeout { .. }) => Ok(None),
+            Err(e) => Err(err("engram recv", e)),
+        }
+    }
+    fn peer_connected(&self) -> bool {
+        self.bus
+            .topic::<EpisodeEvent>(&self.out)
+            .map(|t| t.subscriber_count() >= 1)
+            .unwrap_or(false)
+    }
+}
+
+type PubSub = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, EpisodeEvent, ()>;
+type Events = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+
+/// Bare iceoryx2: the same two services per topic engram makes, used by hand.
+struct BareSide {
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, EpisodeEvent, ()>,
+    notifier: Notifier<Ipc>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, EpisodeEvent, ()>,
+    listener: Listener<Ipc>,
+    out: (PubSub, Events),
+    _inn: (PubSub, Events),
+    spin: Duration,
+    // Dropped last (fields drop in declaration order).
+    _node: Node<Ipc>,
+}
+
+fn bare_services(node: &Node<Ipc>, name: &str) -> Res<(PubSub, Events)> {
+    let o = BusOptions::default();
+    let name = ServiceName::new(name).map_err(|e| err("service name", e))?;
+    let ps = node
+        .service_builder(&name)
+        .publish_subscribe::<EpisodeEvent>()
+        .subscriber_max_buffer_size(o.buffer)
+        .history_size(0)
+        .max_subscribers(o.max_subscribers)
+        .max_publishers(o.max_publishers)
+        .open_or_create()
+        .map_err(|e| err("bare pub-sub service", e))?;
+    let ev = node
+        .service_builder(&name)
+        .event()
+        .max_notifiers(o.max_publishers)
+        .max_listeners(o.max_subscribers)
+        .open_or_create()
+        .map_err(|e| err("bare event service", e))?;
+    Ok((ps, ev))
+}
+
+impl BareSide {
+    fn open(pid: u32, variant: Variant, echo: bool) -> Res<Self> {
+        let mut config = iceoryx2::config::Config::default();
+        config.global.prefix =
+            FileName::new(bare_prefix(pid).as_bytes()).map_err(|e| err("prefix", e))?;
+        let node_name = format!("{}_{}", variant.key(), if echo { "b" } else { "a" });
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(&node_name).map_err(|e| err("node name", e))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| err("bare node", e))?;
+        let ping = format!("hop{pid}/{}/ping", variant.key());
+        let pong = format!("hop{pid}/{}/pong", variant.key());
+        let (out, inn) = if echo { (pong, ping) } else { (ping, pong) };
+        let inn = bare_services(&node, &inn)?;
+        let out = bare_services(&node, &out)?;
+        let subscriber = inn
+            .0
+            .subscriber_builder()
+            .buffer_size(BusOptions::default().buffer)
+            .create()
+            .map_err(|e| err("bare subscriber", e))?;
+        let listener = inn
+            .1
+            .listener_builder()
+            .create()
+            .map_err(|e| err("bare listener", e))?;
+        let publisher = out
+            .0
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| err("bare publisher", e))?;
+        let notifier = out
+            .1
+            .notifier_builder()
+            .create()
+            .map_err(|e| err("bare notifier", e))?;
+        Ok(Self {
+            publisher,
+            notifier,
+            subscriber,
+            listener,
+            out,
+            _inn: inn,
+            spin: variant.spin(),
+            _node: node,
+        })
+    }
+
+    fn take(&self) -> Res<Option<EpisodeEvent>> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(err("bare receive", e)),
+        }
+    }
+}
+
+impl Side for BareSide {
+    fn send(&self, msg: &EpisodeEvent) -> Res<()> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err("bare loan", e))?;
+        sample
+            .write_payload(*msg)
+            .send()
+            .map_err(|e| err("bare send", e))?;
+        self.notifier.notify().map_err(|e| err("bare notify", e))?;
+        Ok(())
+    }
+
+    // The plain iceoryx2 pattern: look, (spin,) then block on the listener and look again.
+    fn recv(&self) -> Res<Option<EpisodeEvent>> {
+        if let Some(m) = self.take()? {
+            return Ok(Some(m));
+        }
+        let start = Instant::now();
+        if !self.spin.is_zero() {
+            while start.elapsed() < self.spin {
+                if let Some(m) = self.take()? {
+                    return Ok(Some(m));
+                }
+                std::hint::spin_loop();
+            }
+        }
+        loop {
+            let spent = start.elapsed();
+            if spent >= LOST {
+                return Ok(None);
+            }
+            self.listener
+                .timed_wait(|_| {}, LOST - spent)
+                .map_err(|e| err("bare timed_wait", e))?;
+            if let Some(m) = self.take()? {
+                return Ok(Some(m));
+            }
+        }
+    }
+
+    fn peer_connected(&self) -> bool {
+        self.out.0.dynamic_config().number_of_subscribers() >= 1
+    }
+}
+
+fn open_side(pid: u32, variant: Variant, echo: bool) -> Res<Box<dyn Side>> {
+    Ok(if variant.is_engram() {
+        Box::new(EngramSide::open(pid, variant, echo)?)
+    } else {
+        Box::new(BareSide::open(pid, variant, echo)?)
+    })
+}
+
+/// Process B: echo every message until [`STOP`], or until A is gone.
+fn echo(variant: Variant, pid: u32) -> Res<()> {
+    let side = open_side(pid, variant, true)?;
+    loop {
+        match side.recv()? {
+            Some(m) => {
+                side.send(&m)?;
+                if m.seq == STOP {
+                    return Ok(());
+                }
+            }
+            // Nothing for a while: normal while the other variants run, unless A died.
+            None if std::os::unix::process::parent_id() != pid => {
+                return Err("parent process is gone".into())
+            }
+            None => {}
+        }
+    }
+}
+
+fn msg(seq: u64) -> EpisodeEvent {
+    EpisodeEvent {
+        seq,
+        ..Default::default()
+    }
+}
+
+/// One round trip of `seq`; replies to older sequence numbers (left over from the handshake)
+/// are skipped. Returns the RTT, or `None` when the reply did not come.
+fn round_trip(side: &dyn Side, seq: u64) -> Res<Option<Duration>> {
+    let t0 = Instant::now();
+    side.send(&msg(seq))?;
+    loop {
+        match side.recv()? {
+            Some(m) if m.seq == seq => return Ok(Some(t0.elapsed())),
+            Some(_) => continue,
+            None => return Ok(None),
+        }
+    }
+}
+
+struct Run {
+    variant: Variant,
+    side: Box<dyn Side>,
+    child: Child,
+    seq: u64,
+    hops_ns: Vec<u64>,
+}
+
+fn spawn(pid: u32, variant: Variant) -> Res<Run> {
+    let side = open_side(pid, variant, false)?;
+    let exe = std::env::current_exe().map_err(|e| err("current_exe", e))?;
+    let child = Command::new(exe)
+        .args(["--echo", variant.key(), &pid.to_string()])
+        .spawn()
+        .map_err(|e| err("spawn echo process", e))?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !side.peer_connected() {
+        if Instant::now() > deadline {
+            return Err(format!("{}: echo process never connected", variant.key()));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut run = Run {
+        variant,
+        side,
+        child,
+        seq: 0,
+        hops_ns: Vec::new(),
+    };
+    // The first samples can precede the connection of the ports: retry until one comes back.
+    loop {
+        run.seq += 1;
+        let t0 = Instant::now();
+        run.side.send(&msg(run.seq))?;
+        if let Some(m) = run.side.recv()? {
+            if m.seq == run.seq {
+                break;
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(10) {
+            return Err(format!("{}: no echo", variant.key()));
+        }
+    }
+    Ok(run)
+}
+
+fn block(run: &mut Run, trips: usize, keep: bool) -> Res<()> {
+    for _ in 0..trips {
+        run.seq += 1;
+        let rtt = round_trip(run.side.as_ref(), run.seq)?
+            .ok_or_else(|| format!("{}: reply {} lost", run.variant.key(), run.seq))?;
+        if keep {
+            run.hops_ns.push(rtt.as_nanos() as u64 / 2);
+        }
+    }
+    Ok(())
+}
+
+fn stop(run: &mut Run) -> Res<()> {
+    run.side.send(&msg(STOP))?;
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        match run.child.try_wait().map_err(|e| err("wait", e))? {
+            Some(status) if status.success() => return Ok(()),
+            Some(status) => return Err(format!("{}: echo exited {status}", run.variant.key())),
+            None if Instant::now() > deadline => {
+                let _ = run.child.kill();
+                let _ = run.child.wait();
+                return Err(format!("{}: echo did not exit, killed", run.variant.key()));
+            }
+            None => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
+}
+
+fn pct(sorted: &[u64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i] as f64 / 1000.0
+}
+
+struct Stats {
+    n: usize,
+    median: f64,
+    p90: f64,
+    p99: f64,
+}
+
+fn stats(hops: &[u64]) -> Stats {
+    let mut s = hops.to_vec();
+    s.sort_unstable();
+    Stats {
+        n: s.len(),
+        median: pct(&s, 0.5),
+        p90: pct(&s, 0.9),
+        p99: pct(&s, 0.99),
+    }
+}
+
+/// Entries of `dir` whose names start with one of `prefixes`.
+fn leftovers(dir: &Path, prefixes: &[String]) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if prefixes.iter().any(|p| name.starts_with(p.as_str())) {
+            out.push(e.path());
+        }
+        if e.path().is_dir() {
+            out.extend(leftovers(&e.path(), prefixes));
+        }
+    }
+    out
+}
+
+fn env_usize(key: &str, default: usize) -> usize {
+    std::env::var(key)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn bench() -> Res<()> {
+    let pid = std::process::id();
+    let trips = env_usize("HOP_TRIPS", 25_000);
+    let per_block = env_usize("HOP_BLOCK", 500).max(1);
+    let blocks = trips.div_ceil(per_block);
+    let started = Instant::now();
+
+    let mut runs = Vec::new();
+    for v in VARIANTS {
+        runs.push(spawn(pid, v)?);
+    }
+    for run in &mut runs {
+        block(run, WARMUP, false)?;
+    }
+    for b in 0..blocks {
+        let n = per_block.min(trips - b * per_block);
+        for k in 0..runs.len() {
+            let i = (b + k) % runs.len();
+            block(&mut runs[i], n, true)?;
+        }
+    }
+    let mut failures = Vec::new();
+    for run in &mut runs {
+        if let Err(e) = stop(run) {
+            failures.push(e);
+        }
+    }
+    let elapsed = started.elapsed();
+
+    let st: Vec<Stats> = runs.iter().map(|r| stats(&r.hops_ns)).collect();
+    println!(
+        "\nOne-hop latency (RTT/2) between two processes, {} round trips per variant in blocks of \
+         {per_block}, {WARMUP} warm-up, {:.1} s total\n",
+        st[0].n,
+        elapsed.as_secs_f64()
+    );
+    println!("| variant | median µs | p90 µs | p99 µs |");
+    println!("|---|---:|---:|---:|");
+    for (run, s) in runs.iter().zip(&st) {
+        println!(
+            "| {} | {:.2} | {:.2} | {:.2} |",
+            run.variant.label(),
+            s.median,
+            s.p90,
+            s.p99
+        );
+    }
+    let idx = |v: Variant| VARIANTS.iter().position(|&x| x == v).expect("variant");
+    println!("\n| engram / bare, same wake-up | median | p90 | p99 |");
+    println!("|---|---:|---:|---:|");
+    for (label, e, b) in [
+        (
+            "spin 20 µs then block",
+            Variant::EngramSpin,
+            Variant::BareSpin,
+        ),
+        ("blocking", Variant::EngramBlock, Variant::BareBlock),
+    ] {
+        let (e, b) = (&st[idx(e)], &st[idx(b)]);
+        println!(
+            "| {label} | {:.3} | {:.3} | {:.3} |",
+            e.median / b.median,
+            e.p90 / b.p90,
+            e.p99 / b.p99
+        );
+    }
+
+    // Drop every port and node before looking at what is left.
+    drop(runs);
+    let prefixes = vec![file_prefix(&pipeline(pid)), bare_prefix(pid)];
+    let mut left = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        for path in leftovers(Path::new(dir), &prefixes) {
+            let global = path.to_string_lossy().ends_with(".global_mgmt");
+            // The per-prefix global management segment is kept by iceoryx2 by design.
+            if global && std::fs::remove_file(&path).is_ok() {
+                continue;
+            }
+            left.push(path);
+        }
+    }
+    if left.is_empty() {
+        println!("\nclean exit: no /dev/shm or /tmp/iceoryx2 entries of {prefixes:?} remain");
+    } else {
+        failures.push(format!("left behind: {left:?}"));
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(failures.join("; "))
+    }
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let result = if args.get(1).map(String::as_str) == Some("--echo") {
+        let variant = args.get(2).and_then(|k| Variant::from_key(k));
+        let pid = args.get(3).and_then(|p| p.parse().ok());
+        match (variant, pid) {
+            (Some(v), Some(pid)) => echo(v, pid),
+            _ => Err(format!("usage: hop --echo VARIANT PID, got {:?}", &args[1..])),
+        }
+    } else {
+        bench()
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hop: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
