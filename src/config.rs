@@ -47,7 +47,7 @@ impl Default for PipelineSection {
 pub struct BusSection {
     /// Samples a subscriber can hold. Default 256.
     pub buffer: usize,
-    /// Spin before blocking on a receive, µs. Default 20.
+    /// Spin before blocking on a receive, µs. Default 0 (spinning loses on 2 cores).
     pub spin_us: u64,
 }
 
@@ -55,7 +55,7 @@ impl Default for BusSection {
     fn default() -> Self {
         Self {
             buffer: 256,
-            spin_us: 20,
+            spin_us: 0,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! The `engram` command: parses flags and dispatches; the work is in the crates.
 
 mod config;
+mod demo;
 mod launcher;
 mod node;
 mod session;
@@ -22,6 +23,21 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// The paper's experiment end to end on the built-in simulator, with a report.
+    Demo {
+        /// Where the report, plot, curve and checkpoint go.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Offline training iterations (one iteration = one event step).
+        #[arg(long, default_value_t = 200_000)]
+        iterations: u64,
+        /// Pipeline config.
+        #[arg(long, default_value = "configs/sim-tmaze.toml")]
+        config: PathBuf,
+    },
     /// Run a pipeline: every node as its own process, joined by iceoryx2.
     Run {
         /// Pipeline config (TOML).
@@ -117,6 +133,15 @@ fn run(cli: Cli) -> Result<()> {
                 print_summary(&summary);
             }
             Ok(())
+        }
+        Cmd::Demo {
+            out,
+            seed,
+            iterations,
+            config,
+        } => {
+            let cfg = PipelineConfig::load(&config, &[format!("pipeline.seed={seed}")])?;
+            demo::run(&cfg, &out, iterations)
         }
         Cmd::Node {
             kind,

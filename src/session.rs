@@ -40,6 +40,8 @@ pub struct EpisodeTrace {
     pub frames: u32,
     /// Events in it.
     pub events: u32,
+    /// Reward at its end.
+    pub reward: f32,
 }
 
 /// Frames, episodes and the ARAVQ state after a session.
@@ -54,12 +56,40 @@ pub struct Session {
 
 /// Runs `episodes` episodes of the configured pipeline with the exploration policy.
 pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
-    let mut world = World::new(config.sim.clone(), config.pipeline.seed);
-    let mut aravq = match &config.extractor.models {
-        Some(p) => Aravq::with_models(config.aravq.clone(), engram_aravq::ModelSet::load(p)?)?,
-        None => Aravq::new(config.aravq.clone(), SENSOR_LEN)?,
-    };
     let explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
+    run(config, episodes, None, &mut |ev| Ok(explorer.values(ev.episode).to_vec()))
+}
+
+/// What a policy sees at an event in-process.
+pub struct EventView<'a> {
+    /// Episode.
+    pub episode: u32,
+    /// True on the first event of an episode (recurrent state resets before it).
+    pub first: bool,
+    /// Winning model vector index.
+    pub winner: usize,
+    /// The model vector.
+    pub vector: &'a [f32],
+    /// Feasibility mask now.
+    pub feasible: u32,
+}
+
+/// Runs `episodes` episodes with `policy` giving action values at each event; `models` starts
+/// ARAVQ from a saved set (frozen when the config says `adapt = false`).
+pub fn run(
+    config: &PipelineConfig,
+    episodes: u32,
+    models: Option<engram_aravq::ModelSet>,
+    policy: &mut dyn FnMut(&EventView<'_>) -> Result<Vec<f32>>,
+) -> Result<Session> {
+    let mut world = World::new(config.sim.clone(), config.pipeline.seed);
+    let mut aravq = match (models, &config.extractor.models) {
+        (Some(m), _) => Aravq::with_models(config.aravq.clone(), m)?,
+        (None, Some(p)) => {
+            Aravq::with_models(config.aravq.clone(), engram_aravq::ModelSet::load(p)?)?
+        }
+        (None, None) => Aravq::new(config.aravq.clone(), SENSOR_LEN)?,
+    };
     let mut executor = Executor::new(config.executor.clone());
     let mut frames = Vec::new();
     let mut traces = Vec::new();
@@ -78,8 +108,17 @@ pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
             let step = aravq.step(&buf).ok();
             let is_event = step.is_some_and(|s| s.is_event);
             if is_event {
+                let winner = step.and_then(|s| s.winner).unwrap_or(0);
+                let vector = aravq.models().get(winner).unwrap_or(&[]).to_vec();
+                let values = policy(&EventView {
+                    episode,
+                    first: events == 0,
+                    winner,
+                    vector: &vector,
+                    feasible: executor.feasible(),
+                })?;
                 events += 1;
-                executor.decide(&explorer.values(episode));
+                executor.decide(&values);
             }
             let c = executor.command();
             frames.push(FrameTrace {
@@ -90,13 +129,14 @@ pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
                 behavior: c.behavior.index(),
                 feasible: c.feasible,
             });
-            if let Some((end, _)) = world.step(c.left, c.right).end {
+            if let Some((end, reward)) = world.step(c.left, c.right).end {
                 traces.push(EpisodeTrace {
                     episode,
                     light: world.light_on(),
                     end,
                     frames: world.frames_in_episode(),
                     events,
+                    reward,
                 });
                 break;
             }

@@ -4,8 +4,8 @@
 //! Each topic is two iceoryx2 services of the same name, `engram/<pipeline>/<topic>`: a
 //! publish-subscribe service carrying the samples, and an event service a publisher notifies
 //! after each send, so a subscriber can block in the kernel instead of polling. A receive first
-//! spins for a few microseconds ([`BusOptions::spin`]) because a wake-up costs about ten times a
-//! shared-memory hop on these machines; then it blocks.
+//! can spin for a few microseconds first ([`BusOptions::spin`], off by default: on two cores a
+//! spinning receiver steals the sender's core); then it blocks.
 
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
@@ -34,7 +34,9 @@ pub struct BusOptions {
     pub max_subscribers: usize,
     /// Publishers per topic. Default: 4.
     pub max_publishers: usize,
-    /// How long a receive spins on shared memory before it blocks on the wake-up. Default: 20 µs.
+    /// How long a receive spins on shared memory before it blocks on the wake-up. Default: 0 —
+    /// measured: with four processes on two cores a spinning receiver steals the core the
+    /// sender needs (lockstep 14,000 frames/s at 0 µs, 6,800 at 20 µs; BENCHMARKS.md).
     pub spin: Duration,
 }
 
@@ -44,7 +46,7 @@ impl Default for BusOptions {
             buffer: 256,
             max_subscribers: 16,
             max_publishers: 4,
-            spin: Duration::from_micros(20),
+            spin: Duration::ZERO,
         }
     }
 }
@@ -113,6 +115,9 @@ impl Bus {
         node_name: &str,
         options: BusOptions,
     ) -> Result<Self, BusError> {
+        // iceoryx2 warns on stderr that it runs without a config file: engram's config is the
+        // pipeline's, so only errors are worth printing.
+        set_log_level(LogLevel::Error);
         let config = iceoryx2_config(pipeline)?;
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
             name: node_name.to_string(),

@@ -1,0 +1,222 @@
+//! `engram demo`: the paper's experiment end to end on the built-in simulator.
+//!
+//! 1. Online exploration: 12 episodes through the real multi-process pipeline (lockstep),
+//!    exploration policy, both goals with the lamp on and off.
+//! 2. ARAVQ on those frames: model vectors, events per episode, a Fig. 5-style PNG.
+//! 3. Offline policy learning: RL-LSTM (Advantage(λ), truncated RTRL) replays the 12 recorded
+//!    episodes as if they happened now; the learning curve is the paper's Fig. 6 estimate.
+//! 4. The learned policy drives the simulated robot (ARAVQ's model vectors frozen) for 20
+//!    episodes: the true success rate.
+//!
+//! Steps 2–4 use the pure libraries in-process; lockstep makes the in-process session the same
+//! session, frame for frame, as the multi-process run of step 1 (same seed, same config).
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_rl_lstm::RlLstm;
+
+use crate::config::PipelineConfig;
+use crate::session::{self, FrameTrace};
+
+/// One replayable event step.
+#[derive(Debug, Clone)]
+pub struct Step {
+    category: u32,
+    vector: Vec<f32>,
+    feasible: u32,
+    action: u32,
+    reward: f32,
+    terminal: bool,
+}
+
+/// An episode of steps, with its lamp state.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    light: bool,
+    steps: Vec<Step>,
+}
+
+/// Cuts a session into event steps. The action of a step is the behavior the executor ran on
+/// the last frame before the next event (after any feasibility fallback): what was done.
+pub fn episodes(s: &session::Session) -> Vec<Episode> {
+    let models = s.aravq.models();
+    let mut out = Vec::new();
+    for e in &s.episodes {
+        let frames: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == e.episode).collect();
+        let starts: Vec<usize> = (0..frames.len()).filter(|i| frames[*i].is_event).collect();
+        let mut steps = Vec::new();
+        for (k, &i) in starts.iter().enumerate() {
+            let end = starts.get(k + 1).copied().unwrap_or(frames.len());
+            let w = frames[i].winner.unwrap_or(0);
+            let last = k + 1 == starts.len();
+            steps.push(Step {
+                category: w as u32,
+                vector: models.get(w).unwrap_or(&[]).to_vec(),
+                feasible: frames[i].feasible,
+                action: frames[end - 1].behavior as u32,
+                reward: if last { e.reward } else { 0.0 },
+                terminal: last,
+            });
+        }
+        if !steps.is_empty() {
+            out.push(Episode {
+                light: e.light,
+                steps,
+            });
+        }
+    }
+    out
+}
+
+/// The paper's Fig. 6 measure, estimated from the data: for each recorded episode the network
+/// reads the recorded events greedily; the reward it would get is the reward recorded for its
+/// lamp state and the turn it prefers at the last decision (the junction). Returns the mean.
+fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
+    let mut total = 0.0;
+    for ep in data {
+        learner.begin_episode();
+        let mut turn = None;
+        let mut values = [0.0f32; 3];
+        for st in &ep.steps {
+            let obs = Observation {
+                category: st.category,
+                vector: &st.vector,
+            };
+            learner.action_values(&obs, st.feasible, &mut values).ok();
+            if st.feasible & 0b110 != 0 && st.feasible & 1 == 0 {
+                turn = Some(if values[1] > values[2] { 1 } else { 2 });
+            }
+        }
+        // Outcome of that turn with this lamp: right is correct when the lamp is on.
+        total += match turn {
+            Some(t) if (t == 2) == ep.light => 1.0,
+            Some(_) => -0.5,
+            None => 0.0,
+        };
+    }
+    total / data.len().max(1) as f32
+}
+
+/// Runs the demo; writes the plot, the curve, the checkpoint and a report into `out`.
+pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let n = 12;
+    println!("1. online exploration: {n} episodes, each node its own process");
+    let mut cfg = config.clone();
+    cfg.pipeline.episodes = n;
+    let summary = crate::launcher::run(&cfg, &crate::launcher::RunOptions { quiet: false })?;
+    println!("   {} frames in {:.2} s", summary.frames, summary.seconds);
+
+    println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
+    let s = session::explore(&cfg, n)?;
+    let models = s.aravq.models().clone();
+    let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
+    let mean = per.iter().sum::<u32>() as f64 / per.len() as f64;
+    println!(
+        "   {} model vectors, {mean:.1} events per episode (paper: 8 and 10.3)",
+        models.len()
+    );
+    models.save(&out.join("model-vectors.json"))?;
+    let first_lit = s.episodes.iter().find(|e| e.light).map(|e| e.episode).unwrap_or(0);
+    let lit: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == first_lit).collect();
+    let raw: Vec<Vec<f32>> = lit.iter().map(|f| f.sensors.to_vec()).collect();
+    let winners: Vec<Option<usize>> = lit.iter().map(|f| f.winner).collect();
+    let png = out.join("fig5-events.png");
+    engram_aravq::plot::plot_fig5(&png, &raw, &winners, &models, &["IR1", "IR2", "IR3", "IR4", "light"])?;
+    println!("   wrote {}", png.display());
+
+    println!("3. offline RL-LSTM training by experience replay ({iterations} iterations)");
+    let data = episodes(&s);
+    let spec = LearnerSpec {
+        n_actions: 3,
+        n_categories: models.len().max(1),
+        vector_len: models.dim(),
+        seed: cfg.pipeline.seed,
+    };
+    let mut learner = RlLstm::new(&spec, "").map_err(anyhow::Error::msg)?;
+    let mut curve = Vec::new();
+    let mut done = 0u64;
+    let mut values = [0.0f32; 3];
+    let mut solved_at = None;
+    'train: loop {
+        for ep in &data {
+            learner.begin_episode();
+            for st in &ep.steps {
+                let tr = Transition {
+                    observation: Observation {
+                        category: st.category,
+                        vector: &st.vector,
+                    },
+                    feasible: st.feasible,
+                    action: st.action,
+                    reward: st.reward,
+                    terminal: st.terminal,
+                };
+                learner.learn(&tr, &mut values).map_err(anyhow::Error::msg)?;
+                done += 1;
+                if done % 2000 == 0 {
+                    let r = estimated_reward(&mut learner.clone(), &data);
+                    curve.push((done, r));
+                    if r >= 0.999 && solved_at.is_none() {
+                        solved_at = Some(done);
+                    }
+                }
+                if done >= iterations {
+                    break 'train;
+                }
+            }
+        }
+    }
+    let final_r = curve.last().map(|c| c.1).unwrap_or(0.0);
+    match solved_at {
+        Some(at) => println!("   estimated average reward reached 1.0 at {at} iterations (paper: ~200,000)"),
+        None => println!("   estimated average reward {final_r:.2} after {done} iterations"),
+    }
+    let csv: String = curve.iter().map(|(i, r)| format!("{i},{r}\n")).collect();
+    std::fs::write(out.join("learning-curve.csv"), format!("iterations,estimated_reward\n{csv}"))?;
+    std::fs::write(out.join("policy.ckpt"), learner.save().map_err(anyhow::Error::msg)?)?;
+
+    println!("4. the learned policy drives the robot (model vectors frozen), 20 episodes");
+    let mut eval_cfg = cfg.clone();
+    eval_cfg.aravq.adapt = false;
+    eval_cfg.pipeline.seed = cfg.pipeline.seed + 1000;
+    let mut policy = learner.clone();
+    let result = session::run(&eval_cfg, 20, Some(models), &mut |ev| {
+        if ev.first {
+            policy.begin_episode();
+        }
+        let mut v = [0.0f32; 3];
+        policy
+            .action_values(
+                &Observation {
+                    category: ev.winner as u32,
+                    vector: ev.vector,
+                },
+                ev.feasible,
+                &mut v,
+            )
+            .map_err(anyhow::Error::msg)?;
+        Ok(v.to_vec())
+    })?;
+    let correct = result
+        .episodes
+        .iter()
+        .filter(|e| e.end == engram_sim::EpisodeEnd::Correct)
+        .count();
+    println!(
+        "   {correct}/20 episodes at the correct goal ({} with the lamp on, {} off)",
+        result.episodes.iter().filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct).count(),
+        result.episodes.iter().filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct).count()
+    );
+    let report = serde_json::json!({
+        "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},
+        "aravq": {"model_vectors": s.aravq.model_count(), "events_per_episode": mean},
+        "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r},
+        "evaluation": {"episodes": 20, "correct": correct},
+    });
+    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report)?)?;
+    println!("   report, curve, checkpoint and plot in {}", out.display());
+    Ok(())
+}
