@@ -12,13 +12,16 @@
 //! - `engram block`: [`Bus`] channels with `spin = 0` (pure blocking wake-up);
 //! - `bare block`: iceoryx2 publish-subscribe + event services by hand, the receiver blocking in
 //!   `Listener::timed_wait` then `Subscriber::receive` (the wake-up engram uses, no wrapper);
-//! - `bare spin`: the same with the same bounded 20 µs spin on `receive()` before blocking.
+//! - `bare spin`: the same with the same bounded 20 µs spin on `receive()` before blocking;
+//! - `bare drain`: engram's `wait_on` loop redone on bare iceoryx2: a `Listener::try_wait`
+//!   drain before every look at the subscriber, also right after a wake-up, to show what that
+//!   drain costs.
 //!
 //! Bare iceoryx2 uses the same QoS as engram (buffers, port counts, discard backpressure) and a
 //! config whose prefix is `iox2_hop<pid>_`, so every file of a run can be found and removed.
 //!
-//! Environment: `HOP_TRIPS` (measured round trips per variant, default 25,000), `HOP_BLOCK`
-//! (round trips per block, default 500).
+//! Environment: `HOP_TRIPS` (measured round trips per variant, default 50,000), `HOP_BLOCK`
+//! (round trips per block, default 250).
 
 use std::path::Path;
 use std::process::{Child, Command, ExitCode};
@@ -44,13 +47,15 @@ enum Variant {
     EngramBlock,
     BareBlock,
     BareSpin,
+    BareDrain,
 }
 
-const VARIANTS: [Variant; 4] = [
+const VARIANTS: [Variant; 5] = [
     Variant::EngramSpin,
     Variant::EngramBlock,
     Variant::BareBlock,
     Variant::BareSpin,
+    Variant::BareDrain,
 ];
 
 impl Variant {
@@ -60,6 +65,7 @@ impl Variant {
             Variant::EngramBlock => "engram_block",
             Variant::BareBlock => "bare_block",
             Variant::BareSpin => "bare_spin",
+            Variant::BareDrain => "bare_drain",
         }
     }
     fn label(self) -> &'static str {
@@ -68,6 +74,7 @@ impl Variant {
             Variant::EngramBlock => "engram, spin 0 (blocking)",
             Variant::BareBlock => "bare iceoryx2, blocking",
             Variant::BareSpin => "bare iceoryx2, spin 20 µs",
+            Variant::BareDrain => "bare iceoryx2, blocking, engram's drain loop",
         }
     }
     fn from_key(key: &str) -> Option<Self> {
@@ -76,7 +83,7 @@ impl Variant {
     fn spin(self) -> Duration {
         match self {
             Variant::EngramSpin | Variant::BareSpin => SPIN,
-            Variant::EngramBlock | Variant::BareBlock => Duration::ZERO,
+            Variant::EngramBlock | Variant::BareBlock | Variant::BareDrain => Duration::ZERO,
         }
     }
     fn is_engram(self) -> bool {
@@ -163,7 +170,8 @@ impl Side for EngramSide {
     }
 }
 
-type PubSub = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, EpisodeEvent, ()>;
+type PubSub =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, EpisodeEvent, ()>;
 type Events = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
 
 /// Bare iceoryx2: the same two services per topic engram makes, used by hand.
@@ -175,6 +183,9 @@ struct BareSide {
     out: (PubSub, Events),
     _inn: (PubSub, Events),
     spin: Duration,
+    /// Drain the listener (`try_wait`) before every look, also right after a wake-up, as
+    /// engram's `wait_on` does.
+    drain: bool,
     // Dropped last (fields drop in declaration order).
     _node: Node<Ipc>,
 }
@@ -248,6 +259,7 @@ impl BareSide {
             out,
             _inn: inn,
             spin: variant.spin(),
+            drain: variant == Variant::BareDrain,
             _node: node,
         })
     }
@@ -276,6 +288,7 @@ impl Side for BareSide {
     }
 
     // The plain iceoryx2 pattern: look, (spin,) then block on the listener and look again.
+    // With `drain`, engram's `wait_on` loop instead: drain, look, block, and round again.
     fn recv(&self) -> Res<Option<EpisodeEvent>> {
         if let Some(m) = self.take()? {
             return Ok(Some(m));
@@ -290,6 +303,14 @@ impl Side for BareSide {
             }
         }
         loop {
+            if self.drain {
+                self.listener
+                    .try_wait(|_| {})
+                    .map_err(|e| err("bare try_wait", e))?;
+                if let Some(m) = self.take()? {
+                    return Ok(Some(m));
+                }
+            }
             let spent = start.elapsed();
             if spent >= LOST {
                 return Ok(None);
@@ -297,8 +318,11 @@ impl Side for BareSide {
             self.listener
                 .timed_wait(|_| {}, LOST - spent)
                 .map_err(|e| err("bare timed_wait", e))?;
-            if let Some(m) = self.take()? {
-                return Ok(Some(m));
+            // engram's loop goes back to its drain before it looks again.
+            if !self.drain {
+                if let Some(m) = self.take()? {
+                    return Ok(Some(m));
+                }
             }
         }
     }
@@ -439,6 +463,7 @@ fn pct(sorted: &[u64], p: f64) -> f64 {
 
 struct Stats {
     n: usize,
+    p10: f64,
     median: f64,
     p90: f64,
     p99: f64,
@@ -449,6 +474,7 @@ fn stats(hops: &[u64]) -> Stats {
     s.sort_unstable();
     Stats {
         n: s.len(),
+        p10: pct(&s, 0.1),
         median: pct(&s, 0.5),
         p90: pct(&s, 0.9),
         p99: pct(&s, 0.99),
@@ -482,8 +508,8 @@ fn env_usize(key: &str, default: usize) -> usize {
 
 fn bench() -> Res<()> {
     let pid = std::process::id();
-    let trips = env_usize("HOP_TRIPS", 25_000);
-    let per_block = env_usize("HOP_BLOCK", 500).max(1);
+    let trips = env_usize("HOP_TRIPS", 50_000);
+    let per_block = env_usize("HOP_BLOCK", 250).max(1);
     let blocks = trips.div_ceil(per_block);
     let started = Instant::now();
 
@@ -516,20 +542,21 @@ fn bench() -> Res<()> {
         st[0].n,
         elapsed.as_secs_f64()
     );
-    println!("| variant | median µs | p90 µs | p99 µs |");
-    println!("|---|---:|---:|---:|");
+    println!("| variant | p10 µs | median µs | p90 µs | p99 µs |");
+    println!("|---|---:|---:|---:|---:|");
     for (run, s) in runs.iter().zip(&st) {
         println!(
-            "| {} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} |",
             run.variant.label(),
+            s.p10,
             s.median,
             s.p90,
             s.p99
         );
     }
     let idx = |v: Variant| VARIANTS.iter().position(|&x| x == v).expect("variant");
-    println!("\n| engram / bare, same wake-up | median | p90 | p99 |");
-    println!("|---|---:|---:|---:|");
+    println!("\n| engram / bare, same wake-up | p10 | median | p90 | p99 |");
+    println!("|---|---:|---:|---:|---:|");
     for (label, e, b) in [
         (
             "spin 20 µs then block",
@@ -537,10 +564,16 @@ fn bench() -> Res<()> {
             Variant::BareSpin,
         ),
         ("blocking", Variant::EngramBlock, Variant::BareBlock),
+        (
+            "blocking, vs bare with engram's drain",
+            Variant::EngramBlock,
+            Variant::BareDrain,
+        ),
     ] {
         let (e, b) = (&st[idx(e)], &st[idx(b)]);
         println!(
-            "| {label} | {:.3} | {:.3} | {:.3} |",
+            "| {label} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            e.p10 / b.p10,
             e.median / b.median,
             e.p90 / b.p90,
             e.p99 / b.p99
@@ -580,7 +613,10 @@ fn main() -> ExitCode {
         let pid = args.get(3).and_then(|p| p.parse().ok());
         match (variant, pid) {
             (Some(v), Some(pid)) => echo(v, pid),
-            _ => Err(format!("usage: hop --echo VARIANT PID, got {:?}", &args[1..])),
+            _ => Err(format!(
+                "usage: hop --echo VARIANT PID, got {:?}",
+                &args[1..]
+            )),
         }
     } else {
         bench()
