@@ -10,7 +10,7 @@ use engram_aravq::node::ExtractorOptions;
 use engram_aravq::AravqConfig;
 use engram_bus::ClockMode;
 use engram_executor::ExecutorConfig;
-use engram_policy::ExploreConfig;
+use engram_policy::{ExploreConfig, LearnerConfig};
 use engram_sim::SimConfig;
 
 /// `[pipeline]`: name, clock, seed, episodes.
@@ -90,6 +90,8 @@ impl Default for SourceSection {
 pub enum PolicyKind {
     /// The exploration policy (`[explore]`).
     Explore,
+    /// A learner plugin (`[learner]`).
+    Learner,
 }
 
 /// `[policy]`.
@@ -130,6 +132,8 @@ pub struct PipelineConfig {
     pub policy: PolicySection,
     /// `[explore]`: the exploration policy.
     pub explore: ExploreConfig,
+    /// `[learner]`: the learner plugin in the policy slot.
+    pub learner: LearnerConfig,
 }
 
 /// A config problem: where, which key, what.
@@ -329,9 +333,11 @@ impl PipelineConfig {
         self.aravq
             .validate(engram_sim::SENSOR_LEN)
             .map_err(|e| match e {
-                engram_aravq::AravqError::InvalidConfig { field, reason, value } => {
-                    (format!("aravq.{field}"), format!("{reason} (got {value})"))
-                }
+                engram_aravq::AravqError::InvalidConfig {
+                    field,
+                    reason,
+                    value,
+                } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
                 other => ("aravq".to_string(), other.to_string()),
             })?;
         self.executor
@@ -405,8 +411,8 @@ mod tests {
     fn overrides_apply_and_their_errors_name_the_override() {
         let c = PipelineConfig::parse("t", "", &["sim.maze.corridor_width=0.6".into()]).unwrap();
         assert_eq!(c.sim.maze.corridor_width, 0.6);
-        let e = PipelineConfig::parse("t", "", &["sim.maze.corridor_width=0.1".into()])
-            .unwrap_err();
+        let e =
+            PipelineConfig::parse("t", "", &["sim.maze.corridor_width=0.1".into()]).unwrap_err();
         assert!(e.origin.starts_with("--set"), "{e}");
         let e = PipelineConfig::parse("t", "", &["sim.nope=1".into()]).unwrap_err();
         assert!(e.to_string().contains("nope"), "{e}");

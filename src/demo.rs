@@ -119,12 +119,23 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         models.len()
     );
     models.save(&out.join("model-vectors.json"))?;
-    let first_lit = s.episodes.iter().find(|e| e.light).map(|e| e.episode).unwrap_or(0);
+    let first_lit = s
+        .episodes
+        .iter()
+        .find(|e| e.light)
+        .map(|e| e.episode)
+        .unwrap_or(0);
     let lit: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == first_lit).collect();
     let raw: Vec<Vec<f32>> = lit.iter().map(|f| f.sensors.to_vec()).collect();
     let winners: Vec<Option<usize>> = lit.iter().map(|f| f.winner).collect();
     let png = out.join("fig5-events.png");
-    engram_aravq::plot::plot_fig5(&png, &raw, &winners, &models, &["IR1", "IR2", "IR3", "IR4", "light"])?;
+    engram_aravq::plot::plot_fig5(
+        &png,
+        &raw,
+        &winners,
+        &models,
+        &["IR1", "IR2", "IR3", "IR4", "light"],
+    )?;
     println!("   wrote {}", png.display());
 
     println!("3. offline RL-LSTM training by experience replay ({iterations} iterations)");
@@ -154,7 +165,9 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
                     reward: st.reward,
                     terminal: st.terminal,
                 };
-                learner.learn(&tr, &mut values).map_err(anyhow::Error::msg)?;
+                learner
+                    .learn(&tr, &mut values)
+                    .map_err(anyhow::Error::msg)?;
                 done += 1;
                 if done % 2000 == 0 {
                     let r = estimated_reward(&mut learner.clone(), &data);
@@ -171,12 +184,20 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
     }
     let final_r = curve.last().map(|c| c.1).unwrap_or(0.0);
     match solved_at {
-        Some(at) => println!("   estimated average reward reached 1.0 at {at} iterations (paper: ~200,000)"),
+        Some(at) => {
+            println!("   estimated average reward reached 1.0 at {at} iterations (paper: ~200,000)")
+        }
         None => println!("   estimated average reward {final_r:.2} after {done} iterations"),
     }
     let csv: String = curve.iter().map(|(i, r)| format!("{i},{r}\n")).collect();
-    std::fs::write(out.join("learning-curve.csv"), format!("iterations,estimated_reward\n{csv}"))?;
-    std::fs::write(out.join("policy.ckpt"), learner.save().map_err(anyhow::Error::msg)?)?;
+    std::fs::write(
+        out.join("learning-curve.csv"),
+        format!("iterations,estimated_reward\n{csv}"),
+    )?;
+    std::fs::write(
+        out.join("policy.ckpt"),
+        learner.save().map_err(anyhow::Error::msg)?,
+    )?;
 
     println!("4. the learned policy drives the robot (model vectors frozen), 20 episodes");
     let mut eval_cfg = cfg.clone();
@@ -207,8 +228,16 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         .count();
     println!(
         "   {correct}/20 episodes at the correct goal ({} with the lamp on, {} off)",
-        result.episodes.iter().filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct).count(),
-        result.episodes.iter().filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct).count()
+        result
+            .episodes
+            .iter()
+            .filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct)
+            .count(),
+        result
+            .episodes
+            .iter()
+            .filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct)
+            .count()
     );
     let report = serde_json::json!({
         "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},
@@ -216,7 +245,10 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r},
         "evaluation": {"episodes": 20, "correct": correct},
     });
-    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report)?)?;
+    std::fs::write(
+        out.join("report.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
     println!("   report, curve, checkpoint and plot in {}", out.display());
     Ok(())
 }

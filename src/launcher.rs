@@ -71,7 +71,9 @@ fn terminate(children: &mut [Running]) {
         loop {
             match c.child.try_wait() {
                 Ok(Some(_)) => break,
-                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
                 _ => {
                     let _ = c.child.kill();
                     let _ = c.child.wait();
@@ -149,8 +151,20 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
     let outcome = msg.outcome().unwrap_or(Outcome::None);
     let light = msg.cue == 1;
     let goal = match outcome {
-        Outcome::Correct => if light { "right" } else { "left" },
-        Outcome::Wrong => if light { "left" } else { "right" },
+        Outcome::Correct => {
+            if light {
+                "right"
+            } else {
+                "left"
+            }
+        }
+        Outcome::Wrong => {
+            if light {
+                "left"
+            } else {
+                "right"
+            }
+        }
         _ => "none",
     };
     EpisodeLine {
@@ -181,7 +195,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
 
-    let mut kinds = vec!["aravq", "executor", "explore"];
+    let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
     kinds.push("sim"); // last: it waits for the others to listen
     let mut children = Vec::new();
     for kind in &kinds {

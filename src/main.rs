@@ -15,7 +15,11 @@ use clap::{Parser, Subcommand};
 use config::PipelineConfig;
 
 #[derive(Parser)]
-#[command(name = "engram", version, about = "Robots that learn what to remember (Bakker et al. 2003)")]
+#[command(
+    name = "engram",
+    version,
+    about = "Robots that learn what to remember (Bakker et al. 2003)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -51,6 +55,17 @@ enum Cmd {
         /// Print one JSON object with the summary instead of lines.
         #[arg(long)]
         json: bool,
+        /// Put this learner checkpoint in the policy slot (RL-LSTM unless `learner.name` says else).
+        #[arg(long)]
+        policy: Option<PathBuf>,
+    },
+    /// List the learner plugins found, with their ABI and description.
+    Plugins {
+        /// A plugin file to check, or a directory to search, instead of the search path.
+        path: Option<PathBuf>,
+        /// Extra directories to search.
+        #[arg(long = "plugin-path")]
+        plugin_path: Vec<PathBuf>,
     },
     /// Run one process of a pipeline (the launcher does this for you).
     Node {
@@ -121,7 +136,15 @@ fn run(cli: Cli) -> Result<()> {
             mut set,
             episodes,
             json,
+            policy,
         } => {
+            if let Some(ckpt) = policy {
+                set.push("policy.kind=learner".into());
+                set.push(format!(
+                    "learner.checkpoint={}",
+                    toml_string(&ckpt.display().to_string())
+                ));
+            }
             if let Some(n) = episodes {
                 set.push(format!("pipeline.episodes={n}"));
             }
@@ -155,7 +178,14 @@ fn run(cli: Cli) -> Result<()> {
             plot,
             json,
             verbose,
-        } => events(&PipelineConfig::load(&config, &set)?, episodes, plot, json, verbose),
+        } => events(
+            &PipelineConfig::load(&config, &set)?,
+            episodes,
+            plot,
+            json,
+            verbose,
+        ),
+        Cmd::Plugins { path, plugin_path } => plugins(path, plugin_path),
         Cmd::Topics { pipeline } => {
             for t in engram_bus::topics::list(&pipeline)? {
                 println!("{:<32} {}", t.service, t.pattern);
@@ -255,7 +285,10 @@ fn events(
     if verbose {
         for (t, f) in s.frames.iter().enumerate() {
             if f.is_event {
-                println!("episode {:>3} frame {:>6} winner {:?} behavior {} mask {:03b} sensors {:.2?}", f.episode, t, f.winner, f.behavior, f.feasible, f.sensors);
+                println!(
+                    "episode {:>3} frame {:>6} winner {:?} behavior {} mask {:03b} sensors {:.2?}",
+                    f.episode, t, f.winner, f.behavior, f.feasible, f.sensors
+                );
             }
         }
     }
@@ -270,7 +303,13 @@ fn events(
             s.frames.iter().filter(|f| f.episode == first).collect();
         let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.to_vec()).collect();
         let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();
-        engram_aravq::plot::plot_fig5(path, &raw, &winners, models, &["IR1", "IR2", "IR3", "IR4", "light"])?;
+        engram_aravq::plot::plot_fig5(
+            path,
+            &raw,
+            &winners,
+            models,
+            &["IR1", "IR2", "IR3", "IR4", "light"],
+        )?;
     }
     if json {
         let vectors: Vec<Vec<f32>> = models.iter().map(|v| v.to_vec()).collect();
@@ -289,7 +328,10 @@ fn events(
     for (i, v) in models.iter().enumerate() {
         println!("  m{i}: {:.2?}", v);
     }
-    println!("events per episode over {} episodes: mean {mean:.1}, min {min}, max {max}", per.len());
+    println!(
+        "events per episode over {} episodes: mean {mean:.1}, min {min}, max {max}",
+        per.len()
+    );
     for e in &s.episodes {
         println!(
             "  episode {:>3}  light {:<3}  {:<8}  frames {:>4}  events {}",
@@ -302,6 +344,52 @@ fn events(
     }
     if let Some(p) = plot {
         println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn toml_string(s: &str) -> String {
+    format!("{:?}", s)
+}
+
+fn plugins(path: Option<PathBuf>, plugin_path: Vec<PathBuf>) -> Result<()> {
+    let print = |i: &engram_plugin::PluginInfo| {
+        println!(
+            "{:<14} {:<8} abi {}  actions ≤{:<3} {}\n               {}",
+            i.name,
+            i.version,
+            i.abi_version,
+            i.max_actions,
+            i.description,
+            i.path.display()
+        );
+    };
+    if let Some(p) = &path {
+        if p.is_file() {
+            let plugin = engram_plugin::LearnerPlugin::load(p)?;
+            print(plugin.info());
+            return Ok(());
+        }
+    }
+    let dirs = match path {
+        Some(p) => vec![p],
+        None => engram_plugin::search_path(&plugin_path),
+    };
+    let found = engram_plugin::discover(&dirs);
+    for p in &found.plugins {
+        print(p.info());
+    }
+    for r in &found.rejected {
+        println!("rejected {}: {}", r.path.display(), r.error);
+    }
+    if found.plugins.is_empty() {
+        println!(
+            "no learner plugins in {} (build them: cargo build --release --workspace)",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     Ok(())
 }

@@ -8,12 +8,19 @@ use engram_bus::{shutdown, topics, Bus, NodeReport};
 
 use crate::config::{PipelineConfig, PolicyKind};
 
+/// The node kind that fills the policy slot of `config`.
+pub fn policy_kind(config: &PipelineConfig) -> &'static str {
+    match config.policy.kind {
+        PolicyKind::Explore => "explore",
+        PolicyKind::Learner => "policy",
+    }
+}
+
 /// Node kinds `engram node` runs.
-pub const KINDS: [&str; 4] = ["sim", "aravq", "executor", "explore"];
+pub const KINDS: [&str; 5] = ["sim", "aravq", "executor", "explore", "policy"];
 
 /// Subscribers per topic the source waits for before its first frame.
-pub fn expected_subscribers(config: &PipelineConfig) -> Vec<(String, usize)> {
-    let _ = config.policy.kind == PolicyKind::Explore;
+pub fn expected_subscribers(_config: &PipelineConfig) -> Vec<(String, usize)> {
     vec![
         (topics::SENSORS.into(), 2),  // aravq, executor
         (topics::ODOMETRY.into(), 1), // executor
@@ -54,6 +61,29 @@ pub fn run(kind: &str, config_path: &Path, report: Option<&Path>) -> Result<()> 
             let mut explorer =
                 engram_policy::Explorer::new(config.explore.clone(), config.pipeline.seed);
             engram_policy::node::run(&bus, &mut explorer, "explore")?
+        }
+        "policy" => {
+            let lc = &config.learner;
+            let search = engram_plugin::search_path(&lc.plugin_path);
+            let plugin = engram_plugin::resolve(&lc.name, &search)?;
+            let categories = match &config.extractor.models {
+                Some(p) => engram_aravq::ModelSet::load(p)?.len(),
+                None => lc.categories,
+            };
+            let spec = engram_plugin::LearnerSpec {
+                n_actions: engram_executor::N_BEHAVIORS,
+                n_categories: categories.max(1),
+                vector_len: engram_sim::SENSOR_LEN,
+                seed: config.pipeline.seed,
+            };
+            let mut learner = plugin.create(&spec, &lc.config)?;
+            if let Some(ckpt) = &lc.checkpoint {
+                let bytes = std::fs::read(ckpt)
+                    .with_context(|| format!("reading the checkpoint {}", ckpt.display()))?;
+                learner.load(&bytes)?;
+            }
+            let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
+            engram_policy::node::run(&bus, &mut policy, "policy")?
         }
         other => bail!("unknown node kind `{other}`; kinds: {}", KINDS.join(", ")),
     };

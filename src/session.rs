@@ -57,7 +57,9 @@ pub struct Session {
 /// Runs `episodes` episodes of the configured pipeline with the exploration policy.
 pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
     let explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
-    run(config, episodes, None, &mut |ev| Ok(explorer.values(ev.episode).to_vec()))
+    run(config, episodes, None, &mut |ev| {
+        Ok(explorer.values(ev.episode).to_vec())
+    })
 }
 
 /// What a policy sees at an event in-process.

@@ -102,8 +102,12 @@ mod tests {
         let cfg = ExploreConfig {
             mode: ExploreMode::Random,
         };
-        let a: Vec<_> = (0..40).map(|ep| Explorer::new(cfg.clone(), 9).turn(ep)).collect();
-        let b: Vec<_> = (0..40).map(|ep| Explorer::new(cfg.clone(), 9).turn(ep)).collect();
+        let a: Vec<_> = (0..40)
+            .map(|ep| Explorer::new(cfg.clone(), 9).turn(ep))
+            .collect();
+        let b: Vec<_> = (0..40)
+            .map(|ep| Explorer::new(cfg.clone(), 9).turn(ep))
+            .collect();
         assert_eq!(a, b);
         assert!(a.contains(&LEFT) && a.contains(&RIGHT));
     }

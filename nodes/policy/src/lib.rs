@@ -3,6 +3,8 @@
 //!
 //! - [`Explorer`] / [`ExploreConfig`] — forward where possible, the episode's turn at the
 //!   junction, balanced over lamp states or seeded random.
+//! - [`LearnerPolicy`] / [`LearnerConfig`] — a learner plugin hosted live, optional online
+//!   learning from each finished episode.
 //! - [`node::Policy`] and [`node::run`] — one `actions` answer per ARAVQ event.
 //!
 //! ```
@@ -13,6 +15,8 @@
 #![deny(missing_docs)]
 
 mod explore;
+mod learner;
 pub mod node;
 
 pub use explore::{ExploreConfig, ExploreMode, Explorer};
+pub use learner::{best_feasible, LearnerConfig, LearnerPolicy};

@@ -50,7 +50,9 @@ pub enum PolicyError {
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
 /// answer with the same seq.
 pub fn run(bus: &Bus, policy: &mut dyn Policy, name: &str) -> Result<NodeReport, PolicyError> {
-    let events = bus.slice_topic::<EventHeader>(topics::EVENTS)?.subscriber()?;
+    let events = bus
+        .slice_topic::<EventHeader>(topics::EVENTS)?
+        .subscriber()?;
     let episodes = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.publisher()?;
@@ -115,7 +117,7 @@ impl Policy for crate::Explorer {
     fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
         let v = crate::Explorer::values(self, ctx.event.episode);
         values[..3].copy_from_slice(&v);
-        Ok(0)
+        Ok(crate::best_feasible(&v, ctx.feasible))
     }
     fn n_actions(&self) -> usize {
         3

@@ -1,0 +1,182 @@
+//! A learner plugin in the policy slot: resets its memory at each episode start, answers each
+//! event with the best feasible action and all action values, and — with online learning on —
+//! replays each finished episode once through the learner's update (episodic fine-tuning: the
+//! learner acts with fixed weights inside an episode and learns from it at its end).
+
+use std::path::PathBuf;
+
+use engram_bus::{EpisodeEvent, EpisodeKind, NodeReport};
+use engram_plugin::{LoadedLearner, Observation, Transition};
+use serde::{Deserialize, Serialize};
+
+use crate::node::{EventContext, Policy};
+
+/// The `[learner]` config section (used when `policy.kind = "learner"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// Learner name (as `engram plugins` lists it) or path to its shared library. Default "rl-lstm".
+    pub name: String,
+    /// Extra directories to search for plugins (before `ENGRAM_PLUGIN_PATH`).
+    pub plugin_path: Vec<PathBuf>,
+    /// Checkpoint to load (e.g. `engram demo`'s `policy.ckpt`). Default: a fresh learner.
+    pub checkpoint: Option<PathBuf>,
+    /// The learner's own configuration text (TOML for the built-ins). Default: its defaults.
+    pub config: String,
+    /// Event categories (ARAVQ model vectors) the learner's input has. Default 8 (paper).
+    pub categories: usize,
+    /// Learn online from each finished episode. Default false.
+    pub online: bool,
+    /// Save the learner here when the node stops (online learning). Default: don't.
+    pub save: Option<PathBuf>,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        Self {
+            name: "rl-lstm".into(),
+            plugin_path: Vec::new(),
+            checkpoint: None,
+            config: String::new(),
+            categories: 8,
+            online: false,
+            save: None,
+        }
+    }
+}
+
+struct Recorded {
+    category: u32,
+    vector: Vec<f32>,
+    feasible: u32,
+    action: u32,
+}
+
+/// A hosted learner plugin.
+pub struct LearnerPolicy {
+    learner: LoadedLearner,
+    n_actions: usize,
+    online: bool,
+    save: Option<PathBuf>,
+    episode: Vec<Recorded>,
+    updates: u64,
+    decisions: u64,
+}
+
+impl LearnerPolicy {
+    /// Wraps a created learner.
+    pub fn new(learner: LoadedLearner, config: &LearnerConfig) -> Self {
+        let n_actions = learner.spec().n_actions;
+        Self {
+            learner,
+            n_actions,
+            online: config.online,
+            save: config.save.clone(),
+            episode: Vec::new(),
+            updates: 0,
+            decisions: 0,
+        }
+    }
+}
+
+/// The feasible action with the highest value (all actions when the mask allows none).
+pub fn best_feasible(values: &[f32], feasible: u32) -> u32 {
+    let mut best: Option<(usize, f32)> = None;
+    for (i, v) in values.iter().enumerate() {
+        if feasible & (1 << i) != 0 && best.is_none_or(|(_, b)| *v > b) {
+            best = Some((i, *v));
+        }
+    }
+    match best {
+        Some((i, _)) => i as u32,
+        None if feasible != 0 => 0,
+        None => best_feasible(values, u32::MAX),
+    }
+}
+
+impl Policy for LearnerPolicy {
+    fn begin_episode(&mut self, _episode: u32) {
+        self.episode.clear();
+        let _ = self.learner.begin_episode();
+    }
+
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+        let obs = Observation {
+            category: ctx.event.winner.max(0) as u32,
+            vector: ctx.vector,
+        };
+        self.learner
+            .action_values(&obs, ctx.feasible, values)
+            .map_err(|e| e.to_string())?;
+        let action = best_feasible(values, ctx.feasible);
+        self.decisions += 1;
+        if self.online {
+            self.episode.push(Recorded {
+                category: obs.category,
+                vector: ctx.vector.to_vec(),
+                feasible: ctx.feasible,
+                action,
+            });
+        }
+        Ok(action)
+    }
+
+    fn reward(&mut self, msg: &EpisodeEvent) -> Result<(), String> {
+        if !self.online || msg.kind() != Some(EpisodeKind::End) || self.episode.is_empty() {
+            return Ok(());
+        }
+        self.learner.begin_episode().map_err(|e| e.to_string())?;
+        let mut values = vec![0.0f32; self.n_actions];
+        let n = self.episode.len();
+        for (i, r) in self.episode.iter().enumerate() {
+            let last = i + 1 == n;
+            let tr = Transition {
+                observation: Observation {
+                    category: r.category,
+                    vector: &r.vector,
+                },
+                feasible: r.feasible,
+                action: r.action,
+                reward: if last { msg.reward } else { 0.0 },
+                terminal: last,
+            };
+            self.learner
+                .learn(&tr, &mut values)
+                .map_err(|e| e.to_string())?;
+            self.updates += 1;
+        }
+        self.episode.clear();
+        Ok(())
+    }
+
+    fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    fn finish(&mut self, report: &mut NodeReport) {
+        report.note("decisions", self.decisions);
+        report.note("updates", self.updates);
+        if let Some(path) = &self.save {
+            match self.learner.save() {
+                Ok(bytes) => {
+                    if let Err(e) = std::fs::write(path, bytes) {
+                        report.note("save_error", e);
+                    }
+                }
+                Err(e) => report.note("save_error", e),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn best_feasible_respects_the_mask() {
+        assert_eq!(best_feasible(&[0.9, 0.1, 0.5], 0b110), 2);
+        assert_eq!(best_feasible(&[0.9, 0.1, 0.5], 0b111), 0);
+        assert_eq!(best_feasible(&[0.1, 0.9, 0.5], 0), 1);
+    }
+}
