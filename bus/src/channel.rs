@@ -381,9 +381,7 @@ fn wait_on<R>(
         }
     }
     loop {
-        listener
-            .try_wait(|_| {})
-            .map_err(|e| recv_err(topic, e))?;
+        listener.try_wait(|_| {}).map_err(|e| recv_err(topic, e))?;
         if let Some(r) = ready()? {
             return Ok(r);
         }

@@ -78,8 +78,13 @@ fn topics_lists_the_services_of_its_pipeline_only() {
     let _t = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
     let found = topics::list(&name).unwrap();
     let services: Vec<_> = found.iter().map(|t| t.service.as_str()).collect();
-    assert!(services.contains(&format!("engram/{name}/episode").as_str()), "{services:?}");
-    assert!(services.iter().all(|s| s.starts_with(&format!("engram/{name}/"))));
+    assert!(
+        services.contains(&format!("engram/{name}/episode").as_str()),
+        "{services:?}"
+    );
+    assert!(services
+        .iter()
+        .all(|s| s.starts_with(&format!("engram/{name}/"))));
 }
 
 #[test]

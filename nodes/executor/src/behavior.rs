@@ -138,9 +138,16 @@ pub struct Command {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     /// A turn's first part: drive on until the opening's middle.
-    Approaching { heading: f64, target: f64 },
-    Rotating { target: f64 },
-    Driving { heading: f64 },
+    Approaching {
+        heading: f64,
+        target: f64,
+    },
+    Rotating {
+        target: f64,
+    },
+    Driving {
+        heading: f64,
+    },
 }
 
 /// Runs the behaviors: feed it each frame's sensors and odometry, tell it the action values at
@@ -232,7 +239,11 @@ impl Executor {
         let (lo, ro) = (self.left_open(), self.right_open());
         let here = Some(self.position);
         self.left_open_at = if lo { self.left_open_at.or(here) } else { None };
-        self.right_open_at = if ro { self.right_open_at.or(here) } else { None };
+        self.right_open_at = if ro {
+            self.right_open_at.or(here)
+        } else {
+            None
+        };
     }
 
     fn left_open(&self) -> bool {
@@ -296,7 +307,10 @@ impl Executor {
             self.values[i] = *v;
         }
         // A turn, once begun, completes its 90°: half a turn leaves the robot facing a wall.
-        if matches!(self.phase, Phase::Rotating { .. } | Phase::Approaching { .. }) {
+        if matches!(
+            self.phase,
+            Phase::Rotating { .. } | Phase::Approaching { .. }
+        ) {
             return self.behavior;
         }
         let mask = self.feasible();
@@ -396,7 +410,10 @@ impl Executor {
             // Closer to the left wall (higher proximity) → steer right.
             w -= c.centering_gain * (left - right);
         }
-        (c.forward_speed, w.clamp(-c.turn_rate / 2.0, c.turn_rate / 2.0))
+        (
+            c.forward_speed,
+            w.clamp(-c.turn_rate / 2.0, c.turn_rate / 2.0),
+        )
     }
 
     /// The behavior running.
@@ -447,7 +464,10 @@ mod tests {
         }
         assert_eq!(e.decide(&[0.0, 1.0, 0.5]), Behavior::TurnLeft);
         let c = e.command();
-        assert!(c.left > 0.0 && (c.left - c.right).abs() < 0.05, "approaching: {c:?}");
+        assert!(
+            c.left > 0.0 && (c.left - c.right).abs() < 0.05,
+            "approaching: {c:?}"
+        );
         e.observe(&[0.0f32; 4], 0.2, 0.0, 0.0);
         let c = e.command();
         assert!(c.right > 0.0 && c.left < 0.0, "rotating ccw: {c:?}");
@@ -483,7 +503,10 @@ mod tests {
             Executor::best_feasible(&[f32::NAN, 0.1, 0.3], 0b111),
             Some(Behavior::TurnRight)
         );
-        assert_eq!(Executor::best_feasible(&[1.0, 0.1, 0.3], 0b010), Some(Behavior::TurnLeft));
+        assert_eq!(
+            Executor::best_feasible(&[1.0, 0.1, 0.3], 0b010),
+            Some(Behavior::TurnLeft)
+        );
         assert_eq!(Executor::best_feasible(&[1.0, 0.1, 0.3], 0), None);
     }
 }

@@ -20,9 +20,13 @@ pub fn run(
     clock: ClockMode,
     peer_timeout: Duration,
 ) -> Result<NodeReport, BusError> {
-    let sensors = bus.slice_topic::<SensorHeader>(topics::SENSORS)?.subscriber()?;
+    let sensors = bus
+        .slice_topic::<SensorHeader>(topics::SENSORS)?
+        .subscriber()?;
     let odometry = bus.topic::<Odometry>(topics::ODOMETRY)?.subscriber()?;
-    let events = bus.slice_topic::<EventHeader>(topics::EVENTS)?.subscriber()?;
+    let events = bus
+        .slice_topic::<EventHeader>(topics::EVENTS)?
+        .subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.subscriber()?;
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.publisher()?;
     let mut executor = Executor::new(config.clone());

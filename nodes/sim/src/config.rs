@@ -257,7 +257,10 @@ impl SimConfig {
         if !(0.0..=m.stem_length).contains(&m.lamp_position) {
             return Err(Invalid {
                 key: "maze.lamp_position".into(),
-                reason: format!("must lie in the stem, 0..={}, got {}", m.stem_length, m.lamp_position),
+                reason: format!(
+                    "must lie in the stem, 0..={}, got {}",
+                    m.stem_length, m.lamp_position
+                ),
             });
         }
         let r = &self.robot;

@@ -35,7 +35,9 @@ pub enum SimNodeError {
     #[error(transparent)]
     Bus(#[from] BusError),
     /// The pipeline did not come up.
-    #[error("topic `{topic}` has {have} subscribers after {waited_ms} ms, the pipeline needs {want}")]
+    #[error(
+        "topic `{topic}` has {have} subscribers after {waited_ms} ms, the pipeline needs {want}"
+    )]
     NotReady {
         /// Topic.
         topic: String,

@@ -134,9 +134,21 @@ impl World {
     pub fn begin_episode(&mut self, episode: u32) {
         let r = &self.config.robot;
         let (o, ho) = (r.start_offset, r.start_heading_offset);
-        let dx = if o > 0.0 { self.rng.random_range(-o..=o) } else { 0.0 };
-        let dy = if o > 0.0 { self.rng.random_range(-o..=o) } else { 0.0 };
-        let dt = if ho > 0.0 { self.rng.random_range(-ho..=ho) } else { 0.0 };
+        let dx = if o > 0.0 {
+            self.rng.random_range(-o..=o)
+        } else {
+            0.0
+        };
+        let dy = if o > 0.0 {
+            self.rng.random_range(-o..=o)
+        } else {
+            0.0
+        };
+        let dt = if ho > 0.0 {
+            self.rng.random_range(-ho..=ho)
+        } else {
+            0.0
+        };
         self.pose = Pose {
             x: dx,
             y: r.start_position + dy,
@@ -215,7 +227,8 @@ impl World {
         let (lo, hi) = (s.ir_min_range, s.ir_max_range);
         let d = distance.clamp(lo, hi);
         let clean = (1.0 / d - 1.0 / hi) / (1.0 / lo - 1.0 / hi);
-        let (spike, dropout, sigma) = (s.ir_spike_probability, s.ir_dropout_probability, s.ir_noise);
+        let (spike, dropout, sigma) =
+            (s.ir_spike_probability, s.ir_dropout_probability, s.ir_noise);
         let u: f64 = self.rng.random();
         if u < spike {
             return self.rng.random();
@@ -232,8 +245,8 @@ impl World {
         let mut v = s.light_ambient;
         // The lamp hangs on the stem's wall; it is out of sight from the bar.
         if self.light_on && self.pose.y < m.stem_length {
-            let d = ((self.pose.y - m.lamp_position).powi(2) + (m.corridor_width / 2.0).powi(2))
-                .sqrt();
+            let d =
+                ((self.pose.y - m.lamp_position).powi(2) + (m.corridor_width / 2.0).powi(2)).sqrt();
             let k = d / s.light_falloff;
             v += (1.0 - s.light_ambient) / (1.0 + k * k);
         }
@@ -291,7 +304,9 @@ impl World {
             return false;
         }
         let r = self.config.robot.radius;
-        self.walls.iter().all(|w| point_segment_distance((x, y), w) >= r)
+        self.walls
+            .iter()
+            .all(|w| point_segment_distance((x, y), w) >= r)
     }
 
     /// Advances one sensor frame with wheel speeds `left`, `right` (m/s), then checks goals and
@@ -310,7 +325,9 @@ impl World {
         rr *= 1.0 + r.wheel_slip * self.gaussian();
         let el = l * (1.0 + r.encoder_noise * self.gaussian());
         let er = rr * (1.0 + r.encoder_noise * self.gaussian());
-        let substeps = (self.config.physics_hz / self.config.rate_hz).round().max(1.0) as usize;
+        let substeps = (self.config.physics_hz / self.config.rate_hz)
+            .round()
+            .max(1.0) as usize;
         let dt = 1.0 / self.config.rate_hz / substeps as f64;
         let (v, w) = ((l + rr) / 2.0, (rr - l) / r.wheel_base);
         let (ev, ew) = ((el + er) / 2.0, (er - el) / r.wheel_base);
@@ -321,7 +338,11 @@ impl World {
             let mid = p.theta + w * dt / 2.0;
             let (nx, ny) = (p.x + v * dt * mid.cos(), p.y + v * dt * mid.sin());
             if self.fits(nx, ny) {
-                self.pose = Pose { x: nx, y: ny, theta };
+                self.pose = Pose {
+                    x: nx,
+                    y: ny,
+                    theta,
+                };
             } else {
                 // Contact: the wheels spin, the body only turns (if it can).
                 collided = true;

@@ -24,7 +24,17 @@ fn drive(world: &mut World, turn: Behavior, episode: u32) -> (EpisodeEnd, u32) {
         let c = ex.command();
         if std::env::var("TRACE").is_ok() {
             let p = world.pose();
-            eprintln!("{:3} pose ({:.2},{:.2},{:.2}) ir {:.2?} mask {mask:03b} {:?} l {:.2} r {:.2}", world.frames_in_episode(), p.x, p.y, p.theta, &frame, c.behavior, c.left, c.right);
+            eprintln!(
+                "{:3} pose ({:.2},{:.2},{:.2}) ir {:.2?} mask {mask:03b} {:?} l {:.2} r {:.2}",
+                world.frames_in_episode(),
+                p.x,
+                p.y,
+                p.theta,
+                &frame,
+                c.behavior,
+                c.left,
+                c.right
+            );
         }
         if let Some((end, _)) = world.step(c.left, c.right).end {
             return (end, world.frames_in_episode());
