@@ -21,7 +21,9 @@
 //! config whose prefix is `iox2_hop<pid>_`, so every file of a run can be found and removed.
 //!
 //! Environment: `HOP_TRIPS` (measured round trips per variant, default 50,000), `HOP_BLOCK`
-//! (round trips per block, default 250).
+//! (round trips per block, default 250), `HOP_DECILES` (set: print the deciles of each variant), `HOP_PIN` (set: pin A to CPU 0 and
+//! every echo process to CPU 1 with `taskset`, which takes the scheduler's placement out of
+//! the comparison).
 
 use std::path::Path;
 use std::process::{Child, Command, ExitCode};
@@ -38,6 +40,8 @@ const STOP: u64 = u64::MAX;
 const LOST: Duration = Duration::from_secs(3);
 /// Spin of the spinning variants: engram's default.
 const SPIN: Duration = Duration::from_micros(20);
+/// A hop under this never went through a sleep-and-wake-up on a busy core.
+const FAST: Duration = Duration::from_micros(3);
 /// Round trips per variant before measuring.
 const WARMUP: usize = 2_000;
 
@@ -389,10 +393,18 @@ struct Run {
     hops_ns: Vec<u64>,
 }
 
-fn spawn(pid: u32, variant: Variant) -> Res<Run> {
+fn spawn(pid: u32, variant: Variant, pin: bool) -> Res<Run> {
     let side = open_side(pid, variant, false)?;
     let exe = std::env::current_exe().map_err(|e| err("current_exe", e))?;
-    let child = Command::new(exe)
+    let mut cmd = if pin {
+        // taskset execs the echo process: same pid, same parent.
+        let mut c = Command::new("taskset");
+        c.args(["-c", "1"]).arg(exe);
+        c
+    } else {
+        Command::new(exe)
+    };
+    let child = cmd
         .args(["--echo", variant.key(), &pid.to_string()])
         .spawn()
         .map_err(|e| err("spawn echo process", e))?;
@@ -463,6 +475,9 @@ fn pct(sorted: &[u64], p: f64) -> f64 {
 
 struct Stats {
     n: usize,
+    /// Share of hops under [`FAST`]: caught while spinning, or woken on an idle core.
+    fast: f64,
+    deciles: Vec<f64>,
     p10: f64,
     median: f64,
     p90: f64,
@@ -474,6 +489,8 @@ fn stats(hops: &[u64]) -> Stats {
     s.sort_unstable();
     Stats {
         n: s.len(),
+        fast: s.iter().filter(|&&h| h < FAST.as_nanos() as u64).count() as f64 / s.len() as f64,
+        deciles: (1..10).map(|d| pct(&s, d as f64 / 10.0)).collect(),
         p10: pct(&s, 0.1),
         median: pct(&s, 0.5),
         p90: pct(&s, 0.9),
@@ -511,11 +528,22 @@ fn bench() -> Res<()> {
     let trips = env_usize("HOP_TRIPS", 50_000);
     let per_block = env_usize("HOP_BLOCK", 250).max(1);
     let blocks = trips.div_ceil(per_block);
+    let pin = std::env::var_os("HOP_PIN").is_some();
+    if pin {
+        let ok = Command::new("taskset")
+            .args(["-cp", "0", &pid.to_string()])
+            .stdout(std::process::Stdio::null())
+            .status()
+            .map_err(|e| err("taskset", e))?;
+        if !ok.success() {
+            return Err(format!("taskset -cp 0 {pid}: {ok}"));
+        }
+    }
     let started = Instant::now();
 
     let mut runs = Vec::new();
     for v in VARIANTS {
-        runs.push(spawn(pid, v)?);
+        runs.push(spawn(pid, v, pin)?);
     }
     for run in &mut runs {
         block(run, WARMUP, false)?;
@@ -538,21 +566,34 @@ fn bench() -> Res<()> {
     let st: Vec<Stats> = runs.iter().map(|r| stats(&r.hops_ns)).collect();
     println!(
         "\nOne-hop latency (RTT/2) between two processes, {} round trips per variant in blocks of \
-         {per_block}, {WARMUP} warm-up, {:.1} s total\n",
+         {per_block}, {WARMUP} warm-up, {:.1} s total{}\n",
         st[0].n,
-        elapsed.as_secs_f64()
+        elapsed.as_secs_f64(),
+        if pin {
+            ", A pinned to CPU 0 and B to CPU 1"
+        } else {
+            ", unpinned"
+        }
     );
-    println!("| variant | p10 µs | median µs | p90 µs | p99 µs |");
-    println!("|---|---:|---:|---:|---:|");
+    println!("| variant | p10 µs | median µs | p90 µs | p99 µs | hops < 3 µs |");
+    println!("|---|---:|---:|---:|---:|---:|");
     for (run, s) in runs.iter().zip(&st) {
         println!(
-            "| {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} % |",
             run.variant.label(),
             s.p10,
             s.median,
             s.p90,
-            s.p99
+            s.p99,
+            100.0 * s.fast
         );
+    }
+    if std::env::var_os("HOP_DECILES").is_some() {
+        println!();
+        for (run, s) in runs.iter().zip(&st) {
+            let d: Vec<String> = s.deciles.iter().map(|d| format!("{d:.1}")).collect();
+            println!("deciles µs, {}: {}", run.variant.key(), d.join(" "));
+        }
     }
     let idx = |v: Variant| VARIANTS.iter().position(|&x| x == v).expect("variant");
     println!("\n| engram / bare, same wake-up | p10 | median | p90 | p99 |");
