@@ -248,15 +248,15 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
             }
             Err(e) => return Err(e.into()),
         }
-        for i in 0..children.len() {
-            if let Some(status) = children[i].child.try_wait()? {
-                let kind = children[i].kind.clone();
-                if kind == "sim" && status.success() {
+        for c in children.iter_mut() {
+            if let Some(status) = c.child.try_wait()? {
+                if c.kind == "sim" && status.success() {
                     break 'supervise;
                 }
                 failure = Some(format!(
-                    "node {kind} (pid {}) died with {}",
-                    children[i].child.id(),
+                    "node {} (pid {}) died with {}",
+                    c.kind,
+                    c.child.id(),
                     describe(status)
                 ));
                 break 'supervise;
