@@ -21,9 +21,9 @@
 //! config whose prefix is `iox2_hop<pid>_`, so every file of a run can be found and removed.
 //!
 //! Environment: `HOP_TRIPS` (measured round trips per variant, default 50,000), `HOP_BLOCK`
-//! (round trips per block, default 250), `HOP_DECILES` (set: print the deciles of each variant), `HOP_PIN` (set: pin A to CPU 0 and
-//! every echo process to CPU 1 with `taskset`, which takes the scheduler's placement out of
-//! the comparison).
+//! (round trips per block, default 250), `HOP_DECILES` (set: print each variant's deciles),
+//! `HOP_PIN` (set: pin A to CPU 0 and every echo process to CPU 1 with `taskset`, which takes
+//! the scheduler's placement out of the comparison).
 
 use std::path::Path;
 use std::process::{Child, Command, ExitCode};
@@ -40,7 +40,7 @@ const STOP: u64 = u64::MAX;
 const LOST: Duration = Duration::from_secs(3);
 /// Spin of the spinning variants: engram's default.
 const SPIN: Duration = Duration::from_micros(20);
-/// A hop under this never went through a sleep-and-wake-up on a busy core.
+/// A hop under this was caught while spinning: no blocking wake-up is that fast here.
 const FAST: Duration = Duration::from_micros(3);
 /// Round trips per variant before measuring.
 const WARMUP: usize = 2_000;
@@ -475,7 +475,7 @@ fn pct(sorted: &[u64], p: f64) -> f64 {
 
 struct Stats {
     n: usize,
-    /// Share of hops under [`FAST`]: caught while spinning, or woken on an idle core.
+    /// Share of hops under [`FAST`].
     fast: f64,
     deciles: Vec<f64>,
     p10: f64,
