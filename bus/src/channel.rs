@@ -359,8 +359,10 @@ pub struct Subscriber<T: Debug + ZeroCopySend + Copy + 'static> {
 }
 
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
-/// Spins for `spin` first. The listener is drained before each check so a notification that
-/// belongs to a sample already taken never turns into a busy loop.
+/// Spins for `spin` first. `timed_wait` consumes pending notifications, so a stale one (for a
+/// sample already taken) costs one extra pass, never a busy loop; a sample sent between the check
+/// and the wait leaves its notification pending, so the wait returns at once (no lost wake-up).
+/// No separate drain call: it cost two syscalls per message (bus/BENCHMARKS.md).
 fn wait_on<R>(
     topic: &str,
     listener: &Listener<Ipc>,
@@ -381,10 +383,6 @@ fn wait_on<R>(
         }
     }
     loop {
-        listener.try_wait(|_| {}).map_err(|e| recv_err(topic, e))?;
-        if let Some(r) = ready()? {
-            return Ok(r);
-        }
         if shutdown::requested() {
             return Err(BusError::Shutdown);
         }
@@ -404,6 +402,9 @@ fn wait_on<R>(
             // A signal (SIGTERM/SIGINT) woke the wait: look at the shutdown flag again.
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
             Err(e) => return Err(recv_err(topic, e)),
+        }
+        if let Some(r) = ready()? {
+            return Ok(r);
         }
     }
 }
