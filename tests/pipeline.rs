@@ -20,7 +20,12 @@ fn unique(tag: &str) -> String {
 fn leftovers(pipeline: &str) -> Vec<PathBuf> {
     let prefix = format!("engram_{pipeline}_");
     let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
                 if e.file_name().to_string_lossy().starts_with(&prefix) {
@@ -59,7 +64,10 @@ fn twenty_lockstep_episodes_reach_both_goals_with_the_lamp_on_and_off() {
         assert!(e["frames"].as_u64().unwrap() > 20, "{e}");
     }
     for goal in ["left", "right"] {
-        assert!(episodes.iter().any(|e| e["goal"] == goal), "no episode reached {goal}");
+        assert!(
+            episodes.iter().any(|e| e["goal"] == goal),
+            "no episode reached {goal}"
+        );
     }
     for light in [true, false] {
         assert!(episodes.iter().any(|e| e["light"] == light));
@@ -79,7 +87,10 @@ fn twenty_lockstep_episodes_reach_both_goals_with_the_lamp_on_and_off() {
     assert_eq!(frames, s["frames"].as_u64().unwrap());
     assert_eq!(count("executor", "motor"), frames);
     assert_eq!(count("aravq", "events"), frames);
-    assert!(count("explore", "actions") >= 20 * 3, "a few decisions per episode");
+    assert!(
+        count("explore", "actions") >= 20 * 3,
+        "a few decisions per episode"
+    );
     assert!(leftovers(&name).is_empty(), "{:?}", leftovers(&name));
 }
 
@@ -102,7 +113,10 @@ fn two_lockstep_runs_with_one_seed_are_identical_message_for_message() {
     };
     let a = run_json(&unique("same-a"), &["--episodes", "6"]);
     let b = run_json(&unique("same-b"), &["--episodes", "6"]);
-    let c = run_json(&unique("other"), &["--episodes", "6", "--set", "pipeline.seed=99"]);
+    let c = run_json(
+        &unique("other"),
+        &["--episodes", "6", "--set", "pipeline.seed=99"],
+    );
     assert_eq!(digests(&a).len(), 6, "six topics published: {a}");
     assert_eq!(digests(&a), digests(&b));
     assert_ne!(digests(&a), digests(&c), "another seed, another session");
@@ -123,7 +137,9 @@ fn pids_of(pipeline: &str, kind: &str) -> Vec<i32> {
             .collect();
         if args.iter().any(|a| a == "node")
             && args.iter().any(|a| a == kind)
-            && args.iter().any(|a| a.contains(&format!("engram-run-{pipeline}-")))
+            && args
+                .iter()
+                .any(|a| a.contains(&format!("engram-run-{pipeline}-")))
         {
             pids.push(pid);
         }
@@ -139,7 +155,12 @@ fn a_child_killed_with_sigkill_is_reported_and_no_shared_memory_remains() {
         .arg(config())
         .args(["--set", &format!("pipeline.name={name}")])
         // Realtime at 50 Hz, endless: the pipeline is surely running when the kill comes.
-        .args(["--set", "pipeline.clock=realtime", "--set", "sim.rate_hz=50"])
+        .args([
+            "--set",
+            "pipeline.clock=realtime",
+            "--set",
+            "sim.rate_hz=50",
+        ])
         .args(["--set", "sim.physics_hz=500", "--episodes", "0"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -152,7 +173,10 @@ fn a_child_killed_with_sigkill_is_reported_and_no_shared_memory_remains() {
                 break *pid;
             }
         }
-        assert!(start.elapsed() < Duration::from_secs(20), "pipeline never came up");
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "pipeline never came up"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     std::thread::sleep(Duration::from_millis(500));
@@ -162,13 +186,19 @@ fn a_child_killed_with_sigkill_is_reported_and_no_shared_memory_remains() {
         if let Some(s) = launcher.try_wait().unwrap() {
             break s;
         }
-        assert!(watchdog.elapsed() < Duration::from_secs(30), "launcher did not stop");
+        assert!(
+            watchdog.elapsed() < Duration::from_secs(30),
+            "launcher did not stop"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     let mut stderr = String::new();
     std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
     assert!(!status.success());
-    assert!(stderr.contains("executor") && stderr.contains("signal 9"), "{stderr}");
+    assert!(
+        stderr.contains("executor") && stderr.contains("signal 9"),
+        "{stderr}"
+    );
     for kind in ["sim", "aravq", "explore"] {
         assert!(pids_of(&name, kind).is_empty(), "{kind} still running");
     }
@@ -192,9 +222,19 @@ fn bad_config(tag: &str, body: &str) -> (PathBuf, String) {
 fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
     let cases = [
         ("syntax", "seed = = 1\n", 3, "seed"),
-        ("unknown", "\n[sim.maze]\ncorridor_widht = 0.5\n", 5, "corridor_widht"),
+        (
+            "unknown",
+            "\n[sim.maze]\ncorridor_widht = 0.5\n",
+            5,
+            "corridor_widht",
+        ),
         ("type", "\n[sim]\nrate_hz = \"fast\"\n", 5, "sim.rate_hz"),
-        ("range", "\n[sim.maze]\ncorridor_width = 0.1\n", 5, "sim.maze.corridor_width"),
+        (
+            "range",
+            "\n[sim.maze]\ncorridor_width = 0.1\n",
+            5,
+            "sim.maze.corridor_width",
+        ),
     ];
     for (tag, body, line, key) in cases {
         let (path, name) = bad_config(tag, body);
