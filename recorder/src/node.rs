@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -19,8 +19,9 @@ use serde::Serialize;
 use crate::session::{SessionOptions, SessionWriter};
 use crate::RecorderError;
 
-/// Longest the loop sleeps before it looks at its stop conditions again.
-const POLL: Duration = Duration::from_millis(100);
+/// Longest the loop sleeps before it looks at its stop conditions again (50 wake-ups a second
+/// when idle: nothing next to a pipeline's own).
+const POLL: Duration = Duration::from_millis(20);
 
 /// Options of [`run_recorder`].
 #[derive(Clone)]
@@ -52,6 +53,9 @@ pub struct RecorderOptions {
     /// Stop when this flag is raised (besides SIGINT/SIGTERM through the bus's shutdown flag).
     /// Default: none.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Counts the samples taken from the bus as they come, for a progress display or a
+    /// publisher that paces itself on the recorder. Default: none.
+    pub received: Option<Arc<AtomicU64>>,
     /// Called once every subscription exists, before the first message is waited for: a launcher
     /// starts the publishers after it, so nothing is published before the recorder listens.
     /// Default: none.
@@ -72,6 +76,7 @@ impl std::fmt::Debug for RecorderOptions {
             .field("idle_timeout", &self.idle_timeout)
             .field("stop_after_episodes", &self.stop_after_episodes)
             .field("stop", &self.stop.is_some())
+            .field("received", &self.received.is_some())
             .field("on_ready", &self.on_ready.is_some())
             .finish()
     }
@@ -92,6 +97,7 @@ impl RecorderOptions {
             idle_timeout: None,
             stop_after_episodes: None,
             stop: None,
+            received: None,
             on_ready: None,
         }
     }
@@ -275,6 +281,7 @@ struct Reorder {
     queue: BTreeMap<(u64, u8, u64), Pending>,
     arrivals: u64,
     pool: Vec<Vec<u8>>,
+    pool_bytes: usize,
 }
 
 impl Reorder {
@@ -284,18 +291,21 @@ impl Reorder {
             queue: BTreeMap::new(),
             arrivals: 0,
             pool: Vec::new(),
+            pool_bytes: 0,
         }
     }
 
     fn buffer(&mut self) -> Vec<u8> {
         let mut b = self.pool.pop().unwrap_or_default();
+        self.pool_bytes -= b.capacity();
         b.clear();
         b
     }
 
+    /// Keeps `b` for reuse (no allocation per message), up to 64 MiB of buffers.
     fn recycle(&mut self, b: Vec<u8>) {
-        // Keep small buffers only: a pool of 1 MB buffers would hold on to a lot of memory.
-        if self.pool.len() < 1024 && b.capacity() <= 64 * 1024 {
+        if self.pool.len() < 4096 && self.pool_bytes + b.capacity() <= 64 << 20 {
+            self.pool_bytes += b.capacity();
             self.pool.push(b);
         }
     }
@@ -391,13 +401,15 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     let mut episodes_ended = 0u32;
     let mut stop_at: Option<(Instant, StopReason)> = None;
 
-    let stopped_by = loop {
+    let spin = options.bus.spin;
+    let drain = |writer: &mut SessionWriter<_>,
+                 reorder: &mut Reorder,
+                 stats: &mut BTreeMap<Channel, TopicStats>,
+                 episodes_ended: &mut u32|
+     -> Result<bool, RecorderError> {
         let mut got = false;
         for port in &ports {
             let ch = port.channel();
-            port.listener()
-                .try_wait(|_| {})
-                .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
             loop {
                 let mut buf = reorder.buffer();
                 let Some((seq, stamp, rank, encoded)) = port.recv_one(&mut buf)? else {
@@ -405,6 +417,9 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                     break;
                 };
                 got = true;
+                if let Some(counter) = &options.received {
+                    counter.fetch_add(1, Ordering::Relaxed);
+                }
                 let st = stats.entry(ch).or_default();
                 st.received += 1;
                 match st.last_seq {
@@ -418,20 +433,20 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                 st.first_seq.get_or_insert(seq);
                 st.last_seq = Some(seq);
                 if rank == 7 {
-                    episodes_ended += 1;
+                    *episodes_ended += 1;
                 }
                 match encoded {
                     Ok(()) => {
-                        let p = Pending {
-                            ch,
-                            arrived: Instant::now(),
-                            bytes: buf,
-                        };
                         if options.reorder_window.is_zero() {
-                            writer.write_cdr(ch, stamp, &p.bytes)?;
+                            writer.write_cdr(ch, stamp, &buf)?;
                             st.written += 1;
-                            reorder.recycle(p.bytes);
+                            reorder.recycle(buf);
                         } else {
+                            let p = Pending {
+                                ch,
+                                arrived: Instant::now(),
+                                bytes: buf,
+                            };
                             reorder.push(stamp, rank.min(6), p);
                         }
                     }
@@ -441,6 +456,36 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                         reorder.recycle(buf);
                     }
                 }
+            }
+        }
+        Ok(got)
+    };
+
+    let stopped_by = loop {
+        let mut got = drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)?;
+        if got && !spin.is_zero() {
+            // Busy: look again for a few microseconds before paying for a wake-up.
+            let until = Instant::now() + spin;
+            while Instant::now() < until {
+                if drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+        }
+        let mut idle = !got;
+        if idle {
+            // Going to sleep: consume the wake-ups only now. While the recorder is busy, a
+            // publisher's notification stays pending and further ones cost it no system call.
+            // Samples that came between the last look and the drain are picked up here.
+            for port in &ports {
+                port.listener()
+                    .try_wait(|_| {})
+                    .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+            }
+            if drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
+                got = true;
+                idle = false;
             }
         }
         let now = Instant::now();
@@ -501,6 +546,9 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         }
         if let Some((at, _)) = stop_at {
             timeout = timeout.min(at.saturating_duration_since(now));
+        }
+        if !idle {
+            continue;
         }
         // Wake-ups are drained above; the callback has nothing to do.
         waitset

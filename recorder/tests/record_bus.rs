@@ -234,3 +234,100 @@ fn a_gap_in_a_dense_topic_is_reported_as_missing() {
     assert_eq!((st.written, st.gaps, st.missing), (15, 1, 5), "{st:?}");
     std::fs::remove_file(&path).ok();
 }
+
+#[test]
+fn a_realtime_run_at_1_khz_for_10_s_records_every_message_or_reports_each_drop() {
+    let pipeline = unique("c");
+    let path = temp_path(&pipeline);
+    let (stop, handle) = start(RecorderOptions::new(&pipeline, &path));
+    let bus = Bus::open(&pipeline, "publisher").unwrap();
+    let sensors = bus
+        .slice_topic::<SensorHeader>(topics::SENSORS)
+        .unwrap()
+        .publisher(5)
+        .unwrap();
+    let events = bus
+        .slice_topic::<EventHeader>(topics::EVENTS)
+        .unwrap()
+        .publisher(5)
+        .unwrap();
+    let motor = bus
+        .topic::<MotorCommand>(topics::MOTOR)
+        .unwrap()
+        .publisher()
+        .unwrap();
+    let period = Duration::from_millis(1);
+    let frames = 10_000u64;
+    let start_t = std::time::Instant::now();
+    for seq in 0..frames {
+        // Absolute deadlines, so the rate stays 1 kHz however long a send takes.
+        let due = start_t + period * seq as u32;
+        if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let stamp_ns = seq * 1_000_000;
+        sensors
+            .send(
+                &SensorHeader {
+                    seq,
+                    stamp_ns,
+                    episode: 0,
+                    len: 5,
+                },
+                &[0.1, 0.2, 0.3, 0.4, 1.0],
+            )
+            .unwrap();
+        events
+            .send(
+                &EventHeader {
+                    seq,
+                    stamp_ns,
+                    len: 2,
+                    ..Default::default()
+                },
+                &[0.5, 0.5],
+            )
+            .unwrap();
+        motor
+            .send(&MotorCommand {
+                seq,
+                stamp_ns,
+                ..Default::default()
+            })
+            .unwrap();
+    }
+    let elapsed = start_t.elapsed();
+    std::thread::sleep(Duration::from_millis(300));
+    stop.store(true, Ordering::Relaxed);
+    let summary = handle.join().unwrap().unwrap();
+    println!(
+        "published {frames} frames × 3 topics in {elapsed:?}; recorder: {:#?}",
+        summary.topics
+    );
+    for topic in ["sensors", "events", "motor"] {
+        let st = &summary.topics[topic];
+        assert_eq!(st.first_seq, Some(0), "{topic}");
+        assert_eq!(
+            st.last_seq,
+            Some(frames - 1),
+            "{topic}: the newest message always arrives"
+        );
+        assert_eq!(
+            st.written + st.missing,
+            frames,
+            "{topic}: every message is recorded or reported: {st:?}"
+        );
+        assert_eq!(st.encode_errors, 0);
+    }
+    // On an idle machine nothing is lost at 1 kHz; report it rather than fail on a loaded one.
+    if summary.missing() > 0 {
+        println!(
+            "note: {} messages were dropped (and reported) under load",
+            summary.missing()
+        );
+    }
+    let bytes = std::fs::read(&path).unwrap();
+    let n = mcap::MessageStream::new(&bytes).unwrap().count() as u64;
+    assert_eq!(n, summary.total_messages());
+    std::fs::remove_file(&path).ok();
+}
