@@ -3,8 +3,10 @@
 //! 1. Online exploration: 12 episodes through the real multi-process pipeline (lockstep),
 //!    exploration policy, both goals with the lamp on and off.
 //! 2. ARAVQ on those frames: model vectors, events per episode, a Fig. 5-style PNG.
-//! 3. Offline policy learning: RL-LSTM (Advantage(λ), truncated RTRL) replays the 12 recorded
-//!    episodes as if they happened now; the learning curve is the paper's Fig. 6 estimate.
+//! 3. Offline policy learning: the events of all 12 episodes are re-extracted with the final
+//!    model vectors, frozen (the categories the policy will see online); RL-LSTM (Advantage(λ),
+//!    truncated RTRL) replays the episodes as if they happened now; the learning curve is the
+//!    paper's Fig. 6 estimate.
 //! 4. The learned policy drives the simulated robot (ARAVQ's model vectors frozen) for 20
 //!    episodes: the true success rate.
 //!
@@ -38,10 +40,35 @@ pub struct Episode {
     steps: Vec<Step>,
 }
 
+/// Re-extracts a session's events with a frozen model-vector set: every episode is cut by the
+/// same categories the policy will see online (the set is only complete after exploration;
+/// early episodes saw it still growing).
+pub fn reextract(
+    s: &mut session::Session,
+    config: &engram_aravq::AravqConfig,
+    models: &engram_aravq::ModelSet,
+) -> Result<()> {
+    let frozen = engram_aravq::AravqConfig {
+        adapt: false,
+        ..config.clone()
+    };
+    let mut aravq = engram_aravq::Aravq::with_models(frozen, models.clone())?;
+    let mut episode = u32::MAX;
+    for f in &mut s.frames {
+        if f.episode != episode {
+            aravq.reset_episode();
+            episode = f.episode;
+        }
+        let step = aravq.step(&f.sensors).ok();
+        f.winner = step.and_then(|st| st.winner);
+        f.is_event = step.is_some_and(|st| st.is_event);
+    }
+    Ok(())
+}
+
 /// Cuts a session into event steps. The action of a step is the behavior the executor ran on
 /// the last frame before the next event (after any feasibility fallback): what was done.
-pub fn episodes(s: &session::Session) -> Vec<Episode> {
-    let models = s.aravq.models();
+pub fn episodes(s: &session::Session, models: &engram_aravq::ModelSet) -> Vec<Episode> {
     let mut out = Vec::new();
     for e in &s.episodes {
         let frames: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == e.episode).collect();
@@ -70,9 +97,10 @@ pub fn episodes(s: &session::Session) -> Vec<Episode> {
     out
 }
 
-/// The paper's Fig. 6 measure, estimated from the data: for each recorded episode the network
-/// reads the recorded events greedily; the reward it would get is the reward recorded for its
-/// lamp state and the turn it prefers at the last decision (the junction). Returns the mean.
+/// The paper's Fig. 6 measure, estimated from the data: the network reads each recorded
+/// episode's events and acts as the executor would — the best *feasible* action at each event;
+/// the first time that is a turn decides the goal, and the reward is the one recorded for that
+/// lamp state and goal (+1 correct, −0.5 wrong; 0 when it never turns). Returns the mean.
 fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
     let mut total = 0.0;
     for ep in data {
@@ -85,11 +113,12 @@ fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
                 vector: &st.vector,
             };
             learner.action_values(&obs, st.feasible, &mut values).ok();
-            if st.feasible & 0b110 != 0 && st.feasible & 1 == 0 {
-                turn = Some(if values[1] > values[2] { 1 } else { 2 });
+            let best = engram_policy::best_feasible(&values, st.feasible);
+            if best != 0 {
+                turn = Some(best);
+                break;
             }
         }
-        // Outcome of that turn with this lamp: right is correct when the lamp is on.
         total += match turn {
             Some(t) if (t == 2) == ep.light => 1.0,
             Some(_) => -0.5,
@@ -100,9 +129,15 @@ fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
 }
 
 /// Runs the demo; writes the plot, the curve, the checkpoint and a report into `out`.
-pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
+pub fn run(
+    config: &PipelineConfig,
+    out: &Path,
+    episodes_n: u32,
+    iterations: u64,
+    learner_config: &str,
+) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let n = 12;
+    let n = episodes_n;
     println!("1. online exploration: {n} episodes, each node its own process");
     let mut cfg = config.clone();
     cfg.pipeline.episodes = n;
@@ -110,7 +145,7 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
     println!("   {} frames in {:.2} s", summary.frames, summary.seconds);
 
     println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
-    let s = session::explore(&cfg, n)?;
+    let mut s = session::explore(&cfg, n)?;
     let models = s.aravq.models().clone();
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len() as f64;
@@ -119,6 +154,8 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         models.len()
     );
     models.save(&out.join("model-vectors.json"))?;
+    // Offline, every episode is seen through the final, frozen model vectors (also the plot).
+    reextract(&mut s, &cfg.aravq, &models)?;
     let first_lit = s
         .episodes
         .iter()
@@ -139,18 +176,34 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
     println!("   wrote {}", png.display());
 
     println!("3. offline RL-LSTM training by experience replay ({iterations} iterations)");
-    let data = episodes(&s);
+    let data = episodes(&s, &models);
+    if std::env::var_os("ENGRAM_DEMO_TRACE").is_some() {
+        for (i, ep) in data.iter().enumerate() {
+            let steps: Vec<String> = ep
+                .steps
+                .iter()
+                .map(|st| format!("c{}/{:03b}/a{}", st.category, st.feasible, st.action))
+                .collect();
+            eprintln!(
+                "episode {i} light {} reward {}: {}",
+                ep.light,
+                ep.steps.last().map(|s| s.reward).unwrap_or(0.0),
+                steps.join(" ")
+            );
+        }
+    }
     let spec = LearnerSpec {
         n_actions: 3,
         n_categories: models.len().max(1),
         vector_len: models.dim(),
         seed: cfg.pipeline.seed,
     };
-    let mut learner = RlLstm::new(&spec, "").map_err(anyhow::Error::msg)?;
+    let mut learner = RlLstm::new(&spec, learner_config).map_err(anyhow::Error::msg)?;
     let mut curve = Vec::new();
     let mut done = 0u64;
     let mut values = [0.0f32; 3];
     let mut solved_at = None;
+    let mut best: Option<(f32, RlLstm)> = None;
     'train: loop {
         for ep in &data {
             learner.begin_episode();
@@ -175,6 +228,10 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
                     if r >= 0.999 && solved_at.is_none() {
                         solved_at = Some(done);
                     }
+                    // Keep the network with the best estimate (the first to reach it).
+                    if best.as_ref().is_none_or(|(b, _)| r > *b) {
+                        best = Some((r, learner.clone()));
+                    }
                 }
                 if done >= iterations {
                     break 'train;
@@ -183,6 +240,8 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         }
     }
     let final_r = curve.last().map(|c| c.1).unwrap_or(0.0);
+    let (best_r, learner) = best.unwrap_or((final_r, learner));
+    println!("   kept the network with the best estimate, {best_r:.2}");
     match solved_at {
         Some(at) => {
             println!("   estimated average reward reached 1.0 at {at} iterations (paper: ~200,000)")
@@ -202,7 +261,11 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
     println!("4. the learned policy drives the robot (model vectors frozen), 20 episodes");
     let mut eval_cfg = cfg.clone();
     eval_cfg.aravq.adapt = false;
-    eval_cfg.pipeline.seed = cfg.pipeline.seed + 1000;
+    eval_cfg.pipeline.seed = cfg.pipeline.seed
+        + std::env::var("ENGRAM_EVAL_SEED_OFFSET")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1000);
     let mut policy = learner.clone();
     let result = session::run(&eval_cfg, 20, Some(models), &mut |ev| {
         if ev.first {
@@ -226,24 +289,21 @@ pub fn run(config: &PipelineConfig, out: &Path, iterations: u64) -> Result<()> {
         .iter()
         .filter(|e| e.end == engram_sim::EpisodeEnd::Correct)
         .count();
+    let count = |end| result.episodes.iter().filter(|e| e.end == end).count();
+    let (wrong, timeout) = (
+        count(engram_sim::EpisodeEnd::Wrong),
+        count(engram_sim::EpisodeEnd::Timeout),
+    );
     println!(
-        "   {correct}/20 episodes at the correct goal ({} with the lamp on, {} off)",
-        result
-            .episodes
-            .iter()
-            .filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct)
-            .count(),
-        result
-            .episodes
-            .iter()
-            .filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct)
-            .count()
+        "   {correct}/20 at the correct goal, {wrong} wrong, {timeout} timeout ({} correct with the lamp on, {} off)",
+        result.episodes.iter().filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct).count(),
+        result.episodes.iter().filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct).count()
     );
     let report = serde_json::json!({
         "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},
         "aravq": {"model_vectors": s.aravq.model_count(), "events_per_episode": mean},
-        "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r},
-        "evaluation": {"episodes": 20, "correct": correct},
+        "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r, "kept_estimated_reward": best_r},
+        "evaluation": {"episodes": 20, "correct": correct, "wrong": wrong, "timeout": timeout},
     });
     std::fs::write(
         out.join("report.json"),

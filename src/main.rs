@@ -35,12 +35,21 @@ enum Cmd {
         /// Seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Exploration episodes (paper: 12).
+        #[arg(long, default_value_t = 12)]
+        episodes: u32,
         /// Offline training iterations (one iteration = one event step).
         #[arg(long, default_value_t = 200_000)]
         iterations: u64,
         /// Pipeline config.
         #[arg(long, default_value = "configs/sim-tmaze.toml")]
         config: PathBuf,
+        /// RL-LSTM configuration (TOML text), e.g. `preset = "paper"`.
+        #[arg(long, default_value = "")]
+        learner_config: String,
+        /// Override a config value.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Run a pipeline: every node as its own process, joined by iceoryx2.
     Run {
@@ -119,7 +128,14 @@ enum Cmd {
     },
 }
 
+extern "C" {
+    fn signal(signum: i32, handler: usize) -> usize;
+}
+
 fn main() -> ExitCode {
+    // Default SIGPIPE: `engram events | head` ends quietly instead of panicking on a closed pipe.
+    // SAFETY: restoring the default disposition of SIGPIPE (13) before any thread starts.
+    unsafe { signal(13, 0) };
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -162,9 +178,13 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             iterations,
             config,
+            learner_config,
+            mut set,
+            episodes,
         } => {
-            let cfg = PipelineConfig::load(&config, &[format!("pipeline.seed={seed}")])?;
-            demo::run(&cfg, &out, iterations)
+            set.push(format!("pipeline.seed={seed}"));
+            let cfg = PipelineConfig::load(&config, &set)?;
+            demo::run(&cfg, &out, episodes, iterations, &learner_config)
         }
         Cmd::Node {
             kind,

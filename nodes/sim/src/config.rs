@@ -92,6 +92,12 @@ pub struct SensorConfig {
     pub ir_spike_probability: f64,
     /// Probability per reading of a dropout (reads 0). Default 0.01.
     pub ir_dropout_probability: f64,
+    /// Probability per sensor and frame that a reflection burst starts: the sensor reads one
+    /// wrong value for `ir_burst_frames` frames (specular walls, crosstalk — the irregular noise
+    /// of the real robot). Default 0.02.
+    pub ir_burst_probability: f64,
+    /// Longest reflection burst, frames (a burst lasts 2..=this). Default 8.
+    pub ir_burst_frames: u32,
     /// Light reading with the lamp off (ambient). Default 0.05.
     pub light_ambient: f64,
     /// Distance at which the lamp's reading falls to half. Default 0.35 m.
@@ -110,6 +116,8 @@ impl Default for SensorConfig {
             ir_noise: 0.03,
             ir_spike_probability: 0.02,
             ir_dropout_probability: 0.01,
+            ir_burst_probability: 0.02,
+            ir_burst_frames: 8,
             light_ambient: 0.05,
             light_falloff: 0.35,
             light_noise: 0.03,
@@ -307,6 +315,13 @@ impl SimConfig {
         non_negative("sensors.ir_noise", s.ir_noise)?;
         probability("sensors.ir_spike_probability", s.ir_spike_probability)?;
         probability("sensors.ir_dropout_probability", s.ir_dropout_probability)?;
+        probability("sensors.ir_burst_probability", s.ir_burst_probability)?;
+        if s.ir_burst_frames < 2 {
+            return Err(Invalid {
+                key: "sensors.ir_burst_frames".into(),
+                reason: format!("must be at least 2, got {}", s.ir_burst_frames),
+            });
+        }
         non_negative("sensors.light_ambient", s.light_ambient)?;
         positive("sensors.light_falloff", s.light_falloff)?;
         non_negative("sensors.light_noise", s.light_noise)?;

@@ -82,6 +82,8 @@ pub struct World {
     frame_in_episode: u32,
     light_on: bool,
     collisions: u64,
+    /// Per IR sensor: frames left of a reflection burst and the value it reads meanwhile.
+    bursts: [(u32, f64); 4],
 }
 
 impl World {
@@ -122,6 +124,7 @@ impl World {
             frame_in_episode: 0,
             light_on: true,
             collisions: 0,
+            bursts: [(0, 0.0); 4],
         }
     }
 
@@ -155,6 +158,7 @@ impl World {
             theta: std::f64::consts::FRAC_PI_2 + dt,
         };
         self.odometry = OdometryEstimate::default();
+        self.bursts = [(0, 0.0); 4];
         self.episode = episode;
         self.frame_in_episode = 0;
         self.light_on = match self.config.episode.light {
@@ -216,13 +220,25 @@ impl World {
             let origin = (p.x + f * c - l * si, p.y + f * si + l * c);
             let dir = (-si * side, c * side);
             let d = self.ray_distance(origin, dir);
-            out[i] = self.ir_reading(d) as f32;
+            out[i] = self.ir_reading(i, d) as f32;
         }
         out[4] = self.light_reading() as f32;
         self.frame_in_episode += 1;
     }
 
-    fn ir_reading(&mut self, distance: f64) -> f64 {
+    fn ir_reading(&mut self, sensor: usize, distance: f64) -> f64 {
+        let (p_burst, max_burst) = (
+            self.config.sensors.ir_burst_probability,
+            self.config.sensors.ir_burst_frames,
+        );
+        if self.bursts[sensor].0 == 0 && p_burst > 0.0 && self.rng.random_bool(p_burst) {
+            let len = self.rng.random_range(2..=max_burst.max(2));
+            self.bursts[sensor] = (len, self.rng.random());
+        }
+        if self.bursts[sensor].0 > 0 {
+            self.bursts[sensor].0 -= 1;
+            return self.bursts[sensor].1;
+        }
         let s = &self.config.sensors;
         let (lo, hi) = (s.ir_min_range, s.ir_max_range);
         let d = distance.clamp(lo, hi);
