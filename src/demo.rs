@@ -141,8 +141,20 @@ pub fn run(
     println!("1. online exploration: {n} episodes, each node its own process");
     let mut cfg = config.clone();
     cfg.pipeline.episodes = n;
-    let summary = crate::launcher::run(&cfg, &crate::launcher::RunOptions { quiet: false })?;
-    println!("   {} frames in {:.2} s", summary.frames, summary.seconds);
+    let session_file = out.join("exploration.mcap");
+    let summary = crate::launcher::run(
+        &cfg,
+        &crate::launcher::RunOptions {
+            quiet: false,
+            record: Some(session_file.clone()),
+        },
+    )?;
+    println!(
+        "   {} frames in {:.2} s, recorded to {} (open it with Foxglove, rosbags, or `engram inspect`)",
+        summary.frames,
+        summary.seconds,
+        session_file.display()
+    );
 
     println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
     let mut s = session::explore(&cfg, n)?;

@@ -145,6 +145,8 @@ pub fn leftovers(pipeline: &str) -> Vec<PathBuf> {
 pub struct RunOptions {
     /// Print nothing per episode (for `--json`).
     pub quiet: bool,
+    /// Record every topic into this MCAP file.
+    pub record: Option<PathBuf>,
 }
 
 fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
@@ -196,16 +198,26 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
 
     let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
+    if options.record.is_some() {
+        kinds.push("recorder");
+    }
     kinds.push("sim"); // last: it waits for the others to listen
     let mut children = Vec::new();
     for kind in &kinds {
-        let child = Command::new(&exe)
-            .arg("node")
+        let mut cmd = Command::new(&exe);
+        cmd.arg("node")
             .arg(kind)
             .arg("--config")
             .arg(&config_path)
             .arg("--report")
-            .arg(dir.join(format!("{kind}.json")))
+            .arg(dir.join(format!("{kind}.json")));
+        if let Some(out) = &options.record {
+            cmd.arg("--recording");
+            if *kind == "recorder" {
+                cmd.arg("--output").arg(out);
+            }
+        }
+        let child = cmd
             .spawn()
             .with_context(|| format!("starting node {kind}"))?;
         children.push(Running {
@@ -267,6 +279,22 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
         print(&msg, &mut lines);
     }
     let seconds = start.map(|s| s.elapsed().as_secs_f64()).unwrap_or(0.0);
+    if failure.is_none() {
+        // The recorder stops by itself after the last episode (it may still be writing).
+        let deadline = Instant::now() + Duration::from_secs(20);
+        if let Some(r) = children.iter_mut().find(|c| c.kind == "recorder") {
+            while Instant::now() < deadline {
+                match r.child.try_wait() {
+                    Ok(Some(status)) if !status.success() => {
+                        failure = Some(format!("node recorder died with {}", describe(status)));
+                        break;
+                    }
+                    Ok(Some(_)) => break,
+                    _ => std::thread::sleep(Duration::from_millis(10)),
+                }
+            }
+        }
+    }
     terminate(&mut children);
     drop(episode_sub);
     drop(bus);

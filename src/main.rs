@@ -67,6 +67,55 @@ enum Cmd {
         /// Put this learner checkpoint in the policy slot (RL-LSTM unless `learner.name` says else).
         #[arg(long)]
         policy: Option<PathBuf>,
+        /// Record every topic into this MCAP file (ROS 2 profile).
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Record a running pipeline's topics into an MCAP file until Ctrl-C (or N episodes).
+    Record {
+        /// Output file.
+        output: PathBuf,
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Stop after this many episodes ended.
+        #[arg(long)]
+        episodes: Option<u32>,
+    },
+    /// Republish a recorded session on the bus.
+    Replay {
+        /// Session file.
+        file: PathBuf,
+        /// Pipeline to publish on.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Speed factor over the original timing.
+        #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+        rate: f64,
+        /// As fast as possible.
+        #[arg(long)]
+        max: bool,
+        /// Start again at the end.
+        #[arg(long = "loop")]
+        looping: bool,
+        /// Only these topics.
+        #[arg(long, num_args = 1..)]
+        topics: Vec<String>,
+    },
+    /// Channels, counts, duration, episodes, events per episode and model vectors of a session.
+    Inspect {
+        /// Session file.
+        file: PathBuf,
+        /// One JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a complete, indexed copy of a damaged (e.g. killed) session: every whole chunk.
+    Recover {
+        /// Damaged session.
+        input: PathBuf,
+        /// Repaired copy.
+        output: PathBuf,
     },
     /// List the learner plugins found, with their ABI and description.
     Plugins {
@@ -86,6 +135,12 @@ enum Cmd {
         /// Write the node's report (counts, digests) here as JSON at exit.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// The recorder's output file.
+        #[arg(long)]
+        output: Option<PathBuf>,
+        /// A recorder is part of the pipeline (the source waits for it).
+        #[arg(long)]
+        recording: bool,
     },
     /// Run the simulator with ARAVQ and the exploration policy in-process; report the model
     /// vectors and events per episode, and draw a Fig. 5-style PNG.
@@ -153,6 +208,7 @@ fn run(cli: Cli) -> Result<()> {
             episodes,
             json,
             policy,
+            record,
         } => {
             if let Some(ckpt) = policy {
                 set.push("policy.kind=learner".into());
@@ -165,7 +221,13 @@ fn run(cli: Cli) -> Result<()> {
                 set.push(format!("pipeline.episodes={n}"));
             }
             let cfg = PipelineConfig::load(&config, &set)?;
-            let summary = launcher::run(&cfg, &launcher::RunOptions { quiet: json })?;
+            let summary = launcher::run(
+                &cfg,
+                &launcher::RunOptions {
+                    quiet: json,
+                    record,
+                },
+            )?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
@@ -190,7 +252,79 @@ fn run(cli: Cli) -> Result<()> {
             kind,
             config,
             report,
-        } => node::run(&kind, &config, report.as_deref()),
+            output,
+            recording,
+        } => node::run(
+            &kind,
+            &config,
+            report.as_deref(),
+            output.as_deref(),
+            recording,
+        ),
+        Cmd::Record {
+            output,
+            pipeline,
+            episodes,
+        } => {
+            engram_bus::shutdown::install_handler();
+            let mut options = engram_recorder::RecorderOptions::new(pipeline, output);
+            options.stop_after_episodes = episodes;
+            let s = engram_recorder::run_recorder(options)?;
+            println!(
+                "{}: {} messages, {} missing, {} chunks",
+                s.path.display(),
+                s.total_messages(),
+                s.missing(),
+                s.chunks
+            );
+            Ok(())
+        }
+        Cmd::Replay {
+            file,
+            pipeline,
+            rate,
+            max,
+            looping,
+            topics,
+        } => {
+            engram_bus::shutdown::install_handler();
+            let mut options = engram_replay::ReplayOptions::new(file, pipeline);
+            options.speed = if max {
+                engram_replay::Speed::Max
+            } else {
+                engram_replay::Speed::Rate(rate)
+            };
+            options.looping = looping;
+            for t in &topics {
+                let ch = engram_bus::schema::Channel::ALL
+                    .into_iter()
+                    .find(|c| c.name() == t)
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "unknown topic `{t}`; topics: {}",
+                            engram_bus::topics::ALL.join(", ")
+                        )
+                    })?;
+                options.channels.push(ch);
+            }
+            let s = engram_replay::run_replay(options)?;
+            println!("{}", serde_json::to_string(&s)?);
+            Ok(())
+        }
+        Cmd::Inspect { file, json } => {
+            let i = engram_replay::inspect(&file)?;
+            if json {
+                println!("{}", i.to_json());
+            } else {
+                print!("{}", i.to_text());
+            }
+            Ok(())
+        }
+        Cmd::Recover { input, output } => {
+            let s = engram_replay::recover(&input, &output)?;
+            println!("{s:?}");
+            Ok(())
+        }
         Cmd::Events {
             config,
             set,

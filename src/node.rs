@@ -17,22 +17,34 @@ pub fn policy_kind(config: &PipelineConfig) -> &'static str {
 }
 
 /// Node kinds `engram node` runs.
-pub const KINDS: [&str; 5] = ["sim", "aravq", "executor", "explore", "policy"];
+pub const KINDS: [&str; 6] = ["sim", "aravq", "executor", "explore", "policy", "recorder"];
 
-/// Subscribers per topic the source waits for before its first frame.
-pub fn expected_subscribers(_config: &PipelineConfig) -> Vec<(String, usize)> {
-    vec![
+/// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
+/// listens to every topic too).
+pub fn expected_subscribers(recording: bool) -> Vec<(String, usize)> {
+    let r = recording as usize;
+    let mut wanted = vec![
         (topics::SENSORS.into(), 2),  // aravq, executor
         (topics::ODOMETRY.into(), 1), // executor
         (topics::EVENTS.into(), 2),   // executor, policy
         (topics::ACTIONS.into(), 1),  // executor
         (topics::MOTOR.into(), 2),    // source, policy
-        (topics::EPISODE.into(), 1),  // policy
-    ]
+        (topics::EPISODE.into(), 2),  // policy, launcher
+    ];
+    for w in &mut wanted {
+        w.1 += r;
+    }
+    wanted
 }
 
 /// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
-pub fn run(kind: &str, config_path: &Path, report: Option<&Path>) -> Result<()> {
+pub fn run(
+    kind: &str,
+    config_path: &Path,
+    report: Option<&Path>,
+    output: Option<&Path>,
+    recording: bool,
+) -> Result<()> {
     shutdown::install_handler();
     let config = PipelineConfig::load(config_path, &[])?;
     let bus = Bus::with_options(&config.pipeline.name, kind, config.bus_options())
@@ -45,7 +57,7 @@ pub fn run(kind: &str, config_path: &Path, report: Option<&Path>) -> Result<()> 
                 clock,
                 seed: config.pipeline.seed,
                 episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
-                wait_for: expected_subscribers(&config),
+                wait_for: expected_subscribers(recording),
                 peer_timeout,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
@@ -85,6 +97,19 @@ pub fn run(kind: &str, config_path: &Path, report: Option<&Path>) -> Result<()> 
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
             engram_policy::node::run(&bus, &mut policy, "policy")?
         }
+        "recorder" => {
+            let Some(output) = output else {
+                bail!("node recorder needs --output FILE.mcap");
+            };
+            let options = recorder_options(&config, config_path, output)?;
+            let summary = engram_recorder::run_recorder(options)?;
+            let mut r = NodeReport::new("recorder");
+            r.note("file", summary.path.display());
+            r.note("messages", summary.total_messages());
+            r.note("missing", summary.missing());
+            r.note("chunks", summary.chunks);
+            r
+        }
         other => bail!("unknown node kind `{other}`; kinds: {}", KINDS.join(", ")),
     };
     if let Some(path) = report {
@@ -92,4 +117,36 @@ pub fn run(kind: &str, config_path: &Path, report: Option<&Path>) -> Result<()> 
             .with_context(|| format!("writing the report {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Recorder options for `config`: every topic, the pipeline's bus options, the config text and
+/// the ARAVQ parameters as metadata; stops by itself after the configured episodes.
+pub fn recorder_options(
+    config: &PipelineConfig,
+    config_path: &Path,
+    output: &Path,
+) -> Result<engram_recorder::RecorderOptions> {
+    let mut options =
+        engram_recorder::RecorderOptions::new(config.pipeline.name.clone(), output.to_path_buf());
+    options.bus = config.bus_options();
+    let a = &config.aravq;
+    let mut metadata = engram_recorder::SessionMetadata {
+        pipeline: config.pipeline.name.clone(),
+        config: std::fs::read_to_string(config_path).unwrap_or_default(),
+        ..Default::default()
+    };
+    for (k, v) in [
+        ("delta", a.delta.to_string()),
+        ("epsilon", a.epsilon.to_string()),
+        ("n", a.buffer_len.to_string()),
+        ("beta", a.beta.to_string()),
+        ("novelty", format!("{:?}", a.novelty).to_lowercase()),
+    ] {
+        metadata.aravq.insert(k.to_string(), v);
+    }
+    options.session = options.session.clone().with_metadata(metadata);
+    if config.pipeline.episodes > 0 {
+        options.stop_after_episodes = Some(config.pipeline.episodes);
+    }
+    Ok(options)
 }

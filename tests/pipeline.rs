@@ -249,3 +249,53 @@ fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
         assert!(leftovers(&name).is_empty(), "{tag}: the bus was touched");
     }
 }
+
+#[test]
+fn a_recorded_lockstep_run_holds_every_published_message() {
+    let name = unique("record");
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("session.mcap");
+    let s = run_json(
+        &name,
+        &["--episodes", "6", "--record", file.to_str().unwrap()],
+    );
+    let out = engram()
+        .arg("inspect")
+        .arg(&file)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let inspection: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(inspection["status"], "complete", "{inspection}");
+    let recorded = |topic: &str| {
+        inspection["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["topic"] == format!("/{topic}"))
+            .map(|c| c["messages"].as_u64().unwrap())
+            .unwrap_or(0)
+    };
+    let mut published = std::collections::BTreeMap::<String, u64>::new();
+    for n in s["nodes"].as_array().unwrap() {
+        for t in n["published"].as_array().unwrap() {
+            *published
+                .entry(t["topic"].as_str().unwrap().to_string())
+                .or_default() += t["count"].as_u64().unwrap();
+        }
+    }
+    assert_eq!(published.len(), 6, "{published:?}");
+    for (topic, count) in &published {
+        assert_eq!(recorded(topic), *count, "topic {topic}");
+    }
+    let episodes = inspection["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 6);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(leftovers(&name).is_empty());
+}
