@@ -66,6 +66,30 @@ impl Default for BusSection {
 pub enum SourceKind {
     /// The built-in T-maze simulator (`[sim]`).
     Sim,
+    /// A recorded session (`[replay]`).
+    Replay,
+}
+
+/// `[replay]`: a recorded session as the source (`source.kind = "replay"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplaySection {
+    /// The session (MCAP) to replay. Required with `source.kind = "replay"`.
+    pub file: Option<PathBuf>,
+    /// Speed over the recorded timing in realtime (2.0 = twice as fast). Default 1.0.
+    pub rate: f64,
+    /// Start again at the end. Default false.
+    pub looping: bool,
+}
+
+impl Default for ReplaySection {
+    fn default() -> Self {
+        Self {
+            file: None,
+            rate: 1.0,
+            looping: false,
+        }
+    }
 }
 
 /// `[source]`.
@@ -122,6 +146,8 @@ pub struct PipelineConfig {
     pub source: SourceSection,
     /// `[sim]`: the simulated world.
     pub sim: SimConfig,
+    /// `[replay]`: the recorded session, when it is the source.
+    pub replay: ReplaySection,
     /// `[aravq]`: the event extractor's parameters.
     pub aravq: AravqConfig,
     /// `[extractor]`: the extractor node's model-vector files.
@@ -326,6 +352,29 @@ impl PipelineConfig {
                 "bus.buffer".into(),
                 format!("must be 1..=65536, got {}", self.bus.buffer),
             ));
+        }
+        if self.source.kind == SourceKind::Replay {
+            match &self.replay.file {
+                None => {
+                    return Err((
+                        "replay.file".into(),
+                        "source.kind = \"replay\" needs a session file".into(),
+                    ))
+                }
+                Some(f) if !f.exists() => {
+                    return Err((
+                        "replay.file".into(),
+                        format!("no such file: {}", f.display()),
+                    ))
+                }
+                _ => {}
+            }
+            if !(self.replay.rate.is_finite() && self.replay.rate > 0.0) {
+                return Err((
+                    "replay.rate".into(),
+                    format!("must be a positive number, got {}", self.replay.rate),
+                ));
+            }
         }
         self.sim
             .validate()

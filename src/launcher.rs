@@ -201,7 +201,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     if options.record.is_some() {
         kinds.push("recorder");
     }
-    kinds.push("sim"); // last: it waits for the others to listen
+    let source = crate::node::source_kind(config);
+    kinds.push(source); // last: it waits for the others to listen
     let mut children = Vec::new();
     for kind in &kinds {
         let mut cmd = Command::new(&exe);
@@ -262,7 +263,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
         }
         for c in children.iter_mut() {
             if let Some(status) = c.child.try_wait()? {
-                if c.kind == "sim" && status.success() {
+                if c.kind == source && status.success() {
                     break 'supervise;
                 }
                 failure = Some(format!(

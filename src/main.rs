@@ -4,6 +4,7 @@ mod config;
 mod demo;
 mod launcher;
 mod node;
+mod replay_source;
 mod session;
 
 use std::path::PathBuf;

@@ -8,6 +8,14 @@ use engram_bus::{shutdown, topics, Bus, NodeReport};
 
 use crate::config::{PipelineConfig, PolicyKind};
 
+/// The node kind that is the source of `config`.
+pub fn source_kind(config: &PipelineConfig) -> &'static str {
+    match config.source.kind {
+        crate::config::SourceKind::Sim => "sim",
+        crate::config::SourceKind::Replay => "replay",
+    }
+}
+
 /// The node kind that fills the policy slot of `config`.
 pub fn policy_kind(config: &PipelineConfig) -> &'static str {
     match config.policy.kind {
@@ -17,7 +25,9 @@ pub fn policy_kind(config: &PipelineConfig) -> &'static str {
 }
 
 /// Node kinds `engram node` runs.
-pub const KINDS: [&str; 6] = ["sim", "aravq", "executor", "explore", "policy", "recorder"];
+pub const KINDS: [&str; 7] = [
+    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay",
+];
 
 /// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
 /// listens to every topic too).
@@ -97,6 +107,13 @@ pub fn run(
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
             engram_policy::node::run(&bus, &mut policy, "policy")?
         }
+        "replay" => crate::replay_source::run(
+            &bus,
+            &config.replay,
+            clock,
+            &expected_subscribers(recording),
+            peer_timeout,
+        )?,
         "recorder" => {
             let Some(output) = output else {
                 bail!("node recorder needs --output FILE.mcap");

@@ -299,3 +299,50 @@ fn a_recorded_lockstep_run_holds_every_published_message() {
     let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
+
+#[test]
+fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands() {
+    let name = unique("orig");
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("session.mcap");
+    let original = run_json(
+        &name,
+        &["--episodes", "4", "--record", file.to_str().unwrap()],
+    );
+    let replayed = run_json(
+        &unique("replayed"),
+        &[
+            "--set",
+            "source.kind=replay",
+            "--set",
+            &format!("replay.file={:?}", file.to_str().unwrap()),
+            "--set",
+            "pipeline.episodes=0",
+        ],
+    );
+    let digest = |s: &serde_json::Value, node: &str, topic: &str| {
+        s["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == node)
+            .and_then(|n| n["published"].as_array())
+            .and_then(|p| p.iter().find(|t| t["topic"] == topic))
+            .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
+    };
+    for (node, topic) in [
+        ("aravq", "events"),
+        ("explore", "actions"),
+        ("executor", "motor"),
+    ] {
+        let a = digest(&original, node, topic);
+        assert!(a.is_some(), "{node} {topic}");
+        assert_eq!(a, digest(&replayed, node, topic), "{node} on {topic}");
+    }
+    assert_eq!(
+        digest(&original, "sim", "sensors"),
+        digest(&replayed, "replay", "sensors")
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,114 @@
+//! `source.kind = "replay"`: a recorded session as the pipeline's source. ARAVQ, the policy
+//! and the executor run on the recorded sensors; the executor's motor commands go nowhere (the
+//! robot in the file already moved), but in lockstep the source still waits for them so every
+//! stage answers every frame.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use engram_bus::{
+    shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, EpisodeKind, MotorCommand,
+    NodeReport, Odometry, SensorHeader,
+};
+
+use crate::config::ReplaySection;
+
+/// Publishes the session's frames until its end (or shutdown).
+pub fn run(
+    bus: &Bus,
+    section: &ReplaySection,
+    clock: ClockMode,
+    wait_for: &[(String, usize)],
+    peer_timeout: Duration,
+) -> Result<NodeReport> {
+    let file = section
+        .file
+        .as_ref()
+        .context("source.kind = \"replay\" needs replay.file")?;
+    let mut source = engram_replay::ReplaySource::open(file, section.looping)
+        .with_context(|| format!("opening the session {}", file.display()))?;
+    if let Some(d) = source.damage() {
+        eprintln!(
+            "engram: {}: replaying the whole part of a damaged file: {d}",
+            file.display()
+        );
+    }
+    let dim = engram_sim::SENSOR_LEN; // the publisher grows for longer frames
+    let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
+    let sensors = sensors_topic.publisher(dim)?;
+    let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
+    let odometry = odometry_topic.publisher()?;
+    let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
+    let episodes = episode_topic.publisher()?;
+    let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
+    let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
+    let motor = motor_topic.subscriber()?;
+
+    let start = Instant::now();
+    for (topic, want) in wait_for {
+        loop {
+            let have = match topic.as_str() {
+                topics::SENSORS => sensors_topic.subscriber_count(),
+                topics::ODOMETRY => odometry_topic.subscriber_count(),
+                topics::EPISODE => episode_topic.subscriber_count(),
+                topics::EVENTS => events_topic.subscriber_count(),
+                _ => *want,
+            };
+            if have >= *want || start.elapsed() > peer_timeout {
+                break;
+            }
+            if shutdown::requested() {
+                return Ok(NodeReport::new("replay"));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    let mut report = NodeReport::new("replay");
+    let t0 = Instant::now();
+    let mut first_stamp: Option<u64> = None;
+    while let Some(frame) = source.next_frame() {
+        if shutdown::requested() {
+            break;
+        }
+        let h = frame.sensors;
+        if clock == ClockMode::Realtime {
+            let first = *first_stamp.get_or_insert(h.stamp_ns);
+            let due = Duration::from_nanos(
+                ((h.stamp_ns.saturating_sub(first)) as f64 / section.rate.max(1e-6)) as u64,
+            );
+            if let Some(wait) = due.checked_sub(t0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let (ends, starts): (Vec<_>, Vec<_>) = frame
+            .episode
+            .iter()
+            .partition(|e| e.kind() == Some(EpisodeKind::End));
+        for e in starts {
+            episodes.send(e)?;
+            report.count(topics::EPISODE, e, &[]);
+        }
+        if let Some(o) = &frame.odometry {
+            odometry.send(o)?;
+            report.count(topics::ODOMETRY, o, &[]);
+        }
+        sensors.send(&h, &frame.values)?;
+        report.count(topics::SENSORS, &h, &frame.values);
+        if clock == ClockMode::Lockstep {
+            loop {
+                match motor.recv(Some(peer_timeout)) {
+                    Ok(m) if m.seq >= h.seq => break,
+                    Ok(_) => continue,
+                    Err(BusError::Shutdown) => return Ok(report),
+                    Err(e) => return Err(e.into()),
+                }
+            }
+        }
+        for e in ends {
+            episodes.send(e)?;
+            report.count(topics::EPISODE, e, &[]);
+        }
+    }
+    Ok(report)
+}
