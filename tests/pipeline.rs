@@ -346,3 +346,58 @@ fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
+    // cargo builds the learner's cdylib next to this test binary (`target/<profile>/deps`).
+    let deps = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let name = unique("learner");
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let saved = dir.join("online.ckpt");
+    let s = run_json(
+        &name,
+        &[
+            "--episodes",
+            "4",
+            "--set",
+            "policy.kind=learner",
+            "--set",
+            &format!("learner.plugin_path=[{:?}]", deps.to_str().unwrap()),
+            "--set",
+            "learner.online=true",
+            "--set",
+            &format!("learner.save={:?}", saved.to_str().unwrap()),
+        ],
+    );
+    let policy = s["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == "policy")
+        .unwrap_or_else(|| panic!("no policy node report: {s}"));
+    let note = |k: &str| {
+        policy["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n[0] == k)
+            .and_then(|n| n[1].as_str().unwrap().parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    assert_eq!(s["episodes"].as_array().unwrap().len(), 4);
+    assert!(note("decisions") >= 8, "{policy}");
+    assert_eq!(
+        note("updates"),
+        note("decisions"),
+        "every decision replayed once: {policy}"
+    );
+    let bytes = std::fs::read(&saved).expect("the learner saved its checkpoint");
+    assert!(bytes.starts_with(b"ENGRLSTM"), "an RL-LSTM checkpoint");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(leftovers(&name).is_empty());
+}
