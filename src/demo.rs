@@ -175,7 +175,7 @@ pub fn run(
         .map(|e| e.episode)
         .unwrap_or(0);
     let lit: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == first_lit).collect();
-    let raw: Vec<Vec<f32>> = lit.iter().map(|f| f.sensors.to_vec()).collect();
+    let raw: Vec<Vec<f32>> = lit.iter().map(|f| f.sensors.clone()).collect();
     let winners: Vec<Option<usize>> = lit.iter().map(|f| f.winner).collect();
     let png = out.join("fig5-events.png");
     engram_aravq::plot::plot_fig5(
@@ -299,17 +299,23 @@ pub fn run(
     let correct = result
         .episodes
         .iter()
-        .filter(|e| e.end == engram_sim::EpisodeEnd::Correct)
+        .filter(|e| e.end == Some(engram_sim::EpisodeEnd::Correct))
         .count();
-    let count = |end| result.episodes.iter().filter(|e| e.end == end).count();
+    let count = |end| {
+        result
+            .episodes
+            .iter()
+            .filter(|e| e.end == Some(end))
+            .count()
+    };
     let (wrong, timeout) = (
         count(engram_sim::EpisodeEnd::Wrong),
         count(engram_sim::EpisodeEnd::Timeout),
     );
     println!(
         "   {correct}/20 at the correct goal, {wrong} wrong, {timeout} timeout ({} correct with the lamp on, {} off)",
-        result.episodes.iter().filter(|e| e.light && e.end == engram_sim::EpisodeEnd::Correct).count(),
-        result.episodes.iter().filter(|e| !e.light && e.end == engram_sim::EpisodeEnd::Correct).count()
+        result.episodes.iter().filter(|e| e.light && e.end == Some(engram_sim::EpisodeEnd::Correct)).count(),
+        result.episodes.iter().filter(|e| !e.light && e.end == Some(engram_sim::EpisodeEnd::Correct)).count()
     );
     let report = serde_json::json!({
         "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},

@@ -143,9 +143,11 @@ enum Cmd {
         #[arg(long)]
         recording: bool,
     },
-    /// Run the simulator with ARAVQ and the exploration policy in-process; report the model
-    /// vectors and events per episode, and draw a Fig. 5-style PNG.
+    /// ARAVQ's view of a session: model vectors, events per episode, a Fig. 5-style PNG. Of a
+    /// recording (`engram events F.mcap`), or of a fresh in-process simulator run.
     Events {
+        /// A recorded session (MCAP); without it the simulator runs in-process.
+        session: Option<PathBuf>,
         /// Pipeline config (TOML).
         #[arg(long, default_value = "configs/sim-tmaze.toml")]
         config: PathBuf,
@@ -327,19 +329,21 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Events {
+            session,
             config,
             set,
             episodes,
             plot,
             json,
             verbose,
-        } => events(
-            &PipelineConfig::load(&config, &set)?,
-            episodes,
-            plot,
-            json,
-            verbose,
-        ),
+        } => {
+            let cfg = PipelineConfig::load(&config, &set)?;
+            let s = match session {
+                Some(path) => session::from_recording(&path, &cfg)?,
+                None => session::explore(&cfg, episodes)?,
+            };
+            events(s, plot, json, verbose)
+        }
         Cmd::Plugins { path, plugin_path } => plugins(path, plugin_path),
         Cmd::Topics { pipeline } => {
             for t in engram_bus::topics::list(&pipeline)? {
@@ -422,14 +426,12 @@ fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {
     Ok(())
 }
 
-fn events(
-    config: &PipelineConfig,
-    episodes: u32,
-    plot: Option<PathBuf>,
-    json: bool,
-    verbose: bool,
-) -> Result<()> {
-    let s = session::explore(config, episodes)?;
+fn end_name(end: Option<engram_sim::EpisodeEnd>) -> String {
+    end.map(|e| format!("{e:?}").to_lowercase())
+        .unwrap_or_else(|| "unfinished".into())
+}
+
+fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool) -> Result<()> {
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len().max(1) as f64;
     let (min, max) = (
@@ -456,7 +458,7 @@ fn events(
             .unwrap_or(0);
         let frames: Vec<&session::FrameTrace> =
             s.frames.iter().filter(|f| f.episode == first).collect();
-        let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.to_vec()).collect();
+        let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.clone()).collect();
         let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();
         engram_aravq::plot::plot_fig5(
             path,
@@ -471,7 +473,7 @@ fn events(
         let eps: Vec<serde_json::Value> = s
             .episodes
             .iter()
-            .map(|e| serde_json::json!({"episode": e.episode, "light": e.light, "end": format!("{:?}", e.end).to_lowercase(), "frames": e.frames, "events": e.events}))
+            .map(|e| serde_json::json!({"episode": e.episode, "light": e.light, "end": end_name(e.end), "frames": e.frames, "events": e.events}))
             .collect();
         println!(
             "{}",
@@ -492,7 +494,7 @@ fn events(
             "  episode {:>3}  light {:<3}  {:<8}  frames {:>4}  events {}",
             e.episode,
             if e.light { "on" } else { "off" },
-            format!("{:?}", e.end).to_lowercase(),
+            end_name(e.end),
             e.frames,
             e.events
         );

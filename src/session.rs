@@ -16,7 +16,7 @@ pub struct FrameTrace {
     /// Episode.
     pub episode: u32,
     /// Raw sensor values.
-    pub sensors: [f32; SENSOR_LEN],
+    pub sensors: Vec<f32>,
     /// ARAVQ's winner after this frame.
     pub winner: Option<usize>,
     /// Whether this frame was an event.
@@ -34,8 +34,8 @@ pub struct EpisodeTrace {
     pub episode: u32,
     /// Lamp on.
     pub light: bool,
-    /// How it ended.
-    pub end: EpisodeEnd,
+    /// How it ended (`None`: the recording stops before its end, or it was aborted).
+    pub end: Option<EpisodeEnd>,
     /// Frames.
     pub frames: u32,
     /// Events in it.
@@ -125,7 +125,7 @@ pub fn run(
             let c = executor.command();
             frames.push(FrameTrace {
                 episode,
-                sensors: buf,
+                sensors: buf.to_vec(),
                 winner: step.and_then(|s| s.winner),
                 is_event,
                 behavior: c.behavior.index(),
@@ -135,7 +135,7 @@ pub fn run(
                 traces.push(EpisodeTrace {
                     episode,
                     light: world.light_on(),
-                    end,
+                    end: Some(end),
                     frames: world.frames_in_episode(),
                     events,
                     reward,
@@ -143,6 +143,59 @@ pub fn run(
                 break;
             }
         }
+    }
+    Ok(Session {
+        frames,
+        episodes: traces,
+        aravq,
+    })
+}
+
+/// A recorded session seen through ARAVQ: `config`'s parameters, learning online from the
+/// recorded sensors exactly as the extractor node does (buffer emptied at each episode start).
+pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Session> {
+    let episodes = engram_replay::read_episodes(path, false)?;
+    let dim = episodes
+        .iter()
+        .flat_map(|e| e.frames.first())
+        .map(|f| f.values.len())
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("{}: no sensor frames", path.display()))?;
+    let mut aravq = Aravq::new(config.aravq.clone(), dim)?;
+    let mut frames = Vec::new();
+    let mut traces = Vec::new();
+    for (i, e) in episodes.iter().enumerate() {
+        if i > 0 {
+            aravq.reset_episode();
+        }
+        let mut events = 0;
+        for f in &e.frames {
+            let step = aravq.step(&f.values).ok();
+            let is_event = step.is_some_and(|s| s.is_event);
+            events += is_event as u32;
+            frames.push(FrameTrace {
+                episode: e.index,
+                sensors: f.values.clone(),
+                winner: step.and_then(|s| s.winner),
+                is_event,
+                behavior: 0,
+                feasible: 0,
+            });
+        }
+        let end = match e.outcome {
+            Some(engram_bus::Outcome::Correct) => Some(EpisodeEnd::Correct),
+            Some(engram_bus::Outcome::Wrong) => Some(EpisodeEnd::Wrong),
+            Some(engram_bus::Outcome::Timeout) => Some(EpisodeEnd::Timeout),
+            _ => None,
+        };
+        traces.push(EpisodeTrace {
+            episode: e.index,
+            light: e.cue.unwrap_or(false),
+            end,
+            frames: e.frames.len() as u32,
+            events,
+            reward: e.reward,
+        });
     }
     Ok(Session {
         frames,

@@ -401,3 +401,55 @@ fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
     let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
+
+#[test]
+fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
+    let name = unique("events");
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("session.mcap");
+    run_json(
+        &name,
+        &["--episodes", "6", "--record", file.to_str().unwrap()],
+    );
+    let json = |args: &[&str]| -> serde_json::Value {
+        let out = engram()
+            .arg("events")
+            .args(["--config", config().to_str().unwrap(), "--json"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let recorded = json(&[file.to_str().unwrap()]);
+    let in_process = json(&["--episodes", "6"]);
+    assert!(
+        recorded["model_vectors"].as_array().unwrap().len() >= 4,
+        "{recorded}"
+    );
+    let flat = |v: &serde_json::Value| -> Vec<f64> {
+        v["model_vectors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|m| m.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+            .collect()
+    };
+    let (a, b) = (flat(&recorded), flat(&in_process));
+    assert_eq!(a.len(), b.len());
+    // Equal to f32 rounding (differences of ~1e-8 observed; their source is not yet traced).
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-5),
+        "{a:?} vs {b:?}"
+    );
+    assert_eq!(
+        recorded["events_per_episode"],
+        in_process["events_per_episode"]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
