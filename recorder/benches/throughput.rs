@@ -6,7 +6,9 @@
 //! - `session_writer`: engram's `SessionWriter`, no bus (adds the timed chunk flush).
 //! - `recorder_bus`: `run_recorder` in its own thread receiving from a publisher on the iceoryx2
 //!   bus; the publisher stays at most half a subscriber buffer ahead of the recorder so nothing
-//!   is dropped. Timed from the first send to the finished file.
+//!   is dropped. Timed from the first send to the finished file (so it includes the default
+//!   20 ms reorder window once, at the end). `recorder_bus_arrival_order`: the same with
+//!   `reorder_window = 0`.
 //!
 //! `cargo bench -p engram-recorder --bench throughput`
 
@@ -104,7 +106,13 @@ fn session_writer(path: &Path, case: &Case, data: &[Vec<f32>]) -> Duration {
     start.elapsed()
 }
 
-fn recorder_bus(path: &Path, case: &Case, data: &[Vec<f32>], run: u64) -> Duration {
+fn recorder_bus(
+    path: &Path,
+    case: &Case,
+    data: &[Vec<f32>],
+    run: u64,
+    reorder: Duration,
+) -> Duration {
     let pipeline = format!("bench{}x{run}", std::process::id());
     let received = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(AtomicBool::new(false));
@@ -113,6 +121,7 @@ fn recorder_bus(path: &Path, case: &Case, data: &[Vec<f32>], run: u64) -> Durati
     let mut options = RecorderOptions::new(&pipeline, path);
     options.channels = vec![Channel::Sensors];
     options.bus = case.bus.clone();
+    options.reorder_window = reorder;
     options.received = Some(received.clone());
     options.stop = Some(stop.clone());
     options.on_ready = Some(Arc::new(move || {
@@ -152,13 +161,20 @@ fn bench(c: &mut Criterion) {
         Case {
             name: "small_5_floats",
             floats: 5,
-            count: 20_000,
-            bus: BusOptions::default(),
+            count: 300_000,
+            // A deeper buffer than the default 256 lets the publisher run further ahead, so the
+            // bench's flow control (half a buffer) costs fewer sleeps and wake-ups.
+            bus: BusOptions {
+                buffer: 4096,
+                max_subscribers: 2,
+                max_publishers: 1,
+                ..BusOptions::default()
+            },
         },
         Case {
             name: "large_1MiB",
             floats: 262_144,
-            count: 40,
+            count: 160,
             bus: BusOptions {
                 buffer: 8,
                 max_subscribers: 2,
@@ -184,16 +200,21 @@ fn bench(c: &mut Criterion) {
         group.bench_function("session_writer", |b| {
             b.iter_custom(|iters| (0..iters).map(|_| session_writer(&path, case, &data)).sum())
         });
-        group.bench_function("recorder_bus", |b| {
-            b.iter_custom(|iters| {
-                (0..iters)
-                    .map(|_| {
-                        run += 1;
-                        recorder_bus(&path, case, &data, run)
-                    })
-                    .sum()
-            })
-        });
+        for (name, reorder) in [
+            ("recorder_bus", Duration::from_millis(20)),
+            ("recorder_bus_arrival_order", Duration::ZERO),
+        ] {
+            group.bench_function(name, |b| {
+                b.iter_custom(|iters| {
+                    (0..iters)
+                        .map(|_| {
+                            run += 1;
+                            recorder_bus(&path, case, &data, run, reorder)
+                        })
+                        .sum()
+                })
+            });
+        }
         group.finish();
         std::fs::remove_file(&path).ok();
     }

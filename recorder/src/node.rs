@@ -1,7 +1,7 @@
 //! The recorder node: subscribes to a pipeline's topics on the bus and writes them through a
 //! [`SessionWriter`].
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -270,16 +270,23 @@ fn is_dense(ch: Channel) -> bool {
 }
 
 struct Pending {
+    key: (u64, u8, u64),
     ch: Channel,
-    arrived: Instant,
     bytes: Vec<u8>,
 }
 
-/// Holds messages for the reorder window and hands them out in (stamp, rank, arrival) order.
+/// Holds messages for the reorder window and writes them in (stamp, rank, arrival) order.
+///
+/// Every message is written at most `window` after it arrived: when the oldest message still
+/// held comes due, it and every held message ordered before it are written. Messages arrive
+/// nearly in order, so the queue is a deque kept sorted by inserting from the back.
 struct Reorder {
     window: Duration,
-    queue: BTreeMap<(u64, u8, u64), Pending>,
-    arrivals: u64,
+    /// Held messages, sorted by key.
+    queue: VecDeque<Pending>,
+    /// (arrival time, key) in arrival order; entries whose message was written are skipped.
+    arrivals: VecDeque<(Instant, (u64, u8, u64))>,
+    count: u64,
     pool: Vec<Vec<u8>>,
     pool_bytes: usize,
 }
@@ -288,8 +295,9 @@ impl Reorder {
     fn new(window: Duration) -> Self {
         Reorder {
             window,
-            queue: BTreeMap::new(),
-            arrivals: 0,
+            queue: VecDeque::new(),
+            arrivals: VecDeque::new(),
+            count: 0,
             pool: Vec::new(),
             pool_bytes: 0,
         }
@@ -310,12 +318,18 @@ impl Reorder {
         }
     }
 
-    fn push(&mut self, stamp: u64, rank: u8, p: Pending) {
-        self.arrivals += 1;
-        self.queue.insert((stamp, rank, self.arrivals), p);
+    fn push(&mut self, stamp: u64, rank: u8, ch: Channel, bytes: Vec<u8>, arrived: Instant) {
+        self.count += 1;
+        let key = (stamp, rank, self.count);
+        let mut at = self.queue.len();
+        while at > 0 && self.queue[at - 1].key > key {
+            at -= 1;
+        }
+        self.queue.insert(at, Pending { key, ch, bytes });
+        self.arrivals.push_back((arrived, key));
     }
 
-    /// Writes every message whose window has passed (all of them when `all`).
+    /// Writes every message that is due (all of them when `all`).
     fn emit<W: std::io::Write + std::io::Seek>(
         &mut self,
         w: &mut SessionWriter<W>,
@@ -323,25 +337,31 @@ impl Reorder {
         all: bool,
     ) -> Result<(), RecorderError> {
         let now = Instant::now();
-        while let Some(entry) = self.queue.first_entry() {
-            if !all && now.duration_since(entry.get().arrived) < self.window {
+        let mut upto = None;
+        while let Some(&(arrived, key)) = self.arrivals.front() {
+            if !all && now.duration_since(arrived) < self.window {
                 break;
             }
-            let ((stamp, _, _), p) = entry.remove_entry();
-            w.write_cdr(p.ch, stamp, &p.bytes)?;
+            self.arrivals.pop_front();
+            upto = Some(upto.map_or(key, |u: (u64, u8, u64)| u.max(key)));
+        }
+        let Some(upto) = upto else { return Ok(()) };
+        while self.queue.front().is_some_and(|p| p.key <= upto) {
+            let p = self.queue.pop_front().expect("front exists");
+            w.write_cdr(p.ch, p.key.0, &p.bytes)?;
             stats.entry(p.ch).or_default().written += 1;
             self.recycle(p.bytes);
         }
+        // Arrival entries of messages written here ahead of their time stay until they come
+        // due; they write nothing then.
         Ok(())
     }
 
-    /// Time until the oldest message is due.
+    /// Time until the oldest held message is due.
     fn next_due(&self) -> Option<Duration> {
-        self.queue
-            .values()
-            .map(|p| p.arrived)
-            .min()
-            .map(|t| (t + self.window).saturating_duration_since(Instant::now()))
+        self.arrivals
+            .front()
+            .map(|&(t, _)| (t + self.window).saturating_duration_since(Instant::now()))
     }
 }
 
@@ -408,6 +428,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                  episodes_ended: &mut u32|
      -> Result<bool, RecorderError> {
         let mut got = false;
+        let now = Instant::now();
         for port in &ports {
             let ch = port.channel();
             loop {
@@ -442,12 +463,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                             st.written += 1;
                             reorder.recycle(buf);
                         } else {
-                            let p = Pending {
-                                ch,
-                                arrived: Instant::now(),
-                                bytes: buf,
-                            };
-                            reorder.push(stamp, rank.min(6), p);
+                            reorder.push(stamp, rank.min(6), ch, buf, now);
                         }
                     }
                     Err(e) => {
@@ -597,4 +613,56 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Cursor;
+
+    #[test]
+    fn the_reorder_window_writes_in_stamp_and_rank_order_and_only_when_due() {
+        let mut w = SessionWriter::new(
+            Cursor::new(Vec::new()),
+            "<memory>".into(),
+            SessionOptions::default(),
+        )
+        .unwrap();
+        let mut stats = BTreeMap::new();
+        let mut r = Reorder::new(Duration::from_millis(30));
+        let t = Instant::now();
+        // Arrival order: motor 1, sensors 2, sensors 1, events 1 (all within the window).
+        for (stamp, rank, ch) in [
+            (1, 5, Channel::Motor),
+            (2, 1, Channel::Sensors),
+            (1, 1, Channel::Sensors),
+            (1, 3, Channel::Events),
+        ] {
+            r.push(stamp, rank, ch, vec![stamp as u8, rank], t);
+        }
+        r.emit(&mut w, &mut stats, false).unwrap();
+        assert_eq!(w.total_messages(), 0, "nothing is due yet");
+        assert!(r.next_due().unwrap() <= Duration::from_millis(30));
+        std::thread::sleep(Duration::from_millis(35));
+        r.emit(&mut w, &mut stats, false).unwrap();
+        assert_eq!(w.total_messages(), 4);
+        let bytes = w.into_inner().unwrap().into_inner();
+        let order: Vec<(String, Vec<u8>)> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.channel.topic.clone(), m.data.to_vec())
+            })
+            .collect();
+        let want = [
+            ("/sensors", vec![1, 1]),
+            ("/events", vec![1, 3]),
+            ("/motor", vec![1, 5]),
+            ("/sensors", vec![2, 1]),
+        ];
+        for (got, (topic, data)) in order.iter().zip(want) {
+            assert_eq!((got.0.as_str(), &got.1), (topic, &data));
+        }
+        assert_eq!(stats[&Channel::Sensors].written, 2);
+    }
 }
