@@ -98,8 +98,9 @@ pub fn episodes(s: &session::Session, models: &engram_aravq::ModelSet) -> Vec<Ep
 }
 
 /// The paper's Fig. 6 measure, estimated from the data: the network reads each recorded
-/// episode's events and acts as the executor would — the best *feasible* action at each event;
-/// the first time that is a turn decides the goal, and the reward is the one recorded for that
+/// episode's events and acts as the executor would — the best *feasible* action at each event,
+/// or the better turn where the recorded robot turned by the stall fallback; the first turn
+/// decides the goal, and the reward is the one recorded for that
 /// lamp state and goal (+1 correct, −0.5 wrong; 0 when it never turns). Returns the mean.
 fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
     let mut total = 0.0;
@@ -116,6 +117,13 @@ fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
             let best = engram_policy::best_feasible(&values, st.feasible);
             if best != 0 {
                 turn = Some(best);
+                break;
+            }
+            if st.action != 0 {
+                // The robot turned during this step although only forward was feasible at its
+                // event: the executor's stall fallback, which picks the better turn by the values
+                // of this event.
+                turn = Some(if values[1] > values[2] { 1 } else { 2 });
                 break;
             }
         }
