@@ -244,22 +244,21 @@ impl Port {
                 .try_recv()?
                 .map(|m| (m.seq, m.stamp_ns, 5, schema::encode_motor(&m, buf))),
             Port::Episode(s) => s.try_recv()?.map(|m| {
-                let rank = if m.kind() == Some(EpisodeKind::Start) {
-                    0
-                } else {
-                    6
-                };
-                // End messages are counted for `stop_after_episodes`: mark them with rank 7.
-                let rank = if m.kind() == Some(EpisodeKind::End) {
-                    7
-                } else {
-                    rank
+                // Order: a Start before its frame's sensors; End (rank 7, also counted for
+                // `stop_after_episodes`) and Reward after its frame's motor command.
+                let rank = match m.kind() {
+                    Some(EpisodeKind::Start) => 0,
+                    Some(EpisodeKind::End) => RANK_END,
+                    _ => 6,
                 };
                 (m.seq, m.stamp_ns, rank, schema::encode_episode(&m, buf))
             }),
         })
     }
 }
+
+/// Order rank of an episode `End` (after everything else of its frame).
+const RANK_END: u8 = 7;
 
 /// Topics with one message per sensor frame, where a jump in `seq` is a lost message.
 fn is_dense(ch: Channel) -> bool {
@@ -453,7 +452,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                 }
                 st.first_seq.get_or_insert(seq);
                 st.last_seq = Some(seq);
-                if rank == 7 {
+                if rank == RANK_END {
                     *episodes_ended += 1;
                 }
                 match encoded {
@@ -463,7 +462,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                             st.written += 1;
                             reorder.recycle(buf);
                         } else {
-                            reorder.push(stamp, rank.min(6), ch, buf, now);
+                            reorder.push(stamp, rank, ch, buf, now);
                         }
                     }
                     Err(e) => {
