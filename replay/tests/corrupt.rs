@@ -197,3 +197,53 @@ fn fixture_cached() -> (Vec<engram_bus::schema::Message>, Vec<u8>) {
     static F: OnceLock<(Vec<engram_bus::schema::Message>, Vec<u8>)> = OnceLock::new();
     F.get_or_init(fixture).clone()
 }
+
+#[test]
+fn recover_copies_whole_files_unchanged_and_cut_files_up_to_their_last_whole_chunk() {
+    let (msgs, bytes) = fixture();
+    let chunks = chunk_table(&bytes);
+    let input = common::temp_path("recover-in.mcap");
+    let output = common::temp_path("recover-out.mcap");
+    // Whole file, a cut in the summary, a cut mid-chunk, a cut right after a chunk.
+    let summary_start = mcap::read::footer(&bytes).unwrap().summary_start as usize;
+    let mid = chunks[chunks.len() / 2];
+    for cut in [
+        bytes.len(),
+        summary_start + 10,
+        ((mid.0 + mid.1) / 2) as usize,
+        mid.1 as usize,
+    ] {
+        std::fs::write(&input, &bytes[..cut]).unwrap();
+        let s = engram_replay::recover(&input, &output).unwrap();
+        assert_eq!(
+            s.damage.is_none(),
+            cut == bytes.len(),
+            "cut {cut}: {:?}",
+            s.damage
+        );
+        let copy = std::fs::read(&output).unwrap();
+        let (read, ending) = read_bytes(&copy);
+        assert_eq!(ending, Some(Ending::Complete), "cut {cut}");
+        let expected: usize = if cut >= summary_start {
+            msgs.len()
+        } else {
+            chunks
+                .iter()
+                .filter(|c| c.1 as usize <= cut)
+                .map(|c| c.2)
+                .sum()
+        };
+        assert_eq!(read, msgs[..expected], "cut {cut}");
+        assert_eq!(s.total_messages(), expected as u64);
+        // The session metadata survives, and the copy says what happened.
+        let meta = engram_replay::inspect(&output).unwrap().metadata;
+        assert_eq!(meta["engram"]["pipeline"], "fixture");
+        assert!(meta.contains_key(engram_replay::RECOVERED_METADATA_NAME));
+    }
+    assert!(
+        engram_replay::recover(&input, &input).is_err(),
+        "output must differ from input"
+    );
+    std::fs::remove_file(&input).ok();
+    std::fs::remove_file(&output).ok();
+}
