@@ -74,7 +74,7 @@ impl Variant {
     }
     fn label(self) -> &'static str {
         match self {
-            Variant::EngramSpin => "engram, spin 20 µs (default)",
+            Variant::EngramSpin => "engram, spin 20 µs",
             Variant::EngramBlock => "engram, spin 0 (blocking)",
             Variant::BareBlock => "bare iceoryx2, blocking",
             Variant::BareSpin => "bare iceoryx2, spin 20 µs",
