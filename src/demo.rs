@@ -287,6 +287,7 @@ pub fn run(
             .and_then(|v| v.parse().ok())
             .unwrap_or(1000);
     let mut policy = learner.clone();
+    let trace = std::env::var_os("ENGRAM_DEMO_TRACE").is_some();
     let result = session::run(&eval_cfg, 20, Some(models), &mut |ev| {
         if ev.first {
             policy.begin_episode();
@@ -302,8 +303,19 @@ pub fn run(
                 &mut v,
             )
             .map_err(anyhow::Error::msg)?;
+        if trace {
+            eprintln!(
+                "eval ep {:>2} c{} mask {:03b} values [{:+.2}, {:+.2}, {:+.2}]",
+                ev.episode, ev.winner, ev.feasible, v[0], v[1], v[2]
+            );
+        }
         Ok(v.to_vec())
     })?;
+    if trace {
+        for e in &result.episodes {
+            eprintln!("eval ep {:>2} light {} end {:?}", e.episode, e.light, e.end);
+        }
+    }
     let correct = result
         .episodes
         .iter()

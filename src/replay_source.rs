@@ -44,25 +44,15 @@ pub fn run(
     let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
     let motor = motor_topic.subscriber()?;
 
-    let start = Instant::now();
-    for (topic, want) in wait_for {
-        loop {
-            let have = match topic.as_str() {
-                topics::SENSORS => sensors_topic.subscriber_count(),
-                topics::ODOMETRY => odometry_topic.subscriber_count(),
-                topics::EPISODE => episode_topic.subscriber_count(),
-                topics::EVENTS => events_topic.subscriber_count(),
-                _ => *want,
-            };
-            if have >= *want || start.elapsed() > peer_timeout {
-                break;
-            }
-            if shutdown::requested() {
-                return Ok(NodeReport::new("replay"));
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
+    engram_bus::wait_for_subscribers(wait_for, peer_timeout, |topic| {
+        Some(match topic {
+            topics::SENSORS => sensors_topic.subscriber_count(),
+            topics::ODOMETRY => odometry_topic.subscriber_count(),
+            topics::EPISODE => episode_topic.subscriber_count(),
+            topics::EVENTS => events_topic.subscriber_count(),
+            _ => return None,
+        })
+    })?;
 
     let mut report = NodeReport::new("replay");
     let t0 = Instant::now();

@@ -241,6 +241,57 @@ impl Bus {
     }
 }
 
+type Events = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+
+/// The wake-up side of a publisher: notifies the topic's listeners after each send.
+fn notifier(events: &Events, topic: &str) -> Result<Notifier<Ipc>, BusError> {
+    events
+        .notifier_builder()
+        .create()
+        .map_err(|e| open_err(topic, "notifier", e))
+}
+
+/// The wake-up side of a subscriber.
+fn listener(events: &Events, topic: &str) -> Result<Listener<Ipc>, BusError> {
+    events
+        .listener_builder()
+        .create()
+        .map_err(|e| open_err(topic, "listener", e))
+}
+
+/// Startup barrier of a source: waits until `count(topic)` reaches the wanted number for every
+/// `(topic, wanted)`, so no subscriber misses the first frame. Sleeps 2 ms between looks (a
+/// bounded startup wait, not a busy loop). Errors with [`BusError::NotReady`] after `timeout`,
+/// [`BusError::Shutdown`] on Ctrl-C.
+pub fn wait_for_subscribers(
+    wanted: &[(String, usize)],
+    timeout: Duration,
+    mut count: impl FnMut(&str) -> Option<usize>,
+) -> Result<(), BusError> {
+    let start = Instant::now();
+    for (topic, want) in wanted {
+        loop {
+            let have = count(topic).unwrap_or(*want);
+            if have >= *want {
+                break;
+            }
+            if shutdown::requested() {
+                return Err(BusError::Shutdown);
+            }
+            if start.elapsed() > timeout {
+                return Err(BusError::NotReady {
+                    topic: topic.clone(),
+                    have,
+                    want: *want,
+                    waited_ms: start.elapsed().as_millis() as u64,
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    Ok(())
+}
+
 fn open_err(topic: &str, what: &'static str, e: impl Debug) -> BusError {
     BusError::Open {
         topic: topic.to_string(),
@@ -271,11 +322,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| open_err(&self.full, "publisher", e))?;
-        let notifier = self
-            .events
-            .notifier_builder()
-            .create()
-            .map_err(|e| open_err(&self.full, "notifier", e))?;
+        let notifier = notifier(&self.events, &self.full)?;
         Ok(Publisher {
             port,
             notifier,
@@ -291,11 +338,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
             .buffer_size(self.bus.options.buffer)
             .create()
             .map_err(|e| open_err(&self.full, "subscriber", e))?;
-        let listener = self
-            .events
-            .listener_builder()
-            .create()
-            .map_err(|e| open_err(&self.full, "listener", e))?;
+        let listener = listener(&self.events, &self.full)?;
         Ok(Subscriber {
             port,
             listener,
@@ -463,11 +506,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| open_err(&self.full, "publisher", e))?;
-        let notifier = self
-            .events
-            .notifier_builder()
-            .create()
-            .map_err(|e| open_err(&self.full, "notifier", e))?;
+        let notifier = notifier(&self.events, &self.full)?;
         Ok(SlicePublisher {
             port,
             notifier,
@@ -483,11 +522,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
             .buffer_size(self.bus.options.buffer)
             .create()
             .map_err(|e| open_err(&self.full, "subscriber", e))?;
-        let listener = self
-            .events
-            .listener_builder()
-            .create()
-            .map_err(|e| open_err(&self.full, "listener", e))?;
+        let listener = listener(&self.events, &self.full)?;
         Ok(SliceSubscriber {
             port,
             listener,

@@ -55,6 +55,20 @@ pub enum BusError {
         /// Requested length.
         len: usize,
     },
+    /// The pipeline did not come up: too few subscribers on a topic before the deadline.
+    #[error(
+        "topic `{topic}` has {have} subscribers after {waited_ms} ms, the pipeline needs {want}"
+    )]
+    NotReady {
+        /// Topic.
+        topic: String,
+        /// Connected.
+        have: usize,
+        /// Needed.
+        want: usize,
+        /// How long it waited.
+        waited_ms: u64,
+    },
     /// Shutdown was requested (Ctrl-C, SIGTERM) while waiting.
     #[error("shutdown requested")]
     Shutdown,

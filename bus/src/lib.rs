@@ -34,8 +34,8 @@ pub mod shutdown;
 pub mod topics;
 
 pub use channel::{
-    file_prefix, iceoryx2_config, validate_pipeline_name, Bus, BusOptions, Ipc, Publisher,
-    SlicePublisher, SliceSample, SliceSubscriber, SliceTopic, Subscriber, Topic,
+    file_prefix, iceoryx2_config, validate_pipeline_name, wait_for_subscribers, Bus, BusOptions,
+    Ipc, Publisher, SlicePublisher, SliceSample, SliceSubscriber, SliceTopic, Subscriber, Topic,
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::BusError;

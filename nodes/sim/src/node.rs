@@ -4,7 +4,7 @@
 //! executor's `motor` for seq k and steps the world with it; in realtime it steps with the newest
 //! motor command at its frame rate. Episode starts and ends go out on `episode`.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use engram_bus::{
     shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, EpisodeKind, MotorCommand,
@@ -31,23 +31,9 @@ pub struct SourceOptions {
 /// Errors of the simulator node.
 #[derive(Debug, thiserror::Error)]
 pub enum SimNodeError {
-    /// A bus operation failed.
+    /// A bus operation failed (also: the pipeline did not come up).
     #[error(transparent)]
     Bus(#[from] BusError),
-    /// The pipeline did not come up.
-    #[error(
-        "topic `{topic}` has {have} subscribers after {waited_ms} ms, the pipeline needs {want}"
-    )]
-    NotReady {
-        /// Topic.
-        topic: String,
-        /// Connected.
-        have: usize,
-        /// Needed.
-        want: usize,
-        /// How long it waited.
-        waited_ms: u64,
-    },
 }
 
 fn outcome(end: EpisodeEnd) -> Outcome {
@@ -76,35 +62,17 @@ pub fn run(
     let motor = motor_topic.subscriber()?;
 
     // Startup barrier: the first frame goes out only once every peer listens.
-    let start = Instant::now();
-    for (topic, want) in &options.wait_for {
-        loop {
-            let have = match topic.as_str() {
-                topics::SENSORS => sensors_topic.subscriber_count(),
-                topics::ODOMETRY => odometry_topic.subscriber_count(),
-                topics::EPISODE => episode_topic.subscriber_count(),
-                topics::EVENTS => events_topic.subscriber_count(),
-                topics::ACTIONS => actions_topic.subscriber_count(),
-                topics::MOTOR => motor_topic.subscriber_count(),
-                _ => *want,
-            };
-            if have >= *want {
-                break;
-            }
-            if shutdown::requested() {
-                return Err(BusError::Shutdown.into());
-            }
-            if start.elapsed() > options.peer_timeout {
-                return Err(SimNodeError::NotReady {
-                    topic: topic.clone(),
-                    have,
-                    want: *want,
-                    waited_ms: start.elapsed().as_millis() as u64,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
+    engram_bus::wait_for_subscribers(&options.wait_for, options.peer_timeout, |topic| {
+        Some(match topic {
+            topics::SENSORS => sensors_topic.subscriber_count(),
+            topics::ODOMETRY => odometry_topic.subscriber_count(),
+            topics::EPISODE => episode_topic.subscriber_count(),
+            topics::EVENTS => events_topic.subscriber_count(),
+            topics::ACTIONS => actions_topic.subscriber_count(),
+            topics::MOTOR => motor_topic.subscriber_count(),
+            _ => return None,
+        })
+    })?;
 
     let mut world = World::new(config.clone(), options.seed);
     let mut report = NodeReport::new("sim");
