@@ -10,6 +10,8 @@
 //! 4. The learned policy drives the simulated robot (ARAVQ's model vectors frozen) for 20
 //!    episodes: the true success rate.
 //!
+//! `ENGRAM_DEMO_TRACE=1` prints the replayed steps and every evaluation event with its values.
+//!
 //! Steps 2–4 use the pure libraries in-process; lockstep makes the in-process session the same
 //! session, frame for frame, as the multi-process run of step 1 (same seed, same config).
 
@@ -281,11 +283,8 @@ pub fn run(
     println!("4. the learned policy drives the robot (model vectors frozen), 20 episodes");
     let mut eval_cfg = cfg.clone();
     eval_cfg.aravq.adapt = false;
-    eval_cfg.pipeline.seed = cfg.pipeline.seed
-        + std::env::var("ENGRAM_EVAL_SEED_OFFSET")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1000);
+    // New episodes: another seed for the world's noise and start offsets.
+    eval_cfg.pipeline.seed = cfg.pipeline.seed + 1000;
     let mut policy = learner.clone();
     let trace = std::env::var_os("ENGRAM_DEMO_TRACE").is_some();
     let result = session::run(&eval_cfg, 20, Some(models), &mut |ev| {

@@ -62,9 +62,13 @@ fn describe(status: ExitStatus) -> String {
 }
 
 fn terminate(children: &mut [Running]) {
-    for c in children.iter() {
-        // SIGTERM lets a node drop its ports, which removes its shared memory.
-        unsafe { libc_kill(c.child.id() as i32, 15) };
+    for c in children.iter_mut() {
+        // Only children still running: a reaped child's pid may belong to someone else now.
+        if let Ok(None) = c.child.try_wait() {
+            // SIGTERM lets a node drop its ports, which removes its shared memory.
+            // SAFETY: kill(2) on our own live child's pid; no memory is touched.
+            unsafe { libc_kill(c.child.id() as i32, 15) };
+        }
     }
     let deadline = Instant::now() + Duration::from_secs(5);
     for c in children.iter_mut() {
