@@ -45,8 +45,9 @@ enum Cmd {
         /// Pipeline config.
         #[arg(long, default_value = "configs/sim-tmaze.toml")]
         config: PathBuf,
-        /// RL-LSTM configuration (TOML text), e.g. `preset = "paper"`.
-        #[arg(long, default_value = "")]
+        /// RL-LSTM configuration (TOML text), e.g. `preset = "paper"`. Default: α = 0.001 on the
+        /// model vector itself, the best of a sweep on this task (README).
+        #[arg(long, default_value = "alpha = 0.001\nencoding = \"vector\"")]
         learner_config: String,
         /// Override a config value.
         #[arg(long = "set", value_name = "KEY=VALUE")]
