@@ -215,7 +215,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
             .arg("--config")
             .arg(&config_path)
             .arg("--report")
-            .arg(dir.join(format!("{kind}.json")));
+            .arg(dir.join(format!("{kind}.json")))
+            .arg("--launched");
         if let Some(out) = &options.record {
             cmd.arg("--recording");
             if *kind == "recorder" {

@@ -143,6 +143,9 @@ enum Cmd {
         /// A recorder is part of the pipeline (the source waits for it).
         #[arg(long)]
         recording: bool,
+        /// Started by `engram run` (the source waits for the launcher too).
+        #[arg(long)]
+        launched: bool,
     },
     /// ARAVQ's view of a session: model vectors, events per episode, a Fig. 5-style PNG. Of a
     /// recording (`engram events F.mcap`), or of a fresh in-process simulator run.
@@ -167,6 +170,13 @@ enum Cmd {
         /// Print every event (episode, frame, winner).
         #[arg(long)]
         verbose: bool,
+    },
+    /// Remove what a pipeline left in shared memory (after nodes started by hand, or a crash).
+    /// Only while none of its processes runs.
+    Clean {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
     },
     /// List the topics on the bus of a pipeline.
     Topics {
@@ -258,12 +268,14 @@ fn run(cli: Cli) -> Result<()> {
             report,
             output,
             recording,
+            launched,
         } => node::run(
             &kind,
             &config,
             report.as_deref(),
             output.as_deref(),
             recording,
+            launched,
         ),
         Cmd::Record {
             output,
@@ -346,6 +358,12 @@ fn run(cli: Cli) -> Result<()> {
             events(s, plot, json, verbose)
         }
         Cmd::Plugins { path, plugin_path } => plugins(path, plugin_path),
+        Cmd::Clean { pipeline } => {
+            engram_bus::validate_pipeline_name(&pipeline)?;
+            let removed = launcher::clean_pipeline(&pipeline);
+            println!("removed {removed} files of pipeline {pipeline}");
+            Ok(())
+        }
         Cmd::Topics { pipeline } => {
             for t in engram_bus::topics::list(&pipeline)? {
                 println!("{:<32} {}", t.service, t.pattern);

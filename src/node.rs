@@ -30,16 +30,16 @@ pub const KINDS: [&str; 7] = [
 ];
 
 /// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
-/// listens to every topic too).
-pub fn expected_subscribers(recording: bool) -> Vec<(String, usize)> {
+/// listens to every topic too; `launched`: `engram run` listens to `episode`).
+pub fn expected_subscribers(recording: bool, launched: bool) -> Vec<(String, usize)> {
     let r = recording as usize;
     let mut wanted = vec![
-        (topics::SENSORS.into(), 2),  // aravq, executor
-        (topics::ODOMETRY.into(), 1), // executor
-        (topics::EVENTS.into(), 2),   // executor, policy
-        (topics::ACTIONS.into(), 1),  // executor
-        (topics::MOTOR.into(), 2),    // source, policy
-        (topics::EPISODE.into(), 2),  // policy, launcher
+        (topics::SENSORS.into(), 2),                     // aravq, executor
+        (topics::ODOMETRY.into(), 1),                    // executor
+        (topics::EVENTS.into(), 2),                      // executor, policy
+        (topics::ACTIONS.into(), 1),                     // executor
+        (topics::MOTOR.into(), 2),                       // source, policy
+        (topics::EPISODE.into(), 1 + launched as usize), // policy (+ launcher)
     ];
     for w in &mut wanted {
         w.1 += r;
@@ -54,6 +54,7 @@ pub fn run(
     report: Option<&Path>,
     output: Option<&Path>,
     recording: bool,
+    launched: bool,
 ) -> Result<()> {
     shutdown::install_handler();
     let config = PipelineConfig::load(config_path, &[])?;
@@ -67,7 +68,7 @@ pub fn run(
                 clock,
                 seed: config.pipeline.seed,
                 episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
-                wait_for: expected_subscribers(recording),
+                wait_for: expected_subscribers(recording, launched),
                 peer_timeout,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
@@ -111,7 +112,7 @@ pub fn run(
             &bus,
             &config.replay,
             clock,
-            &expected_subscribers(recording),
+            &expected_subscribers(recording, launched),
             peer_timeout,
         )?,
         "recorder" => {
