@@ -37,6 +37,22 @@ fn leftovers(pipeline: &str) -> Vec<PathBuf> {
     found
 }
 
+/// A fresh scratch directory for test `name`.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// (count, digest) of what `node` published on `topic`, from a run's JSON summary.
+fn published(s: &serde_json::Value, node: &str, topic: &str) -> Option<(u64, u64)> {
+    s["nodes"].as_array()?.iter().find(|n| n["node"] == node)?["published"]
+        .as_array()?
+        .iter()
+        .find(|t| t["topic"] == topic)
+        .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
+}
+
 fn run_json(pipeline: &str, extra: &[&str]) -> serde_json::Value {
     let out = engram()
         .arg("run")
@@ -73,15 +89,10 @@ fn twenty_lockstep_episodes_reach_both_goals_with_the_lamp_on_and_off() {
         assert!(episodes.iter().any(|e| e["light"] == light));
     }
     // Every process did its part: the executor answered every frame the simulator sent.
-    let nodes = s["nodes"].as_array().unwrap();
     let count = |node: &str, topic: &str| {
-        nodes
-            .iter()
-            .find(|n| n["node"] == node)
-            .and_then(|n| n["published"].as_array())
-            .and_then(|p| p.iter().find(|t| t["topic"] == topic))
-            .map(|t| t["count"].as_u64().unwrap())
+        published(&s, node, topic)
             .unwrap_or_else(|| panic!("{node} published nothing on {topic}: {s}"))
+            .0
     };
     let frames = count("sim", "sensors");
     assert_eq!(frames, s["frames"].as_u64().unwrap());
@@ -211,8 +222,7 @@ extern "C" {
 
 fn bad_config(tag: &str, body: &str) -> (PathBuf, String) {
     let name = unique(tag);
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&name);
     let path = dir.join("bad.toml");
     std::fs::write(&path, format!("[pipeline]\nname = \"{name}\"\n{body}")).unwrap();
     (path, name)
@@ -253,8 +263,7 @@ fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
 #[test]
 fn a_recorded_lockstep_run_holds_every_published_message() {
     let name = unique("record");
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&name);
     let file = dir.join("session.mcap");
     let s = run_json(
         &name,
@@ -303,8 +312,7 @@ fn a_recorded_lockstep_run_holds_every_published_message() {
 #[test]
 fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands() {
     let name = unique("orig");
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&name);
     let file = dir.join("session.mcap");
     let original = run_json(
         &name,
@@ -321,28 +329,18 @@ fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands
             "pipeline.episodes=0",
         ],
     );
-    let digest = |s: &serde_json::Value, node: &str, topic: &str| {
-        s["nodes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|n| n["node"] == node)
-            .and_then(|n| n["published"].as_array())
-            .and_then(|p| p.iter().find(|t| t["topic"] == topic))
-            .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
-    };
     for (node, topic) in [
         ("aravq", "events"),
         ("explore", "actions"),
         ("executor", "motor"),
     ] {
-        let a = digest(&original, node, topic);
+        let a = published(&original, node, topic);
         assert!(a.is_some(), "{node} {topic}");
-        assert_eq!(a, digest(&replayed, node, topic), "{node} on {topic}");
+        assert_eq!(a, published(&replayed, node, topic), "{node} on {topic}");
     }
     assert_eq!(
-        digest(&original, "sim", "sensors"),
-        digest(&replayed, "replay", "sensors")
+        published(&original, "sim", "sensors"),
+        published(&replayed, "replay", "sensors")
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -356,8 +354,7 @@ fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
         .unwrap()
         .to_path_buf();
     let name = unique("learner");
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&name);
     let saved = dir.join("online.ckpt");
     let s = run_json(
         &name,
@@ -405,8 +402,7 @@ fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
 #[test]
 fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
     let name = unique("events");
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&name);
     let file = dir.join("session.mcap");
     run_json(
         &name,
