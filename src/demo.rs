@@ -12,8 +12,8 @@
 //!
 //! `ENGRAM_DEMO_TRACE=1` prints the replayed steps and every evaluation event with its values.
 //!
-//! Steps 2–4 use the pure libraries in-process; lockstep makes the in-process session the same
-//! session, frame for frame, as the multi-process run of step 1 (same seed, same config).
+//! Steps 2–3 read the session file step 1 recorded (sensors, executed behaviors, feasibility,
+//! rewards) and use the pure libraries in-process; step 4 runs the simulator in-process.
 
 use std::path::Path;
 
@@ -167,7 +167,8 @@ pub fn run(
     );
 
     println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
-    let mut s = session::explore(&cfg, n)?;
+    // Offline from here on: everything comes out of the recorded session file.
+    let mut s = session::from_recording(&session_file, &cfg)?;
     let models = s.aravq.models().clone();
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len() as f64;

@@ -155,6 +155,15 @@ pub fn run(
 /// recorded sensors exactly as the extractor node does (buffer emptied at each episode start).
 pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Session> {
     let episodes = engram_replay::read_episodes(path, false)?;
+    // What the executor did at each frame (behavior after fallback, feasibility), if recorded.
+    let (messages, _, _) = engram_replay::read_messages(path)?;
+    let motor: std::collections::HashMap<u64, engram_bus::MotorCommand> = messages
+        .into_iter()
+        .filter_map(|m| match m {
+            engram_bus::schema::Message::Motor(c) => Some((c.seq, c)),
+            _ => None,
+        })
+        .collect();
     let dim = episodes
         .iter()
         .flat_map(|e| e.frames.first())
@@ -178,8 +187,8 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
                 sensors: f.values.clone(),
                 winner: step.and_then(|s| s.winner),
                 is_event,
-                behavior: 0,
-                feasible: 0,
+                behavior: motor.get(&f.seq).map_or(0, |c| c.behavior as usize),
+                feasible: motor.get(&f.seq).map_or(0, |c| c.feasible_mask),
             });
         }
         let end = match e.outcome {
