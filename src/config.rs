@@ -376,9 +376,10 @@ impl PipelineConfig {
                 ));
             }
         }
-        self.sim
-            .validate()
-            .map_err(|i| (format!("sim.{}", i.key), i.reason))?;
+        self.sim.validate().map_err(|e| match e {
+            engram_sim::SimError::InvalidConfig { key, reason } => (format!("sim.{key}"), reason),
+            other => ("sim".to_string(), other.to_string()),
+        })?;
         self.aravq
             .validate(engram_sim::SENSOR_LEN)
             .map_err(|e| match e {
@@ -389,9 +390,12 @@ impl PipelineConfig {
                 } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
                 other => ("aravq".to_string(), other.to_string()),
             })?;
-        self.executor
-            .validate()
-            .map_err(|(k, m)| (format!("executor.{k}"), m))?;
+        self.executor.validate().map_err(|e| match e {
+            engram_executor::ExecutorError::InvalidConfig { key, reason } => {
+                (format!("executor.{key}"), reason)
+            }
+            other => ("executor".to_string(), other.to_string()),
+        })?;
         Ok(())
     }
 

@@ -71,4 +71,8 @@ pub enum AravqError {
         /// What went wrong.
         reason: String,
     },
+    /// A bus operation of the extractor node failed.
+    #[cfg(feature = "node")]
+    #[error(transparent)]
+    Bus(#[from] engram_bus::BusError),
 }

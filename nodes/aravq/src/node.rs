@@ -23,24 +23,13 @@ pub struct ExtractorOptions {
     pub save_models: Option<PathBuf>,
 }
 
-/// Errors of the extractor node.
-#[derive(Debug, thiserror::Error)]
-pub enum ExtractorError {
-    /// A bus operation failed.
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    /// ARAVQ refused its configuration or model vectors.
-    #[error(transparent)]
-    Aravq(#[from] AravqError),
-}
-
 /// Runs the extractor on `bus` until shutdown; `dim` is the sensor frame length.
 pub fn run(
     bus: &Bus,
     config: &AravqConfig,
     options: &ExtractorOptions,
     dim: usize,
-) -> Result<NodeReport, ExtractorError> {
+) -> Result<NodeReport, AravqError> {
     let mut aravq = match &options.models {
         Some(path) => Aravq::with_models(config.clone(), ModelSet::load(path)?)?,
         None => Aravq::new(config.clone(), dim)?,

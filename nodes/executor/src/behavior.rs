@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::ExecutorError;
+
 /// A behavior the policy can choose. The index is the action number on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Behavior {
@@ -88,12 +90,16 @@ impl Default for ExecutorConfig {
 
 impl ExecutorConfig {
     /// Checks ranges; returns the bad key (below `executor`) and why.
-    pub fn validate(&self) -> Result<(), (String, String)> {
+    pub fn validate(&self) -> Result<(), ExecutorError> {
+        let bad = |key: &str, reason: String| ExecutorError::InvalidConfig {
+            key: key.to_string(),
+            reason,
+        };
         let pos = |k: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err((k.to_string(), format!("must be a positive number, got {v}")))
+                Err(bad(k, format!("must be a positive number, got {v}")))
             }
         };
         pos("forward_speed", self.forward_speed)?;
@@ -101,20 +107,20 @@ impl ExecutorConfig {
         pos("wheel_base", self.wheel_base)?;
         pos("frame_period", self.frame_period)?;
         if !(0.0..1.0).contains(&self.open_threshold) {
-            return Err((
-                "open_threshold".into(),
+            return Err(bad(
+                "open_threshold",
                 format!("must be in [0, 1), got {}", self.open_threshold),
             ));
         }
         if self.junction_advance < 0.0 || !self.junction_advance.is_finite() {
-            return Err((
-                "junction_advance".into(),
+            return Err(bad(
+                "junction_advance",
                 format!("must be ≥ 0, got {}", self.junction_advance),
             ));
         }
         if self.filter_frames == 0 || self.filter_frames > 15 {
-            return Err((
-                "filter_frames".into(),
+            return Err(bad(
+                "filter_frames",
                 format!("must be 1..=15, got {}", self.filter_frames),
             ));
         }

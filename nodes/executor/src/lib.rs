@@ -18,7 +18,9 @@
 #![deny(missing_docs)]
 
 mod behavior;
+mod error;
 #[cfg(feature = "node")]
 pub mod node;
 
 pub use behavior::{Behavior, Command, Executor, ExecutorConfig, N_BEHAVIORS};
+pub use error::ExecutorError;

@@ -11,7 +11,7 @@ use engram_bus::{
     Odometry, SensorHeader,
 };
 
-use crate::{Executor, ExecutorConfig};
+use crate::{Executor, ExecutorConfig, ExecutorError};
 
 /// Runs the executor on `bus` until shutdown. `peer_timeout` bounds each lockstep wait.
 pub fn run(
@@ -19,7 +19,7 @@ pub fn run(
     config: &ExecutorConfig,
     clock: ClockMode,
     peer_timeout: Duration,
-) -> Result<NodeReport, BusError> {
+) -> Result<NodeReport, ExecutorError> {
     let sensors = bus
         .slice_topic::<SensorHeader>(topics::SENSORS)?
         .subscriber()?;
@@ -39,7 +39,7 @@ pub fn run(
         let frame = match sensors.recv(None) {
             Ok(f) => f,
             Err(BusError::Shutdown) => break,
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.into()),
         };
         let h = *frame.header();
         if h.episode != episode {
@@ -53,7 +53,7 @@ pub fn run(
                 None if clock == ClockMode::Lockstep => match odometry.recv(deadline) {
                     Ok(o) => pose = o,
                     Err(BusError::Shutdown) => return Ok(report),
-                    Err(e) => return Err(e),
+                    Err(e) => return Err(e.into()),
                 },
                 None => break,
             }
@@ -85,7 +85,7 @@ pub fn run(
                 let ev = match events.recv(deadline) {
                     Ok(e) => *e.header(),
                     Err(BusError::Shutdown) => return Ok(report),
-                    Err(e) => return Err(e),
+                    Err(e) => return Err(e.into()),
                 };
                 if ev.seq < h.seq {
                     continue;
@@ -93,7 +93,7 @@ pub fn run(
                 match answer(&ev) {
                     Ok(a) => chosen = a,
                     Err(BusError::Shutdown) => return Ok(report),
-                    Err(e) => return Err(e),
+                    Err(e) => return Err(e.into()),
                 }
                 break;
             },

@@ -195,43 +195,51 @@ impl Default for SimConfig {
     }
 }
 
-/// A value out of its range: the key (dotted, below `sim`) and why.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Invalid {
-    /// Dotted key, e.g. `maze.corridor_width`.
-    pub key: String,
-    /// What is wrong with it.
-    pub reason: String,
+/// The simulator's one error type.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A config value out of its range: the key (dotted, below `sim`) and why.
+    #[error("invalid simulator config: `{key}`: {reason}")]
+    InvalidConfig {
+        /// Dotted key, e.g. `maze.corridor_width`.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A bus operation of the source node failed (also: the pipeline did not come up).
+    #[cfg(feature = "node")]
+    #[error(transparent)]
+    Bus(#[from] engram_bus::BusError),
 }
 
 impl SimConfig {
     /// Checks every range; the first bad value comes back with its key.
-    pub fn validate(&self) -> Result<(), Invalid> {
-        fn positive(key: &str, v: f64) -> Result<(), Invalid> {
+    pub fn validate(&self) -> Result<(), SimError> {
+        fn positive(key: &str, v: f64) -> Result<(), SimError> {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Invalid {
+                Err(SimError::InvalidConfig {
                     key: key.into(),
                     reason: format!("must be a positive number, got {v}"),
                 })
             }
         }
-        fn probability(key: &str, v: f64) -> Result<(), Invalid> {
+        fn probability(key: &str, v: f64) -> Result<(), SimError> {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(Invalid {
+                Err(SimError::InvalidConfig {
                     key: key.into(),
                     reason: format!("must be a probability in [0, 1], got {v}"),
                 })
             }
         }
-        fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
+        fn non_negative(key: &str, v: f64) -> Result<(), SimError> {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(Invalid {
+                Err(SimError::InvalidConfig {
                     key: key.into(),
                     reason: format!("must be ≥ 0, got {v}"),
                 })
@@ -240,7 +248,7 @@ impl SimConfig {
         positive("rate_hz", self.rate_hz)?;
         positive("physics_hz", self.physics_hz)?;
         if self.physics_hz < self.rate_hz {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "physics_hz".into(),
                 reason: format!(
                     "must be at least rate_hz ({}), got {}",
@@ -254,7 +262,7 @@ impl SimConfig {
         positive("maze.arm_length", m.arm_length)?;
         positive("maze.goal_depth", m.goal_depth)?;
         if m.goal_depth >= m.arm_length {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "maze.goal_depth".into(),
                 reason: format!(
                     "must be shorter than maze.arm_length ({}), got {}",
@@ -263,7 +271,7 @@ impl SimConfig {
             });
         }
         if !(0.0..=m.stem_length).contains(&m.lamp_position) {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "maze.lamp_position".into(),
                 reason: format!(
                     "must lie in the stem, 0..={}, got {}",
@@ -274,7 +282,7 @@ impl SimConfig {
         let r = &self.robot;
         positive("robot.radius", r.radius)?;
         if 2.0 * r.radius >= m.corridor_width {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "maze.corridor_width".into(),
                 reason: format!(
                     "must be wider than the robot (robot.radius {} m: {} m across), got {}",
@@ -291,7 +299,7 @@ impl SimConfig {
         non_negative("robot.start_offset", r.start_offset)?;
         non_negative("robot.start_heading_offset", r.start_heading_offset)?;
         if r.start_position < r.radius || r.start_position >= m.stem_length {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "robot.start_position".into(),
                 reason: format!(
                     "must leave the robot inside the stem ({}..{}), got {}",
@@ -302,7 +310,7 @@ impl SimConfig {
         let s = &self.sensors;
         positive("sensors.ir_min_range", s.ir_min_range)?;
         if s.ir_max_range <= s.ir_min_range {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "sensors.ir_max_range".into(),
                 reason: format!(
                     "must exceed sensors.ir_min_range ({}), got {}",
@@ -317,7 +325,7 @@ impl SimConfig {
         probability("sensors.ir_dropout_probability", s.ir_dropout_probability)?;
         probability("sensors.ir_burst_probability", s.ir_burst_probability)?;
         if s.ir_burst_frames < 2 {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "sensors.ir_burst_frames".into(),
                 reason: format!("must be at least 2, got {}", s.ir_burst_frames),
             });
@@ -326,11 +334,39 @@ impl SimConfig {
         positive("sensors.light_falloff", s.light_falloff)?;
         non_negative("sensors.light_noise", s.light_noise)?;
         if self.episode.timeout_frames == 0 {
-            return Err(Invalid {
+            return Err(SimError::InvalidConfig {
                 key: "episode.timeout_frames".into(),
                 reason: "must be at least 1".into(),
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid() {
+        SimConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn a_corridor_narrower_than_the_robot_is_refused_naming_the_key() {
+        let mut c = SimConfig::default();
+        c.maze.corridor_width = 0.15;
+        match c.validate() {
+            Err(SimError::InvalidConfig { key, .. }) => assert_eq!(key, "maze.corridor_width"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn probabilities_outside_zero_one_are_refused() {
+        let mut c = SimConfig::default();
+        c.sensors.ir_spike_probability = 1.5;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("sensors.ir_spike_probability"), "{e}");
     }
 }

@@ -25,6 +25,6 @@ pub mod node;
 mod world;
 
 pub use config::{
-    EpisodeConfig, Invalid, LightSchedule, MazeConfig, RobotConfig, SensorConfig, SimConfig,
+    EpisodeConfig, LightSchedule, MazeConfig, RobotConfig, SensorConfig, SimConfig, SimError,
 };
 pub use world::{EpisodeEnd, OdometryEstimate, Pose, StepResult, World, SENSOR_LEN, SENSOR_NAMES};

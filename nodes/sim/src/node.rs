@@ -11,7 +11,7 @@ use engram_bus::{
     NodeReport, Odometry, Outcome, SensorHeader, Ticker,
 };
 
-use crate::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+use crate::{EpisodeEnd, SimConfig, SimError, World, SENSOR_LEN};
 
 /// How the source node runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,14 +28,6 @@ pub struct SourceOptions {
     pub peer_timeout: Duration,
 }
 
-/// Errors of the simulator node.
-#[derive(Debug, thiserror::Error)]
-pub enum SimNodeError {
-    /// A bus operation failed (also: the pipeline did not come up).
-    #[error(transparent)]
-    Bus(#[from] BusError),
-}
-
 fn outcome(end: EpisodeEnd) -> Outcome {
     match end {
         EpisodeEnd::Correct => Outcome::Correct,
@@ -45,11 +37,7 @@ fn outcome(end: EpisodeEnd) -> Outcome {
 }
 
 /// Runs the simulator on `bus` until the episodes are done or shutdown is requested.
-pub fn run(
-    bus: &Bus,
-    config: &SimConfig,
-    options: &SourceOptions,
-) -> Result<NodeReport, SimNodeError> {
+pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<NodeReport, SimError> {
     let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
     let sensors = sensors_topic.publisher(SENSOR_LEN)?;
     let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;

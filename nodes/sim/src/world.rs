@@ -408,3 +408,98 @@ fn point_segment_distance(p: (f64, f64), s: &Segment) -> f64 {
     let c = (s.a.0 + t * e.0, s.a.1 + t * e.1);
     ((p.0 - c.0).powi(2) + (p.1 - c.1).powi(2)).sqrt()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ray_across_the_stem_meets_the_wall_at_half_the_width() {
+        let w = World::new(SimConfig::default(), 1);
+        let d = w.ray_distance_from((0.0, 1.0), (-1.0, 0.0));
+        assert!((d - 0.25).abs() < 1e-9, "{d}");
+        // From the junction's middle, straight up to the bar's far wall.
+        let d = w.ray_distance_from((0.0, 2.75), (0.0, 1.0));
+        assert!((d - 0.25).abs() < 1e-9, "{d}");
+    }
+
+    #[test]
+    fn the_body_fits_in_the_corridor_but_not_through_a_wall() {
+        let w = World::new(SimConfig::default(), 1);
+        assert!(w.fits(0.0, 1.0));
+        assert!(!w.fits(0.2, 1.0), "0.1 m radius at 0.05 m from the wall");
+        assert!(!w.fits(1.0, 1.0), "outside the maze");
+        assert!(w.fits(1.0, 2.75), "in the right arm");
+    }
+
+    #[test]
+    fn reaching_the_goal_the_lamp_points_at_gives_the_correct_reward() {
+        let mut w = World::new(SimConfig::default(), 1);
+        w.begin_episode(0); // alternate schedule: lamp on in episode 0 → goal right
+        assert!(w.light_on());
+        w.set_pose(Pose {
+            x: 1.0,
+            y: 2.75,
+            theta: 0.0,
+        });
+        let end = w.step(0.0, 0.0).end;
+        assert_eq!(end, Some((EpisodeEnd::Correct, 1.0)));
+        w.begin_episode(1); // lamp off → right is wrong
+        w.set_pose(Pose {
+            x: 1.0,
+            y: 2.75,
+            theta: 0.0,
+        });
+        assert_eq!(w.step(0.0, 0.0).end, Some((EpisodeEnd::Wrong, -0.5)));
+    }
+
+    #[test]
+    fn a_stuck_episode_ends_by_timeout() {
+        let mut cfg = SimConfig::default();
+        cfg.episode.timeout_frames = 3;
+        let mut w = World::new(cfg, 1);
+        w.begin_episode(0);
+        let mut f = [0.0; SENSOR_LEN];
+        let mut end = None;
+        for _ in 0..3 {
+            w.sense(&mut f);
+            end = w.step(0.0, 0.0).end;
+        }
+        assert_eq!(end, Some((EpisodeEnd::Timeout, 0.0)));
+    }
+
+    #[test]
+    fn the_lamp_is_seen_in_the_stem_only_when_on() {
+        let mut cfg = SimConfig::default();
+        cfg.sensors.light_noise = 0.0;
+        let mut w = World::new(cfg, 1);
+        w.begin_episode(0);
+        w.set_pose(Pose {
+            x: 0.0,
+            y: 1.0,
+            theta: 1.57,
+        });
+        let mut f = [0.0; SENSOR_LEN];
+        w.sense(&mut f);
+        assert!(f[4] > 0.5, "next to the lit lamp: {}", f[4]);
+        w.set_pose(Pose {
+            x: 0.0,
+            y: 2.75,
+            theta: 1.57,
+        });
+        w.sense(&mut f);
+        assert!(
+            f[4] < 0.1,
+            "from the junction the lamp is out of sight: {}",
+            f[4]
+        );
+        w.begin_episode(1);
+        w.set_pose(Pose {
+            x: 0.0,
+            y: 1.0,
+            theta: 1.57,
+        });
+        w.sense(&mut f);
+        assert!(f[4] < 0.1, "lamp off: {}", f[4]);
+    }
+}
