@@ -449,3 +449,34 @@ fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn engram_plugins_lists_the_rl_lstm_learner_with_its_abi() {
+    let deps = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let out = engram()
+        .args(["plugins", "--plugin-path", deps.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("rl-lstm "))
+        .unwrap_or_else(|| panic!("rl-lstm not listed:\n{text}"));
+    assert!(line.contains("abi 1"), "{line}");
+    // A file that is not a plugin gives a clear error naming it.
+    let out = engram()
+        .args(["plugins", "/etc/hostname"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/etc/hostname"));
+}
