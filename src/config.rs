@@ -164,7 +164,11 @@ pub struct PipelineConfig {
 
 /// A config problem: where, which key, what.
 #[derive(Debug, thiserror::Error)]
-#[error("{origin}{}: key `{key}`: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+#[error(
+    "{origin}{}{}: {message}",
+    line.map(|l| format!(":{l}")).unwrap_or_default(),
+    if key.is_empty() { String::new() } else { format!(": key `{key}`") }
+)]
 pub struct ConfigError {
     /// The file (or `--set k=v`).
     pub origin: String,
