@@ -2,23 +2,36 @@
 //! error, whose message is built lazily only when formatted).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use engram_aravq::{Aravq, AravqConfig, InputScale, ModelSet, Novelty};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Per thread: the test harness's other threads allocate whenever they like (a global
+    // counter made this test flaky in CI).
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(|c| c.get())
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         System.dealloc(ptr, layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         System.realloc(ptr, layout, new_size)
     }
 }
@@ -48,9 +61,9 @@ fn step_does_not_allocate_unless_it_adds_a_model_vector() {
             .collect();
         let mut steps_checked = 0;
         for (t, f) in frames.iter().enumerate() {
-            let before = ALLOCS.load(Ordering::Relaxed);
+            let before = allocs();
             let s = a.step(f).unwrap();
-            let after = ALLOCS.load(Ordering::Relaxed);
+            let after = allocs();
             if !s.allocated {
                 assert_eq!(
                     after, before,
