@@ -174,10 +174,14 @@ proptest! {
     fn decoding_a_mutated_message_never_panics(m in message(), at in any::<prop::sample::Index>(), bit in 0u8..8, cut in any::<prop::sample::Index>()) {
         let mut bytes = Vec::new();
         m.encode(&mut bytes).unwrap();
+        // A truncated message is refused. (Checked before the bit flip: a flip in a sequence
+        // length can turn the bytes into a shorter, valid message, which a cut then leaves whole;
+        // CI found one: `values` length 9 → 1.)
+        let n = cut.index(bytes.len());
+        prop_assert!(Message::decode(m.topic(), &bytes[..n]).is_err());
         let i = at.index(bytes.len());
         bytes[i] ^= 1 << bit;
         let _ = Message::decode(m.topic(), &bytes);
-        let n = cut.index(bytes.len());
-        prop_assert!(Message::decode(m.topic(), &bytes[..n]).is_err() || n == bytes.len());
+        let _ = Message::decode(m.topic(), &bytes[..n]);
     }
 }
