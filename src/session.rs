@@ -154,13 +154,14 @@ pub fn run(
 /// A recorded session seen through ARAVQ: `config`'s parameters, learning online from the
 /// recorded sensors exactly as the extractor node does (buffer emptied at each episode start).
 pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Session> {
-    let episodes = engram_replay::read_episodes(path, false)?;
-    // What the executor did at each frame (behavior after fallback, feasibility), if recorded.
+    // One read of the file: the episodes, and what the executor did at each frame (behavior
+    // after fallback, feasibility), if recorded.
     let (messages, _, _) = engram_replay::read_messages(path)?;
+    let episodes = engram_replay::episodes_from_messages(&messages);
     let motor: std::collections::HashMap<u64, engram_bus::MotorCommand> = messages
-        .into_iter()
+        .iter()
         .filter_map(|m| match m {
-            engram_bus::schema::Message::Motor(c) => Some((c.seq, c)),
+            engram_bus::schema::Message::Motor(c) => Some((c.seq, *c)),
             _ => None,
         })
         .collect();
