@@ -53,6 +53,18 @@ fn published(s: &serde_json::Value, node: &str, topic: &str) -> Option<(u64, u64
         .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
 }
 
+/// Runs `episodes` lockstep episodes recorded into a scratch dir: (dir, file, run summary).
+fn recorded_run(name: &str, episodes: u32) -> (PathBuf, PathBuf, serde_json::Value) {
+    let dir = scratch(name);
+    let file = dir.join("session.mcap");
+    let n = episodes.to_string();
+    let s = run_json(
+        name,
+        &["--episodes", &n, "--record", file.to_str().unwrap()],
+    );
+    (dir, file, s)
+}
+
 fn run_json(pipeline: &str, extra: &[&str]) -> serde_json::Value {
     let out = engram()
         .arg("run")
@@ -263,12 +275,7 @@ fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
 #[test]
 fn a_recorded_lockstep_run_holds_every_published_message() {
     let name = unique("record");
-    let dir = scratch(&name);
-    let file = dir.join("session.mcap");
-    let s = run_json(
-        &name,
-        &["--episodes", "6", "--record", file.to_str().unwrap()],
-    );
+    let (dir, file, s) = recorded_run(&name, 6);
     let out = engram()
         .arg("inspect")
         .arg(&file)
@@ -312,12 +319,7 @@ fn a_recorded_lockstep_run_holds_every_published_message() {
 #[test]
 fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands() {
     let name = unique("orig");
-    let dir = scratch(&name);
-    let file = dir.join("session.mcap");
-    let original = run_json(
-        &name,
-        &["--episodes", "4", "--record", file.to_str().unwrap()],
-    );
+    let (dir, file, original) = recorded_run(&name, 4);
     let replayed = run_json(
         &unique("replayed"),
         &[
@@ -402,12 +404,7 @@ fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
 #[test]
 fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
     let name = unique("events");
-    let dir = scratch(&name);
-    let file = dir.join("session.mcap");
-    run_json(
-        &name,
-        &["--episodes", "6", "--record", file.to_str().unwrap()],
-    );
+    let (dir, file, _) = recorded_run(&name, 6);
     let json = |args: &[&str]| -> serde_json::Value {
         let out = engram()
             .arg("events")
