@@ -1,0 +1,1 @@
+//! The lockstep pipeline in one process (placeholder; being written).
