@@ -33,7 +33,10 @@ mod publish;
 pub mod reader;
 mod recover;
 
-pub use episodes::{episodes_from_messages, read_episodes, read_messages, Episode, Frame, Step};
+pub use episodes::{
+    build_steps, episodes_from_messages, read_episodes, read_messages, read_session, Episode,
+    EventAt, Frame, Reward, SessionData, Step,
+};
 pub use inspect::{inspect, ChannelSummary, EpisodeSummary, Inspection, ModelVectors};
 pub use json::message_to_json;
 pub use publish::{run_replay, ReplayOptions, ReplaySource, ReplaySummary, SourceFrame, Speed};

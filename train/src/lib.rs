@@ -1,7 +1,80 @@
-//! engram-train: offline experience-replay training (paper §IV) of any learner plugin.
+//! engram-train: offline experience-replay training (paper §IV) of any learner plugin, the
+//! policy bundle it produces, and the evaluation of a policy.
+//!
+//! - [`Dataset`] — recorded MCAP sessions → episodes of event [`Step`]s (observation = ARAVQ
+//!   category + model vector, feasibility mask, executed action, reward, terminal), the events
+//!   re-extracted with a frozen model-vector set.
+//! - [`Trainer`] — replays a dataset through a learner loaded by the plugin loader (built-ins
+//!   go through the same ABI path as a third party's): iterations, evaluation interval,
+//!   keep-best, seed → [`TrainReport`] with the Fig. 6 curve, `solved_at`, the best checkpoint,
+//!   wall time and iterations/s. The estimator is in [`estimate`].
+//! - [`Bundle`] — one file with the learner's identity, config and checkpoint, the ARAVQ
+//!   config, the frozen model vectors and the hashes of the sessions.
+//! - [`Evaluation`] — correct / wrong / timeout with a Wilson interval, from the live pipeline
+//!   or [`in_process`], which runs the nodes' own per-frame stage code in one process.
+//!
+//! ```no_run
+//! use std::path::{Path, PathBuf};
+//! use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, Trainer};
+//!
+//! # fn main() -> Result<(), engram_train::TrainError> {
+//! let data = Dataset::from_sessions(&[PathBuf::from("exploration.mcap")], &DatasetOptions::default())?;
+//! let plugin = engram_plugin::resolve("rl-lstm", &engram_plugin::search_path(&[]))?;
+//! let trainer = Trainer::new(plugin, "", 3);
+//! let options = TrainOptions { iterations: 50_000, ..TrainOptions::default() };
+//! let report = trainer.train(&data, &options, &mut |p| eprintln!("{} {:.2}", p.iteration, p.estimate.reward))?;
+//! println!("solved at {:?}, {:.0} iterations/s", report.solved_at, report.iterations_per_second);
+//! bundle_of(&trainer, &data, &report, options.seed).save(Path::new("policy.bundle"))?;
+//! # Ok(())
+//! # }
+//! ```
 #![deny(missing_docs)]
 
+pub mod bundle;
+mod dataset;
 mod error;
+pub mod estimate;
+mod evaluate;
 pub mod in_process;
+#[cfg(feature = "plot")]
+pub mod plot;
+mod trainer;
 
+pub use bundle::{Bundle, BundleManifest, LearnerIdentity};
+pub use dataset::{Dataset, DatasetOptions, Episode, SessionSource};
+pub use engram_replay::Step;
 pub use error::TrainError;
+pub use estimate::{estimate, Estimate};
+pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
+pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
+
+/// The bundle of a training run: `trainer`'s learner and config, `report`'s kept checkpoint,
+/// `data`'s ARAVQ config, frozen model vectors and sessions.
+pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: u64) -> Bundle {
+    let info = trainer.plugin().info();
+    let spec = data.spec(trainer.n_actions(), seed);
+    Bundle {
+        manifest: BundleManifest {
+            learner: LearnerIdentity {
+                name: info.name.clone(),
+                version: info.version.clone(),
+                abi_version: info.abi_version,
+            },
+            learner_config: trainer.config().to_string(),
+            spec: bundle::BundleSpec::from(&spec),
+            aravq: data.aravq.clone(),
+            model_dim: data.models.dim(),
+            models: data.models.iter().map(<[f32]>::to_vec).collect(),
+            sessions: data.sessions.clone(),
+            training: bundle::TrainingSummary {
+                iterations: report.iterations,
+                solved_at: report.solved_at,
+                estimated_reward: report.estimated_reward,
+                kept_at: report.kept_at,
+                optimum: report.optimum,
+            },
+            engram_version: env!("CARGO_PKG_VERSION").to_string(),
+        },
+        checkpoint: report.checkpoint.clone(),
+    }
+}

@@ -1,0 +1,346 @@
+//! [`Dataset`]: recorded sessions → episodes of event steps, events re-extracted with a
+//! frozen model-vector set (paper §IV).
+//!
+//! Online, ARAVQ's model-vector set grows while the robot explores, so early episodes were cut
+//! by a set that was still incomplete. Offline, every episode is seen again through one
+//! *frozen* set — the sessions' final set, or one given — which is the set the policy will see
+//! when it drives the robot. The steps are cut by [`engram_replay::build_steps`], the same
+//! function that cuts the online events, so there is one [`Step`] type and one definition of
+//! its action (the behavior on the step's last frame; see [`engram_replay::Step`]).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use engram_aravq::{Aravq, AravqConfig, ModelSet};
+use engram_bus::Outcome;
+use engram_replay::{EventAt, Step};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+use crate::TrainError;
+
+/// How a [`Dataset`] is built.
+#[derive(Debug, Clone, Default)]
+pub struct DatasetOptions {
+    /// ARAVQ parameters. Default: the first session's own (the `[aravq]` section of the config
+    /// it recorded), else the paper's (δ=.3, ε=.8, n=10, β=.001).
+    pub aravq: Option<AravqConfig>,
+    /// The frozen model vectors. Default: the sessions' final set — ARAVQ run over their sensor
+    /// frames in order, buffer emptied at each episode start, exactly as the extractor node
+    /// learned it online.
+    pub models: Option<ModelSet>,
+}
+
+/// Where a dataset's episodes came from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SessionSource {
+    /// The file's name (without its directory, so bundles do not depend on where they were
+    /// trained).
+    pub name: String,
+    /// SHA-256 of the whole file, lower-case hex.
+    pub sha256: String,
+    /// Complete episodes taken from it.
+    pub episodes: usize,
+    /// Episodes left out (no end recorded, or frames without a motor command).
+    pub skipped: usize,
+}
+
+/// One training episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Episode {
+    /// Index of its session in [`Dataset::sessions`].
+    pub session: usize,
+    /// Episode number in that session.
+    pub index: u32,
+    /// Whether the cue (lamp) was on, when the session says.
+    pub cue: Option<bool>,
+    /// How it ended.
+    #[serde(serialize_with = "ser_outcome")]
+    pub outcome: Outcome,
+    /// Sum of its rewards.
+    pub reward: f32,
+    /// Its event steps; the last one is terminal.
+    pub steps: Vec<Step>,
+}
+
+fn ser_outcome<S: serde::Serializer>(o: &Outcome, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(o.name())
+}
+
+/// Episodes of event steps from one or more recorded sessions.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    /// ARAVQ parameters used for re-extraction (`adapt = false`: frozen).
+    pub aravq: AravqConfig,
+    /// The frozen model vectors the events were re-extracted with.
+    pub models: ModelSet,
+    /// Sensor values per frame.
+    pub sensor_len: usize,
+    /// Complete episodes, in session order.
+    pub episodes: Vec<Episode>,
+    /// The sessions, in the order given.
+    pub sessions: Vec<SessionSource>,
+}
+
+struct Loaded {
+    path: PathBuf,
+    sha256: String,
+    episodes: Vec<engram_replay::Episode>,
+    config_text: Option<String>,
+}
+
+fn load(path: &Path) -> Result<Loaded, TrainError> {
+    let session = |source| TrainError::Session {
+        path: path.to_owned(),
+        source,
+    };
+    let data = engram_replay::read_session(path).map_err(session)?;
+    let present = data.topics.join(", ");
+    for topic in ["/sensors", "/motor", "/episode"] {
+        if !data.topics.iter().any(|t| t == topic) {
+            return Err(TrainError::MissingTopic {
+                path: path.to_owned(),
+                missing: topic.into(),
+                present: if present.is_empty() {
+                    "none".into()
+                } else {
+                    present
+                },
+            });
+        }
+    }
+    let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
+        what: "read",
+        path: path.to_owned(),
+        source,
+    })?;
+    let sha256 = Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let config_text = data
+        .metadata
+        .get(engram_recorder_metadata::NAME)
+        .and_then(|m| m.get("config"))
+        .filter(|c| !c.trim().is_empty())
+        .cloned();
+    Ok(Loaded {
+        path: path.to_owned(),
+        sha256,
+        episodes: engram_replay::episodes_from_messages(&data.messages),
+        config_text,
+    })
+}
+
+/// Names of the recorder's metadata (kept here so the trainer needs no recorder dependency).
+mod engram_recorder_metadata {
+    /// The metadata record describing a session (`engram_recorder::METADATA_NAME`).
+    pub const NAME: &str = "engram";
+}
+
+/// The `[aravq]` section of a recorded pipeline config, if it has one.
+fn aravq_of(path: &Path, config_text: &str) -> Result<Option<AravqConfig>, TrainError> {
+    let bad = |reason: String| TrainError::SessionConfig {
+        path: path.to_owned(),
+        reason,
+    };
+    let table: toml::Table = config_text
+        .parse()
+        .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+    match table.get("aravq") {
+        None => Ok(None),
+        Some(v) => v
+            .clone()
+            .try_into::<AravqConfig>()
+            .map(Some)
+            .map_err(|e| bad(e.message().to_string())),
+    }
+}
+
+impl Dataset {
+    /// Reads `paths` (MCAP sessions, as `engram run --record` writes them) and builds the
+    /// dataset. A damaged file is used as far as it is whole; an episode without its end or
+    /// with frames that lack a motor command is left out (counted in
+    /// [`SessionSource::skipped`]).
+    pub fn from_sessions(paths: &[PathBuf], options: &DatasetOptions) -> Result<Self, TrainError> {
+        if paths.is_empty() {
+            return Err(TrainError::InvalidOption {
+                option: "sessions",
+                value: "none".into(),
+                expected: "at least one session file",
+            });
+        }
+        let loaded = paths
+            .iter()
+            .map(|p| load(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut sensor_len: Option<(usize, String)> = None;
+        for l in &loaded {
+            for e in &l.episodes {
+                for f in &e.frames {
+                    match &sensor_len {
+                        None => sensor_len = Some((f.values.len(), l.path.display().to_string())),
+                        Some((n, first)) if *n != f.values.len() => {
+                            return Err(TrainError::Layout {
+                                what: format!("session {}", l.path.display()),
+                                got: f.values.len(),
+                                expected: *n,
+                                why: format!("the sensor frames of {first}"),
+                            })
+                        }
+                        Some(_) => {}
+                    }
+                }
+            }
+        }
+        let list = || {
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let Some((dim, _)) = sensor_len else {
+            return Err(TrainError::NoEpisodes {
+                paths: list(),
+                detail: "no sensor frames at all".into(),
+            });
+        };
+        let aravq = match &options.aravq {
+            Some(c) => c.clone(),
+            None => match &loaded[0].config_text {
+                Some(text) => aravq_of(&loaded[0].path, text)?.unwrap_or_default(),
+                None => AravqConfig::default(),
+            },
+        };
+        let models = match &options.models {
+            Some(m) => {
+                if m.dim() != dim {
+                    return Err(TrainError::Layout {
+                        what: "the given model vectors".into(),
+                        got: m.dim(),
+                        expected: dim,
+                        why: "the sessions' sensor frames".into(),
+                    });
+                }
+                m.clone()
+            }
+            None => {
+                // As the extractor node learned it: one ARAVQ over everything, in order.
+                let learning = AravqConfig {
+                    adapt: true,
+                    ..aravq.clone()
+                };
+                let mut online = Aravq::new(learning, dim)?;
+                let mut first = true;
+                for l in &loaded {
+                    for e in &l.episodes {
+                        if !first {
+                            online.reset_episode();
+                        }
+                        first = false;
+                        for f in &e.frames {
+                            let _ = online.step(&f.values);
+                        }
+                    }
+                }
+                online.into_models()
+            }
+        };
+        let frozen = AravqConfig {
+            adapt: false,
+            ..aravq.clone()
+        };
+        let mut extractor = Aravq::with_models(frozen.clone(), models.clone())?;
+        let mut episodes = Vec::new();
+        let mut sessions = Vec::new();
+        let mut found = (0usize, 0usize, 0usize); // episodes, without end, without motor
+        for (si, l) in loaded.iter().enumerate() {
+            let mut source = SessionSource {
+                name: l
+                    .path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                sha256: l.sha256.clone(),
+                episodes: 0,
+                skipped: 0,
+            };
+            for e in &l.episodes {
+                found.0 += 1;
+                let usable = e.is_complete() && e.has_motor() && !e.frames.is_empty();
+                if !usable {
+                    found.1 += !e.is_complete() as usize;
+                    found.2 += (e.is_complete() && !e.has_motor()) as usize;
+                    source.skipped += 1;
+                    continue;
+                }
+                extractor.reset_episode();
+                let mut events = Vec::new();
+                for (i, f) in e.frames.iter().enumerate() {
+                    if let Ok(step) = extractor.step(&f.values) {
+                        if let (true, Some(w)) = (step.is_event, step.winner) {
+                            events.push(EventAt {
+                                frame: i,
+                                category: w as u32,
+                                vector: models.get(w).unwrap_or(&[]).to_vec(),
+                            });
+                        }
+                    }
+                }
+                let steps = engram_replay::build_steps(e, &events, &BTreeMap::new());
+                if steps.is_empty() {
+                    source.skipped += 1;
+                    continue;
+                }
+                source.episodes += 1;
+                episodes.push(Episode {
+                    session: si,
+                    index: e.index,
+                    cue: e.cue,
+                    outcome: e.outcome.unwrap_or(Outcome::None),
+                    reward: e.reward,
+                    steps,
+                });
+            }
+            sessions.push(source);
+        }
+        if episodes.is_empty() {
+            return Err(TrainError::NoEpisodes {
+                paths: list(),
+                detail: format!(
+                    "{} episodes found, {} without an end, {} with frames lacking a motor command",
+                    found.0, found.1, found.2
+                ),
+            });
+        }
+        Ok(Dataset {
+            aravq: frozen,
+            models,
+            sensor_len: dim,
+            episodes,
+            sessions,
+        })
+    }
+
+    /// Event steps over all episodes (one offline iteration is one step).
+    pub fn steps(&self) -> usize {
+        self.episodes.iter().map(|e| e.steps.len()).sum()
+    }
+
+    /// Mean events (steps) per episode.
+    pub fn events_per_episode(&self) -> f64 {
+        self.steps() as f64 / self.episodes.len().max(1) as f64
+    }
+
+    /// The learner's problem shape for this data: `n_actions` actions, one category per model
+    /// vector, observations of the model-vector length.
+    pub fn spec(&self, n_actions: usize, seed: u64) -> engram_plugin::LearnerSpec {
+        engram_plugin::LearnerSpec {
+            n_actions,
+            n_categories: self.models.len().max(1),
+            vector_len: self.models.dim(),
+            seed,
+        }
+    }
+}

@@ -1,0 +1,190 @@
+//! [`Evaluation`]: what a policy did over many episodes — correct / wrong / timeout, by lamp
+//! state, mean reward, events per episode, and the success rate with its 95 % Wilson interval.
+//!
+//! The episodes come from the live multi-process pipeline (`engram eval`, the default) or from
+//! [`crate::in_process`], which runs the same per-frame stage code in one process.
+
+use engram_bus::Outcome;
+use serde::Serialize;
+
+/// One evaluated episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeOutcome {
+    /// Episode number.
+    pub episode: u32,
+    /// Lamp on.
+    pub light: bool,
+    /// How it ended.
+    #[serde(serialize_with = "ser_outcome")]
+    pub outcome: Outcome,
+    /// Reward at its end.
+    pub reward: f32,
+    /// Frames in it.
+    pub frames: u32,
+    /// ARAVQ events in it (when known).
+    pub events: Option<u32>,
+}
+
+fn ser_outcome<S: serde::Serializer>(o: &Outcome, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(o.name())
+}
+
+/// Counts of one group of episodes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    /// Episodes.
+    pub episodes: u32,
+    /// At the correct goal.
+    pub correct: u32,
+    /// At the wrong goal.
+    pub wrong: u32,
+    /// Timed out (or aborted).
+    pub timeout: u32,
+}
+
+impl Counts {
+    fn add(&mut self, o: Outcome) {
+        self.episodes += 1;
+        match o {
+            Outcome::Correct => self.correct += 1,
+            Outcome::Wrong => self.wrong += 1,
+            _ => self.timeout += 1,
+        }
+    }
+}
+
+/// The summary of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// Episodes evaluated.
+    pub episodes: u32,
+    /// At the correct goal.
+    pub correct: u32,
+    /// At the wrong goal.
+    pub wrong: u32,
+    /// Timed out (or aborted).
+    pub timeout: u32,
+    /// correct / episodes.
+    pub success_rate: f64,
+    /// 95 % Wilson score interval of the success rate, `[low, high]`.
+    pub success_interval: [f64; 2],
+    /// Mean reward per episode.
+    pub mean_reward: f64,
+    /// Mean ARAVQ events per episode (when known).
+    pub events_per_episode: Option<f64>,
+    /// Episodes with the lamp on.
+    pub light_on: Counts,
+    /// Episodes with the lamp off.
+    pub light_off: Counts,
+}
+
+/// The 95 % Wilson score interval of `k` successes in `n` trials.
+pub fn wilson_interval(k: u32, n: u32) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (n, p, z) = (n as f64, k as f64 / n as f64, 1.959_963_984_540_054);
+    let denominator = 1.0 + z * z / n;
+    let centre = p + z * z / (2.0 * n);
+    let spread = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    [
+        ((centre - spread) / denominator).max(0.0),
+        ((centre + spread) / denominator).min(1.0),
+    ]
+}
+
+impl Evaluation {
+    /// Summarises `episodes`.
+    pub fn of(episodes: &[EpisodeOutcome]) -> Self {
+        let mut all = Counts::default();
+        let (mut on, mut off) = (Counts::default(), Counts::default());
+        let mut reward = 0.0f64;
+        let mut events = (0u64, 0u32);
+        for e in episodes {
+            all.add(e.outcome);
+            if e.light {
+                on.add(e.outcome)
+            } else {
+                off.add(e.outcome)
+            }
+            reward += e.reward as f64;
+            if let Some(n) = e.events {
+                events.0 += n as u64;
+                events.1 += 1;
+            }
+        }
+        let n = all.episodes;
+        Evaluation {
+            episodes: n,
+            correct: all.correct,
+            wrong: all.wrong,
+            timeout: all.timeout,
+            success_rate: all.correct as f64 / n.max(1) as f64,
+            success_interval: wilson_interval(all.correct, n),
+            mean_reward: reward / n.max(1) as f64,
+            events_per_episode: (events.1 > 0).then(|| events.0 as f64 / events.1 as f64),
+            light_on: on,
+            light_off: off,
+        }
+    }
+
+    /// One line for people: `986/1000 correct (98.6 %, 95 % CI 97.7–99.2 %), 9 wrong, 5 timeout`.
+    pub fn line(&self) -> String {
+        format!(
+            "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout; lamp on {}/{}, off {}/{}; mean reward {:+.3}",
+            self.correct,
+            self.episodes,
+            100.0 * self.success_rate,
+            100.0 * self.success_interval[0],
+            100.0 * self.success_interval[1],
+            self.wrong,
+            self.timeout,
+            self.light_on.correct,
+            self.light_on.episodes,
+            self.light_off.correct,
+            self.light_off.episodes,
+            self.mean_reward
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wilson_interval_matches_known_values() {
+        let [lo, hi] = wilson_interval(980, 1000);
+        assert!(
+            (lo - 0.9692).abs() < 1e-3 && (hi - 0.9871).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson_interval(0, 0), [0.0, 1.0]);
+        let [lo, hi] = wilson_interval(10, 10);
+        assert!(hi == 1.0 && lo > 0.69 && lo < 0.73, "{lo}");
+    }
+
+    #[test]
+    fn an_evaluation_counts_by_outcome_and_lamp() {
+        let e = |light, outcome, reward| EpisodeOutcome {
+            episode: 0,
+            light,
+            outcome,
+            reward,
+            frames: 100,
+            events: Some(10),
+        };
+        let s = Evaluation::of(&[
+            e(true, Outcome::Correct, 1.0),
+            e(false, Outcome::Wrong, -0.5),
+            e(false, Outcome::Timeout, 0.0),
+            e(false, Outcome::Correct, 1.0),
+        ]);
+        assert_eq!((s.episodes, s.correct, s.wrong, s.timeout), (4, 2, 1, 1));
+        assert_eq!(s.light_on.correct, 1);
+        assert_eq!(s.light_off.episodes, 3);
+        assert!((s.mean_reward - 0.375).abs() < 1e-9);
+        assert_eq!(s.events_per_episode, Some(10.0));
+        assert!(s.line().starts_with("2/4 correct (50.0 %"));
+    }
+}

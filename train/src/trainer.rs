@@ -1,0 +1,241 @@
+//! [`Trainer`]: offline experience replay (paper §IV) of any learner plugin.
+//!
+//! The stored episodes are replayed again and again, in order, as if they happened now: at each
+//! event step the learner gets the [`Transition`] (observation, feasibility, the action the
+//! robot executed, the reward that followed, whether the episode ended) through
+//! `LoadedLearner::learn`. Exploration is implicit in the recorded actions. One **iteration** is
+//! one event step (paper: 20,000 episodes ≈ 200,000 iterations). Every `eval_interval`
+//! iterations the network is copied (its checkpoint loaded into a second instance of the same
+//! plugin) and [`estimate`](crate::estimate())d; the curve of those estimates is the paper's
+//! Fig. 6.
+
+use std::time::{Duration, Instant};
+
+use engram_plugin::{LearnerPlugin, Observation, Transition};
+use serde::Serialize;
+
+use crate::estimate::{estimate, optimum, Estimate};
+use crate::{Dataset, TrainError};
+
+/// How long and how to train.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainOptions {
+    /// Iterations (event steps) to replay. Default 200,000 (the paper's run).
+    pub iterations: u64,
+    /// Estimate the network every this many iterations. Default 2,000.
+    pub eval_interval: u64,
+    /// Keep the network with the best estimate (the first to reach it); `false` keeps the last
+    /// one. Default true.
+    pub keep_best: bool,
+    /// Seed of the learner (its initialisation and any random choice it makes). Default 1.
+    pub seed: u64,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        Self {
+            iterations: 200_000,
+            eval_interval: 2_000,
+            keep_best: true,
+            seed: 1,
+        }
+    }
+}
+
+/// A point of the learning curve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CurvePoint {
+    /// Iterations done.
+    pub iteration: u64,
+    /// Estimated average reward per episode.
+    pub reward: f32,
+    /// Fraction of the recorded episodes consistent with the network.
+    pub coverage: f32,
+}
+
+/// Where training is, for progress displays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Iterations done.
+    pub iteration: u64,
+    /// Iterations to do.
+    pub total: u64,
+    /// The newest estimate.
+    pub estimate: Estimate,
+    /// The best estimate so far.
+    pub best: f32,
+}
+
+/// What a training run produced.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainReport {
+    /// Iterations done.
+    pub iterations: u64,
+    /// The learning curve (one point per evaluation interval).
+    pub curve: Vec<CurvePoint>,
+    /// The best estimate the data allows (the highest episode reward).
+    pub optimum: f32,
+    /// The first iteration from which the estimate stayed at the optimum to the end; `None`
+    /// when the last estimate is below it.
+    pub solved_at: Option<u64>,
+    /// The kept network's estimate.
+    pub estimated_reward: f32,
+    /// Iteration at which the kept network was taken.
+    pub kept_at: u64,
+    /// The kept network's checkpoint bytes (the plugin's format).
+    #[serde(skip)]
+    pub checkpoint: Vec<u8>,
+    /// Wall time of the whole run (learning and estimates), s.
+    pub seconds: f64,
+    /// Learning iterations per second of learning time (estimates excluded).
+    pub iterations_per_second: f64,
+}
+
+/// Trains learners of one plugin with one configuration.
+#[derive(Debug, Clone)]
+pub struct Trainer {
+    plugin: LearnerPlugin,
+    config: String,
+    n_actions: usize,
+}
+
+/// Tolerance of "at the optimum" (estimates are means of f32 rewards).
+const AT_OPTIMUM: f32 = 1e-4;
+
+impl Trainer {
+    /// A trainer of `plugin`'s learner with its configuration text `config` (the learner's own
+    /// format; empty for its defaults) and `n_actions` actions.
+    pub fn new(plugin: LearnerPlugin, config: impl Into<String>, n_actions: usize) -> Self {
+        Self {
+            plugin,
+            config: config.into(),
+            n_actions,
+        }
+    }
+
+    /// The plugin.
+    pub fn plugin(&self) -> &LearnerPlugin {
+        &self.plugin
+    }
+
+    /// Actions of the learners it creates.
+    pub fn n_actions(&self) -> usize {
+        self.n_actions
+    }
+
+    /// The learner configuration text.
+    pub fn config(&self) -> &str {
+        &self.config
+    }
+
+    /// Replays `data` for `options.iterations` iterations; calls `progress` after each
+    /// estimate.
+    pub fn train(
+        &self,
+        data: &Dataset,
+        options: &TrainOptions,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<TrainReport, TrainError> {
+        if options.eval_interval == 0 {
+            return Err(TrainError::InvalidOption {
+                option: "eval_interval",
+                value: "0".into(),
+                expected: "at least 1 iteration",
+            });
+        }
+        let started = Instant::now();
+        let spec = data.spec(self.n_actions, options.seed);
+        let mut learner = self.plugin.create(&spec, &self.config)?;
+        let mut judge = self.plugin.create(&spec, &self.config)?;
+        let best_possible = optimum(data);
+        let mut values = vec![0.0f32; self.n_actions];
+        let mut curve = Vec::new();
+        let mut learning = Duration::ZERO;
+        let mut done = 0u64;
+        let mut kept: Option<(f32, u64, Vec<u8>)> = None;
+        let mut assess = |learner: &mut engram_plugin::LoadedLearner,
+                          done: u64,
+                          curve: &mut Vec<CurvePoint>|
+         -> Result<(), TrainError> {
+            let checkpoint = learner.save()?;
+            judge.load(&checkpoint)?;
+            let e = estimate(&mut judge, data)?;
+            curve.push(CurvePoint {
+                iteration: done,
+                reward: e.reward,
+                coverage: e.coverage,
+            });
+            let better = kept.as_ref().is_none_or(|(b, _, _)| e.reward > *b);
+            if better || !options.keep_best {
+                kept = Some((e.reward, done, checkpoint));
+            }
+            progress(&Progress {
+                iteration: done,
+                total: options.iterations,
+                estimate: e,
+                best: kept.as_ref().map_or(e.reward, |k| k.0),
+            });
+            Ok(())
+        };
+        assess(&mut learner, 0, &mut curve)?;
+        let order: Vec<(usize, usize)> = data
+            .episodes
+            .iter()
+            .enumerate()
+            .flat_map(|(ei, e)| (0..e.steps.len()).map(move |si| (ei, si)))
+            .collect();
+        'replay: while done < options.iterations {
+            let chunk_start = Instant::now();
+            let next_eval = (done / options.eval_interval + 1) * options.eval_interval;
+            let stop = next_eval.min(options.iterations);
+            // Episodes are replayed whole and in order; an estimate falls between steps.
+            let mut position = (done % order.len() as u64) as usize;
+            while done < stop {
+                let (ei, si) = order[position];
+                let episode = &data.episodes[ei];
+                if si == 0 {
+                    learner.begin_episode()?;
+                }
+                let step = &episode.steps[si];
+                let transition = Transition {
+                    observation: Observation {
+                        category: step.category,
+                        vector: &step.vector,
+                    },
+                    feasible: step.feasible,
+                    action: step.action,
+                    reward: step.reward,
+                    terminal: step.terminal,
+                };
+                learner.learn(&transition, &mut values)?;
+                done += 1;
+                position = (position + 1) % order.len();
+            }
+            learning += chunk_start.elapsed();
+            assess(&mut learner, done, &mut curve)?;
+            if done >= options.iterations {
+                break 'replay;
+            }
+        }
+        let (estimated_reward, kept_at, checkpoint) = kept.expect("estimated at iteration 0");
+        let mut solved_at = None;
+        for point in curve.iter().rev() {
+            if point.reward >= best_possible - AT_OPTIMUM && point.coverage > 0.0 {
+                solved_at = Some(point.iteration);
+            } else {
+                break;
+            }
+        }
+        Ok(TrainReport {
+            iterations: done,
+            curve,
+            optimum: best_possible,
+            solved_at,
+            estimated_reward,
+            kept_at,
+            checkpoint,
+            seconds: started.elapsed().as_secs_f64(),
+            iterations_per_second: done as f64 / learning.as_secs_f64().max(1e-9),
+        })
+    }
+}
