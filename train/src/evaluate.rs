@@ -161,7 +161,7 @@ mod tests {
         );
         assert_eq!(wilson_interval(0, 0), [0.0, 1.0]);
         let [lo, hi] = wilson_interval(10, 10);
-        assert!(hi == 1.0 && lo > 0.69 && lo < 0.73, "{lo}");
+        assert!(hi > 0.9999 && lo > 0.72 && lo < 0.73, "{lo} {hi}");
     }
 
     #[test]
