@@ -6,6 +6,7 @@ mod launcher;
 mod node;
 mod replay_source;
 mod session;
+mod train;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -52,6 +53,47 @@ enum Cmd {
         /// Override a config value.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+    },
+    /// Train a learner plugin offline from recorded sessions (experience replay, paper §IV);
+    /// writes the policy bundle, the Fig. 6 learning curve (CSV, PNG) and a summary.
+    Train {
+        /// Recorded sessions (MCAP), e.g. from `engram run … --record F.mcap`.
+        #[arg(required = true)]
+        sessions: Vec<PathBuf>,
+        /// Learner plugin: a name `engram plugins` lists, or a path to its shared library.
+        #[arg(long)]
+        learner: String,
+        /// The learner's configuration file (its own format; TOML for the built-ins).
+        #[arg(long)]
+        learner_config: Option<PathBuf>,
+        /// A learner setting, after the file: `--set learner.alpha=0.001`.
+        #[arg(long = "set", value_name = "learner.KEY=VALUE")]
+        set: Vec<String>,
+        /// Iterations (event steps replayed) per seed.
+        #[arg(long, default_value_t = 200_000)]
+        iterations: u64,
+        /// Estimate the network every this many iterations.
+        #[arg(long, default_value_t = 2_000)]
+        eval_interval: u64,
+        /// The learner's seed (the first one with --seeds).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Train this many seeds (seed, seed+1, …) on every core.
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
+        /// Frozen model vectors (JSON) to re-extract the events with, instead of the sessions'
+        /// final set.
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/train")]
+        out: PathBuf,
+        /// Extra directories to search for learner plugins.
+        #[arg(long = "plugin-path")]
+        plugin_path: Vec<PathBuf>,
+        /// Print one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
     },
     /// Run a pipeline: every node as its own process, joined by iceoryx2.
     Run {
@@ -262,6 +304,40 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 print_summary(&summary);
+            }
+            Ok(())
+        }
+        Cmd::Train {
+            sessions,
+            learner,
+            learner_config,
+            set,
+            iterations,
+            eval_interval,
+            seed,
+            seeds,
+            models,
+            out,
+            plugin_path,
+            json,
+        } => {
+            let args = train::TrainArgs {
+                sessions,
+                learner,
+                learner_config: train::learner_config_text(learner_config.as_deref(), &set)?,
+                iterations,
+                eval_interval,
+                seed,
+                seeds,
+                out,
+                plugin_path,
+                models,
+            };
+            let (data, runs) = train::run(&args)?;
+            if json {
+                println!("{}", train::to_json(&args, &data, &runs));
+            } else {
+                train::print(&data, &runs);
             }
             Ok(())
         }

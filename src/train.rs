@@ -1,0 +1,298 @@
+//! `engram train`: offline training of a learner plugin from recorded sessions (the work is in
+//! engram-train; this is flags, progress and files).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use anyhow::{Context, Result};
+use engram_plugin::{LearnerPlugin, PluginError};
+use engram_train::{
+    bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport, Trainer,
+};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+/// What `engram train` was asked.
+#[derive(Debug, Clone)]
+pub struct TrainArgs {
+    /// Session files.
+    pub sessions: Vec<PathBuf>,
+    /// Learner name or path.
+    pub learner: String,
+    /// The learner's configuration text (file contents plus `--set learner.k=v` lines).
+    pub learner_config: String,
+    /// Iterations per seed.
+    pub iterations: u64,
+    /// Estimate interval.
+    pub eval_interval: u64,
+    /// First seed.
+    pub seed: u64,
+    /// Seeds to train (`seed`, `seed + 1`, …).
+    pub seeds: u64,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Extra plugin directories.
+    pub plugin_path: Vec<PathBuf>,
+    /// Frozen model vectors to use instead of the sessions' final set.
+    pub models: Option<PathBuf>,
+}
+
+/// One seed's result, as printed and written.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedRun {
+    /// The seed.
+    pub seed: u64,
+    /// Iterations replayed.
+    pub iterations: u64,
+    /// Iteration from which the estimate stayed at the optimum (null: never).
+    pub solved_at: Option<u64>,
+    /// The kept network's estimate.
+    pub estimated_reward: f32,
+    /// Iteration the kept network was taken at.
+    pub kept_at: u64,
+    /// The best estimate the data allows.
+    pub optimum: f32,
+    /// Wall time, s.
+    pub seconds: f64,
+    /// Learning iterations per second.
+    pub iterations_per_second: f64,
+    /// The bundle written.
+    pub bundle: PathBuf,
+    /// The learning curve.
+    #[serde(skip)]
+    pub report: TrainReport,
+}
+
+/// The learner configuration text: `file`'s contents, then one `key = value` line per
+/// `--set learner.key=value`.
+pub fn learner_config_text(file: Option<&Path>, sets: &[String]) -> Result<String> {
+    let mut text = match file {
+        Some(f) => std::fs::read_to_string(f)
+            .with_context(|| format!("reading the learner config {}", f.display()))?,
+        None => String::new(),
+    };
+    for s in sets {
+        let Some(rest) = s.strip_prefix("learner.") else {
+            anyhow::bail!("--set {s}: engram train takes learner settings only (learner.KEY=VALUE)");
+        };
+        let (k, v) = rest
+            .split_once('=')
+            .with_context(|| format!("--set {s}: expected learner.KEY=VALUE"))?;
+        if v.contains('\n') || k.contains('\n') {
+            anyhow::bail!("--set {s}: a value cannot hold a newline");
+        }
+        // A bare word is a string; numbers, booleans, quoted strings stay as they are.
+        let v = v.trim();
+        let value = if v.parse::<toml::Value>().is_ok() || v.starts_with('"') {
+            v.to_string()
+        } else {
+            format!("{v:?}")
+        };
+        if !text.is_empty() && !text.ends_with('\n') {
+            text.push('\n');
+        }
+        text.push_str(&format!("{} = {value}\n", k.trim()));
+    }
+    Ok(text)
+}
+
+/// Resolves a learner by name or path; a name that matches nothing says what was found and
+/// what was rejected, and why.
+pub fn resolve_learner(name_or_path: &str, plugin_path: &[PathBuf]) -> Result<LearnerPlugin> {
+    let dirs = engram_plugin::search_path(plugin_path);
+    match engram_plugin::resolve(name_or_path, &dirs) {
+        Ok(p) => Ok(p),
+        Err(e @ PluginError::NotFound { .. }) => {
+            let found = engram_plugin::discover(&dirs);
+            let mut text = e.to_string();
+            if !found.rejected.is_empty() {
+                text.push_str("; rejected:");
+                for r in &found.rejected {
+                    text.push_str(&format!("\n  {}: {}", r.path.display(), r.error));
+                }
+            }
+            text.push_str(
+                "\n(build the built-in learners with `cargo build --release --workspace`; add \
+                 directories with --plugin-path or ENGRAM_PLUGIN_PATH)",
+            );
+            Err(anyhow::anyhow!(text))
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+fn bar_style() -> ProgressStyle {
+    ProgressStyle::with_template(
+        "{prefix:>8} [{bar:30}] {pos}/{len} iterations  {msg}  ({elapsed}, eta {eta})",
+    )
+    .expect("a valid template")
+    .progress_chars("=> ")
+}
+
+/// Runs `engram train`; returns each seed's run. Progress goes to stderr only on a terminal.
+pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
+    let mut options = DatasetOptions::default();
+    if let Some(m) = &args.models {
+        options.models = Some(engram_aravq::ModelSet::load(m)?);
+    }
+    let data = Dataset::from_sessions(&args.sessions, &options)?;
+    let plugin = resolve_learner(&args.learner, &args.plugin_path)?;
+    let trainer = Trainer::new(
+        plugin,
+        args.learner_config.clone(),
+        engram_executor::N_BEHAVIORS,
+    );
+    // Refuse a bad config (unknown key, bad value) before any thread starts.
+    trainer
+        .plugin()
+        .create(&data.spec(engram_executor::N_BEHAVIORS, args.seed), trainer.config())
+        .with_context(|| format!("learner `{}`", trainer.plugin().info().name))?;
+    if args.seeds == 0 {
+        anyhow::bail!("--seeds 0: train at least one seed");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let seeds: Vec<u64> = (0..args.seeds).map(|k| args.seed + k).collect();
+    let tty = std::io::stderr().is_terminal();
+    let multi = MultiProgress::new();
+    let results: Mutex<Vec<Option<Result<TrainReport>>>> =
+        Mutex::new((0..seeds.len()).map(|_| None).collect());
+    let next = AtomicUsize::new(0);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(seeds.len());
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&seed) = seeds.get(i) else { break };
+                let bar = if tty {
+                    let b = multi.add(ProgressBar::new(args.iterations));
+                    b.set_style(bar_style());
+                    b.set_prefix(format!("seed {seed}"));
+                    b
+                } else {
+                    ProgressBar::hidden()
+                };
+                let options = TrainOptions {
+                    iterations: args.iterations,
+                    eval_interval: args.eval_interval,
+                    keep_best: true,
+                    seed,
+                };
+                let report = trainer
+                    .train(&data, &options, &mut |p| {
+                        bar.set_position(p.iteration);
+                        bar.set_message(format!(
+                            "estimate {:+.2} (best {:+.2}, {:.0} % of episodes agree)",
+                            p.estimate.reward,
+                            p.best,
+                            100.0 * p.estimate.coverage
+                        ));
+                    })
+                    .map_err(anyhow::Error::from);
+                bar.finish_and_clear();
+                results.lock().expect("no panics while locked")[i] = Some(report);
+            });
+        }
+    });
+    let mut runs = Vec::new();
+    for (seed, r) in seeds.iter().zip(results.into_inner().expect("threads joined")) {
+        let report = r
+            .expect("every seed ran")
+            .with_context(|| format!("training seed {seed}"))?;
+        let name = if args.seeds == 1 {
+            "policy.bundle".to_string()
+        } else {
+            format!("policy-seed{seed}.bundle")
+        };
+        let path = args.out.join(name);
+        bundle_of(&trainer, &data, &report, *seed).save(&path)?;
+        runs.push(SeedRun {
+            seed: *seed,
+            iterations: report.iterations,
+            solved_at: report.solved_at,
+            estimated_reward: report.estimated_reward,
+            kept_at: report.kept_at,
+            optimum: report.optimum,
+            seconds: report.seconds,
+            iterations_per_second: report.iterations_per_second,
+            bundle: path,
+            report,
+        });
+    }
+    let curves: Vec<(String, Vec<engram_train::CurvePoint>)> = runs
+        .iter()
+        .map(|r| (format!("seed {}", r.seed), r.report.curve.clone()))
+        .collect();
+    let csv = args.out.join("learning-curve.csv");
+    std::fs::write(&csv, engram_train::plot::curves_csv(&curves))
+        .with_context(|| format!("writing {}", csv.display()))?;
+    let optimum = runs.first().map_or(1.0, |r| r.optimum);
+    engram_train::plot::plot_curves(&args.out.join("learning-curve.png"), &curves, optimum)?;
+    Ok((data, runs))
+}
+
+/// The JSON object `engram train --json` prints.
+pub fn to_json(args: &TrainArgs, data: &Dataset, runs: &[SeedRun]) -> serde_json::Value {
+    let dataset = serde_json::json!({
+        "sessions": data.sessions,
+        "episodes": data.episodes.len(),
+        "steps": data.steps(),
+        "model_vectors": data.models.len(),
+        "events_per_episode": data.events_per_episode(),
+    });
+    let first = &runs[0];
+    let mut out = serde_json::json!({
+        "learner": args.learner,
+        "iterations": first.iterations,
+        "solved_at": first.solved_at,
+        "estimated_reward": first.estimated_reward,
+        "optimum": first.optimum,
+        "seconds": first.seconds,
+        "iterations_per_second": first.iterations_per_second,
+        "bundle": first.bundle,
+        "seed": first.seed,
+        "curve_csv": args.out.join("learning-curve.csv"),
+        "curve_png": args.out.join("learning-curve.png"),
+        "dataset": dataset,
+    });
+    if runs.len() > 1 {
+        out["runs"] = serde_json::to_value(runs).expect("runs serialize");
+    }
+    out
+}
+
+/// The lines `engram train` prints.
+pub fn print(data: &Dataset, runs: &[SeedRun]) {
+    println!(
+        "dataset: {} episodes, {} event steps ({:.1} per episode), {} model vectors, from {}",
+        data.episodes.len(),
+        data.steps(),
+        data.events_per_episode(),
+        data.models.len(),
+        data.sessions
+            .iter()
+            .map(|s| format!("{} ({} episodes, sha256 {}…)", s.name, s.episodes, &s.sha256[..12]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for r in runs {
+        let solved = match r.solved_at {
+            Some(at) => format!("reached the optimum {:.2} at {at} and stayed", r.optimum),
+            None => format!("never stayed at the optimum {:.2}", r.optimum),
+        };
+        println!(
+            "seed {}: {} iterations in {:.2} s ({:.0}/s); estimate {solved}; kept the network of iteration {} (estimate {:.2}) → {}",
+            r.seed,
+            r.iterations,
+            r.seconds,
+            r.iterations_per_second,
+            r.kept_at,
+            r.estimated_reward,
+            r.bundle.display()
+        );
+    }
+}
