@@ -8,9 +8,7 @@ use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use engram_plugin::{LearnerPlugin, PluginError};
-use engram_train::{
-    bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport, Trainer,
-};
+use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport, Trainer};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -75,7 +73,9 @@ pub fn learner_config_text(file: Option<&Path>, sets: &[String]) -> Result<Strin
     };
     for s in sets {
         let Some(rest) = s.strip_prefix("learner.") else {
-            anyhow::bail!("--set {s}: engram train takes learner settings only (learner.KEY=VALUE)");
+            anyhow::bail!(
+                "--set {s}: engram train takes learner settings only (learner.KEY=VALUE)"
+            );
         };
         let (k, v) = rest
             .split_once('=')
@@ -147,7 +147,10 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     // Refuse a bad config (unknown key, bad value) before any thread starts.
     trainer
         .plugin()
-        .create(&data.spec(engram_executor::N_BEHAVIORS, args.seed), trainer.config())
+        .create(
+            &data.spec(engram_executor::N_BEHAVIORS, args.seed),
+            trainer.config(),
+        )
         .with_context(|| format!("learner `{}`", trainer.plugin().info().name))?;
     if args.seeds == 0 {
         anyhow::bail!("--seeds 0: train at least one seed");
@@ -199,7 +202,10 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
         }
     });
     let mut runs = Vec::new();
-    for (seed, r) in seeds.iter().zip(results.into_inner().expect("threads joined")) {
+    for (seed, r) in seeds
+        .iter()
+        .zip(results.into_inner().expect("threads joined"))
+    {
         let report = r
             .expect("every seed ran")
             .with_context(|| format!("training seed {seed}"))?;
@@ -275,7 +281,12 @@ pub fn print(data: &Dataset, runs: &[SeedRun]) {
         data.models.len(),
         data.sessions
             .iter()
-            .map(|s| format!("{} ({} episodes, sha256 {}…)", s.name, s.episodes, &s.sha256[..12]))
+            .map(|s| format!(
+                "{} ({} episodes, sha256 {}…)",
+                s.name,
+                s.episodes,
+                &s.sha256[..12]
+            ))
             .collect::<Vec<_>>()
             .join(", ")
     );

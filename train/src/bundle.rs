@@ -123,6 +123,8 @@ pub struct BundleManifest {
     pub models: Vec<Vec<f32>>,
     /// The sessions trained on.
     pub sessions: Vec<SessionSource>,
+    /// The actions the data took per situation: the live policy chooses among these.
+    pub support: engram_policy::Support,
     /// How training went.
     pub training: TrainingSummary,
     /// The engram version that wrote it.
@@ -365,6 +367,7 @@ mod tests {
                 },
                 model_dim: 2,
                 models: vec![vec![0.1, 0.2], vec![0.7, 0.9]],
+                support: engram_policy::Support::default(),
                 sessions: vec![SessionSource {
                     name: "s.mcap".into(),
                     sha256: "00".repeat(32),

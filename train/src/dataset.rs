@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use engram_aravq::{Aravq, AravqConfig, ModelSet};
 use engram_bus::Outcome;
+use engram_policy::Support;
 use engram_replay::{EventAt, Step};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -80,6 +81,29 @@ pub struct Dataset {
     pub episodes: Vec<Episode>,
     /// The sessions, in the order given.
     pub sessions: Vec<SessionSource>,
+    /// Which actions the robot took in which situation (the greedy policy's constraint, see
+    /// [`Support`]).
+    pub support: Support,
+}
+
+/// The support of `episodes`: per step the executor acted on, the behavior started at its event
+/// and, when a fallback changed it, the executed action, in the situation (previous category,
+/// category). Events in the middle of a turn were no choice and are not recorded.
+pub fn support_of(episodes: &[Episode]) -> Support {
+    let mut support = Support::default();
+    for e in episodes {
+        let mut previous = None;
+        for step in &e.steps {
+            if step.decided {
+                support.record(previous, step.category, step.started);
+            }
+            if step.decided && step.action != step.started {
+                support.record(previous, step.category, step.action);
+            }
+            previous = Some(step.category);
+        }
+    }
+    support
 }
 
 struct Loaded {
@@ -318,6 +342,7 @@ impl Dataset {
             aravq: frozen,
             models,
             sensor_len: dim,
+            support: support_of(&episodes),
             episodes,
             sessions,
         })

@@ -1,27 +1,32 @@
 //! The learning curve's measure (paper Fig. 6): the estimated average reward per episode *if
 //! the network were in control of the robot*, computed from the recorded data alone.
 //!
-//! **Estimator.** The network reads each recorded episode's events in order and, at each event,
-//! would choose as the executor does: the highest value among the feasible actions (ties: the
-//! lowest index). An episode is *consistent* with the network when every choice it would have
-//! made there is what the robot did:
-//! - at an event the executor acted on ([`Step::decided`]), the greedy feasible action equals
-//!   the behavior started at the event ([`Step::started`]);
+//! **The policy judged** is the one that drives the robot: at each event the network's values,
+//! with the actions the data never took in that situation lowered ([`Support::constrain`]),
+//! and the executor's choice on them — the highest value among the feasible actions (ties: the
+//! lowest index).
+//!
+//! **Consistency.** An episode is *consistent* with the network when every choice it would
+//! have made there is what the robot did:
+//! - at an event the executor acted on ([`Step::decided`]), the choice equals the behavior
+//!   started at the event ([`Step::started`]);
 //! - when a fallback changed the behavior later in the step (the executor's stall fallback:
-//!   the next-best feasible behavior by the event's values), the greedy action under the mask
-//!   at that moment ([`Step::action_feasible`]) equals the executed action;
+//!   the next-best feasible behavior by the event's values), the choice under the mask at that
+//!   moment ([`Step::action_feasible`]) equals the executed action;
 //! - an event in the middle of a turn constrains nothing (the turn completes regardless).
 //!
-//! The estimate is the mean reward of the consistent episodes: rejection sampling of the
-//! exploration episodes by the greedy policy. With exploration that takes every action in every
-//! situation (engram's balanced explorer turns both ways with the lamp on and off), the
-//! consistent episodes are a sample of what the greedy policy would do. [`Estimate::coverage`]
-//! says how many episodes agreed; an estimate over no episode is 0.
+//! **Estimate.** Weighted importance sampling over the consistent episodes: episode i weighs
+//! w_i = Π 1/π̂(a_t | situation_t) over its choices, π̂ the frequency with which the data took
+//! that action in that situation ([`Support::behavior_probability`]), and the estimate is
+//! Σ w_i R_i / Σ w_i. [`Estimate::coverage`] is Σ w_i / N, which is ≈ 1 for a policy the
+//! data covers (each of its choices was taken in the data about as often as π̂ says) and small
+//! for one that goes where the data has little to say; an estimate over no episode is 0.
 //!
 //! The optimum is the highest reward of any recorded episode: the estimate of a policy that
 //! agrees only with the best episodes.
 
 use engram_plugin::{LoadedLearner, Observation};
+use engram_policy::Support;
 use engram_replay::Step;
 use serde::Serialize;
 
@@ -32,8 +37,11 @@ use crate::{Dataset, TrainError};
 pub struct Estimate {
     /// Estimated average reward per episode with the network in control.
     pub reward: f32,
-    /// Fraction of the recorded episodes consistent with the network's choices.
+    /// Σ w_i / N over the consistent episodes (module docs): ≈ 1 when the data covers the
+    /// network's choices.
     pub coverage: f32,
+    /// Recorded episodes consistent with the network's choices.
+    pub consistent: u32,
 }
 
 /// The executor's choice: the feasible action with the highest value (ties: lowest index;
@@ -52,7 +60,8 @@ pub fn greedy_feasible(values: &[f32], mask: u32) -> Option<u32> {
     best.map(|(i, _)| i as u32)
 }
 
-/// Whether the network's values at `step` give what the robot did there (module docs).
+/// Whether the network's (constrained) values at `step` give what the robot did there
+/// (module docs).
 pub fn consistent(values: &[f32], step: &Step) -> bool {
     if !step.decided {
         return true;
@@ -75,28 +84,52 @@ pub fn optimum(data: &Dataset) -> f32 {
         .fold(f32::NEG_INFINITY, f32::max)
 }
 
+/// The importance weight of one choice: 1/π̂ of what the robot did in the situation.
+fn weight(support: &Support, previous: Option<u32>, step: &Step) -> f64 {
+    let mut w = 1.0f64;
+    if step.decided {
+        let p = support
+            .behavior_probability(previous, step.category, step.started)
+            .unwrap_or(1.0);
+        w /= f64::from(p.max(1e-3));
+        if step.action != step.started {
+            let q = support
+                .behavior_probability(previous, step.category, step.action)
+                .unwrap_or(1.0);
+            w /= f64::from(q.max(1e-3));
+        }
+    }
+    w
+}
+
 /// Estimates `learner`'s average reward on `data` (module docs). Runs the learner's
 /// `action_values` (no learning), resetting it at each episode.
 pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate, TrainError> {
     let n = learner.spec().n_actions;
     let mut values = vec![0.0f32; n];
-    let (mut total, mut agreed) = (0.0f64, 0usize);
+    let (mut weighted, mut weights, mut agreed) = (0.0f64, 0.0f64, 0u32);
     for episode in &data.episodes {
         learner.begin_episode()?;
         let mut ok = true;
+        let mut w = 1.0f64;
+        let mut previous = None;
         for step in &episode.steps {
             let observation = Observation {
                 category: step.category,
                 vector: &step.vector,
             };
             learner.action_values(&observation, step.feasible, &mut values)?;
+            data.support.constrain(previous, step.category, &mut values);
             if !consistent(&values, step) {
                 ok = false;
                 break;
             }
+            w *= weight(&data.support, previous, step);
+            previous = Some(step.category);
         }
         if ok {
-            total += episode.reward as f64;
+            weighted += w * f64::from(episode.reward);
+            weights += w;
             agreed += 1;
         }
     }
@@ -104,9 +137,10 @@ pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate,
         reward: if agreed == 0 {
             0.0
         } else {
-            (total / agreed as f64) as f32
+            (weighted / weights) as f32
         },
-        coverage: agreed as f32 / data.episodes.len().max(1) as f32,
+        coverage: (weights / data.episodes.len().max(1) as f64) as f32,
+        consistent: agreed,
     })
 }
 

@@ -41,7 +41,8 @@ pub mod plot;
 mod trainer;
 
 pub use bundle::{Bundle, BundleManifest, LearnerIdentity};
-pub use dataset::{Dataset, DatasetOptions, Episode, SessionSource};
+pub use dataset::{support_of, Dataset, DatasetOptions, Episode, SessionSource};
+pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
 pub use estimate::{estimate, Estimate};
@@ -66,6 +67,7 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: 
             model_dim: data.models.dim(),
             models: data.models.iter().map(<[f32]>::to_vec).collect(),
             sessions: data.sessions.clone(),
+            support: data.support.clone(),
             training: bundle::TrainingSummary {
                 iterations: report.iterations,
                 solved_at: report.solved_at,

@@ -49,7 +49,7 @@ pub struct CurvePoint {
     pub iteration: u64,
     /// Estimated average reward per episode.
     pub reward: f32,
-    /// Fraction of the recorded episodes consistent with the network.
+    /// How well the data covers the network's choices ([`Estimate::coverage`]).
     pub coverage: f32,
 }
 
@@ -102,6 +102,10 @@ pub struct Trainer {
 /// Tolerance of "at the optimum" (estimates are means of f32 rewards).
 const AT_OPTIMUM: f32 = 1e-4;
 
+/// Least [`Estimate::coverage`] for an estimate to count for keeping or solving: below it the
+/// network's choices were rarely taken in the data and the estimate rests on a few episodes.
+pub const MIN_COVERAGE: f32 = 0.5;
+
 impl Trainer {
     /// A trainer of `plugin`'s learner with its configuration text `config` (the learner's own
     /// format; empty for its defaults) and `n_actions` actions.
@@ -152,7 +156,7 @@ impl Trainer {
         let mut curve = Vec::new();
         let mut learning = Duration::ZERO;
         let mut done = 0u64;
-        let mut kept: Option<(f32, u64, Vec<u8>)> = None;
+        let mut kept: Option<(f32, u64, Vec<u8>, bool)> = None;
         let mut assess = |learner: &mut engram_plugin::LoadedLearner,
                           done: u64,
                           curve: &mut Vec<CurvePoint>|
@@ -165,9 +169,13 @@ impl Trainer {
                 reward: e.reward,
                 coverage: e.coverage,
             });
-            let better = kept.as_ref().is_none_or(|(b, _, _)| e.reward > *b);
+            // A network the data hardly covers is judged on too few episodes to be kept.
+            let covered = e.coverage >= MIN_COVERAGE;
+            let better = kept
+                .as_ref()
+                .is_none_or(|(b, _, _, kept_covered)| covered && (!kept_covered || e.reward > *b));
             if better || !options.keep_best {
-                kept = Some((e.reward, done, checkpoint));
+                kept = Some((e.reward, done, checkpoint, covered));
             }
             progress(&Progress {
                 iteration: done,
@@ -217,10 +225,10 @@ impl Trainer {
                 break 'replay;
             }
         }
-        let (estimated_reward, kept_at, checkpoint) = kept.expect("estimated at iteration 0");
+        let (estimated_reward, kept_at, checkpoint, _) = kept.expect("estimated at iteration 0");
         let mut solved_at = None;
         for point in curve.iter().rev() {
-            if point.reward >= best_possible - AT_OPTIMUM && point.coverage > 0.0 {
+            if point.reward >= best_possible - AT_OPTIMUM && point.coverage >= MIN_COVERAGE {
                 solved_at = Some(point.iteration);
             } else {
                 break;

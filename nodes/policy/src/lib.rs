@@ -17,6 +17,8 @@
 mod explore;
 mod learner;
 pub mod node;
+mod support;
 
 pub use explore::{ExploreConfig, ExploreMode, Explorer};
 pub use learner::{best_feasible, LearnerConfig, LearnerPolicy};
+pub use support::{Situation, Support};

@@ -1,0 +1,305 @@
+//! Offline training and evaluation through the CLI: `engram train` on a recorded session for
+//! every kind of learner (built-in, baseline, third party) through the same plugin path,
+//! byte-identical bundles, and a clear error (exit code ≠ 0, nothing written) for each kind of
+//! bad input. These tests run the built binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+fn engram() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_engram"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("engram-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "status {:?}\nstdout: {}\nstderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Twelve recorded exploration episodes (the paper's amount), recorded once for every test.
+fn session() -> &'static Path {
+    static SESSION: OnceLock<PathBuf> = OnceLock::new();
+    SESSION.get_or_init(|| {
+        let dir = scratch("session");
+        let file = dir.join("exploration.mcap");
+        let out = engram()
+            .arg("run")
+            .arg(root().join("configs/sim-tmaze.toml"))
+            .args(["--episodes", "12", "--json", "--record"])
+            .arg(&file)
+            .args([
+                "--set",
+                &format!("pipeline.name=train{}", std::process::id()),
+            ])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out));
+        file
+    })
+}
+
+fn train(out_dir: &Path, learner: &str, extra: &[&str]) -> Output {
+    engram()
+        .arg("train")
+        .arg(session())
+        .args([
+            "--learner",
+            learner,
+            "--iterations",
+            "20000",
+            "--json",
+            "--out",
+        ])
+        .arg(out_dir)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "{}", text(out));
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(out)))
+}
+
+/// Builds `examples/third-party-learner` (outside the workspace) and returns its library.
+fn third_party_library() -> PathBuf {
+    let target = PathBuf::from(env!("CARGO_BIN_EXE_engram"))
+        .parent()
+        .and_then(Path::parent)
+        .unwrap()
+        .join("third-party-learner");
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut child = Command::new(cargo)
+        .args(["build", "--quiet", "--release", "--manifest-path"])
+        .arg(root().join("examples/third-party-learner/Cargo.toml"))
+        .arg("--target-dir")
+        .arg(&target)
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(900);
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            assert!(status.success(), "building the third-party example failed");
+            break;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("building the third-party example took over 15 minutes");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let lib = target.join("release").join(format!(
+        "{}engram_tabular_q{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    ));
+    assert!(lib.is_file(), "{} missing", lib.display());
+    lib
+}
+
+#[test]
+fn rl_lstm_memoryless_and_a_third_party_learner_train_from_one_session_through_one_path() {
+    let third = third_party_library();
+    for (name, learner, plugin_name) in [
+        ("rl-lstm", "rl-lstm".to_string(), "rl-lstm"),
+        ("memoryless", "memoryless".to_string(), "memoryless"),
+        ("third-party", third.display().to_string(), "tabular-q"),
+    ] {
+        let dir = scratch(&format!("learner-{name}"));
+        let j = json(&train(&dir, &learner, &[]));
+        for key in [
+            "iterations",
+            "solved_at",
+            "estimated_reward",
+            "seconds",
+            "iterations_per_second",
+            "bundle",
+        ] {
+            assert!(j.get(key).is_some(), "{name}: no `{key}` in {j}");
+        }
+        assert_eq!(j["iterations"], 20000, "{name}");
+        assert_eq!(j["dataset"]["sessions"][0]["name"], "exploration.mcap");
+        let bundle = PathBuf::from(j["bundle"].as_str().unwrap());
+        let b = engram_train::Bundle::load(&bundle).unwrap();
+        assert_eq!(b.manifest.learner.name, plugin_name, "{name}");
+        assert_eq!(b.manifest.sessions[0].sha256.len(), 64);
+        assert!(!b.checkpoint.is_empty(), "{name}: empty checkpoint");
+        assert!(dir.join("learning-curve.csv").is_file());
+        assert!(dir.join("learning-curve.png").is_file());
+    }
+}
+
+#[test]
+fn one_seed_gives_byte_identical_bundles_twice_and_another_seed_another() {
+    let (a, b, c) = (scratch("same-a"), scratch("same-b"), scratch("other"));
+    let ja = json(&train(&a, "rl-lstm", &["--seed", "3"]));
+    let jb = json(&train(&b, "rl-lstm", &["--seed", "3"]));
+    let jc = json(&train(&c, "rl-lstm", &["--seed", "4"]));
+    let read = |j: &serde_json::Value| std::fs::read(j["bundle"].as_str().unwrap()).unwrap();
+    assert_eq!(read(&ja), read(&jb), "same seed, same bytes");
+    assert_ne!(
+        read(&ja),
+        read(&jc),
+        "another seed initialises another network"
+    );
+}
+
+#[test]
+fn seeds_in_parallel_give_what_sequential_runs_give() {
+    let par = scratch("par");
+    let j = json(&train(&par, "rl-lstm", &["--seed", "5", "--seeds", "3"]));
+    assert_eq!(j["runs"].as_array().unwrap().len(), 3);
+    for seed in 5..8 {
+        let one = scratch(&format!("seq{seed}"));
+        let js = json(&train(&one, "rl-lstm", &["--seed", &seed.to_string()]));
+        let sequential = std::fs::read(js["bundle"].as_str().unwrap()).unwrap();
+        let parallel = std::fs::read(par.join(format!("policy-seed{seed}.bundle"))).unwrap();
+        assert_eq!(sequential, parallel, "seed {seed}");
+    }
+}
+
+/// Runs `engram train` expecting a failure whose message holds every one of `needles`, and no
+/// file written in the output directory.
+fn refused(name: &str, sessions: &[&Path], extra: &[&str], needles: &[&str]) {
+    let out_dir = scratch(&format!("{name}-out"));
+    let out = engram()
+        .arg("train")
+        .args(sessions)
+        .args(["--iterations", "2000", "--out"])
+        .arg(&out_dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "{name}: succeeded: {}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    for n in needles {
+        assert!(err.contains(n), "{name}: `{n}` not in: {err}");
+    }
+    let written: Vec<_> = std::fs::read_dir(&out_dir)
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    let _ = std::fs::remove_dir_all(&out_dir);
+    assert!(written.is_empty(), "{name}: left {written:?}");
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_naming_it() {
+    let dir = scratch("not-mcap");
+    let f = dir.join("notes.mcap");
+    std::fs::write(&f, b"these are not the droids").unwrap();
+    refused(
+        "not-mcap",
+        &[&f],
+        &["--learner", "rl-lstm"],
+        &["notes.mcap", "not an MCAP file"],
+    );
+}
+
+#[test]
+fn a_session_without_a_complete_episode_is_refused() {
+    let dir = scratch("cut");
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::read(session()).unwrap();
+    // The header and the first records only: no episode end survives.
+    std::fs::write(&cut, &bytes[..bytes.len().min(600)]).unwrap();
+    refused("cut", &[&cut], &["--learner", "rl-lstm"], &["cut.mcap"]);
+}
+
+#[test]
+fn sessions_of_another_layout_are_refused() {
+    use engram_bus::SensorHeader;
+    use engram_recorder::{SessionOptions, SessionWriter};
+    let dir = scratch("layout");
+    // Sensors only: no motor and no episode channel.
+    let sensors_only = dir.join("sensors-only.mcap");
+    let options =
+        SessionOptions::default().with_channels(vec![engram_bus::schema::Channel::Sensors]);
+    let mut w = SessionWriter::create(&sensors_only, options).unwrap();
+    for seq in 0..20 {
+        let h = SensorHeader {
+            seq,
+            stamp_ns: seq,
+            episode: 0,
+            len: 3,
+        };
+        w.write_sensors(&h, &[0.1, 0.2, 0.3]).unwrap();
+    }
+    w.finish(None).unwrap();
+    refused(
+        "layout-topics",
+        &[&sensors_only],
+        &["--learner", "rl-lstm"],
+        &["sensors-only.mcap", "/motor"],
+    );
+    // A complete session of 3 sensor values beside the 5-value one.
+    let three = dir.join("three.mcap");
+    let mut w = SessionWriter::create(&three, SessionOptions::default()).unwrap();
+    for seq in 0..20 {
+        let h = SensorHeader {
+            seq,
+            stamp_ns: seq,
+            episode: 0,
+            len: 3,
+        };
+        w.write_sensors(&h, &[0.1, 0.2, 0.3]).unwrap();
+    }
+    w.finish(None).unwrap();
+    refused(
+        "layout-length",
+        &[session(), &three],
+        &["--learner", "rl-lstm"],
+        &["three.mcap", "3 values", "expected 5"],
+    );
+}
+
+#[test]
+fn an_unknown_learner_config_key_is_refused_naming_it() {
+    refused(
+        "bad-key",
+        &[session()],
+        &["--learner", "rl-lstm", "--set", "learner.alpah=0.1"],
+        &["alpah"],
+    );
+}
+
+#[test]
+fn a_learner_that_matches_no_plugin_lists_what_was_found_and_rejected() {
+    let dir = scratch("decoy");
+    // A file named like a plugin that is not one: it must be listed as rejected, with why.
+    std::fs::write(
+        dir.join(format!(
+            "{}engram_decoy{}",
+            std::env::consts::DLL_PREFIX,
+            std::env::consts::DLL_SUFFIX
+        )),
+        b"not a library",
+    )
+    .unwrap();
+    refused(
+        "no-plugin",
+        &[session()],
+        &[
+            "--learner",
+            "no-such-learner",
+            "--plugin-path",
+            dir.to_str().unwrap(),
+        ],
+        &["no-such-learner", "rl-lstm", "rejected", "engram_decoy"],
+    );
+}
