@@ -144,7 +144,31 @@
 //!    `engram-<something>` so the file is `libengram_<something>.so`.
 //! 3. **Load.** `engram plugins PATH` loads and describes it (name, version, ABI, max actions);
 //!    put its directory in `ENGRAM_PLUGIN_PATH` or `--plugin-path` and use its name
-//!    (`engram train F.mcap --learner my-learner`), or pass the path itself.
+//!    (`engram train F.mcap --learner my-learner`), or pass the path itself. Then
+//!    `engram eval --policy out/train/policy.bundle --plugin-path DIR` measures it live.
+//!
+//! # How the host calls a learner
+//!
+//! **Offline** (`engram train`, the `engram_train::Trainer`): one learner is created with the
+//! sessions' shape (`n_categories` = the frozen model vectors, `vector_len` = their length,
+//! `n_actions` = 3 behaviors) and your config text; then, over and over, for every recorded
+//! episode: `begin_episode`, then `learn` once per event step, in order, with the action the
+//! robot executed, the reward that followed and `terminal` on the last step. Every
+//! `--eval-interval` iterations the host calls `save`, `load`s the bytes into a second learner of
+//! the same plugin and drives that one with `begin_episode` + `action_values` over the episodes
+//! to estimate the curve; the kept network's `save` bytes go into the policy bundle. So `save`
+//! followed by `load` must give a learner that acts the same.
+//!
+//! **Online** (the `policy` node of `engram run --policy BUNDLE` / `engram eval`): a learner is
+//! created with the bundle's spec and config and `load`s its checkpoint; at each episode start
+//! `begin_episode`; at every ARAVQ event `action_values` with the event's observation and the
+//! feasibility mask at that frame (no learning). The host then lowers the values of actions the
+//! training data never took in that situation and the executor runs the best feasible one. With
+//! `learner.online = true` the node, after an episode's end, calls `begin_episode` and `learn`
+//! over that episode's steps (episodic fine-tuning).
+//!
+//! Calls on one learner never overlap; different learners may live on different threads
+//! (`engram train --seeds K` trains K at once), so keep no global mutable state.
 //!
 //! A C or C++ learner includes `plugins/sdk/include/engram_plugin.h`, fills an
 //! `EngramPluginVTable` and exports the two functions; `plugins/sdk/tests/c/c_plugin.c` is a
