@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::ExecutorError;
+use crate::{ExecutorError, Feasibility};
 
 /// A behavior the policy can choose. The index is the action number on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -161,8 +161,7 @@ enum Phase {
 #[derive(Debug, Clone)]
 pub struct Executor {
     config: ExecutorConfig,
-    history: Vec<[f32; 4]>,
-    filtered: [f32; 4],
+    feasibility: Feasibility,
     theta: f64,
     position: (f64, f64),
     behavior: Behavior,
@@ -195,9 +194,8 @@ impl Executor {
     /// An executor with `config`; starts each episode driving forward.
     pub fn new(config: ExecutorConfig) -> Self {
         let mut e = Self {
+            feasibility: Feasibility::new(&config),
             config,
-            history: Vec::new(),
-            filtered: [0.0; 4],
             theta: 0.0,
             position: (0.0, 0.0),
             behavior: Behavior::Forward,
@@ -213,8 +211,7 @@ impl Executor {
 
     /// Resets to the start of an episode: forward, heading 0 (odometry restarts at 0).
     pub fn begin_episode(&mut self) {
-        self.history.clear();
-        self.filtered = [0.5; 4];
+        self.feasibility.reset();
         self.theta = 0.0;
         self.position = (0.0, 0.0);
         self.behavior = Behavior::Forward;
@@ -227,19 +224,7 @@ impl Executor {
 
     /// Takes this frame's IR readings (the first 4 sensor values) and odometry pose.
     pub fn observe(&mut self, ir: &[f32], x: f64, y: f64, theta: f64) {
-        let mut r = [0.0f32; 4];
-        for (i, v) in ir.iter().take(4).enumerate() {
-            r[i] = if v.is_finite() { *v } else { 0.0 };
-        }
-        self.history.push(r);
-        if self.history.len() > self.config.filter_frames {
-            self.history.remove(0);
-        }
-        for i in 0..4 {
-            let mut col: Vec<f32> = self.history.iter().map(|h| h[i]).collect();
-            col.sort_by(|a, b| a.total_cmp(b));
-            self.filtered[i] = col[col.len() / 2];
-        }
+        self.feasibility.observe(ir);
         self.theta = theta;
         self.position = (x, y);
         let (lo, ro) = (self.left_open(), self.right_open());
@@ -253,13 +238,11 @@ impl Executor {
     }
 
     fn left_open(&self) -> bool {
-        let t = self.config.open_threshold;
-        self.filtered[0] < t && self.filtered[1] < t
+        self.feasibility.left_open()
     }
 
     fn right_open(&self) -> bool {
-        let t = self.config.open_threshold;
-        self.filtered[2] < t && self.filtered[3] < t
+        self.feasibility.right_open()
     }
 
     /// True when the robot has gone `junction_advance` past where the opening began.
@@ -273,21 +256,14 @@ impl Executor {
         }
     }
 
-    /// The feasibility mask now: bit k set when behavior k can run.
+    /// The feasibility mask now: bit k set when behavior k can run (see [`Feasibility`]).
     pub fn feasible(&self) -> u32 {
-        // At a junction (open on both sides) there is nothing to follow straight on.
-        let both_open = self.left_open() && self.right_open();
-        let mut mask = 0;
-        if !both_open {
-            mask |= 1 << Behavior::Forward.index();
-        }
-        if self.left_open() {
-            mask |= 1 << Behavior::TurnLeft.index();
-        }
-        if self.right_open() {
-            mask |= 1 << Behavior::TurnRight.index();
-        }
-        mask
+        self.feasibility.mask()
+    }
+
+    /// The median filter and mask this executor decides with.
+    pub fn feasibility(&self) -> &Feasibility {
+        &self.feasibility
     }
 
     /// The behavior to run for action values `values` given feasibility `mask`: the feasible one
@@ -411,8 +387,9 @@ impl Executor {
         }
         let mut w = c.heading_gain * wrap(heading - self.theta);
         if !lo && !ro {
-            let left = (self.filtered[0] + self.filtered[1]) as f64 / 2.0;
-            let right = (self.filtered[2] + self.filtered[3]) as f64 / 2.0;
+            let f = self.feasibility.filtered();
+            let left = (f[0] + f[1]) as f64 / 2.0;
+            let right = (f[2] + f[3]) as f64 / 2.0;
             // Closer to the left wall (higher proximity) → steer right.
             w -= c.centering_gain * (left - right);
         }

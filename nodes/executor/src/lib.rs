@@ -4,7 +4,11 @@
 //! - [`Executor`] — fed each frame's sensors and odometry; at each ARAVQ event it takes the
 //!   policy's action values ([`Executor::decide`]) and runs the best *feasible* behavior until the
 //!   next event; [`Executor::command`] gives the wheel speeds and the feasibility mask.
+//! - [`Feasibility`] — the median filter over the IR frames and the feasibility mask; the
+//!   executor decides with it, and the policy stage computes the same mask at each event.
 //! - [`Behavior`], [`ExecutorConfig`].
+//! - `node` (feature `node`): [`node::ExecutorStage`], one frame's work from bus messages to the
+//!   `motor` message, and [`node::run`], the node loop around it.
 //!
 //! ```
 //! use engram_executor::{Behavior, Executor, ExecutorConfig};
@@ -19,8 +23,12 @@
 
 mod behavior;
 mod error;
+mod feasibility;
 #[cfg(feature = "node")]
 pub mod node;
+#[cfg(feature = "node")]
+mod stage;
 
 pub use behavior::{Behavior, Command, Executor, ExecutorConfig, N_BEHAVIORS};
 pub use error::ExecutorError;
+pub use feasibility::Feasibility;

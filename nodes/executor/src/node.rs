@@ -2,7 +2,8 @@
 //!
 //! In lockstep it answers every frame k once it has the `events` entry of seq k and, when that is
 //! an event, the policy's `actions` of seq k. In realtime it answers each sensor frame with what
-//! has arrived so far.
+//! has arrived so far. The frame's work itself is [`ExecutorStage`]; this loop only receives,
+//! waits and sends.
 
 use std::time::Duration;
 
@@ -11,7 +12,8 @@ use engram_bus::{
     Odometry, SensorHeader,
 };
 
-use crate::{Executor, ExecutorConfig, ExecutorError};
+pub use crate::stage::ExecutorStage;
+use crate::{ExecutorConfig, ExecutorError};
 
 /// Runs the executor on `bus` until shutdown. `peer_timeout` bounds each lockstep wait.
 pub fn run(
@@ -29,11 +31,8 @@ pub fn run(
         .subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.subscriber()?;
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.publisher()?;
-    let mut executor = Executor::new(config.clone());
-    let mut report = NodeReport::new("executor");
-    let mut episode = u32::MAX;
+    let mut stage = ExecutorStage::new(config);
     let mut pose = Odometry::default();
-    let mut decisions = 0u64;
     let deadline = Some(peer_timeout);
     loop {
         let frame = match sensors.recv(None) {
@@ -42,26 +41,21 @@ pub fn run(
             Err(e) => return Err(e.into()),
         };
         let h = *frame.header();
-        if h.episode != episode {
-            executor.begin_episode();
-            episode = h.episode;
-        }
         // Odometry of frame k is published just before its sensors.
         while pose.seq < h.seq || pose.episode != h.episode {
             match odometry.try_recv()? {
                 Some(o) => pose = o,
                 None if clock == ClockMode::Lockstep => match odometry.recv(deadline) {
                     Ok(o) => pose = o,
-                    Err(BusError::Shutdown) => return Ok(report),
+                    Err(BusError::Shutdown) => return Ok(stage.finish()),
                     Err(e) => return Err(e.into()),
                 },
                 None => break,
             }
         }
-        executor.observe(frame.values(), pose.x, pose.y, pose.theta);
+        stage.observe(&h, frame.values(), &pose);
         drop(frame);
 
-        let mut decision = false;
         let answer = |ev: &EventHeader| -> Result<Option<ActionValues>, BusError> {
             if ev.is_event == 0 {
                 return Ok(None);
@@ -84,7 +78,7 @@ pub fn run(
             ClockMode::Lockstep => loop {
                 let ev = match events.recv(deadline) {
                     Ok(e) => *e.header(),
-                    Err(BusError::Shutdown) => return Ok(report),
+                    Err(BusError::Shutdown) => return Ok(stage.finish()),
                     Err(e) => return Err(e.into()),
                 };
                 if ev.seq < h.seq {
@@ -92,7 +86,7 @@ pub fn run(
                 }
                 match answer(&ev) {
                     Ok(a) => chosen = a,
-                    Err(BusError::Shutdown) => return Ok(report),
+                    Err(BusError::Shutdown) => return Ok(stage.finish()),
                     Err(e) => return Err(e.into()),
                 }
                 break;
@@ -109,28 +103,8 @@ pub fn run(
                 }
             }
         }
-        if let Some(a) = chosen {
-            if a.episode == episode {
-                let n = (a.n_actions as usize).min(a.values.len());
-                executor.decide(&a.values[..n]);
-                decision = true;
-                decisions += 1;
-            }
-        }
-        let c = executor.command();
-        let msg = MotorCommand {
-            seq: h.seq,
-            stamp_ns: h.stamp_ns,
-            episode,
-            behavior: c.behavior.index() as u32,
-            feasible_mask: c.feasible,
-            decision: decision as u32,
-            left: c.left as f32,
-            right: c.right as f32,
-        };
+        let msg = stage.command(chosen.as_ref());
         motor.send(&msg)?;
-        report.count(topics::MOTOR, &msg, &[]);
     }
-    report.note("decisions", decisions);
-    Ok(report)
+    Ok(stage.finish())
 }
