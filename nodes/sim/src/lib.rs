@@ -5,6 +5,8 @@
 //!   collisions, 4 side-looking noisy IR sensors and a light sensor at the frame rate, wheel
 //!   odometry, the lamp (on = goal right), goals, rewards and the timeout. Pure and seeded.
 //! - [`SimConfig`] — every dimension, rate and noise figure, with the defaults documented.
+//! - `node` (feature `node`): [`node::SourceStage`], the source's work per episode and frame
+//!   from and to bus messages, and [`node::run`], the source node loop around it.
 //!
 //! ```
 //! use engram_sim::{SimConfig, World, SENSOR_LEN};
@@ -22,6 +24,8 @@
 mod config;
 #[cfg(feature = "node")]
 pub mod node;
+#[cfg(feature = "node")]
+mod stage;
 mod world;
 
 pub use config::{

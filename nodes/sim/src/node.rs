@@ -1,17 +1,19 @@
-//! The simulator source node: puts the [`World`] on the bus.
+//! The simulator source node: puts the [`World`](crate::World) on the bus.
 //!
 //! Per frame k it publishes `odometry` and `sensors` (seq k), then — in lockstep — waits for the
 //! executor's `motor` for seq k and steps the world with it; in realtime it steps with the newest
-//! motor command at its frame rate. Episode starts and ends go out on `episode`.
+//! motor command at its frame rate. Episode starts and ends go out on `episode`. The world and
+//! its bookkeeping are [`SourceStage`]; this loop only paces, waits and sends.
 
 use std::time::Duration;
 
 use engram_bus::{
-    shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, EpisodeKind, MotorCommand,
-    NodeReport, Odometry, Outcome, SensorHeader, Ticker,
+    shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, MotorCommand, NodeReport, Odometry,
+    SensorHeader, Ticker,
 };
 
-use crate::{EpisodeEnd, SimConfig, SimError, World, SENSOR_LEN};
+pub use crate::stage::{SourceFrame, SourceStage};
+use crate::{SimConfig, SimError, SENSOR_LEN};
 
 /// How the source node runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,14 +28,6 @@ pub struct SourceOptions {
     pub wait_for: Vec<(String, usize)>,
     /// Longest wait for those subscribers, and (lockstep) for each motor command.
     pub peer_timeout: Duration,
-}
-
-fn outcome(end: EpisodeEnd) -> Outcome {
-    match end {
-        EpisodeEnd::Correct => Outcome::Correct,
-        EpisodeEnd::Wrong => Outcome::Wrong,
-        EpisodeEnd::Timeout => Outcome::Timeout,
-    }
 }
 
 /// Runs the simulator on `bus` until the episodes are done or shutdown is requested.
@@ -62,29 +56,10 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
         })
     })?;
 
-    let mut world = World::new(config.clone(), options.seed);
-    let mut report = NodeReport::new("sim");
-    let frame_ns = (1e9 / config.rate_hz) as u64;
-    let mut ticker = Ticker::new(Duration::from_nanos(frame_ns));
-    let mut seq: u64 = 0;
-    let mut episode: u32 = 0;
-    let mut frame = [0.0f32; SENSOR_LEN];
-    let mut results = (0u32, 0u32, 0u32);
-    'episodes: while options.episodes.is_none_or(|n| episode < n) {
-        world.begin_episode(episode);
-        let cue = world.light_on() as u32;
-        let start_msg = EpisodeEvent {
-            seq,
-            stamp_ns: seq * frame_ns,
-            episode,
-            kind: EpisodeKind::Start as u32,
-            outcome: Outcome::None as u32,
-            cue,
-            reward: 0.0,
-            frames: 0,
-        };
-        episodes.send(&start_msg)?;
-        report.count(topics::EPISODE, &start_msg, &[]);
+    let mut stage = SourceStage::new(config, options.seed, options.episodes);
+    let mut ticker = Ticker::new(Duration::from_nanos(stage.frame_ns()));
+    'episodes: while let Some(start) = stage.begin_episode() {
+        episodes.send(&start)?;
         let mut last_motor = MotorCommand::default();
         loop {
             if shutdown::requested() {
@@ -93,31 +68,11 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
             if options.clock == ClockMode::Realtime {
                 ticker.wait();
             }
-            let stamp_ns = seq * frame_ns;
-            world.sense(&mut frame);
-            let o = world.odometry();
-            let odo = Odometry {
-                seq,
-                stamp_ns,
-                episode,
-                _reserved: 0,
-                x: o.x,
-                y: o.y,
-                theta: o.theta,
-                v: o.v,
-                omega: o.omega,
-            };
-            odometry.send(&odo)?;
-            report.count(topics::ODOMETRY, &odo, &[]);
-            let header = SensorHeader {
-                seq,
-                stamp_ns,
-                episode,
-                len: SENSOR_LEN as u32,
-            };
-            sensors.send(&header, &frame)?;
-            report.count(topics::SENSORS, &header, &frame);
+            let frame = stage.sense();
+            odometry.send(&frame.odometry)?;
+            sensors.send(&frame.header, &frame.values)?;
 
+            let (seq, episode) = (frame.header.seq, frame.header.episode);
             let command = match options.clock {
                 ClockMode::Lockstep => loop {
                     match motor.recv(Some(options.peer_timeout)) {
@@ -136,36 +91,13 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
                     last_motor
                 }
             };
-            let step = world.step(command.left as f64, command.right as f64);
-            seq += 1;
-            if let Some((end, reward)) = step.end {
-                match end {
-                    EpisodeEnd::Correct => results.0 += 1,
-                    EpisodeEnd::Wrong => results.1 += 1,
-                    EpisodeEnd::Timeout => results.2 += 1,
-                }
-                let end_msg = EpisodeEvent {
-                    seq: seq - 1,
-                    stamp_ns,
-                    episode,
-                    kind: EpisodeKind::End as u32,
-                    outcome: outcome(end) as u32,
-                    cue,
-                    reward,
-                    frames: world.frames_in_episode(),
-                };
-                episodes.send(&end_msg)?;
-                report.count(topics::EPISODE, &end_msg, &[]);
+            if let Some(end) = stage.step(&command) {
+                episodes.send(&end)?;
                 break;
             }
         }
-        episode += 1;
     }
-    report.note("episodes", episode);
-    report.note("correct", results.0);
-    report.note("wrong", results.1);
-    report.note("timeout", results.2);
-    report.note("collisions", world.collisions());
+    let mut report = stage.finish();
     report.note("overruns", ticker.overruns);
     Ok(report)
 }

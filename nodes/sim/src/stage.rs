@@ -1,0 +1,281 @@
+//! [`SourceStage`]: the simulator source's per-frame work, from bus messages to bus messages,
+//! with no transport in it. The live source node and the in-process runner both drive this
+//! type, so the world they simulate cannot differ.
+
+use engram_bus::{
+    topics, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry, Outcome, SensorHeader,
+};
+
+use crate::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+
+/// One sensed frame, as the source publishes it: `odometry` first, then `sensors`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SourceFrame {
+    /// The odometry estimate of the frame.
+    pub odometry: Odometry,
+    /// The `sensors` header.
+    pub header: SensorHeader,
+    /// The sensor values (4 IR proximities, the light reading).
+    pub values: [f32; SENSOR_LEN],
+}
+
+/// The simulated world with the source's bookkeeping: frame seq (over the whole session),
+/// episode number and limit, frame period (stamps are simulated time, `seq × period`), the
+/// results so far. Per episode: [`SourceStage::begin_episode`], then per frame
+/// [`SourceStage::sense`] and [`SourceStage::step`] until the step ends the episode. Counts
+/// every message it makes into its report.
+#[derive(Debug, Clone)]
+pub struct SourceStage {
+    world: World,
+    frame_ns: u64,
+    limit: Option<u32>,
+    seq: u64,
+    episode: u32,
+    cue: u32,
+    /// Correct, wrong, timeout.
+    results: (u32, u32, u32),
+    report: NodeReport,
+}
+
+fn outcome(end: EpisodeEnd) -> Outcome {
+    match end {
+        EpisodeEnd::Correct => Outcome::Correct,
+        EpisodeEnd::Wrong => Outcome::Wrong,
+        EpisodeEnd::Timeout => Outcome::Timeout,
+    }
+}
+
+impl SourceStage {
+    /// A world from `config` and `seed` that runs `episodes` episodes (`None`: without end).
+    pub fn new(config: &SimConfig, seed: u64, episodes: Option<u32>) -> Self {
+        Self {
+            world: World::new(config.clone(), seed),
+            frame_ns: (1e9 / config.rate_hz) as u64,
+            limit: episodes,
+            seq: 0,
+            episode: 0,
+            cue: 0,
+            results: (0, 0, 0),
+            report: NodeReport::new("sim"),
+        }
+    }
+
+    /// The frame period, ns (the realtime source paces at it).
+    pub fn frame_ns(&self) -> u64 {
+        self.frame_ns
+    }
+
+    /// The episode running, or the next to begin.
+    pub fn episode(&self) -> u32 {
+        self.episode
+    }
+
+    /// The seq of the next frame.
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// The world (pose, lamp, collisions).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Starts the next episode and gives its `episode` Start message; `None` once the episodes
+    /// asked for are done.
+    pub fn begin_episode(&mut self) -> Option<EpisodeEvent> {
+        if self.limit.is_some_and(|n| self.episode >= n) {
+            return None;
+        }
+        self.world.begin_episode(self.episode);
+        self.cue = self.world.light_on() as u32;
+        let msg = EpisodeEvent {
+            seq: self.seq,
+            stamp_ns: self.seq * self.frame_ns,
+            episode: self.episode,
+            kind: EpisodeKind::Start as u32,
+            outcome: Outcome::None as u32,
+            cue: self.cue,
+            reward: 0.0,
+            frames: 0,
+        };
+        self.report.count(topics::EPISODE, &msg, &[]);
+        Some(msg)
+    }
+
+    /// Reads the sensors and odometry of the current frame.
+    pub fn sense(&mut self) -> SourceFrame {
+        let stamp_ns = self.seq * self.frame_ns;
+        let mut values = [0.0f32; SENSOR_LEN];
+        self.world.sense(&mut values);
+        let o = self.world.odometry();
+        let odometry = Odometry {
+            seq: self.seq,
+            stamp_ns,
+            episode: self.episode,
+            _reserved: 0,
+            x: o.x,
+            y: o.y,
+            theta: o.theta,
+            v: o.v,
+            omega: o.omega,
+        };
+        self.report.count(topics::ODOMETRY, &odometry, &[]);
+        let header = SensorHeader {
+            seq: self.seq,
+            stamp_ns,
+            episode: self.episode,
+            len: SENSOR_LEN as u32,
+        };
+        self.report.count(topics::SENSORS, &header, &values);
+        SourceFrame {
+            odometry,
+            header,
+            values,
+        }
+    }
+
+    /// Steps the world one frame with the wheel speeds of `motor` (as the bus carries them, f32)
+    /// and goes on to the next frame; gives the `episode` End message when the episode ended.
+    pub fn step(&mut self, motor: &MotorCommand) -> Option<EpisodeEvent> {
+        let step = self.world.step(motor.left as f64, motor.right as f64);
+        let stamp_ns = self.seq * self.frame_ns;
+        self.seq += 1;
+        let (end, reward) = step.end?;
+        match end {
+            EpisodeEnd::Correct => self.results.0 += 1,
+            EpisodeEnd::Wrong => self.results.1 += 1,
+            EpisodeEnd::Timeout => self.results.2 += 1,
+        }
+        let msg = EpisodeEvent {
+            seq: self.seq - 1,
+            stamp_ns,
+            episode: self.episode,
+            kind: EpisodeKind::End as u32,
+            outcome: outcome(end) as u32,
+            cue: self.cue,
+            reward,
+            frames: self.world.frames_in_episode(),
+        };
+        self.report.count(topics::EPISODE, &msg, &[]);
+        self.episode += 1;
+        Some(msg)
+    }
+
+    /// The report: messages made, episodes begun or done, results, collisions.
+    pub fn finish(self) -> NodeReport {
+        let mut report = self.report;
+        report.note("episodes", self.episode);
+        report.note("correct", self.results.0);
+        report.note("wrong", self.results.1);
+        report.note("timeout", self.results.2);
+        report.note("collisions", self.world.collisions());
+        report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn forward() -> MotorCommand {
+        MotorCommand {
+            left: 0.15,
+            right: 0.15,
+            ..Default::default()
+        }
+    }
+
+    /// Runs an episode driving straight on until it ends; returns (frames sensed, End).
+    fn drive_episode(stage: &mut SourceStage) -> (u32, EpisodeEvent) {
+        let mut frames = 0;
+        loop {
+            stage.sense();
+            frames += 1;
+            if let Some(end) = stage.step(&forward()) {
+                return (frames, end);
+            }
+        }
+    }
+
+    fn short() -> SimConfig {
+        let mut c = SimConfig::default();
+        c.episode.timeout_frames = 5;
+        c
+    }
+
+    #[test]
+    fn an_episode_begins_with_a_start_at_the_next_frame() {
+        let mut stage = SourceStage::new(&SimConfig::default(), 1, None);
+        let start = stage.begin_episode().unwrap();
+        assert_eq!(start.kind(), Some(EpisodeKind::Start));
+        assert_eq!((start.seq, start.episode, start.cue), (0, 0, 1));
+        let f = stage.sense();
+        assert_eq!((f.header.seq, f.odometry.seq), (0, 0));
+        assert_eq!(f.header.len as usize, SENSOR_LEN);
+    }
+
+    #[test]
+    fn frames_are_stamped_with_simulated_time_and_numbered_over_the_session() {
+        let mut stage = SourceStage::new(&short(), 1, None);
+        stage.begin_episode();
+        let (frames, end) = drive_episode(&mut stage);
+        assert_eq!(frames, 5);
+        assert_eq!(end.outcome(), Some(Outcome::Timeout));
+        assert_eq!((end.seq, end.frames, end.episode), (4, 5, 0));
+        assert_eq!(end.stamp_ns, 4 * stage.frame_ns());
+        let start = stage.begin_episode().unwrap();
+        assert_eq!((start.seq, start.episode, start.cue), (5, 1, 0));
+        let f = stage.sense();
+        assert_eq!((f.header.seq, f.header.episode), (5, 1));
+        assert_eq!(f.header.stamp_ns, 5 * 200_000_000);
+    }
+
+    #[test]
+    fn no_episode_begins_past_the_limit() {
+        let mut stage = SourceStage::new(&short(), 1, Some(2));
+        for _ in 0..2 {
+            assert!(stage.begin_episode().is_some());
+            drive_episode(&mut stage);
+        }
+        assert!(stage.begin_episode().is_none());
+        let report = stage.finish();
+        assert!(report.notes.contains(&("episodes".into(), "2".into())));
+        assert!(report.notes.contains(&("timeout".into(), "2".into())));
+    }
+
+    #[test]
+    fn the_same_seed_and_commands_give_the_same_messages() {
+        let run = || {
+            let mut stage = SourceStage::new(&short(), 3, Some(3));
+            let mut frames = Vec::new();
+            while stage.begin_episode().is_some() {
+                loop {
+                    frames.push(stage.sense());
+                    if stage.step(&forward()).is_some() {
+                        break;
+                    }
+                }
+            }
+            (frames, stage.finish().published)
+        };
+        assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn the_report_counts_what_the_stage_made() {
+        let mut stage = SourceStage::new(&short(), 1, Some(1));
+        let mut expected = NodeReport::new("sim");
+        let start = stage.begin_episode().unwrap();
+        expected.count(topics::EPISODE, &start, &[]);
+        loop {
+            let f = stage.sense();
+            expected.count(topics::ODOMETRY, &f.odometry, &[]);
+            expected.count(topics::SENSORS, &f.header, &f.values);
+            if let Some(end) = stage.step(&forward()) {
+                expected.count(topics::EPISODE, &end, &[]);
+                break;
+            }
+        }
+        assert_eq!(stage.finish().published, expected.published);
+    }
+}
