@@ -11,6 +11,8 @@
 //!   buffer was stable, whether a model vector was allocated, and d_x / d_M.
 //! - [`ModelSet`]: the model vectors, contiguous in memory, saved to and loaded from JSON so a
 //!   session, a checkpoint and a later pipeline share the same categories.
+//! - `node` (feature `node`): [`node::ExtractorStage`], one `sensors` message in, one `events`
+//!   message out, and [`node::run`], the extractor node loop around it.
 //! - `plot` (feature `plot`, on by default): [`plot::plot_fig5`] draws a PNG like the paper's
 //!   Fig. 5.
 //!
@@ -57,6 +59,8 @@ mod models;
 pub mod node;
 #[cfg(feature = "plot")]
 pub mod plot;
+#[cfg(feature = "node")]
+mod stage;
 
 pub use aravq::{Aravq, Step};
 pub use config::{AravqConfig, InputScale, Novelty};

@@ -1,0 +1,181 @@
+//! [`ExtractorStage`]: the extractor node's per-frame work, `sensors` message in, `events`
+//! message out, with no transport in it. The live node and the in-process runner both drive
+//! this type, so their events cannot differ.
+
+use engram_bus::{topics, EventHeader, NodeReport, SensorHeader};
+
+use crate::{Aravq, AravqConfig, AravqError, ModelSet};
+
+/// ARAVQ with the extractor's bookkeeping: the buffer is emptied when the episode changes (the
+/// robot was carried back to the start, so the first stable winner of each episode is an
+/// event), and every frame gets an answer — also a rejected one (NaN, infinity, wrong length),
+/// answered with "no winner". Counts every `events` message it makes into its report.
+#[derive(Debug, Clone)]
+pub struct ExtractorStage {
+    aravq: Aravq,
+    /// Episode of the frames seen; `u32::MAX` before the first.
+    episode: u32,
+    events: u64,
+    report: NodeReport,
+}
+
+impl ExtractorStage {
+    /// An extractor for `dim`-value frames, starting from `models` (frozen or adapting per
+    /// `config.adapt`; their dimension wins) or from none.
+    pub fn new(
+        config: &AravqConfig,
+        models: Option<ModelSet>,
+        dim: usize,
+    ) -> Result<Self, AravqError> {
+        let aravq = match models {
+            Some(m) => Aravq::with_models(config.clone(), m)?,
+            None => Aravq::new(config.clone(), dim)?,
+        };
+        Ok(Self {
+            aravq,
+            episode: u32::MAX,
+            events: 0,
+            report: NodeReport::new("aravq"),
+        })
+    }
+
+    /// The `events` answer to one `sensors` frame: the header and the winning model vector
+    /// (empty when there is no winner).
+    pub fn step(&mut self, sensors: &SensorHeader, values: &[f32]) -> (EventHeader, &[f32]) {
+        if sensors.episode != self.episode {
+            if self.episode != u32::MAX {
+                self.aravq.reset_episode();
+            }
+            self.episode = sensors.episode;
+        }
+        let step = self.aravq.step(values);
+        let mut header = EventHeader {
+            seq: sensors.seq,
+            stamp_ns: sensors.stamp_ns,
+            episode: sensors.episode,
+            winner: EventHeader::NO_WINNER,
+            model_count: self.aravq.model_count() as u32,
+            ..Default::default()
+        };
+        let mut vector: &[f32] = &[];
+        // A rejected frame (Err) is answered with "no winner" so nobody waits for it.
+        if let Ok(step) = step {
+            header.is_event = step.is_event as u8;
+            header.stable = step.stable as u8;
+            header.allocated = step.allocated as u8;
+            if let Some(w) = step.winner {
+                header.winner = w as i32;
+                vector = self.aravq.models().get(w).unwrap_or(&[]);
+            }
+            self.events += step.is_event as u64;
+        }
+        header.len = vector.len() as u32;
+        self.report.count(topics::EVENTS, &header, vector);
+        (header, vector)
+    }
+
+    /// The extractor (its model vectors, rejected count).
+    pub fn aravq(&self) -> &Aravq {
+        &self.aravq
+    }
+
+    /// The report (messages made, rejected frames, model vectors, events) and the final model
+    /// vectors.
+    pub fn finish(self) -> (NodeReport, ModelSet) {
+        let mut report = self.report;
+        report.rejected = self.aravq.rejected();
+        report.note("model_vectors", self.aravq.model_count());
+        report.note("events", self.events);
+        (report, self.aravq.into_models())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(seq: u64, episode: u32) -> SensorHeader {
+        SensorHeader {
+            seq,
+            stamp_ns: seq * 10,
+            episode,
+            len: 2,
+        }
+    }
+
+    fn config() -> AravqConfig {
+        AravqConfig {
+            epsilon: 0.2,
+            buffer_len: 3,
+            ..AravqConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_first_stable_frame_allocates_a_model_vector_and_is_an_event() {
+        let mut stage = ExtractorStage::new(&config(), None, 2).unwrap();
+        for seq in 0..2 {
+            let (h, v) = stage.step(&header(seq, 0), &[0.5, 0.5]);
+            assert_eq!(
+                (h.winner, h.is_event, v.len()),
+                (EventHeader::NO_WINNER, 0, 0)
+            );
+        }
+        let (h, v) = stage.step(&header(2, 0), &[0.5, 0.5]);
+        assert_eq!((h.seq, h.stamp_ns, h.episode), (2, 20, 0));
+        assert_eq!(
+            (h.winner, h.is_event, h.allocated, h.model_count),
+            (0, 1, 1, 1)
+        );
+        assert_eq!(v, &[0.5, 0.5]);
+        assert_eq!(h.len, 2);
+    }
+
+    #[test]
+    fn a_new_episode_empties_the_buffer_so_its_first_winner_is_an_event() {
+        let mut stage = ExtractorStage::new(&config(), None, 2).unwrap();
+        for seq in 0..5 {
+            stage.step(&header(seq, 0), &[0.5, 0.5]);
+        }
+        let (h, _) = stage.step(&header(5, 1), &[0.5, 0.5]);
+        assert_eq!(h.winner, EventHeader::NO_WINNER, "the buffer fills again");
+        stage.step(&header(6, 1), &[0.5, 0.5]);
+        let (h, _) = stage.step(&header(7, 1), &[0.5, 0.5]);
+        assert_eq!((h.winner, h.is_event, h.allocated), (0, 1, 0));
+    }
+
+    #[test]
+    fn a_rejected_frame_is_answered_with_no_winner_and_counted() {
+        let mut stage = ExtractorStage::new(&config(), None, 2).unwrap();
+        for seq in 0..3 {
+            stage.step(&header(seq, 0), &[0.5, 0.5]);
+        }
+        let (h, v) = stage.step(&header(3, 0), &[f32::NAN, 0.5]);
+        assert_eq!(
+            (h.seq, h.winner, h.is_event, h.len),
+            (3, EventHeader::NO_WINNER, 0, 0)
+        );
+        assert!(v.is_empty());
+        assert_eq!(h.model_count, 1);
+        let (report, models) = stage.finish();
+        assert_eq!(report.rejected, 1);
+        assert_eq!(report.published[0].count, 4, "every frame answered");
+        assert_eq!(models.len(), 1);
+    }
+
+    #[test]
+    fn saved_model_vectors_are_the_starting_set() {
+        let models = ModelSet::from_vectors(2, &[vec![0.0, 1.0], vec![1.0, 0.0]]).unwrap();
+        let frozen = AravqConfig {
+            adapt: false,
+            ..config()
+        };
+        let mut stage = ExtractorStage::new(&frozen, Some(models.clone()), 2).unwrap();
+        let mut last = None;
+        for seq in 0..3 {
+            last = Some(stage.step(&header(seq, 0), &[0.98, 0.01]).0);
+        }
+        assert_eq!(last.unwrap().winner, 1);
+        assert_eq!(stage.finish().1, models, "frozen: unchanged");
+    }
+}
