@@ -34,11 +34,11 @@ pub const KINDS: [&str; 7] = [
 pub fn expected_subscribers(recording: bool, launched: bool) -> Vec<(String, usize)> {
     let r = recording as usize;
     let mut wanted = vec![
-        (topics::SENSORS.into(), 2),                     // aravq, executor
-        (topics::ODOMETRY.into(), 1),                    // executor
-        (topics::EVENTS.into(), 2),                      // executor, policy
-        (topics::ACTIONS.into(), 1),                     // executor
-        (topics::MOTOR.into(), 2),                       // source, policy
+        (topics::SENSORS.into(), 3),  // aravq, executor, policy
+        (topics::ODOMETRY.into(), 1), // executor
+        (topics::EVENTS.into(), 2),   // executor, policy
+        (topics::ACTIONS.into(), 1),  // executor
+        (topics::MOTOR.into(), 1),    // source
         (topics::EPISODE.into(), 1 + launched as usize), // policy (+ launcher)
     ];
     for w in &mut wanted {
@@ -83,7 +83,7 @@ pub fn run(
         "explore" => {
             let mut explorer =
                 engram_policy::Explorer::new(config.explore.clone(), config.pipeline.seed);
-            engram_policy::node::run(&bus, &mut explorer, "explore")?
+            engram_policy::node::run(&bus, &mut explorer, &config.executor, clock, peer_timeout)?
         }
         "policy" => {
             let lc = &config.learner;
@@ -106,7 +106,7 @@ pub fn run(
                 learner.load(&bytes)?;
             }
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
-            engram_policy::node::run(&bus, &mut policy, "policy")?
+            engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
         "replay" => crate::replay_source::run(
             &bus,

@@ -5,7 +5,8 @@
 //!   junction, balanced over lamp states or seeded random.
 //! - [`LearnerPolicy`] / [`LearnerConfig`] — a learner plugin hosted live, optional online
 //!   learning from each finished episode.
-//! - [`node::Policy`] and [`node::run`] — one `actions` answer per ARAVQ event.
+//! - [`node::Policy`], [`node::PolicyStage`] and [`node::run`] — one `actions` answer per ARAVQ
+//!   event, with the feasibility mask of the event's own frame.
 //!
 //! ```
 //! use engram_policy::{Explorer, ExploreConfig};
@@ -17,6 +18,7 @@
 mod explore;
 mod learner;
 pub mod node;
+mod stage;
 
 pub use explore::{ExploreConfig, ExploreMode, Explorer};
 pub use learner::{best_feasible, LearnerConfig, LearnerPolicy};

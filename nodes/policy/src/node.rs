@@ -1,10 +1,15 @@
 //! The policy node loop shared by the explorer and hosted learners: one `actions` answer per
-//! ARAVQ event.
+//! ARAVQ event. The work is [`PolicyStage`]; this loop only receives, waits and sends.
+
+use std::time::Duration;
 
 use engram_bus::{
-    topics, ActionValues, Bus, BusError, EpisodeEvent, EventHeader, MotorCommand, NodeReport,
-    MAX_ACTIONS,
+    topics, ActionValues, Bus, BusError, ClockMode, EpisodeEvent, EventHeader, NodeReport,
+    SensorHeader,
 };
+use engram_executor::{ExecutorConfig, Feasibility};
+
+pub use crate::stage::PolicyStage;
 
 /// What a policy sees at an event.
 #[derive(Debug, Clone, Copy)]
@@ -13,7 +18,10 @@ pub struct EventContext<'a> {
     pub event: &'a EventHeader,
     /// The winning model vector.
     pub vector: &'a [f32],
-    /// Feasibility mask of the newest motor command (the frame before the event).
+    /// Feasibility mask at the event's own frame: bit k set when behavior k can run there. It is
+    /// the mask the executor decides with at that frame (and publishes on `motor` with the same
+    /// seq), computed by [`PolicyStage`] from the same `sensors` frames with the executor's
+    /// [`Feasibility`].
     pub feasible: u32,
 }
 
@@ -31,6 +39,10 @@ pub trait Policy {
     fn n_actions(&self) -> usize;
     /// Called once at exit, for notes in the report.
     fn finish(&mut self, _report: &mut NodeReport) {}
+    /// The node kind this policy runs as, which names its report. Default `policy`.
+    fn name(&self) -> &str {
+        "policy"
+    }
 }
 
 /// Errors of the policy node.
@@ -48,67 +60,56 @@ pub enum PolicyError {
 }
 
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
-/// answer with the same seq.
-pub fn run(bus: &Bus, policy: &mut dyn Policy, name: &str) -> Result<NodeReport, PolicyError> {
+/// answer with the same seq. `executor` is the pipeline's executor config (the feasibility
+/// filter); in lockstep the loop waits for the event's `sensors` frame at most `peer_timeout`.
+pub fn run(
+    bus: &Bus,
+    policy: &mut dyn Policy,
+    executor: &ExecutorConfig,
+    clock: ClockMode,
+    peer_timeout: Duration,
+) -> Result<NodeReport, PolicyError> {
     let events = bus
         .slice_topic::<EventHeader>(topics::EVENTS)?
         .subscriber()?;
+    let sensors = bus
+        .slice_topic::<SensorHeader>(topics::SENSORS)?
+        .subscriber()?;
     let episodes = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
-    let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.publisher()?;
-    let mut report = NodeReport::new(name);
-    let mut episode = u32::MAX;
-    let mut feasible = u32::MAX;
-    let n = policy.n_actions().min(MAX_ACTIONS);
-    loop {
+    let mut stage = PolicyStage::new(policy, Feasibility::new(executor));
+    'frames: loop {
         let sample = match events.recv(None) {
             Ok(s) => s,
             Err(BusError::Shutdown) => break,
             Err(e) => return Err(e.into()),
         };
-        while let Some(m) = motor.try_recv()? {
-            feasible = m.feasible_mask;
+        let ev = *sample.header();
+        // The source sends `sensors` k before ARAVQ can answer it, so it is here by now; in
+        // lockstep wait for it all the same rather than ever use another frame's mask.
+        while let Some(s) = sensors.try_recv()? {
+            stage.sensors(s.header(), s.values());
+        }
+        while clock == ClockMode::Lockstep && !stage.has_frame(ev.seq) {
+            match sensors.recv(Some(peer_timeout)) {
+                Ok(s) => stage.sensors(s.header(), s.values()),
+                Err(BusError::Shutdown) => break 'frames,
+                Err(e) => return Err(e.into()),
+            }
         }
         // Episode messages precede the frames they concern, so they are all here by now.
         while let Some(msg) = episodes.try_recv()? {
-            policy.reward(&msg).map_err(PolicyError::Learner)?;
+            stage.episode_message(&msg)?;
         }
-        let ev = *sample.header();
-        if ev.episode != episode {
-            episode = ev.episode;
-            policy.begin_episode(episode);
-            feasible = u32::MAX;
+        if let Some(msg) = stage.event(&ev, sample.values())? {
+            drop(sample);
+            actions.send(&msg)?;
         }
-        if ev.is_event == 0 || ev.winner < 0 {
-            continue;
-        }
-        let mut values = [0.0f32; MAX_ACTIONS];
-        let ctx = EventContext {
-            event: &ev,
-            vector: sample.values(),
-            feasible,
-        };
-        let action = policy
-            .act(&ctx, &mut values[..n])
-            .map_err(PolicyError::Learner)?;
-        drop(sample);
-        let msg = ActionValues {
-            seq: ev.seq,
-            stamp_ns: ev.stamp_ns,
-            episode: ev.episode,
-            action,
-            n_actions: n as u32,
-            _reserved: 0,
-            values,
-        };
-        actions.send(&msg)?;
-        report.count(topics::ACTIONS, &msg, &[]);
     }
     while let Some(msg) = episodes.try_recv()? {
-        policy.reward(&msg).map_err(PolicyError::Learner)?;
+        stage.episode_message(&msg)?;
     }
-    policy.finish(&mut report);
-    Ok(report)
+    Ok(stage.finish())
 }
 
 /// The explorer as a [`Policy`].
@@ -121,5 +122,8 @@ impl Policy for crate::Explorer {
     }
     fn n_actions(&self) -> usize {
         3
+    }
+    fn name(&self) -> &str {
+        "explore"
     }
 }
