@@ -13,4 +13,7 @@ pub enum TrainError {
     /// The hosted policy failed.
     #[error("policy: {0}")]
     Policy(String),
+    /// The in-process pipeline's simulator or executor config is out of range.
+    #[error("invalid in-process pipeline config: {0}")]
+    Config(String),
 }
