@@ -169,7 +169,7 @@ pub fn run(
     println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
     // Offline from here on: everything comes out of the recorded session file.
     let mut s = session::from_recording(&session_file, &cfg)?;
-    let models = s.aravq.models().clone();
+    let models = s.models.clone();
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len() as f64;
     println!(
@@ -339,7 +339,7 @@ pub fn run(
     );
     let report = serde_json::json!({
         "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},
-        "aravq": {"model_vectors": s.aravq.model_count(), "events_per_episode": mean},
+        "aravq": {"model_vectors": s.models.len(), "events_per_episode": mean},
         "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r, "kept_estimated_reward": best_r},
         "evaluation": {"episodes": 20, "correct": correct, "wrong": wrong, "timeout": timeout},
     });

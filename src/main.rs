@@ -473,7 +473,7 @@ fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool)
         per.iter().copied().min().unwrap_or(0),
         per.iter().copied().max().unwrap_or(0),
     );
-    let models = s.aravq.models();
+    let models = &s.models;
     if verbose {
         for (t, f) in s.frames.iter().enumerate() {
             if f.is_event {
@@ -512,7 +512,7 @@ fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool)
             .collect();
         println!(
             "{}",
-            serde_json::json!({"model_vectors": vectors, "events_per_episode": {"mean": mean, "min": min, "max": max}, "episodes": eps, "rejected": s.aravq.rejected()})
+            serde_json::json!({"model_vectors": vectors, "events_per_episode": {"mean": mean, "min": min, "max": max}, "episodes": eps, "rejected": s.rejected})
         );
         return Ok(());
     }

@@ -1,12 +1,15 @@
-//! The whole lockstep pipeline in one process, on the pure libraries: simulator → ARAVQ →
-//! policy → executor. It computes exactly what the multi-process lockstep pipeline computes
-//! (same order of operations per frame), for tools and reports that want traces without a bus.
+//! Sessions as tools see them: frames, episodes and ARAVQ's model vectors, either of a fresh
+//! in-process run ([`explore`], [`run`]: `engram_train::in_process`, the live lockstep
+//! pipeline's own stages in one process, so the session is the one `engram run` would give) or
+//! of a recording ([`from_recording`]).
 
 use anyhow::Result;
-use engram_aravq::Aravq;
-use engram_executor::Executor;
+use engram_aravq::{Aravq, ModelSet};
+use engram_bus::Outcome;
+use engram_policy::node::{EventContext, Policy};
 use engram_policy::Explorer;
-use engram_sim::{EpisodeEnd, World, SENSOR_LEN};
+use engram_sim::EpisodeEnd;
+use engram_train::in_process::{self, InProcessConfig};
 
 use crate::config::PipelineConfig;
 
@@ -44,22 +47,31 @@ pub struct EpisodeTrace {
     pub reward: f32,
 }
 
-/// Frames, episodes and the ARAVQ state after a session.
+/// Frames, episodes and ARAVQ's model vectors after a session.
 pub struct Session {
     /// Every frame.
     pub frames: Vec<FrameTrace>,
     /// Every episode.
     pub episodes: Vec<EpisodeTrace>,
-    /// The extractor at the end (its model vectors).
-    pub aravq: Aravq,
+    /// ARAVQ's model vectors at the end.
+    pub models: ModelSet,
+    /// Frames ARAVQ rejected (NaN, infinity, wrong length).
+    pub rejected: u64,
+}
+
+fn end_of(outcome: Option<Outcome>) -> Option<EpisodeEnd> {
+    match outcome {
+        Some(Outcome::Correct) => Some(EpisodeEnd::Correct),
+        Some(Outcome::Wrong) => Some(EpisodeEnd::Wrong),
+        Some(Outcome::Timeout) => Some(EpisodeEnd::Timeout),
+        _ => None,
+    }
 }
 
 /// Runs `episodes` episodes of the configured pipeline with the exploration policy.
 pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
-    let explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
-    run(config, episodes, None, &mut |ev| {
-        Ok(explorer.values(ev.episode).to_vec())
-    })
+    let mut explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
+    simulate(config, episodes, None, &mut explorer)
 }
 
 /// What a policy sees at an event in-process.
@@ -72,8 +84,38 @@ pub struct EventView<'a> {
     pub winner: usize,
     /// The model vector.
     pub vector: &'a [f32],
-    /// Feasibility mask now.
+    /// Feasibility mask at the event's frame (the executor's).
     pub feasible: u32,
+}
+
+/// A closure giving action values at each event, as a [`Policy`].
+struct FnPolicy<'f> {
+    values: &'f mut dyn FnMut(&EventView<'_>) -> Result<Vec<f32>>,
+    first: bool,
+}
+
+impl Policy for FnPolicy<'_> {
+    fn begin_episode(&mut self, _episode: u32) {
+        self.first = true;
+    }
+
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+        let view = EventView {
+            episode: ctx.event.episode,
+            first: std::mem::take(&mut self.first),
+            winner: ctx.event.winner.max(0) as usize,
+            vector: ctx.vector,
+            feasible: ctx.feasible,
+        };
+        let v = (self.values)(&view).map_err(|e| format!("{e:#}"))?;
+        let n = v.len().min(values.len());
+        values[..n].copy_from_slice(&v[..n]);
+        Ok(engram_policy::best_feasible(values, ctx.feasible))
+    }
+
+    fn n_actions(&self) -> usize {
+        engram_executor::N_BEHAVIORS
+    }
 }
 
 /// Runs `episodes` episodes with `policy` giving action values at each event; `models` starts
@@ -81,73 +123,70 @@ pub struct EventView<'a> {
 pub fn run(
     config: &PipelineConfig,
     episodes: u32,
-    models: Option<engram_aravq::ModelSet>,
+    models: Option<ModelSet>,
     policy: &mut dyn FnMut(&EventView<'_>) -> Result<Vec<f32>>,
 ) -> Result<Session> {
-    let mut world = World::new(config.sim.clone(), config.pipeline.seed);
-    let mut aravq = match (models, &config.extractor.models) {
-        (Some(m), _) => Aravq::with_models(config.aravq.clone(), m)?,
-        (None, Some(p)) => {
-            Aravq::with_models(config.aravq.clone(), engram_aravq::ModelSet::load(p)?)?
-        }
-        (None, None) => Aravq::new(config.aravq.clone(), SENSOR_LEN)?,
+    let mut policy = FnPolicy {
+        values: policy,
+        first: false,
     };
-    let mut executor = Executor::new(config.executor.clone());
+    simulate(config, episodes, models, &mut policy)
+}
+
+/// The in-process lockstep pipeline of `config` with `policy`; `models` (or the config's
+/// `extractor.models` file) starts ARAVQ.
+fn simulate(
+    config: &PipelineConfig,
+    episodes: u32,
+    models: Option<ModelSet>,
+    policy: &mut dyn Policy,
+) -> Result<Session> {
+    let models = match (models, &config.extractor.models) {
+        (Some(m), _) => Some(m),
+        (None, Some(p)) => Some(ModelSet::load(p)?),
+        (None, None) => None,
+    };
+    let setup = InProcessConfig {
+        sim: config.sim.clone(),
+        aravq: config.aravq.clone(),
+        models,
+        executor: config.executor.clone(),
+        seed: config.pipeline.seed,
+        episodes,
+    };
     let mut frames = Vec::new();
-    let mut traces = Vec::new();
-    let mut buf = [0.0f32; SENSOR_LEN];
-    for episode in 0..episodes {
-        world.begin_episode(episode);
-        if episode > 0 {
-            aravq.reset_episode();
-        }
-        executor.begin_episode();
-        let mut events = 0;
-        loop {
-            world.sense(&mut buf);
-            let o = world.odometry();
-            executor.observe(&buf[..4], o.x, o.y, o.theta);
-            let step = aravq.step(&buf).ok();
-            let is_event = step.is_some_and(|s| s.is_event);
-            if is_event {
-                let winner = step.and_then(|s| s.winner).unwrap_or(0);
-                let vector = aravq.models().get(winner).unwrap_or(&[]).to_vec();
-                let values = policy(&EventView {
-                    episode,
-                    first: events == 0,
-                    winner,
-                    vector: &vector,
-                    feasible: executor.feasible(),
-                })?;
-                events += 1;
-                executor.decide(&values);
-            }
-            let c = executor.command();
-            frames.push(FrameTrace {
-                episode,
-                sensors: buf.to_vec(),
-                winner: step.and_then(|s| s.winner),
-                is_event,
-                behavior: c.behavior.index(),
-                feasible: c.feasible,
-            });
-            if let Some((end, reward)) = world.step(c.left, c.right).end {
-                traces.push(EpisodeTrace {
-                    episode,
-                    light: world.light_on(),
-                    end: Some(end),
-                    frames: world.frames_in_episode(),
-                    events,
-                    reward,
-                });
-                break;
-            }
-        }
-    }
+    let run = in_process::run(&setup, policy, &mut |f| {
+        frames.push(FrameTrace {
+            episode: f.sensors.episode,
+            sensors: f.values.to_vec(),
+            winner: usize::try_from(f.event.winner).ok(),
+            is_event: f.event.is_event != 0,
+            behavior: f.motor.behavior as usize,
+            feasible: f.motor.feasible_mask,
+        })
+    })?;
+    let rejected = run
+        .reports
+        .iter()
+        .find(|r| r.node == "aravq")
+        .map_or(0, |r| r.rejected);
+    let episodes = run
+        .episodes
+        .iter()
+        .map(|e| EpisodeTrace {
+            episode: e.index,
+            light: e.light,
+            end: end_of(Some(e.outcome)),
+            frames: e.frames,
+            events: e.events,
+            reward: e.reward,
+        })
+        .collect();
     Ok(Session {
         frames,
-        episodes: traces,
-        aravq,
+        episodes,
+        models: run.models,
+        rejected,
     })
 }
 
@@ -192,16 +231,10 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
                 feasible: motor.get(&f.seq).map_or(0, |c| c.feasible_mask),
             });
         }
-        let end = match e.outcome {
-            Some(engram_bus::Outcome::Correct) => Some(EpisodeEnd::Correct),
-            Some(engram_bus::Outcome::Wrong) => Some(EpisodeEnd::Wrong),
-            Some(engram_bus::Outcome::Timeout) => Some(EpisodeEnd::Timeout),
-            _ => None,
-        };
         traces.push(EpisodeTrace {
             episode: e.index,
             light: e.cue.unwrap_or(false),
-            end,
+            end: end_of(e.outcome),
             frames: e.frames.len() as u32,
             events,
             reward: e.reward,
@@ -210,6 +243,7 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
     Ok(Session {
         frames,
         episodes: traces,
-        aravq,
+        rejected: aravq.rejected(),
+        models: aravq.into_models(),
     })
 }

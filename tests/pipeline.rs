@@ -433,17 +433,15 @@ fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
             .flat_map(|m| m.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
             .collect()
     };
-    let (a, b) = (flat(&recorded), flat(&in_process));
-    assert_eq!(a.len(), b.len());
-    // Equal to f32 rounding (differences of ~1e-8 observed; their source is not yet traced).
-    assert!(
-        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-5),
-        "{a:?} vs {b:?}"
-    );
+    // Exactly equal: the in-process run is the live pipeline's stages, down to the f32 wheel
+    // speeds the `motor` message carries (the old in-process session stepped the world with
+    // the executor's f64 speeds and drifted by ~1e-8).
+    assert_eq!(flat(&recorded), flat(&in_process));
     assert_eq!(
         recorded["events_per_episode"],
         in_process["events_per_episode"]
     );
+    assert_eq!(recorded["episodes"], in_process["episodes"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
