@@ -2,6 +2,7 @@
 
 mod config;
 mod demo;
+mod eval;
 mod launcher;
 mod node;
 mod replay_source;
@@ -95,6 +96,33 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Evaluate a policy bundle: the live multi-process pipeline (default) or in-process on the
+    /// same per-frame stage code; correct / wrong / timeout, by lamp, with a 95 % interval.
+    Eval {
+        /// The policy bundle (`engram train`'s output).
+        #[arg(long)]
+        policy: PathBuf,
+        /// Pipeline config (TOML); default: the built-in T-maze (configs/sim-tmaze.toml).
+        config: Option<PathBuf>,
+        /// Override a config value: `--set sim.maze.corridor_width=0.375`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Episodes.
+        #[arg(long, default_value_t = 1000)]
+        episodes: u32,
+        /// Evaluation seed; default: the bundle's seed + 1000, one its sessions never used.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// In one process (fast) instead of the live pipeline.
+        #[arg(long)]
+        in_process: bool,
+        /// Extra directories to search for the bundle's learner plugin.
+        #[arg(long = "plugin-path")]
+        plugin_path: Vec<PathBuf>,
+        /// Print one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run a pipeline: every node as its own process, joined by iceoryx2.
     Run {
         /// Pipeline config (TOML).
@@ -108,9 +136,13 @@ enum Cmd {
         /// Print one JSON object with the summary instead of lines.
         #[arg(long)]
         json: bool,
-        /// Put this learner checkpoint in the policy slot (RL-LSTM unless `learner.name` says else).
+        /// Put this policy bundle (`engram train`'s output) in the policy slot: its learner,
+        /// checkpoint and frozen model vectors.
         #[arg(long)]
         policy: Option<PathBuf>,
+        /// Extra directories to search for learner plugins.
+        #[arg(long = "plugin-path")]
+        plugin_path: Vec<PathBuf>,
         /// Record every topic into this MCAP file (ROS 2 profile).
         #[arg(long)]
         record: Option<PathBuf>,
@@ -280,14 +312,32 @@ fn run(cli: Cli) -> Result<()> {
             episodes,
             json,
             policy,
+            plugin_path,
             record,
         } => {
-            if let Some(ckpt) = policy {
+            if let Some(bundle) = policy {
+                // Checked here, so a bad file fails before any process starts.
+                engram_train::Bundle::load(&bundle)?;
+                let bundle = std::path::absolute(&bundle).unwrap_or(bundle);
                 set.push("policy.kind=learner".into());
                 set.push(format!(
-                    "learner.checkpoint={}",
-                    toml_string(&ckpt.display().to_string())
+                    "learner.bundle={}",
+                    toml_string(&bundle.display().to_string())
                 ));
+            }
+            if !plugin_path.is_empty() {
+                let dirs: Vec<String> = plugin_path
+                    .iter()
+                    .map(|p| {
+                        toml_string(
+                            &std::path::absolute(p)
+                                .unwrap_or(p.clone())
+                                .display()
+                                .to_string(),
+                        )
+                    })
+                    .collect();
+                set.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
             }
             if let Some(n) = episodes {
                 set.push(format!("pipeline.episodes={n}"));
@@ -304,6 +354,33 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 print_summary(&summary);
+            }
+            Ok(())
+        }
+        Cmd::Eval {
+            policy,
+            config,
+            set,
+            episodes,
+            seed,
+            in_process,
+            plugin_path,
+            json,
+        } => {
+            let r = eval::run(&eval::EvalArgs {
+                policy,
+                config,
+                set,
+                episodes,
+                seed,
+                in_process,
+                plugin_path,
+                quiet: json,
+            })?;
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                eval::print(&r);
             }
             Ok(())
         }

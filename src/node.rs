@@ -73,17 +73,36 @@ pub fn run(
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
         }
-        "aravq" => engram_aravq::node::run(
-            &bus,
-            &config.aravq,
-            &config.extractor,
-            engram_sim::SENSOR_LEN,
-        )?,
+        "aravq" => match policy_bundle(&config)? {
+            // The policy's events must be the ones it was trained on: the bundle's frozen set.
+            Some((bundle, _)) => engram_aravq::node::run_with_models(
+                &bus,
+                &bundle.manifest.aravq,
+                Some(bundle.models()?),
+                config.extractor.save_models.as_deref(),
+                engram_sim::SENSOR_LEN,
+            )?,
+            None => engram_aravq::node::run(
+                &bus,
+                &config.aravq,
+                &config.extractor,
+                engram_sim::SENSOR_LEN,
+            )?,
+        },
         "executor" => engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?,
         "explore" => {
             let mut explorer =
                 engram_policy::Explorer::new(config.explore.clone(), config.pipeline.seed);
             engram_policy::node::run(&bus, &mut explorer, &config.executor, clock, peer_timeout)?
+        }
+        "policy" if config.learner.bundle.is_some() => {
+            let (bundle, path) = policy_bundle(&config)?.expect("a bundle is configured");
+            let lc = &config.learner;
+            let search = engram_plugin::search_path(&lc.plugin_path);
+            let learner = bundle.resolve_learner(&search, &path)?;
+            let mut policy = engram_policy::LearnerPolicy::new(learner, lc)
+                .with_support(bundle.manifest.support);
+            engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
         "policy" => {
             let lc = &config.learner;
@@ -135,6 +154,18 @@ pub fn run(
             .with_context(|| format!("writing the report {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The policy bundle of `config` (`learner.bundle` with `policy.kind = "learner"`), loaded.
+pub fn policy_bundle(
+    config: &PipelineConfig,
+) -> Result<Option<(engram_train::Bundle, std::path::PathBuf)>> {
+    match (&config.policy.kind, &config.learner.bundle) {
+        (PolicyKind::Learner, Some(path)) => {
+            Ok(Some((engram_train::Bundle::load(path)?, path.clone())))
+        }
+        _ => Ok(None),
+    }
 }
 
 /// Recorder options for `config`: every topic, the pipeline's bus options, the config text and

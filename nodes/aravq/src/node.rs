@@ -33,6 +33,18 @@ pub fn run(
     dim: usize,
 ) -> Result<NodeReport, AravqError> {
     let models = options.models.as_deref().map(ModelSet::load).transpose()?;
+    run_with_models(bus, config, models, options.save_models.as_deref(), dim)
+}
+
+/// [`run`] starting from `models` (e.g. a policy bundle's frozen set); `save_models` as
+/// [`ExtractorOptions::save_models`].
+pub fn run_with_models(
+    bus: &Bus,
+    config: &AravqConfig,
+    models: Option<ModelSet>,
+    save_models: Option<&std::path::Path>,
+    dim: usize,
+) -> Result<NodeReport, AravqError> {
     let mut stage = ExtractorStage::new(config, models, dim)?;
     let sensors = bus
         .slice_topic::<SensorHeader>(topics::SENSORS)?
@@ -50,7 +62,7 @@ pub fn run(
         events.send(&header, vector)?;
     }
     let (report, models) = stage.finish();
-    if let Some(path) = &options.save_models {
+    if let Some(path) = save_models {
         models.save(path)?;
     }
     Ok(report)

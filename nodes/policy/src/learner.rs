@@ -10,6 +10,7 @@ use engram_plugin::{LoadedLearner, Observation, Transition};
 use serde::{Deserialize, Serialize};
 
 use crate::node::{EventContext, Policy};
+use crate::Support;
 
 /// The `[learner]` config section (used when `policy.kind = "learner"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,6 +26,10 @@ pub struct LearnerConfig {
     pub config: String,
     /// Event categories (ARAVQ model vectors) the learner's input has. Default 8 (paper).
     pub categories: usize,
+    /// A policy bundle (`engram train`'s output): the learner, its config and checkpoint, and
+    /// ARAVQ's frozen model vectors, all from the one file; `name`, `config`, `checkpoint` and
+    /// `categories` are then ignored. Default: none.
+    pub bundle: Option<PathBuf>,
     /// Learn online from each finished episode. Default false.
     pub online: bool,
     /// Save the learner here when the node stops (online learning). Default: don't.
@@ -39,6 +44,7 @@ impl Default for LearnerConfig {
             checkpoint: None,
             config: String::new(),
             categories: 8,
+            bundle: None,
             online: false,
             save: None,
         }
@@ -61,6 +67,9 @@ pub struct LearnerPolicy {
     episode: Vec<Recorded>,
     updates: u64,
     decisions: u64,
+    support: Option<Support>,
+    previous: Option<u32>,
+    constrained: u64,
 }
 
 impl LearnerPolicy {
@@ -75,7 +84,18 @@ impl LearnerPolicy {
             episode: Vec::new(),
             updates: 0,
             decisions: 0,
+            support: None,
+            previous: None,
+            constrained: 0,
         }
+    }
+
+    /// Chooses only among the actions `support` says the training data took in each situation
+    /// (a policy bundle's support; see [`Support`]): the values of the others are lowered to
+    /// `f32::MIN` before they go to the executor.
+    pub fn with_support(mut self, support: Support) -> Self {
+        self.support = Some(support);
+        self
     }
 }
 
@@ -97,6 +117,7 @@ pub fn best_feasible(values: &[f32], feasible: u32) -> u32 {
 impl Policy for LearnerPolicy {
     fn begin_episode(&mut self, _episode: u32) {
         self.episode.clear();
+        self.previous = None;
         let _ = self.learner.begin_episode();
     }
 
@@ -108,6 +129,12 @@ impl Policy for LearnerPolicy {
         self.learner
             .action_values(&obs, ctx.feasible, values)
             .map_err(|e| e.to_string())?;
+        if let Some(support) = &self.support {
+            let before = best_feasible(values, ctx.feasible);
+            support.constrain(self.previous, obs.category, values);
+            self.constrained += (best_feasible(values, ctx.feasible) != before) as u64;
+        }
+        self.previous = Some(obs.category);
         let action = best_feasible(values, ctx.feasible);
         self.decisions += 1;
         if self.online {
@@ -155,6 +182,9 @@ impl Policy for LearnerPolicy {
 
     fn finish(&mut self, report: &mut NodeReport) {
         report.note("decisions", self.decisions);
+        if self.support.is_some() {
+            report.note("constrained", self.constrained);
+        }
         report.note("updates", self.updates);
         if let Some(path) = &self.save {
             match self.learner.save() {

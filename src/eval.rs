@@ -1,0 +1,221 @@
+//! `engram eval`: a policy bundle drives the simulated robot for many episodes, in the live
+//! multi-process pipeline (default) or in-process on the same per-frame stage code; the
+//! summary is engram-train's [`Evaluation`].
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use engram_bus::Outcome;
+use engram_train::{Bundle, EpisodeOutcome, Evaluation};
+use serde::Serialize;
+
+use crate::config::PipelineConfig;
+
+/// The pipeline config engram ships (`configs/sim-tmaze.toml`), for commands run without one.
+pub const DEFAULT_CONFIG: &str = include_str!("../configs/sim-tmaze.toml");
+
+/// The config `path` (or the built-in one) with `sets` applied.
+pub fn load_config(path: Option<&Path>, sets: &[String]) -> Result<PipelineConfig> {
+    Ok(match path {
+        Some(p) => PipelineConfig::load(p, sets)?,
+        None => PipelineConfig::parse("(built-in configs/sim-tmaze.toml)", DEFAULT_CONFIG, sets)?,
+    })
+}
+
+/// What `engram eval` was asked.
+#[derive(Debug, Clone)]
+pub struct EvalArgs {
+    /// The policy bundle.
+    pub policy: PathBuf,
+    /// The pipeline config (default: the built-in T-maze).
+    pub config: Option<PathBuf>,
+    /// Overrides.
+    pub set: Vec<String>,
+    /// Episodes.
+    pub episodes: u32,
+    /// Evaluation seed (default: the bundle's seed + 1000, a seed its sessions never used).
+    pub seed: Option<u64>,
+    /// In one process instead of the live pipeline.
+    pub in_process: bool,
+    /// Extra plugin directories.
+    pub plugin_path: Vec<PathBuf>,
+    /// Print nothing but the result (JSON mode).
+    pub quiet: bool,
+}
+
+/// An evaluation's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalResult {
+    /// The summary.
+    #[serde(flatten)]
+    pub evaluation: Evaluation,
+    /// Every episode.
+    pub per_episode: Vec<EpisodeOutcome>,
+    /// The evaluation seed.
+    pub seed: u64,
+    /// "live" or "in-process".
+    pub mode: &'static str,
+    /// Wall time, s.
+    pub seconds: f64,
+    /// The bundle.
+    pub policy: PathBuf,
+    /// The bundle's learner.
+    pub learner: String,
+    /// The bundle's training estimate.
+    pub estimated_reward: f32,
+    /// Where the bundle's training reached the optimum (null: never).
+    pub solved_at: Option<u64>,
+}
+
+fn outcome_of(name: &str) -> Outcome {
+    match name {
+        "correct" => Outcome::Correct,
+        "wrong" => Outcome::Wrong,
+        "timeout" => Outcome::Timeout,
+        _ => Outcome::Aborted,
+    }
+}
+
+fn toml_string(s: &str) -> String {
+    format!("{s:?}")
+}
+
+/// Runs `engram eval`.
+pub fn run(args: &EvalArgs) -> Result<EvalResult> {
+    let bundle = Bundle::load(&args.policy)?;
+    let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
+    let mut set = args.set.clone();
+    set.push("policy.kind=learner".into());
+    set.push(format!(
+        "learner.bundle={}",
+        toml_string(&absolute(&args.policy).display().to_string())
+    ));
+    set.push(format!("pipeline.seed={seed}"));
+    set.push(format!("pipeline.episodes={}", args.episodes));
+    if !args.set.iter().any(|s| s.starts_with("pipeline.name=")) {
+        // Its own bus: an evaluation never meets a pipeline the user runs.
+        set.push(format!("pipeline.name=eval{}", std::process::id()));
+    }
+    if !args.plugin_path.is_empty() {
+        let dirs: Vec<String> = args
+            .plugin_path
+            .iter()
+            .map(|p| toml_string(&absolute(p).display().to_string()))
+            .collect();
+        set.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
+    }
+    let config = load_config(args.config.as_deref(), &set)?;
+    let started = std::time::Instant::now();
+    let (per_episode, mode) = if args.in_process {
+        (in_process(&config, &bundle, &args.policy)?, "in-process")
+    } else {
+        (live(&config, args.quiet)?, "live")
+    };
+    Ok(EvalResult {
+        evaluation: Evaluation::of(&per_episode),
+        per_episode,
+        seed,
+        mode,
+        seconds: started.elapsed().as_secs_f64(),
+        policy: args.policy.clone(),
+        learner: bundle.manifest.learner.to_string(),
+        estimated_reward: bundle.manifest.training.estimated_reward,
+        solved_at: bundle.manifest.training.solved_at,
+    })
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// The live multi-process pipeline, the bundle in the policy slot.
+fn live(config: &PipelineConfig, quiet: bool) -> Result<Vec<EpisodeOutcome>> {
+    let summary = crate::launcher::run(
+        config,
+        &crate::launcher::RunOptions {
+            quiet: true,
+            record: None,
+        },
+    )
+    .context("the live evaluation pipeline")?;
+    if !quiet {
+        eprintln!(
+            "{} episodes, {} frames in {:.1} s ({:.0} frames/s)",
+            summary.episodes.len(),
+            summary.frames,
+            summary.seconds,
+            summary.frames_per_second
+        );
+    }
+    Ok(summary
+        .episodes
+        .iter()
+        .map(|l| EpisodeOutcome {
+            episode: l.episode,
+            light: l.light,
+            outcome: outcome_of(&l.outcome),
+            reward: l.reward,
+            frames: l.frames,
+            events: None,
+        })
+        .collect())
+}
+
+/// The same stages in one process.
+fn in_process(
+    config: &PipelineConfig,
+    bundle: &Bundle,
+    origin: &Path,
+) -> Result<Vec<EpisodeOutcome>> {
+    let search = engram_plugin::search_path(&config.learner.plugin_path);
+    let learner = bundle.resolve_learner(&search, origin)?;
+    let mut policy = engram_policy::LearnerPolicy::new(learner, &config.learner)
+        .with_support(bundle.manifest.support.clone());
+    let run = engram_train::in_process::run(
+        &engram_train::in_process::InProcessConfig {
+            sim: config.sim.clone(),
+            aravq: bundle.manifest.aravq.clone(),
+            models: Some(bundle.models()?),
+            executor: config.executor.clone(),
+            seed: config.pipeline.seed,
+            episodes: config.pipeline.episodes,
+        },
+        &mut policy,
+        &mut |_| {},
+    )?;
+    Ok(run
+        .episodes
+        .iter()
+        .map(|e| EpisodeOutcome {
+            episode: e.index,
+            light: e.light,
+            outcome: e.outcome,
+            reward: e.reward,
+            frames: e.frames,
+            events: Some(e.events),
+        })
+        .collect())
+}
+
+/// The lines `engram eval` prints.
+pub fn print(r: &EvalResult) {
+    let solved = match r.solved_at {
+        Some(at) => format!("solved at {at}"),
+        None => "never solved".into(),
+    };
+    println!(
+        "{} on seed {} ({}, {:.1} s): {}",
+        r.policy.display(),
+        r.seed,
+        r.mode,
+        r.seconds,
+        r.evaluation.line()
+    );
+    println!(
+        "  learner {}; training estimate {:.2}, {solved}",
+        r.learner, r.estimated_reward
+    );
+    if let Some(e) = r.evaluation.events_per_episode {
+        println!("  {e:.1} events per episode");
+    }
+}
