@@ -1,352 +1,329 @@
-//! `engram demo`: the paper's experiment end to end on the built-in simulator.
+//! `engram demo`: the paper's experiment end to end on the built-in simulator, with the
+//! paper's figures beside ours.
 //!
-//! 1. Online exploration: 12 episodes through the real multi-process pipeline (lockstep),
-//!    exploration policy, both goals with the lamp on and off.
-//! 2. ARAVQ on those frames: model vectors, events per episode, a Fig. 5-style PNG.
-//! 3. Offline policy learning: the events of all 12 episodes are re-extracted with the final
-//!    model vectors, frozen (the categories the policy will see online); RL-LSTM (Advantage(λ),
-//!    truncated RTRL) replays the episodes as if they happened now; the learning curve is the
-//!    paper's Fig. 6 estimate.
-//! 4. The learned policy drives the simulated robot (ARAVQ's model vectors frozen) for 20
-//!    episodes: the true success rate.
+//! Per seed S (exploration, training and learner seed; evaluation on seed S + 1000):
+//! 1. online exploration: 12 episodes through the live multi-process pipeline (lockstep), the
+//!    balanced explorer (both goals with the lamp on and off), recorded to MCAP;
+//! 2. offline training (engram-train): the recorded episodes, events re-extracted with the
+//!    final model vectors frozen, replayed through the RL-LSTM plugin; the Fig. 6 curve; the
+//!    kept network as a policy bundle;
+//! 3. evaluation: the bundle drives the live pipeline for 1,000 new episodes.
 //!
-//! `ENGRAM_DEMO_TRACE=1` prints the replayed steps and every evaluation event with its values.
-//!
-//! Steps 2–3 read the session file step 1 recorded (sensors, executed behaviors, feasibility,
-//! rewards) and use the pure libraries in-process; step 4 runs the simulator in-process.
+//! `--seeds K` runs seeds S..S+K on every core and prints one table.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use anyhow::{Context, Result};
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
-use engram_rl_lstm::RlLstm;
+use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, Trainer};
+use serde::Serialize;
 
 use crate::config::PipelineConfig;
-use crate::session::{self, FrameTrace};
 
-/// One replayable event step.
+/// What `engram demo` was asked.
 #[derive(Debug, Clone)]
-pub struct Step {
-    category: u32,
-    vector: Vec<f32>,
-    feasible: u32,
-    action: u32,
-    reward: f32,
-    terminal: bool,
+pub struct DemoArgs {
+    /// The pipeline config (sim, ARAVQ, executor).
+    pub config: PipelineConfig,
+    /// Output directory.
+    pub out: PathBuf,
+    /// First seed.
+    pub seed: u64,
+    /// Seeds.
+    pub seeds: u64,
+    /// Exploration episodes (paper: 12).
+    pub episodes: u32,
+    /// Training iterations.
+    pub iterations: u64,
+    /// Evaluation episodes.
+    pub eval_episodes: u32,
+    /// The learner (name or path).
+    pub learner: String,
+    /// Its configuration text.
+    pub learner_config: String,
+    /// Extra plugin directories.
+    pub plugin_path: Vec<PathBuf>,
 }
 
-/// An episode of steps, with its lamp state.
-#[derive(Debug, Clone)]
-pub struct Episode {
-    light: bool,
-    steps: Vec<Step>,
+/// One seed's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedResult {
+    /// Seed.
+    pub seed: u64,
+    /// Model vectors ARAVQ found.
+    pub model_vectors: usize,
+    /// Events per recorded episode (re-extracted).
+    pub events_per_episode: f64,
+    /// Training episodes used.
+    pub training_episodes: usize,
+    /// Iteration from which the estimate stayed at the optimum.
+    pub solved_at: Option<u64>,
+    /// The kept network's estimate.
+    pub estimated_reward: f32,
+    /// Training wall time, s.
+    pub training_seconds: f64,
+    /// Live evaluation.
+    pub evaluation: engram_train::Evaluation,
+    /// Evaluation seed.
+    pub eval_seed: u64,
+    /// Where its files are.
+    pub dir: PathBuf,
 }
 
-/// Re-extracts a session's events with a frozen model-vector set: every episode is cut by the
-/// same categories the policy will see online (the set is only complete after exploration;
-/// early episodes saw it still growing).
-pub fn reextract(
-    s: &mut session::Session,
-    config: &engram_aravq::AravqConfig,
-    models: &engram_aravq::ModelSet,
-) -> Result<()> {
-    let frozen = engram_aravq::AravqConfig {
-        adapt: false,
-        ..config.clone()
+fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
+    let dir = if args.seeds == 1 {
+        args.out.clone()
+    } else {
+        args.out.join(format!("seed-{seed}"))
     };
-    let mut aravq = engram_aravq::Aravq::with_models(frozen, models.clone())?;
-    let mut episode = u32::MAX;
-    for f in &mut s.frames {
-        if f.episode != episode {
-            aravq.reset_episode();
-            episode = f.episode;
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let say = |s: String| {
+        if verbose {
+            println!("{s}");
         }
-        let step = aravq.step(&f.sensors).ok();
-        f.winner = step.and_then(|st| st.winner);
-        f.is_event = step.is_some_and(|st| st.is_event);
-    }
-    Ok(())
-}
-
-/// Cuts a session into event steps. The action of a step is the behavior the executor ran on
-/// the last frame before the next event (after any feasibility fallback): what was done.
-pub fn episodes(s: &session::Session, models: &engram_aravq::ModelSet) -> Vec<Episode> {
-    let mut out = Vec::new();
-    for e in &s.episodes {
-        let frames: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == e.episode).collect();
-        let starts: Vec<usize> = (0..frames.len()).filter(|i| frames[*i].is_event).collect();
-        let mut steps = Vec::new();
-        for (k, &i) in starts.iter().enumerate() {
-            let end = starts.get(k + 1).copied().unwrap_or(frames.len());
-            let w = frames[i].winner.unwrap_or(0);
-            let last = k + 1 == starts.len();
-            steps.push(Step {
-                category: w as u32,
-                vector: models.get(w).unwrap_or(&[]).to_vec(),
-                feasible: frames[i].feasible,
-                action: frames[end - 1].behavior as u32,
-                reward: if last { e.reward } else { 0.0 },
-                terminal: last,
-            });
-        }
-        if !steps.is_empty() {
-            out.push(Episode {
-                light: e.light,
-                steps,
-            });
-        }
-    }
-    out
-}
-
-/// The paper's Fig. 6 measure, estimated from the data: the network reads each recorded
-/// episode's events and acts as the executor would — the best *feasible* action at each event,
-/// or the better turn where the recorded robot turned by the stall fallback; the first turn
-/// decides the goal, and the reward is the one recorded for that
-/// lamp state and goal (+1 correct, −0.5 wrong; 0 when it never turns). Returns the mean.
-fn estimated_reward(learner: &mut RlLstm, data: &[Episode]) -> f32 {
-    let mut total = 0.0;
-    for ep in data {
-        learner.begin_episode();
-        let mut turn = None;
-        let mut values = [0.0f32; 3];
-        for st in &ep.steps {
-            let obs = Observation {
-                category: st.category,
-                vector: &st.vector,
-            };
-            learner.action_values(&obs, st.feasible, &mut values).ok();
-            let best = engram_policy::best_feasible(&values, st.feasible);
-            if best != 0 {
-                turn = Some(best);
-                break;
-            }
-            if st.action != 0 {
-                // The robot turned during this step although only forward was feasible at its
-                // event: the executor's stall fallback, which picks the better turn by the values
-                // of this event.
-                turn = Some(if values[1] > values[2] { 1 } else { 2 });
-                break;
-            }
-        }
-        total += match turn {
-            Some(t) if (t == 2) == ep.light => 1.0,
-            Some(_) => -0.5,
-            None => 0.0,
-        };
-    }
-    total / data.len().max(1) as f32
-}
-
-/// Runs the demo; writes the plot, the curve, the checkpoint and a report into `out`.
-pub fn run(
-    config: &PipelineConfig,
-    out: &Path,
-    episodes_n: u32,
-    iterations: u64,
-    learner_config: &str,
-) -> Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let n = episodes_n;
-    println!("1. online exploration: {n} episodes, each node its own process");
-    let mut cfg = config.clone();
-    cfg.pipeline.episodes = n;
-    let session_file = out.join("exploration.mcap");
+    };
+    // 1. Exploration, live.
+    let mut cfg = args.config.clone();
+    cfg.pipeline.seed = seed;
+    cfg.pipeline.episodes = args.episodes;
+    cfg.pipeline.name = format!("demo{}s{seed}", std::process::id());
+    let session = dir.join("exploration.mcap");
+    say(format!(
+        "1. online exploration: {} episodes, each node its own process",
+        args.episodes
+    ));
     let summary = crate::launcher::run(
         &cfg,
         &crate::launcher::RunOptions {
-            quiet: false,
-            record: Some(session_file.clone()),
+            quiet: !verbose,
+            record: Some(session.clone()),
         },
-    )?;
-    println!(
-        "   {} frames in {:.2} s, recorded to {} (open it with Foxglove, rosbags, or `engram inspect`)",
+    )
+    .with_context(|| format!("seed {seed}: exploration"))?;
+    say(format!(
+        "   {} frames in {:.2} s, recorded to {}",
         summary.frames,
         summary.seconds,
-        session_file.display()
-    );
+        session.display()
+    ));
 
-    println!("2. ARAVQ event extraction (δ=.3, ε=.8, n=10, β=.001)");
-    // Offline from here on: everything comes out of the recorded session file.
-    let mut s = session::from_recording(&session_file, &cfg)?;
-    let models = s.models.clone();
-    let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
-    let mean = per.iter().sum::<u32>() as f64 / per.len() as f64;
-    println!(
-        "   {} model vectors, {mean:.1} events per episode (paper: 8 and 10.3)",
-        models.len()
+    // 2. Offline training from the file.
+    let data = Dataset::from_sessions(std::slice::from_ref(&session), &DatasetOptions::default())
+        .with_context(|| format!("seed {seed}: reading the exploration session"))?;
+    say(format!(
+        "2. ARAVQ (δ=.3, ε=.8, n=10, β=.001): {} model vectors, {:.1} events per episode (paper: 8 and 10.3)",
+        data.models.len(),
+        data.events_per_episode()
+    ));
+    data.models.save(&dir.join("model-vectors.json"))?;
+    if verbose {
+        let png = dir.join("fig5-events.png");
+        fig5(&session, &data, &png)?;
+        say(format!("   wrote {}", png.display()));
+    }
+    let plugin = crate::train::resolve_learner(&args.learner, &args.plugin_path)?;
+    let trainer = Trainer::new(
+        plugin,
+        args.learner_config.clone(),
+        engram_executor::N_BEHAVIORS,
     );
-    models.save(&out.join("model-vectors.json"))?;
-    // Offline, every episode is seen through the final, frozen model vectors (also the plot).
-    reextract(&mut s, &cfg.aravq, &models)?;
-    let first_lit = s
-        .episodes
+    say(format!(
+        "3. offline {} training by experience replay of the {} recorded episodes ({} iterations)",
+        trainer.plugin().info().name,
+        data.episodes.len(),
+        args.iterations
+    ));
+    let options = TrainOptions {
+        iterations: args.iterations,
+        seed,
+        ..TrainOptions::default()
+    };
+    let report = trainer.train(&data, &options, &mut |_| {})?;
+    let bundle = dir.join("policy.bundle");
+    bundle_of(&trainer, &data, &report, seed).save(&bundle)?;
+    let curve = vec![(format!("seed {seed}"), report.curve.clone())];
+    std::fs::write(
+        dir.join("learning-curve.csv"),
+        engram_train::plot::curves_csv(&curve),
+    )?;
+    engram_train::plot::plot_curves(&dir.join("learning-curve.png"), &curve, report.optimum)?;
+    say(match report.solved_at {
+        Some(at) => format!(
+            "   the estimate reached the optimum {:.2} at {at} iterations and stayed (paper: ~200,000), {:.2} s",
+            report.optimum, report.seconds
+        ),
+        None => format!(
+            "   the estimate never stayed at the optimum {:.2}; kept the network of iteration {} (estimate {:.2})",
+            report.optimum, report.kept_at, report.estimated_reward
+        ),
+    });
+    say(format!("   bundle {}", bundle.display()));
+
+    // 3. The bundle drives the live robot.
+    let eval_seed = seed + 1000;
+    say(format!(
+        "4. the learned policy drives the live pipeline for {} new episodes (seed {eval_seed})",
+        args.eval_episodes
+    ));
+    let mut sets = vec![format!("pipeline.name=demo{}e{seed}", std::process::id())];
+    if !args.plugin_path.is_empty() {
+        let dirs: Vec<String> = args
+            .plugin_path
+            .iter()
+            .map(|p| format!("{:?}", p.display().to_string()))
+            .collect();
+        sets.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
+    }
+    let eval = crate::eval::run_with_config(
+        &args.config,
+        &sets,
+        &bundle,
+        args.eval_episodes,
+        eval_seed,
+        false,
+        true,
+    )?;
+    say(format!("   {} (paper: optimal)", eval.evaluation.line()));
+    Ok(SeedResult {
+        seed,
+        model_vectors: data.models.len(),
+        events_per_episode: data.events_per_episode(),
+        training_episodes: data.episodes.len(),
+        solved_at: report.solved_at,
+        estimated_reward: report.estimated_reward,
+        training_seconds: report.seconds,
+        evaluation: eval.evaluation,
+        eval_seed,
+        dir,
+    })
+}
+
+/// The Fig. 5-style plot of the first lamp-on episode, seen through the frozen model vectors.
+fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
+    let s = engram_replay::read_session(session)?;
+    let episodes = engram_replay::episodes_from_messages(&s.messages);
+    let Some(e) = episodes
         .iter()
-        .find(|e| e.light)
-        .map(|e| e.episode)
-        .unwrap_or(0);
-    let lit: Vec<&FrameTrace> = s.frames.iter().filter(|f| f.episode == first_lit).collect();
-    let raw: Vec<Vec<f32>> = lit.iter().map(|f| f.sensors.clone()).collect();
-    let winners: Vec<Option<usize>> = lit.iter().map(|f| f.winner).collect();
-    let png = out.join("fig5-events.png");
+        .find(|e| e.cue == Some(true) && e.is_complete())
+    else {
+        return Ok(());
+    };
+    let mut aravq = engram_aravq::Aravq::with_models(data.aravq.clone(), data.models.clone())?;
+    let raw: Vec<Vec<f32>> = e.frames.iter().map(|f| f.values.clone()).collect();
+    let winners: Vec<Option<usize>> = raw
+        .iter()
+        .map(|f| aravq.step(f).ok().and_then(|st| st.winner))
+        .collect();
     engram_aravq::plot::plot_fig5(
-        &png,
+        png,
         &raw,
         &winners,
-        &models,
+        &data.models,
         &["IR1", "IR2", "IR3", "IR4", "light"],
     )?;
-    println!("   wrote {}", png.display());
-
-    println!("3. offline RL-LSTM training by experience replay ({iterations} iterations)");
-    let data = episodes(&s, &models);
-    if std::env::var_os("ENGRAM_DEMO_TRACE").is_some() {
-        for (i, ep) in data.iter().enumerate() {
-            let steps: Vec<String> = ep
-                .steps
-                .iter()
-                .map(|st| format!("c{}/{:03b}/a{}", st.category, st.feasible, st.action))
-                .collect();
-            eprintln!(
-                "episode {i} light {} reward {}: {}",
-                ep.light,
-                ep.steps.last().map(|s| s.reward).unwrap_or(0.0),
-                steps.join(" ")
-            );
-        }
-    }
-    let spec = LearnerSpec {
-        n_actions: 3,
-        n_categories: models.len().max(1),
-        vector_len: models.dim(),
-        seed: cfg.pipeline.seed,
-    };
-    let mut learner = RlLstm::new(&spec, learner_config).map_err(anyhow::Error::msg)?;
-    let mut curve = Vec::new();
-    let mut done = 0u64;
-    let mut values = [0.0f32; 3];
-    let mut solved_at = None;
-    let mut best: Option<(f32, RlLstm)> = None;
-    'train: loop {
-        for ep in &data {
-            learner.begin_episode();
-            for st in &ep.steps {
-                let tr = Transition {
-                    observation: Observation {
-                        category: st.category,
-                        vector: &st.vector,
-                    },
-                    feasible: st.feasible,
-                    action: st.action,
-                    reward: st.reward,
-                    terminal: st.terminal,
-                };
-                learner
-                    .learn(&tr, &mut values)
-                    .map_err(anyhow::Error::msg)?;
-                done += 1;
-                if done % 2000 == 0 {
-                    let r = estimated_reward(&mut learner.clone(), &data);
-                    curve.push((done, r));
-                    if r >= 0.999 && solved_at.is_none() {
-                        solved_at = Some(done);
-                    }
-                    // Keep the network with the best estimate (the first to reach it).
-                    if best.as_ref().is_none_or(|(b, _)| r > *b) {
-                        best = Some((r, learner.clone()));
-                    }
-                }
-                if done >= iterations {
-                    break 'train;
-                }
-            }
-        }
-    }
-    let final_r = curve.last().map(|c| c.1).unwrap_or(0.0);
-    let (best_r, learner) = best.unwrap_or((final_r, learner));
-    println!("   kept the network with the best estimate, {best_r:.2}");
-    match solved_at {
-        Some(at) => {
-            println!("   estimated average reward reached 1.0 at {at} iterations (paper: ~200,000)")
-        }
-        None => println!("   estimated average reward {final_r:.2} after {done} iterations"),
-    }
-    let csv: String = curve.iter().map(|(i, r)| format!("{i},{r}\n")).collect();
-    std::fs::write(
-        out.join("learning-curve.csv"),
-        format!("iterations,estimated_reward\n{csv}"),
-    )?;
-    std::fs::write(
-        out.join("policy.ckpt"),
-        learner.save().map_err(anyhow::Error::msg)?,
-    )?;
-
-    println!("4. the learned policy drives the robot (model vectors frozen), 20 episodes");
-    let mut eval_cfg = cfg.clone();
-    eval_cfg.aravq.adapt = false;
-    // New episodes: another seed for the world's noise and start offsets.
-    eval_cfg.pipeline.seed = cfg.pipeline.seed + 1000;
-    let mut policy = learner.clone();
-    let trace = std::env::var_os("ENGRAM_DEMO_TRACE").is_some();
-    let result = session::run(&eval_cfg, 20, Some(models), &mut |ev| {
-        if ev.first {
-            policy.begin_episode();
-        }
-        let mut v = [0.0f32; 3];
-        policy
-            .action_values(
-                &Observation {
-                    category: ev.winner as u32,
-                    vector: ev.vector,
-                },
-                ev.feasible,
-                &mut v,
-            )
-            .map_err(anyhow::Error::msg)?;
-        if trace {
-            eprintln!(
-                "eval ep {:>2} c{} mask {:03b} values [{:+.2}, {:+.2}, {:+.2}]",
-                ev.episode, ev.winner, ev.feasible, v[0], v[1], v[2]
-            );
-        }
-        Ok(v.to_vec())
-    })?;
-    if trace {
-        for e in &result.episodes {
-            eprintln!("eval ep {:>2} light {} end {:?}", e.episode, e.light, e.end);
-        }
-    }
-    let correct = result
-        .episodes
-        .iter()
-        .filter(|e| e.end == Some(engram_sim::EpisodeEnd::Correct))
-        .count();
-    let count = |end| {
-        result
-            .episodes
-            .iter()
-            .filter(|e| e.end == Some(end))
-            .count()
-    };
-    let (wrong, timeout) = (
-        count(engram_sim::EpisodeEnd::Wrong),
-        count(engram_sim::EpisodeEnd::Timeout),
-    );
-    println!(
-        "   {correct}/20 at the correct goal, {wrong} wrong, {timeout} timeout ({} correct with the lamp on, {} off)",
-        result.episodes.iter().filter(|e| e.light && e.end == Some(engram_sim::EpisodeEnd::Correct)).count(),
-        result.episodes.iter().filter(|e| !e.light && e.end == Some(engram_sim::EpisodeEnd::Correct)).count()
-    );
-    let report = serde_json::json!({
-        "exploration": {"episodes": n, "frames": summary.frames, "seconds": summary.seconds},
-        "aravq": {"model_vectors": s.models.len(), "events_per_episode": mean},
-        "training": {"iterations": done, "solved_at": solved_at, "final_estimated_reward": final_r, "kept_estimated_reward": best_r},
-        "evaluation": {"episodes": 20, "correct": correct, "wrong": wrong, "timeout": timeout},
-    });
-    std::fs::write(
-        out.join("report.json"),
-        serde_json::to_string_pretty(&report)?,
-    )?;
-    println!("   report, curve, checkpoint and plot in {}", out.display());
     Ok(())
+}
+
+/// Runs the demo; returns each seed's figures.
+pub fn run(args: &DemoArgs) -> Result<Vec<SeedResult>> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let seeds: Vec<u64> = (0..args.seeds.max(1)).map(|k| args.seed + k).collect();
+    let results = if seeds.len() == 1 {
+        vec![one_seed(args, seeds[0], true)?]
+    } else {
+        println!(
+            "{} seeds ({}–{}), each: {} exploration episodes → {} training iterations → {} live evaluation episodes",
+            seeds.len(),
+            seeds[0],
+            seeds[seeds.len() - 1],
+            args.episodes,
+            args.iterations,
+            args.eval_episodes
+        );
+        let slots: Mutex<Vec<Option<Result<SeedResult>>>> =
+            Mutex::new((0..seeds.len()).map(|_| None).collect());
+        let next = AtomicUsize::new(0);
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(seeds.len());
+        std::thread::scope(|scope| {
+            for _ in 0..workers {
+                scope.spawn(|| loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(&seed) = seeds.get(i) else { break };
+                    let r = one_seed(args, seed, false);
+                    if let Ok(r) = &r {
+                        eprintln!(
+                            "seed {seed}: {:.1} % live",
+                            100.0 * r.evaluation.success_rate
+                        );
+                    }
+                    slots.lock().expect("no panic while locked")[i] = Some(r);
+                });
+            }
+        });
+        let mut out = Vec::new();
+        for (seed, r) in seeds
+            .iter()
+            .zip(slots.into_inner().expect("threads joined"))
+        {
+            out.push(
+                r.expect("every seed ran")
+                    .with_context(|| format!("seed {seed}"))?,
+            );
+        }
+        out
+    };
+    print_table(&results);
+    std::fs::write(
+        args.out.join("report.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    println!(
+        "report, sessions, bundles, curves and plots in {}",
+        args.out.display()
+    );
+    Ok(results)
+}
+
+/// The per-seed table, with the paper's figures in the first row.
+pub fn print_table(results: &[SeedResult]) {
+    println!();
+    println!("| seed | model vectors | events/episode | solved at | estimate | live correct | wrong | timeout |");
+    println!("|---|---|---|---|---|---|---|---|");
+    println!("| paper | 8 | 10.3 | ~200,000 | 1.0 | optimal | – | – |");
+    for r in results {
+        let e = &r.evaluation;
+        println!(
+            "| {} | {} | {:.1} | {} | {:.2} | {}/{} ({:.1} %) | {} | {} |",
+            r.seed,
+            r.model_vectors,
+            r.events_per_episode,
+            r.solved_at.map_or("–".to_string(), |s| s.to_string()),
+            r.estimated_reward,
+            e.correct,
+            e.episodes,
+            100.0 * e.success_rate,
+            e.wrong,
+            e.timeout
+        );
+    }
+    if results.len() > 1 {
+        let at_98 = results
+            .iter()
+            .filter(|r| r.evaluation.success_rate >= 0.98)
+            .count();
+        let mean = results
+            .iter()
+            .map(|r| r.evaluation.success_rate)
+            .sum::<f64>()
+            / results.len() as f64;
+        println!(
+            "mean live success {:.1} %; {at_98} of {} seeds at ≥ 98 %",
+            100.0 * mean,
+            results.len()
+        );
+    }
 }

@@ -9,7 +9,7 @@ use engram_bus::Outcome;
 use engram_train::{Bundle, EpisodeOutcome, Evaluation};
 use serde::Serialize;
 
-use crate::config::PipelineConfig;
+use crate::config::{PipelineConfig, PolicyKind};
 
 /// The pipeline config engram ships (`configs/sim-tmaze.toml`), for commands run without one.
 pub const DEFAULT_CONFIG: &str = include_str!("../configs/sim-tmaze.toml");
@@ -76,40 +76,57 @@ fn outcome_of(name: &str) -> Outcome {
     }
 }
 
-fn toml_string(s: &str) -> String {
-    format!("{s:?}")
-}
-
 /// Runs `engram eval`.
 pub fn run(args: &EvalArgs) -> Result<EvalResult> {
     let bundle = Bundle::load(&args.policy)?;
     let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
-    let mut set = args.set.clone();
-    set.push("policy.kind=learner".into());
-    set.push(format!(
-        "learner.bundle={}",
-        toml_string(&absolute(&args.policy).display().to_string())
-    ));
-    set.push(format!("pipeline.seed={seed}"));
-    set.push(format!("pipeline.episodes={}", args.episodes));
+    let mut config = load_config(args.config.as_deref(), &args.set)?;
     if !args.set.iter().any(|s| s.starts_with("pipeline.name=")) {
         // Its own bus: an evaluation never meets a pipeline the user runs.
-        set.push(format!("pipeline.name=eval{}", std::process::id()));
+        config.pipeline.name = format!("eval{}", std::process::id());
     }
-    if !args.plugin_path.is_empty() {
-        let dirs: Vec<String> = args
-            .plugin_path
-            .iter()
-            .map(|p| toml_string(&absolute(p).display().to_string()))
-            .collect();
-        set.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
-    }
-    let config = load_config(args.config.as_deref(), &set)?;
-    let started = std::time::Instant::now();
-    let (per_episode, mode) = if args.in_process {
-        (in_process(&config, &bundle, &args.policy)?, "in-process")
+    config
+        .learner
+        .plugin_path
+        .extend(args.plugin_path.iter().map(|p| absolute(p)));
+    run_with_config(
+        &config,
+        &[],
+        &args.policy,
+        args.episodes,
+        seed,
+        args.in_process,
+        args.quiet,
+    )
+}
+
+/// Evaluates the bundle at `policy` on `config` (plus `sets`), `episodes` episodes of seed
+/// `seed`, live or in-process.
+pub fn run_with_config(
+    config: &PipelineConfig,
+    sets: &[String],
+    policy: &Path,
+    episodes: u32,
+    seed: u64,
+    in_process: bool,
+    quiet: bool,
+) -> Result<EvalResult> {
+    let bundle = Bundle::load(policy)?;
+    let mut config = if sets.is_empty() {
+        config.clone()
     } else {
-        (live(&config, args.quiet)?, "live")
+        let text = toml::to_string(config).context("serializing the pipeline config")?;
+        PipelineConfig::parse("(pipeline config)", &text, sets)?
+    };
+    config.policy.kind = PolicyKind::Learner;
+    config.learner.bundle = Some(absolute(policy));
+    config.pipeline.seed = seed;
+    config.pipeline.episodes = episodes;
+    let started = std::time::Instant::now();
+    let (per_episode, mode) = if in_process {
+        (self::in_process(&config, &bundle, policy)?, "in-process")
+    } else {
+        (live(&config, quiet)?, "live")
     };
     Ok(EvalResult {
         evaluation: Evaluation::of(&per_episode),
@@ -117,7 +134,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         seed,
         mode,
         seconds: started.elapsed().as_secs_f64(),
-        policy: args.policy.clone(),
+        policy: policy.to_path_buf(),
         learner: bundle.manifest.learner.to_string(),
         estimated_reward: bundle.manifest.training.estimated_reward,
         solved_at: bundle.manifest.training.solved_at,

@@ -30,30 +30,46 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// The paper's experiment end to end on the built-in simulator, with a report.
+    /// The paper's experiment end to end on the built-in simulator: 12 exploration episodes
+    /// recorded live → offline training → 1,000 live evaluation episodes; the paper's figures
+    /// beside ours.
     Demo {
-        /// Where the report, plot, curve and checkpoint go.
+        /// Where the sessions, bundles, curves, plots and report go.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        /// Seed.
+        /// Seed of exploration and training (evaluation: seed + 1000).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Run this many seeds (seed, seed+1, …) on every core and print one table.
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
         /// Exploration episodes (paper: 12).
         #[arg(long, default_value_t = 12)]
         episodes: u32,
         /// Offline training iterations (one iteration = one event step).
         #[arg(long, default_value_t = 200_000)]
         iterations: u64,
-        /// Pipeline config.
-        #[arg(long, default_value = "configs/sim-tmaze.toml")]
-        config: PathBuf,
-        /// RL-LSTM configuration (TOML text), e.g. `preset = "paper"`. Default: α = 0.001 on the
-        /// model vector itself, the best of a sweep on this task (README).
-        #[arg(long, default_value = "alpha = 0.001\nencoding = \"vector\"")]
+        /// Live evaluation episodes.
+        #[arg(long, default_value_t = 1000)]
+        eval_episodes: u32,
+        /// Pipeline config; default: the built-in T-maze (configs/sim-tmaze.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The learner plugin (name or path).
+        #[arg(long, default_value = "rl-lstm")]
+        learner: String,
+        /// The learner's configuration (TOML text for the built-ins), e.g. `preset = "paper"`.
+        #[arg(long, default_value = DEMO_LEARNER_CONFIG)]
         learner_config: String,
-        /// Override a config value.
+        /// Override a pipeline config value.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Extra directories to search for learner plugins.
+        #[arg(long = "plugin-path")]
+        plugin_path: Vec<PathBuf>,
+        /// Print the per-seed figures as one JSON array on stdout too.
+        #[arg(long)]
+        json: bool,
     },
     /// Train a learner plugin offline from recorded sessions (experience replay, paper §IV);
     /// writes the policy bundle, the Fig. 6 learning curve (CSV, PNG) and a summary.
@@ -271,6 +287,9 @@ enum Cmd {
     },
 }
 
+/// The demo's learner settings (README "Choices we made").
+const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
+
 extern "C" {
     fn signal(signum: i32, handler: usize) -> usize;
 }
@@ -421,15 +440,34 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Demo {
             out,
             seed,
+            seeds,
             iterations,
+            eval_episodes,
             config,
+            learner,
             learner_config,
-            mut set,
+            set,
             episodes,
+            plugin_path,
+            json,
         } => {
-            set.push(format!("pipeline.seed={seed}"));
-            let cfg = PipelineConfig::load(&config, &set)?;
-            demo::run(&cfg, &out, episodes, iterations, &learner_config)
+            let config = eval::load_config(config.as_deref(), &set)?;
+            let results = demo::run(&demo::DemoArgs {
+                config,
+                out,
+                seed,
+                seeds,
+                episodes,
+                iterations,
+                eval_episodes,
+                learner,
+                learner_config,
+                plugin_path,
+            })?;
+            if json {
+                println!("{}", serde_json::to_string(&results)?);
+            }
+            Ok(())
         }
         Cmd::Node {
             kind,

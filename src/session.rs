@@ -6,7 +6,7 @@
 use anyhow::Result;
 use engram_aravq::{Aravq, ModelSet};
 use engram_bus::Outcome;
-use engram_policy::node::{EventContext, Policy};
+use engram_policy::node::Policy;
 use engram_policy::Explorer;
 use engram_sim::EpisodeEnd;
 use engram_train::in_process::{self, InProcessConfig};
@@ -43,8 +43,6 @@ pub struct EpisodeTrace {
     pub frames: u32,
     /// Events in it.
     pub events: u32,
-    /// Reward at its end.
-    pub reward: f32,
 }
 
 /// Frames, episodes and ARAVQ's model vectors after a session.
@@ -72,65 +70,6 @@ fn end_of(outcome: Option<Outcome>) -> Option<EpisodeEnd> {
 pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
     let mut explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
     simulate(config, episodes, None, &mut explorer)
-}
-
-/// What a policy sees at an event in-process.
-pub struct EventView<'a> {
-    /// Episode.
-    pub episode: u32,
-    /// True on the first event of an episode (recurrent state resets before it).
-    pub first: bool,
-    /// Winning model vector index.
-    pub winner: usize,
-    /// The model vector.
-    pub vector: &'a [f32],
-    /// Feasibility mask at the event's frame (the executor's).
-    pub feasible: u32,
-}
-
-/// A closure giving action values at each event, as a [`Policy`].
-struct FnPolicy<'f> {
-    values: &'f mut dyn FnMut(&EventView<'_>) -> Result<Vec<f32>>,
-    first: bool,
-}
-
-impl Policy for FnPolicy<'_> {
-    fn begin_episode(&mut self, _episode: u32) {
-        self.first = true;
-    }
-
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
-        let view = EventView {
-            episode: ctx.event.episode,
-            first: std::mem::take(&mut self.first),
-            winner: ctx.event.winner.max(0) as usize,
-            vector: ctx.vector,
-            feasible: ctx.feasible,
-        };
-        let v = (self.values)(&view).map_err(|e| format!("{e:#}"))?;
-        let n = v.len().min(values.len());
-        values[..n].copy_from_slice(&v[..n]);
-        Ok(engram_policy::best_feasible(values, ctx.feasible))
-    }
-
-    fn n_actions(&self) -> usize {
-        engram_executor::N_BEHAVIORS
-    }
-}
-
-/// Runs `episodes` episodes with `policy` giving action values at each event; `models` starts
-/// ARAVQ from a saved set (frozen when the config says `adapt = false`).
-pub fn run(
-    config: &PipelineConfig,
-    episodes: u32,
-    models: Option<ModelSet>,
-    policy: &mut dyn FnMut(&EventView<'_>) -> Result<Vec<f32>>,
-) -> Result<Session> {
-    let mut policy = FnPolicy {
-        values: policy,
-        first: false,
-    };
-    simulate(config, episodes, models, &mut policy)
 }
 
 /// The in-process lockstep pipeline of `config` with `policy`; `models` (or the config's
@@ -179,7 +118,6 @@ fn simulate(
             end: end_of(Some(e.outcome)),
             frames: e.frames,
             events: e.events,
-            reward: e.reward,
         })
         .collect();
     Ok(Session {
@@ -237,7 +175,6 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
             end: end_of(e.outcome),
             frames: e.frames.len() as u32,
             events,
-            reward: e.reward,
         });
     }
     Ok(Session {
