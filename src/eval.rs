@@ -122,6 +122,9 @@ pub fn run_with_config(
     config.learner.bundle = Some(absolute(policy));
     config.pipeline.seed = seed;
     config.pipeline.episodes = episodes;
+    // The learner is checked here, before any process starts.
+    let search = engram_plugin::search_path(&config.learner.plugin_path);
+    drop(bundle.resolve_learner(&search, policy)?);
     let started = std::time::Instant::now();
     let (per_episode, mode) = if in_process {
         (self::in_process(&config, &bundle, policy)?, "in-process")

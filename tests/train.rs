@@ -303,3 +303,88 @@ fn a_learner_that_matches_no_plugin_lists_what_was_found_and_rejected() {
         &["no-such-learner", "rl-lstm", "rejected", "engram_decoy"],
     );
 }
+
+fn eval(bundle: &Path, extra: &[&str]) -> Output {
+    engram()
+        .arg("eval")
+        .arg("--policy")
+        .arg(bundle)
+        .args(["--json"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn in_process_and_live_evaluation_of_one_bundle_give_the_same_episodes() {
+    let dir = scratch("eval-same");
+    let j = json(&train(&dir, "rl-lstm", &["--set", "learner.alpha=0.001"]));
+    let bundle = PathBuf::from(j["bundle"].as_str().unwrap());
+    let args = ["--episodes", "60", "--seed", "77"];
+    let live = json(&eval(&bundle, &args));
+    let fast = json(&eval(&bundle, &[&args[..], &["--in-process"]].concat()));
+    assert_eq!(live["mode"], "live");
+    assert_eq!(fast["mode"], "in-process");
+    for key in ["episodes", "correct", "wrong", "timeout", "success_rate"] {
+        assert!(live.get(key).is_some(), "no `{key}` in {live}");
+    }
+    assert_eq!(live["episodes"], 60);
+    let per = |v: &serde_json::Value| -> Vec<(u64, bool, String, u64)> {
+        v["per_episode"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| {
+                (
+                    e["episode"].as_u64().unwrap(),
+                    e["light"].as_bool().unwrap(),
+                    e["outcome"].as_str().unwrap().to_string(),
+                    e["frames"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(per(&live), per(&fast), "episode by episode, frame for frame");
+}
+
+#[test]
+fn a_bundle_of_another_learner_or_abi_is_refused_before_anything_runs() {
+    let dir = scratch("eval-bad");
+    let j = json(&train(&dir, "rl-lstm", &[]));
+    let good = engram_train::Bundle::load(Path::new(j["bundle"].as_str().unwrap())).unwrap();
+    let mut other = good.clone();
+    other.manifest.learner.name = "someone-elses".into();
+    let mut abi = good.clone();
+    abi.manifest.learner.abi_version = 99;
+    let mut version = good.clone();
+    version.manifest.learner.version = "9.9.9".into();
+    for (name, b, needles) in [
+        ("other", other, vec!["someone-elses"]),
+        ("abi", abi, vec!["ABI 99", "ABI 1"]),
+        ("version", version, vec!["9.9.9", "0.1.0"]),
+    ] {
+        let path = dir.join(format!("{name}.bundle"));
+        b.save(&path).unwrap();
+        for mode in [&["--in-process"][..], &[][..]] {
+            let out = eval(&path, &[&["--episodes", "3"][..], mode].concat());
+            assert!(!out.status.success(), "{name} {mode:?}: {}", text(&out));
+            let err = String::from_utf8_lossy(&out.stderr);
+            for n in &needles {
+                assert!(err.contains(n), "{name} {mode:?}: `{n}` not in {err}");
+            }
+        }
+    }
+    // Not a bundle at all, and a damaged one.
+    let junk = dir.join("junk.bundle");
+    std::fs::write(&junk, b"PK\x03\x04 a zip file").unwrap();
+    let out = eval(&junk, &["--episodes", "3"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a policy bundle"));
+    let mut bytes = good.to_bytes();
+    let n = bytes.len();
+    bytes[n / 2] ^= 1;
+    let flipped = dir.join("flipped.bundle");
+    std::fs::write(&flipped, bytes).unwrap();
+    let out = eval(&flipped, &["--episodes", "3"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("CRC"), "{}", text(&out));
+}
