@@ -69,6 +69,13 @@ pub struct ExecutorConfig {
     /// Frames a blocked behavior waits for an event before the next-best feasible one by the
     /// last action values runs. Default 15 (3 s at 5 Hz).
     pub stall_frames: u32,
+    /// What a turn chosen again at an event, after its rotation is done, does: `false` carries
+    /// on following the new corridor (a running behavior chosen again carries on, as forward
+    /// does); `true` starts another 90° turn. With `true`, a policy that still prefers the turn
+    /// at the events after it (nothing in the recorded data tells it otherwise: those events'
+    /// decisions were ignored while rotating, and forward was chosen after) turns 180° or 270°
+    /// and misses the goal — about 1,400 of 3,500 failures over 10 seeds (issue #10). Default false.
+    pub turn_again_restarts: bool,
 }
 
 impl Default for ExecutorConfig {
@@ -84,6 +91,7 @@ impl Default for ExecutorConfig {
             frame_period: 0.2,
             filter_frames: 3,
             stall_frames: 15,
+            turn_again_restarts: false,
         }
     }
 }
@@ -304,7 +312,9 @@ impl Executor {
     }
 
     fn start(&mut self, b: Behavior) {
-        if b == self.behavior && b == Behavior::Forward {
+        // A running behavior chosen again carries on (a turn whose rotation is done follows
+        // its new corridor), unless configured to restart turns.
+        if b == self.behavior && (b == Behavior::Forward || !self.config.turn_again_restarts) {
             return;
         }
         self.behavior = b;
@@ -403,6 +413,15 @@ impl Executor {
     pub fn behavior(&self) -> Behavior {
         self.behavior
     }
+
+    /// True while a turn is under way (approaching the opening's middle or rotating): a
+    /// decision now is ignored.
+    pub fn turning(&self) -> bool {
+        matches!(
+            self.phase,
+            Phase::Rotating { .. } | Phase::Approaching { .. }
+        )
+    }
 }
 
 #[cfg(test)]
@@ -468,6 +487,37 @@ mod tests {
             e.command();
         }
         assert_eq!(e.behavior(), Behavior::TurnRight);
+    }
+
+    /// Runs `frames` frames in an open junction with odometry following the commands.
+    fn drive(e: &mut Executor, frames: usize, pose: &mut (f64, f64, f64)) {
+        for _ in 0..frames {
+            let c = e.command();
+            let (v, w) = ((c.left + c.right) / 2.0, (c.right - c.left) / 0.15);
+            pose.2 += w * 0.2;
+            pose.0 += v * 0.2 * pose.2.cos();
+            pose.1 += v * 0.2 * pose.2.sin();
+            e.observe(&[0.0f32; 4], pose.0, pose.1, pose.2);
+        }
+    }
+
+    #[test]
+    fn a_turn_chosen_again_after_its_rotation_carries_on() {
+        for restarts in [false, true] {
+            let mut e = Executor::new(ExecutorConfig {
+                turn_again_restarts: restarts,
+                ..ExecutorConfig::default()
+            });
+            let mut pose = (0.0, 0.0, 0.0);
+            e.observe(&[0.0f32; 4], 0.0, 0.0, 0.0);
+            e.decide(&[0.0, 0.2, 1.0]);
+            drive(&mut e, 40, &mut pose);
+            assert!(!e.turning(), "rotation done");
+            assert!((pose.2 + std::f64::consts::FRAC_PI_2).abs() < 0.05, "{pose:?}");
+            // Turn-right chosen again at the next event (its side still open).
+            e.decide(&[0.0, 0.2, 1.0]);
+            assert_eq!(e.turning(), restarts, "restarts only when configured");
+        }
     }
 
     #[test]
