@@ -475,3 +475,239 @@ fn engram_plugins_lists_the_rl_lstm_learner_with_its_abi() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/etc/hostname"));
 }
+
+/// The in-process config of `configs/sim-tmaze.toml`: its `[sim]`, `[aravq]` and `[executor]`
+/// sections and the pipeline seed, read from the same file the live run reads.
+fn in_process_config(episodes: u32) -> engram_train::in_process::InProcessConfig {
+    let text = std::fs::read_to_string(config()).unwrap();
+    let table: toml::Table = text.parse().unwrap();
+    let section = |key: &str| table.get(key).cloned().unwrap();
+    engram_train::in_process::InProcessConfig {
+        sim: section("sim").try_into().unwrap(),
+        aravq: section("aravq").try_into().unwrap(),
+        models: None,
+        executor: section("executor").try_into().unwrap(),
+        seed: table["pipeline"]["seed"].as_integer().unwrap() as u64,
+        episodes,
+    }
+}
+
+/// The live lockstep run `live` and the in-process run `local` are the same session: per
+/// episode the same lamp, outcome, reward and frames; per node and topic the same message count
+/// and digest.
+fn assert_same_session(
+    live: &serde_json::Value,
+    local: &engram_train::in_process::InProcessRun,
+    policy_node: &str,
+) {
+    let live_episodes: Vec<(u64, bool, String, f64, u64)> = live["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["episode"].as_u64().unwrap(),
+                e["light"].as_bool().unwrap(),
+                e["outcome"].as_str().unwrap().to_string(),
+                e["reward"].as_f64().unwrap(),
+                e["frames"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let local_episodes: Vec<(u64, bool, String, f64, u64)> = local
+        .episodes
+        .iter()
+        .map(|e| {
+            (
+                e.index as u64,
+                e.light,
+                e.outcome.name().to_string(),
+                e.reward as f64,
+                e.frames as u64,
+            )
+        })
+        .collect();
+    assert_eq!(live_episodes, local_episodes);
+    for (node, topic) in [
+        ("sim", "episode"),
+        ("sim", "odometry"),
+        ("sim", "sensors"),
+        ("aravq", "events"),
+        (policy_node, "actions"),
+        ("executor", "motor"),
+    ] {
+        let local_report = local
+            .reports
+            .iter()
+            .find(|r| r.node == node)
+            .unwrap_or_else(|| panic!("no in-process report of {node}"));
+        let mine = local_report
+            .published
+            .iter()
+            .find(|t| t.topic == topic)
+            .map(|t| (t.count, t.digest));
+        let theirs = published(live, node, topic);
+        assert!(
+            theirs.is_some(),
+            "{node} published nothing on {topic}: {live}"
+        );
+        assert_eq!(theirs, mine, "{node} on {topic}");
+    }
+}
+
+#[test]
+fn the_in_process_runner_gives_the_live_lockstep_session_with_the_random_explorer() {
+    let episodes = 60;
+    let name = unique("inproc-explore");
+    let live = run_json(
+        &name,
+        &[
+            "--episodes",
+            &episodes.to_string(),
+            "--set",
+            "explore.mode=random",
+        ],
+    );
+    let seed = in_process_config(episodes).seed;
+    let mut explorer = engram_policy::Explorer::new(
+        engram_policy::ExploreConfig {
+            mode: engram_policy::ExploreMode::Random,
+        },
+        seed,
+    );
+    let local =
+        engram_train::in_process::run(&in_process_config(episodes), &mut explorer, &mut |_| {})
+            .unwrap();
+    assert_eq!(local.episodes.len(), episodes as usize);
+    assert!(
+        local
+            .episodes
+            .iter()
+            .any(|e| e.outcome == engram_bus::Outcome::Correct)
+            && local
+                .episodes
+                .iter()
+                .any(|e| e.outcome == engram_bus::Outcome::Wrong),
+        "random turns reach both goals"
+    );
+    assert_same_session(&live, &local, "explore");
+    assert!(leftovers(&name).is_empty());
+}
+
+#[test]
+fn the_in_process_runner_gives_the_live_lockstep_session_with_an_rl_lstm_learner_online() {
+    // cargo builds the learner's cdylib next to this test binary (`target/<profile>/deps`).
+    let deps = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let episodes = 60;
+    let name = unique("inproc-learner");
+    // Untrained and seeded, learning online from every episode: each episode's actions depend
+    // on every earlier episode's rewards, masks and actions, so any difference compounds.
+    let live = run_json(
+        &name,
+        &[
+            "--episodes",
+            &episodes.to_string(),
+            "--set",
+            "policy.kind=learner",
+            "--set",
+            &format!("learner.plugin_path=[{:?}]", deps.to_str().unwrap()),
+            "--set",
+            "learner.online=true",
+            // The learner's input has `learner.categories` (8) categories: ARAVQ must not
+            // allocate more (the policy node fails on a category out of range).
+            "--set",
+            "aravq.max_models=8",
+        ],
+    );
+    let mut setup = in_process_config(episodes);
+    setup.aravq.max_models = 8;
+    // The learner as the live policy node creates it (`src/node.rs`): the default categories,
+    // the sensor length, the pipeline seed, the learner's default config.
+    let learner_config = engram_policy::LearnerConfig {
+        online: true,
+        ..Default::default()
+    };
+    let plugin = engram_plugin::resolve(&learner_config.name, &[deps]).unwrap();
+    let spec = engram_plugin::LearnerSpec {
+        n_actions: engram_executor::N_BEHAVIORS,
+        n_categories: learner_config.categories,
+        vector_len: engram_sim::SENSOR_LEN,
+        seed: setup.seed,
+    };
+    let learner = plugin.create(&spec, &learner_config.config).unwrap();
+    let mut policy = engram_policy::LearnerPolicy::new(learner, &learner_config);
+    let local = engram_train::in_process::run(&setup, &mut policy, &mut |_| {}).unwrap();
+    assert_eq!(local.episodes.len(), episodes as usize);
+    assert_same_session(&live, &local, "policy");
+    let note = |report: &engram_bus::NodeReport, key: &str| {
+        report
+            .notes
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.clone())
+    };
+    let local_policy = local.reports.iter().find(|r| r.node == "policy").unwrap();
+    let live_policy: engram_bus::NodeReport = serde_json::from_value(
+        live["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == "policy")
+            .unwrap()
+            .clone(),
+    )
+    .unwrap();
+    for key in ["decisions", "updates"] {
+        assert!(note(local_policy, key).is_some(), "{key}");
+        assert_eq!(note(local_policy, key), note(&live_policy, key), "{key}");
+    }
+    assert!(leftovers(&name).is_empty());
+}
+
+#[test]
+fn the_action_a_live_policy_chose_at_an_event_is_the_best_under_the_executors_mask_there() {
+    let name = unique("mask");
+    let (dir, file, _) = recorded_run(&name, 12);
+    let (messages, _, _) = engram_replay::read_messages(&file).unwrap();
+    let motor: std::collections::HashMap<u64, engram_bus::MotorCommand> = messages
+        .iter()
+        .filter_map(|m| match m {
+            engram_bus::schema::Message::Motor(c) => Some((c.seq, *c)),
+            _ => None,
+        })
+        .collect();
+    let (mut events, mut turns) = (0, 0);
+    for m in &messages {
+        let engram_bus::schema::Message::Actions(a) = m else {
+            continue;
+        };
+        let mask = motor[&a.seq].feasible_mask;
+        let values = &a.values[..a.n_actions as usize];
+        // The explorer picks the best feasible action under the mask it was given: the same
+        // action under the executor's mask of that seq means it was given that mask.
+        assert!(
+            mask & (1 << a.action) != 0,
+            "seq {}: {a:?} under {mask:03b}",
+            a.seq
+        );
+        assert_eq!(
+            a.action,
+            engram_policy::best_feasible(values, mask),
+            "seq {}: {a:?} under {mask:03b}",
+            a.seq
+        );
+        events += 1;
+        turns += (a.action != 0) as u32;
+    }
+    // Every episode turns once at the junction (the mask's change is where a stale one failed).
+    assert!(
+        events > 12 * 3 && turns >= 12,
+        "{events} events, {turns} turns"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(leftovers(&name).is_empty());
+}
