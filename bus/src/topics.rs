@@ -1,6 +1,7 @@
 //! Topic names of a pipeline and what each carries.
 
-/// `sensors`: [`crate::SensorHeader`] + `[f32]` values, source → aravq, executor, recorder.
+/// `sensors`: [`crate::SensorHeader`] + `[f32]` values, source → aravq, executor, policy
+/// (the feasibility mask at each event), recorder.
 pub const SENSORS: &str = "sensors";
 /// `odometry`: [`crate::Odometry`], source → executor, recorder.
 pub const ODOMETRY: &str = "odometry";
