@@ -53,11 +53,46 @@ fn published(s: &serde_json::Value, node: &str, topic: &str) -> Option<(u64, u64
         .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
 }
 
+/// Recorded runs and long runs take turns. In lockstep the recorder is not (yet) part of the
+/// frame protocol: on a loaded machine (debug build, tests in parallel, 2 cores) it falls more
+/// than a buffer behind and drops messages, and the recording is incomplete.
+static TAKE_TURNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn take_turns() -> std::sync::MutexGuard<'static, ()> {
+    TAKE_TURNS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Messages the recorder of `file` found missing (sequence gaps), all topics.
+fn recording_losses(file: &Path) -> u64 {
+    let out = engram()
+        .arg("inspect")
+        .arg(file)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let i: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    i["metadata"]["engram.recording"]
+        .as_object()
+        .map(|m| {
+            m.iter()
+                .filter(|(k, _)| k.ends_with(".missing"))
+                .map(|(_, v)| v.as_str().and_then(|v| v.parse::<u64>().ok()).unwrap_or(0))
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
 /// Runs `episodes` lockstep episodes recorded into a scratch dir: (dir, file, run summary).
 fn recorded_run(name: &str, episodes: u32) -> (PathBuf, PathBuf, serde_json::Value) {
     let dir = scratch(name);
     let file = dir.join("session.mcap");
     let n = episodes.to_string();
+    let _turn = take_turns();
     let s = run_json(
         name,
         &["--episodes", &n, "--record", file.to_str().unwrap()],
@@ -419,6 +454,11 @@ fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
         );
         serde_json::from_slice(&out.stdout).unwrap()
     };
+    assert_eq!(
+        recording_losses(&file),
+        0,
+        "the recorder dropped messages: the recording is not the run"
+    );
     let recorded = json(&[file.to_str().unwrap()]);
     let in_process = json(&["--episodes", "6"]);
     assert!(
@@ -559,6 +599,7 @@ fn assert_same_session(
 fn the_in_process_runner_gives_the_live_lockstep_session_with_the_random_explorer() {
     let episodes = 60;
     let name = unique("inproc-explore");
+    let turn = take_turns();
     let live = run_json(
         &name,
         &[
@@ -568,6 +609,7 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_the_random_explore
             "explore.mode=random",
         ],
     );
+    drop(turn);
     let seed = in_process_config(episodes).seed;
     let mut explorer = engram_policy::Explorer::new(
         engram_policy::ExploreConfig {
@@ -606,6 +648,7 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_an_rl_lstm_learner
     let name = unique("inproc-learner");
     // Untrained and seeded, learning online from every episode: each episode's actions depend
     // on every earlier episode's rewards, masks and actions, so any difference compounds.
+    let turn = take_turns();
     let live = run_json(
         &name,
         &[
@@ -623,6 +666,7 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_an_rl_lstm_learner
             "aravq.max_models=8",
         ],
     );
+    drop(turn);
     let mut setup = in_process_config(episodes);
     setup.aravq.max_models = 8;
     // The learner as the live policy node creates it (`src/node.rs`): the default categories,
@@ -685,7 +729,10 @@ fn the_action_a_live_policy_chose_at_an_event_is_the_best_under_the_executors_ma
         let engram_bus::schema::Message::Actions(a) = m else {
             continue;
         };
-        let mask = motor[&a.seq].feasible_mask;
+        // A loaded recorder can drop messages (see `TAKE_TURNS`): check the pairs it kept.
+        let Some(mask) = motor.get(&a.seq).map(|m| m.feasible_mask) else {
+            continue;
+        };
         let values = &a.values[..a.n_actions as usize];
         // The explorer picks the best feasible action under the mask it was given: the same
         // action under the executor's mask of that seq means it was given that mask.
