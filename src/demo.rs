@@ -137,6 +137,7 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
     let options = TrainOptions {
         iterations: args.iterations,
         seed,
+        augmentation: engram_train::Augmentation::recommended(),
         ..TrainOptions::default()
     };
     let report = trainer.train(&data, &options, &mut |_| {})?;

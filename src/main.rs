@@ -102,6 +102,19 @@ enum Cmd {
         /// final set.
         #[arg(long)]
         models: Option<PathBuf>,
+        /// Perturbed copies of every recorded episode added to each training pass (fresh
+        /// noise, time warp, start shift; 0: the recorded episodes only).
+        #[arg(long, default_value_t = 8)]
+        augment: usize,
+        /// Fixed perturbed copies of every episode the estimate also judges.
+        #[arg(long, default_value_t = 8)]
+        estimate_copies: usize,
+        /// The learning curve's estimator: first-turn (the T-maze's) or consistency (generic).
+        #[arg(long, default_value = "first-turn", value_parser = ["first-turn", "consistency"])]
+        estimator: String,
+        /// Choose only among the actions the data took in each situation (batch-constrained).
+        #[arg(long)]
+        constrain: bool,
         /// Output directory.
         #[arg(long, default_value = "out/train")]
         out: PathBuf,
@@ -413,11 +426,26 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             seeds,
             models,
+            augment,
+            estimate_copies,
+            estimator,
+            constrain,
             out,
             plugin_path,
             json,
         } => {
             let args = train::TrainArgs {
+                augmentation: engram_train::Augmentation {
+                    copies: augment,
+                    estimate_copies,
+                    ..Default::default()
+                },
+                estimator: if estimator == "consistency" {
+                    engram_train::Estimator::Consistency
+                } else {
+                    engram_train::Estimator::FirstTurn
+                },
+                constrain,
                 sessions,
                 learner,
                 learner_config: train::learner_config_text(learner_config.as_deref(), &set)?,

@@ -100,8 +100,10 @@ pub fn run(
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
             let learner = bundle.resolve_learner(&search, &path)?;
-            let mut policy = engram_policy::LearnerPolicy::new(learner, lc)
-                .with_support(bundle.manifest.support);
+            let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
+            if let Some(support) = bundle.manifest.support {
+                policy = policy.with_support(support);
+            }
             engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
         "policy" => {

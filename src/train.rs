@@ -35,6 +35,12 @@ pub struct TrainArgs {
     pub plugin_path: Vec<PathBuf>,
     /// Frozen model vectors to use instead of the sessions' final set.
     pub models: Option<PathBuf>,
+    /// Perturbed copies per training pass and for the estimate.
+    pub augmentation: engram_train::Augmentation,
+    /// The curve's estimator.
+    pub estimator: engram_train::Estimator,
+    /// Constrain the choice to the data's support.
+    pub constrain: bool,
 }
 
 /// One seed's result, as printed and written.
@@ -184,6 +190,9 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
                     eval_interval: args.eval_interval,
                     keep_best: true,
                     seed,
+                    augmentation: args.augmentation.clone(),
+                    estimator: args.estimator,
+                    constrain: args.constrain,
                 };
                 let report = trainer
                     .train(&data, &options, &mut |p| {

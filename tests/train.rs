@@ -344,7 +344,11 @@ fn in_process_and_live_evaluation_of_one_bundle_give_the_same_episodes() {
             })
             .collect()
     };
-    assert_eq!(per(&live), per(&fast), "episode by episode, frame for frame");
+    assert_eq!(
+        per(&live),
+        per(&fast),
+        "episode by episode, frame for frame"
+    );
 }
 
 #[test]
@@ -386,5 +390,9 @@ fn a_bundle_of_another_learner_or_abi_is_refused_before_anything_runs() {
     std::fs::write(&flipped, bytes).unwrap();
     let out = eval(&flipped, &["--episodes", "3"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("CRC"), "{}", text(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("CRC"),
+        "{}",
+        text(&out)
+    );
 }

@@ -52,10 +52,9 @@ fn session() -> PathBuf {
     let mut first = 0u64;
     for e in &r.episodes {
         let last = first + e.frames as u64 - 1;
-        for (seq, kind, outcome, reward) in [
-            (first, 0, 0, 0.0),
-            (last, 1, e.outcome as u32, e.reward),
-        ] {
+        for (seq, kind, outcome, reward) in
+            [(first, 0, 0, 0.0), (last, 1, e.outcome as u32, e.reward)]
+        {
             w.write_message(&Message::Episode(engram_bus::EpisodeEvent {
                 seq,
                 stamp_ns: seq,
@@ -113,10 +112,8 @@ fn main() {
     let data = Dataset::from_sessions(std::slice::from_ref(&path), &DatasetOptions::default())
         .expect("the bench session reads back");
     let _ = std::fs::remove_file(&path);
-    let plugin: LearnerPlugin =
-        engram_plugin::resolve("rl-lstm", &engram_plugin::search_path(&[])).expect(
-            "the rl-lstm plugin: run `cargo build --release --workspace` before this bench",
-        );
+    let plugin: LearnerPlugin = engram_plugin::resolve("rl-lstm", &engram_plugin::search_path(&[]))
+        .expect("the rl-lstm plugin: run `cargo build --release --workspace` before this bench");
     let spec = data.spec(3, 1);
     println!(
         "dataset: {} episodes, {} steps, {} model vectors; {ITERATIONS} iterations per measurement, {ROUNDS} rounds",
@@ -142,8 +139,16 @@ fn main() {
         }));
     }
     let (a, d) = (median(abi.clone()), median(direct.clone()));
-    println!("through the plugin ABI: median {:.2} M iterations/s  (rounds {:.2?})", a / 1e6, abi.iter().map(|x| x / 1e6).collect::<Vec<_>>());
-    println!("linked directly:        median {:.2} M iterations/s  (rounds {:.2?})", d / 1e6, direct.iter().map(|x| x / 1e6).collect::<Vec<_>>());
+    println!(
+        "through the plugin ABI: median {:.2} M iterations/s  (rounds {:.2?})",
+        a / 1e6,
+        abi.iter().map(|x| x / 1e6).collect::<Vec<_>>()
+    );
+    println!(
+        "linked directly:        median {:.2} M iterations/s  (rounds {:.2?})",
+        d / 1e6,
+        direct.iter().map(|x| x / 1e6).collect::<Vec<_>>()
+    );
     println!("ratio ABI / direct: {:.3}", a / d);
 
     // A whole training run (estimates every 2,000 iterations included), until solved or 200k.

@@ -123,8 +123,9 @@ pub struct BundleManifest {
     pub models: Vec<Vec<f32>>,
     /// The sessions trained on.
     pub sessions: Vec<SessionSource>,
-    /// The actions the data took per situation: the live policy chooses among these.
-    pub support: engram_policy::Support,
+    /// The actions the data took per situation, when the policy is to choose among these only
+    /// (`engram train --constrain`); `None`: unconstrained.
+    pub support: Option<engram_policy::Support>,
     /// How training went.
     pub training: TrainingSummary,
     /// The engram version that wrote it.
@@ -367,7 +368,7 @@ mod tests {
                 },
                 model_dim: 2,
                 models: vec![vec![0.1, 0.2], vec![0.7, 0.9]],
-                support: engram_policy::Support::default(),
+                support: Some(engram_policy::Support::default()),
                 sessions: vec![SessionSource {
                     name: "s.mcap".into(),
                     sha256: "00".repeat(32),

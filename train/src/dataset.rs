@@ -79,6 +79,8 @@ pub struct Dataset {
     pub sensor_len: usize,
     /// Complete episodes, in session order.
     pub episodes: Vec<Episode>,
+    /// The recorded frames of each of `episodes` (same order), for [`crate::Augmentation`].
+    pub recorded: Vec<engram_replay::Episode>,
     /// The sessions, in the order given.
     pub sessions: Vec<SessionSource>,
     /// Which actions the robot took in which situation (the greedy policy's constraint, see
@@ -181,7 +183,52 @@ fn aravq_of(path: &Path, config_text: &str) -> Result<Option<AravqConfig>, Train
     }
 }
 
+/// `episode` cut into steps by the events `extractor` (frozen, buffer emptied first) finds.
+fn steps_with(
+    extractor: &mut Aravq,
+    models: &ModelSet,
+    episode: &engram_replay::Episode,
+) -> Vec<Step> {
+    extractor.reset_episode();
+    let mut events = Vec::new();
+    for (i, f) in episode.frames.iter().enumerate() {
+        if let Ok(step) = extractor.step(&f.values) {
+            if let (true, Some(w)) = (step.is_event, step.winner) {
+                events.push(EventAt {
+                    frame: i,
+                    category: w as u32,
+                    vector: models.get(w).unwrap_or(&[]).to_vec(),
+                });
+            }
+        }
+    }
+    engram_replay::build_steps(episode, &events, &BTreeMap::new())
+}
+
 impl Dataset {
+    /// Perturbed copies of every episode (`copies` each, drawn from `rng`), their events
+    /// re-extracted with the frozen model vectors ([`crate::Augmentation`]).
+    pub fn augmented(
+        &self,
+        augmentation: &crate::Augmentation,
+        copies: usize,
+        rng: &mut rand_chacha::ChaCha8Rng,
+    ) -> Vec<Episode> {
+        let mut extractor = Aravq::with_models(self.aravq.clone(), self.models.clone())
+            .expect("the dataset's own frozen set");
+        let mut out = Vec::with_capacity(copies * self.episodes.len());
+        for _ in 0..copies {
+            for (e, r) in self.episodes.iter().zip(&self.recorded) {
+                let copy = augmentation.perturb(r, rng);
+                let steps = steps_with(&mut extractor, &self.models, &copy);
+                if !steps.is_empty() {
+                    out.push(Episode { steps, ..e.clone() });
+                }
+            }
+        }
+        out
+    }
+
     /// Reads `paths` (MCAP sessions, as `engram run --record` writes them) and builds the
     /// dataset. A damaged file is used as far as it is whole; an episode without its end or
     /// with frames that lack a motor command is left out (counted in
@@ -277,6 +324,7 @@ impl Dataset {
         };
         let mut extractor = Aravq::with_models(frozen.clone(), models.clone())?;
         let mut episodes = Vec::new();
+        let mut recorded = Vec::new();
         let mut sessions = Vec::new();
         let mut found = (0usize, 0usize, 0usize); // episodes, without end, without motor
         for (si, l) in loaded.iter().enumerate() {
@@ -299,20 +347,7 @@ impl Dataset {
                     source.skipped += 1;
                     continue;
                 }
-                extractor.reset_episode();
-                let mut events = Vec::new();
-                for (i, f) in e.frames.iter().enumerate() {
-                    if let Ok(step) = extractor.step(&f.values) {
-                        if let (true, Some(w)) = (step.is_event, step.winner) {
-                            events.push(EventAt {
-                                frame: i,
-                                category: w as u32,
-                                vector: models.get(w).unwrap_or(&[]).to_vec(),
-                            });
-                        }
-                    }
-                }
-                let steps = engram_replay::build_steps(e, &events, &BTreeMap::new());
+                let steps = steps_with(&mut extractor, &models, e);
                 if steps.is_empty() {
                     source.skipped += 1;
                     continue;
@@ -326,6 +361,7 @@ impl Dataset {
                     reward: e.reward,
                     steps,
                 });
+                recorded.push(e.clone());
             }
             sessions.push(source);
         }
@@ -344,6 +380,7 @@ impl Dataset {
             sensor_len: dim,
             support: support_of(&episodes),
             episodes,
+            recorded,
             sessions,
         })
     }

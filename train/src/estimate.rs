@@ -1,6 +1,19 @@
 //! The learning curve's measure (paper Fig. 6): the estimated average reward per episode *if
 //! the network were in control of the robot*, computed from the recorded data alone.
 //!
+//! Two estimators ([`Estimator`]):
+//!
+//! **First turn** (the default, the T-maze's): the network reads each episode's events and, as
+//! the executor does, takes the best feasible action at each event; the first time that is
+//! not forward (action 0) — or the recorded robot turned by the stall fallback, when the better
+//! turn by this event's values counts — the turn decides the episode, and its reward is the
+//! mean reward of the recorded episodes with the same cue whose first turn was the same
+//! ([`TurnRewards`]); an episode in which the network never turns counts 0. Judged over the
+//! recorded episodes and fixed perturbed copies of them ([`crate::Augmentation`]), this is the
+//! estimate that predicts what the policy does live (docs/paper-result-notes.md).
+//!
+//! **Consistency** (generic, for tasks without one decisive turn):
+//!
 //! **The policy judged** is the one that drives the robot: at each event the network's values,
 //! with the actions the data never took in that situation lowered ([`Support::constrain`]),
 //! and the executor's choice on them — the highest value among the feasible actions (ties: the
@@ -30,17 +43,124 @@ use engram_policy::Support;
 use engram_replay::Step;
 use serde::Serialize;
 
-use crate::{Dataset, TrainError};
+use crate::{Dataset, Episode, TrainError};
+
+/// Which estimator the learning curve uses (module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub enum Estimator {
+    /// The first turn decides, rewarded as the data rewarded it.
+    #[default]
+    FirstTurn,
+    /// Weighted importance sampling over the episodes consistent with the network.
+    Consistency,
+}
+
+/// The mean recorded reward per (cue, first turn), for [`Estimator::FirstTurn`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TurnRewards {
+    table: std::collections::BTreeMap<(Option<bool>, u32), (f64, u32)>,
+}
+
+impl TurnRewards {
+    /// From the recorded episodes: each one's first non-forward action and its reward.
+    pub fn of(episodes: &[Episode]) -> Self {
+        let mut t = TurnRewards::default();
+        for e in episodes {
+            if let Some(turn) = e.steps.iter().map(|s| s.action).find(|a| *a != 0) {
+                let entry = t.table.entry((e.cue, turn)).or_insert((0.0, 0));
+                entry.0 += f64::from(e.reward);
+                entry.1 += 1;
+            }
+        }
+        t
+    }
+
+    /// The mean reward of episodes with `cue` whose first turn was `turn` (`None`: none).
+    pub fn reward(&self, cue: Option<bool>, turn: u32) -> Option<f32> {
+        self.table
+            .get(&(cue, turn))
+            .map(|(sum, n)| (*sum / f64::from(*n)) as f32)
+    }
+}
+
+/// The first-turn estimate of one episode: the reward of the network's first turn, or `None`
+/// when it never turns.
+fn first_turn(
+    learner: &mut LoadedLearner,
+    episode: &Episode,
+    support: Option<&Support>,
+    values: &mut [f32],
+) -> Result<Option<u32>, TrainError> {
+    learner.begin_episode()?;
+    let mut previous = None;
+    for step in &episode.steps {
+        let observation = Observation {
+            category: step.category,
+            vector: &step.vector,
+        };
+        learner.action_values(&observation, step.feasible, values)?;
+        if let Some(s) = support {
+            s.constrain(previous, step.category, values);
+        }
+        previous = Some(step.category);
+        if !step.decided {
+            continue;
+        }
+        let choice = greedy_feasible(values, step.feasible).unwrap_or(0);
+        if choice != 0 {
+            return Ok(Some(choice));
+        }
+        if step.action != 0 {
+            // Forward at the event, then the stall fallback turned: the better turn by these
+            // values, among those feasible when it fired.
+            let turns = step.action_feasible & !1;
+            return Ok(greedy_feasible(values, if turns == 0 { !1 } else { turns }));
+        }
+    }
+    Ok(None)
+}
+
+/// Estimates `learner` on `episodes` with `estimator` (module docs); `support`, when given,
+/// constrains the network's choices as it will live; `rewards` are the recorded episodes'.
+pub fn estimate_on(
+    learner: &mut LoadedLearner,
+    episodes: &[Episode],
+    support: Option<&Support>,
+    estimator: Estimator,
+    rewards: &TurnRewards,
+) -> Result<Estimate, TrainError> {
+    match estimator {
+        Estimator::Consistency => {
+            consistency(learner, episodes, support.unwrap_or(&Support::default()))
+        }
+        Estimator::FirstTurn => {
+            let mut values = vec![0.0f32; learner.spec().n_actions];
+            let (mut total, mut turned) = (0.0f64, 0u32);
+            for e in episodes {
+                if let Some(turn) = first_turn(learner, e, support, &mut values)? {
+                    turned += 1;
+                    total += f64::from(rewards.reward(e.cue, turn).unwrap_or(0.0));
+                }
+            }
+            let n = episodes.len().max(1) as f64;
+            Ok(Estimate {
+                reward: (total / n) as f32,
+                coverage: (f64::from(turned) / n) as f32,
+                consistent: turned,
+            })
+        }
+    }
+}
 
 /// The estimate of one network on one dataset.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Estimate {
     /// Estimated average reward per episode with the network in control.
     pub reward: f32,
-    /// Σ w_i / N over the consistent episodes (module docs): ≈ 1 when the data covers the
-    /// network's choices.
+    /// First turn: the fraction of episodes in which the network turned. Consistency: Σ w_i / N
+    /// over the consistent episodes, ≈ 1 when the data covers the network's choices.
     pub coverage: f32,
-    /// Recorded episodes consistent with the network's choices.
+    /// Episodes that counted (turned; consistent).
     pub consistent: u32,
 }
 
@@ -102,13 +222,29 @@ fn weight(support: &Support, previous: Option<u32>, step: &Step) -> f64 {
     w
 }
 
-/// Estimates `learner`'s average reward on `data` (module docs). Runs the learner's
-/// `action_values` (no learning), resetting it at each episode.
+/// Estimates `learner`'s average reward on `data` with the default estimator, unconstrained
+/// (module docs). Runs the learner's `action_values` (no learning), resetting it at each
+/// episode.
 pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate, TrainError> {
+    estimate_on(
+        learner,
+        &data.episodes,
+        None,
+        Estimator::default(),
+        &TurnRewards::of(&data.episodes),
+    )
+}
+
+/// The consistency estimate (module docs).
+fn consistency(
+    learner: &mut LoadedLearner,
+    episodes: &[Episode],
+    support: &Support,
+) -> Result<Estimate, TrainError> {
     let n = learner.spec().n_actions;
     let mut values = vec![0.0f32; n];
     let (mut weighted, mut weights, mut agreed) = (0.0f64, 0.0f64, 0u32);
-    for episode in &data.episodes {
+    for episode in episodes {
         learner.begin_episode()?;
         let mut ok = true;
         let mut w = 1.0f64;
@@ -119,12 +255,12 @@ pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate,
                 vector: &step.vector,
             };
             learner.action_values(&observation, step.feasible, &mut values)?;
-            data.support.constrain(previous, step.category, &mut values);
+            support.constrain(previous, step.category, &mut values);
             if !consistent(&values, step) {
                 ok = false;
                 break;
             }
-            w *= weight(&data.support, previous, step);
+            w *= weight(support, previous, step);
             previous = Some(step.category);
         }
         if ok {
@@ -139,7 +275,7 @@ pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate,
         } else {
             (weighted / weights) as f32
         },
-        coverage: (weights / data.episodes.len().max(1) as f64) as f32,
+        coverage: (weights / episodes.len().max(1) as f64) as f32,
         consistent: agreed,
     })
 }

@@ -30,6 +30,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod augment;
 pub mod bundle;
 mod dataset;
 mod error;
@@ -40,12 +41,13 @@ pub mod in_process;
 pub mod plot;
 mod trainer;
 
+pub use augment::Augmentation;
 pub use bundle::{Bundle, BundleManifest, LearnerIdentity};
 pub use dataset::{support_of, Dataset, DatasetOptions, Episode, SessionSource};
 pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
-pub use estimate::{estimate, Estimate};
+pub use estimate::{estimate, estimate_on, Estimate, Estimator, TurnRewards};
 pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
 pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
 
@@ -67,7 +69,7 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: 
             model_dim: data.models.dim(),
             models: data.models.iter().map(<[f32]>::to_vec).collect(),
             sessions: data.sessions.clone(),
-            support: data.support.clone(),
+            support: report.constrained.then(|| data.support.clone()),
             training: bundle::TrainingSummary {
                 iterations: report.iterations,
                 solved_at: report.solved_at,

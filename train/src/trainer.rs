@@ -14,8 +14,11 @@ use std::time::{Duration, Instant};
 use engram_plugin::{LearnerPlugin, Observation, Transition};
 use serde::Serialize;
 
-use crate::estimate::{estimate, optimum, Estimate};
+use crate::augment::rng;
+use crate::estimate::{estimate_on, optimum, Estimate, Estimator, TurnRewards};
+use crate::{Augmentation, Episode};
 use crate::{Dataset, TrainError};
+use engram_policy::Support;
 
 /// How long and how to train.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,8 +30,17 @@ pub struct TrainOptions {
     /// Keep the network with the best estimate (the first to reach it); `false` keeps the last
     /// one. Default true.
     pub keep_best: bool,
-    /// Seed of the learner (its initialisation and any random choice it makes). Default 1.
+    /// Seed of the learner (its initialisation and any random choice it makes) and of the
+    /// perturbed copies. Default 1.
     pub seed: u64,
+    /// Perturbed copies of the recorded episodes for training and the estimate. Default: off.
+    pub augmentation: Augmentation,
+    /// The estimator of the curve. Default [`Estimator::FirstTurn`].
+    pub estimator: Estimator,
+    /// Choose only among the actions the data took in each situation ([`Support`]), in the
+    /// estimate and, through the bundle, live. Default false: measured to hurt on the T-maze
+    /// once the executor carries a repeated turn on (docs/paper-result-notes.md §2.7).
+    pub constrain: bool,
 }
 
 impl Default for TrainOptions {
@@ -38,6 +50,9 @@ impl Default for TrainOptions {
             eval_interval: 2_000,
             keep_best: true,
             seed: 1,
+            augmentation: Augmentation::default(),
+            estimator: Estimator::default(),
+            constrain: false,
         }
     }
 }
@@ -87,8 +102,11 @@ pub struct TrainReport {
     pub checkpoint: Vec<u8>,
     /// Wall time of the whole run (learning and estimates), s.
     pub seconds: f64,
-    /// Learning iterations per second of learning time (estimates excluded).
+    /// Learning iterations per second of learning time (estimates excluded, making the
+    /// perturbed copies included).
     pub iterations_per_second: f64,
+    /// Whether the network was judged with the support constraint (the bundle then carries it).
+    pub constrained: bool,
 }
 
 /// Trains learners of one plugin with one configuration.
@@ -157,13 +175,18 @@ impl Trainer {
         let mut learning = Duration::ZERO;
         let mut done = 0u64;
         let mut kept: Option<(f32, u64, Vec<u8>, bool)> = None;
+        let rewards = TurnRewards::of(&data.episodes);
+        let mut judged: Vec<Episode> = data.episodes.clone();
+        let a = &options.augmentation;
+        judged.extend(data.augmented(a, a.estimate_copies, &mut rng(options.seed, 1)));
+        let support: Option<&Support> = options.constrain.then_some(&data.support);
         let mut assess = |learner: &mut engram_plugin::LoadedLearner,
                           done: u64,
                           curve: &mut Vec<CurvePoint>|
          -> Result<(), TrainError> {
             let checkpoint = learner.save()?;
             judge.load(&checkpoint)?;
-            let e = estimate(&mut judge, data)?;
+            let e = estimate_on(&mut judge, &judged, support, options.estimator, &rewards)?;
             curve.push(CurvePoint {
                 iteration: done,
                 reward: e.reward,
@@ -186,43 +209,44 @@ impl Trainer {
             Ok(())
         };
         assess(&mut learner, 0, &mut curve)?;
-        let order: Vec<(usize, usize)> = data
-            .episodes
-            .iter()
-            .enumerate()
-            .flat_map(|(ei, e)| (0..e.steps.len()).map(move |si| (ei, si)))
-            .collect();
+        let mut copies = rng(options.seed, 2);
+        let pool: Vec<Vec<Episode>> = if a.copies == 0 {
+            vec![Vec::new()]
+        } else {
+            (0..a.pool.max(1))
+                .map(|_| data.augmented(a, a.copies, &mut copies))
+                .collect()
+        };
+        let mut chunk_start = Instant::now();
+        let mut pass = 0usize;
         'replay: while done < options.iterations {
-            let chunk_start = Instant::now();
-            let next_eval = (done / options.eval_interval + 1) * options.eval_interval;
-            let stop = next_eval.min(options.iterations);
-            // Episodes are replayed whole and in order; an estimate falls between steps.
-            let mut position = (done % order.len() as u64) as usize;
-            while done < stop {
-                let (ei, si) = order[position];
-                let episode = &data.episodes[ei];
-                if si == 0 {
-                    learner.begin_episode()?;
+            // One pass: the recorded episodes, then the next set of perturbed copies.
+            let extra = &pool[pass % pool.len()];
+            pass += 1;
+            for episode in data.episodes.iter().chain(extra) {
+                learner.begin_episode()?;
+                for step in &episode.steps {
+                    let transition = Transition {
+                        observation: Observation {
+                            category: step.category,
+                            vector: &step.vector,
+                        },
+                        feasible: step.feasible,
+                        action: step.action,
+                        reward: step.reward,
+                        terminal: step.terminal,
+                    };
+                    learner.learn(&transition, &mut values)?;
+                    done += 1;
+                    if done % options.eval_interval == 0 || done == options.iterations {
+                        learning += chunk_start.elapsed();
+                        assess(&mut learner, done, &mut curve)?;
+                        chunk_start = Instant::now();
+                    }
+                    if done >= options.iterations {
+                        break 'replay;
+                    }
                 }
-                let step = &episode.steps[si];
-                let transition = Transition {
-                    observation: Observation {
-                        category: step.category,
-                        vector: &step.vector,
-                    },
-                    feasible: step.feasible,
-                    action: step.action,
-                    reward: step.reward,
-                    terminal: step.terminal,
-                };
-                learner.learn(&transition, &mut values)?;
-                done += 1;
-                position = (position + 1) % order.len();
-            }
-            learning += chunk_start.elapsed();
-            assess(&mut learner, done, &mut curve)?;
-            if done >= options.iterations {
-                break 'replay;
             }
         }
         let (estimated_reward, kept_at, checkpoint, _) = kept.expect("estimated at iteration 0");
@@ -244,6 +268,7 @@ impl Trainer {
             checkpoint,
             seconds: started.elapsed().as_secs_f64(),
             iterations_per_second: done as f64 / learning.as_secs_f64().max(1e-9),
+            constrained: options.constrain,
         })
     }
 }

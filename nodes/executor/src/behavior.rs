@@ -513,7 +513,10 @@ mod tests {
             e.decide(&[0.0, 0.2, 1.0]);
             drive(&mut e, 40, &mut pose);
             assert!(!e.turning(), "rotation done");
-            assert!((pose.2 + std::f64::consts::FRAC_PI_2).abs() < 0.05, "{pose:?}");
+            assert!(
+                (pose.2 + std::f64::consts::FRAC_PI_2).abs() < 0.05,
+                "{pose:?}"
+            );
             // Turn-right chosen again at the next event (its side still open).
             e.decide(&[0.0, 0.2, 1.0]);
             assert_eq!(e.turning(), restarts, "restarts only when configured");
