@@ -59,6 +59,8 @@ pub struct SeedResult {
     pub training_episodes: usize,
     /// Iteration from which the estimate stayed at the optimum.
     pub solved_at: Option<u64>,
+    /// Iteration at which the estimate first reached the optimum.
+    pub reached_at: Option<u64>,
     /// The kept network's estimate.
     pub estimated_reward: f32,
     /// Training wall time, s.
@@ -155,10 +157,16 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
             report.optimum, report.seconds
         ),
         None => format!(
-            "   the estimate never stayed at the optimum {:.2}; kept the network of iteration {} (estimate {:.2})",
+            "   the estimate did not stay at the optimum {:.2} to the end; kept the network of iteration {} (estimate {:.2})",
             report.optimum, report.kept_at, report.estimated_reward
         ),
     });
+    if let (Some(at), Some(secs)) = (report.reached_at, report.reached_seconds) {
+        say(format!(
+            "   it first reached the optimum at {at} iterations, {secs:.2} s into training; {} iterations in {:.2} s",
+            report.iterations, report.seconds
+        ));
+    }
     say(format!("   bundle {}", bundle.display()));
 
     // 3. The bundle drives the live robot.
@@ -192,6 +200,7 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         events_per_episode: data.events_per_episode(),
         training_episodes: data.episodes.len(),
         solved_at: report.solved_at,
+        reached_at: report.reached_at,
         estimated_reward: report.estimated_reward,
         training_seconds: report.seconds,
         evaluation: eval.evaluation,
@@ -292,7 +301,7 @@ pub fn run(args: &DemoArgs) -> Result<Vec<SeedResult>> {
 /// The per-seed table, with the paper's figures in the first row.
 pub fn print_table(results: &[SeedResult]) {
     println!();
-    println!("| seed | model vectors | events/episode | solved at | estimate | live correct | wrong | timeout |");
+    println!("| seed | model vectors | events/episode | estimate first 1.0 at | kept estimate | live correct | wrong | timeout |");
     println!("|---|---|---|---|---|---|---|---|");
     println!("| paper | 8 | 10.3 | ~200,000 | 1.0 | optimal | – | – |");
     for r in results {
@@ -302,7 +311,7 @@ pub fn print_table(results: &[SeedResult]) {
             r.seed,
             r.model_vectors,
             r.events_per_episode,
-            r.solved_at.map_or("–".to_string(), |s| s.to_string()),
+            r.reached_at.map_or("–".to_string(), |s| s.to_string()),
             r.estimated_reward,
             e.correct,
             e.episodes,

@@ -47,7 +47,7 @@ enum Cmd {
         #[arg(long, default_value_t = 12)]
         episodes: u32,
         /// Offline training iterations (one iteration = one event step).
-        #[arg(long, default_value_t = 200_000)]
+        #[arg(long, default_value_t = 1_600_000)]
         iterations: u64,
         /// Live evaluation episodes.
         #[arg(long, default_value_t = 1000)]
@@ -86,8 +86,8 @@ enum Cmd {
         /// A learner setting, after the file: `--set learner.alpha=0.001`.
         #[arg(long = "set", value_name = "learner.KEY=VALUE")]
         set: Vec<String>,
-        /// Iterations (event steps replayed) per seed.
-        #[arg(long, default_value_t = 200_000)]
+        /// Iterations (event steps replayed) per seed (the paper's run: 200,000, without copies).
+        #[arg(long, default_value_t = 1_600_000)]
         iterations: u64,
         /// Estimate the network every this many iterations.
         #[arg(long, default_value_t = 2_000)]
@@ -104,7 +104,7 @@ enum Cmd {
         models: Option<PathBuf>,
         /// Perturbed copies of every recorded episode added to each training pass (fresh
         /// noise, time warp, start shift; 0: the recorded episodes only).
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 16)]
         augment: usize,
         /// Fixed perturbed copies of every episode the estimate also judges.
         #[arg(long, default_value_t = 8)]

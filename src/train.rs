@@ -56,6 +56,10 @@ pub struct SeedRun {
     pub estimated_reward: f32,
     /// Iteration the kept network was taken at.
     pub kept_at: u64,
+    /// Iteration at which the estimate first reached the optimum.
+    pub reached_at: Option<u64>,
+    /// Wall time to `reached_at`, s.
+    pub reached_seconds: Option<f64>,
     /// The best estimate the data allows.
     pub optimum: f32,
     /// Wall time, s.
@@ -231,6 +235,8 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
             solved_at: report.solved_at,
             estimated_reward: report.estimated_reward,
             kept_at: report.kept_at,
+            reached_at: report.reached_at,
+            reached_seconds: report.reached_seconds,
             optimum: report.optimum,
             seconds: report.seconds,
             iterations_per_second: report.iterations_per_second,
@@ -264,6 +270,8 @@ pub fn to_json(args: &TrainArgs, data: &Dataset, runs: &[SeedRun]) -> serde_json
         "learner": args.learner,
         "iterations": first.iterations,
         "solved_at": first.solved_at,
+        "reached_at": first.reached_at,
+        "reached_seconds": first.reached_seconds,
         "estimated_reward": first.estimated_reward,
         "optimum": first.optimum,
         "seconds": first.seconds,

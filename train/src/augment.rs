@@ -70,10 +70,10 @@ impl Default for Augmentation {
 }
 
 impl Augmentation {
-    /// The recipe of issue #10: 8 copies per pass, 8 fixed copies for the estimate.
+    /// The recipe of issue #10: 16 copies per pass, 8 fixed copies for the estimate.
     pub fn recommended() -> Self {
         Self {
-            copies: 8,
+            copies: 16,
             estimate_copies: 8,
             ..Self::default()
         }

@@ -93,6 +93,10 @@ pub struct TrainReport {
     /// The first iteration from which the estimate stayed at the optimum to the end; `None`
     /// when the last estimate is below it.
     pub solved_at: Option<u64>,
+    /// The first iteration at which the estimate reached the optimum (`None`: never).
+    pub reached_at: Option<u64>,
+    /// Wall time from the start to `reached_at`, s.
+    pub reached_seconds: Option<f64>,
     /// The kept network's estimate.
     pub estimated_reward: f32,
     /// Iteration at which the kept network was taken.
@@ -175,6 +179,7 @@ impl Trainer {
         let mut learning = Duration::ZERO;
         let mut done = 0u64;
         let mut kept: Option<(f32, u64, Vec<u8>, bool)> = None;
+        let mut reached: Option<(u64, f64)> = None;
         let rewards = TurnRewards::of(&data.episodes);
         let mut judged: Vec<Episode> = data.episodes.clone();
         let a = &options.augmentation;
@@ -192,6 +197,12 @@ impl Trainer {
                 reward: e.reward,
                 coverage: e.coverage,
             });
+            if reached.is_none()
+                && e.reward >= best_possible - AT_OPTIMUM
+                && e.coverage >= MIN_COVERAGE
+            {
+                reached = Some((done, started.elapsed().as_secs_f64()));
+            }
             // A network the data hardly covers is judged on too few episodes to be kept.
             let covered = e.coverage >= MIN_COVERAGE;
             let better = kept
@@ -263,6 +274,8 @@ impl Trainer {
             curve,
             optimum: best_possible,
             solved_at,
+            reached_at: reached.map(|r| r.0),
+            reached_seconds: reached.map(|r| r.1),
             estimated_reward,
             kept_at,
             checkpoint,
