@@ -29,9 +29,9 @@ pub struct Augmentation {
     pub copies: usize,
     /// Fixed perturbed copies of every recorded episode the estimate also judges. Default 0.
     pub estimate_copies: usize,
-    /// Distinct sets of training copies made up front and cycled through, pass after pass
-    /// (making copies costs ~10× the learning on them, so they are not made anew each pass).
-    /// Default 32.
+    /// Distinct sets of training copies, each made when first needed and then cycled through,
+    /// pass after pass (making copies costs ~10× the learning on them, so they are not made
+    /// anew each pass). Default 16.
     pub pool: usize,
     /// The sensor channels that get noise. Default 0–3 (the T-maze's four IR sensors).
     pub channels: Vec<usize>,
@@ -56,7 +56,7 @@ impl Default for Augmentation {
         Self {
             copies: 0,
             estimate_copies: 0,
-            pool: 32,
+            pool: 16,
             channels: vec![0, 1, 2, 3],
             median_frames: 9,
             jitter: 0.03,
@@ -83,16 +83,21 @@ impl Augmentation {
     pub fn perturb(&self, episode: &Recorded, rng: &mut ChaCha8Rng) -> Recorded {
         let frames = &episode.frames;
         let mut base = frames.clone();
-        let half = self.median_frames / 2;
+        let half = self.median_frames.min(63) / 2;
+        let mut column = [0.0f32; 64];
         for (i, frame) in base.iter_mut().enumerate() {
             let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(frames.len()));
             for &k in &self.channels {
                 if k >= frame.values.len() {
                     continue;
                 }
-                let mut column: Vec<f32> = frames[lo..hi].iter().map(|f| f.values[k]).collect();
-                column.sort_by(f32::total_cmp);
-                let m = f64::from(column[column.len() / 2]);
+                let n = hi - lo;
+                for (c, f) in column.iter_mut().zip(&frames[lo..hi]) {
+                    *c = f.values[k];
+                }
+                let window = &mut column[..n];
+                window.sort_unstable_by(f32::total_cmp);
+                let m = f64::from(window[n / 2]);
                 let u1 = rng.random::<f64>().max(1e-12);
                 let u2 = rng.random::<f64>();
                 let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();

@@ -221,17 +221,14 @@ impl Trainer {
         };
         assess(&mut learner, 0, &mut curve)?;
         let mut copies = rng(options.seed, 2);
-        let pool: Vec<Vec<Episode>> = if a.copies == 0 {
-            vec![Vec::new()]
-        } else {
-            (0..a.pool.max(1))
-                .map(|_| data.augmented(a, a.copies, &mut copies))
-                .collect()
-        };
+        let mut pool: Vec<Vec<Episode>> = Vec::new();
         let mut chunk_start = Instant::now();
         let mut pass = 0usize;
         'replay: while done < options.iterations {
             // One pass: the recorded episodes, then the next set of perturbed copies.
+            if pool.len() < a.pool.max(1) {
+                pool.push(data.augmented(a, a.copies, &mut copies));
+            }
             let extra = &pool[pass % pool.len()];
             pass += 1;
             for episode in data.episodes.iter().chain(extra) {
