@@ -184,9 +184,10 @@ fn inspect_and_episodes_describe_the_session() {
     assert_eq!(e.steps.len(), 6);
     for (k, s) in e.steps.iter().enumerate() {
         assert_eq!(s.seq, 30 + 5 * k as u64);
-        assert_eq!(s.action, Some((k % 3) as u32));
-        assert_eq!(s.feasible_mask, Some(0b101));
-        assert_eq!(s.winner, (k % 3) as i32);
+        assert_eq!(s.started, (k % 3) as u32);
+        assert_eq!(s.action, (k % 3) as u32, "the behavior on the step's last frame");
+        assert_eq!(s.feasible, 0b101);
+        assert_eq!(s.category, (k % 3) as u32);
     }
     assert_eq!(e.steps.last().unwrap().reward, 1.0);
     assert_eq!(e.steps.iter().map(|s| s.reward).sum::<f32>(), 1.0);
