@@ -149,9 +149,14 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
                                         .insert(header.winner, model_vector.clone());
                                 }
                             }
-                            // Raw sensor frames are only counted: the summary needs no values.
+                            // Raw sensor frames are counted and kept without their values (the
+                            // summary needs none; the steps need the frames' seqs).
                             if let Message::Sensors { header, .. } = &msg {
                                 *frames.entry(header.episode).or_default() += 1;
+                                decoded.push(Message::Sensors {
+                                    header: *header,
+                                    values: Vec::new(),
+                                });
                             } else {
                                 decoded.push(msg);
                             }
