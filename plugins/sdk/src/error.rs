@@ -96,7 +96,7 @@ pub enum PluginError {
         by: PathBuf,
     },
     /// No learner of that name in the search path.
-    #[error("no learner plugin named {name:?} in {searched:?} (found: {available:?})")]
+    #[error("no learner plugin named {name:?} in {searched:?} (found: {available:?}); a file is loaded only by a path with a `/`, e.g. ./{name}")]
     NotFound {
         /// The name looked for.
         name: String,

@@ -583,6 +583,10 @@ pub fn discover(search_path: &[PathBuf]) -> Discovery {
                 continue;
             }
             seen_files.push(canonical);
+            // An absolute path: the dynamic loader opens exactly this file, whatever the
+            // directory entry looked like (a relative search directory stays relative to where
+            // engram was started, never to LD_LIBRARY_PATH).
+            let path = std::path::absolute(&path).unwrap_or(path);
             match LearnerPlugin::load(&path) {
                 Ok(plugin) => match discovery.find(&plugin.info.name) {
                     None => discovery.plugins.push(plugin),
@@ -606,15 +610,19 @@ pub fn discover(search_path: &[PathBuf]) -> Discovery {
 
 /// Finds a learner by file path or by name.
 ///
-/// `name_or_path` is taken as a path when it contains a path separator or names an existing
-/// file; otherwise it is a learner name looked up with [`discover`] in `search_path`.
+/// `name_or_path` is a path when it contains a path separator (`./rl-lstm.so`,
+/// `/opt/x/libengram_foo.so`); it is then made absolute (against the current directory) and
+/// opened as that file, never searched for. Anything else is a learner *name*, looked up with
+/// [`discover`] in `search_path` only: a file of that name in the current directory is never
+/// loaded, and the dynamic loader's own search (`LD_LIBRARY_PATH`, whose empty entries mean the
+/// current directory) is never asked.
 pub fn resolve(name_or_path: &str, search_path: &[PathBuf]) -> Result<LearnerPlugin, PluginError> {
-    let as_path = Path::new(name_or_path);
-    if name_or_path.contains(std::path::MAIN_SEPARATOR)
-        || name_or_path.contains('/')
-        || as_path.is_file()
-    {
-        return LearnerPlugin::load(as_path);
+    if name_or_path.contains(std::path::MAIN_SEPARATOR) || name_or_path.contains('/') {
+        // (A path with a separator is never searched for by dlopen, even if it stays relative
+        // because the current directory cannot be read.)
+        let path =
+            std::path::absolute(name_or_path).unwrap_or_else(|_| PathBuf::from(name_or_path));
+        return LearnerPlugin::load(path);
     }
     let discovery = discover(search_path);
     if let Some(plugin) = discovery.find(name_or_path) {

@@ -375,7 +375,7 @@ fn discovery_lists_loadable_learners_and_reports_broken_plugins() {
         "{text}"
     );
     assert!(
-        text.ends_with("(found: [\"test-constant\", \"test-panicky\"])"),
+        text.contains("(found: [\"test-constant\", \"test-panicky\"])"),
         "{text}"
     );
 }
