@@ -85,22 +85,88 @@ pub fn validate_pipeline_name(name: &str) -> Result<(), BusError> {
 }
 
 /// The iceoryx2 configuration of a pipeline: every file it creates (in `/dev/shm` and under the
-/// iceoryx2 root directory) starts with `engram_<pipeline>_`, so a pipeline's leftovers can be
-/// found and several pipelines never collide.
+/// runtime directory, iceoryx2's root; see [`crate::runtime`]) starts with [`file_prefix`], so a
+/// pipeline's leftovers can be found and several pipelines (and users) never collide. Creates
+/// the runtime directory if it is missing.
 pub fn iceoryx2_config(pipeline: &str) -> Result<iceoryx2::config::Config, BusError> {
     validate_pipeline_name(pipeline)?;
+    let root = crate::runtime::ensure_runtime_dir()?;
+    let prefix = file_prefix(pipeline);
+    crate::runtime::check_socket_room(&root, &prefix)?;
     let mut config = iceoryx2::config::Config::default();
-    config.global.prefix =
-        FileName::new(file_prefix(pipeline).as_bytes()).map_err(|e| BusError::InvalidName {
-            name: pipeline.to_string(),
-            reason: format!("{e:?}"),
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| BusError::InvalidName {
+        name: pipeline.to_string(),
+        reason: format!("{e:?}"),
+    })?;
+    let root_text = format!("{}/", root.display());
+    let root_path =
+        iceoryx2::prelude::Path::new(root_text.as_bytes()).map_err(|e| BusError::RuntimeDir {
+            path: root_text.clone(),
+            reason: format!("iceoryx2 cannot use it as its root directory: {e:?}"),
         })?;
+    config.global.set_root_path(&root_path);
     Ok(config)
 }
 
-/// The prefix of every shared-memory and iceoryx2 file of `pipeline`.
+/// The prefix of every shared-memory and iceoryx2 file of `pipeline` of this user:
+/// `engram_<pipeline>_U<uid>_` (the `U` never occurs in a pipeline name, so no pipeline's
+/// prefix is the start of another's).
 pub fn file_prefix(pipeline: &str) -> String {
-    format!("engram_{pipeline}_")
+    format!("engram_{pipeline}_U{}_", crate::runtime::uid())
+}
+
+/// The per-publisher message counter engram puts in the iceoryx2 user header of every sample,
+/// so a subscriber counts exactly the samples it lost (a full buffer overwrote them) on any
+/// topic, also those without one message per frame.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("engram::Wire")]
+#[repr(C)]
+pub struct Wire {
+    /// Messages this publisher sent before this one.
+    pub count: u64,
+}
+
+/// [`Wire`] for slice topics: the counter, then the topic's own header.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct SliceWire<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    /// Messages this publisher sent before this one.
+    pub count: u64,
+    /// The topic's header.
+    pub header: H,
+}
+
+/// Counts a subscriber's lost samples from the publishers' counters.
+#[derive(Debug, Default)]
+struct LossCounter {
+    /// (publisher id, next count expected), one entry per publisher seen.
+    next: std::cell::RefCell<Vec<(u128, u64)>>,
+    lost: std::cell::Cell<u64>,
+    /// The subscriber existed before its publishers sent anything: a first sample with count
+    /// n > 0 means n were lost.
+    from_start: std::cell::Cell<bool>,
+}
+
+impl LossCounter {
+    fn saw(&self, publisher: u128, count: u64) {
+        let mut next = self.next.borrow_mut();
+        match next.iter_mut().find(|(p, _)| *p == publisher) {
+            Some((_, expected)) => {
+                if count > *expected {
+                    self.lost.set(self.lost.get() + (count - *expected));
+                }
+                *expected = count + 1;
+            }
+            // The first sample of a publisher: what it sent before counts as lost only if we
+            // listened from its start; else it was before our time.
+            None => {
+                if self.from_start.get() {
+                    self.lost.set(self.lost.get() + count);
+                }
+                next.push((publisher, count + 1))
+            }
+        }
+    }
 }
 
 impl Bus {
@@ -134,6 +200,8 @@ impl Bus {
                 node: node_name.to_string(),
                 reason: format!("{e:?}"),
             })?;
+        // iceoryx2 made (or found) the management segment world-writable: make it ours alone.
+        crate::runtime::harden(pipeline)?;
         // A node that was SIGKILLed leaves its ports behind; whoever joins next reclaims them.
         let _ = node.try_cleanup_dead_nodes();
         Ok(Self {
@@ -183,6 +251,7 @@ impl Bus {
             .node
             .service_builder(&name)
             .publish_subscribe::<T>()
+            .user_header::<Wire>()
             .subscriber_max_buffer_size(o.buffer)
             .history_size(0)
             .max_subscribers(o.max_subscribers)
@@ -209,7 +278,7 @@ impl Bus {
             .node
             .service_builder(&name)
             .publish_subscribe::<[f32]>()
-            .user_header::<H>()
+            .user_header::<SliceWire<H>>()
             .subscriber_max_buffer_size(o.buffer)
             .history_size(0)
             .max_subscribers(o.max_subscribers)
@@ -304,7 +373,7 @@ fn open_err(topic: &str, what: &'static str, e: impl Debug) -> BusError {
 pub struct Topic<'b, T: Debug + ZeroCopySend + Copy + 'static> {
     bus: &'b Bus,
     full: String,
-    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, Wire>,
     events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
 }
 
@@ -327,6 +396,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
             port,
             notifier,
             topic: self.full.clone(),
+            sent: std::cell::Cell::new(0),
         })
     }
 
@@ -344,25 +414,31 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
             listener,
             topic: self.full.clone(),
             spin: self.bus.options.spin,
+            losses: LossCounter::default(),
         })
     }
 }
 
 /// Publishes fixed-size messages `T` and wakes the subscribers.
 pub struct Publisher<T: Debug + ZeroCopySend + Copy + 'static> {
-    port: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+    port: iceoryx2::port::publisher::Publisher<Ipc, T, Wire>,
     notifier: Notifier<Ipc>,
     topic: String,
+    sent: std::cell::Cell<u64>,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
     /// Writes `msg` into shared memory, delivers it and wakes the subscribers. Returns how many
     /// subscribers it reached.
     pub fn send(&self, msg: &T) -> Result<usize, BusError> {
-        let sample = self
+        let mut sample = self
             .port
             .loan_uninit()
             .map_err(|e| send_err(&self.topic, e))?;
+        *sample.user_header_mut() = Wire {
+            count: self.sent.get(),
+        };
+        self.sent.set(self.sent.get() + 1);
         let reached = sample
             .write_payload(*msg)
             .send()
@@ -395,10 +471,11 @@ fn recv_err(topic: &str, e: impl Debug) -> BusError {
 
 /// Receives fixed-size messages `T`.
 pub struct Subscriber<T: Debug + ZeroCopySend + Copy + 'static> {
-    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, Wire>,
     listener: Listener<Ipc>,
     topic: String,
     spin: Duration,
+    losses: LossCounter,
 }
 
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
@@ -418,7 +495,7 @@ fn wait_on<R>(
     }
     let start = Instant::now();
     if !spin.is_zero() {
-        while start.elapsed() < spin {
+        while start.elapsed() < spin && !shutdown::requested() {
             if let Some(r) = ready()? {
                 return Ok(r);
             }
@@ -456,7 +533,13 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
     /// The next message, if one is waiting. Never blocks.
     pub fn try_recv(&self) -> Result<Option<T>, BusError> {
         match self.port.receive() {
-            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(Some(sample)) => {
+                self.losses.saw(
+                    sample.header().publisher_id().value(),
+                    sample.user_header().count,
+                );
+                Ok(Some(*sample.payload()))
+            }
             Ok(None) => Ok(None),
             Err(e) => Err(recv_err(&self.topic, e)),
         }
@@ -479,13 +562,28 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
     pub fn topic(&self) -> &str {
         &self.topic
     }
+
+    /// Samples this subscriber lost so far: overwritten in its full buffer before it took them
+    /// (counted from each publisher's first sample it took, or from the publisher's start after
+    /// [`Self::count_losses_from_start`]).
+    pub fn lost(&self) -> u64 {
+        self.losses.lost.get()
+    }
+
+    /// Declares that this subscriber existed before any publisher of its topic sent (a startup
+    /// barrier made sure of it), so samples a publisher sent before the first one taken were
+    /// lost too.
+    pub fn count_losses_from_start(&self) {
+        self.losses.from_start.set(true);
+    }
 }
 
 /// A slice topic, from [`Bus::slice_topic`].
 pub struct SliceTopic<'b, H: Debug + ZeroCopySend + Copy + Default + 'static> {
     bus: &'b Bus,
     full: String,
-    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [f32], H>,
+    service:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [f32], SliceWire<H>>,
     events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
 }
 
@@ -511,6 +609,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
             port,
             notifier,
             topic: self.full.clone(),
+            sent: std::cell::Cell::new(0),
         })
     }
 
@@ -528,15 +627,17 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
             listener,
             topic: self.full.clone(),
             spin: self.bus.options.spin,
+            losses: LossCounter::default(),
         })
     }
 }
 
 /// Publishes `[f32]` payloads with a header `H`.
 pub struct SlicePublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    port: iceoryx2::port::publisher::Publisher<Ipc, [f32], H>,
+    port: iceoryx2::port::publisher::Publisher<Ipc, [f32], SliceWire<H>>,
     notifier: Notifier<Ipc>,
     topic: String,
+    sent: std::cell::Cell<u64>,
 }
 
 impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
@@ -552,7 +653,11 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
                 },
                 e => send_err(&self.topic, e),
             })?;
-        *sample.user_header_mut() = *header;
+        *sample.user_header_mut() = SliceWire {
+            count: self.sent.get(),
+            header: *header,
+        };
+        self.sent.set(self.sent.get() + 1);
         let reached = sample
             .write_from_slice(values)
             .send()
@@ -571,13 +676,13 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
 
 /// A received slice sample: the header and the values, read in place from shared memory.
 pub struct SliceSample<H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    sample: iceoryx2::sample::Sample<Ipc, [f32], H>,
+    sample: iceoryx2::sample::Sample<Ipc, [f32], SliceWire<H>>,
 }
 
 impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSample<H> {
     /// The header.
     pub fn header(&self) -> &H {
-        self.sample.user_header()
+        &self.sample.user_header().header
     }
     /// The values.
     pub fn values(&self) -> &[f32] {
@@ -587,17 +692,24 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSample<H> {
 
 /// Receives `[f32]` payloads with a header `H`.
 pub struct SliceSubscriber<H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    port: iceoryx2::port::subscriber::Subscriber<Ipc, [f32], H>,
+    port: iceoryx2::port::subscriber::Subscriber<Ipc, [f32], SliceWire<H>>,
     listener: Listener<Ipc>,
     topic: String,
     spin: Duration,
+    losses: LossCounter,
 }
 
 impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSubscriber<H> {
     /// The next sample, if one is waiting. Never blocks.
     pub fn try_recv(&self) -> Result<Option<SliceSample<H>>, BusError> {
         match self.port.receive() {
-            Ok(Some(sample)) => Ok(Some(SliceSample { sample })),
+            Ok(Some(sample)) => {
+                self.losses.saw(
+                    sample.header().publisher_id().value(),
+                    sample.user_header().count,
+                );
+                Ok(Some(SliceSample { sample }))
+            }
             Ok(None) => Ok(None),
             Err(e) => Err(recv_err(&self.topic, e)),
         }
@@ -618,5 +730,19 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSubscriber<H> {
     /// Full service name of the topic.
     pub fn topic(&self) -> &str {
         &self.topic
+    }
+
+    /// Samples this subscriber lost so far: overwritten in its full buffer before it took them
+    /// (counted from each publisher's first sample it took, or from the publisher's start after
+    /// [`Self::count_losses_from_start`]).
+    pub fn lost(&self) -> u64 {
+        self.losses.lost.get()
+    }
+
+    /// Declares that this subscriber existed before any publisher of its topic sent (a startup
+    /// barrier made sure of it), so samples a publisher sent before the first one taken were
+    /// lost too.
+    pub fn count_losses_from_start(&self) {
+        self.losses.from_start.set(true);
     }
 }

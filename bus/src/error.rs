@@ -80,4 +80,54 @@ pub enum BusError {
         /// The deadline that passed.
         timeout_ms: u64,
     },
+    /// The runtime directory cannot be used.
+    #[error("runtime directory {path} {reason}")]
+    RuntimeDir {
+        /// The directory.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A lock or shared-memory file cannot be opened, locked or changed.
+    #[error("{path}: {reason}")]
+    Lock {
+        /// The file.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+    /// Another process owns the pipeline's name.
+    #[error("pipeline `{pipeline}` is live: {holder} owns it (lock {lock}); stop it first or choose another pipeline.name")]
+    PipelineLive {
+        /// Pipeline name.
+        pipeline: String,
+        /// `pid N` of the owner.
+        holder: String,
+        /// The lock file.
+        lock: String,
+    },
+    /// Processes of the pipeline (not its launcher) are still running.
+    #[error("pipeline `{pipeline}` is in use by {nodes}; stop them first")]
+    InUse {
+        /// Pipeline name.
+        pipeline: String,
+        /// The live nodes, `name (pid N)`, comma-separated.
+        nodes: String,
+    },
+    /// A file with the pipeline's name belongs to another user.
+    #[error("shared-memory file {path} belongs to uid {owner}, not to this user: someone else made it under this pipeline's name; remove it (as root) or choose another pipeline.name")]
+    ForeignFile {
+        /// The file.
+        path: String,
+        /// Its owner.
+        owner: u32,
+    },
+    /// In lockstep the recorder did not take frame `seq` off the bus in time.
+    #[error("the recorder did not acknowledge frame {seq} within {timeout_ms} ms (it is stopped or gone); nothing was lost, the run stops here")]
+    RecorderStalled {
+        /// The frame waited for.
+        seq: u64,
+        /// How long.
+        timeout_ms: u64,
+    },
 }

@@ -7,7 +7,10 @@
 //!   [`SliceSubscriber`] for `[f32]` payloads with a header ([`SensorHeader`], [`EventHeader`]).
 //!   Samples are written in place into shared memory; a receive spins briefly, then blocks on an
 //!   iceoryx2 event (no busy polling).
-//! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM.
+//! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM;
+//!   [`lockstep`]: the recorder's part of the frame protocol.
+//! - [`runtime`]: the per-user runtime directory, the pipeline lock (one owner per name), and
+//!   removing a pipeline's files once nothing of it runs.
 //!
 //! ```no_run
 //! use engram_bus::{topics, Bus, SensorHeader};
@@ -27,17 +30,21 @@
 pub mod channel;
 pub mod clock;
 mod error;
+pub mod lockstep;
 pub mod messages;
 pub mod report;
+pub mod runtime;
 pub mod schema;
 pub mod shutdown;
 pub mod topics;
 
 pub use channel::{
     file_prefix, iceoryx2_config, validate_pipeline_name, wait_for_subscribers, Bus, BusOptions,
-    Ipc, Publisher, SlicePublisher, SliceSample, SliceSubscriber, SliceTopic, Subscriber, Topic,
+    Ipc, Publisher, SlicePublisher, SliceSample, SliceSubscriber, SliceTopic, SliceWire,
+    Subscriber, Topic, Wire,
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::BusError;
+pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
-pub use report::{NodeReport, TopicCount};
+pub use report::{NodeReport, RecordedCount, TopicCount};

@@ -237,3 +237,17 @@ impl EpisodeEvent {
         Outcome::from_u32(self.outcome)
     }
 }
+
+/// The recorder's acknowledgement on `recorded` (lockstep): it has taken every message of the
+/// frames up to `seq` off every channel it records. The source waits for it before it publishes
+/// the next frame, so a slow recorder slows the run and never loses a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("engram::RecordedUpTo")]
+#[repr(C)]
+pub struct RecordedUpTo {
+    /// Last frame taken off the bus whole.
+    pub seq: u64,
+    /// Messages taken off the bus so far, all topics.
+    pub messages: u64,
+}
+const _: () = assert!(core::mem::size_of::<RecordedUpTo>() == 16);

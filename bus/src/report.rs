@@ -14,6 +14,17 @@ pub struct TopicCount {
     pub digest: u64,
 }
 
+/// What a recorder took off one topic.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct RecordedCount {
+    /// Topic name.
+    pub topic: String,
+    /// Messages written to the file.
+    pub written: u64,
+    /// Messages the bus dropped before the recorder took them.
+    pub lost: u64,
+}
+
 /// A node's report at exit.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct NodeReport {
@@ -25,6 +36,9 @@ pub struct NodeReport {
     pub rejected: u64,
     /// Free-form facts worth printing (`model_vectors = 6`, …).
     pub notes: Vec<(String, String)>,
+    /// A recorder's counts per topic (empty for other nodes).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recorded: Vec<RecordedCount>,
 }
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;

@@ -13,7 +13,11 @@ pub const MOTOR: &str = "motor";
 /// `episode`: [`crate::EpisodeEvent`], source (or `engram reward`) → all.
 pub const EPISODE: &str = "episode";
 
-/// Every topic of a pipeline, in flow order.
+/// `recorded`: [`crate::RecordedUpTo`], recorder → source, in lockstep only (the recorder's part
+/// of the frame protocol; not itself recorded).
+pub const RECORDED: &str = "recorded";
+
+/// Every data topic of a pipeline, in flow order.
 pub const ALL: [&str; 6] = [SENSORS, ODOMETRY, EVENTS, ACTIONS, MOTOR, EPISODE];
 
 /// True for topics whose payload is an `[f32]` slice with a header.

@@ -93,3 +93,83 @@ fn bad_pipeline_names_are_refused() {
     assert!(engram_bus::validate_pipeline_name("").is_err());
     assert!(engram_bus::validate_pipeline_name("tmaze-1").is_ok());
 }
+
+#[test]
+fn a_subscriber_counts_exactly_the_messages_its_full_buffer_lost_on_any_topic() {
+    let name = pipeline("loss");
+    let options = engram_bus::BusOptions {
+        buffer: 4,
+        ..Default::default()
+    };
+    let bus = Bus::with_options(&name, "test", options).unwrap();
+    // `episode` has no message per frame: a seq gap says nothing there, the counter does.
+    let topic = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+    let subscriber = topic.subscriber().unwrap();
+    subscriber.count_losses_from_start();
+    let late = topic.subscriber().unwrap(); // counts from the first sample it takes
+    let publisher = topic.publisher().unwrap();
+    for seq in 0..10 {
+        publisher
+            .send(&EpisodeEvent {
+                seq,
+                ..Default::default()
+            })
+            .unwrap();
+    }
+    let mut got = Vec::new();
+    while let Some(m) = subscriber.try_recv().unwrap() {
+        got.push(m.seq);
+    }
+    assert_eq!(got.len(), 4, "{got:?}");
+    assert_eq!(subscriber.lost(), 6, "10 sent, 4 taken: {got:?}");
+    while late.try_recv().unwrap().is_some() {}
+    assert_eq!(
+        late.lost(),
+        0,
+        "what came before its first sample is not its loss"
+    );
+    for seq in 10..20 {
+        publisher
+            .send(&EpisodeEvent {
+                seq,
+                ..Default::default()
+            })
+            .unwrap();
+    }
+    let mut taken = 0;
+    while late.try_recv().unwrap().is_some() {
+        taken += 1;
+    }
+    assert_eq!((taken, late.lost()), (4, 6), "later gaps count");
+    // Slices count the same way.
+    let slices = bus.slice_topic::<SensorHeader>(topics::SENSORS).unwrap();
+    let sub = slices.subscriber().unwrap();
+    let publ = slices.publisher(1).unwrap();
+    for seq in 0..3 {
+        let h = SensorHeader {
+            seq,
+            len: 1,
+            ..Default::default()
+        };
+        publ.send(&h, &[1.0]).unwrap();
+        assert_eq!(sub.try_recv().unwrap().unwrap().header().seq, seq);
+    }
+    assert_eq!(sub.lost(), 0, "nothing lost when taken in time");
+}
+
+#[test]
+fn the_source_waits_for_the_recorders_acknowledgement_of_each_frame() {
+    let name = pipeline("gate");
+    let bus = Bus::open(&name, "test").unwrap();
+    let mut gate = engram_bus::RecorderGate::open(&bus).unwrap();
+    let mut ack = engram_bus::RecorderAck::open(&bus).unwrap();
+    match gate.wait(0, Duration::from_millis(50)) {
+        Err(BusError::RecorderStalled { seq: 0, .. }) => {}
+        other => panic!("no acknowledgement yet: {other:?}"),
+    }
+    ack.ack(3, 10).unwrap();
+    ack.ack(2, 10).unwrap(); // older: not sent again
+    gate.wait(0, Duration::from_millis(50)).unwrap();
+    gate.wait(3, Duration::from_millis(50)).unwrap();
+    assert!(gate.wait(4, Duration::from_millis(50)).is_err());
+}
