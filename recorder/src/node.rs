@@ -60,6 +60,15 @@ pub struct RecorderOptions {
     /// starts the publishers after it, so nothing is published before the recorder listens.
     /// Default: none.
     pub on_ready: Option<Arc<dyn Fn() + Send + Sync>>,
+    /// The recorder subscribes before anything is published (a launcher's startup barrier waits
+    /// for it): messages a publisher sent before the first one the recorder took were lost too.
+    /// Default: false (a recorder attached to a running pipeline counts from what it first sees).
+    pub from_start: bool,
+    /// Take part in the lockstep frame protocol: acknowledge on `recorded` each frame (the seq of
+    /// its `motor` command) once every message of it has been taken off the bus, so the source
+    /// waits for the recorder ([`engram_bus::lockstep`]). Default: false (realtime: nobody waits,
+    /// losses are counted instead).
+    pub acknowledge: bool,
 }
 
 impl std::fmt::Debug for RecorderOptions {
@@ -78,6 +87,8 @@ impl std::fmt::Debug for RecorderOptions {
             .field("stop", &self.stop.is_some())
             .field("received", &self.received.is_some())
             .field("on_ready", &self.on_ready.is_some())
+            .field("from_start", &self.from_start)
+            .field("acknowledge", &self.acknowledge)
             .finish()
     }
 }
@@ -99,6 +110,8 @@ impl RecorderOptions {
             stop: None,
             received: None,
             on_ready: None,
+            from_start: false,
+            acknowledge: false,
         }
     }
 }
@@ -137,6 +150,10 @@ pub struct TopicStats {
     pub missing: u64,
     /// Samples whose `seq` was not above the previous one (a source restarted, or a replay looped).
     pub seq_resets: u64,
+    /// Messages the bus dropped before the recorder took them (its buffer was full): gaps in the
+    /// publishers' message counters, exact on every topic. Always 0 in lockstep with
+    /// [`RecorderOptions::acknowledge`].
+    pub lost: u64,
     /// Samples that could not be encoded (and were not written); see the log for which.
     pub encode_errors: u64,
 }
@@ -163,9 +180,13 @@ impl RecordSummary {
     pub fn total_messages(&self) -> u64 {
         self.topics.values().map(|t| t.written).sum()
     }
-    /// Messages known to be lost (sequence gaps), all topics.
+    /// Frames missing by their `seq` (gaps on the one-per-frame topics), all topics.
     pub fn missing(&self) -> u64 {
         self.topics.values().map(|t| t.missing).sum()
+    }
+    /// Messages the bus dropped before the recorder took them, all topics.
+    pub fn lost(&self) -> u64 {
+        self.topics.values().map(|t| t.lost).sum()
     }
     /// Messages that could not be encoded, all topics.
     pub fn encode_errors(&self) -> u64 {
@@ -207,6 +228,28 @@ impl Port {
             Port::Actions(_) => Channel::Actions,
             Port::Motor(_) => Channel::Motor,
             Port::Episode(_) => Channel::Episode,
+        }
+    }
+
+    fn count_losses_from_start(&self) {
+        match self {
+            Port::Sensors(s) => s.count_losses_from_start(),
+            Port::Odometry(s) => s.count_losses_from_start(),
+            Port::Events(s) => s.count_losses_from_start(),
+            Port::Actions(s) => s.count_losses_from_start(),
+            Port::Motor(s) => s.count_losses_from_start(),
+            Port::Episode(s) => s.count_losses_from_start(),
+        }
+    }
+
+    fn lost(&self) -> u64 {
+        match self {
+            Port::Sensors(s) => s.lost(),
+            Port::Odometry(s) => s.lost(),
+            Port::Events(s) => s.lost(),
+            Port::Actions(s) => s.lost(),
+            Port::Motor(s) => s.lost(),
+            Port::Episode(s) => s.lost(),
         }
     }
 
@@ -382,6 +425,11 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     shutdown::install_handler();
     let started = Instant::now();
     let bus = Bus::with_options(&options.pipeline, &options.node_name, options.bus.clone())?;
+    let mut acks = if options.acknowledge {
+        Some(engram_bus::RecorderAck::open(&bus)?)
+    } else {
+        None
+    };
     let mut channels = options.channels.clone();
     channels.sort();
     channels.dedup();
@@ -389,6 +437,11 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         .iter()
         .map(|&ch| Port::open(&bus, ch))
         .collect::<Result<Vec<_>, _>>()?;
+    if options.from_start {
+        for port in &ports {
+            port.count_losses_from_start();
+        }
+    }
 
     let mut session = options.session.clone();
     session.channels = channels.clone();
@@ -476,13 +529,29 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         Ok(got)
     };
 
+    // A drain that began after `motor` k was taken has taken every message of frame k (all were
+    // published before `motor` k): acknowledge k then (lockstep, engram_bus::lockstep).
+    let mut drain_and_ack = |writer: &mut SessionWriter<_>,
+                             reorder: &mut Reorder,
+                             stats: &mut BTreeMap<Channel, TopicStats>,
+                             episodes_ended: &mut u32|
+     -> Result<bool, RecorderError> {
+        let whole = stats.get(&Channel::Motor).and_then(|s| s.last_seq);
+        let got = drain(writer, reorder, stats, episodes_ended)?;
+        if let (Some(acks), Some(seq)) = (acks.as_mut(), whole) {
+            let taken = stats.values().map(|s| s.received).sum();
+            acks.ack(seq, taken)?;
+        }
+        Ok(got)
+    };
+
     let stopped_by = loop {
-        let mut got = drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)?;
+        let mut got = drain_and_ack(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)?;
         if got && !spin.is_zero() {
             // Busy: look again for a few microseconds before paying for a wake-up.
             let until = Instant::now() + spin;
             while Instant::now() < until {
-                if drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
+                if drain_and_ack(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
                     break;
                 }
                 std::hint::spin_loop();
@@ -498,7 +567,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                     .try_wait(|_| {})
                     .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
             }
-            if drain(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
+            if drain_and_ack(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
                 got = true;
                 idle = false;
             }
@@ -575,10 +644,22 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     };
 
     reorder.emit(&mut writer, &mut stats, true)?;
+    for port in &ports {
+        stats.entry(port.channel()).or_default().lost = port.lost();
+    }
     let mut recording = BTreeMap::new();
     recording.insert("stopped_by".to_string(), format!("{stopped_by:?}"));
+    recording.insert(
+        "lost".to_string(),
+        stats.values().map(|s| s.lost).sum::<u64>().to_string(),
+    );
+    recording.insert(
+        "lockstep_acknowledged".to_string(),
+        options.acknowledge.to_string(),
+    );
     for (ch, st) in &stats {
         let name = ch.name();
+        recording.insert(format!("{name}.lost"), st.lost.to_string());
         recording.insert(format!("{name}.received"), st.received.to_string());
         recording.insert(format!("{name}.written"), st.written.to_string());
         recording.insert(format!("{name}.missing"), st.missing.to_string());
@@ -601,6 +682,12 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         stopped_by,
     };
     for (name, st) in &out.topics {
+        if st.lost > 0 {
+            tracing::warn!(
+                "recorder: topic {name}: {} messages lost on the bus (buffer full)",
+                st.lost
+            );
+        }
         if st.missing > 0 {
             tracing::warn!(
                 "recorder: topic {name}: {} messages missing in {} gaps (seq {}..{})",
