@@ -83,6 +83,16 @@ pub struct Inspection {
     pub events_per_episode: f64,
     /// Model vectors.
     pub model_vectors: ModelVectors,
+    /// Messages the recorder counted as lost on the bus, by topic (from its metadata record
+    /// `engram.recording`; empty when the file has none). Topics with no loss are listed with 0.
+    pub lost: BTreeMap<String, u64>,
+}
+
+impl Inspection {
+    /// Messages lost while recording, all topics.
+    pub fn lost_total(&self) -> u64 {
+        self.lost.values().sum()
+    }
 }
 
 /// Reads the session at `path` as far as it is whole and describes it. A damaged file is
@@ -104,6 +114,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
         episodes: Vec::new(),
         events_per_episode: 0.0,
         model_vectors: ModelVectors::default(),
+        lost: BTreeMap::new(),
     };
     let mut index: BTreeMap<u16, usize> = BTreeMap::new();
     let mut decoded = Vec::new();
@@ -175,6 +186,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
     if let Some((a, b)) = out.time_range_ns {
         out.duration_s = (b - a) as f64 / 1e9;
     }
+    if let Some(rec) = out.metadata.get("engram.recording") {
+        for (k, v) in rec {
+            if let (Some(topic), Ok(n)) = (k.strip_suffix(".lost"), v.parse::<u64>()) {
+                out.lost.insert(topic.to_string(), n);
+            }
+        }
+    }
     let episodes = episodes_from_messages(&decoded);
     out.episodes = episodes
         .iter()
@@ -226,6 +244,22 @@ impl Inspection {
             "  {} messages over {:.3} s",
             self.messages, self.duration_s
         );
+        if self.lost_total() > 0 {
+            let per: Vec<String> = self
+                .lost
+                .iter()
+                .filter(|(_, &n)| n > 0)
+                .map(|(t, n)| format!("{t} {n}"))
+                .collect();
+            let _ = writeln!(
+                s,
+                "  LOST while recording: {} messages ({}) — the bus dropped them before the recorder took them",
+                self.lost_total(),
+                per.join(", ")
+            );
+        } else if !self.lost.is_empty() {
+            let _ = writeln!(s, "  recorded without loss (the recorder counted none)");
+        }
         if let Some(m) = self.metadata.get("engram") {
             let get = |k: &str| m.get(k).map(String::as_str).unwrap_or("?");
             let _ = writeln!(

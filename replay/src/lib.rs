@@ -9,7 +9,8 @@
 //!   ([`Inspection::to_json`]).
 //! - [`read_episodes`] → [`Episode`]s of [`Step`]s (event observation, executed action,
 //!   feasibility mask, reward) and raw sensor [`Frame`]s, for the offline trainer.
-//! - [`recover`] — a complete, indexed copy of a damaged file's whole part.
+//! - [`recover`] — a complete, indexed copy of every whole chunk of a damaged file (bad chunks
+//!   are skipped and reported by offset, the rest is kept).
 //! - [`run_replay`] — republishes a session on the bus with its timing (`--rate`, `--max`,
 //!   `--loop`, `--topics`); [`ReplaySource`] hands a source node the recorded frames.
 //!
@@ -38,9 +39,10 @@ pub use inspect::{inspect, ChannelSummary, EpisodeSummary, Inspection, ModelVect
 pub use json::message_to_json;
 pub use publish::{run_replay, ReplayOptions, ReplaySource, ReplaySummary, SourceFrame, Speed};
 pub use reader::{
-    read_all, ChannelInfo, Ending, Item, RawMessage, ReadOptions, ReaderCore, SessionReader,
+    read_all, read_metadata, ChannelInfo, Ending, Item, RawMessage, ReadOptions, ReaderCore,
+    SessionReader,
 };
-pub use recover::{recover, RecoverSummary, RECOVERED_METADATA_NAME};
+pub use recover::{recover, BadChunk, RecoverSummary, RECOVERED_METADATA_NAME};
 
 /// What went wrong reading or replaying a session. Messages name the file involved.
 #[derive(Debug, thiserror::Error)]

@@ -343,12 +343,20 @@ pub struct ReplaySource {
     offset: Shift,
     span: Shift,
     damage: Option<String>,
+    skipped_frames: usize,
+    closed_episodes: usize,
 }
 
 impl ReplaySource {
     /// Loads the `sensors`, `odometry` and `episode` messages of the session at `path` (its whole
     /// part, if damaged). With `looping`, [`ReplaySource::next_frame`] starts again at the end,
     /// shifting seq, stamp and episode past the previous pass.
+    ///
+    /// A session that lost messages or was cut off still replays to its end: a frame whose
+    /// `odometry` is missing (in a session that records odometry) is skipped, since a pipeline
+    /// in lockstep would wait for it ([`ReplaySource::skipped_frames`]); an episode without its
+    /// `End` (cut off mid-episode, or the end was lost) is ended on its last frame with outcome
+    /// `aborted` and reward 0 ([`ReplaySource::closed_episodes`]).
     pub fn open(path: &Path, looping: bool) -> Result<Self, ReplayError> {
         let (messages, ending, _) = read_messages(path)?;
         let mut frames: Vec<SourceFrame> = Vec::new();
@@ -387,6 +395,91 @@ impl ReplaySource {
                 frames[i].episode = es;
             }
         }
+        let before = frames.len();
+        let has_odometry = frames.iter().any(|f| f.odometry.is_some());
+        if has_odometry {
+            // Keep an episode message of a dropped frame: a Start moves to the next frame kept,
+            // an End to the last frame kept.
+            let mut kept: Vec<SourceFrame> = Vec::with_capacity(frames.len());
+            let mut carry: Vec<EpisodeEvent> = Vec::new();
+            for mut f in frames {
+                if f.odometry.is_none() {
+                    for e in f.episode.drain(..) {
+                        match (e.kind(), kept.last_mut()) {
+                            (Some(engram_bus::EpisodeKind::Start), _) | (_, None) => carry.push(e),
+                            (_, Some(last)) if last.sensors.episode == e.episode => {
+                                last.episode.push(e)
+                            }
+                            _ => {}
+                        }
+                    }
+                    continue;
+                }
+                if !carry.is_empty() {
+                    let mut moved: Vec<EpisodeEvent> = carry
+                        .drain(..)
+                        .filter(|e| e.episode == f.sensors.episode)
+                        .map(|mut e| {
+                            e.seq = f.sensors.seq;
+                            e.stamp_ns = f.sensors.stamp_ns;
+                            e
+                        })
+                        .collect();
+                    moved.append(&mut f.episode);
+                    f.episode = moved;
+                }
+                kept.push(f);
+            }
+            frames = kept;
+        }
+        let skipped_frames = before - frames.len();
+        // Close every episode that has no End on its last frame.
+        let mut closed_episodes = 0;
+        for i in 0..frames.len() {
+            let last_of_episode = frames
+                .get(i + 1)
+                .is_none_or(|n| n.sensors.episode != frames[i].sensors.episode);
+            if !last_of_episode {
+                continue;
+            }
+            let ep = frames[i].sensors.episode;
+            let ended = frames[..=i]
+                .iter()
+                .rev()
+                .take_while(|f| f.sensors.episode == ep)
+                .any(|f| {
+                    f.episode
+                        .iter()
+                        .any(|e| e.kind() == Some(engram_bus::EpisodeKind::End))
+                });
+            if ended {
+                continue;
+            }
+            let count = frames[..=i]
+                .iter()
+                .rev()
+                .take_while(|f| f.sensors.episode == ep)
+                .count();
+            let cue = frames[..=i]
+                .iter()
+                .rev()
+                .take_while(|f| f.sensors.episode == ep)
+                .flat_map(|f| f.episode.iter())
+                .find(|e| e.kind() == Some(engram_bus::EpisodeKind::Start))
+                .map_or(0, |e| e.cue);
+            let h = frames[i].sensors;
+            frames[i].episode.push(EpisodeEvent {
+                seq: h.seq,
+                stamp_ns: h.stamp_ns,
+                episode: ep,
+                kind: engram_bus::EpisodeKind::End as u32,
+                outcome: engram_bus::Outcome::Aborted as u32,
+                cue,
+                reward: 0.0,
+                frames: count as u32,
+            });
+            closed_episodes += 1;
+        }
         let damage = match ending {
             Ending::Complete => None,
             Ending::Damaged { error, .. } | Ending::SummaryDamaged { error } => Some(error),
@@ -398,6 +491,8 @@ impl ReplaySource {
             offset: Shift::default(),
             span,
             damage,
+            skipped_frames,
+            closed_episodes,
         })
     }
 
@@ -414,6 +509,16 @@ impl ReplaySource {
     /// What was wrong with the file, if anything.
     pub fn damage(&self) -> Option<&str> {
         self.damage.as_deref()
+    }
+
+    /// Frames left out because their `odometry` is missing.
+    pub fn skipped_frames(&self) -> usize {
+        self.skipped_frames
+    }
+
+    /// Episodes without an `End` in the file, ended as `aborted` on their last frame.
+    pub fn closed_episodes(&self) -> usize {
+        self.closed_episodes
     }
 
     /// The next frame (`None` at the end, unless looping).

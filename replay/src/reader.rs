@@ -629,3 +629,20 @@ pub fn read_all(path: &Path) -> Result<(Vec<Item>, Ending), ReplayError> {
     let ending = reader.ending().cloned().unwrap_or(Ending::Complete);
     Ok((items, ending))
 }
+
+/// The metadata record `name` of the session at `path`, if it has one before its first message
+/// (engram writes the session's metadata, `engram`, right after the header).
+pub fn read_metadata(
+    path: &Path,
+    name: &str,
+) -> Result<Option<BTreeMap<String, String>>, ReplayError> {
+    let mut reader = SessionReader::open(path)?;
+    for item in reader.by_ref() {
+        match item? {
+            Item::Metadata { name: n, map } if n == name => return Ok(Some(map)),
+            Item::Message(_) => break,
+            _ => {}
+        }
+    }
+    Ok(None)
+}
