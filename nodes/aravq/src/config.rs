@@ -92,6 +92,13 @@ impl Default for AravqConfig {
     }
 }
 
+/// Largest δ and ε accepted.
+pub const MAX_DISTANCE: f32 = 1e6;
+/// Longest input buffer, frames.
+pub const MAX_BUFFER_LEN: usize = 10_000;
+/// Largest cap on the number of model vectors.
+pub const MAX_MODELS: usize = 100_000;
+
 fn invalid(field: impl Into<String>, value: impl ToString, reason: &str) -> AravqError {
     AravqError::InvalidConfig {
         field: field.into(),
@@ -107,18 +114,25 @@ impl AravqConfig {
         if dim == 0 {
             return Err(invalid("dim", dim, "the input dimension must be ≥ 1"));
         }
-        if !(self.delta.is_finite() && self.delta > 0.0) {
+        if !(self.delta.is_finite() && self.delta > 0.0 && self.delta <= MAX_DISTANCE) {
             return Err(invalid(
                 "delta",
                 self.delta,
-                "must be finite and > 0 (with δ = 0 a constant input allocates a duplicate every frame)",
+                "must be in (0, 1e6] (with δ = 0 a constant input allocates a duplicate every frame)",
             ));
         }
-        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return Err(invalid("epsilon", self.epsilon, "must be finite and > 0"));
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0 && self.epsilon <= MAX_DISTANCE) {
+            return Err(invalid("epsilon", self.epsilon, "must be in (0, 1e6]"));
         }
-        if self.buffer_len == 0 {
-            return Err(invalid("buffer_len", self.buffer_len, "must be ≥ 1"));
+        if !(1..=MAX_BUFFER_LEN).contains(&self.buffer_len) {
+            return Err(invalid("buffer_len", self.buffer_len, "must be 1..=10000"));
+        }
+        if self.max_models > MAX_MODELS {
+            return Err(invalid(
+                "max_models",
+                self.max_models,
+                "must be 0..=100000 (0: no cap)",
+            ));
         }
         if self
             .buffer_len

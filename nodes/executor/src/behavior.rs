@@ -95,27 +95,38 @@ impl ExecutorConfig {
             key: key.to_string(),
             reason,
         };
-        let pos = |k: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+        // Every value has a stated range: (lo, hi], or [lo, hi] for `within`.
+        let pos = |k: &str, v: f64, hi: f64| {
+            if v.is_finite() && v > 0.0 && v <= hi {
                 Ok(())
             } else {
-                Err(bad(k, format!("must be a positive number, got {v}")))
+                Err(bad(k, format!("must be a number in (0, {hi}], got {v}")))
             }
         };
-        pos("forward_speed", self.forward_speed)?;
-        pos("turn_rate", self.turn_rate)?;
-        pos("wheel_base", self.wheel_base)?;
-        pos("frame_period", self.frame_period)?;
+        let within = |k: &str, v: f64, hi: f64| {
+            if v.is_finite() && (0.0..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(bad(k, format!("must be a number in [0, {hi}], got {v}")))
+            }
+        };
+        pos("forward_speed", self.forward_speed, 10.0)?;
+        pos("turn_rate", self.turn_rate, 100.0)?;
+        pos("wheel_base", self.wheel_base, 10.0)?;
+        pos("frame_period", self.frame_period, 3600.0)?;
+        within("centering_gain", self.centering_gain, 1000.0)?;
+        within("heading_gain", self.heading_gain, 1000.0)?;
         if !(0.0..1.0).contains(&self.open_threshold) {
             return Err(bad(
                 "open_threshold",
                 format!("must be in [0, 1), got {}", self.open_threshold),
             ));
         }
-        if self.junction_advance < 0.0 || !self.junction_advance.is_finite() {
+        within("junction_advance", self.junction_advance, 100.0)?;
+        if !(1..=1_000_000).contains(&self.stall_frames) {
             return Err(bad(
-                "junction_advance",
-                format!("must be ≥ 0, got {}", self.junction_advance),
+                "stall_frames",
+                format!("must be 1..=1000000, got {}", self.stall_frames),
             ));
         }
         if self.filter_frames == 0 || self.filter_frames > 15 {

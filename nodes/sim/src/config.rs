@@ -215,133 +215,177 @@ pub enum SimError {
 impl SimConfig {
     /// Checks every range; the first bad value comes back with its key.
     pub fn validate(&self) -> Result<(), SimError> {
-        fn positive(key: &str, v: f64) -> Result<(), SimError> {
-            if v.is_finite() && v > 0.0 {
+        // Every value has a stated range, so no figure can stall or overflow the simulation.
+        fn err(key: &str, reason: String) -> SimError {
+            SimError::InvalidConfig {
+                key: key.into(),
+                reason,
+            }
+        }
+        fn positive(key: &str, v: f64, hi: f64) -> Result<(), SimError> {
+            if v.is_finite() && v > 0.0 && v <= hi {
                 Ok(())
             } else {
-                Err(SimError::InvalidConfig {
-                    key: key.into(),
-                    reason: format!("must be a positive number, got {v}"),
-                })
+                Err(err(key, format!("must be a number in (0, {hi}], got {v}")))
             }
         }
         fn probability(key: &str, v: f64) -> Result<(), SimError> {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(SimError::InvalidConfig {
-                    key: key.into(),
-                    reason: format!("must be a probability in [0, 1], got {v}"),
-                })
+                Err(err(
+                    key,
+                    format!("must be a probability in [0, 1], got {v}"),
+                ))
             }
         }
-        fn non_negative(key: &str, v: f64) -> Result<(), SimError> {
-            if v.is_finite() && v >= 0.0 {
+        fn non_negative(key: &str, v: f64, hi: f64) -> Result<(), SimError> {
+            if v.is_finite() && (0.0..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(SimError::InvalidConfig {
-                    key: key.into(),
-                    reason: format!("must be ≥ 0, got {v}"),
-                })
+                Err(err(key, format!("must be a number in [0, {hi}], got {v}")))
             }
         }
-        positive("rate_hz", self.rate_hz)?;
-        positive("physics_hz", self.physics_hz)?;
+        fn reward(key: &str, v: f32) -> Result<(), SimError> {
+            if v.is_finite() && v.abs() <= MAX_REWARD {
+                Ok(())
+            } else {
+                Err(err(
+                    key,
+                    format!("must be a finite number in [-{MAX_REWARD}, {MAX_REWARD}], got {v}"),
+                ))
+            }
+        }
+        positive("rate_hz", self.rate_hz, MAX_RATE_HZ)?;
+        positive("physics_hz", self.physics_hz, MAX_PHYSICS_HZ)?;
         if self.physics_hz < self.rate_hz {
-            return Err(SimError::InvalidConfig {
-                key: "physics_hz".into(),
-                reason: format!(
+            return Err(err(
+                "physics_hz",
+                format!(
                     "must be at least rate_hz ({}), got {}",
                     self.rate_hz, self.physics_hz
                 ),
-            });
+            ));
+        }
+        if self.physics_hz / self.rate_hz > MAX_SUBSTEPS as f64 {
+            return Err(err(
+                "physics_hz",
+                format!(
+                    "must be at most {MAX_SUBSTEPS} × rate_hz ({} Hz: {MAX_SUBSTEPS} physics steps                      per frame), got {}",
+                    MAX_SUBSTEPS as f64 * self.rate_hz,
+                    self.physics_hz
+                ),
+            ));
         }
         let m = &self.maze;
-        positive("maze.stem_length", m.stem_length)?;
-        positive("maze.corridor_width", m.corridor_width)?;
-        positive("maze.arm_length", m.arm_length)?;
-        positive("maze.goal_depth", m.goal_depth)?;
+        positive("maze.stem_length", m.stem_length, MAX_LENGTH)?;
+        positive("maze.corridor_width", m.corridor_width, MAX_LENGTH)?;
+        positive("maze.arm_length", m.arm_length, MAX_LENGTH)?;
+        positive("maze.goal_depth", m.goal_depth, MAX_LENGTH)?;
         if m.goal_depth >= m.arm_length {
-            return Err(SimError::InvalidConfig {
-                key: "maze.goal_depth".into(),
-                reason: format!(
+            return Err(err(
+                "maze.goal_depth",
+                format!(
                     "must be shorter than maze.arm_length ({}), got {}",
                     m.arm_length, m.goal_depth
                 ),
-            });
+            ));
         }
         if !(0.0..=m.stem_length).contains(&m.lamp_position) {
-            return Err(SimError::InvalidConfig {
-                key: "maze.lamp_position".into(),
-                reason: format!(
+            return Err(err(
+                "maze.lamp_position",
+                format!(
                     "must lie in the stem, 0..={}, got {}",
                     m.stem_length, m.lamp_position
                 ),
-            });
+            ));
         }
         let r = &self.robot;
-        positive("robot.radius", r.radius)?;
+        positive("robot.radius", r.radius, 10.0)?;
         if 2.0 * r.radius >= m.corridor_width {
-            return Err(SimError::InvalidConfig {
-                key: "maze.corridor_width".into(),
-                reason: format!(
+            return Err(err(
+                "maze.corridor_width",
+                format!(
                     "must be wider than the robot (robot.radius {} m: {} m across), got {}",
                     r.radius,
                     2.0 * r.radius,
                     m.corridor_width
                 ),
-            });
+            ));
         }
-        positive("robot.wheel_base", r.wheel_base)?;
-        positive("robot.max_wheel_speed", r.max_wheel_speed)?;
-        non_negative("robot.wheel_slip", r.wheel_slip)?;
-        non_negative("robot.encoder_noise", r.encoder_noise)?;
-        non_negative("robot.start_offset", r.start_offset)?;
-        non_negative("robot.start_heading_offset", r.start_heading_offset)?;
-        if r.start_position < r.radius || r.start_position >= m.stem_length {
-            return Err(SimError::InvalidConfig {
-                key: "robot.start_position".into(),
-                reason: format!(
+        positive("robot.wheel_base", r.wheel_base, 10.0)?;
+        positive("robot.max_wheel_speed", r.max_wheel_speed, 100.0)?;
+        non_negative("robot.wheel_slip", r.wheel_slip, 1.0)?;
+        non_negative("robot.encoder_noise", r.encoder_noise, 1.0)?;
+        non_negative("robot.start_offset", r.start_offset, MAX_LENGTH)?;
+        non_negative(
+            "robot.start_heading_offset",
+            r.start_heading_offset,
+            std::f64::consts::PI,
+        )?;
+        if !(r.start_position >= r.radius && r.start_position < m.stem_length) {
+            return Err(err(
+                "robot.start_position",
+                format!(
                     "must leave the robot inside the stem ({}..{}), got {}",
                     r.radius, m.stem_length, r.start_position
                 ),
-            });
+            ));
         }
         let s = &self.sensors;
-        positive("sensors.ir_min_range", s.ir_min_range)?;
+        positive("sensors.ir_min_range", s.ir_min_range, MAX_LENGTH)?;
+        positive("sensors.ir_max_range", s.ir_max_range, MAX_LENGTH)?;
         if s.ir_max_range <= s.ir_min_range {
-            return Err(SimError::InvalidConfig {
-                key: "sensors.ir_max_range".into(),
-                reason: format!(
+            return Err(err(
+                "sensors.ir_max_range",
+                format!(
                     "must exceed sensors.ir_min_range ({}), got {}",
                     s.ir_min_range, s.ir_max_range
                 ),
-            });
+            ));
         }
-        non_negative("sensors.ir_forward_offset", s.ir_forward_offset)?;
-        non_negative("sensors.ir_side_offset", s.ir_side_offset)?;
-        non_negative("sensors.ir_noise", s.ir_noise)?;
+        non_negative("sensors.ir_forward_offset", s.ir_forward_offset, 10.0)?;
+        non_negative("sensors.ir_side_offset", s.ir_side_offset, 10.0)?;
+        non_negative("sensors.ir_noise", s.ir_noise, 10.0)?;
         probability("sensors.ir_spike_probability", s.ir_spike_probability)?;
         probability("sensors.ir_dropout_probability", s.ir_dropout_probability)?;
         probability("sensors.ir_burst_probability", s.ir_burst_probability)?;
-        if s.ir_burst_frames < 2 {
-            return Err(SimError::InvalidConfig {
-                key: "sensors.ir_burst_frames".into(),
-                reason: format!("must be at least 2, got {}", s.ir_burst_frames),
-            });
+        if !(2..=MAX_BURST_FRAMES).contains(&s.ir_burst_frames) {
+            return Err(err(
+                "sensors.ir_burst_frames",
+                format!("must be 2..={MAX_BURST_FRAMES}, got {}", s.ir_burst_frames),
+            ));
         }
-        non_negative("sensors.light_ambient", s.light_ambient)?;
-        positive("sensors.light_falloff", s.light_falloff)?;
-        non_negative("sensors.light_noise", s.light_noise)?;
-        if self.episode.timeout_frames == 0 {
-            return Err(SimError::InvalidConfig {
-                key: "episode.timeout_frames".into(),
-                reason: "must be at least 1".into(),
-            });
+        non_negative("sensors.light_ambient", s.light_ambient, 1000.0)?;
+        positive("sensors.light_falloff", s.light_falloff, MAX_LENGTH)?;
+        non_negative("sensors.light_noise", s.light_noise, 1000.0)?;
+        let e = &self.episode;
+        reward("episode.reward_correct", e.reward_correct)?;
+        reward("episode.reward_wrong", e.reward_wrong)?;
+        if !(1..=MAX_TIMEOUT_FRAMES).contains(&e.timeout_frames) {
+            return Err(err(
+                "episode.timeout_frames",
+                format!("must be 1..={MAX_TIMEOUT_FRAMES}, got {}", e.timeout_frames),
+            ));
         }
         Ok(())
     }
 }
+
+/// Highest sensor frame rate, Hz.
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+/// Highest physics rate, Hz.
+pub const MAX_PHYSICS_HZ: f64 = 1_000_000.0;
+/// Most physics steps per sensor frame (`physics_hz / rate_hz`).
+pub const MAX_SUBSTEPS: u32 = 1000;
+/// Longest length of the maze (and sensor ranges), m.
+pub const MAX_LENGTH: f64 = 1000.0;
+/// Largest reward magnitude.
+pub const MAX_REWARD: f32 = 1_000_000.0;
+/// Longest reflection burst, frames.
+pub const MAX_BURST_FRAMES: u32 = 1000;
+/// Longest episode timeout, frames.
+pub const MAX_TIMEOUT_FRAMES: u32 = 10_000_000;
 
 #[cfg(test)]
 mod tests {
@@ -359,6 +403,33 @@ mod tests {
         match c.validate() {
             Err(SimError::InvalidConfig { key, .. }) => assert_eq!(key, "maze.corridor_width"),
             other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn unbounded_rates_and_rewards_are_refused_naming_the_key() {
+        type Edit = fn(&mut SimConfig);
+        let cases: [(&str, Edit); 6] = [
+            ("physics_hz", |c| c.physics_hz = 1e9),
+            ("physics_hz", |c| c.physics_hz = 1e5),
+            ("rate_hz", |c| c.rate_hz = f64::INFINITY),
+            ("episode.reward_correct", |c| {
+                c.episode.reward_correct = f32::NAN
+            }),
+            ("episode.reward_wrong", |c| {
+                c.episode.reward_wrong = f32::INFINITY
+            }),
+            ("episode.timeout_frames", |c| {
+                c.episode.timeout_frames = u32::MAX
+            }),
+        ];
+        for (key, set) in cases {
+            let mut c = SimConfig::default();
+            set(&mut c);
+            match c.validate() {
+                Err(SimError::InvalidConfig { key: k, .. }) => assert_eq!(k, key),
+                other => panic!("{key}: {other:?}"),
+            }
         }
     }
 
