@@ -200,6 +200,46 @@ mod tests {
     }
 
     #[test]
+    fn distances_buffer_and_model_cap_have_upper_bounds() {
+        let cases: [(&str, AravqConfig); 4] = [
+            (
+                "delta",
+                AravqConfig {
+                    delta: 1e7,
+                    ..Default::default()
+                },
+            ),
+            (
+                "epsilon",
+                AravqConfig {
+                    epsilon: f32::INFINITY,
+                    ..Default::default()
+                },
+            ),
+            (
+                "buffer_len",
+                AravqConfig {
+                    buffer_len: 10_001,
+                    ..Default::default()
+                },
+            ),
+            (
+                "max_models",
+                AravqConfig {
+                    max_models: 100_001,
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (field, c) in cases {
+            match c.validate(5) {
+                Err(AravqError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
     fn default_is_the_papers_parameters() {
         let c = AravqConfig::default();
         assert_eq!(

@@ -448,6 +448,47 @@ mod tests {
     }
 
     #[test]
+    fn every_speed_gain_and_count_has_a_bound() {
+        let cases: [(&str, ExecutorConfig); 4] = [
+            (
+                "forward_speed",
+                ExecutorConfig {
+                    forward_speed: 1e9,
+                    ..Default::default()
+                },
+            ),
+            (
+                "centering_gain",
+                ExecutorConfig {
+                    centering_gain: f64::NAN,
+                    ..Default::default()
+                },
+            ),
+            (
+                "junction_advance",
+                ExecutorConfig {
+                    junction_advance: 1e6,
+                    ..Default::default()
+                },
+            ),
+            (
+                "stall_frames",
+                ExecutorConfig {
+                    stall_frames: 0,
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (key, c) in cases {
+            match c.validate() {
+                Err(ExecutorError::InvalidConfig { key: k, .. }) => assert_eq!(k, key),
+                other => panic!("{key}: {other:?}"),
+            }
+        }
+        ExecutorConfig::default().validate().unwrap();
+    }
+
+    #[test]
     fn in_a_corridor_only_forward_is_feasible() {
         let mut e = Executor::new(ExecutorConfig::default());
         e.observe(&corridor(), 0.0, 0.0, 0.0);
