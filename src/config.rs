@@ -162,6 +162,15 @@ pub struct PipelineConfig {
     pub learner: LearnerConfig,
 }
 
+/// Most episodes a run can be asked for (0 runs until stopped).
+pub const MAX_EPISODES: u32 = 100_000_000;
+/// Longest peer timeout, ms (1 h).
+pub const MAX_PEER_TIMEOUT_MS: u64 = 3_600_000;
+/// Longest receive spin, µs.
+pub const MAX_SPIN_US: u64 = 1000;
+/// Most event categories a learner's input can have.
+pub const MAX_CATEGORIES: usize = 65_536;
+
 /// A config problem: where, which key, what.
 #[derive(Debug, thiserror::Error)]
 #[error(
@@ -255,10 +264,32 @@ fn from_toml_error(origin: &str, text: &str, e: toml::de::Error) -> ConfigError 
     }
 }
 
-/// Sets dotted `key` to `value` (parsed as a TOML value, else taken as a string) in `table`.
+/// Largest config file read, bytes: a pipeline config is a few KiB; this keeps `run /dev/zero`
+/// or a huge file from filling memory.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// TOML integers are 64-bit signed: the largest value a config can hold.
+const MAX_TOML_INTEGER: &str = "9223372036854775807";
+
+/// Sets dotted `key` to `value` (parsed as one TOML value, else taken as a string) in `table`.
 fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<(), String> {
+    if value.contains(['\n', '\r']) {
+        return Err("a --set value is one line; it contains a line break".into());
+    }
+    let digits = value.strip_prefix(['+', '-']).unwrap_or(value);
+    if !digits.is_empty()
+        && digits.bytes().all(|b| b.is_ascii_digit() || b == b'_')
+        && value.replace('_', "").parse::<i64>().is_err()
+    {
+        return Err(format!(
+            "integer {value} is out of range: config integers are at most {MAX_TOML_INTEGER} \
+             (TOML's 64-bit signed integers)"
+        ));
+    }
     let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
-        Ok(mut t) => t.remove("v").expect("just parsed"),
+        // Exactly one value: `1 # x` is 1, but `1, w = 2` or anything that adds keys is no value.
+        Ok(mut t) if t.len() == 1 => t.remove("v").expect("just parsed"),
+        Ok(_) => return Err(format!("`{value}` is more than one value")),
         Err(_) => toml::Value::String(value.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
@@ -283,13 +314,40 @@ impl PipelineConfig {
     /// Reads `path`, applies `overrides` (`key=value`), checks every value.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        let fail = |message: String| ConfigError {
             origin: origin.clone(),
             line: None,
             key: String::new(),
-            message: format!("cannot read the config file: {e}"),
-        })?;
+            message,
+        };
+        let file = std::fs::File::open(path)
+            .map_err(|e| fail(format!("cannot read the config file: {e}")))?;
+        // Read at most one byte past the limit: an endless or huge file fails fast.
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(file, MAX_CONFIG_BYTES + 1),
+            &mut bytes,
+        )
+        .map_err(|e| fail(format!("cannot read the config file: {e}")))?;
+        if bytes.len() as u64 > MAX_CONFIG_BYTES {
+            return Err(fail(format!(
+                "the config file is larger than {} KiB; a pipeline config is a few KiB of TOML",
+                MAX_CONFIG_BYTES / 1024
+            )));
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|e| fail(format!("the config file is not UTF-8 text: {e}")))?;
         Self::parse(&origin, &text, overrides)
+    }
+
+    /// The config a session was recorded with (its `engram` metadata record), with
+    /// `overrides`; the built-in defaults when the file holds none.
+    pub fn of_session(path: &Path, overrides: &[String]) -> anyhow::Result<Self> {
+        let text = engram_replay::read_metadata(path, "engram")?
+            .and_then(|m| m.get("config").cloned())
+            .unwrap_or_default();
+        let origin = format!("{} (its recorded config)", path.display());
+        Ok(Self::parse(&origin, &text, overrides)?)
     }
 
     /// As [`PipelineConfig::load`], from text; `origin` names it in errors.
@@ -345,16 +403,59 @@ impl PipelineConfig {
     pub fn validate(&self) -> Result<(), (String, String)> {
         engram_bus::validate_pipeline_name(&self.pipeline.name)
             .map_err(|e| ("pipeline.name".to_string(), e.to_string()))?;
-        if self.pipeline.peer_timeout_ms == 0 {
+        let p = &self.pipeline;
+        if p.seed > i64::MAX as u64 {
+            return Err((
+                "pipeline.seed".into(),
+                format!("must be 0..={MAX_TOML_INTEGER}, got {}", p.seed),
+            ));
+        }
+        if p.episodes > MAX_EPISODES {
+            return Err((
+                "pipeline.episodes".into(),
+                format!(
+                    "must be 0..={MAX_EPISODES} (0: until stopped), got {}",
+                    p.episodes
+                ),
+            ));
+        }
+        if !(1..=MAX_PEER_TIMEOUT_MS).contains(&p.peer_timeout_ms) {
             return Err((
                 "pipeline.peer_timeout_ms".into(),
-                "must be at least 1".into(),
+                format!(
+                    "must be 1..={MAX_PEER_TIMEOUT_MS} (1 h), got {}",
+                    p.peer_timeout_ms
+                ),
             ));
         }
         if self.bus.buffer == 0 || self.bus.buffer > 1 << 16 {
             return Err((
                 "bus.buffer".into(),
                 format!("must be 1..=65536, got {}", self.bus.buffer),
+            ));
+        }
+        if self.bus.spin_us > MAX_SPIN_US {
+            return Err((
+                "bus.spin_us".into(),
+                format!(
+                    "must be 0..={MAX_SPIN_US} µs (a spin is a few µs before blocking), got {}",
+                    self.bus.spin_us
+                ),
+            ));
+        }
+        if !(self.replay.rate.is_finite() && self.replay.rate > 0.0 && self.replay.rate <= 1e6) {
+            return Err((
+                "replay.rate".into(),
+                format!("must be a number in (0, 1e6], got {}", self.replay.rate),
+            ));
+        }
+        if !(1..=MAX_CATEGORIES).contains(&self.learner.categories) {
+            return Err((
+                "learner.categories".into(),
+                format!(
+                    "must be 1..={MAX_CATEGORIES}, got {}",
+                    self.learner.categories
+                ),
             ));
         }
         if self.source.kind == SourceKind::Replay {
@@ -372,12 +473,6 @@ impl PipelineConfig {
                     ))
                 }
                 _ => {}
-            }
-            if !(self.replay.rate.is_finite() && self.replay.rate > 0.0) {
-                return Err((
-                    "replay.rate".into(),
-                    format!("must be a positive number, got {}", self.replay.rate),
-                ));
             }
         }
         self.sim.validate().map_err(|e| match e {
@@ -473,5 +568,63 @@ mod tests {
         assert!(e.origin.starts_with("--set"), "{e}");
         let e = PipelineConfig::parse("t", "", &["sim.nope=1".into()]).unwrap_err();
         assert!(e.to_string().contains("nope"), "{e}");
+    }
+
+    #[test]
+    fn every_pipeline_bus_replay_and_learner_value_has_a_bound() {
+        for (set, key) in [
+            ("bus.spin_us=1001", "bus.spin_us"),
+            ("bus.buffer=0", "bus.buffer"),
+            ("pipeline.episodes=100000001", "pipeline.episodes"),
+            ("pipeline.peer_timeout_ms=0", "pipeline.peer_timeout_ms"),
+            (
+                "pipeline.peer_timeout_ms=3600001",
+                "pipeline.peer_timeout_ms",
+            ),
+            ("replay.rate=0", "replay.rate"),
+            ("replay.rate=nan", "replay.rate"),
+            ("learner.categories=70000", "learner.categories"),
+        ] {
+            let e = PipelineConfig::parse("t", "", &[set.into()]).unwrap_err();
+            assert_eq!(e.key, key, "{set}: {e}");
+            assert!(e.message.contains("must be"), "{set}: {e}");
+        }
+        PipelineConfig::parse("t", "", &["bus.spin_us=1000".into()]).unwrap();
+    }
+
+    #[test]
+    fn a_set_value_must_be_one_value_on_one_line() {
+        for bad in [
+            "sim.rate_hz=5\nsim.physics_hz=1e9",
+            "sim.rate_hz=5\r\nx",
+            "sim.rate_hz=5, x = 1",
+        ] {
+            assert!(
+                PipelineConfig::parse("t", "", &[bad.into()]).is_err(),
+                "{bad:?} accepted"
+            );
+        }
+        // A comment after the value is still one value.
+        let c = PipelineConfig::parse("t", "", &["sim.rate_hz=4 # slower".into()]).unwrap();
+        assert_eq!(c.sim.rate_hz, 4.0);
+    }
+
+    #[test]
+    fn integers_beyond_toml_are_out_of_range_not_strings() {
+        let e = PipelineConfig::parse("t", "", &["pipeline.seed=9223372036854775808".into()])
+            .unwrap_err();
+        assert!(e.message.contains("out of range"), "{e}");
+        let c =
+            PipelineConfig::parse("t", "", &["pipeline.seed=9223372036854775807".into()]).unwrap();
+        assert_eq!(c.pipeline.seed, i64::MAX as u64);
+    }
+
+    #[test]
+    fn a_config_file_over_the_size_limit_is_refused_before_it_is_parsed() {
+        let path = std::env::temp_dir().join(format!("engram-big-{}.toml", std::process::id()));
+        std::fs::write(&path, vec![b'#'; MAX_CONFIG_BYTES as usize + 1]).unwrap();
+        let e = PipelineConfig::load(&path, &[]).unwrap_err();
+        assert!(e.message.contains("larger than"), "{e}");
+        std::fs::remove_file(&path).ok();
     }
 }

@@ -6,6 +6,7 @@ use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use engram_bus::runtime::{PipelineLock, Sweep};
 use engram_bus::{shutdown, topics, Bus, EpisodeEvent, EpisodeKind, NodeReport, Outcome};
 use serde::Serialize;
 
@@ -45,6 +46,72 @@ pub struct RunSummary {
     pub nodes: Vec<NodeReport>,
     /// Files of the pipeline that had to be removed after the run (0 after a clean run).
     pub leftovers_removed: usize,
+    /// Ctrl-C (or SIGTERM) stopped the run before its episodes were done.
+    pub interrupted: bool,
+    /// What the recorder took against what was published, when recording.
+    pub recording: Option<RecordingCheck>,
+}
+
+/// A recorded topic: what the nodes published and what the file holds.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct RecordedTopic {
+    /// Messages the pipeline's nodes published.
+    pub published: u64,
+    /// Messages the recorder wrote.
+    pub recorded: u64,
+    /// Messages the bus dropped before the recorder took them (its count).
+    pub lost: u64,
+}
+
+/// What a recording holds against what was published.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct RecordingCheck {
+    /// The file.
+    pub file: PathBuf,
+    /// By topic.
+    pub topics: std::collections::BTreeMap<String, RecordedTopic>,
+    /// Messages published but not in the file, all topics: the bus dropped them or they came
+    /// after the recorder stopped.
+    pub lost: u64,
+}
+
+impl RecordingCheck {
+    /// `sensors 3, episode 1`: the topics that lost messages.
+    pub fn describe_losses(&self) -> String {
+        self.topics
+            .iter()
+            .filter_map(|(t, c)| {
+                let n = c.lost.max(c.published.saturating_sub(c.recorded));
+                (n > 0).then(|| format!("{t} {n}"))
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// Compares what the nodes published with what the recorder reports it wrote.
+fn check_recording(file: &std::path::Path, nodes: &[NodeReport]) -> Option<RecordingCheck> {
+    let recorder = nodes.iter().find(|n| n.node == "recorder")?;
+    let mut check = RecordingCheck {
+        file: file.to_path_buf(),
+        ..Default::default()
+    };
+    for n in nodes.iter().filter(|n| n.node != "recorder") {
+        for t in &n.published {
+            check.topics.entry(t.topic.clone()).or_default().published += t.count;
+        }
+    }
+    for r in &recorder.recorded {
+        let entry = check.topics.entry(r.topic.clone()).or_default();
+        entry.recorded = r.written;
+        entry.lost = r.lost;
+    }
+    check.lost = check
+        .topics
+        .values()
+        .map(|c| c.lost.max(c.published.saturating_sub(c.recorded)))
+        .sum();
+    Some(check)
 }
 
 struct Running {
@@ -93,55 +160,94 @@ extern "C" {
     fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
-/// Removes what a pipeline left in shared memory and the iceoryx2 directories: first through
-/// iceoryx2 (the stale ports of dead nodes), then any file with the pipeline's prefix (the
-/// per-prefix management segment iceoryx2 keeps by design). Only call this when no process of
-/// the pipeline runs. Returns how many files the sweep removed.
-pub fn clean_pipeline(pipeline: &str) -> usize {
-    if let Ok(bus) = Bus::open(pipeline, "cleanup") {
-        let _ = bus.node().try_cleanup_dead_nodes();
-    }
-    let prefix = engram_bus::file_prefix(pipeline);
+/// The launcher's scratch folder of `pipeline` (resolved config, node reports), in the
+/// per-user runtime directory: `run-<pipeline>-<launcher pid>`.
+pub fn run_dir(pipeline: &str, pid: u32) -> PathBuf {
+    engram_bus::runtime::runtime_dir().join(format!("run-{pipeline}-{pid}"))
+}
+
+/// Removes the scratch folders of `pipeline`'s launchers that are dead (killed before they could
+/// remove their own). Returns how many were removed.
+pub fn remove_orphaned_run_dirs(pipeline: &str) -> usize {
+    let prefix = format!("run-{pipeline}-");
+    let Ok(entries) = std::fs::read_dir(engram_bus::runtime::runtime_dir()) else {
+        return 0;
+    };
     let mut removed = 0;
-    for dir in leftover_dirs() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
             continue;
         };
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix)
-                && std::fs::remove_file(e.path()).is_ok()
-            {
-                removed += 1;
-            }
+        if pid != std::process::id()
+            && !engram_bus::runtime::process_alive(pid)
+            && std::fs::remove_dir_all(e.path()).is_ok()
+        {
+            removed += 1;
         }
     }
     removed
 }
 
-/// Directories where iceoryx2 puts a pipeline's files.
-pub fn leftover_dirs() -> Vec<PathBuf> {
-    vec![
-        PathBuf::from("/dev/shm"),
-        PathBuf::from("/tmp/iceoryx2/nodes"),
-        PathBuf::from("/tmp/iceoryx2/services"),
-        PathBuf::from("/tmp/iceoryx2"),
-    ]
+/// `engram clean`: removes what a pipeline left behind, refused while any process of it runs
+/// (its launcher, or nodes and tools started by hand). Returns how many files were removed.
+pub fn clean(pipeline: &str) -> Result<usize> {
+    engram_bus::validate_pipeline_name(pipeline)?;
+    let removed = match engram_bus::runtime::sweep(pipeline, None)? {
+        Sweep::Removed(n) => n,
+        Sweep::Locked(pid) => {
+            return Err(engram_bus::BusError::PipelineLive {
+                pipeline: pipeline.to_string(),
+                holder: pid.map_or("a launcher".into(), |p| format!("pid {p}")),
+                lock: engram_bus::runtime::lock_path(pipeline)
+                    .display()
+                    .to_string(),
+            }
+            .into())
+        }
+        Sweep::InUse(nodes) => return Err(in_use(pipeline, &nodes).into()),
+    };
+    remove_orphaned_run_dirs(pipeline);
+    Ok(removed)
 }
 
-/// Files of `pipeline` present now.
-pub fn leftovers(pipeline: &str) -> Vec<PathBuf> {
-    let prefix = engram_bus::file_prefix(pipeline);
-    let mut found = Vec::new();
-    for dir in leftover_dirs() {
-        if let Ok(entries) = std::fs::read_dir(&dir) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    found.push(e.path());
-                }
-            }
-        }
+/// Notes (and says on stderr) what a replayed session lacked: frames without odometry left out,
+/// episodes without an end closed as aborted.
+pub fn note_replay_gaps(
+    report: &mut NodeReport,
+    file: &std::path::Path,
+    source: &engram_replay::ReplaySource,
+) {
+    if source.skipped_frames() > 0 {
+        eprintln!(
+            "engram: {}: {} frames without odometry left out",
+            file.display(),
+            source.skipped_frames()
+        );
+        report.note("skipped_frames", source.skipped_frames());
     }
-    found
+    if source.closed_episodes() > 0 {
+        eprintln!(
+            "engram: {}: {} episodes without an end (the file is cut off or lost messages) end as aborted",
+            file.display(),
+            source.closed_episodes()
+        );
+        report.note("aborted_episodes", source.closed_episodes());
+    }
+}
+
+fn in_use(pipeline: &str, nodes: &[engram_bus::runtime::LiveNode]) -> engram_bus::BusError {
+    engram_bus::BusError::InUse {
+        pipeline: pipeline.to_string(),
+        nodes: nodes
+            .iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
 }
 
 /// Options of `engram run` beyond the config.
@@ -151,6 +257,27 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Record every topic into this MCAP file.
     pub record: Option<PathBuf>,
+}
+
+/// Makes a spawned node stop when its launcher dies, however it dies: the kernel sends it
+/// SIGTERM (`PR_SET_PDEATHSIG`), and a launcher already gone before the child got there makes the
+/// spawn fail.
+fn stop_with_launcher(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    let launcher = std::process::id() as libc::pid_t;
+    // SAFETY: the closure runs in the child between fork and exec and calls only
+    // async-signal-safe functions (prctl, getppid); it allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != launcher {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
 }
 
 fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
@@ -188,13 +315,36 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
 pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> {
     shutdown::install_handler();
     let pipeline = config.pipeline.name.clone();
-    if !leftovers(&pipeline).is_empty() {
-        // A previous run of this name crashed with its launcher; nothing of it can be alive if
-        // its nodes are dead, which iceoryx2 checks before it removes anything.
-        clean_pipeline(&pipeline);
+    // One owner per name: a second launcher of a live pipeline is refused here, naming the first.
+    let lock = PipelineLock::acquire(&pipeline)?;
+    // A dead run of this name may have left files: remove them, unless processes of the
+    // pipeline started by hand still run (then it is not ours to take).
+    if let Sweep::InUse(nodes) = engram_bus::runtime::sweep(&pipeline, Some(&lock))? {
+        bail!(in_use(&pipeline, &nodes));
     }
-    let dir = std::env::temp_dir().join(format!("engram-run-{pipeline}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    remove_orphaned_run_dirs(&pipeline);
+    let dir = run_dir(&pipeline, std::process::id());
+    {
+        use std::os::unix::fs::DirBuilderExt;
+        std::fs::DirBuilder::new()
+            .mode(0o700)
+            .create(&dir)
+            .with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let result = supervise(config, options, &pipeline, &dir, &lock);
+    let _ = std::fs::remove_dir_all(&dir);
+    drop(lock);
+    result
+}
+
+fn supervise(
+    config: &PipelineConfig,
+    options: &RunOptions,
+    pipeline: &str,
+    dir: &std::path::Path,
+    lock: &PipelineLock,
+) -> Result<RunSummary> {
+    let pipeline = pipeline.to_string();
     let config_path = config.write(&dir.join("pipeline.toml"))?;
     let exe = std::env::current_exe().context("finding the engram executable")?;
 
@@ -223,6 +373,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
                 cmd.arg("--output").arg(out);
             }
         }
+        stop_with_launcher(&mut cmd);
         let child = cmd
             .spawn()
             .with_context(|| format!("starting node {kind}"))?;
@@ -236,6 +387,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     let mut start: Option<Instant> = None;
     let mut lines = Vec::new();
     let mut failure: Option<String> = None;
+    let mut interrupted = false;
     let print = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
         if msg.kind() == Some(EpisodeKind::End) {
             let l = line_for(msg);
@@ -261,7 +413,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
             }
             Err(engram_bus::BusError::Timeout { .. }) => {}
             Err(engram_bus::BusError::Shutdown) => {
-                failure = Some("interrupted".into());
+                interrupted = true;
                 break;
             }
             Err(e) => return Err(e.into()),
@@ -285,7 +437,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
         print(&msg, &mut lines);
     }
     let seconds = start.map(|s| s.elapsed().as_secs_f64()).unwrap_or(0.0);
-    if failure.is_none() {
+    if failure.is_none() && !interrupted {
         // The recorder stops by itself after the last episode (it may still be writing).
         let deadline = Instant::now() + Duration::from_secs(20);
         if let Some(r) = children.iter_mut().find(|c| c.kind == "recorder") {
@@ -304,7 +456,11 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     terminate(&mut children);
     drop(episode_sub);
     drop(bus);
-    let removed = clean_pipeline(&pipeline);
+    let removed = match engram_bus::runtime::sweep(&pipeline, Some(lock)) {
+        Ok(Sweep::Removed(n)) => n,
+        // Something attached by hand (echo, record) still runs: it cleans up when it leaves.
+        _ => 0,
+    };
 
     let mut nodes = Vec::new();
     for kind in &kinds {
@@ -314,11 +470,20 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
             }
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
     if let Some(f) = failure {
         bail!("{f}; the pipeline was stopped and its shared memory removed");
     }
-    let frames: u64 = lines.iter().map(|l| l.frames as u64).sum();
+    let recording = options
+        .record
+        .as_deref()
+        .and_then(|file| check_recording(file, &nodes));
+    // Frames the source published (also those of an episode cut short by Ctrl-C).
+    let frames: u64 = nodes
+        .iter()
+        .find(|n| n.node == source)
+        .and_then(|n| n.published.iter().find(|t| t.topic == topics::SENSORS))
+        .map(|t| t.count)
+        .unwrap_or_else(|| lines.iter().map(|l| l.frames as u64).sum());
     Ok(RunSummary {
         pipeline,
         episodes: lines,
@@ -327,5 +492,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
         frames_per_second: frames as f64 / seconds.max(1e-9),
         nodes,
         leftovers_removed: removed,
+        interrupted,
+        recording,
     })
 }

@@ -72,6 +72,10 @@ enum Cmd {
         /// Record every topic into this MCAP file (ROS 2 profile).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Exit 0 even when the recording lost messages (realtime: the bus dropped what the
+        /// recorder could not take in time). They are counted and reported either way.
+        #[arg(long, requires = "record")]
+        allow_drops: bool,
     },
     /// Record a running pipeline's topics into an MCAP file until Ctrl-C (or N episodes).
     Record {
@@ -152,9 +156,10 @@ enum Cmd {
     Events {
         /// A recorded session (MCAP); without it the simulator runs in-process.
         session: Option<PathBuf>,
-        /// Pipeline config (TOML).
-        #[arg(long, default_value = "configs/sim-tmaze.toml")]
-        config: PathBuf,
+        /// Pipeline config (TOML). Default: the config recorded in the session, or the built-in
+        /// defaults (`configs/sim-tmaze.toml` lists them).
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// Override a config value.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -201,15 +206,31 @@ extern "C" {
     fn signal(signum: i32, handler: usize) -> usize;
 }
 
+/// Exit codes (README, "Exit codes"). clap uses 2 for a usage error.
+mod exit {
+    /// Everything worked.
+    pub const OK: u8 = 0;
+    /// An error: bad config or arguments, I/O, a node died, a live pipeline of that name, ….
+    pub const FAILURE: u8 = 1;
+    /// The session file is damaged: `inspect` described, `replay` replayed and `recover` copied
+    /// its whole part.
+    pub const DAMAGED: u8 = 3;
+    /// A recording lost messages (`run --record` without `--allow-drops`, `record`, or
+    /// `inspect` of a file whose recorder counted losses).
+    pub const LOST: u8 = 4;
+    /// Stopped by Ctrl-C (SIGINT) or SIGTERM; `run` printed its summary first.
+    pub const INTERRUPTED: u8 = 130;
+}
+
 fn main() -> ExitCode {
     // Default SIGPIPE: `engram events | head` ends quietly instead of panicking on a closed pipe.
     // SAFETY: restoring the default disposition of SIGPIPE (13) before any thread starts.
     unsafe { signal(13, 0) };
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("engram: {}", render(&e));
-            ExitCode::FAILURE
+            ExitCode::from(exit::FAILURE)
         }
     }
 }
@@ -230,7 +251,7 @@ fn render(e: &anyhow::Error) -> String {
     text
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli) -> Result<u8> {
     match cli.command {
         Cmd::Run {
             config,
@@ -239,6 +260,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
             policy,
             record,
+            allow_drops,
         } => {
             if let Some(ckpt) = policy {
                 set.push("policy.kind=learner".into());
@@ -263,7 +285,30 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 print_summary(&summary);
             }
-            Ok(())
+            if summary.interrupted {
+                eprintln!(
+                    "engram: interrupted after {} episodes",
+                    summary.episodes.len()
+                );
+                return Ok(exit::INTERRUPTED);
+            }
+            if let Some(r) = summary.recording.as_ref().filter(|r| r.lost > 0) {
+                eprintln!(
+                    "engram: the recording {} lost {} messages ({}){}",
+                    r.file.display(),
+                    r.lost,
+                    r.describe_losses(),
+                    if allow_drops {
+                        "; accepted (--allow-drops)"
+                    } else {
+                        "; lockstep records losslessly, or pass --allow-drops to accept losses"
+                    }
+                );
+                if !allow_drops {
+                    return Ok(exit::LOST);
+                }
+            }
+            Ok(exit::OK)
         }
         Cmd::Demo {
             out,
@@ -276,7 +321,8 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             set.push(format!("pipeline.seed={seed}"));
             let cfg = PipelineConfig::load(&config, &set)?;
-            demo::run(&cfg, &out, episodes, iterations, &learner_config)
+            demo::run(&cfg, &out, episodes, iterations, &learner_config)?;
+            Ok(exit::OK)
         }
         Cmd::Node {
             kind,
@@ -285,31 +331,50 @@ fn run(cli: Cli) -> Result<()> {
             output,
             recording,
             launched,
-        } => node::run(
-            &kind,
-            &config,
-            report.as_deref(),
-            output.as_deref(),
-            recording,
-            launched,
-        ),
+        } => {
+            node::run(
+                &kind,
+                &config,
+                report.as_deref(),
+                output.as_deref(),
+                recording,
+                launched,
+            )?;
+            Ok(exit::OK)
+        }
         Cmd::Record {
             output,
             pipeline,
             episodes,
         } => {
             engram_bus::shutdown::install_handler();
-            let mut options = engram_recorder::RecorderOptions::new(pipeline, output);
+            let mut options = engram_recorder::RecorderOptions::new(pipeline.clone(), output);
             options.stop_after_episodes = episodes;
-            let s = engram_recorder::run_recorder(options)?;
+            let result = engram_recorder::run_recorder(options);
+            engram_bus::runtime::sweep_at_exit(&pipeline);
+            let s = result?;
             println!(
-                "{}: {} messages, {} missing, {} chunks",
+                "{}: {} messages in {} chunks, {} lost",
                 s.path.display(),
                 s.total_messages(),
-                s.missing(),
-                s.chunks
+                s.chunks,
+                s.lost(),
             );
-            Ok(())
+            if s.lost() > 0 {
+                let per: Vec<String> = s
+                    .topics
+                    .iter()
+                    .filter(|(_, t)| t.lost > 0)
+                    .map(|(n, t)| format!("{n} {}", t.lost))
+                    .collect();
+                eprintln!(
+                    "engram: the bus dropped {} messages before the recorder took them ({})",
+                    s.lost(),
+                    per.join(", ")
+                );
+                return Ok(exit::LOST);
+            }
+            Ok(exit::OK)
         }
         Cmd::Replay {
             file,
@@ -320,7 +385,7 @@ fn run(cli: Cli) -> Result<()> {
             topics,
         } => {
             engram_bus::shutdown::install_handler();
-            let mut options = engram_replay::ReplayOptions::new(file, pipeline);
+            let mut options = engram_replay::ReplayOptions::new(file.clone(), pipeline.clone());
             options.speed = if max {
                 engram_replay::Speed::Max
             } else {
@@ -339,9 +404,22 @@ fn run(cli: Cli) -> Result<()> {
                     })?;
                 options.channels.push(ch);
             }
-            let s = engram_replay::run_replay(options)?;
+            let result = engram_replay::run_replay(options);
+            engram_bus::runtime::sweep_at_exit(&pipeline);
+            let s = result?;
             println!("{}", serde_json::to_string(&s)?);
-            Ok(())
+            if let Some(d) = &s.damage {
+                eprintln!(
+                    "engram: {} is damaged; its whole part was replayed: {d}",
+                    file.display()
+                );
+                return Ok(exit::DAMAGED);
+            }
+            Ok(if s.interrupted {
+                exit::INTERRUPTED
+            } else {
+                exit::OK
+            })
         }
         Cmd::Inspect { file, json } => {
             let i = engram_replay::inspect(&file)?;
@@ -350,12 +428,22 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 print!("{}", i.to_text());
             }
-            Ok(())
+            Ok(if i.damage.is_some() {
+                exit::DAMAGED
+            } else if i.lost.values().any(|&n| n > 0) {
+                exit::LOST
+            } else {
+                exit::OK
+            })
         }
         Cmd::Recover { input, output } => {
             let s = engram_replay::recover(&input, &output)?;
-            println!("{s:?}");
-            Ok(())
+            print!("{}", s.to_text(&input, &output));
+            Ok(if s.is_damaged() {
+                exit::DAMAGED
+            } else {
+                exit::OK
+            })
         }
         Cmd::Events {
             session,
@@ -366,31 +454,43 @@ fn run(cli: Cli) -> Result<()> {
             json,
             verbose,
         } => {
-            let cfg = PipelineConfig::load(&config, &set)?;
+            let cfg = match (&config, &session) {
+                (Some(path), _) => PipelineConfig::load(path, &set)?,
+                (None, Some(path)) => PipelineConfig::of_session(path, &set)?,
+                (None, None) => PipelineConfig::parse("(built-in defaults)", "", &set)?,
+            };
             let s = match session {
                 Some(path) => session::from_recording(&path, &cfg)?,
                 None => session::explore(&cfg, episodes)?,
             };
-            events(s, plot, json, verbose)
+            events(s, plot, json, verbose)?;
+            Ok(exit::OK)
         }
-        Cmd::Plugins { path, plugin_path } => plugins(path, plugin_path),
+        Cmd::Plugins { path, plugin_path } => {
+            plugins(path, plugin_path)?;
+            Ok(exit::OK)
+        }
         Cmd::Clean { pipeline } => {
-            engram_bus::validate_pipeline_name(&pipeline)?;
-            let removed = launcher::clean_pipeline(&pipeline);
+            let removed = launcher::clean(&pipeline)?;
             println!("removed {removed} files of pipeline {pipeline}");
-            Ok(())
+            Ok(exit::OK)
         }
         Cmd::Topics { pipeline } => {
             for t in engram_bus::topics::list(&pipeline)? {
                 println!("{:<32} {}", t.service, t.pattern);
             }
-            Ok(())
+            Ok(exit::OK)
         }
         Cmd::Echo {
             topic,
             pipeline,
             count,
-        } => echo(&pipeline, &topic, count),
+        } => {
+            let result = echo(&pipeline, &topic, count);
+            engram_bus::runtime::sweep_at_exit(&pipeline);
+            result?;
+            Ok(exit::OK)
+        }
     }
 }
 
@@ -410,6 +510,22 @@ fn print_summary(s: &launcher::RunSummary) {
         if !r.notes.is_empty() {
             let notes: Vec<String> = r.notes.iter().map(|(k, v)| format!("{k} {v}")).collect();
             println!("  {:<9} {}", r.node, notes.join(", "));
+        }
+    }
+    if let Some(r) = &s.recording {
+        let recorded: u64 = r.topics.values().map(|t| t.recorded).sum();
+        if r.lost == 0 {
+            println!(
+                "recorded {}: {recorded} messages, every published message",
+                r.file.display()
+            );
+        } else {
+            println!(
+                "recorded {}: {recorded} messages, LOST {} ({})",
+                r.file.display(),
+                r.lost,
+                r.describe_losses()
+            );
         }
     }
 }

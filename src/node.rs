@@ -48,6 +48,8 @@ pub fn expected_subscribers(recording: bool, launched: bool) -> Vec<(String, usi
 }
 
 /// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
+/// At exit, the last process of a pipeline whose launcher is gone (killed) removes the
+/// pipeline's files and the launcher's scratch folder.
 pub fn run(
     kind: &str,
     config_path: &Path,
@@ -58,6 +60,34 @@ pub fn run(
 ) -> Result<()> {
     shutdown::install_handler();
     let config = PipelineConfig::load(config_path, &[])?;
+    let result = run_node(
+        kind,
+        &config,
+        config_path,
+        report,
+        output,
+        recording,
+        launched,
+    );
+    // The bus is dropped by now. While the launcher lives it holds the pipeline's lock and
+    // cleans up itself; otherwise whoever leaves last does.
+    if let Ok(engram_bus::runtime::Sweep::Removed(_)) =
+        engram_bus::runtime::sweep(&config.pipeline.name, None)
+    {
+        crate::launcher::remove_orphaned_run_dirs(&config.pipeline.name);
+    }
+    result
+}
+
+fn run_node(
+    kind: &str,
+    config: &PipelineConfig,
+    config_path: &Path,
+    report: Option<&Path>,
+    output: Option<&Path>,
+    recording: bool,
+    launched: bool,
+) -> Result<()> {
     let bus = Bus::with_options(&config.pipeline.name, kind, config.bus_options())
         .with_context(|| format!("node {kind}"))?;
     let peer_timeout = Duration::from_millis(config.pipeline.peer_timeout_ms);
@@ -70,6 +100,7 @@ pub fn run(
                 episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
                 wait_for: expected_subscribers(recording, launched),
                 peer_timeout,
+                recorder: recording,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
         }
@@ -114,19 +145,15 @@ pub fn run(
             clock,
             &expected_subscribers(recording, launched),
             peer_timeout,
+            recording,
         )?,
         "recorder" => {
             let Some(output) = output else {
                 bail!("node recorder needs --output FILE.mcap");
             };
-            let options = recorder_options(&config, config_path, output)?;
+            let options = recorder_options(config, config_path, output)?;
             let summary = engram_recorder::run_recorder(options)?;
-            let mut r = NodeReport::new("recorder");
-            r.note("file", summary.path.display());
-            r.note("messages", summary.total_messages());
-            r.note("missing", summary.missing());
-            r.note("chunks", summary.chunks);
-            r
+            recorder_report(&summary)
         }
         other => bail!("unknown node kind `{other}`; kinds: {}", KINDS.join(", ")),
     };
@@ -135,6 +162,23 @@ pub fn run(
             .with_context(|| format!("writing the report {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The recorder node's report: the file, and per topic what it wrote and what the bus lost.
+pub fn recorder_report(summary: &engram_recorder::RecordSummary) -> NodeReport {
+    let mut r = NodeReport::new("recorder");
+    r.note("file", summary.path.display());
+    r.note("messages", summary.total_messages());
+    r.note("lost", summary.lost());
+    r.note("chunks", summary.chunks);
+    for (topic, st) in &summary.topics {
+        r.recorded.push(engram_bus::RecordedCount {
+            topic: topic.clone(),
+            written: st.written,
+            lost: st.lost,
+        });
+    }
+    r
 }
 
 /// Recorder options for `config`: every topic, the pipeline's bus options, the config text and
@@ -163,6 +207,10 @@ pub fn recorder_options(
         metadata.aravq.insert(k.to_string(), v);
     }
     options.session = options.session.clone().with_metadata(metadata);
+    // The source waits for the recorder before its first frame: every loss counts.
+    options.from_start = true;
+    // In lockstep the recorder is part of the frame protocol: the source waits for it.
+    options.acknowledge = config.pipeline.clock == engram_bus::ClockMode::Lockstep;
     if config.pipeline.episodes > 0 {
         options.stop_after_episodes = Some(config.pipeline.episodes);
     }

@@ -20,6 +20,7 @@ pub fn run(
     clock: ClockMode,
     wait_for: &[(String, usize)],
     peer_timeout: Duration,
+    recorder: bool,
 ) -> Result<NodeReport> {
     let file = section
         .file
@@ -33,6 +34,8 @@ pub fn run(
             file.display()
         );
     }
+    let mut report = NodeReport::new("replay");
+    crate::launcher::note_replay_gaps(&mut report, file, &source);
     let dim = engram_sim::SENSOR_LEN; // the publisher grows for longer frames
     let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
     let sensors = sensors_topic.publisher(dim)?;
@@ -43,6 +46,9 @@ pub fn run(
     let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
     let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
     let motor = motor_topic.subscriber()?;
+    let mut gate = (recorder && clock == ClockMode::Lockstep)
+        .then(|| engram_bus::RecorderGate::open(bus))
+        .transpose()?;
 
     engram_bus::wait_for_subscribers(wait_for, peer_timeout, |topic| {
         Some(match topic {
@@ -54,7 +60,6 @@ pub fn run(
         })
     })?;
 
-    let mut report = NodeReport::new("replay");
     let t0 = Instant::now();
     let mut first_stamp: Option<u64> = None;
     while let Some(frame) = source.next_frame() {
@@ -92,6 +97,12 @@ pub fn run(
                     Ok(_) => continue,
                     Err(BusError::Shutdown) => return Ok(report),
                     Err(e) => return Err(e.into()),
+                }
+            }
+            if let Some(gate) = gate.as_mut() {
+                match gate.wait(h.seq, peer_timeout) {
+                    Err(BusError::Shutdown) => return Ok(report),
+                    r => r?,
                 }
             }
         }

@@ -18,23 +18,8 @@ fn unique(tag: &str) -> String {
 }
 
 fn leftovers(pipeline: &str) -> Vec<PathBuf> {
-    let prefix = format!("engram_{pipeline}_");
-    let mut found = Vec::new();
-    for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/nodes",
-        "/tmp/iceoryx2/services",
-    ] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    found.push(e.path());
-                }
-            }
-        }
-    }
-    found
+    // Shared memory and iceoryx2's records of this user's pipeline (engram_bus::runtime).
+    engram_bus::runtime::pipeline_files(pipeline)
 }
 
 /// A fresh scratch directory for test `name`.
@@ -162,7 +147,7 @@ fn pids_of(pipeline: &str, kind: &str) -> Vec<i32> {
             && args.iter().any(|a| a == kind)
             && args
                 .iter()
-                .any(|a| a.contains(&format!("engram-run-{pipeline}-")))
+                .any(|a| a.contains(&format!("/run-{pipeline}-")))
         {
             pids.push(pid);
         }

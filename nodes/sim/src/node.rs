@@ -26,6 +26,9 @@ pub struct SourceOptions {
     pub wait_for: Vec<(String, usize)>,
     /// Longest wait for those subscribers, and (lockstep) for each motor command.
     pub peer_timeout: Duration,
+    /// A recorder is part of the pipeline: in lockstep, wait for its acknowledgement of each
+    /// frame before the next ([`engram_bus::lockstep`]), so it never loses a message.
+    pub recorder: bool,
 }
 
 fn outcome(end: EpisodeEnd) -> Outcome {
@@ -48,6 +51,9 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
     let actions_topic = bus.topic::<engram_bus::ActionValues>(topics::ACTIONS)?;
     let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
     let motor = motor_topic.subscriber()?;
+    let mut gate = (options.recorder && options.clock == ClockMode::Lockstep)
+        .then(|| engram_bus::RecorderGate::open(bus))
+        .transpose()?;
 
     // Startup barrier: the first frame goes out only once every peer listens.
     engram_bus::wait_for_subscribers(&options.wait_for, options.peer_timeout, |topic| {
@@ -136,6 +142,12 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
                     last_motor
                 }
             };
+            if let Some(gate) = gate.as_mut() {
+                match gate.wait(seq, options.peer_timeout) {
+                    Err(BusError::Shutdown) => break 'episodes,
+                    r => r?,
+                }
+            }
             let step = world.step(command.left as f64, command.right as f64);
             seq += 1;
             if let Some((end, reward)) = step.end {
