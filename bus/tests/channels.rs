@@ -158,18 +158,28 @@ fn a_subscriber_counts_exactly_the_messages_its_full_buffer_lost_on_any_topic() 
 }
 
 #[test]
-fn the_source_waits_for_the_recorders_acknowledgement_of_each_frame() {
+fn the_source_runs_at_most_a_window_of_frames_ahead_of_the_recorder() {
     let name = pipeline("gate");
-    let bus = Bus::open(&name, "test").unwrap();
+    // Buffers of 10 samples: a window of 3 frames (2 × (3 + 1) = 8 unread at most on `episode`).
+    let options = engram_bus::BusOptions {
+        buffer: 10,
+        ..Default::default()
+    };
+    let bus = Bus::with_options(&name, "test", options).unwrap();
     let mut gate = engram_bus::RecorderGate::open(&bus).unwrap();
+    assert_eq!(gate.window(), 3);
+    assert_eq!(engram_bus::lockstep::window(256), 126);
+    assert_eq!(engram_bus::lockstep::window(4), 0);
     let mut ack = engram_bus::RecorderAck::open(&bus).unwrap();
-    match gate.wait(0, Duration::from_millis(50)) {
+    for seq in 0..=2 {
+        gate.wait(seq, Duration::from_millis(50)).unwrap();
+    }
+    match gate.wait(3, Duration::from_millis(50)) {
         Err(BusError::RecorderStalled { seq: 0, .. }) => {}
-        other => panic!("no acknowledgement yet: {other:?}"),
+        other => panic!("frame 0 not acknowledged yet: {other:?}"),
     }
     ack.ack(3, 10).unwrap();
     ack.ack(2, 10).unwrap(); // older: not sent again
-    gate.wait(0, Duration::from_millis(50)).unwrap();
-    gate.wait(3, Duration::from_millis(50)).unwrap();
-    assert!(gate.wait(4, Duration::from_millis(50)).is_err());
+    gate.wait(6, Duration::from_millis(50)).unwrap();
+    assert!(gate.wait(7, Duration::from_millis(50)).is_err());
 }
