@@ -20,6 +20,9 @@ use crate::shutdown;
 /// The iceoryx2 service variant engram uses: inter-process, one thread per port.
 pub type Ipc = ipc::Service;
 
+/// How long opening a service waits for another process that is creating it.
+pub const CREATION_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// Longest a blocking receive sleeps before it looks at the shutdown flag again.
 const SHUTDOWN_POLL: Duration = Duration::from_millis(100);
 
@@ -105,6 +108,11 @@ pub fn iceoryx2_config(pipeline: &str) -> Result<iceoryx2::config::Config, BusEr
             reason: format!("iceoryx2 cannot use it as its root directory: {e:?}"),
         })?;
     config.global.set_root_path(&root_path);
+    // How long a process waits for another that is creating a service (or the management
+    // segment) it wants to open. iceoryx2's 1 s default is too short when six processes start
+    // at once on two loaded cores: the opener gave up with "DoesNotExist" while the creator was
+    // descheduled.
+    config.global.creation_timeout = CREATION_TIMEOUT;
     Ok(config)
 }
 
