@@ -45,9 +45,10 @@ impl Default for PipelineSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BusSection {
-    /// Samples a subscriber can hold. Default 256.
+    /// Samples a subscriber can hold, 4..=65536. Default 256. In lockstep a recorded source runs
+    /// at most buffer / 2 − 2 frames ahead of the recorder (engram_bus::lockstep).
     pub buffer: usize,
-    /// Spin before blocking on a receive, µs. Default 0 (spinning loses on 2 cores).
+    /// Spin before blocking on a receive, 0..=1000 µs. Default 0 (spinning loses on 2 cores).
     pub spin_us: u64,
 }
 
@@ -166,6 +167,8 @@ pub struct PipelineConfig {
 pub const MAX_EPISODES: u32 = 100_000_000;
 /// Longest peer timeout, ms (1 h).
 pub const MAX_PEER_TIMEOUT_MS: u64 = 3_600_000;
+/// Smallest subscriber buffer, samples.
+pub const MIN_BUFFER: usize = 4;
 /// Longest receive spin, µs.
 pub const MAX_SPIN_US: u64 = 1000;
 /// Most event categories a learner's input can have.
@@ -428,10 +431,14 @@ impl PipelineConfig {
                 ),
             ));
         }
-        if self.bus.buffer == 0 || self.bus.buffer > 1 << 16 {
+        if !(MIN_BUFFER..=1 << 16).contains(&self.bus.buffer) {
             return Err((
                 "bus.buffer".into(),
-                format!("must be 1..=65536, got {}", self.bus.buffer),
+                format!(
+                    "must be {MIN_BUFFER}..=65536 (a frame can put an episode end and the next \
+                     start on one topic), got {}",
+                    self.bus.buffer
+                ),
             ));
         }
         if self.bus.spin_us > MAX_SPIN_US {
