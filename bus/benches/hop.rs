@@ -625,8 +625,14 @@ fn bench() -> Res<()> {
     drop(runs);
     let prefixes = vec![file_prefix(&pipeline(pid)), bare_prefix(pid)];
     let mut left = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        for path in leftovers(Path::new(dir), &prefixes) {
+    // Bare iceoryx2 keeps its default root (/tmp/iceoryx2); engram's is the runtime directory.
+    let runtime = engram_bus::runtime::runtime_dir();
+    for dir in [
+        Path::new("/dev/shm"),
+        Path::new("/tmp/iceoryx2"),
+        runtime.as_path(),
+    ] {
+        for path in leftovers(dir, &prefixes) {
             let global = path.to_string_lossy().ends_with(".global_mgmt");
             // The per-prefix global management segment is kept by iceoryx2 by design.
             if global && std::fs::remove_file(&path).is_ok() {
@@ -636,7 +642,10 @@ fn bench() -> Res<()> {
         }
     }
     if left.is_empty() {
-        println!("\nclean exit: no /dev/shm or /tmp/iceoryx2 entries of {prefixes:?} remain");
+        println!(
+            "\nclean exit: no /dev/shm, /tmp/iceoryx2 or {} entries of {prefixes:?} remain",
+            runtime.display()
+        );
     } else {
         failures.push(format!("left behind: {left:?}"));
     }
