@@ -196,7 +196,11 @@ fn session(name: &str, episodes: u32) -> (std::path::PathBuf, std::path::PathBuf
         .args(["--record", file.to_str().unwrap()])
         .output()
         .unwrap();
-    assert!(out.status.success());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     (dir, file)
 }
 

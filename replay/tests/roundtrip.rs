@@ -125,7 +125,15 @@ fn a_looping_replay_shifts_seq_stamp_and_episode_so_they_keep_increasing() {
     options.speed = Speed::Rate(50.0);
     options.looping = true;
     options.stop = Some(stop.clone());
+    // Timed from when the publishers exist: opening six topics takes a while on a loaded box.
+    let (tx, rx) = mpsc::channel();
+    let tx = Mutex::new(tx);
+    options.on_ready = Some(Arc::new(move || {
+        let _ = tx.lock().unwrap().send(());
+    }));
     let h = std::thread::spawn(move || run_replay(options));
+    rx.recv_timeout(Duration::from_secs(20))
+        .expect("replay ready");
     std::thread::sleep(Duration::from_millis(400));
     stop.store(true, Ordering::Relaxed);
     let summary = h.join().unwrap().unwrap();
