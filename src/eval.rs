@@ -189,10 +189,7 @@ fn in_process(
 ) -> Result<Vec<EpisodeOutcome>> {
     let search = engram_plugin::search_path(&config.learner.plugin_path);
     let learner = bundle.resolve_learner(&search, origin)?;
-    let mut policy = engram_policy::LearnerPolicy::new(learner, &config.learner);
-    if let Some(support) = &bundle.manifest.support {
-        policy = policy.with_support(support.clone());
-    }
+    let mut policy = bundle.policy(learner, &config.learner);
     let run = engram_train::in_process::run(
         &engram_train::in_process::InProcessConfig {
             sim: config.sim.clone(),

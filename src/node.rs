@@ -38,7 +38,7 @@ pub fn expected_subscribers(recording: bool, launched: bool) -> Vec<(String, usi
         (topics::ODOMETRY.into(), 1), // executor
         (topics::EVENTS.into(), 2),   // executor, policy
         (topics::ACTIONS.into(), 1),  // executor
-        (topics::MOTOR.into(), 1),    // source
+        (topics::MOTOR.into(), 2),    // source, policy (turns started)
         (topics::EPISODE.into(), 1 + launched as usize), // policy (+ launcher)
     ];
     for w in &mut wanted {
@@ -131,10 +131,7 @@ fn run_node(
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
             let learner = bundle.resolve_learner(&search, &path)?;
-            let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
-            if let Some(support) = bundle.manifest.support {
-                policy = policy.with_support(support);
-            }
+            let mut policy = bundle.policy(learner, lc);
             engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
         "policy" => {

@@ -197,6 +197,7 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
                     augmentation: args.augmentation.clone(),
                     estimator: args.estimator,
                     constrain: args.constrain,
+                    new_turns: true,
                 };
                 let report = trainer
                     .train(&data, &options, &mut |p| {

@@ -193,7 +193,11 @@ fn inspect_and_episodes_describe_the_session() {
     for (k, s) in e.steps.iter().enumerate() {
         assert_eq!(s.seq, 30 + 5 * k as u64);
         assert_eq!(s.started, (k % 3) as u32);
-        assert_eq!(s.action, (k % 3) as u32, "the behavior on the step's last frame");
+        assert_eq!(
+            s.action,
+            (k % 3) as u32,
+            "the behavior on the step's last frame"
+        );
         assert_eq!(s.feasible, 0b101);
         assert_eq!(s.category, (k % 3) as u32);
     }

@@ -10,9 +10,13 @@
 //!    frame), spikes and dropouts — the simulator's noise model, drawn anew;
 //! 2. *time warp*: each frame dropped with probability `warp`, or doubled with the same;
 //! 3. *start shift*: the first k frames dropped, or the first frame repeated −k times,
-//!    k ~ U(−shift..=shift).
+//!    k ~ U(−shift..=shift);
+//! 4. *pose and corridor*: through the IR model (inverse distance over 0.1–0.8 m) the wall
+//!    distances get a slow lateral weave (≤ `weave` m, heading ≤ `heading` rad, period 20–60
+//!    frames) and a width offset (±`width` m); the light reading above ambient is scaled by
+//!    U(1 − `light_gain`, 1 + `light_gain`) (another lamp brightness).
 //!
-//! The other channels (the light sensor) keep their recorded values; the behaviors,
+//! The light channel otherwise keeps its recorded values; the behaviors,
 //! feasibility masks and rewards stay the recorded ones, and the events are re-extracted by
 //! ARAVQ with the frozen model vectors, so a copy is cut into steps exactly like the original.
 //! Nothing here is a new exploration run: every copy is derived from the recorded sensors.
@@ -49,6 +53,23 @@ pub struct Augmentation {
     pub warp: f64,
     /// Largest start shift, frames. Default 8.
     pub shift: i64,
+    /// Largest amplitude of a slow lateral weave in the corridor, m (through the IR model:
+    /// channels 0, 1 on the left, 2, 3 on the right, front then back). Default 0.03.
+    pub weave: f64,
+    /// Largest heading amplitude of the weave, rad. Default 0.1.
+    pub heading: f64,
+    /// Largest change of the corridor width per copy, m (both walls). Default 0.06.
+    pub width: f64,
+    /// The IR model's range, m: a reading r ∈ [0, 1] is the inverse distance scaled to it.
+    /// Default (0.1, 0.8), the simulator's.
+    pub ir_range: (f64, f64),
+    /// The light channel, whose reading above `light_ambient` is scaled by U(1−g, 1+g) per
+    /// copy, g = `light_gain`. Default Some(4).
+    pub light_channel: Option<usize>,
+    /// See `light_channel`. Default 0.2.
+    pub light_gain: f64,
+    /// See `light_channel`. Default 0.05 (the simulator's ambient light).
+    pub light_ambient: f64,
 }
 
 impl Default for Augmentation {
@@ -65,6 +86,13 @@ impl Default for Augmentation {
             dropout_probability: 0.01,
             warp: 0.1,
             shift: 8,
+            weave: 0.03,
+            heading: 0.1,
+            width: 0.06,
+            ir_range: (0.1, 0.8),
+            light_channel: Some(4),
+            light_gain: 0.2,
+            light_ambient: 0.05,
         }
     }
 }
@@ -84,6 +112,35 @@ impl Augmentation {
         let frames = &episode.frames;
         let mut base = frames.clone();
         let half = self.median_frames.min(63) / 2;
+        let draw = |rng: &mut ChaCha8Rng, max: f64| {
+            if max > 0.0 {
+                rng.random_range(0.0..max)
+            } else {
+                0.0
+            }
+        };
+        let (amp, hamp) = (draw(rng, self.weave), draw(rng, self.heading));
+        let period = rng.random_range(20.0..60.0f64);
+        let phase = rng.random_range(0.0..std::f64::consts::TAU);
+        let widen = if self.width > 0.0 {
+            rng.random_range(-self.width..self.width)
+        } else {
+            0.0
+        };
+        if let Some(l) = self.light_channel {
+            let gain = if self.light_gain > 0.0 {
+                rng.random_range(1.0 - self.light_gain..1.0 + self.light_gain)
+            } else {
+                1.0
+            };
+            for f in base.iter_mut().filter(|f| l < f.values.len()) {
+                let v = f64::from(f.values[l]);
+                f.values[l] =
+                    (self.light_ambient + (v - self.light_ambient) * gain).clamp(0.0, 1.0) as f32;
+            }
+        }
+        let (near, far) = self.ir_range;
+        let geometry = amp > 0.0 || hamp > 0.0 || widen != 0.0;
         let mut column = [0.0f32; 64];
         for (i, frame) in base.iter_mut().enumerate() {
             let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(frames.len()));
@@ -97,7 +154,22 @@ impl Augmentation {
                 }
                 let window = &mut column[..n];
                 window.sort_unstable_by(f32::total_cmp);
-                let m = f64::from(window[n / 2]);
+                let mut m = f64::from(window[n / 2]);
+                if geometry && m > 0.02 && k < 4 && far > near {
+                    // To a distance through the IR model, moved, and back.
+                    let d = 1.0 / (m * (1.0 / near - 1.0 / far) + 1.0 / far);
+                    let t = i as f64 * std::f64::consts::TAU / period + phase;
+                    let (dy, th) = (amp * t.sin(), hamp * t.cos());
+                    // +dy: toward the left wall; +th: nose left (front-left nearer).
+                    let dd = match k {
+                        0 => -dy - 0.06 * th,
+                        1 => -dy + 0.06 * th,
+                        2 => dy + 0.06 * th,
+                        _ => dy - 0.06 * th,
+                    };
+                    let d2 = (d + dd + widen).clamp(near, far);
+                    m = (1.0 / d2 - 1.0 / far) / (1.0 / near - 1.0 / far);
+                }
                 let u1 = rng.random::<f64>().max(1e-12);
                 let u2 = rng.random::<f64>();
                 let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
@@ -200,10 +272,12 @@ mod tests {
         let y = a.perturb(&e, &mut rng(1, 0));
         assert_eq!(x, y, "same seed, same copy");
         assert_ne!(x.frames, e.frames);
+        let light = x.frames[0].values[4];
         assert!(
-            x.frames.iter().all(|f| f.values[4] == 0.7),
-            "light untouched"
+            x.frames.iter().all(|f| f.values[4] == light),
+            "one light gain per copy"
         );
+        assert!((light - 0.7).abs() <= 0.2 * 0.65 + 1e-6, "{light}");
         assert!(x
             .frames
             .iter()

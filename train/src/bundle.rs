@@ -126,6 +126,8 @@ pub struct BundleManifest {
     /// The actions the data took per situation, when the policy is to choose among these only
     /// (`engram train --constrain`); `None`: unconstrained.
     pub support: Option<engram_policy::Support>,
+    /// After how many earlier turns a new turn may start (the data's; `None`: anywhere).
+    pub new_turns_at: Option<Vec<u32>>,
     /// How training went.
     pub training: TrainingSummary,
     /// The engram version that wrote it.
@@ -281,6 +283,23 @@ impl Bundle {
         LearnerSpec::from(&self.manifest.spec)
     }
 
+    /// The live policy of this bundle: `learner` (see [`Bundle::resolve_learner`]) with the
+    /// bundle's constraints.
+    pub fn policy(
+        &self,
+        learner: LoadedLearner,
+        config: &engram_policy::LearnerConfig,
+    ) -> engram_policy::LearnerPolicy {
+        let mut policy = engram_policy::LearnerPolicy::new(learner, config);
+        if let Some(s) = &self.manifest.support {
+            policy = policy.with_support(s.clone());
+        }
+        if let Some(at) = &self.manifest.new_turns_at {
+            policy = policy.with_new_turns_at(at.clone());
+        }
+        policy
+    }
+
     /// Checks that `plugin` is the bundle's learner (name, version and ABI), creates a learner
     /// of it with the bundle's spec and configuration, and loads the checkpoint.
     pub fn learner(
@@ -369,6 +388,7 @@ mod tests {
                 model_dim: 2,
                 models: vec![vec![0.1, 0.2], vec![0.7, 0.9]],
                 support: Some(engram_policy::Support::default()),
+                new_turns_at: Some(vec![0]),
                 sessions: vec![SessionSource {
                     name: "s.mcap".into(),
                     sha256: "00".repeat(32),

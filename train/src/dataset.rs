@@ -86,6 +86,27 @@ pub struct Dataset {
     /// Which actions the robot took in which situation (the greedy policy's constraint, see
     /// [`Support`]).
     pub support: Support,
+    /// After how many earlier turns of an episode the recorded robot started a turn (the
+    /// balanced explorer: only after 0), see `engram_policy::LearnerPolicy::with_new_turns_at`.
+    pub new_turns_at: Vec<u32>,
+}
+
+/// After how many earlier turns the recorded robot started a turn, over `recorded` (behavior 0
+/// is forward; a change of the running behavior to a turn starts one).
+pub fn new_turns_at(recorded: &[engram_replay::Episode]) -> Vec<u32> {
+    let mut at = std::collections::BTreeSet::new();
+    for e in recorded {
+        let (mut running, mut turns) = (0u32, 0u32);
+        for f in &e.frames {
+            let b = f.behavior.unwrap_or(0);
+            if b != 0 && b != running {
+                at.insert(turns);
+                turns += 1;
+            }
+            running = b;
+        }
+    }
+    at.into_iter().collect()
 }
 
 /// The support of `episodes`: per step the executor acted on, the behavior started at its event
@@ -379,6 +400,7 @@ impl Dataset {
             models,
             sensor_len: dim,
             support: support_of(&episodes),
+            new_turns_at: new_turns_at(&recorded),
             episodes,
             recorded,
             sessions,

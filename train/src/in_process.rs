@@ -133,6 +133,8 @@ pub fn run(
             let actions = policy.event(&event, vector).map_err(policy_error)?;
             executor.observe(sensors, values, &frame.odometry);
             let motor = executor.command(actions.as_ref());
+            // The live policy reads `motor` k before event k+1, as here.
+            policy.motor(&motor);
             events += event.is_event as u32;
             on_frame(&FrameRecord {
                 sensors,

@@ -43,7 +43,7 @@ mod trainer;
 
 pub use augment::Augmentation;
 pub use bundle::{Bundle, BundleManifest, LearnerIdentity};
-pub use dataset::{support_of, Dataset, DatasetOptions, Episode, SessionSource};
+pub use dataset::{new_turns_at, support_of, Dataset, DatasetOptions, Episode, SessionSource};
 pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
@@ -70,6 +70,7 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: 
             models: data.models.iter().map(<[f32]>::to_vec).collect(),
             sessions: data.sessions.clone(),
             support: report.constrained.then(|| data.support.clone()),
+            new_turns_at: report.new_turns.then(|| data.new_turns_at.clone()),
             training: bundle::TrainingSummary {
                 iterations: report.iterations,
                 solved_at: report.solved_at,

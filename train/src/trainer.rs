@@ -41,6 +41,9 @@ pub struct TrainOptions {
     /// estimate and, through the bundle, live. Default false: measured to hurt on the T-maze
     /// once the executor carries a repeated turn on (docs/paper-result-notes.md §2.7).
     pub constrain: bool,
+    /// Start a new turn only after as many earlier turns as the data did (the bundle carries
+    /// it to the live policy). Default true.
+    pub new_turns: bool,
 }
 
 impl Default for TrainOptions {
@@ -53,6 +56,7 @@ impl Default for TrainOptions {
             augmentation: Augmentation::default(),
             estimator: Estimator::default(),
             constrain: false,
+            new_turns: true,
         }
     }
 }
@@ -111,6 +115,8 @@ pub struct TrainReport {
     pub iterations_per_second: f64,
     /// Whether the network was judged with the support constraint (the bundle then carries it).
     pub constrained: bool,
+    /// Whether the policy starts new turns only where the data did.
+    pub new_turns: bool,
 }
 
 /// Trains learners of one plugin with one configuration.
@@ -279,6 +285,7 @@ impl Trainer {
             seconds: started.elapsed().as_secs_f64(),
             iterations_per_second: done as f64 / learning.as_secs_f64().max(1e-9),
             constrained: options.constrain,
+            new_turns: options.new_turns,
         })
     }
 }

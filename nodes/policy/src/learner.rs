@@ -70,6 +70,7 @@ pub struct LearnerPolicy {
     support: Option<Support>,
     previous: Option<u32>,
     constrained: u64,
+    new_turns_at: Option<Vec<u32>>,
 }
 
 impl LearnerPolicy {
@@ -87,7 +88,18 @@ impl LearnerPolicy {
             support: None,
             previous: None,
             constrained: 0,
+            new_turns_at: None,
         }
+    }
+
+    /// Starts a new turn only after as many earlier turns as the training data started one
+    /// after (`at`; the T-maze's exploration: `[0]`, one turn per episode). At any other event
+    /// only forward and the running behavior keep their values, every other action loses 1000
+    /// (order kept, so the executor's fallbacks still follow the values) — offline RL's
+    /// unsupported actions: the data never shows what a second turn leads to.
+    pub fn with_new_turns_at(mut self, at: Vec<u32>) -> Self {
+        self.new_turns_at = Some(at);
+        self
     }
 
     /// Chooses only among the actions `support` says the training data took in each situation
@@ -114,6 +126,20 @@ pub fn best_feasible(values: &[f32], feasible: u32) -> u32 {
     }
 }
 
+/// The new-turn constraint (see [`LearnerPolicy::with_new_turns_at`]): after `turns` earlier
+/// turns, unless the data starts a new turn there, every action but forward (0) and the running
+/// behavior loses 1000.
+pub fn constrain_new_turns(values: &mut [f32], at: &[u32], running: u32, turns: u32) {
+    if at.contains(&turns) {
+        return;
+    }
+    for (k, v) in values.iter_mut().enumerate() {
+        if k != 0 && k as u32 != running {
+            *v -= 1000.0;
+        }
+    }
+}
+
 impl Policy for LearnerPolicy {
     fn begin_episode(&mut self, _episode: u32) {
         self.episode.clear();
@@ -135,6 +161,9 @@ impl Policy for LearnerPolicy {
             self.constrained += (best_feasible(values, ctx.feasible) != before) as u64;
         }
         self.previous = Some(obs.category);
+        if let Some(at) = &self.new_turns_at {
+            constrain_new_turns(values, at, ctx.running, ctx.turns);
+        }
         let action = best_feasible(values, ctx.feasible);
         self.decisions += 1;
         if self.online {
@@ -202,6 +231,26 @@ impl Policy for LearnerPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn new_turns_only_where_the_data_starts_them() {
+        let mut v = [0.1, 0.9, 0.5];
+        constrain_new_turns(&mut v, &[0], 0, 0);
+        assert_eq!(v, [0.1, 0.9, 0.5], "the first turn is free");
+        constrain_new_turns(&mut v, &[0], 1, 1);
+        assert_eq!(
+            best_feasible(&v, 0b111),
+            1,
+            "the running left turn carries on"
+        );
+        let mut w = [0.1, 0.9, 0.5];
+        constrain_new_turns(&mut w, &[0], 2, 1);
+        assert_eq!(
+            best_feasible(&w, 0b111),
+            0,
+            "no new turn after one: forward"
+        );
+    }
 
     #[test]
     fn best_feasible_respects_the_mask() {

@@ -22,5 +22,5 @@ mod stage;
 mod support;
 
 pub use explore::{ExploreConfig, ExploreMode, Explorer};
-pub use learner::{best_feasible, LearnerConfig, LearnerPolicy};
+pub use learner::{best_feasible, constrain_new_turns, LearnerConfig, LearnerPolicy};
 pub use support::{Situation, Support};

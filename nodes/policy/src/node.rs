@@ -4,8 +4,8 @@
 use std::time::Duration;
 
 use engram_bus::{
-    topics, ActionValues, Bus, BusError, ClockMode, EpisodeEvent, EventHeader, NodeReport,
-    SensorHeader,
+    topics, ActionValues, Bus, BusError, ClockMode, EpisodeEvent, EventHeader, MotorCommand,
+    NodeReport, SensorHeader,
 };
 use engram_executor::{ExecutorConfig, Feasibility};
 
@@ -23,6 +23,11 @@ pub struct EventContext<'a> {
     /// seq), computed by [`PolicyStage`] from the same `sensors` frames with the executor's
     /// [`Feasibility`].
     pub feasible: u32,
+    /// The behavior the executor ran on the frame before the event (its newest `motor`).
+    pub running: u32,
+    /// Turns the executor started in this episode before the event (from its `motor`
+    /// commands: the running behavior changed to a turn).
+    pub turns: u32,
 }
 
 /// A policy hosted by the node loop.
@@ -76,6 +81,7 @@ pub fn run(
         .slice_topic::<SensorHeader>(topics::SENSORS)?
         .subscriber()?;
     let episodes = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
+    let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.publisher()?;
     let mut stage = PolicyStage::new(policy, Feasibility::new(executor));
     'frames: loop {
@@ -97,9 +103,13 @@ pub fn run(
                 Err(e) => return Err(e.into()),
             }
         }
-        // Episode messages precede the frames they concern, so they are all here by now.
+        // Episode messages precede the frames they concern, so they are all here by now; so is
+        // `motor` k−1 (the source sent frame k only after it).
         while let Some(msg) = episodes.try_recv()? {
             stage.episode_message(&msg)?;
+        }
+        while let Some(m) = motor.try_recv()? {
+            stage.motor(&m);
         }
         if let Some(msg) = stage.event(&ev, sample.values())? {
             drop(sample);

@@ -5,7 +5,8 @@
 use std::collections::VecDeque;
 
 use engram_bus::{
-    topics, ActionValues, EpisodeEvent, EventHeader, NodeReport, SensorHeader, MAX_ACTIONS,
+    topics, ActionValues, EpisodeEvent, EventHeader, MotorCommand, NodeReport, SensorHeader,
+    MAX_ACTIONS,
 };
 use engram_executor::Feasibility;
 
@@ -32,6 +33,8 @@ pub struct PolicyStage<'p> {
     sensor_episode: u32,
     /// (episode, seq, mask) of the newest frames, oldest first.
     masks: VecDeque<(u32, u64, u32)>,
+    /// (episode, running behavior, turns started) from the executor's `motor` commands.
+    motor: (u32, u32, u32),
     report: NodeReport,
 }
 
@@ -59,6 +62,7 @@ impl<'p> PolicyStage<'p> {
             feasibility,
             sensor_episode: u32::MAX,
             masks: VecDeque::with_capacity(MASK_HISTORY),
+            motor: (u32::MAX, 0, 0),
             report,
         }
     }
@@ -81,6 +85,21 @@ impl<'p> PolicyStage<'p> {
         }
         self.masks
             .push_back((header.episode, header.seq, self.feasibility.mask()));
+    }
+
+    /// Takes the executor's `motor` command of a frame: the behavior running and the turns
+    /// started so far this episode, which the policy sees at the next event
+    /// ([`EventContext::running`], [`EventContext::turns`]).
+    pub fn motor(&mut self, m: &MotorCommand) {
+        let (episode, running, turns) = &mut self.motor;
+        if m.episode != *episode {
+            (*episode, *running, *turns) = (m.episode, 0, 0);
+        }
+        // Behavior 0 is forward; a change to a turn is a turn started.
+        if m.behavior != 0 && m.behavior != *running {
+            *turns += 1;
+        }
+        *running = m.behavior;
     }
 
     /// True once frame `seq` (or a later one: seq grows over a session) has been given to
@@ -116,10 +135,14 @@ impl<'p> PolicyStage<'p> {
             return Ok(None);
         }
         let mut values = [0.0f32; MAX_ACTIONS];
+        let (motor_episode, running, turns) = self.motor;
+        let fresh = motor_episode != event.episode;
         let ctx = EventContext {
             event,
             vector,
             feasible: self.feasible_at(event.episode, event.seq),
+            running: if fresh { 0 } else { running },
+            turns: if fresh { 0 } else { turns },
         };
         let action = self
             .policy
