@@ -109,6 +109,9 @@ enum Cmd {
         /// Fixed perturbed copies of every episode the estimate also judges.
         #[arg(long, default_value_t = 8)]
         estimate_copies: usize,
+        /// Distinct sets of training copies, cycled pass after pass.
+        #[arg(long, default_value_t = 64)]
+        augment_pool: usize,
         /// The learning curve's estimator: first-turn (the T-maze's) or consistency (generic).
         #[arg(long, default_value = "first-turn", value_parser = ["first-turn", "consistency"])]
         estimator: String,
@@ -473,6 +476,7 @@ fn run(cli: Cli) -> Result<u8> {
             models,
             augment,
             estimate_copies,
+            augment_pool,
             estimator,
             constrain,
             out,
@@ -483,6 +487,7 @@ fn run(cli: Cli) -> Result<u8> {
                 augmentation: engram_train::Augmentation {
                     copies: augment,
                     estimate_copies,
+                    pool: augment_pool,
                     ..Default::default()
                 },
                 estimator: if estimator == "consistency" {

@@ -35,7 +35,7 @@ pub struct Augmentation {
     pub estimate_copies: usize,
     /// Distinct sets of training copies, each made when first needed and then cycled through,
     /// pass after pass (making copies costs ~10× the learning on them, so they are not made
-    /// anew each pass). Default 16.
+    /// anew each pass). Default 64.
     pub pool: usize,
     /// The sensor channels that get noise. Default 0–3 (the T-maze's four IR sensors).
     pub channels: Vec<usize>,
@@ -77,7 +77,7 @@ impl Default for Augmentation {
         Self {
             copies: 0,
             estimate_copies: 0,
-            pool: 16,
+            pool: 64,
             channels: vec![0, 1, 2, 3],
             median_frames: 9,
             jitter: 0.03,
