@@ -244,11 +244,11 @@ mod tests {
             "the running left turn carries on"
         );
         let mut w = [0.1, 0.9, 0.5];
-        constrain_new_turns(&mut w, &[0], 2, 1);
+        constrain_new_turns(&mut w, &[0], 0, 1);
         assert_eq!(
             best_feasible(&w, 0b111),
             0,
-            "no new turn after one: forward"
+            "forward running after one turn: no new turn"
         );
     }
 
