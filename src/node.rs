@@ -104,7 +104,7 @@ fn run_node(
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
         }
-        "aravq" => match policy_bundle(&config)? {
+        "aravq" => match policy_bundle(config)? {
             // The policy's events must be the ones it was trained on: the bundle's frozen set.
             Some((bundle, _)) => engram_aravq::node::run_with_models(
                 &bus,
@@ -127,7 +127,7 @@ fn run_node(
             engram_policy::node::run(&bus, &mut explorer, &config.executor, clock, peer_timeout)?
         }
         "policy" if config.learner.bundle.is_some() => {
-            let (bundle, path) = policy_bundle(&config)?.expect("a bundle is configured");
+            let (bundle, path) = policy_bundle(config)?.expect("a bundle is configured");
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
             let learner = bundle.resolve_learner(&search, &path)?;
