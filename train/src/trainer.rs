@@ -8,6 +8,11 @@
 //! iterations the network is copied (its checkpoint loaded into a second instance of the same
 //! plugin) and [`estimate`](crate::estimate())d; the curve of those estimates is the paper's
 //! Fig. 6.
+//!
+//! With [`Augmentation`] each pass replays the recorded episodes and then one set of perturbed
+//! copies of them (sets made as needed, up to `pool`, then cycled), and the estimate also judges
+//! fixed perturbed copies; everything is seeded from [`TrainOptions::seed`], so one seed gives
+//! one network, bit for bit.
 
 use std::time::{Duration, Instant};
 
