@@ -27,8 +27,8 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// One run: (frames/s, messages lost by the recording).
-fn run(episodes: u32, record: Option<&Path>) -> (f64, u64) {
+/// One run: (frames/s, node CPU µs per frame, messages lost by the recording).
+fn run(episodes: u32, record: Option<&Path>) -> (f64, f64, u64) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_engram"));
     cmd.arg("run")
@@ -49,8 +49,10 @@ fn run(episodes: u32, record: Option<&Path>) -> (f64, u64) {
     );
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     let fps = s["frames_per_second"].as_f64().expect("frames_per_second");
+    let frames = s["frames"].as_f64().expect("frames").max(1.0);
+    let cpu = s["node_cpu_seconds"].as_f64().expect("node_cpu_seconds") * 1e6 / frames;
     let lost = s["recording"]["lost"].as_u64().unwrap_or(0);
-    (fps, lost)
+    (fps, cpu, lost)
 }
 
 fn main() {
@@ -68,9 +70,10 @@ fn main() {
     };
     let file = std::env::temp_dir().join(format!("engram-bench-{}.mcap", std::process::id()));
     let (mut plain, mut recorded) = (Vec::new(), Vec::new());
+    let (mut plain_cpu, mut recorded_cpu) = (Vec::new(), Vec::new());
     println!("lockstep, {episodes} episodes per run, {runs} runs each, interleaved");
-    println!("| run | without --record | with --record |");
-    println!("|---|---:|---:|");
+    println!("| run | without --record | with --record | node CPU without | node CPU with |");
+    println!("|---|---:|---:|---:|---:|");
     for r in 0..runs {
         // Alternate which goes first.
         let (a, b) = if r % 2 == 0 {
@@ -80,16 +83,30 @@ fn main() {
             let b = run(episodes, Some(&file));
             (run(episodes, None), b)
         };
-        assert_eq!(b.1, 0, "a lockstep recording lost messages");
+        assert_eq!(b.2, 0, "a lockstep recording lost messages");
         plain.push(a.0);
         recorded.push(b.0);
-        println!("| {} | {:.0} frames/s | {:.0} frames/s |", r + 1, a.0, b.0);
+        plain_cpu.push(a.1);
+        recorded_cpu.push(b.1);
+        println!(
+            "| {} | {:.0} frames/s | {:.0} frames/s | {:.1} µs/frame | {:.1} µs/frame |",
+            r + 1,
+            a.0,
+            b.0,
+            a.1,
+            b.1
+        );
     }
     let (m0, m1) = (median(&plain), median(&recorded));
-    println!("| median | **{m0:.0} frames/s** | **{m1:.0} frames/s** |");
+    let (c0, c1) = (median(&plain_cpu), median(&recorded_cpu));
     println!(
-        "with --record: {:.0} % of the frames/s without (every recording lossless)",
-        100.0 * m1 / m0
+        "| median | **{m0:.0} frames/s** | **{m1:.0} frames/s** | {c0:.1} µs/frame | {c1:.1} µs/frame |"
+    );
+    println!(
+        "with --record: {:.0} % of the frames/s without, {:.0} % more node CPU per frame \
+         (every recording lossless)",
+        100.0 * m1 / m0,
+        100.0 * (c1 / c0 - 1.0)
     );
     let _ = std::fs::remove_file(&file);
 }

@@ -46,6 +46,9 @@ pub struct RunSummary {
     pub nodes: Vec<NodeReport>,
     /// Files of the pipeline that had to be removed after the run (0 after a clean run).
     pub leftovers_removed: usize,
+    /// CPU time (user + system) the nodes used, s: a cost figure that machine load does not
+    /// inflate the way it does wall time.
+    pub node_cpu_seconds: f64,
     /// Ctrl-C (or SIGTERM) stopped the run before its episodes were done.
     pub interrupted: bool,
     /// What the recorder took against what was published, when recording.
@@ -259,6 +262,17 @@ pub struct RunOptions {
     pub record: Option<PathBuf>,
 }
 
+/// User + system CPU time of this process's children that have been waited for, s.
+fn children_cpu_seconds() -> f64 {
+    // SAFETY: getrusage fills the struct it is given; zeroed is a valid rusage.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) } != 0 {
+        return 0.0;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 / 1e6;
+    secs(usage.ru_utime) + secs(usage.ru_stime)
+}
+
 /// Makes a spawned node stop when its launcher dies, however it dies: the kernel sends it
 /// SIGTERM (`PR_SET_PDEATHSIG`), and a launcher already gone before the child got there makes the
 /// spawn fail.
@@ -454,6 +468,7 @@ fn supervise(
         }
     }
     terminate(&mut children);
+    let node_cpu_seconds = children_cpu_seconds();
     drop(episode_sub);
     drop(bus);
     let removed = match engram_bus::runtime::sweep(&pipeline, Some(lock)) {
@@ -492,6 +507,7 @@ fn supervise(
         frames_per_second: frames as f64 / seconds.max(1e-9),
         nodes,
         leftovers_removed: removed,
+        node_cpu_seconds,
         interrupted,
         recording,
     })
