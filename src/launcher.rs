@@ -243,13 +243,18 @@ pub fn note_replay_gaps(
 }
 
 fn in_use(pipeline: &str, nodes: &[engram_bus::runtime::LiveNode]) -> engram_bus::BusError {
-    engram_bus::BusError::InUse {
-        pipeline: pipeline.to_string(),
-        nodes: nodes
+    let nodes = if nodes.is_empty() {
+        "a process that is joining it".to_string()
+    } else {
+        nodes
             .iter()
             .map(|n| n.to_string())
             .collect::<Vec<_>>()
-            .join(", "),
+            .join(", ")
+    };
+    engram_bus::BusError::InUse {
+        pipeline: pipeline.to_string(),
+        nodes,
     }
 }
 

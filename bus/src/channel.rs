@@ -59,6 +59,8 @@ pub struct Bus {
     node: Node<Ipc>,
     pipeline: String,
     options: BusOptions,
+    /// Dropped after the node (fields drop in order): the pipeline is ours until then.
+    _membership: crate::runtime::Membership,
 }
 
 impl Debug for Bus {
@@ -193,6 +195,8 @@ impl Bus {
         // pipeline's, so only errors are worth printing.
         set_log_level(LogLevel::Error);
         let config = iceoryx2_config(pipeline)?;
+        // Before any file of ours exists: a sweep of the pipeline now either finished or waits.
+        let membership = crate::runtime::join(pipeline)?;
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
             name: node_name.to_string(),
             reason: format!("{e:?}"),
@@ -216,6 +220,7 @@ impl Bus {
             node,
             pipeline: pipeline.to_string(),
             options,
+            _membership: membership,
         })
     }
 

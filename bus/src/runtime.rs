@@ -12,9 +12,13 @@
 //! - **Pipeline lock** ([`PipelineLock`]): `flock` on `<runtime>/<pipeline>.lock`, held by the
 //!   process that owns the name (the launcher) for its whole life and released by the kernel
 //!   when it dies, however it dies. The file holds the owner's pid, for the error message.
+//! - **Users** ([`join`]): every process with a [`crate::Bus`] of the pipeline holds a *shared*
+//!   `flock` on `<runtime>/<pipeline>.users` for as long as the bus exists.
 //! - **Sweep** ([`sweep`]): removes a pipeline's files only when nothing of it runs: nobody holds
-//!   its lock and no iceoryx2 node of it is alive. Every engram process calls it at exit, so the
-//!   last one out leaves nothing behind, also when its launcher was killed.
+//!   its lock, nobody holds a shared lock on its users file (the sweep takes it exclusively, so a
+//!   process that starts meanwhile waits for the sweep instead of losing its fresh files), and no
+//!   iceoryx2 node of it is alive. Every engram process calls it at exit, so the last one out
+//!   leaves nothing behind, also when its launcher was killed.
 //! - **Hardening** ([`harden`]): iceoryx2 creates one per-prefix management segment
 //!   (`…node.<version>.global_mgmt`) world-writable by design (it calls `fchmod(0666)` after
 //!   creating it, so no umask helps); engram checks that it is its own and sets it to `0600`.
@@ -158,6 +162,65 @@ pub fn lock_path(pipeline: &str) -> PathBuf {
     runtime_dir().join(format!("{pipeline}.lock"))
 }
 
+/// The users file of `pipeline` (see [`join`]).
+pub fn users_path(pipeline: &str) -> PathBuf {
+    runtime_dir().join(format!("{pipeline}.users"))
+}
+
+fn open_lock_file(path: &Path) -> Result<File, BusError> {
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+        .open(path)
+        .map_err(|e| BusError::Lock {
+            path: path.display().to_string(),
+            reason: format!("cannot open it: {e}"),
+        })
+}
+
+/// `flock(op)`, retried when a signal interrupts it; `Ok(false)` when a non-blocking lock is
+/// held by someone else.
+fn flock(file: &File, path: &Path, op: libc::c_int) -> Result<bool, BusError> {
+    loop {
+        // SAFETY: flock on a descriptor the caller owns.
+        let rc = unsafe { libc::flock(std::os::fd::AsRawFd::as_raw_fd(file), op) };
+        if rc == 0 {
+            return Ok(true);
+        }
+        let e = std::io::Error::last_os_error();
+        match e.raw_os_error() {
+            Some(libc::EINTR) => continue,
+            Some(libc::EWOULDBLOCK) if op & libc::LOCK_NB != 0 => return Ok(false),
+            _ => {
+                return Err(BusError::Lock {
+                    path: path.display().to_string(),
+                    reason: format!("cannot lock it: {e}"),
+                })
+            }
+        }
+    }
+}
+
+/// A process's membership of a pipeline: a shared `flock` on its users file, held until dropped.
+/// Waits while a [`sweep`] of the pipeline runs.
+#[derive(Debug)]
+pub struct Membership {
+    _file: File,
+}
+
+/// Joins `pipeline` (see [`Membership`]); [`crate::Bus`] does this before it creates its node.
+pub fn join(pipeline: &str) -> Result<Membership, BusError> {
+    ensure_runtime_dir()?;
+    let path = users_path(pipeline);
+    let file = open_lock_file(&path)?;
+    flock(&file, &path, libc::LOCK_SH)?;
+    Ok(Membership { _file: file })
+}
+
 /// Exclusive ownership of a pipeline name on this host (for this user): an `flock` on
 /// `<runtime>/<pipeline>.lock`, released when dropped or when the process dies.
 #[derive(Debug)]
@@ -191,38 +254,19 @@ impl PipelineLock {
             path: path.display().to_string(),
             reason: format!("{what}: {e}"),
         };
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o600)
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(&path)
-            .map_err(|e| io("cannot open it", e))?;
-        // SAFETY: flock on a descriptor this function owns.
-        let rc = unsafe {
-            libc::flock(
-                std::os::fd::AsRawFd::as_raw_fd(&file),
-                libc::LOCK_EX | libc::LOCK_NB,
-            )
-        };
-        if rc != 0 {
-            let e = std::io::Error::last_os_error();
-            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-                // The holder writes its pid right after it took the lock: give it a moment.
-                for _ in 0..50 {
-                    let mut text = String::new();
-                    let _ = file.rewind();
-                    let _ = file.read_to_string(&mut text);
-                    if let Ok(pid) = text.trim().parse::<u32>() {
-                        return Ok(Err(Some(pid)));
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(2));
+        let mut file = open_lock_file(&path)?;
+        if !flock(&file, &path, libc::LOCK_EX | libc::LOCK_NB)? {
+            // The holder writes its pid right after it took the lock: give it a moment.
+            for _ in 0..50 {
+                let mut text = String::new();
+                let _ = file.rewind();
+                let _ = file.read_to_string(&mut text);
+                if let Ok(pid) = text.trim().parse::<u32>() {
+                    return Ok(Err(Some(pid)));
                 }
-                return Ok(Err(None));
+                std::thread::sleep(std::time::Duration::from_millis(2));
             }
-            return Err(io("cannot lock it", e));
+            return Ok(Err(None));
         }
         file.set_len(0).map_err(|e| io("cannot write it", e))?;
         file.rewind().map_err(|e| io("cannot write it", e))?;
@@ -339,6 +383,13 @@ pub fn sweep(pipeline: &str, held: Option<&PipelineLock>) -> Result<Sweep, BusEr
             Ok(lock) => _own = lock,
             Err(pid) => return Ok(Sweep::Locked(pid)),
         }
+    }
+    // No process may have the bus open: each holds the users file shared while it does. Held
+    // exclusively until the files are gone, so a process starting now waits for us.
+    let users = users_path(pipeline);
+    let users_file = open_lock_file(&users)?;
+    if !flock(&users_file, &users, libc::LOCK_EX | libc::LOCK_NB)? {
+        return Ok(Sweep::InUse(live_nodes(pipeline)?));
     }
     let live = live_nodes(pipeline)?;
     if !live.is_empty() {

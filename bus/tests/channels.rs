@@ -183,3 +183,23 @@ fn the_source_runs_at_most_a_window_of_frames_ahead_of_the_recorder() {
     gate.wait(6, Duration::from_millis(50)).unwrap();
     assert!(gate.wait(7, Duration::from_millis(50)).is_err());
 }
+
+#[test]
+fn a_pipeline_is_swept_only_once_no_process_has_its_bus_open() {
+    use engram_bus::runtime::{pipeline_files, sweep, Sweep};
+    let name = pipeline("sweep");
+    let bus = Bus::open(&name, "test").unwrap();
+    let _topic = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+    assert!(!pipeline_files(&name).is_empty());
+    match sweep(&name, None).unwrap() {
+        Sweep::InUse(nodes) => assert!(
+            nodes.iter().any(|n| n.pid == std::process::id()),
+            "{nodes:?}"
+        ),
+        other => panic!("swept a live pipeline: {other:?}"),
+    }
+    drop(_topic);
+    drop(bus);
+    assert!(matches!(sweep(&name, None).unwrap(), Sweep::Removed(_)));
+    assert!(pipeline_files(&name).is_empty(), "{:?}", pipeline_files(&name));
+}
