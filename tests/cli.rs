@@ -162,9 +162,12 @@ fn events_of_a_recorded_session_work_outside_the_checkout() {
 #[test]
 fn ctrl_c_prints_the_summary_of_what_ran_and_exits_130() {
     let name = unique("ctrlc");
-    let mut run = endless_run(&name, &[]);
-    wait_up(&name, &["sim"]);
-    std::thread::sleep(Duration::from_millis(800));
+    let dir = scratch(&name);
+    let file = dir.join("s.mcap");
+    let mut run = endless_run(&name, &["--record", file.to_str().unwrap()]);
+    wait_up(&name, &["sim", "recorder"]);
+    // Frames flow once the recorder writes its first chunk.
+    wait_for_a_chunk(&file);
     signal(run.id() as i32, libc::SIGINT);
     let status = wait_exit(&mut run, Duration::from_secs(20));
     let (out, err) = output_of(&mut run);
@@ -182,6 +185,7 @@ fn ctrl_c_prints_the_summary_of_what_ran_and_exits_130() {
     assert!(frames > 0, "the frames that ran are counted: {summary}");
     assert!(err.contains("interrupted"), "{err}");
     assert!(leftovers(&name).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A recorded lockstep session of `episodes` episodes.
