@@ -201,5 +201,9 @@ fn a_pipeline_is_swept_only_once_no_process_has_its_bus_open() {
     drop(_topic);
     drop(bus);
     assert!(matches!(sweep(&name, None).unwrap(), Sweep::Removed(_)));
-    assert!(pipeline_files(&name).is_empty(), "{:?}", pipeline_files(&name));
+    assert!(
+        pipeline_files(&name).is_empty(),
+        "{:?}",
+        pipeline_files(&name)
+    );
 }
