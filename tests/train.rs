@@ -54,9 +54,21 @@ fn session() -> &'static Path {
     })
 }
 
+/// Where cargo put the learner plugins of this build: next to this test binary
+/// (`target/<profile>/deps`), which is not on the `engram` binary's own search path.
+fn plugins() -> PathBuf {
+    std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
 fn train(out_dir: &Path, learner: &str, extra: &[&str]) -> Output {
     engram()
         .arg("train")
+        .arg("--plugin-path")
+        .arg(plugins())
         .arg(session())
         .args([
             "--learner",
@@ -180,6 +192,8 @@ fn refused(name: &str, sessions: &[&Path], extra: &[&str], needles: &[&str]) {
     let out_dir = scratch(&format!("{name}-out"));
     let out = engram()
         .arg("train")
+        .arg("--plugin-path")
+        .arg(plugins())
         .args(sessions)
         .args(["--iterations", "2000", "--out"])
         .arg(&out_dir)
@@ -307,6 +321,8 @@ fn a_learner_that_matches_no_plugin_lists_what_was_found_and_rejected() {
 fn eval(bundle: &Path, extra: &[&str]) -> Output {
     engram()
         .arg("eval")
+        .arg("--plugin-path")
+        .arg(plugins())
         .arg("--policy")
         .arg(bundle)
         .args(["--json"])
