@@ -199,19 +199,13 @@ pub fn remove_orphaned_run_dirs(pipeline: &str) -> usize {
 /// (its launcher, or nodes and tools started by hand). Returns how many files were removed.
 pub fn clean(pipeline: &str) -> Result<usize> {
     engram_bus::validate_pipeline_name(pipeline)?;
-    let removed = match engram_bus::runtime::sweep(pipeline, None)? {
+    // A launcher owns the name: refused, naming it.
+    let lock = PipelineLock::acquire(pipeline)?;
+    let removed = match engram_bus::runtime::sweep(pipeline, Some(&lock))? {
         Sweep::Removed(n) => n,
-        Sweep::Locked(pid) => {
-            return Err(engram_bus::BusError::PipelineLive {
-                pipeline: pipeline.to_string(),
-                holder: pid.map_or("a launcher".into(), |p| format!("pid {p}")),
-                lock: engram_bus::runtime::lock_path(pipeline)
-                    .display()
-                    .to_string(),
-            }
-            .into())
-        }
         Sweep::InUse(nodes) => return Err(in_use(pipeline, &nodes).into()),
+        // Not with the lock held; said as what it would mean.
+        Sweep::Locked(_) => return Err(in_use(pipeline, &[]).into()),
     };
     remove_orphaned_run_dirs(pipeline);
     Ok(removed)

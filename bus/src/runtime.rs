@@ -205,6 +205,27 @@ fn flock(file: &File, path: &Path, op: libc::c_int) -> Result<bool, BusError> {
     }
 }
 
+/// Opens `path` and locks it with `op`, making sure the lock is on the file the path names
+/// *now*: lock files are removed by whoever releases them last ([`PipelineLock`]'s drop, a
+/// [`sweep`]), so a file opened just before its removal is let go and the path opened again.
+/// `Ok(Err(file))`: a non-blocking lock is held by someone else (the file, to read its pid).
+fn locked(path: &Path, op: libc::c_int) -> Result<Result<File, File>, BusError> {
+    use std::os::unix::fs::MetadataExt as _;
+    loop {
+        let file = open_lock_file(path)?;
+        if !flock(&file, path, op)? {
+            return Ok(Err(file));
+        }
+        let ours = file.metadata().map(|m| (m.dev(), m.ino())).ok();
+        let named = std::fs::symlink_metadata(path)
+            .map(|m| (m.dev(), m.ino()))
+            .ok();
+        if ours.is_some() && ours == named {
+            return Ok(Ok(file));
+        }
+    }
+}
+
 /// A process's membership of a pipeline: a shared `flock` on its users file, held until dropped.
 /// Waits while a [`sweep`] of the pipeline runs.
 #[derive(Debug)]
@@ -216,8 +237,9 @@ pub struct Membership {
 pub fn join(pipeline: &str) -> Result<Membership, BusError> {
     ensure_runtime_dir()?;
     let path = users_path(pipeline);
-    let file = open_lock_file(&path)?;
-    flock(&file, &path, libc::LOCK_SH)?;
+    let file = match locked(&path, libc::LOCK_SH)? {
+        Ok(f) | Err(f) => f, // a blocking lock always succeeds
+    };
     Ok(Membership { _file: file })
 }
 
@@ -254,20 +276,22 @@ impl PipelineLock {
             path: path.display().to_string(),
             reason: format!("{what}: {e}"),
         };
-        let mut file = open_lock_file(&path)?;
-        if !flock(&file, &path, libc::LOCK_EX | libc::LOCK_NB)? {
-            // The holder writes its pid right after it took the lock: give it a moment.
-            for _ in 0..50 {
-                let mut text = String::new();
-                let _ = file.rewind();
-                let _ = file.read_to_string(&mut text);
-                if let Ok(pid) = text.trim().parse::<u32>() {
-                    return Ok(Err(Some(pid)));
+        let mut file = match locked(&path, libc::LOCK_EX | libc::LOCK_NB)? {
+            Ok(f) => f,
+            Err(mut file) => {
+                // The holder writes its pid right after it took the lock: give it a moment.
+                for _ in 0..50 {
+                    let mut text = String::new();
+                    let _ = file.rewind();
+                    let _ = file.read_to_string(&mut text);
+                    if let Ok(pid) = text.trim().parse::<u32>() {
+                        return Ok(Err(Some(pid)));
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(2));
                 }
-                std::thread::sleep(std::time::Duration::from_millis(2));
+                return Ok(Err(None));
             }
-            return Ok(Err(None));
-        }
+        };
         file.set_len(0).map_err(|e| io("cannot write it", e))?;
         file.rewind().map_err(|e| io("cannot write it", e))?;
         write!(file, "{}", std::process::id()).map_err(|e| io("cannot write it", e))?;
@@ -287,6 +311,15 @@ impl PipelineLock {
     /// The pipeline it locks.
     pub fn pipeline(&self) -> &str {
         &self.pipeline
+    }
+}
+
+impl Drop for PipelineLock {
+    fn drop(&mut self) {
+        // Removed while still held: whoever opened it meanwhile finds it gone once it gets the
+        // lock, and opens the path again (`locked`). The runtime directory keeps no lock files of
+        // pipelines that do not run.
+        let _ = std::fs::remove_file(&self.path);
     }
 }
 
@@ -377,19 +410,30 @@ pub enum Sweep {
 /// the caller's own lock, if it has one) and no iceoryx2 node of it is alive. Call it after this
 /// process's own [`crate::Bus`] of the pipeline is dropped.
 pub fn sweep(pipeline: &str, held: Option<&PipelineLock>) -> Result<Sweep, BusError> {
+    // First: no process may have the bus open (each holds the users file shared while it does).
+    // Held exclusively until the files are gone, so a process joining now waits for us. Taken
+    // before the name lock: of several processes leaving at once, the last one to let go of its
+    // bus always gets it (and, if no launcher owns the name, sweeps).
+    let users = users_path(pipeline);
+    let mut users_lock = locked(&users, libc::LOCK_EX | libc::LOCK_NB)?;
+    if held.is_some() {
+        // The caller owns the name: whoever holds the users file is a real user, or one that is
+        // just leaving. Give those a moment.
+        let until = std::time::Instant::now() + std::time::Duration::from_millis(500);
+        while users_lock.is_err() && std::time::Instant::now() < until {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            users_lock = locked(&users, libc::LOCK_EX | libc::LOCK_NB)?;
+        }
+    }
+    let Ok(_users_file) = users_lock else {
+        return Ok(Sweep::InUse(live_nodes(pipeline)?));
+    };
     let _own;
     if held.is_none() {
         match PipelineLock::try_acquire(pipeline)? {
             Ok(lock) => _own = lock,
             Err(pid) => return Ok(Sweep::Locked(pid)),
         }
-    }
-    // No process may have the bus open: each holds the users file shared while it does. Held
-    // exclusively until the files are gone, so a process starting now waits for us.
-    let users = users_path(pipeline);
-    let users_file = open_lock_file(&users)?;
-    if !flock(&users_file, &users, libc::LOCK_EX | libc::LOCK_NB)? {
-        return Ok(Sweep::InUse(live_nodes(pipeline)?));
     }
     let live = live_nodes(pipeline)?;
     if !live.is_empty() {
@@ -404,6 +448,9 @@ pub fn sweep(pipeline: &str, held: Option<&PipelineLock>) -> Result<Sweep, BusEr
         };
         removed += ok as usize;
     }
+    // Nobody uses the pipeline and we hold its users file: remove it too (a process joining
+    // meanwhile waits for our lock, then finds the file gone and makes a new one).
+    let _ = std::fs::remove_file(&users);
     Ok(Sweep::Removed(removed))
 }
 
@@ -498,7 +545,43 @@ mod tests {
             other => panic!("{other:?}"),
         }
         drop(first);
-        PipelineLock::acquire(&name).expect("free again once dropped");
+        assert!(
+            !lock_path(&name).exists(),
+            "the last holder removes the lock file"
+        );
+        let again = PipelineLock::acquire(&name).expect("free again once dropped");
+        assert!(lock_path(&name).exists());
+        drop(again);
+    }
+
+    #[test]
+    fn the_lock_stays_exclusive_while_holders_remove_its_file() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::Arc;
+        let name = format!("t{}-race", std::process::id());
+        let holders = Arc::new(AtomicUsize::new(0));
+        let taken = Arc::new(AtomicUsize::new(0));
+        let threads: Vec<_> = (0..4)
+            .map(|_| {
+                let (name, holders, taken) = (name.clone(), holders.clone(), taken.clone());
+                std::thread::spawn(move || {
+                    for _ in 0..200 {
+                        if let Ok(Ok(lock)) = PipelineLock::try_acquire(&name) {
+                            assert_eq!(holders.fetch_add(1, Ordering::SeqCst), 0, "two holders");
+                            taken.fetch_add(1, Ordering::SeqCst);
+                            std::thread::yield_now();
+                            holders.fetch_sub(1, Ordering::SeqCst);
+                            drop(lock);
+                        }
+                    }
+                })
+            })
+            .collect();
+        for t in threads {
+            t.join().unwrap();
+        }
+        assert!(taken.load(Ordering::SeqCst) > 0);
+        assert!(!lock_path(&name).exists());
     }
 
     #[test]

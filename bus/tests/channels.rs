@@ -206,4 +206,43 @@ fn a_pipeline_is_swept_only_once_no_process_has_its_bus_open() {
         "{:?}",
         pipeline_files(&name)
     );
+    // Nor are its lock files left in the runtime directory.
+    assert!(!engram_bus::runtime::lock_path(&name).exists());
+    assert!(!engram_bus::runtime::users_path(&name).exists());
+    // And it can be joined again at once.
+    let again = Bus::open(&name, "test").unwrap();
+    assert!(engram_bus::runtime::users_path(&name).exists());
+    drop(again);
+    assert!(matches!(sweep(&name, None).unwrap(), Sweep::Removed(_)));
+}
+
+#[test]
+fn of_several_processes_leaving_at_once_the_last_one_sweeps() {
+    use engram_bus::runtime::{pipeline_files, sweep};
+    use std::sync::{Arc, Barrier};
+    for round in 0..10 {
+        let name = pipeline(&format!("leave{round}"));
+        let joined = Arc::new(Barrier::new(4));
+        let leave = Arc::new(Barrier::new(4));
+        let threads: Vec<_> = (0..4)
+            .map(|i| {
+                let (name, joined, leave) = (name.clone(), joined.clone(), leave.clone());
+                std::thread::spawn(move || {
+                    let bus = Bus::open(&name, &format!("n{i}")).unwrap();
+                    let _t = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+                    joined.wait();
+                    leave.wait();
+                    drop(_t);
+                    drop(bus);
+                    sweep(&name, None).unwrap()
+                })
+            })
+            .collect();
+        let results: Vec<_> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+        assert!(
+            pipeline_files(&name).is_empty(),
+            "round {round}: nobody swept: {results:?}, left {:?}",
+            pipeline_files(&name)
+        );
+    }
 }
