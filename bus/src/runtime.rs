@@ -402,13 +402,15 @@ pub enum Sweep {
     Removed(usize),
     /// Another process holds the pipeline's lock (its launcher): it cleans up at its end.
     Locked(Option<u32>),
-    /// These nodes of the pipeline still run.
+    /// These nodes of the pipeline still run (empty: a process has its bus open but no node
+    /// yet, it is joining).
     InUse(Vec<LiveNode>),
 }
 
-/// Removes every file of `pipeline` if nothing of it runs: nobody else holds its lock (`held`:
-/// the caller's own lock, if it has one) and no iceoryx2 node of it is alive. Call it after this
-/// process's own [`crate::Bus`] of the pipeline is dropped.
+/// Removes every file of `pipeline` (and its users file) if nothing of it runs: no process has
+/// its bus open (holds its users file), nobody else holds its lock (`held`: the caller's own
+/// lock, if it has one) and no iceoryx2 node of it is alive. Call it after this process's own
+/// [`crate::Bus`] of the pipeline is dropped.
 pub fn sweep(pipeline: &str, held: Option<&PipelineLock>) -> Result<Sweep, BusError> {
     // First: no process may have the bus open (each holds the users file shared while it does).
     // Held exclusively until the files are gone, so a process joining now waits for us. Taken
