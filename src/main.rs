@@ -573,9 +573,7 @@ fn run(cli: Cli) -> Result<u8> {
             engram_bus::shutdown::install_handler();
             let mut options = engram_recorder::RecorderOptions::new(pipeline.clone(), output);
             options.stop_after_episodes = episodes;
-            let result = engram_recorder::run_recorder(options);
-            engram_bus::runtime::sweep_at_exit(&pipeline);
-            let s = result?;
+            let s = engram_recorder::run_recorder(options)?;
             println!(
                 "{}: {} messages in {} chunks, {} lost",
                 s.path.display(),
@@ -627,9 +625,7 @@ fn run(cli: Cli) -> Result<u8> {
                     })?;
                 options.channels.push(ch);
             }
-            let result = engram_replay::run_replay(options);
-            engram_bus::runtime::sweep_at_exit(&pipeline);
-            let s = result?;
+            let s = engram_replay::run_replay(options)?;
             println!("{}", serde_json::to_string(&s)?);
             if let Some(d) = &s.damage {
                 eprintln!(
@@ -709,9 +705,7 @@ fn run(cli: Cli) -> Result<u8> {
             pipeline,
             count,
         } => {
-            let result = echo(&pipeline, &topic, count);
-            engram_bus::runtime::sweep_at_exit(&pipeline);
-            result?;
+            echo(&pipeline, &topic, count)?;
             Ok(exit::OK)
         }
     }

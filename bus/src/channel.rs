@@ -56,11 +56,24 @@ impl Default for BusOptions {
 
 /// One process's connection to a pipeline's bus.
 pub struct Bus {
-    node: Node<Ipc>,
+    /// `None` only while the bus is dropped (see `Drop`).
+    node: Option<Node<Ipc>>,
     pipeline: String,
     options: BusOptions,
-    /// Dropped after the node (fields drop in order): the pipeline is ours until then.
-    _membership: crate::runtime::Membership,
+    /// Let go after the node: the pipeline is ours until then.
+    membership: Option<crate::runtime::Membership>,
+}
+
+impl Drop for Bus {
+    /// Drops the iceoryx2 node, lets go of the pipeline, and — if this was the last process
+    /// with the pipeline's bus open and no launcher owns its name — removes what is left of it
+    /// ([`crate::runtime::sweep`]: iceoryx2 keeps its per-prefix management segment by design),
+    /// so no user of a bus, a node, a tool or a library's test, leaves shared memory behind.
+    fn drop(&mut self) {
+        drop(self.node.take());
+        drop(self.membership.take());
+        crate::runtime::sweep_at_exit(&self.pipeline);
+    }
 }
 
 impl Debug for Bus {
@@ -217,10 +230,10 @@ impl Bus {
         // A node that was SIGKILLed leaves its ports behind; whoever joins next reclaims them.
         let _ = node.try_cleanup_dead_nodes();
         Ok(Self {
-            node,
+            node: Some(node),
             pipeline: pipeline.to_string(),
             options,
-            _membership: membership,
+            membership: Some(membership),
         })
     }
 
@@ -236,7 +249,9 @@ impl Bus {
 
     /// The underlying iceoryx2 node, for what engram does not wrap.
     pub fn node(&self) -> &Node<Ipc> {
-        &self.node
+        self.node
+            .as_ref()
+            .expect("a bus has its node until it is dropped")
     }
 
     /// `engram/<pipeline>/<topic>`.
@@ -261,7 +276,7 @@ impl Bus {
         let (full, name) = self.name(topic)?;
         let o = &self.options;
         let service = self
-            .node
+            .node()
             .service_builder(&name)
             .publish_subscribe::<T>()
             .user_header::<Wire>()
@@ -288,7 +303,7 @@ impl Bus {
         let (full, name) = self.name(topic)?;
         let o = &self.options;
         let service = self
-            .node
+            .node()
             .service_builder(&name)
             .publish_subscribe::<[f32]>()
             .user_header::<SliceWire<H>>()
@@ -313,7 +328,7 @@ impl Bus {
         name: &ServiceName,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, BusError> {
         let o = &self.options;
-        self.node
+        self.node()
             .service_builder(name)
             .event()
             .max_notifiers(o.max_publishers)

@@ -246,3 +246,25 @@ fn of_several_processes_leaving_at_once_the_last_one_sweeps() {
         );
     }
 }
+
+#[test]
+fn the_last_bus_of_a_pipeline_to_close_leaves_nothing_behind() {
+    use engram_bus::runtime::pipeline_files;
+    let name = pipeline("last");
+    let first = Bus::open(&name, "first").unwrap();
+    let second = Bus::open(&name, "second").unwrap();
+    let topic = first.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+    let publisher = topic.publisher().unwrap();
+    drop(publisher);
+    drop(topic);
+    drop(first);
+    // Another bus of the pipeline is open: its files stay.
+    assert!(!pipeline_files(&name).is_empty());
+    drop(second);
+    // No sweep called: closing the last bus removed the management segment and the rest.
+    assert!(
+        pipeline_files(&name).is_empty(),
+        "{:?}",
+        pipeline_files(&name)
+    );
+}
