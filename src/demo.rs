@@ -12,8 +12,6 @@
 //! `--seeds K` runs seeds S..S+K on every core and prints one table.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, Trainer};
@@ -252,37 +250,19 @@ pub fn run(args: &DemoArgs) -> Result<Vec<SeedResult>> {
             args.iterations,
             args.eval_episodes
         );
-        let slots: Mutex<Vec<Option<Result<SeedResult>>>> =
-            Mutex::new((0..seeds.len()).map(|_| None).collect());
-        let next = AtomicUsize::new(0);
-        let workers = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(seeds.len());
-        std::thread::scope(|scope| {
-            for _ in 0..workers {
-                scope.spawn(|| loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(&seed) = seeds.get(i) else { break };
-                    let r = one_seed(args, seed, false);
-                    if let Ok(r) = &r {
-                        eprintln!(
-                            "seed {seed}: {:.1} % live",
-                            100.0 * r.evaluation.success_rate
-                        );
-                    }
-                    slots.lock().expect("no panic while locked")[i] = Some(r);
-                });
+        let results = crate::train::on_every_core(&seeds, |&seed| {
+            let r = one_seed(args, seed, false);
+            if let Ok(r) = &r {
+                eprintln!(
+                    "seed {seed}: {:.1} % live",
+                    100.0 * r.evaluation.success_rate
+                );
             }
+            r
         });
         let mut out = Vec::new();
-        for (seed, r) in seeds
-            .iter()
-            .zip(slots.into_inner().expect("threads joined"))
-        {
-            out.push(
-                r.expect("every seed ran")
-                    .with_context(|| format!("seed {seed}"))?,
-            );
+        for (seed, r) in seeds.iter().zip(results) {
+            out.push(r.with_context(|| format!("seed {seed}"))?);
         }
         out
     };

@@ -73,6 +73,32 @@ pub struct SeedRun {
     pub report: TrainReport,
 }
 
+/// `job` of every item on every core (a queue the cores take from), the results in the items'
+/// order: the same as running them one after another.
+pub fn on_every_core<I: Sync, T: Send>(items: &[I], job: impl Fn(&I) -> T + Sync) -> Vec<T> {
+    let slots: Mutex<Vec<Option<T>>> = Mutex::new(items.iter().map(|_| None).collect());
+    let next = AtomicUsize::new(0);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(items.len());
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(item) = items.get(i) else { break };
+                let r = job(item);
+                slots.lock().expect("no panic while locked")[i] = Some(r);
+            });
+        }
+    });
+    slots
+        .into_inner()
+        .expect("threads joined")
+        .into_iter()
+        .map(|r| r.expect("every item ran"))
+        .collect()
+}
+
 /// The learner configuration text: `file`'s contents, then one `key = value` line per
 /// `--set learner.key=value`.
 pub fn learner_config_text(file: Option<&Path>, sets: &[String]) -> Result<String> {
@@ -170,59 +196,42 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     let seeds: Vec<u64> = (0..args.seeds).map(|k| args.seed + k).collect();
     let tty = std::io::stderr().is_terminal();
     let multi = MultiProgress::new();
-    let results: Mutex<Vec<Option<Result<TrainReport>>>> =
-        Mutex::new((0..seeds.len()).map(|_| None).collect());
-    let next = AtomicUsize::new(0);
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(seeds.len());
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&seed) = seeds.get(i) else { break };
-                let bar = if tty {
-                    let b = multi.add(ProgressBar::new(args.iterations));
-                    b.set_style(bar_style());
-                    b.set_prefix(format!("seed {seed}"));
-                    b
-                } else {
-                    ProgressBar::hidden()
-                };
-                let options = TrainOptions {
-                    iterations: args.iterations,
-                    eval_interval: args.eval_interval,
-                    keep_best: true,
-                    seed,
-                    augmentation: args.augmentation.clone(),
-                    estimator: args.estimator,
-                    constrain: args.constrain,
-                    new_turns: true,
-                };
-                let report = trainer
-                    .train(&data, &options, &mut |p| {
-                        bar.set_position(p.iteration);
-                        bar.set_message(format!(
-                            "estimate {:+.2} (best {:+.2}, {:.0} % of episodes agree)",
-                            p.estimate.reward,
-                            p.best,
-                            100.0 * p.estimate.coverage
-                        ));
-                    })
-                    .map_err(anyhow::Error::from);
-                bar.finish_and_clear();
-                results.lock().expect("no panics while locked")[i] = Some(report);
-            });
-        }
+    let results = on_every_core(&seeds, |&seed| {
+        let bar = if tty {
+            let b = multi.add(ProgressBar::new(args.iterations));
+            b.set_style(bar_style());
+            b.set_prefix(format!("seed {seed}"));
+            b
+        } else {
+            ProgressBar::hidden()
+        };
+        let options = TrainOptions {
+            iterations: args.iterations,
+            eval_interval: args.eval_interval,
+            keep_best: true,
+            seed,
+            augmentation: args.augmentation.clone(),
+            estimator: args.estimator,
+            constrain: args.constrain,
+            new_turns: true,
+        };
+        let report = trainer
+            .train(&data, &options, &mut |p| {
+                bar.set_position(p.iteration);
+                bar.set_message(format!(
+                    "estimate {:+.2} (best {:+.2}, {:.0} % of episodes agree)",
+                    p.estimate.reward,
+                    p.best,
+                    100.0 * p.estimate.coverage
+                ));
+            })
+            .map_err(anyhow::Error::from);
+        bar.finish_and_clear();
+        report
     });
     let mut runs = Vec::new();
-    for (seed, r) in seeds
-        .iter()
-        .zip(results.into_inner().expect("threads joined"))
-    {
-        let report = r
-            .expect("every seed ran")
-            .with_context(|| format!("training seed {seed}"))?;
+    for (seed, r) in seeds.iter().zip(results) {
+        let report = r.with_context(|| format!("training seed {seed}"))?;
         let name = if args.seeds == 1 {
             "policy.bundle".to_string()
         } else {
