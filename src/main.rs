@@ -263,7 +263,7 @@ enum Cmd {
         /// A recorded session (MCAP); without it the simulator runs in-process.
         session: Option<PathBuf>,
         /// Pipeline config (TOML). Default: the config recorded in the session, or the built-in
-        /// defaults (`configs/sim-tmaze.toml` lists them).
+        /// config engram ships (`configs/sim-tmaze.toml`, built in).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Override a config value.
@@ -676,7 +676,7 @@ fn run(cli: Cli) -> Result<u8> {
             let cfg = match (&config, &session) {
                 (Some(path), _) => PipelineConfig::load(path, &set)?,
                 (None, Some(path)) => PipelineConfig::of_session(path, &set)?,
-                (None, None) => PipelineConfig::parse("(built-in defaults)", "", &set)?,
+                (None, None) => eval::load_config(None, &set)?,
             };
             let s = match session {
                 Some(path) => session::from_recording(&path, &cfg)?,

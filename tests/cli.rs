@@ -150,7 +150,7 @@ fn events_of_a_recorded_session_work_outside_the_checkout() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["episodes"].as_array().unwrap().len(), 3);
-    // Without a session: the built-in defaults, no file needed either.
+    // Without a session: the built-in shipped config, no file needed either.
     let out = engram()
         .args(["events", "--episodes", "1", "--json"])
         .current_dir(&dir)
