@@ -225,12 +225,24 @@ fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
         .collect();
     engram_aravq::plot::plot_fig5(
         png,
-        &raw,
+        &scaled(&data.aravq.scale, &raw),
         &winners,
         &data.models,
         &["IR1", "IR2", "IR3", "IR4", "light"],
     )?;
     Ok(())
+}
+
+/// `frames` in ARAVQ's scaled units, the model vectors' (what Fig. 5 plots them against).
+pub fn scaled(scale: &engram_aravq::InputScale, frames: &[Vec<f32>]) -> Vec<Vec<f32>> {
+    frames
+        .iter()
+        .map(|f| {
+            let mut out = vec![0.0; f.len()];
+            scale.apply(f, &mut out);
+            out
+        })
+        .collect()
 }
 
 /// Runs the demo; returns each seed's figures.

@@ -682,7 +682,7 @@ fn run(cli: Cli) -> Result<u8> {
                 Some(path) => session::from_recording(&path, &cfg)?,
                 None => session::explore(&cfg, episodes)?,
             };
-            events(s, plot, json, verbose)?;
+            events(s, &cfg.aravq.scale, plot, json, verbose)?;
             Ok(exit::OK)
         }
         Cmd::Plugins { path, plugin_path } => {
@@ -799,7 +799,13 @@ fn end_name(end: Option<engram_sim::EpisodeEnd>) -> String {
         .unwrap_or_else(|| "unfinished".into())
 }
 
-fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool) -> Result<()> {
+fn events(
+    s: session::Session,
+    scale: &engram_aravq::InputScale,
+    plot: Option<PathBuf>,
+    json: bool,
+    verbose: bool,
+) -> Result<()> {
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len().max(1) as f64;
     let (min, max) = (
@@ -830,7 +836,7 @@ fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool)
         let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();
         engram_aravq::plot::plot_fig5(
             path,
-            &raw,
+            &demo::scaled(scale, &raw),
             &winners,
             models,
             &["IR1", "IR2", "IR3", "IR4", "light"],
