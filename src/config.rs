@@ -382,23 +382,36 @@ impl PipelineConfig {
                 err
             })?;
         }
-        config.validate().map_err(|(key, message)| {
-            if overridden.contains(&key) {
-                ConfigError {
-                    origin: format!("--set {key}"),
-                    line: None,
-                    key,
-                    message,
+        // The simulator's sensor names (a replayed session's too) are known here; a robot's
+        // come with its hello.
+        let weighted = config
+            .aravq
+            .apply_weights(&engram_sim::SENSOR_NAMES)
+            .map_err(|e| match e {
+                engram_aravq::AravqError::InvalidConfig { field, reason, .. } => {
+                    (format!("aravq.{field}"), reason)
                 }
-            } else {
-                ConfigError {
-                    origin: origin.to_string(),
-                    line: line_of_key(text, &key),
-                    key,
-                    message,
+                other => ("aravq.weights".to_string(), other.to_string()),
+            });
+        weighted
+            .and_then(|()| config.validate())
+            .map_err(|(key, message)| {
+                if overridden.contains(&key) {
+                    ConfigError {
+                        origin: format!("--set {key}"),
+                        line: None,
+                        key,
+                        message,
+                    }
+                } else {
+                    ConfigError {
+                        origin: origin.to_string(),
+                        line: line_of_key(text, &key),
+                        key,
+                        message,
+                    }
                 }
-            }
-        })?;
+            })?;
         Ok(config)
     }
 
@@ -533,6 +546,18 @@ mod tests {
     fn the_shipped_config_is_valid() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
         PipelineConfig::load(&path, &[]).unwrap();
+    }
+
+    #[test]
+    fn the_shipped_weights_become_the_scale_and_an_unknown_sensor_is_named_with_its_line() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
+        let c = PipelineConfig::load(&path, &[]).unwrap();
+        assert!(c.aravq.weights.is_empty(), "folded into the scale");
+        assert_eq!(c.aravq.scale.max, vec![1.0, 1.0, 1.0, 1.0, 0.5]);
+        let e = err("[aravq.weights]\nlamp = 2.0\n");
+        assert_eq!(e.key, "aravq.weights.lamp", "{e}");
+        assert_eq!(e.line, Some(2), "{e}");
+        assert!(e.to_string().contains("\"light\""), "{e}");
     }
 
     #[test]

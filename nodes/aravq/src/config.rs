@@ -1,5 +1,7 @@
 //! [`AravqConfig`]: the parameters of eq. 1–3, the novelty measure and the input scaling.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::AravqError;
@@ -70,6 +72,13 @@ pub struct AravqConfig {
     pub novelty: Novelty,
     /// Declared input scaling. Default: identity.
     pub scale: InputScale,
+    /// Weights by sensor name, on top of `scale`: a component of weight w counts w times its
+    /// scaled value, so w² times in the squared distance (`light = 2.0`: the one light reading
+    /// weighs as much as four IR readings). Names are the source's sensor names, so they hold
+    /// for any robot's layout; [`AravqConfig::apply_weights`] turns them into `scale` once the
+    /// names are known (the pipeline does it before any node starts). Default: none.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub weights: BTreeMap<String, f32>,
     /// false freezes the model vectors: no allocation and no adaptation, winners and events
     /// only (for a pipeline started from a saved set). Default true.
     pub adapt: bool,
@@ -86,6 +95,7 @@ impl Default for AravqConfig {
             beta: 0.001,
             novelty: Novelty::Mean,
             scale: InputScale::default(),
+            weights: BTreeMap::new(),
             adapt: true,
             max_models: 0,
         }
@@ -108,6 +118,49 @@ fn invalid(field: impl Into<String>, value: impl ToString, reason: &str) -> Arav
 }
 
 impl AravqConfig {
+    /// Folds [`AravqConfig::weights`] into [`AravqConfig::scale`] for frames whose components are
+    /// called `names` (the identity scale becomes `[0, 1]` per component first), and empties
+    /// the weights. The error names a weight whose sensor is not in `names`, or a weight that
+    /// is not a finite number > 0.
+    pub fn apply_weights<S: AsRef<str>>(&mut self, names: &[S]) -> Result<(), AravqError> {
+        if self.weights.is_empty() {
+            return Ok(());
+        }
+        let dim = names.len();
+        if self.scale.is_identity() {
+            self.scale.min = vec![0.0; dim];
+            self.scale.max = vec![1.0; dim];
+        }
+        if self.scale.min.len() != dim || self.scale.max.len() != dim {
+            return Err(invalid(
+                "scale",
+                format!("{} / {} values", self.scale.min.len(), self.scale.max.len()),
+                &format!("must hold one value per sensor ({dim}) to weight them"),
+            ));
+        }
+        for (name, &w) in &self.weights {
+            if !(w.is_finite() && w > 0.0 && w <= MAX_DISTANCE) {
+                return Err(invalid(
+                    format!("weights.{name}"),
+                    w,
+                    "must be a number in (0, 1e6]",
+                ));
+            }
+            let Some(i) = names.iter().position(|n| n.as_ref() == name) else {
+                let known: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+                return Err(invalid(
+                    format!("weights.{name}"),
+                    w,
+                    &format!("no sensor is called `{name}`; the source's sensors are {known:?}"),
+                ));
+            };
+            let (lo, hi) = (self.scale.min[i], self.scale.max[i]);
+            self.scale.max[i] = lo + (hi - lo) / w;
+        }
+        self.weights.clear();
+        Ok(())
+    }
+
     /// Checks every field for input frames of `dim` components; the error names the first bad
     /// field and its value.
     pub fn validate(&self, dim: usize) -> Result<(), AravqError> {
@@ -147,6 +200,14 @@ impl AravqConfig {
         }
         if !(0.0..=1.0).contains(&self.beta) {
             return Err(invalid("beta", self.beta, "must be in [0, 1]"));
+        }
+        if let Some(name) = self.weights.keys().next() {
+            return Err(invalid(
+                format!("weights.{name}"),
+                self.weights[name],
+                "weights are by sensor name: fold them into the scale with \
+                 AravqConfig::apply_weights before the extractor starts",
+            ));
         }
         let s = &self.scale;
         if !s.is_identity() {
@@ -194,6 +255,43 @@ impl AravqConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_weight_divides_the_range_of_its_sensor() {
+        let mut c = AravqConfig::default();
+        c.weights.insert("light".into(), 2.0);
+        assert!(c.validate(3).is_err(), "unresolved weights are refused");
+        c.apply_weights(&["IR1", "IR2", "light"]).unwrap();
+        assert!(c.weights.is_empty());
+        assert_eq!(c.scale.min, vec![0.0, 0.0, 0.0]);
+        assert_eq!(c.scale.max, vec![1.0, 1.0, 0.5]);
+        let mut out = [0.0; 3];
+        c.scale.apply(&[0.5, 0.5, 0.5], &mut out);
+        assert_eq!(out, [0.5, 0.5, 1.0]);
+        c.validate(3).unwrap();
+    }
+
+    #[test]
+    fn a_weight_applies_on_top_of_a_declared_range() {
+        let mut c = AravqConfig::default();
+        c.scale.min = vec![100.0, 0.0];
+        c.scale.max = vec![4100.0, 1.0];
+        c.weights.insert("cam".into(), 4.0);
+        c.apply_weights(&["cam", "ir"]).unwrap();
+        assert_eq!(c.scale.max, vec![1100.0, 1.0]);
+    }
+
+    #[test]
+    fn a_weight_for_an_unknown_sensor_or_of_a_bad_value_is_named() {
+        let mut c = AravqConfig::default();
+        c.weights.insert("lamp".into(), 2.0);
+        let e = c.apply_weights(&["IR1", "light"]).unwrap_err().to_string();
+        assert!(e.contains("weights.lamp") && e.contains("\"light\""), "{e}");
+        let mut c = AravqConfig::default();
+        c.weights.insert("light".into(), 0.0);
+        let e = c.apply_weights(&["light"]).unwrap_err().to_string();
+        assert!(e.contains("weights.light"), "{e}");
+    }
 
     fn err_text(c: &AravqConfig, dim: usize) -> String {
         c.validate(dim).unwrap_err().to_string()
