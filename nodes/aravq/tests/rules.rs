@@ -213,6 +213,7 @@ fn config_strategy(dim: usize) -> impl Strategy<Value = AravqConfig> {
                     beta,
                     novelty,
                     scale,
+                    weights: Default::default(),
                     adapt,
                     max_models,
                 }
