@@ -614,15 +614,12 @@ fn run(cli: Cli) -> Result<u8> {
             };
             options.looping = looping;
             for t in &topics {
-                let ch = engram_bus::schema::Channel::ALL
-                    .into_iter()
-                    .find(|c| c.name() == t)
-                    .ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "unknown topic `{t}`; topics: {}",
-                            engram_bus::topics::ALL.join(", ")
-                        )
-                    })?;
+                let ch = engram_bus::schema::Channel::from_name(t).map_err(|_| {
+                    anyhow::anyhow!(
+                        "unknown topic `{t}`; topics: {}",
+                        engram_bus::topics::ALL.join(", ")
+                    )
+                })?;
                 options.channels.push(ch);
             }
             let s = engram_replay::run_replay(options)?;
@@ -749,47 +746,23 @@ fn print_summary(s: &launcher::RunSummary) {
 
 fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {
     use engram_bus::*;
+    let channel = schema::Channel::from_name(topic).map_err(|_| {
+        anyhow::anyhow!(
+            "unknown topic `{topic}`; topics: {}",
+            topics::ALL.join(", ")
+        )
+    })?;
     shutdown::install_handler();
     let bus = Bus::open(pipeline, "echo")?;
+    let sub = AnySubscriber::open(&bus, channel)?;
     let mut seen = 0u64;
-    let done = |seen: u64| count.is_some_and(|c| seen >= c);
-    macro_rules! fixed {
-        ($t:ty) => {{
-            let sub = bus.topic::<$t>(topic)?.subscriber()?;
-            while !done(seen) {
-                match sub.recv(None) {
-                    Ok(m) => println!("{m:?}"),
-                    Err(BusError::Shutdown) => break,
-                    Err(e) => return Err(e.into()),
-                }
-                seen += 1;
-            }
-        }};
-    }
-    macro_rules! slice {
-        ($t:ty) => {{
-            let sub = bus.slice_topic::<$t>(topic)?.subscriber()?;
-            while !done(seen) {
-                match sub.recv(None) {
-                    Ok(m) => println!("{:?} {:?}", m.header(), m.values()),
-                    Err(BusError::Shutdown) => break,
-                    Err(e) => return Err(e.into()),
-                }
-                seen += 1;
-            }
-        }};
-    }
-    match topic {
-        topics::SENSORS => slice!(SensorHeader),
-        topics::EVENTS => slice!(EventHeader),
-        topics::ODOMETRY => fixed!(Odometry),
-        topics::ACTIONS => fixed!(ActionValues),
-        topics::MOTOR => fixed!(MotorCommand),
-        topics::EPISODE => fixed!(EpisodeEvent),
-        other => anyhow::bail!(
-            "unknown topic `{other}`; topics: {}",
-            topics::ALL.join(", ")
-        ),
+    while count.is_none_or(|c| seen < c) {
+        match sub.recv(None) {
+            Ok(m) => println!("{}", m.debug_line()),
+            Err(BusError::Shutdown) => break,
+            Err(e) => return Err(e.into()),
+        }
+        seen += 1;
     }
     Ok(())
 }

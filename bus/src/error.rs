@@ -130,4 +130,12 @@ pub enum BusError {
         /// How long.
         timeout_ms: u64,
     },
+    /// A message was given to a publisher of another topic.
+    #[error("a `{got}` message cannot be published on topic `{topic}`")]
+    WrongTopic {
+        /// The publisher's topic.
+        topic: &'static str,
+        /// The message's topic.
+        got: &'static str,
+    },
 }

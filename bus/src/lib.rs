@@ -9,6 +9,9 @@
 //!   iceoryx2 event (no busy polling).
 //! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM;
 //!   [`lockstep`]: the recorder's part of the frame protocol.
+//! - [`schema`]: the topic registry (every topic declared once), the CDR codec and the ROS 2
+//!   message definitions of recordings; [`AnySubscriber`] / [`AnyPublisher`] for a topic chosen
+//!   at run time.
 //! - [`runtime`]: the per-user runtime directory, the pipeline lock (one owner per name), and
 //!   removing a pipeline's files once nothing of it runs.
 //!
@@ -32,6 +35,7 @@ pub mod clock;
 mod error;
 pub mod lockstep;
 pub mod messages;
+pub mod ports;
 pub mod report;
 pub mod runtime;
 pub mod schema;
@@ -47,4 +51,5 @@ pub use clock::{ClockMode, Ticker};
 pub use error::BusError;
 pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
+pub use ports::{AnyPublisher, AnySubscriber, Encoded};
 pub use report::{NodeReport, RecordedCount, TopicCount};

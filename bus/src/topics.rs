@@ -1,29 +1,42 @@
 //! Topic names of a pipeline and what each carries.
+//!
+//! The data topics are declared once, in the registry ([`crate::schema::Channel`]); these are
+//! their names, and who publishes and takes each.
+
+use crate::schema::Channel;
 
 /// `sensors`: [`crate::SensorHeader`] + `[f32]` values, source → aravq, executor, policy
 /// (the feasibility mask at each event), recorder.
-pub const SENSORS: &str = "sensors";
+pub const SENSORS: &str = Channel::Sensors.name();
 /// `odometry`: [`crate::Odometry`], source → executor, recorder.
-pub const ODOMETRY: &str = "odometry";
+pub const ODOMETRY: &str = Channel::Odometry.name();
 /// `events`: [`crate::EventHeader`] + model vector, aravq → policy, executor, recorder.
-pub const EVENTS: &str = "events";
+pub const EVENTS: &str = Channel::Events.name();
 /// `actions`: [`crate::ActionValues`], policy → executor, recorder.
-pub const ACTIONS: &str = "actions";
+pub const ACTIONS: &str = Channel::Actions.name();
 /// `motor`: [`crate::MotorCommand`], executor → source, recorder.
-pub const MOTOR: &str = "motor";
+pub const MOTOR: &str = Channel::Motor.name();
 /// `episode`: [`crate::EpisodeEvent`], source (or `engram reward`) → all.
-pub const EPISODE: &str = "episode";
+pub const EPISODE: &str = Channel::Episode.name();
 
 /// `recorded`: [`crate::RecordedUpTo`], recorder → source, in lockstep only (the recorder's part
 /// of the frame protocol; not itself recorded).
 pub const RECORDED: &str = "recorded";
 
-/// Every data topic of a pipeline, in flow order.
-pub const ALL: [&str; 6] = [SENSORS, ODOMETRY, EVENTS, ACTIONS, MOTOR, EPISODE];
+/// Every data topic of a pipeline, in flow order (the names of [`Channel::ALL`]).
+pub const ALL: [&str; Channel::ALL.len()] = {
+    let mut names = [""; Channel::ALL.len()];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = Channel::ALL[i].name();
+        i += 1;
+    }
+    names
+};
 
 /// True for topics whose payload is an `[f32]` slice with a header.
 pub fn is_slice(topic: &str) -> bool {
-    topic == SENSORS || topic == EVENTS
+    Channel::from_name(topic).is_ok_and(Channel::is_slice)
 }
 
 /// A topic found on the bus.

@@ -81,7 +81,7 @@ fn bare_mcap(path: &Path, case: &Case, data: &[Vec<f32>]) -> Duration {
     for seq in 0..case.count {
         let values = &data[seq as usize % data.len()];
         buf.clear();
-        schema::encode_sensors(&header(seq, case.floats), values, &mut buf).unwrap();
+        schema::encode(&header(seq, case.floats), values, &mut buf).unwrap();
         let h = mcap::records::MessageHeader {
             channel_id,
             sequence: seq as u32,

@@ -7,12 +7,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use engram_bus::schema::{self, Channel, SchemaError};
-use engram_bus::{
-    shutdown, ActionValues, Bus, BusError, BusOptions, EpisodeEvent, EpisodeKind, EventHeader, Ipc,
-    MotorCommand, Odometry, SensorHeader, SliceSubscriber, Subscriber,
-};
-use iceoryx2::port::listener::Listener;
+use engram_bus::schema::Channel;
+use engram_bus::{shutdown, AnySubscriber, Bus, BusOptions, EpisodeKind, Ipc};
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use serde::Serialize;
 
@@ -194,122 +190,20 @@ impl RecordSummary {
     }
 }
 
-/// One subscription of the recorder.
-enum Port {
-    Sensors(SliceSubscriber<SensorHeader>),
-    Odometry(Subscriber<Odometry>),
-    Events(SliceSubscriber<EventHeader>),
-    Actions(Subscriber<ActionValues>),
-    Motor(Subscriber<MotorCommand>),
-    Episode(Subscriber<EpisodeEvent>),
-}
-
-/// A received sample, encoded: (seq, stamp_ns, order rank, encode result).
-type Received = (u64, u64, u8, Result<(), SchemaError>);
-
-impl Port {
-    fn open(bus: &Bus, ch: Channel) -> Result<Port, BusError> {
-        let name = ch.name();
-        Ok(match ch {
-            Channel::Sensors => Port::Sensors(bus.slice_topic(name)?.subscriber()?),
-            Channel::Odometry => Port::Odometry(bus.topic(name)?.subscriber()?),
-            Channel::Events => Port::Events(bus.slice_topic(name)?.subscriber()?),
-            Channel::Actions => Port::Actions(bus.topic(name)?.subscriber()?),
-            Channel::Motor => Port::Motor(bus.topic(name)?.subscriber()?),
-            Channel::Episode => Port::Episode(bus.topic(name)?.subscriber()?),
-        })
-    }
-
-    fn channel(&self) -> Channel {
-        match self {
-            Port::Sensors(_) => Channel::Sensors,
-            Port::Odometry(_) => Channel::Odometry,
-            Port::Events(_) => Channel::Events,
-            Port::Actions(_) => Channel::Actions,
-            Port::Motor(_) => Channel::Motor,
-            Port::Episode(_) => Channel::Episode,
-        }
-    }
-
-    fn count_losses_from_start(&self) {
-        match self {
-            Port::Sensors(s) => s.count_losses_from_start(),
-            Port::Odometry(s) => s.count_losses_from_start(),
-            Port::Events(s) => s.count_losses_from_start(),
-            Port::Actions(s) => s.count_losses_from_start(),
-            Port::Motor(s) => s.count_losses_from_start(),
-            Port::Episode(s) => s.count_losses_from_start(),
-        }
-    }
-
-    fn lost(&self) -> u64 {
-        match self {
-            Port::Sensors(s) => s.lost(),
-            Port::Odometry(s) => s.lost(),
-            Port::Events(s) => s.lost(),
-            Port::Actions(s) => s.lost(),
-            Port::Motor(s) => s.lost(),
-            Port::Episode(s) => s.lost(),
-        }
-    }
-
-    fn listener(&self) -> &Listener<Ipc> {
-        match self {
-            Port::Sensors(s) => s.listener(),
-            Port::Odometry(s) => s.listener(),
-            Port::Events(s) => s.listener(),
-            Port::Actions(s) => s.listener(),
-            Port::Motor(s) => s.listener(),
-            Port::Episode(s) => s.listener(),
-        }
-    }
-
-    /// Takes one sample, if one is waiting, and encodes it into `buf`.
-    fn recv_one(&self, buf: &mut Vec<u8>) -> Result<Option<Received>, BusError> {
-        Ok(match self {
-            Port::Sensors(s) => s.try_recv()?.map(|x| {
-                let h = x.header();
-                let r = schema::encode_sensors(h, x.values(), buf);
-                (h.seq, h.stamp_ns, 1, r)
-            }),
-            Port::Odometry(s) => s
-                .try_recv()?
-                .map(|m| (m.seq, m.stamp_ns, 2, schema::encode_odometry(&m, buf))),
-            Port::Events(s) => s.try_recv()?.map(|x| {
-                let h = x.header();
-                let r = schema::encode_event(h, x.values(), buf);
-                (h.seq, h.stamp_ns, 3, r)
-            }),
-            Port::Actions(s) => s
-                .try_recv()?
-                .map(|m| (m.seq, m.stamp_ns, 4, schema::encode_actions(&m, buf))),
-            Port::Motor(s) => s
-                .try_recv()?
-                .map(|m| (m.seq, m.stamp_ns, 5, schema::encode_motor(&m, buf))),
-            Port::Episode(s) => s.try_recv()?.map(|m| {
-                // Order: a Start before its frame's sensors; End (rank 7, also counted for
-                // `stop_after_episodes`) and Reward after its frame's motor command.
-                let rank = match m.kind() {
-                    Some(EpisodeKind::Start) => 0,
-                    Some(EpisodeKind::End) => RANK_END,
-                    _ => 6,
-                };
-                (m.seq, m.stamp_ns, rank, schema::encode_episode(&m, buf))
-            }),
-        })
+/// Order rank of a message within its frame: a `Start` before its frame's sensors, then the
+/// topics in pipeline order (sensors 1 … motor 5), then other `episode` messages (6), an `End`
+/// last ([`RANK_END`], also counted for `stop_after_episodes`).
+fn rank(ch: Channel, kind: Option<EpisodeKind>) -> u8 {
+    match kind {
+        Some(EpisodeKind::Start) => 0,
+        Some(EpisodeKind::End) => RANK_END,
+        _ => ch as u8 + 1,
     }
 }
 
 /// Order rank of an episode `End` (after everything else of its frame).
 const RANK_END: u8 = 7;
-
-/// Topics with one message per sensor frame, where a jump in `seq` is a lost message.
-fn is_dense(ch: Channel) -> bool {
-    matches!(
-        ch,
-        Channel::Sensors | Channel::Odometry | Channel::Events | Channel::Motor
-    )
-}
+const _: () = assert!(Channel::Episode as u8 + 1 < RANK_END);
 
 struct Pending {
     key: (u64, u8, u64),
@@ -435,7 +329,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     channels.dedup();
     let ports = channels
         .iter()
-        .map(|&ch| Port::open(&bus, ch))
+        .map(|&ch| AnySubscriber::open(&bus, ch))
         .collect::<Result<Vec<_>, _>>()?;
     if options.from_start {
         for port in &ports {
@@ -485,10 +379,12 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
             let ch = port.channel();
             loop {
                 let mut buf = reorder.buffer();
-                let Some((seq, stamp, rank, encoded)) = port.recv_one(&mut buf)? else {
+                let Some(got_one) = port.try_recv_encoded(&mut buf)? else {
                     reorder.recycle(buf);
                     break;
                 };
+                let (seq, stamp) = (got_one.seq, got_one.stamp_ns);
+                let rank = rank(ch, got_one.episode_kind);
                 got = true;
                 if let Some(counter) = &options.received {
                     counter.fetch_add(1, Ordering::Relaxed);
@@ -496,7 +392,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                 let st = stats.entry(ch).or_default();
                 st.received += 1;
                 match st.last_seq {
-                    Some(last) if seq > last + 1 && is_dense(ch) => {
+                    Some(last) if seq > last + 1 && ch.one_per_frame() => {
                         st.gaps += 1;
                         st.missing += seq - last - 1;
                     }
@@ -508,7 +404,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                 if rank == RANK_END {
                     *episodes_ended += 1;
                 }
-                match encoded {
+                match got_one.cdr {
                     Ok(()) => {
                         if options.reorder_window.is_zero() {
                             writer.write_cdr(ch, stamp, &buf)?;

@@ -6,8 +6,8 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use engram_bus::schema::{self, Channel, Message};
-use engram_bus::{ActionValues, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader};
+use engram_bus::schema::{self, Channel, Message, Topic};
+use engram_bus::SensorHeader;
 use mcap::records::{MessageHeader, Metadata};
 
 use crate::RecorderError;
@@ -163,11 +163,11 @@ impl SessionSummary {
     }
 }
 
+const N_TOPICS: usize = Channel::ALL.len();
+
+/// Position of `ch` in per-channel arrays ([`Channel::ALL`] is in declaration order).
 fn index(ch: Channel) -> usize {
-    Channel::ALL
-        .iter()
-        .position(|&c| c == ch)
-        .expect("ALL lists every channel")
+    ch as usize
 }
 
 /// Writes engram messages to an MCAP file: ROS 2 profile, CDR messages, `ros2msg` schemas, zstd
@@ -180,10 +180,10 @@ fn index(ch: Channel) -> usize {
 pub struct SessionWriter<W: Write + Seek> {
     writer: mcap::Writer<W>,
     label: String,
-    channel_ids: [Option<u16>; 6],
-    counts: [u64; 6],
-    bytes: [u64; 6],
-    sequence: [u32; 6],
+    channel_ids: [Option<u16>; N_TOPICS],
+    counts: [u64; N_TOPICS],
+    bytes: [u64; N_TOPICS],
+    sequence: [u32; N_TOPICS],
     buf: Vec<u8>,
     flush_interval: Duration,
     last_flush: Instant,
@@ -234,10 +234,10 @@ impl<W: Write + Seek> SessionWriter<W> {
         let mut this = SessionWriter {
             writer,
             label,
-            channel_ids: [None; 6],
-            counts: [0; 6],
-            bytes: [0; 6],
-            sequence: [0; 6],
+            channel_ids: [None; N_TOPICS],
+            counts: [0; N_TOPICS],
+            bytes: [0; N_TOPICS],
+            sequence: [0; N_TOPICS],
             buf: Vec::with_capacity(256),
             flush_interval: options.flush_interval,
             last_flush: Instant::now(),
@@ -332,52 +332,20 @@ impl<W: Write + Seek> SessionWriter<W> {
         result
     }
 
-    /// Writes a `sensors` frame.
+    /// Writes one message of topic `T` (`payload`: a slice topic's values, else empty).
+    pub fn write<T: Topic>(&mut self, msg: &T, payload: &[f32]) -> Result<(), RecorderError> {
+        self.write_encoded(T::CHANNEL, msg.stamp_ns(), |b| {
+            schema::encode(msg, payload, b)
+        })
+    }
+
+    /// Writes a `sensors` frame (the one topic every source records).
     pub fn write_sensors(
         &mut self,
         header: &SensorHeader,
         values: &[f32],
     ) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Sensors, header.stamp_ns, |b| {
-            schema::encode_sensors(header, values, b)
-        })
-    }
-
-    /// Writes an `events` entry.
-    pub fn write_event(
-        &mut self,
-        header: &EventHeader,
-        model_vector: &[f32],
-    ) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Events, header.stamp_ns, |b| {
-            schema::encode_event(header, model_vector, b)
-        })
-    }
-
-    /// Writes an `odometry` estimate.
-    pub fn write_odometry(&mut self, m: &Odometry) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Odometry, m.stamp_ns, |b| {
-            schema::encode_odometry(m, b)
-        })
-    }
-
-    /// Writes an `actions` answer.
-    pub fn write_actions(&mut self, m: &ActionValues) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Actions, m.stamp_ns, |b| {
-            schema::encode_actions(m, b)
-        })
-    }
-
-    /// Writes a `motor` command.
-    pub fn write_motor(&mut self, m: &MotorCommand) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Motor, m.stamp_ns, |b| schema::encode_motor(m, b))
-    }
-
-    /// Writes an `episode` message.
-    pub fn write_episode(&mut self, m: &EpisodeEvent) -> Result<(), RecorderError> {
-        self.write_encoded(Channel::Episode, m.stamp_ns, |b| {
-            schema::encode_episode(m, b)
-        })
+        self.write(header, values)
     }
 
     /// Writes a message of any channel.

@@ -8,10 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use engram_bus::schema::{Channel, Message};
-use engram_bus::{
-    shutdown, ActionValues, Bus, BusOptions, EpisodeEvent, EventHeader, MotorCommand, Odometry,
-    Publisher, SensorHeader, SlicePublisher,
-};
+use engram_bus::{shutdown, AnyPublisher, Bus, BusOptions, EpisodeEvent, Odometry, SensorHeader};
 use serde::Serialize;
 
 use crate::episodes::read_messages;
@@ -120,80 +117,30 @@ struct Shift {
 }
 
 fn shift(m: &mut Message, s: Shift) {
-    macro_rules! apply {
-        ($x:expr) => {{
-            $x.seq += s.seq;
-            $x.stamp_ns += s.stamp;
-            $x.episode += s.episode;
-        }};
-    }
-    match m {
-        Message::Sensors { header, .. } => apply!(header),
-        Message::Odometry(o) => apply!(o),
-        Message::Events { header, .. } => apply!(header),
-        Message::Actions(a) => apply!(a),
-        Message::Motor(c) => apply!(c),
-        Message::Episode(e) => apply!(e),
-    }
+    let (seq, stamp_ns, episode) = m.frame_mut();
+    *seq += s.seq;
+    *stamp_ns += s.stamp;
+    *episode += s.episode;
 }
 
-#[derive(Default)]
-struct Publishers {
-    sensors: Option<SlicePublisher<SensorHeader>>,
-    odometry: Option<Publisher<Odometry>>,
-    events: Option<SlicePublisher<EventHeader>>,
-    actions: Option<Publisher<ActionValues>>,
-    motor: Option<Publisher<MotorCommand>>,
-    episode: Option<Publisher<EpisodeEvent>>,
-}
+/// A publisher per replayed topic, by [`Channel`] position.
+struct Publishers([Option<AnyPublisher>; Channel::ALL.len()]);
 
 impl Publishers {
     fn open(bus: &Bus, channels: &[Channel]) -> Result<Self, ReplayError> {
-        let mut p = Publishers::default();
+        let mut p = Publishers(Default::default());
         for &ch in channels {
-            let name = ch.name();
-            match ch {
-                Channel::Sensors => p.sensors = Some(bus.slice_topic(name)?.publisher(64)?),
-                Channel::Odometry => p.odometry = Some(bus.topic(name)?.publisher()?),
-                Channel::Events => p.events = Some(bus.slice_topic(name)?.publisher(64)?),
-                Channel::Actions => p.actions = Some(bus.topic(name)?.publisher()?),
-                Channel::Motor => p.motor = Some(bus.topic(name)?.publisher()?),
-                Channel::Episode => p.episode = Some(bus.topic(name)?.publisher()?),
-            }
+            // Payloads of up to 64 values fit the first segment (the T-maze sends 5).
+            p.0[ch as usize] = Some(AnyPublisher::open(bus, ch, 64)?);
         }
         Ok(p)
     }
 
     /// Publishes `m` if its topic is replayed; returns whether it was.
     fn send(&self, m: &Message) -> Result<bool, ReplayError> {
-        Ok(match m {
-            Message::Sensors { header, values } => match &self.sensors {
-                Some(p) => p.send(header, values).map(|_| true)?,
-                None => false,
-            },
-            Message::Events {
-                header,
-                model_vector,
-            } => match &self.events {
-                Some(p) => p.send(header, model_vector).map(|_| true)?,
-                None => false,
-            },
-            Message::Odometry(x) => match &self.odometry {
-                Some(p) => p.send(x).map(|_| true)?,
-                None => false,
-            },
-            Message::Actions(x) => match &self.actions {
-                Some(p) => p.send(x).map(|_| true)?,
-                None => false,
-            },
-            Message::Motor(x) => match &self.motor {
-                Some(p) => p.send(x).map(|_| true)?,
-                None => false,
-            },
-            Message::Episode(x) => match &self.episode {
-                Some(p) => p.send(x).map(|_| true)?,
-                None => false,
-            },
+        Ok(match &self.0[m.topic() as usize] {
+            Some(p) => p.send(m).map(|_| true)?,
+            None => false,
         })
     }
 }
