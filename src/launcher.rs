@@ -350,6 +350,9 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     result
 }
 
+/// The topics `engram run` itself subscribes to: `episode`, for its per-episode lines.
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Episode];
+
 fn supervise(
     config: &PipelineConfig,
     options: &RunOptions,
@@ -364,17 +367,13 @@ fn supervise(
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
 
-    let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
-    if options.record.is_some() {
-        kinds.push("recorder");
-    }
-    let source = crate::node::source_kind(config);
-    kinds.push(source); // last: it waits for the others to listen
+    let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
+    let source = crate::node::source_kind(config).name();
     let mut children = Vec::new();
     for kind in &kinds {
         let mut cmd = Command::new(&exe);
         cmd.arg("node")
-            .arg(kind)
+            .arg(kind.name())
             .arg("--config")
             .arg(&config_path)
             .arg("--report")
@@ -382,7 +381,7 @@ fn supervise(
             .arg("--launched");
         if let Some(out) = &options.record {
             cmd.arg("--recording");
-            if *kind == "recorder" {
+            if *kind == crate::node::NodeKind::Recorder {
                 cmd.arg("--output").arg(out);
             }
         }

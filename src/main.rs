@@ -239,8 +239,8 @@ enum Cmd {
     },
     /// Run one process of a pipeline (the launcher does this for you).
     Node {
-        /// sim | aravq | executor | explore
-        kind: String,
+        /// Which node.
+        kind: node::NodeKind,
         /// Resolved pipeline config.
         #[arg(long)]
         config: PathBuf,
@@ -556,7 +556,7 @@ fn run(cli: Cli) -> Result<u8> {
             launched,
         } => {
             node::run(
-                &kind,
+                kind,
                 &config,
                 report.as_deref(),
                 output.as_deref(),

@@ -4,54 +4,119 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use engram_bus::{shutdown, topics, Bus, NodeReport};
+use engram_bus::schema::Channel;
+use engram_bus::{shutdown, Bus, NodeReport};
 
 use crate::config::{PipelineConfig, PolicyKind};
 
+/// A kind of node `engram node` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum NodeKind {
+    /// The simulator source.
+    Sim,
+    /// The ARAVQ extractor.
+    Aravq,
+    /// The behavior executor.
+    Executor,
+    /// The exploring policy.
+    Explore,
+    /// A learner plugin's policy.
+    Policy,
+    /// The MCAP recorder.
+    Recorder,
+    /// A recorded session as the source.
+    Replay,
+}
+
+impl NodeKind {
+    /// The kind's name, as given to `engram node`, and the node's name on the bus.
+    pub fn name(self) -> &'static str {
+        match self {
+            NodeKind::Sim => "sim",
+            NodeKind::Aravq => "aravq",
+            NodeKind::Executor => "executor",
+            NodeKind::Explore => "explore",
+            NodeKind::Policy => "policy",
+            NodeKind::Recorder => "recorder",
+            NodeKind::Replay => "replay",
+        }
+    }
+
+    /// The topics the node subscribes to, as each node declares them.
+    pub fn subscribes(self) -> &'static [Channel] {
+        match self {
+            NodeKind::Sim => engram_sim::node::SUBSCRIBES,
+            NodeKind::Aravq => engram_aravq::node::SUBSCRIBES,
+            NodeKind::Executor => engram_executor::node::SUBSCRIBES,
+            NodeKind::Explore | NodeKind::Policy => engram_policy::node::SUBSCRIBES,
+            NodeKind::Recorder => &Channel::ALL,
+            NodeKind::Replay => crate::replay_source::SUBSCRIBES,
+        }
+    }
+}
+
+impl std::fmt::Display for NodeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The node kind that is the source of `config`.
-pub fn source_kind(config: &PipelineConfig) -> &'static str {
+pub fn source_kind(config: &PipelineConfig) -> NodeKind {
     match config.source.kind {
-        crate::config::SourceKind::Sim => "sim",
-        crate::config::SourceKind::Replay => "replay",
+        crate::config::SourceKind::Sim => NodeKind::Sim,
+        crate::config::SourceKind::Replay => NodeKind::Replay,
     }
 }
 
 /// The node kind that fills the policy slot of `config`.
-pub fn policy_kind(config: &PipelineConfig) -> &'static str {
+pub fn policy_kind(config: &PipelineConfig) -> NodeKind {
     match config.policy.kind {
-        PolicyKind::Explore => "explore",
-        PolicyKind::Learner => "policy",
+        PolicyKind::Explore => NodeKind::Explore,
+        PolicyKind::Learner => NodeKind::Policy,
     }
 }
 
-/// Node kinds `engram node` runs.
-pub const KINDS: [&str; 7] = [
-    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay",
-];
-
-/// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
-/// listens to every topic too; `launched`: `engram run` listens to `episode`).
-pub fn expected_subscribers(recording: bool, launched: bool) -> Vec<(String, usize)> {
-    let r = recording as usize;
-    let mut wanted = vec![
-        (topics::SENSORS.into(), 3),  // aravq, executor, policy
-        (topics::ODOMETRY.into(), 1), // executor
-        (topics::EVENTS.into(), 2),   // executor, policy
-        (topics::ACTIONS.into(), 1),  // executor
-        (topics::MOTOR.into(), 2),    // source, policy (turns started)
-        (topics::EPISODE.into(), 1 + launched as usize), // policy (+ launcher)
-    ];
-    for w in &mut wanted {
-        w.1 += r;
+/// The nodes of the pipeline of `config`, in start order: the source last (it waits for the
+/// others to listen).
+pub fn pipeline_kinds(config: &PipelineConfig, recording: bool) -> Vec<NodeKind> {
+    let mut kinds = vec![NodeKind::Aravq, NodeKind::Executor, policy_kind(config)];
+    if recording {
+        kinds.push(NodeKind::Recorder);
     }
-    wanted
+    kinds.push(source_kind(config));
+    kinds
+}
+
+/// Subscribers per topic the source of `config` waits for before its first frame: every
+/// subscription the pipeline's nodes declare (`recording`: a recorder listens to every topic
+/// too; `launched`: `engram run` listens to what [`crate::launcher::SUBSCRIBES`] says).
+pub fn expected_subscribers(
+    config: &PipelineConfig,
+    recording: bool,
+    launched: bool,
+) -> Vec<(String, usize)> {
+    let mut subscriptions: Vec<&[Channel]> = pipeline_kinds(config, recording)
+        .into_iter()
+        .map(NodeKind::subscribes)
+        .collect();
+    if launched {
+        subscriptions.push(crate::launcher::SUBSCRIBES);
+    }
+    Channel::ALL
+        .into_iter()
+        .map(|ch| {
+            let n = subscriptions.iter().filter(|s| s.contains(&ch)).count();
+            (ch.name().to_string(), n)
+        })
+        .collect()
 }
 
 /// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
 /// At exit, the last process of a pipeline whose launcher is gone (killed) removes the
 /// pipeline's files and the launcher's scratch folder.
 pub fn run(
-    kind: &str,
+    kind: NodeKind,
     config_path: &Path,
     report: Option<&Path>,
     output: Option<&Path>,
@@ -80,7 +145,7 @@ pub fn run(
 }
 
 fn run_node(
-    kind: &str,
+    kind: NodeKind,
     config: &PipelineConfig,
     config_path: &Path,
     report: Option<&Path>,
@@ -88,23 +153,23 @@ fn run_node(
     recording: bool,
     launched: bool,
 ) -> Result<()> {
-    let bus = Bus::with_options(&config.pipeline.name, kind, config.bus_options())
+    let bus = Bus::with_options(&config.pipeline.name, kind.name(), config.bus_options())
         .with_context(|| format!("node {kind}"))?;
     let peer_timeout = Duration::from_millis(config.pipeline.peer_timeout_ms);
     let clock = config.pipeline.clock;
     let result: NodeReport = match kind {
-        "sim" => {
+        NodeKind::Sim => {
             let options = engram_sim::node::SourceOptions {
                 clock,
                 seed: config.pipeline.seed,
                 episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
-                wait_for: expected_subscribers(recording, launched),
+                wait_for: expected_subscribers(config, recording, launched),
                 peer_timeout,
                 recorder: recording,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
         }
-        "aravq" => match policy_bundle(config)? {
+        NodeKind::Aravq => match policy_bundle(config)? {
             // The policy's events must be the ones it was trained on: the bundle's frozen set.
             Some((bundle, _)) => engram_aravq::node::run_with_models(
                 &bus,
@@ -120,13 +185,15 @@ fn run_node(
                 engram_sim::SENSOR_LEN,
             )?,
         },
-        "executor" => engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?,
-        "explore" => {
+        NodeKind::Executor => {
+            engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?
+        }
+        NodeKind::Explore => {
             let mut explorer =
                 engram_policy::Explorer::new(config.explore.clone(), config.pipeline.seed);
             engram_policy::node::run(&bus, &mut explorer, &config.executor, clock, peer_timeout)?
         }
-        "policy" if config.learner.bundle.is_some() => {
+        NodeKind::Policy if config.learner.bundle.is_some() => {
             let (bundle, path) = policy_bundle(config)?.expect("a bundle is configured");
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
@@ -134,7 +201,7 @@ fn run_node(
             let mut policy = bundle.policy(learner, lc);
             engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
-        "policy" => {
+        NodeKind::Policy => {
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
             let plugin = engram_plugin::resolve(&lc.name, &search)?;
@@ -157,15 +224,15 @@ fn run_node(
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
             engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }
-        "replay" => crate::replay_source::run(
+        NodeKind::Replay => crate::replay_source::run(
             &bus,
             &config.replay,
             clock,
-            &expected_subscribers(recording, launched),
+            &expected_subscribers(config, recording, launched),
             peer_timeout,
             recording,
         )?,
-        "recorder" => {
+        NodeKind::Recorder => {
             let Some(output) = output else {
                 bail!("node recorder needs --output FILE.mcap");
             };
@@ -173,7 +240,6 @@ fn run_node(
             let summary = engram_recorder::run_recorder(options)?;
             recorder_report(&summary)
         }
-        other => bail!("unknown node kind `{other}`; kinds: {}", KINDS.join(", ")),
     };
     if let Some(path) = report {
         std::fs::write(path, serde_json::to_string_pretty(&result)?)
@@ -245,4 +311,77 @@ pub fn recorder_options(
         options.stop_after_episodes = Some(config.pipeline.episodes);
     }
     Ok(options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(text: &str) -> PipelineConfig {
+        PipelineConfig::parse("test.toml", text, &[]).unwrap()
+    }
+
+    fn wanted(config: &PipelineConfig, recording: bool, launched: bool) -> Vec<(&str, usize)> {
+        let w = expected_subscribers(config, recording, launched);
+        Channel::ALL
+            .into_iter()
+            .map(|ch| {
+                let n = w.iter().find(|(t, _)| t == ch.name()).unwrap().1;
+                (ch.name(), n)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_source_waits_for_every_subscription_the_nodes_declare() {
+        let sim = config("");
+        // aravq, executor, policy on sensors; executor on odometry; executor, policy on events;
+        // executor on actions; source, policy on motor; policy on episode.
+        assert_eq!(
+            wanted(&sim, false, false),
+            [
+                ("sensors", 3),
+                ("odometry", 1),
+                ("events", 2),
+                ("actions", 1),
+                ("motor", 2),
+                ("episode", 1)
+            ]
+        );
+        // A recorder takes every topic; the launcher takes `episode`.
+        assert_eq!(
+            wanted(&sim, true, true),
+            [
+                ("sensors", 4),
+                ("odometry", 2),
+                ("events", 3),
+                ("actions", 2),
+                ("motor", 3),
+                ("episode", 3)
+            ]
+        );
+    }
+
+    #[test]
+    fn the_pipeline_starts_its_source_last() {
+        let kinds = pipeline_kinds(&config(""), true);
+        assert_eq!(
+            kinds,
+            [
+                NodeKind::Aravq,
+                NodeKind::Executor,
+                NodeKind::Explore,
+                NodeKind::Recorder,
+                NodeKind::Sim
+            ]
+        );
+    }
+
+    #[test]
+    fn node_kinds_parse_from_their_names() {
+        use clap::ValueEnum;
+        for kind in NodeKind::value_variants() {
+            assert_eq!(NodeKind::from_str(kind.name(), false), Ok(*kind));
+        }
+    }
 }

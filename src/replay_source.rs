@@ -13,6 +13,9 @@ use engram_bus::{
 
 use crate::config::ReplaySection;
 
+/// The topics the replay source subscribes to: the executor's wheel commands (lockstep).
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Motor];
+
 /// Publishes the session's frames until its end (or shutdown).
 pub fn run(
     bus: &Bus,

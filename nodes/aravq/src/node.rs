@@ -25,6 +25,9 @@ pub struct ExtractorOptions {
     pub save_models: Option<PathBuf>,
 }
 
+/// The topics the extractor node subscribes to (a source waits for these subscribers).
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Sensors];
+
 /// Runs the extractor on `bus` until shutdown; `dim` is the sensor frame length.
 pub fn run(
     bus: &Bus,

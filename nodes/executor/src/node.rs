@@ -15,6 +15,14 @@ use engram_bus::{
 pub use crate::stage::ExecutorStage;
 use crate::{ExecutorConfig, ExecutorError};
 
+/// The topics the executor node subscribes to (a source waits for these subscribers).
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
+    engram_bus::schema::Channel::Sensors,
+    engram_bus::schema::Channel::Odometry,
+    engram_bus::schema::Channel::Events,
+    engram_bus::schema::Channel::Actions,
+];
+
 /// Runs the executor on `bus` until shutdown. `peer_timeout` bounds each lockstep wait.
 pub fn run(
     bus: &Bus,

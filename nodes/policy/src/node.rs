@@ -64,6 +64,15 @@ pub enum PolicyError {
     Plugin(#[from] engram_plugin::PluginError),
 }
 
+/// The topics the policy node subscribes to (a source waits for these subscribers): the
+/// feasibility mask comes from `sensors`, the turns started from `motor`.
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
+    engram_bus::schema::Channel::Sensors,
+    engram_bus::schema::Channel::Events,
+    engram_bus::schema::Channel::Motor,
+    engram_bus::schema::Channel::Episode,
+];
+
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
 /// answer with the same seq. `executor` is the pipeline's executor config (the feasibility
 /// filter); in lockstep the loop waits for the event's `sensors` frame at most `peer_timeout`.

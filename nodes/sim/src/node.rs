@@ -33,6 +33,9 @@ pub struct SourceOptions {
     pub recorder: bool,
 }
 
+/// The topics the simulator node subscribes to: the executor's wheel commands.
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Motor];
+
 /// Runs the simulator on `bus` until the episodes are done or shutdown is requested.
 pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<NodeReport, SimError> {
     let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
