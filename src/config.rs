@@ -197,52 +197,49 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
-/// The dotted key a byte offset sits on: the `[section]` above it plus the key on its line.
-fn key_at(text: &str, offset: usize) -> String {
-    let line_no = line_of(text, offset);
-    let mut section = String::new();
-    let mut key = String::new();
-    for (i, line) in text.lines().enumerate() {
-        let t = line.trim();
-        if t.starts_with('[') && !t.starts_with("[[") {
-            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-        }
-        if i + 1 == line_no {
-            if let Some((k, _)) = t.split_once('=') {
-                key = k.trim().trim_matches('"').to_string();
+/// Every dotted key of `text` with the byte range from its key to the end of its value, from
+/// toml's own parser (its spans); a text with syntax errors gives what toml recovered of it.
+fn key_spans(text: &str) -> Vec<(String, std::ops::Range<usize>)> {
+    fn walk(
+        prefix: &str,
+        table: &toml::de::DeTable<'_>,
+        out: &mut Vec<(String, std::ops::Range<usize>)>,
+    ) {
+        for (key, value) in table {
+            let dotted = if prefix.is_empty() {
+                key.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", key.get_ref())
+            };
+            let span = key.span().start..value.span().end.max(key.span().end);
+            out.push((dotted.clone(), span));
+            if let toml::de::DeValue::Table(inner) = value.get_ref() {
+                walk(&dotted, inner, out);
             }
-            break;
         }
     }
-    match (section.is_empty(), key.is_empty()) {
-        (true, _) => key,
-        (false, true) => section,
-        (false, false) => format!("{section}.{key}"),
-    }
+    let (root, _errors) = toml::de::DeTable::parse_recoverable(text);
+    let mut out = Vec::new();
+    walk("", root.get_ref(), &mut out);
+    out
 }
 
-/// Line of dotted `key` (`sim.maze.corridor_width`) in `text`, by section headers and keys.
+/// The dotted key a byte offset sits on: the innermost key whose key or value holds it.
+fn key_at(text: &str, offset: usize) -> String {
+    key_spans(text)
+        .into_iter()
+        .filter(|(_, span)| span.contains(&offset) || span.end == offset)
+        .max_by_key(|(key, span)| (key.matches('.').count(), std::cmp::Reverse(span.len())))
+        .map(|(key, _)| key)
+        .unwrap_or_default()
+}
+
+/// Line of dotted `key` (`sim.maze.corridor_width`) in `text`.
 fn line_of_key(text: &str, key: &str) -> Option<usize> {
-    let mut section = String::new();
-    for (i, line) in text.lines().enumerate() {
-        let t = line.trim();
-        if t.starts_with('[') {
-            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-            continue;
-        }
-        if let Some((k, _)) = t.split_once('=') {
-            let k = k.trim().trim_matches('"');
-            let full = if section.is_empty() {
-                k.to_string()
-            } else {
-                format!("{section}.{k}")
-            };
-            if full == key {
-                return Some(i + 1);
-            }
-        }
-    }
-    None
+    key_spans(text)
+        .into_iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, span)| line_of(text, span.start))
 }
 
 fn from_toml_error(origin: &str, text: &str, e: toml::de::Error) -> ConfigError {
@@ -564,6 +561,31 @@ mod tests {
         let e = err("[aravq]\nepsilon = 0.0\n");
         assert_eq!(e.key, "aravq.epsilon");
         assert_eq!(e.line, Some(2), "{e}");
+    }
+
+    #[test]
+    fn keys_are_found_by_toml_spans_in_every_way_toml_writes_them() {
+        // A dotted key, an inline table, a quoted key and a `=` inside a string before the key:
+        // none has a `[section]` line a line scan could go by.
+        for (text, line) in [
+            ("sim.maze.corridor_width = -1.0\n", 1),
+            ("[sim]\nmaze = { corridor_width = -1.0 }\n", 2),
+            (
+                "[learner]\nconfig = \"a = 1\"\n[sim.maze]\n\"corridor_width\" = -1.0\n",
+                4,
+            ),
+            ("[sim]\n\n  maze . corridor_width = -1.0\n", 3),
+        ] {
+            let e = err(text);
+            assert_eq!(e.key, "sim.maze.corridor_width", "{text:?}: {e}");
+            assert_eq!(e.line, Some(line), "{text:?}: {e}");
+        }
+        let e = err("[sim]\nmaze = { corridor_width = \"wide\" }\n");
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("sim.maze.corridor_width", Some(2)),
+            "{e}"
+        );
     }
 
     #[test]

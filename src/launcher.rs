@@ -126,7 +126,10 @@ fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
         (Some(c), _) => format!("exit status {c}"),
-        (None, Some(s)) => format!("signal {s}{}", if s == 9 { " (SIGKILL)" } else { "" }),
+        (None, Some(s)) => format!(
+            "signal {s}{}",
+            if s == libc::SIGKILL { " (SIGKILL)" } else { "" }
+        ),
         _ => "unknown status".into(),
     }
 }
@@ -137,7 +140,7 @@ fn terminate(children: &mut [Running]) {
         if let Ok(None) = c.child.try_wait() {
             // SIGTERM lets a node drop its ports, which removes its shared memory.
             // SAFETY: kill(2) on our own live child's pid; no memory is touched.
-            unsafe { libc_kill(c.child.id() as i32, 15) };
+            unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGTERM) };
         }
     }
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -156,11 +159,6 @@ fn terminate(children: &mut [Running]) {
             }
         }
     }
-}
-
-extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
 /// The launcher's scratch folder of `pipeline` (resolved config, node reports), in the

@@ -24,8 +24,30 @@ use config::PipelineConfig;
     about = "Robots that learn what to remember (Bakker et al. 2003)"
 )]
 struct Cli {
+    /// Log more: `-v` info, `-vv` debug, `-vvv` trace (default: warnings; `RUST_LOG` overrides).
+    #[arg(short = 'v', action = clap::ArgAction::Count, global = true)]
+    verbosity: u8,
     #[command(subcommand)]
     command: Cmd,
+}
+
+/// Logs to stderr at the level `-v` asks for, or as `RUST_LOG` says (e.g.
+/// `RUST_LOG=engram_recorder=debug`): the recorder's warnings of lost messages show by default.
+fn init_tracing(verbose: u8) {
+    use tracing_subscriber::EnvFilter;
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        2 => "debug",
+        _ => "trace",
+    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    // `try_init`: a second call (never in the binary) must not panic.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
 }
 
 #[derive(Subcommand)]
@@ -311,10 +333,6 @@ enum Cmd {
 /// The demo's learner settings (README "Choices we made").
 const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
 
-extern "C" {
-    fn signal(signum: i32, handler: usize) -> usize;
-}
-
 /// Exit codes (README, "Exit codes"). clap uses 2 for a usage error.
 mod exit {
     /// Everything worked.
@@ -333,9 +351,11 @@ mod exit {
 
 fn main() -> ExitCode {
     // Default SIGPIPE: `engram events | head` ends quietly instead of panicking on a closed pipe.
-    // SAFETY: restoring the default disposition of SIGPIPE (13) before any thread starts.
-    unsafe { signal(13, 0) };
-    match run(Cli::parse()) {
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    let cli = Cli::parse();
+    init_tracing(cli.verbosity);
+    match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("engram: {}", render(&e));

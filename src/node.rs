@@ -290,7 +290,10 @@ pub fn recorder_options(
     let a = &config.aravq;
     let mut metadata = engram_recorder::SessionMetadata {
         pipeline: config.pipeline.name.clone(),
-        config: std::fs::read_to_string(config_path).unwrap_or_default(),
+        // The file was just loaded; failing to read it again is an error, not an empty config.
+        config: std::fs::read_to_string(config_path).with_context(|| {
+            format!("reading the config {} to record it", config_path.display())
+        })?,
         ..Default::default()
     };
     for (k, v) in [
@@ -374,6 +377,16 @@ mod tests {
                 NodeKind::Recorder,
                 NodeKind::Sim
             ]
+        );
+    }
+
+    #[test]
+    fn a_config_the_recorder_cannot_read_is_an_error_naming_it() {
+        let missing = Path::new("/nonexistent/engram-pipeline.toml");
+        let err = recorder_options(&config(""), missing, Path::new("out.mcap")).unwrap_err();
+        assert!(
+            format!("{err:#}").contains("/nonexistent/engram-pipeline.toml"),
+            "{err:#}"
         );
     }
 

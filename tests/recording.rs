@@ -94,6 +94,11 @@ fn realtime_drops_are_counted_per_topic_written_into_the_file_and_fail_the_run_u
     let (code, err) = lossy_realtime_run(&name, &file, &[]);
     assert_eq!(code, 4, "a lossy recording fails the run: {err}");
     assert!(err.contains("lost") && err.contains("sensors"), "{err}");
+    // The recorder node's own warning (tracing, initialised in every engram process).
+    assert!(
+        err.contains("WARN") && err.contains("messages lost on the bus (buffer full)"),
+        "{err}"
+    );
 
     // The file says so, and inspect shows it (and exits 4).
     let inspection = inspect(&file);

@@ -98,6 +98,7 @@ pub fn validate_pipeline_name(name: &str) -> Result<(), BusError> {
         Err(BusError::InvalidName {
             name: name.to_string(),
             reason: "a pipeline name is 1-32 characters of a-z, 0-9, '_' and '-'".into(),
+            source: None,
         })
     }
 }
@@ -114,7 +115,8 @@ pub fn iceoryx2_config(pipeline: &str) -> Result<iceoryx2::config::Config, BusEr
     let mut config = iceoryx2::config::Config::default();
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| BusError::InvalidName {
         name: pipeline.to_string(),
-        reason: format!("{e:?}"),
+        reason: "iceoryx2 refuses it as a file name prefix".into(),
+        source: Some(e.into()),
     })?;
     let root_text = format!("{}/", root.display());
     let root_path =
@@ -212,7 +214,8 @@ impl Bus {
         let membership = crate::runtime::join(pipeline)?;
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
             name: node_name.to_string(),
-            reason: format!("{e:?}"),
+            reason: "iceoryx2 refuses it as a node name".into(),
+            source: Some(e.into()),
         })?;
         let node = NodeBuilder::new()
             .name(&name)
@@ -223,7 +226,7 @@ impl Bus {
             .map_err(|e| BusError::Node {
                 pipeline: pipeline.to_string(),
                 node: node_name.to_string(),
-                reason: format!("{e:?}"),
+                source: e.into(),
             })?;
         // iceoryx2 made (or found) the management segment world-writable: make it ours alone.
         crate::runtime::harden(pipeline)?;
@@ -263,7 +266,8 @@ impl Bus {
         let full = self.service_name(topic);
         let name = ServiceName::new(&full).map_err(|e| BusError::InvalidName {
             name: full.clone(),
-            reason: format!("{e:?}"),
+            reason: "iceoryx2 refuses it as a service name".into(),
+            source: Some(e.into()),
         })?;
         Ok((full, name))
     }
@@ -389,11 +393,15 @@ pub fn wait_for_subscribers(
     Ok(())
 }
 
-fn open_err(topic: &str, what: &'static str, e: impl Debug) -> BusError {
+fn open_err(
+    topic: &str,
+    what: &'static str,
+    e: impl std::error::Error + Send + Sync + 'static,
+) -> BusError {
     BusError::Open {
         topic: topic.to_string(),
         what,
-        reason: format!("{e:?}"),
+        source: e.into(),
     }
 }
 
@@ -483,17 +491,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
     }
 }
 
-fn send_err(topic: &str, e: impl Debug) -> BusError {
+fn send_err(topic: &str, e: impl std::error::Error + Send + Sync + 'static) -> BusError {
     BusError::Send {
         topic: topic.to_string(),
-        reason: format!("{e:?}"),
+        source: e.into(),
     }
 }
 
-fn recv_err(topic: &str, e: impl Debug) -> BusError {
+fn recv_err(topic: &str, e: impl std::error::Error + Send + Sync + 'static) -> BusError {
     BusError::Receive {
         topic: topic.to_string(),
-        reason: format!("{e:?}"),
+        source: e.into(),
     }
 }
 

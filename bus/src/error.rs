@@ -1,5 +1,8 @@
 //! The bus's one error type.
 
+/// An error of iceoryx2, kept whole as the [`std::error::Error::source`] of a [`BusError`].
+pub type Iceoryx2Error = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// What went wrong on the bus. Every message names the topic (or service) involved.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
@@ -8,44 +11,51 @@ pub enum BusError {
     InvalidName {
         /// The offending name.
         name: String,
-        /// Why iceoryx2 refused it.
+        /// Why it was refused.
         reason: String,
+        /// iceoryx2's error, when iceoryx2 refused it.
+        #[source]
+        source: Option<Iceoryx2Error>,
     },
     /// Creating the iceoryx2 node failed.
-    #[error("cannot create the iceoryx2 node `{node}` of pipeline `{pipeline}`: {reason}")]
+    #[error("cannot create the iceoryx2 node `{node}` of pipeline `{pipeline}`")]
     Node {
         /// Pipeline name.
         pipeline: String,
         /// Node name.
         node: String,
         /// The iceoryx2 error.
-        reason: String,
+        #[source]
+        source: Iceoryx2Error,
     },
     /// Opening or creating a service, publisher, subscriber, notifier or listener failed.
-    #[error("cannot open {what} on topic `{topic}`: {reason}")]
+    #[error("cannot open {what} on topic `{topic}`")]
     Open {
         /// Full service name, `engram/<pipeline>/<topic>`.
         topic: String,
         /// Which port (`publisher`, `subscriber`, `service`, …).
         what: &'static str,
         /// The iceoryx2 error.
-        reason: String,
+        #[source]
+        source: Iceoryx2Error,
     },
     /// Sending a sample failed.
-    #[error("cannot send on topic `{topic}`: {reason}")]
+    #[error("cannot send on topic `{topic}`")]
     Send {
         /// Full service name.
         topic: String,
         /// The iceoryx2 error.
-        reason: String,
+        #[source]
+        source: Iceoryx2Error,
     },
     /// Receiving a sample failed.
-    #[error("cannot receive on topic `{topic}`: {reason}")]
+    #[error("cannot receive on topic `{topic}`")]
     Receive {
         /// Full service name.
         topic: String,
         /// The iceoryx2 error.
-        reason: String,
+        #[source]
+        source: Iceoryx2Error,
     },
     /// A slice sample was larger than the publisher can ever loan.
     #[error("sample of {len} values on topic `{topic}` is too large")]

@@ -48,7 +48,7 @@ pub use channel::{
     Subscriber, Topic, Wire,
 };
 pub use clock::{ClockMode, Ticker};
-pub use error::BusError;
+pub use error::{BusError, Iceoryx2Error};
 pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
 pub use ports::{AnyPublisher, AnySubscriber, Encoded};

@@ -371,7 +371,7 @@ pub fn live_nodes(pipeline: &str) -> Result<Vec<LiveNode>, BusError> {
         return Err(BusError::Open {
             topic: format!("engram/{pipeline}/*"),
             what: "node list",
-            reason: format!("{e:?}"),
+            source: e.into(),
         });
     }
     for view in dead {

@@ -71,7 +71,7 @@ pub fn list(pipeline: &str) -> Result<Vec<TopicInfo>, crate::BusError> {
     result.map_err(|e| crate::BusError::Open {
         topic: format!("engram/{pipeline}/*"),
         what: "service list",
-        reason: format!("{e:?}"),
+        source: e.into(),
     })?;
     found.sort_by(|a, b| (&a.service, &a.pattern).cmp(&(&b.service, &b.pattern)));
     Ok(found)

@@ -268,3 +268,78 @@ fn the_last_bus_of_a_pipeline_to_close_leaves_nothing_behind() {
         pipeline_files(&name)
     );
 }
+
+#[test]
+fn a_message_of_every_topic_crosses_the_bus_through_the_runtime_chosen_ports() {
+    use engram_bus::schema::{Channel, Message};
+    use engram_bus::{AnyPublisher, AnySubscriber};
+    let bus = Bus::open(&pipeline("any"), "test").unwrap();
+    for ch in Channel::ALL {
+        let sub = AnySubscriber::open(&bus, ch).unwrap();
+        let publisher = AnyPublisher::open(&bus, ch, 4).unwrap();
+        assert_eq!((sub.channel(), publisher.channel()), (ch, ch));
+        // A message of this topic with a non-zero frame and, for a slice topic, a payload.
+        let mut bytes = Vec::new();
+        let mut m = default_of(ch);
+        let (seq, stamp, episode) = m.frame_mut();
+        (*seq, *stamp, *episode) = (41, 42_000, 3);
+        if let Message::Sensors { header, values } = &mut m {
+            *values = vec![0.5, 1.5, 2.5, 3.5, 4.5, 5.5]; // past the first segment's 4
+            header.len = 6;
+        }
+        assert_eq!(publisher.send(&m).unwrap(), 1, "{ch}");
+        assert_eq!(sub.recv(Some(Duration::from_secs(1))).unwrap(), m, "{ch}");
+        publisher.send(&m).unwrap();
+        let got = sub
+            .try_recv_encoded(&mut bytes)
+            .unwrap()
+            .expect("one waiting");
+        assert_eq!((got.seq, got.stamp_ns), (41, 42_000));
+        got.cdr.unwrap();
+        assert_eq!(Message::decode(ch, &bytes).unwrap(), m, "{ch}");
+        assert!(sub.try_recv().unwrap().is_none());
+        assert_eq!(sub.lost(), 0);
+    }
+}
+
+fn default_of(ch: engram_bus::schema::Channel) -> engram_bus::schema::Message {
+    use engram_bus::schema::{Message, Topic, TopicFn};
+    struct Default;
+    impl TopicFn for Default {
+        type Output = Message;
+        fn call<T: Topic>(self) -> Message {
+            T::default().into_message(Vec::new())
+        }
+    }
+    ch.dispatch(Default)
+}
+
+#[test]
+fn a_publisher_refuses_a_message_of_another_topic() {
+    use engram_bus::schema::Channel;
+    use engram_bus::AnyPublisher;
+    let bus = Bus::open(&pipeline("wrong"), "test").unwrap();
+    let publisher = AnyPublisher::open(&bus, Channel::Motor, 1).unwrap();
+    let err = publisher.send(&default_of(Channel::Episode)).unwrap_err();
+    assert!(matches!(
+        err,
+        BusError::WrongTopic {
+            topic: "motor",
+            got: "episode"
+        }
+    ));
+}
+
+#[test]
+fn an_iceoryx2_failure_keeps_iceoryx2s_error_as_its_source() {
+    let bus = Bus::open(&pipeline("source"), "test").unwrap();
+    let _episode = bus.topic::<EpisodeEvent>("mixed").unwrap();
+    // The same service with another message type: iceoryx2 refuses to open it.
+    let Err(err) = bus.topic::<engram_bus::Odometry>("mixed") else {
+        panic!("a second type on one topic must be refused");
+    };
+    assert!(matches!(err, BusError::Open { .. }), "{err}");
+    let source = std::error::Error::source(&err).expect("the iceoryx2 error");
+    assert!(!source.to_string().is_empty());
+    assert!(err.to_string().contains("engram/"), "{err}");
+}

@@ -81,8 +81,8 @@ pub enum RecorderError {
     #[error(transparent)]
     Bus(#[from] engram_bus::BusError),
     /// The iceoryx2 WaitSet failed.
-    #[error("recorder wait set failed: {0}")]
-    WaitSet(String),
+    #[error("recorder wait set failed")]
+    WaitSet(#[source] engram_bus::Iceoryx2Error),
     /// An option has a value the recorder cannot use.
     #[error("recorder option {option} = {value}: expected {expected}")]
     InvalidOption {

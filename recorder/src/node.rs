@@ -347,12 +347,12 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+        .map_err(|e| RecorderError::WaitSet(e.into()))?;
     let _guards = ports
         .iter()
         .map(|p| waitset.attach_notification(p.listener()))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+        .map_err(|e| RecorderError::WaitSet(e.into()))?;
 
     if let Some(ready) = &options.on_ready {
         ready();
@@ -461,7 +461,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
             for port in &ports {
                 port.listener()
                     .try_wait(|_| {})
-                    .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+                    .map_err(|e| RecorderError::WaitSet(e.into()))?;
             }
             if drain_and_ack(&mut writer, &mut reorder, &mut stats, &mut episodes_ended)? {
                 got = true;
@@ -536,7 +536,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
                 |_| CallbackProgression::Continue,
                 timeout.max(Duration::from_micros(100)),
             )
-            .map_err(|e| RecorderError::WaitSet(format!("{e:?}")))?;
+            .map_err(|e| RecorderError::WaitSet(e.into()))?;
     };
 
     reorder.emit(&mut writer, &mut stats, true)?;
