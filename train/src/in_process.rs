@@ -96,7 +96,7 @@ pub struct InProcessRun {
 
 fn policy_error(e: PolicyError) -> TrainError {
     match e {
-        PolicyError::Learner(reason) => TrainError::Policy(reason),
+        PolicyError::Learner(reason) => TrainError::Policy(engram_plugin::error_message(&reason)),
         other => TrainError::Policy(other.to_string()),
     }
 }

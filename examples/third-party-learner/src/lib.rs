@@ -16,7 +16,7 @@
 //! ```
 #![deny(missing_docs)]
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 
 /// Tabular Q-learning on the event category.
 #[derive(Debug, Clone, PartialEq)]
@@ -102,7 +102,7 @@ fn parse_config(config: &str) -> Result<(f32, f32, f32), String> {
 }
 
 impl Learner for TabularQ {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
         let (alpha, gamma, initial) = parse_config(config)?;
         if spec.n_categories == 0 {
             return Err("tabular-q needs n_categories > 0".into());
@@ -126,7 +126,7 @@ impl Learner for TabularQ {
         observation: &Observation<'_>,
         _feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String> {
+    ) -> Result<(), LearnerError> {
         let row = self.row(observation.category)?;
         values.copy_from_slice(&self.q[row]);
         Ok(())
@@ -135,7 +135,7 @@ impl Learner for TabularQ {
     /// Completes the pending step's update with this observation's greedy value, then, on a
     /// terminal step, completes this step's update too (target = reward). Returns the TD error
     /// of the last update completed.
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, LearnerError> {
         let row = self.row(transition.observation.category)?;
         let category = transition.observation.category as usize;
         let action = transition.action as usize;
@@ -143,7 +143,7 @@ impl Learner for TabularQ {
             return Err(format!(
                 "action {action} is out of range 0..{}",
                 self.n_actions
-            ));
+            ).into());
         }
         values.copy_from_slice(&self.q[row]);
         let mut td = 0.0;
@@ -159,7 +159,7 @@ impl Learner for TabularQ {
         Ok(td)
     }
 
-    fn save(&self) -> Result<Vec<u8>, String> {
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
         let mut bytes = MAGIC.to_vec();
         for n in [self.n_categories, self.n_actions] {
             bytes.extend_from_slice(&(n as u32).to_le_bytes());
@@ -170,7 +170,7 @@ impl Learner for TabularQ {
         Ok(bytes)
     }
 
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String> {
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
         let body = checkpoint
             .strip_prefix(MAGIC)
             .ok_or("not a tabular-q checkpoint (bad magic)")?;
@@ -189,7 +189,7 @@ impl Learner for TabularQ {
             return Err(format!(
                 "checkpoint does not fit this learner ({} categories x {} actions)",
                 self.n_categories, self.n_actions
-            ));
+            ).into());
         }
         self.alpha = f32::from_le_bytes(words[2]);
         self.gamma = f32::from_le_bytes(words[3]);

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use engram_bus::{EpisodeEvent, EpisodeKind, NodeReport};
-use engram_plugin::{LoadedLearner, Observation, Transition};
+use engram_plugin::{LoadedLearner, Observation, PluginError, Transition};
 use serde::{Deserialize, Serialize};
 
 use crate::node::{EventContext, Policy};
@@ -147,14 +147,12 @@ impl Policy for LearnerPolicy {
         let _ = self.learner.begin_episode();
     }
 
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
         let obs = Observation {
             category: ctx.event.winner.max(0) as u32,
             vector: ctx.vector,
         };
-        self.learner
-            .action_values(&obs, ctx.feasible, values)
-            .map_err(|e| e.to_string())?;
+        self.learner.action_values(&obs, ctx.feasible, values)?;
         if let Some(support) = &self.support {
             let before = best_feasible(values, ctx.feasible);
             support.constrain(self.previous, obs.category, values);
@@ -177,11 +175,11 @@ impl Policy for LearnerPolicy {
         Ok(action)
     }
 
-    fn reward(&mut self, msg: &EpisodeEvent) -> Result<(), String> {
+    fn reward(&mut self, msg: &EpisodeEvent) -> Result<(), PluginError> {
         if !self.online || msg.kind() != Some(EpisodeKind::End) || self.episode.is_empty() {
             return Ok(());
         }
-        self.learner.begin_episode().map_err(|e| e.to_string())?;
+        self.learner.begin_episode()?;
         let mut values = vec![0.0f32; self.n_actions];
         let n = self.episode.len();
         for (i, r) in self.episode.iter().enumerate() {
@@ -196,9 +194,7 @@ impl Policy for LearnerPolicy {
                 reward: if last { msg.reward } else { 0.0 },
                 terminal: last,
             };
-            self.learner
-                .learn(&tr, &mut values)
-                .map_err(|e| e.to_string())?;
+            self.learner.learn(&tr, &mut values)?;
             self.updates += 1;
         }
         self.episode.clear();

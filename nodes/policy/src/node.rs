@@ -8,6 +8,7 @@ use engram_bus::{
     NodeReport, SensorHeader,
 };
 use engram_executor::{ExecutorConfig, Feasibility};
+use engram_plugin::PluginError;
 
 pub use crate::stage::PolicyStage;
 
@@ -35,9 +36,9 @@ pub trait Policy {
     /// A new episode begins (recurrent state resets here).
     fn begin_episode(&mut self, episode: u32);
     /// Action values for an event; returns the chosen action.
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String>;
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError>;
     /// The episode ended (or a reward was given) — online learners learn here.
-    fn reward(&mut self, _msg: &EpisodeEvent) -> Result<(), String> {
+    fn reward(&mut self, _msg: &EpisodeEvent) -> Result<(), PluginError> {
         Ok(())
     }
     /// Number of actions.
@@ -56,9 +57,9 @@ pub enum PolicyError {
     /// A bus operation failed.
     #[error(transparent)]
     Bus(#[from] BusError),
-    /// The learner failed.
-    #[error("learner: {0}")]
-    Learner(String),
+    /// The learner failed while the node ran.
+    #[error("learner")]
+    Learner(#[source] PluginError),
     /// A plugin could not be loaded or created.
     #[error(transparent)]
     Plugin(#[from] engram_plugin::PluginError),
@@ -134,7 +135,7 @@ pub fn run(
 /// The explorer as a [`Policy`].
 impl Policy for crate::Explorer {
     fn begin_episode(&mut self, _episode: u32) {}
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
         let v = crate::Explorer::values(self, ctx.event.episode);
         values[..3].copy_from_slice(&v);
         Ok(crate::best_feasible(&v, ctx.feasible))

@@ -174,6 +174,7 @@ mod tests {
     use super::*;
     use engram_bus::EpisodeKind;
     use engram_executor::{Executor, ExecutorConfig};
+    use engram_plugin::PluginError;
 
     /// A policy that records what it was given.
     #[derive(Default)]
@@ -188,12 +189,12 @@ mod tests {
         fn begin_episode(&mut self, episode: u32) {
             self.begun.push(episode);
         }
-        fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+        fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
             self.masks.push(ctx.feasible);
             values.copy_from_slice(&[1.0, 0.5, 0.25]);
             Ok(crate::best_feasible(values, ctx.feasible))
         }
-        fn reward(&mut self, msg: &EpisodeEvent) -> Result<(), String> {
+        fn reward(&mut self, msg: &EpisodeEvent) -> Result<(), PluginError> {
             self.rewards.push(msg.reward);
             Ok(())
         }

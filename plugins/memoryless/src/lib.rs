@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use engram_memoryless::Memoryless;
-//! use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+//! use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 //!
 //! let spec = LearnerSpec { n_actions: 2, n_categories: 3, vector_len: 0, seed: 1 };
 //! let mut learner = Memoryless::new(&spec, "alpha = 0.5").unwrap();
@@ -38,7 +38,7 @@
 //! ```
 #![deny(missing_docs)]
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 use serde::{Deserialize, Serialize};
 
 /// First bytes of every memoryless checkpoint.
@@ -478,10 +478,10 @@ impl Memoryless {
 }
 
 impl Learner for Memoryless {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
         MemorylessConfig::from_toml(config)
             .and_then(|c| Self::with_config(spec, c))
-            .map_err(|e| e.to_string())
+            .map_err(Into::into)
     }
 
     fn begin_episode(&mut self) {
@@ -495,28 +495,32 @@ impl Learner for Memoryless {
         observation: &Observation<'_>,
         _feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String> {
+    ) -> Result<(), LearnerError> {
         let mut run = || -> Result<(), MemorylessError> {
             self.check_values(values)?;
             let row = self.row(observation)?;
             values.copy_from_slice(&self.table[row..row + self.spec.n_actions]);
             Ok(())
         };
-        run().map_err(|e| e.to_string())?;
+        run()?;
         self.pending = None;
         Ok(())
     }
 
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
-        self.step(transition, values).map_err(|e| e.to_string())
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
+        self.step(transition, values).map_err(Into::into)
     }
 
-    fn save(&self) -> Result<Vec<u8>, String> {
-        self.to_bytes().map_err(|e| e.to_string())
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
+        self.to_bytes().map_err(Into::into)
     }
 
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String> {
-        self.restore(checkpoint).map_err(|e| e.to_string())
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
+        self.restore(checkpoint).map_err(Into::into)
     }
 }
 

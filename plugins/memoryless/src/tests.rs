@@ -74,18 +74,31 @@ fn steps_after_terminal_and_bad_inputs_are_named_errors() {
     let mut l = Memoryless::new(&spec(), "").unwrap();
     let mut v = [0.0; 2];
     l.begin_episode();
-    let e = l.learn(&tr(5, 0b11, 0, 0.0, false), &mut v).unwrap_err();
+    let e = l
+        .learn(&tr(5, 0b11, 0, 0.0, false), &mut v)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("category 5"), "{e}");
-    let e = l.learn(&tr(0, 0b11, 2, 0.0, false), &mut v).unwrap_err();
+    let e = l
+        .learn(&tr(0, 0b11, 2, 0.0, false), &mut v)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("action 2"), "{e}");
-    let e = l.learn(&tr(0, 0b100, 0, 0.0, false), &mut v).unwrap_err();
+    let e = l
+        .learn(&tr(0, 0b100, 0, 0.0, false), &mut v)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("no feasible"), "{e}");
     let e = l
         .learn(&tr(0, 0b11, 0, 0.0, false), &mut [0.0; 3])
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("expected n_actions 2"), "{e}");
     l.learn(&tr(0, 0b11, 0, 0.0, true), &mut v).unwrap();
-    let e = l.learn(&tr(0, 0b11, 0, 0.0, false), &mut v).unwrap_err();
+    let e = l
+        .learn(&tr(0, 0b11, 0, 0.0, false), &mut v)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("begin_episode"), "{e}");
     l.begin_episode();
     l.learn(&tr(0, 0b11, 0, 0.0, false), &mut v).unwrap();
@@ -104,19 +117,23 @@ fn checkpoints_round_trip_and_reject_bad_bytes() {
     assert_eq!(m.table(), l.table());
     assert_eq!(m.config().alpha, 0.3);
 
-    let e = m.load(b"garbage!garbage").unwrap_err();
+    let e = m.load(b"garbage!garbage").unwrap_err().to_string();
     assert!(e.contains("bad magic"), "{e}");
     let mut wrong_version = bytes.clone();
     wrong_version[8] = 9;
-    assert!(m.load(&wrong_version).unwrap_err().contains("version 9"));
-    let e = m.load(&bytes[..bytes.len() - 3]).unwrap_err();
+    assert!(m
+        .load(&wrong_version)
+        .unwrap_err()
+        .to_string()
+        .contains("version 9"));
+    let e = m.load(&bytes[..bytes.len() - 3]).unwrap_err().to_string();
     assert!(e.contains("does not decode"), "{e}");
     let other = LearnerSpec {
         n_categories: 4,
         ..spec()
     };
     let mut m = Memoryless::new(&other, "").unwrap();
-    let e = m.load(&bytes).unwrap_err();
+    let e = m.load(&bytes).unwrap_err().to_string();
     assert!(e.contains("n_categories"), "{e}");
 }
 
@@ -124,9 +141,11 @@ fn checkpoints_round_trip_and_reject_bad_bytes() {
 fn config_rejects_unknown_keys_and_bad_values() {
     assert!(Memoryless::new(&spec(), "alpah = 1")
         .unwrap_err()
+        .to_string()
         .contains("alpah"));
     assert!(Memoryless::new(&spec(), "lambda = 2")
         .unwrap_err()
+        .to_string()
         .contains("lambda"));
     let paper = MemorylessConfig::from_toml("preset = \"paper\"").unwrap();
     assert_eq!(paper.alpha, 1e-4);

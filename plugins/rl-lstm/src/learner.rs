@@ -1,6 +1,6 @@
 //! [`RlLstm`]: Advantage(λ) learning (eq. 9–11) with the [`Lstm`] as function approximator.
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -306,8 +306,8 @@ impl RlLstm {
 }
 
 impl Learner for RlLstm {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
-        Self::from_toml(spec, config).map_err(|e| e.to_string())
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
+        Self::from_toml(spec, config).map_err(Into::into)
     }
 
     fn begin_episode(&mut self) {
@@ -319,20 +319,24 @@ impl Learner for RlLstm {
         observation: &Observation<'_>,
         _feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String> {
-        self.values(observation, values).map_err(|e| e.to_string())
+    ) -> Result<(), LearnerError> {
+        self.values(observation, values).map_err(Into::into)
     }
 
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
-        self.step(transition, values).map_err(|e| e.to_string())
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
+        self.step(transition, values).map_err(Into::into)
     }
 
-    fn save(&self) -> Result<Vec<u8>, String> {
-        self.to_bytes().map_err(|e| e.to_string())
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
+        self.to_bytes().map_err(Into::into)
     }
 
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String> {
-        self.restore(checkpoint).map_err(|e| e.to_string())
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
+        self.restore(checkpoint).map_err(Into::into)
     }
 }
 
@@ -479,7 +483,10 @@ mod tests {
             n_actions: 33,
             ..TMaze::spec(0)
         };
-        assert!(RlLstm::new(&spec, "").unwrap_err().contains("n_actions"));
+        assert!(RlLstm::new(&spec, "")
+            .unwrap_err()
+            .to_string()
+            .contains("n_actions"));
     }
 
     #[test]
@@ -514,7 +521,7 @@ mod tests {
         let a = learner("");
         let bytes = a.save().unwrap();
         let mut b = learner("");
-        let err = |b: &mut RlLstm, bytes: &[u8]| b.load(bytes).unwrap_err();
+        let err = |b: &mut RlLstm, bytes: &[u8]| b.load(bytes).unwrap_err().to_string();
         assert!(err(&mut b, b"").contains("bad magic"));
         assert!(err(&mut b, b"ENGRMEML\x01\0\0\0").contains("bad magic"));
         assert!(err(&mut b, &bytes[..10]).contains("truncated header"));

@@ -18,7 +18,7 @@
 //!   cue and a random junction action, fed to [`Learner::learn`]; the greedy policy is checked
 //!   with [`Learner::action_values`] on both cues.
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 use rand::{Rng, RngExt};
 
 /// Action "forward" (the only one feasible before the junction).
@@ -117,7 +117,7 @@ impl TMaze {
         learner: &mut L,
         cue: u32,
         turn: u32,
-    ) -> Result<u64, String> {
+    ) -> Result<u64, LearnerError> {
         learner.begin_episode();
         let mut values = [0.0; N_ACTIONS];
         for pos in 0..=self.length {
@@ -142,7 +142,7 @@ impl TMaze {
     }
 
     /// The greedy junction action of `learner` after the corridor with `cue` (ties go left).
-    pub fn greedy_turn<L: Learner>(&self, learner: &mut L, cue: u32) -> Result<u32, String> {
+    pub fn greedy_turn<L: Learner>(&self, learner: &mut L, cue: u32) -> Result<u32, LearnerError> {
         learner.begin_episode();
         let mut values = [0.0; N_ACTIONS];
         for pos in 0..=self.length {
@@ -156,7 +156,7 @@ impl TMaze {
     }
 
     /// Number of cues (0 and 1) for which the greedy policy turns correctly.
-    pub fn correct_cues<L: Learner>(&self, learner: &mut L) -> Result<u32, String> {
+    pub fn correct_cues<L: Learner>(&self, learner: &mut L) -> Result<u32, LearnerError> {
         let mut n = 0;
         for cue in 0..2 {
             n += u32::from(self.greedy_turn(learner, cue)? == LEFT + cue);
@@ -174,7 +174,7 @@ impl TMaze {
         budget: usize,
         check_every: usize,
         streak: usize,
-    ) -> Result<Outcome, String> {
+    ) -> Result<Outcome, LearnerError> {
         let check_every = check_every.max(1);
         let mut iterations = 0;
         let mut run = 0;

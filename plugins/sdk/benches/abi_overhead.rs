@@ -7,31 +7,36 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use engram_plugin::{Learner, LearnerPlugin, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerPlugin, LearnerSpec, Observation, Transition};
 
 /// A learner doing almost nothing, so the measurement is the call overhead.
 struct Tiny(Vec<f32>);
 
 impl Learner for Tiny {
-    fn new(spec: &LearnerSpec, _: &str) -> Result<Self, String> {
+    fn new(spec: &LearnerSpec, _: &str) -> Result<Self, LearnerError> {
         Ok(Tiny(vec![0.0; spec.n_actions]))
     }
     fn begin_episode(&mut self) {}
-    fn action_values(&mut self, _: &Observation<'_>, _: u32, v: &mut [f32]) -> Result<(), String> {
+    fn action_values(
+        &mut self,
+        _: &Observation<'_>,
+        _: u32,
+        v: &mut [f32],
+    ) -> Result<(), LearnerError> {
         v.copy_from_slice(&self.0);
         Ok(())
     }
-    fn learn(&mut self, t: &Transition<'_>, v: &mut [f32]) -> Result<f32, String> {
+    fn learn(&mut self, t: &Transition<'_>, v: &mut [f32]) -> Result<f32, LearnerError> {
         v.copy_from_slice(&self.0);
         let w = &mut self.0[t.action as usize];
         let td = t.reward - *w;
         *w += 0.01 * td;
         Ok(td)
     }
-    fn save(&self) -> Result<Vec<u8>, String> {
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
         Ok(Vec::new())
     }
-    fn load(&mut self, _: &[u8]) -> Result<(), String> {
+    fn load(&mut self, _: &[u8]) -> Result<(), LearnerError> {
         Ok(())
     }
 }

@@ -17,7 +17,7 @@ use crate::abi::{
     ABI_VERSION, ENGRAM_ERR_INVALID_ARGUMENT, ENGRAM_ERR_LEARNER, ENGRAM_ERR_PANIC,
     ENGRAM_ERR_POISONED, ENGRAM_OK, MAX_ACTIONS,
 };
-use crate::learner::{Learner, LearnerSpec, Observation, Transition};
+use crate::learner::{error_message, Learner, LearnerSpec, Observation, Transition};
 
 /// Exports a [`Learner`] type as an engram learner plugin.
 ///
@@ -38,16 +38,16 @@ use crate::learner::{Learner, LearnerSpec, Observation, Transition};
 /// at compile time).
 ///
 /// ```compile_fail
-/// # use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+/// # use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 /// # struct L;
 /// # impl Learner for L {
-/// #     fn new(_: &LearnerSpec, _: &str) -> Result<Self, String> { Ok(L) }
+/// #     fn new(_: &LearnerSpec, _: &str) -> Result<Self, LearnerError> { Ok(L) }
 /// #     fn begin_episode(&mut self) {}
 /// #     fn action_values(&mut self, _: &Observation<'_>, _: u32, _: &mut [f32])
-/// #         -> Result<(), String> { Ok(()) }
-/// #     fn learn(&mut self, _: &Transition<'_>, _: &mut [f32]) -> Result<f32, String> { Ok(0.0) }
-/// #     fn save(&self) -> Result<Vec<u8>, String> { Ok(vec![]) }
-/// #     fn load(&mut self, _: &[u8]) -> Result<(), String> { Ok(()) }
+/// #         -> Result<(), LearnerError> { Ok(()) }
+/// #     fn learn(&mut self, _: &Transition<'_>, _: &mut [f32]) -> Result<f32, LearnerError> { Ok(0.0) }
+/// #     fn save(&self) -> Result<Vec<u8>, LearnerError> { Ok(vec![]) }
+/// #     fn load(&mut self, _: &[u8]) -> Result<(), LearnerError> { Ok(()) }
 /// # }
 /// // 33 actions do not fit the 32-bit feasibility mask: a compile-time error.
 /// engram_plugin::export_learner!(L, name = "l", version = "0", description = "", max_actions = 33);
@@ -311,7 +311,8 @@ pub unsafe extern "C" fn create<T: Learner, const MAX: u32>(
             vector_len: raw.vector_len as usize,
             seed: raw.seed,
         };
-        let learner = T::new(&spec, config).map_err(|e| (ENGRAM_ERR_LEARNER, e))?;
+        let learner =
+            T::new(&spec, config).map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))?;
         let instance = Box::new(Instance {
             learner,
             spec,
@@ -389,7 +390,7 @@ pub unsafe extern "C" fn action_values<T: Learner>(
             let values = values_out(values, n_values, &i.spec)?;
             i.learner
                 .action_values(&obs, feasible, values)
-                .map_err(|e| (ENGRAM_ERR_LEARNER, e))
+                .map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))
         })
     }
 }
@@ -432,7 +433,7 @@ pub unsafe extern "C" fn learn<T: Learner>(
             let td = i
                 .learner
                 .learn(&transition, values)
-                .map_err(|e| (ENGRAM_ERR_LEARNER, e))?;
+                .map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))?;
             *out_td_error = td;
             Ok(())
         })
@@ -454,7 +455,10 @@ pub unsafe extern "C" fn save<T: Learner>(
             if out_buffer.is_null() {
                 return Err(invalid("save: null out_buffer"));
             }
-            let bytes = i.learner.save().map_err(|e| (ENGRAM_ERR_LEARNER, e))?;
+            let bytes = i
+                .learner
+                .save()
+                .map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))?;
             let bytes: Box<[u8]> = bytes.into_boxed_slice();
             let len = bytes.len();
             *out_buffer = EngramBuffer {
@@ -486,7 +490,9 @@ pub unsafe extern "C" fn load<T: Learner>(
             } else {
                 std::slice::from_raw_parts(data, len)
             };
-            i.learner.load(bytes).map_err(|e| (ENGRAM_ERR_LEARNER, e))
+            i.learner
+                .load(bytes)
+                .map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))
         })
     }
 }
@@ -516,7 +522,9 @@ pub unsafe extern "C" fn free_buffer(buffer: EngramBuffer) {
 
 #[cfg(test)]
 mod tests {
-    use crate::{Learner, LearnerPlugin, LearnerSpec, Observation, PluginError, Transition};
+    use crate::{
+        Learner, LearnerError, LearnerPlugin, LearnerSpec, Observation, PluginError, Transition,
+    };
     use std::path::Path;
 
     /// Values are one weight per action; learning moves the taken action's weight to the reward.
@@ -526,7 +534,7 @@ mod tests {
     }
 
     impl Learner for Averager {
-        fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+        fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
             let panic_on_reward = match config.trim() {
                 "" => None,
                 other => Some(
@@ -546,11 +554,11 @@ mod tests {
             _: &Observation<'_>,
             _: u32,
             values: &mut [f32],
-        ) -> Result<(), String> {
+        ) -> Result<(), LearnerError> {
             values.copy_from_slice(&self.weights);
             Ok(())
         }
-        fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+        fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, LearnerError> {
             if Some(t.reward) == self.panic_on_reward {
                 panic!("reward {} is cursed", t.reward);
             }
@@ -560,16 +568,17 @@ mod tests {
             *w += 0.5 * td;
             Ok(td)
         }
-        fn save(&self) -> Result<Vec<u8>, String> {
+        fn save(&self) -> Result<Vec<u8>, LearnerError> {
             Ok(self.weights.iter().flat_map(|w| w.to_le_bytes()).collect())
         }
-        fn load(&mut self, bytes: &[u8]) -> Result<(), String> {
+        fn load(&mut self, bytes: &[u8]) -> Result<(), LearnerError> {
             if bytes.len() != 4 * self.weights.len() {
                 return Err(format!(
                     "checkpoint has {} bytes, expected {}",
                     bytes.len(),
                     4 * self.weights.len()
-                ));
+                )
+                .into());
             }
             for (w, b) in self.weights.iter_mut().zip(bytes.chunks_exact(4)) {
                 *w = f32::from_le_bytes(b.try_into().expect("4 bytes"));

@@ -42,6 +42,27 @@ pub struct Transition<'a> {
     pub terminal: bool,
 }
 
+/// The error of a [`Learner`] method: any error type — the learner's own `thiserror` enum, or a
+/// `String` (`Err("bad config".into())`, or `?` on a `Result<_, String>`). Crossing the C ABI it
+/// becomes its message followed by its causes ([`error_message`]).
+pub type LearnerError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// `error`'s message and the messages of its causes, joined by `: ` (each cause once: a message
+/// that already quotes its source does not repeat it).
+pub fn error_message(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(cause) = source {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+        source = cause.source();
+    }
+    text
+}
+
 /// A learner: a recurrent (or memoryless) action-value function that learns from transitions.
 ///
 /// Calls within an episode are ordered: [`Learner::begin_episode`], then for every event either
@@ -50,7 +71,7 @@ pub struct Transition<'a> {
 pub trait Learner: Send + 'static {
     /// Creates a learner for `spec` from the configuration text `config` (the learner's own
     /// format; the built-ins use TOML; empty text means defaults).
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String>
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError>
     where
         Self: Sized;
 
@@ -64,17 +85,50 @@ pub trait Learner: Send + 'static {
         observation: &Observation<'_>,
         feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String>;
+    ) -> Result<(), LearnerError>;
 
     /// Advances the state by the transition's observation, writes the action values computed
     /// there to `values`, and learns from the step (the update of a step completes when the next
     /// observation, or the terminal flag, is known). Returns the TD error of the update completed
     /// by this call, or 0.0 when none completed.
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String>;
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError>;
 
     /// Serializes everything needed to continue (weights, configuration, spec) as bytes.
-    fn save(&self) -> Result<Vec<u8>, String>;
+    fn save(&self) -> Result<Vec<u8>, LearnerError>;
 
     /// Restores a learner from bytes written by [`Learner::save`] of the same learner.
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String>;
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, thiserror::Error)]
+    enum Inner {
+        #[error("checkpoint has 3 bytes")]
+        Short,
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    enum Outer {
+        #[error("cannot load")]
+        Load(#[source] Inner),
+        #[error("cannot load: checkpoint has 3 bytes")]
+        Quoting(#[source] Inner),
+    }
+
+    #[test]
+    fn an_error_crosses_the_abi_with_its_causes_each_once() {
+        let e: LearnerError = Outer::Load(Inner::Short).into();
+        assert_eq!(error_message(&*e), "cannot load: checkpoint has 3 bytes");
+        let e: LearnerError = Outer::Quoting(Inner::Short).into();
+        assert_eq!(error_message(&*e), "cannot load: checkpoint has 3 bytes");
+        let e: LearnerError = "plain text".into();
+        assert_eq!(error_message(&*e), "plain text");
+    }
 }

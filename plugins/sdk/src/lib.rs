@@ -35,33 +35,34 @@
 //! the example runs as it stands.
 //!
 //! ```
-//! use engram_plugin::{Learner, LearnerPlugin, LearnerSpec, Observation, Transition};
+//! use engram_plugin::{Learner, LearnerError, LearnerPlugin, LearnerSpec, Observation, Transition};
 //!
 //! /// Remembers the last reward of each action (a bandit, not a good learner).
 //! pub struct LastReward(Vec<f32>);
 //!
 //! impl Learner for LastReward {
-//!     fn new(spec: &LearnerSpec, _config: &str) -> Result<Self, String> {
+//!     fn new(spec: &LearnerSpec, _config: &str) -> Result<Self, LearnerError> {
 //!         Ok(LastReward(vec![0.0; spec.n_actions]))
 //!     }
 //!     fn begin_episode(&mut self) {}
 //!     fn action_values(&mut self, _: &Observation<'_>, _: u32, values: &mut [f32])
-//!         -> Result<(), String> {
+//!         -> Result<(), LearnerError> {
 //!         values.copy_from_slice(&self.0);
 //!         Ok(())
 //!     }
-//!     fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+//!     fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, LearnerError> {
 //!         values.copy_from_slice(&self.0);
 //!         let td = t.reward - self.0[t.action as usize];
 //!         self.0[t.action as usize] = t.reward;
 //!         Ok(td)
 //!     }
-//!     fn save(&self) -> Result<Vec<u8>, String> {
+//!     fn save(&self) -> Result<Vec<u8>, LearnerError> {
 //!         Ok(self.0.iter().flat_map(|v| v.to_le_bytes()).collect())
 //!     }
-//!     fn load(&mut self, bytes: &[u8]) -> Result<(), String> {
+//!     fn load(&mut self, bytes: &[u8]) -> Result<(), LearnerError> {
 //!         if bytes.len() != 4 * self.0.len() {
-//!             return Err(format!("expected {} bytes, got {}", 4 * self.0.len(), bytes.len()));
+//!             let expected = 4 * self.0.len();
+//!             return Err(format!("expected {expected} bytes, got {}", bytes.len()).into());
 //!         }
 //!         for (v, b) in self.0.iter_mut().zip(bytes.chunks_exact(4)) {
 //!             *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
@@ -183,7 +184,7 @@ mod learner;
 mod loader;
 
 pub use error::PluginError;
-pub use learner::{Learner, LearnerSpec, Observation, Transition};
+pub use learner::{error_message, Learner, LearnerError, LearnerSpec, Observation, Transition};
 pub use loader::{
     discover, resolve, search_path, search_path_from, Discovery, LearnerPlugin, LoadedLearner,
     PluginInfo, Rejected, PLUGIN_PATH_ENV,

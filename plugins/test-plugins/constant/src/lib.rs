@@ -6,7 +6,7 @@
 //! checkpoints carry state.
 #![deny(missing_docs)]
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 
 /// The fixture learner.
 pub struct Constant {
@@ -25,7 +25,7 @@ impl Constant {
 }
 
 impl Learner for Constant {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
         let base = match config.trim() {
             "" => 1.0,
             text => text
@@ -49,19 +49,23 @@ impl Learner for Constant {
         _observation: &Observation<'_>,
         _feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String> {
+    ) -> Result<(), LearnerError> {
         self.fill(values);
         Ok(())
     }
 
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
         self.fill(values);
         let td = transition.reward - values[transition.action as usize];
         self.adjustment += td;
         Ok(td)
     }
 
-    fn save(&self) -> Result<Vec<u8>, String> {
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
         let mut bytes = b"CONST".to_vec();
         bytes.extend_from_slice(&self.base.to_le_bytes());
         bytes.extend_from_slice(&self.adjustment.to_le_bytes());
@@ -69,7 +73,7 @@ impl Learner for Constant {
         Ok(bytes)
     }
 
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), String> {
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
         let body = checkpoint
             .strip_prefix(b"CONST")
             .filter(|b| b.len() == 12)
@@ -80,7 +84,8 @@ impl Learner for Constant {
             return Err(format!(
                 "checkpoint is for {n_actions} actions, this learner has {}",
                 self.n_actions
-            ));
+            )
+            .into());
         }
         self.base = f32::from_le_bytes(word(0));
         self.adjustment = f32::from_le_bytes(word(1));

@@ -4,7 +4,7 @@
 //! `save`, `load`, `destroy` (or empty: never panic).
 #![deny(missing_docs)]
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 
 /// The fixture learner.
 pub struct Panicky {
@@ -20,7 +20,7 @@ impl Panicky {
 }
 
 impl Learner for Panicky {
-    fn new(_spec: &LearnerSpec, config: &str) -> Result<Self, String> {
+    fn new(_spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
         let learner = Panicky {
             panic_in: config.trim().to_owned(),
         };
@@ -37,24 +37,28 @@ impl Learner for Panicky {
         _observation: &Observation<'_>,
         _feasible: u32,
         values: &mut [f32],
-    ) -> Result<(), String> {
+    ) -> Result<(), LearnerError> {
         self.maybe_panic("action_values");
         values.fill(0.0);
         Ok(())
     }
 
-    fn learn(&mut self, _transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, String> {
+    fn learn(
+        &mut self,
+        _transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
         self.maybe_panic("learn");
         values.fill(0.0);
         Ok(0.0)
     }
 
-    fn save(&self) -> Result<Vec<u8>, String> {
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
         self.maybe_panic("save");
         Ok(Vec::new())
     }
 
-    fn load(&mut self, _checkpoint: &[u8]) -> Result<(), String> {
+    fn load(&mut self, _checkpoint: &[u8]) -> Result<(), LearnerError> {
         self.maybe_panic("load");
         Ok(())
     }
