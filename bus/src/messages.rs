@@ -10,8 +10,11 @@
 //! the wall clock of the robot for hardware). Algorithms take time from stamps only.
 //!
 //! Layouts are checked at compile time (`const _: () = assert!(…)`): a plugin or a third-party
-//! node built against another engram version must see the same bytes.
+//! node built against another engram version must see the same bytes. Every type derives
+//! [`NoUninit`], which refuses to compile a type with padding: every byte of a message is
+//! initialised, so a message can be read as bytes ([`crate::NodeReport::count`]).
 
+use bytemuck::NoUninit;
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Largest number of actions (behaviors) a pipeline can have; `ActionValues::values` is this long.
@@ -22,7 +25,7 @@ pub const MAX_ACTIONS: usize = 8;
 /// In the T-maze the values are `[ir_left_front, ir_left_rear, ir_right_front, ir_right_rear,
 /// light]`, each in sensor units (see `engram_sim::SensorConfig`); any other robot chooses its own
 /// length, fixed for a session.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::SensorHeader")]
 #[repr(C)]
 pub struct SensorHeader {
@@ -38,7 +41,7 @@ pub struct SensorHeader {
 const _: () = assert!(core::mem::size_of::<SensorHeader>() == 24);
 
 /// A pose estimate from wheel encoders (`odometry`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::Odometry")]
 #[repr(C)]
 pub struct Odometry {
@@ -65,7 +68,7 @@ const _: () = assert!(core::mem::size_of::<Odometry>() == 64);
 
 /// Header of an `events` sample (one per sensor frame, from ARAVQ); the payload is the winning
 /// model vector (empty when there is no winner).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::EventHeader")]
 #[repr(C)]
 pub struct EventHeader {
@@ -100,7 +103,7 @@ impl EventHeader {
 }
 
 /// The policy's answer to an event (`actions`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::ActionValues")]
 #[repr(C)]
 pub struct ActionValues {
@@ -123,7 +126,7 @@ pub struct ActionValues {
 const _: () = assert!(core::mem::size_of::<ActionValues>() == 64);
 
 /// A wheel command from the executor to the source (`motor`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::MotorCommand")]
 #[repr(C)]
 pub struct MotorCommand {
@@ -199,7 +202,7 @@ impl Outcome {
 }
 
 /// Episode boundaries and rewards (`episode`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::EpisodeEvent")]
 #[repr(C)]
 pub struct EpisodeEvent {
@@ -241,7 +244,7 @@ impl EpisodeEvent {
 /// The recorder's acknowledgement on `recorded` (lockstep): it has taken every message of the
 /// frames up to `seq` off every channel it records. The source waits for it before it publishes
 /// the next frame, so a slow recorder slows the run and never loses a message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend, NoUninit)]
 #[type_name("engram::RecordedUpTo")]
 #[repr(C)]
 pub struct RecordedUpTo {

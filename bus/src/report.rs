@@ -1,6 +1,7 @@
 //! What a node published: message counts and an order-sensitive digest per topic, so two runs
 //! can be compared message for message without recording them.
 
+use bytemuck::NoUninit;
 use serde::{Deserialize, Serialize};
 
 /// Count and FNV-1a digest of the messages one node published on one topic.
@@ -75,19 +76,23 @@ impl NodeReport {
         entry.digest = h;
     }
 
-    /// Counts one published message `msg` (and an optional `[f32]` payload).
-    pub fn count<T: Copy + iceoryx2::prelude::ZeroCopySend>(
-        &mut self,
-        topic: &str,
-        msg: &T,
-        values: &[f32],
-    ) {
-        // SAFETY: engram's message types are `#[repr(C)]` with explicit padding fields (sizes are
-        // asserted in `messages`), so every byte is initialised.
-        let head = unsafe {
-            std::slice::from_raw_parts(msg as *const T as *const u8, std::mem::size_of::<T>())
-        };
-        let mut bytes = head.to_vec();
+    /// Counts one published message `msg` (and an optional `[f32]` payload): its bytes as they
+    /// are in memory, then the payload's little-endian bytes.
+    ///
+    /// `T` must be [`NoUninit`] (every byte initialised; its derive refuses a type with
+    /// padding), so reading it as bytes is sound for any caller's type:
+    ///
+    /// ```compile_fail
+    /// #[derive(Clone, Copy)]
+    /// #[repr(C)]
+    /// struct Padded { flag: u8, value: u32 } // three padding bytes after `flag`
+    /// let mut report = engram_bus::NodeReport::new("x");
+    /// report.count("t", &Padded { flag: 1, value: 2 }, &[]);
+    /// ```
+    pub fn count<T: NoUninit>(&mut self, topic: &str, msg: &T, values: &[f32]) {
+        let head = bytemuck::bytes_of(msg);
+        let mut bytes = Vec::with_capacity(head.len() + 4 * values.len());
+        bytes.extend_from_slice(head);
         for v in values {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
@@ -114,5 +119,28 @@ mod tests {
         b.count_bytes("t", b"one");
         assert_eq!(a.published[0].count, 2);
         assert_ne!(a.published[0].digest, b.published[0].digest);
+    }
+
+    #[test]
+    fn a_message_counts_as_its_fields_bytes_in_order_then_its_payload() {
+        let h = crate::SensorHeader {
+            seq: 7,
+            stamp_ns: 1_400_000_000,
+            episode: 2,
+            len: 2,
+        };
+        let mut counted = NodeReport::new("x");
+        counted.count("sensors", &h, &[0.5, -1.0]);
+        // The bytes of the struct as the fields lay them out (repr(C), no padding), by hand.
+        let mut bytes = Vec::new();
+        bytes.extend_from_slice(&h.seq.to_ne_bytes());
+        bytes.extend_from_slice(&h.stamp_ns.to_ne_bytes());
+        bytes.extend_from_slice(&h.episode.to_ne_bytes());
+        bytes.extend_from_slice(&h.len.to_ne_bytes());
+        bytes.extend_from_slice(&0.5f32.to_le_bytes());
+        bytes.extend_from_slice(&(-1.0f32).to_le_bytes());
+        let mut by_hand = NodeReport::new("x");
+        by_hand.count_bytes("sensors", &bytes);
+        assert_eq!(counted.published, by_hand.published);
     }
 }
