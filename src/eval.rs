@@ -67,12 +67,10 @@ pub struct EvalResult {
     pub solved_at: Option<u64>,
 }
 
-fn outcome_of(name: &str) -> Outcome {
-    match name {
-        "correct" => Outcome::Correct,
-        "wrong" => Outcome::Wrong,
-        "timeout" => Outcome::Timeout,
-        _ => Outcome::Aborted,
+fn outcome_of(outcome: Outcome) -> Outcome {
+    match outcome {
+        Outcome::None => Outcome::Aborted,
+        ended => ended,
     }
 }
 
@@ -173,7 +171,7 @@ fn live(config: &PipelineConfig, quiet: bool) -> Result<Vec<EpisodeOutcome>> {
         .map(|l| EpisodeOutcome {
             episode: l.episode,
             light: l.light,
-            outcome: outcome_of(&l.outcome),
+            outcome: outcome_of(l.outcome),
             reward: l.reward,
             frames: l.frames,
             events: None,

@@ -21,8 +21,8 @@ pub struct EpisodeLine {
     pub light: bool,
     /// Goal reached: "right", "left" or "none".
     pub goal: String,
-    /// correct / wrong / timeout / aborted.
-    pub outcome: String,
+    /// How it ended (serialized as `correct`, `wrong`, `timeout`, `aborted`).
+    pub outcome: Outcome,
     /// Reward at the end.
     pub reward: f32,
     /// Frames in the episode.
@@ -315,7 +315,7 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
         episode: msg.episode,
         light,
         goal: goal.to_string(),
-        outcome: outcome.name().to_string(),
+        outcome,
         reward: msg.reward,
         frames: msg.frames,
     }

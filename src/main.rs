@@ -6,7 +6,7 @@ mod eval;
 mod launcher;
 mod node;
 mod replay_source;
-mod session;
+mod trace;
 mod train;
 
 use std::path::PathBuf;
@@ -696,8 +696,8 @@ fn run(cli: Cli) -> Result<u8> {
                 (None, None) => PipelineConfig::parse("(built-in defaults)", "", &set)?,
             };
             let s = match session {
-                Some(path) => session::from_recording(&path, &cfg)?,
-                None => session::explore(&cfg, episodes)?,
+                Some(path) => trace::from_recording(&path, &cfg)?,
+                None => trace::explore(&cfg, episodes)?,
             };
             events(s, plot, json, verbose)?;
             Ok(exit::OK)
@@ -730,12 +730,13 @@ fn run(cli: Cli) -> Result<u8> {
 
 fn print_summary(s: &launcher::RunSummary) {
     let n = s.episodes.len();
-    let count = |o: &str| s.episodes.iter().filter(|e| e.outcome == o).count();
+    use engram_bus::Outcome;
+    let count = |o: Outcome| s.episodes.iter().filter(|e| e.outcome == o).count();
     println!(
         "{n} episodes: {} correct, {} wrong, {} timeout; {} frames in {:.2} s ({:.0} frames/s)",
-        count("correct"),
-        count("wrong"),
-        count("timeout"),
+        count(Outcome::Correct),
+        count(Outcome::Wrong),
+        count(Outcome::Timeout),
         s.frames,
         s.seconds,
         s.frames_per_second
@@ -792,7 +793,7 @@ fn end_name(end: Option<engram_sim::EpisodeEnd>) -> String {
         .unwrap_or_else(|| "unfinished".into())
 }
 
-fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool) -> Result<()> {
+fn events(s: trace::Trace, plot: Option<PathBuf>, json: bool, verbose: bool) -> Result<()> {
     let per: Vec<u32> = s.episodes.iter().map(|e| e.events).collect();
     let mean = per.iter().sum::<u32>() as f64 / per.len().max(1) as f64;
     let (min, max) = (
@@ -817,7 +818,7 @@ fn events(s: session::Session, plot: Option<PathBuf>, json: bool, verbose: bool)
             .find(|e| e.light)
             .map(|e| e.episode)
             .unwrap_or(0);
-        let frames: Vec<&session::FrameTrace> =
+        let frames: Vec<&trace::FrameTrace> =
             s.frames.iter().filter(|f| f.episode == first).collect();
         let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.clone()).collect();
         let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();

@@ -161,8 +161,9 @@ pub enum EpisodeKind {
     Reward = 2,
 }
 
-/// How an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How an episode ended. Serializes (and prints) as its lower-case [`Outcome::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 #[repr(u32)]
 pub enum Outcome {
     /// Not ended (Start / Reward messages).
@@ -198,6 +199,13 @@ impl Outcome {
             Self::Timeout => "timeout",
             Self::Aborted => "aborted",
         }
+    }
+}
+
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // `pad`: widths and alignment (`{:<7}`) apply.
+        f.pad(self.name())
     }
 }
 

@@ -205,7 +205,8 @@ fn rank(ch: Channel, kind: Option<EpisodeKind>) -> u8 {
 const RANK_END: u8 = 7;
 const _: () = assert!(Channel::Episode as u8 + 1 < RANK_END);
 
-struct Pending {
+/// A message held for the reorder window.
+struct Held {
     key: (u64, u8, u64),
     ch: Channel,
     bytes: Vec<u8>,
@@ -219,7 +220,7 @@ struct Pending {
 struct Reorder {
     window: Duration,
     /// Held messages, sorted by key.
-    queue: VecDeque<Pending>,
+    queue: VecDeque<Held>,
     /// (arrival time, key) in arrival order; entries whose message was written are skipped.
     arrivals: VecDeque<(Instant, (u64, u8, u64))>,
     count: u64,
@@ -261,7 +262,7 @@ impl Reorder {
         while at > 0 && self.queue[at - 1].key > key {
             at -= 1;
         }
-        self.queue.insert(at, Pending { key, ch, bytes });
+        self.queue.insert(at, Held { key, ch, bytes });
         self.arrivals.push_back((arrived, key));
     }
 

@@ -1,7 +1,7 @@
-//! Sessions as tools see them: frames, episodes and ARAVQ's model vectors, either of a fresh
-//! in-process run ([`explore`], [`run`]: `engram_train::in_process`, the live lockstep
-//! pipeline's own stages in one process, so the session is the one `engram run` would give) or
-//! of a recording ([`from_recording`]).
+//! A run as `engram events` sees it — a [`Trace`]: frames, episodes and ARAVQ's model vectors,
+//! either of a fresh in-process run ([`explore`], [`run`]: `engram_train::in_process`, the live
+//! lockstep pipeline's own stages in one process, so the trace is the one `engram run` would
+//! give) or of a recording, an MCAP session file ([`from_recording`]).
 
 use anyhow::Result;
 use engram_aravq::{Aravq, ModelSet};
@@ -13,7 +13,7 @@ use engram_train::in_process::{self, InProcessConfig};
 
 use crate::config::PipelineConfig;
 
-/// One frame of a session trace.
+/// One frame of a trace.
 #[derive(Debug, Clone)]
 pub struct FrameTrace {
     /// Episode.
@@ -45,8 +45,8 @@ pub struct EpisodeTrace {
     pub events: u32,
 }
 
-/// Frames, episodes and ARAVQ's model vectors after a session.
-pub struct Session {
+/// Frames, episodes and ARAVQ's model vectors of a run.
+pub struct Trace {
     /// Every frame.
     pub frames: Vec<FrameTrace>,
     /// Every episode.
@@ -67,7 +67,7 @@ fn end_of(outcome: Option<Outcome>) -> Option<EpisodeEnd> {
 }
 
 /// Runs `episodes` episodes of the configured pipeline with the exploration policy.
-pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Session> {
+pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Trace> {
     let mut explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
     simulate(config, episodes, None, &mut explorer)
 }
@@ -79,7 +79,7 @@ fn simulate(
     episodes: u32,
     models: Option<ModelSet>,
     policy: &mut dyn Policy,
-) -> Result<Session> {
+) -> Result<Trace> {
     let models = match (models, &config.extractor.models) {
         (Some(m), _) => Some(m),
         (None, Some(p)) => Some(ModelSet::load(p)?),
@@ -120,7 +120,7 @@ fn simulate(
             events: e.events,
         })
         .collect();
-    Ok(Session {
+    Ok(Trace {
         frames,
         episodes,
         models: run.models,
@@ -130,7 +130,7 @@ fn simulate(
 
 /// A recorded session seen through ARAVQ: `config`'s parameters, learning online from the
 /// recorded sensors exactly as the extractor node does (buffer emptied at each episode start).
-pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Session> {
+pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Trace> {
     // One read of the file: the episodes, and what the executor did at each frame (behavior
     // after fallback, feasibility), if recorded.
     let (messages, _, _) = engram_replay::read_messages(path)?;
@@ -177,7 +177,7 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
             events,
         });
     }
-    Ok(Session {
+    Ok(Trace {
         frames,
         episodes: traces,
         rejected: aravq.rejected(),
