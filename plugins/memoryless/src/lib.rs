@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use engram_memoryless::Memoryless;
-//! use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
+//! use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
 //!
 //! let spec = LearnerSpec { n_actions: 2, n_categories: 3, vector_len: 0, seed: 1 };
 //! let mut learner = Memoryless::new(&spec, "alpha = 0.5").unwrap();
@@ -38,14 +38,21 @@
 //! ```
 #![deny(missing_docs)]
 
+use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
+use engram_plugin::checkpoint::{self, CheckpointError, Format};
 use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 use serde::{Deserialize, Serialize};
 
+/// The memoryless checkpoint format ([`engram_plugin::checkpoint`]).
+pub const FORMAT: Format = Format {
+    learner: "memoryless",
+    magic: *b"ENGRMEML",
+    version: 1,
+};
 /// First bytes of every memoryless checkpoint.
-pub const MAGIC: [u8; 8] = *b"ENGRMEML";
+pub const MAGIC: [u8; 8] = FORMAT.magic;
 /// Checkpoint format version this build writes and reads.
-pub const VERSION: u32 = 1;
-const HEADER: usize = MAGIC.len() + 4;
+pub const VERSION: u32 = FORMAT.version;
 
 /// Everything that can go wrong creating, driving, saving or loading a [`Memoryless`].
 #[derive(Debug, thiserror::Error)]
@@ -108,25 +115,9 @@ pub enum MemorylessError {
     /// A step came after a terminal step without `begin_episode` in between.
     #[error("step after a terminal step: call begin_episode first")]
     AfterTerminal,
-    /// The checkpoint does not start with this learner's magic.
-    #[error("checkpoint: bad magic {got:?}, expected {expected:?} (not a memoryless checkpoint)")]
-    BadMagic {
-        /// The magic this crate writes.
-        expected: [u8; 8],
-        /// The first bytes found.
-        got: Vec<u8>,
-    },
-    /// The checkpoint was written by an incompatible format version.
-    #[error("checkpoint: format version {got}, this build reads version {expected}")]
-    Version {
-        /// The version this build reads.
-        expected: u32,
-        /// The version found.
-        got: u32,
-    },
-    /// The checkpoint body does not decode.
-    #[error("checkpoint: {0}")]
-    Decode(String),
+    /// The checkpoint bytes are not a memoryless checkpoint (magic, version, body).
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
     /// The checkpoint is for a different problem shape.
     #[error("checkpoint: `{field}` is {got}, expected {expected}")]
     Mismatch {
@@ -250,18 +241,6 @@ impl MemorylessConfig {
     }
 }
 
-/// The Advantage-learning TD error of eq. 9 (see `engram_rl_lstm::td_error`).
-fn td_error(v: f32, a: f32, reward: f32, gamma: f32, v_next: f32, kappa: f32) -> f32 {
-    v + (reward + gamma * v_next - v) / kappa - a
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Pending {
-    v: f32,
-    a: f32,
-    reward: f32,
-}
-
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Record {
     config: MemorylessConfig,
@@ -279,7 +258,7 @@ pub struct Memoryless {
     table: Vec<f32>,
     /// Eligibility traces, same layout.
     traces: Vec<f32>,
-    pending: Option<Pending>,
+    pending: Option<PendingUpdate>,
     terminated: bool,
 }
 
@@ -363,20 +342,18 @@ impl Memoryless {
             });
         }
         let row = self.row(&tr.observation)?;
-        let v_t = (0..n)
-            .filter(|&k| tr.feasible & (1 << k) != 0)
-            .map(|k| self.table[row + k])
-            .reduce(f32::max)
-            .ok_or(MemorylessError::NoFeasibleAction {
+        let v_t = max_feasible(&self.table[row..row + n], tr.feasible).ok_or(
+            MemorylessError::NoFeasibleAction {
                 mask: tr.feasible,
                 n_actions: n,
-            })?;
+            },
+        )?;
         values.copy_from_slice(&self.table[row..row + n]);
         let a_t = self.table[row + tr.action as usize];
         let c = &self.config;
         let mut completed = 0.0;
         if let Some(p) = self.pending.take() {
-            completed = td_error(p.v, p.a, p.reward, c.gamma, v_t, c.kappa);
+            completed = p.complete(c.gamma, c.kappa, v_t);
             let step = c.alpha * completed;
             self.table
                 .iter_mut()
@@ -395,7 +372,7 @@ impl Memoryless {
                 .for_each(|(w, e)| *w += step * e);
             self.terminated = true;
         } else {
-            self.pending = Some(Pending {
+            self.pending = Some(PendingUpdate {
                 v: v_t,
                 a: a_t,
                 reward: tr.reward,
@@ -412,46 +389,13 @@ impl Memoryless {
             n_categories: self.spec.n_categories as u64,
             table: self.table.clone(),
         };
-        let body = bincode::serde::encode_to_vec(&record, bincode::config::standard())
-            .map_err(|e| MemorylessError::Decode(format!("encoding failed: {e}")))?;
-        let mut bytes = Vec::with_capacity(HEADER + body.len());
-        bytes.extend_from_slice(&MAGIC);
-        bytes.extend_from_slice(&VERSION.to_le_bytes());
-        bytes.extend_from_slice(&body);
-        Ok(bytes)
+        Ok(checkpoint::encode(&FORMAT, &record)?)
     }
 
     /// Replaces configuration and table with a checkpoint's (same n_actions and
     /// n_categories); resets the episode state.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), MemorylessError> {
-        if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
-            return Err(MemorylessError::BadMagic {
-                expected: MAGIC,
-                got: bytes[..bytes.len().min(MAGIC.len())].to_vec(),
-            });
-        }
-        if bytes.len() < HEADER {
-            return Err(MemorylessError::Decode(format!(
-                "truncated header: {} bytes, expected at least {HEADER}",
-                bytes.len()
-            )));
-        }
-        let version = u32::from_le_bytes(bytes[MAGIC.len()..HEADER].try_into().expect("4"));
-        if version != VERSION {
-            return Err(MemorylessError::Version {
-                expected: VERSION,
-                got: version,
-            });
-        }
-        let (rec, used): (Record, usize) =
-            bincode::serde::decode_from_slice(&bytes[HEADER..], bincode::config::standard())
-                .map_err(|e| MemorylessError::Decode(format!("body does not decode: {e}")))?;
-        if used != bytes.len() - HEADER {
-            return Err(MemorylessError::Decode(format!(
-                "{} trailing bytes after the body",
-                bytes.len() - HEADER - used
-            )));
-        }
+        let rec: Record = checkpoint::decode(&FORMAT, bytes)?;
         rec.config.validate()?;
         for (field, expected, got) in [
             ("n_actions", self.spec.n_actions, rec.n_actions),

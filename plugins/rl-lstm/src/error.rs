@@ -69,25 +69,9 @@ pub enum RlLstmError {
     /// A step came after a terminal step without `begin_episode` in between.
     #[error("step after a terminal step: call begin_episode first")]
     AfterTerminal,
-    /// The checkpoint bytes do not start with this learner's magic.
-    #[error("checkpoint: bad magic {got:?}, expected {expected:?} (not an rl-lstm checkpoint)")]
-    BadMagic {
-        /// The magic this crate writes.
-        expected: [u8; 8],
-        /// The first bytes found (fewer when the input is shorter).
-        got: Vec<u8>,
-    },
-    /// The checkpoint was written by an incompatible format version.
-    #[error("checkpoint: format version {got}, this build reads version {expected}")]
-    Version {
-        /// The version this build reads.
-        expected: u32,
-        /// The version found.
-        got: u32,
-    },
-    /// The checkpoint body does not decode.
-    #[error("checkpoint: {0}")]
-    Decode(String),
+    /// The checkpoint bytes are not an rl-lstm checkpoint (magic, version, body).
+    #[error(transparent)]
+    Checkpoint(#[from] engram_plugin::checkpoint::CheckpointError),
     /// The checkpoint decodes but is inconsistent or does not fit this learner.
     #[error("checkpoint: `{field}` is {got}, expected {expected}")]
     Mismatch {

@@ -1,5 +1,6 @@
 //! [`RlLstm`]: Advantage(λ) learning (eq. 9–11) with the [`Lstm`] as function approximator.
 
+use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
 use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -7,37 +8,6 @@ use rand_chacha::ChaCha8Rng;
 use crate::checkpoint::{self, Record, SpecRecord};
 use crate::network::{Group, Lstm};
 use crate::{Encoding, RlLstmConfig, RlLstmError};
-
-/// The Advantage-learning TD error of eq. 9:
-/// `E = V(s_t) + (r_{t+1} + γ V(s_{t+1}) − V(s_t)) / κ − A(s_t, a_t)`.
-///
-/// With κ = 1 it is Q-learning's `r + γ V(s_{t+1}) − A(s_t, a_t)`. For a terminal step pass
-/// `v_next = 0`.
-pub fn td_error(v: f32, a: f32, reward: f32, gamma: f32, v_next: f32, kappa: f32) -> f32 {
-    v + (reward + gamma * v_next - v) / kappa - a
-}
-
-/// V(s) = the largest of `values` among the actions whose bit is set in `feasible`, or `None`
-/// when no bit below `values.len()` is set.
-pub fn max_feasible(values: &[f32], feasible: u32) -> Option<f32> {
-    values
-        .iter()
-        .enumerate()
-        .filter(|&(k, _)| k < 32 && feasible & (1 << k) != 0)
-        .map(|(_, &v)| v)
-        .reduce(f32::max)
-}
-
-/// The half of a step's update that waits for the next observation.
-#[derive(Debug, Clone, Copy)]
-struct Pending {
-    /// V(s_t).
-    v: f32,
-    /// A(s_t, a_t).
-    a: f32,
-    /// r_{t+1}.
-    reward: f32,
-}
 
 /// The paper's learner: an LSTM with forget gates whose outputs are the advantage values
 /// A(s, a_k), trained by Advantage(λ) learning over truncated-RTRL gradients.
@@ -56,7 +26,7 @@ pub struct RlLstm {
     config: RlLstmConfig,
     spec: LearnerSpec,
     net: Lstm,
-    pending: Option<Pending>,
+    pending: Option<PendingUpdate>,
     terminated: bool,
 }
 
@@ -232,7 +202,7 @@ impl RlLstm {
         self.net.prepare_gradient(tr.action as usize);
         let mut completed = 0.0;
         if let Some(p) = self.pending.take() {
-            completed = td_error(p.v, p.a, p.reward, gamma, v_t, kappa);
+            completed = p.complete(gamma, kappa, v_t);
             self.net.apply_update(alpha * completed);
         }
         self.net.accumulate_traces(decay);
@@ -241,7 +211,7 @@ impl RlLstm {
             self.net.apply_update(alpha * completed);
             self.terminated = true;
         } else {
-            self.pending = Some(Pending {
+            self.pending = Some(PendingUpdate {
                 v: v_t,
                 a: a_t,
                 reward: tr.reward,
@@ -371,21 +341,6 @@ mod tests {
 
     fn learner(config: &str) -> RlLstm {
         RlLstm::from_toml(&TMaze::spec(3), config).unwrap()
-    }
-
-    #[test]
-    fn td_error_matches_eq_9_by_hand() {
-        // V = 2, A = 1.5, r = 1, γ = 0.9, V' = 3, κ = 0.2:
-        // 2 + (1 + 2.7 − 2) / 0.2 − 1.5 = 2 + 8.5 − 1.5 = 9.
-        assert!((td_error(2.0, 1.5, 1.0, 0.9, 3.0, 0.2) - 9.0).abs() < 1e-5);
-        // Terminal (V' = 0): 2 + (−0.5 − 2) / 0.5 − 2 = 2 − 5 − 2 = −5.
-        assert!((td_error(2.0, 2.0, -0.5, 0.9, 0.0, 0.5) - -5.0).abs() < 1e-5);
-    }
-
-    #[test]
-    fn max_feasible_ignores_infeasible_actions() {
-        assert_eq!(max_feasible(&[5.0, 1.0, 2.0], 0b110), Some(2.0));
-        assert_eq!(max_feasible(&[5.0, 1.0, 2.0], 0b1000), None);
     }
 
     /// Runs two steps and checks the returned errors against eq. 9 on the values the learner
@@ -545,25 +500,6 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(32))]
-
-        #[test]
-        fn kappa_one_is_q_learning_for_any_values(
-            v in -10.0f32..10.0, a in -10.0f32..10.0, r in -5.0f32..5.0,
-            g in 0.0f32..1.0, vn in -10.0f32..10.0,
-        ) {
-            let q = r + g * vn - a;
-            prop_assert!((td_error(v, a, r, g, vn, 1.0) - q).abs() < 1e-4);
-        }
-
-        #[test]
-        fn advantage_error_scales_the_value_gap_by_one_over_kappa(
-            v in -10.0f32..10.0, a in -10.0f32..10.0, r in -5.0f32..5.0,
-            g in 0.0f32..1.0, vn in -10.0f32..10.0, k in 0.05f32..1.0,
-        ) {
-            // E − (V − A) = (r + γV' − V)/κ, eq. 9 rearranged.
-            let lhs = td_error(v, a, r, g, vn, k) - (v - a);
-            prop_assert!((lhs * k - (r + g * vn - v)).abs() < 1e-2);
-        }
 
         #[test]
         fn any_seed_and_shape_checkpoint_round_trips(

@@ -49,8 +49,9 @@ pub mod tmaze;
 
 pub use checkpoint::{MAGIC, VERSION};
 pub use config::{Encoding, RlLstmConfig};
+pub use engram_plugin::advantage::{max_feasible, td_error};
 pub use error::RlLstmError;
-pub use learner::{max_feasible, td_error, RlLstm};
+pub use learner::RlLstm;
 pub use network::Lstm;
 
 // The plugin's C ABI (see engram-plugin): `--learner rl-lstm` loads this library.

@@ -16,6 +16,9 @@
 //!   [`PluginError`]s.
 //! - [`abi`]: the `#[repr(C)]` types and constants, mirrored by the C header
 //!   `plugins/sdk/include/engram_plugin.h` for C/C++ authors.
+//! - For learner authors: [`advantage`] (Advantage(λ)'s TD error and pending update) and, with
+//!   the `checkpoint` feature, `checkpoint` (magic + version + bincode framing) — what the
+//!   built-in learners share.
 //!
 //! # The contract
 //!
@@ -178,6 +181,9 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod abi;
+pub mod advantage;
+#[cfg(feature = "checkpoint")]
+pub mod checkpoint;
 mod error;
 pub mod export;
 mod learner;
