@@ -492,6 +492,20 @@ fn engram_plugins_lists_the_rl_lstm_learner_with_its_abi() {
         .find(|l| l.starts_with("rl-lstm "))
         .unwrap_or_else(|| panic!("rl-lstm not listed:\n{text}"));
     assert!(line.contains("abi 1"), "{line}");
+    // The loader's fixture plugins are a workspace of their own: a build of this workspace
+    // leaves none where a user's `engram plugins` looks (its own directory, `deps`).
+    for dir in [deps.clone(), deps.parent().unwrap().to_path_buf()] {
+        let out = engram()
+            .args(["plugins", "--plugin-path", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let all = String::from_utf8_lossy(&out.stdout).to_string()
+            + &String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !all.contains("test_plugin") && !all.contains("test fixture"),
+            "{all}"
+        );
+    }
     // A file that is not a plugin gives a clear error naming it.
     let out = engram()
         .args(["plugins", "/etc/hostname"])

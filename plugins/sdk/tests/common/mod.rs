@@ -89,36 +89,26 @@ pub fn cargo() -> Command {
     Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
 }
 
-/// Builds the loader fixture crates (`plugins/test-plugins/*`) into this test's target
-/// directory and profile, once per test binary, and returns the directory holding them.
-///
-/// Under `cargo test --workspace` they are already built and this is a quick no-op; under
-/// `cargo test -p engram-plugin` it builds them (and keeps them fresh after edits).
+/// Builds the loader fixture crates (`plugins/test-plugins/*`, a workspace of their own, outside
+/// engram's) into `<target>/test-plugins/<profile>`, once per test binary, and returns that
+/// directory. The first build compiles the SDK for them (a few seconds); later ones are no-ops
+/// (and keep the fixtures fresh after edits).
 pub fn fixtures() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
+        let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../test-plugins/Cargo.toml");
+        let target = target_dir().join("test-plugins");
         let mut command = cargo();
         command
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(["build", "--quiet"])
-            .args(FIXTURES.iter().flat_map(|c| ["-p", c]))
+            .args(["build", "--quiet", "--workspace", "--manifest-path"])
+            .arg(&manifest)
             .args(profile_args())
             .arg("--target-dir")
-            .arg(target_dir());
+            .arg(&target);
         run_with_watchdog(command, Duration::from_secs(900));
-        profile_dir()
+        target.join(profile_dir().file_name().expect("a profile directory"))
     })
 }
-
-/// The fixture crates.
-pub const FIXTURES: &[&str] = &[
-    "test-plugin-constant",
-    "test-plugin-panicky",
-    "test-plugin-wrong-abi",
-    "test-plugin-no-entry",
-    "test-plugin-not-a-plugin",
-    "test-plugin-bad-vtable",
-];
 
 /// The shared library of fixture crate `test-plugin-<name>`.
 pub fn fixture(name: &str) -> PathBuf {
