@@ -224,14 +224,39 @@ fn key_spans(text: &str) -> Vec<(String, std::ops::Range<usize>)> {
     out
 }
 
-/// The dotted key a byte offset sits on: the innermost key whose key or value holds it.
+/// The dotted key a byte offset sits on: the innermost key whose key or value holds it. A
+/// syntax error can leave no key-value pair at all (`seed = = 1`); then the key is read off the
+/// error's line, under the last `[section]` header above it.
 fn key_at(text: &str, offset: usize) -> String {
     key_spans(text)
         .into_iter()
         .filter(|(_, span)| span.contains(&offset) || span.end == offset)
         .max_by_key(|(key, span)| (key.matches('.').count(), std::cmp::Reverse(span.len())))
         .map(|(key, _)| key)
-        .unwrap_or_default()
+        .unwrap_or_else(|| key_on_line(text, offset))
+}
+
+/// The `key` of the `key = …` line holding `offset`, under the last `[section]` above it.
+fn key_on_line(text: &str, offset: usize) -> String {
+    let line_no = line_of(text, offset);
+    let mut section = String::new();
+    let mut key = String::new();
+    for (i, line) in text.lines().enumerate().take(line_no) {
+        let t = line.trim();
+        if t.starts_with('[') && !t.starts_with("[[") {
+            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+        }
+        if i + 1 == line_no {
+            if let Some((k, _)) = t.split_once('=') {
+                key = k.trim().trim_matches('"').to_string();
+            }
+        }
+    }
+    match (section.is_empty(), key.is_empty()) {
+        (true, _) => key,
+        (false, true) => section,
+        (false, false) => format!("{section}.{key}"),
+    }
 }
 
 /// Line of dotted `key` (`sim.maze.corridor_width`) in `text`.
@@ -561,6 +586,12 @@ mod tests {
         let e = err("[aravq]\nepsilon = 0.0\n");
         assert_eq!(e.key, "aravq.epsilon");
         assert_eq!(e.line, Some(2), "{e}");
+    }
+
+    #[test]
+    fn a_syntax_error_names_the_key_of_its_line() {
+        let e = err("[pipeline]\nname = \"x\"\nseed = = 3\n");
+        assert_eq!((e.key.as_str(), e.line), ("pipeline.seed", Some(3)), "{e}");
     }
 
     #[test]
