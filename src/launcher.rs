@@ -21,8 +21,8 @@ pub struct EpisodeLine {
     pub light: bool,
     /// Goal reached: "right", "left" or "none".
     pub goal: String,
-    /// correct / wrong / timeout / aborted.
-    pub outcome: String,
+    /// How it ended (serialized as `correct`, `wrong`, `timeout`, `aborted`).
+    pub outcome: Outcome,
     /// Reward at the end.
     pub reward: f32,
     /// Frames in the episode.
@@ -126,7 +126,10 @@ fn describe(status: ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (status.code(), status.signal()) {
         (Some(c), _) => format!("exit status {c}"),
-        (None, Some(s)) => format!("signal {s}{}", if s == 9 { " (SIGKILL)" } else { "" }),
+        (None, Some(s)) => format!(
+            "signal {s}{}",
+            if s == libc::SIGKILL { " (SIGKILL)" } else { "" }
+        ),
         _ => "unknown status".into(),
     }
 }
@@ -137,7 +140,7 @@ fn terminate(children: &mut [Running]) {
         if let Ok(None) = c.child.try_wait() {
             // SIGTERM lets a node drop its ports, which removes its shared memory.
             // SAFETY: kill(2) on our own live child's pid; no memory is touched.
-            unsafe { libc_kill(c.child.id() as i32, 15) };
+            unsafe { libc::kill(c.child.id() as libc::pid_t, libc::SIGTERM) };
         }
     }
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -156,11 +159,6 @@ fn terminate(children: &mut [Running]) {
             }
         }
     }
-}
-
-extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
 /// The launcher's scratch folder of `pipeline` (resolved config, node reports), in the
@@ -317,7 +315,7 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
         episode: msg.episode,
         light,
         goal: goal.to_string(),
-        outcome: outcome.name().to_string(),
+        outcome,
         reward: msg.reward,
         frames: msg.frames,
     }
@@ -350,6 +348,9 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     result
 }
 
+/// The topics `engram run` itself subscribes to: `episode`, for its per-episode lines.
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Episode];
+
 fn supervise(
     config: &PipelineConfig,
     options: &RunOptions,
@@ -364,17 +365,13 @@ fn supervise(
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
 
-    let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
-    if options.record.is_some() {
-        kinds.push("recorder");
-    }
-    let source = crate::node::source_kind(config);
-    kinds.push(source); // last: it waits for the others to listen
+    let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
+    let source = crate::node::source_kind(config).name();
     let mut children = Vec::new();
     for kind in &kinds {
         let mut cmd = Command::new(&exe);
         cmd.arg("node")
-            .arg(kind)
+            .arg(kind.name())
             .arg("--config")
             .arg(&config_path)
             .arg("--report")
@@ -382,7 +379,7 @@ fn supervise(
             .arg("--launched");
         if let Some(out) = &options.record {
             cmd.arg("--recording");
-            if *kind == "recorder" {
+            if *kind == crate::node::NodeKind::Recorder {
                 cmd.arg("--output").arg(out);
             }
         }

@@ -6,7 +6,7 @@ mod eval;
 mod launcher;
 mod node;
 mod replay_source;
-mod session;
+mod trace;
 mod train;
 
 use std::path::PathBuf;
@@ -24,8 +24,30 @@ use config::PipelineConfig;
     about = "Robots that learn what to remember (Bakker et al. 2003)"
 )]
 struct Cli {
+    /// Log more: `-v` info, `-vv` debug, `-vvv` trace (default: warnings; `RUST_LOG` overrides).
+    #[arg(short = 'v', action = clap::ArgAction::Count, global = true)]
+    verbosity: u8,
     #[command(subcommand)]
     command: Cmd,
+}
+
+/// Logs to stderr at the level `-v` asks for, or as `RUST_LOG` says (e.g.
+/// `RUST_LOG=engram_recorder=debug`): the recorder's warnings of lost messages show by default.
+fn init_tracing(verbose: u8) {
+    use tracing_subscriber::EnvFilter;
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        2 => "debug",
+        _ => "trace",
+    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    // `try_init`: a second call (never in the binary) must not panic.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
 }
 
 #[derive(Subcommand)]
@@ -239,8 +261,8 @@ enum Cmd {
     },
     /// Run one process of a pipeline (the launcher does this for you).
     Node {
-        /// sim | aravq | executor | explore
-        kind: String,
+        /// Which node.
+        kind: node::NodeKind,
         /// Resolved pipeline config.
         #[arg(long)]
         config: PathBuf,
@@ -311,10 +333,6 @@ enum Cmd {
 /// The demo's learner settings (README "Choices we made").
 const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
 
-extern "C" {
-    fn signal(signum: i32, handler: usize) -> usize;
-}
-
 /// Exit codes (README, "Exit codes"). clap uses 2 for a usage error.
 mod exit {
     /// Everything worked.
@@ -333,9 +351,11 @@ mod exit {
 
 fn main() -> ExitCode {
     // Default SIGPIPE: `engram events | head` ends quietly instead of panicking on a closed pipe.
-    // SAFETY: restoring the default disposition of SIGPIPE (13) before any thread starts.
-    unsafe { signal(13, 0) };
-    match run(Cli::parse()) {
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    let cli = Cli::parse();
+    init_tracing(cli.verbosity);
+    match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("engram: {}", render(&e));
@@ -556,7 +576,7 @@ fn run(cli: Cli) -> Result<u8> {
             launched,
         } => {
             node::run(
-                &kind,
+                kind,
                 &config,
                 report.as_deref(),
                 output.as_deref(),
@@ -614,15 +634,12 @@ fn run(cli: Cli) -> Result<u8> {
             };
             options.looping = looping;
             for t in &topics {
-                let ch = engram_bus::schema::Channel::ALL
-                    .into_iter()
-                    .find(|c| c.name() == t)
-                    .ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "unknown topic `{t}`; topics: {}",
-                            engram_bus::topics::ALL.join(", ")
-                        )
-                    })?;
+                let ch = engram_bus::schema::Channel::from_name(t).map_err(|_| {
+                    anyhow::anyhow!(
+                        "unknown topic `{t}`; topics: {}",
+                        engram_bus::topics::ALL.join(", ")
+                    )
+                })?;
                 options.channels.push(ch);
             }
             let s = engram_replay::run_replay(options)?;
@@ -679,8 +696,8 @@ fn run(cli: Cli) -> Result<u8> {
                 (None, None) => eval::load_config(None, &set)?,
             };
             let s = match session {
-                Some(path) => session::from_recording(&path, &cfg)?,
-                None => session::explore(&cfg, episodes)?,
+                Some(path) => trace::from_recording(&path, &cfg)?,
+                None => trace::explore(&cfg, episodes)?,
             };
             events(s, &cfg.aravq.scale, plot, json, verbose)?;
             Ok(exit::OK)
@@ -713,12 +730,13 @@ fn run(cli: Cli) -> Result<u8> {
 
 fn print_summary(s: &launcher::RunSummary) {
     let n = s.episodes.len();
-    let count = |o: &str| s.episodes.iter().filter(|e| e.outcome == o).count();
+    use engram_bus::Outcome;
+    let count = |o: Outcome| s.episodes.iter().filter(|e| e.outcome == o).count();
     println!(
         "{n} episodes: {} correct, {} wrong, {} timeout; {} frames in {:.2} s ({:.0} frames/s)",
-        count("correct"),
-        count("wrong"),
-        count("timeout"),
+        count(Outcome::Correct),
+        count(Outcome::Wrong),
+        count(Outcome::Timeout),
         s.frames,
         s.seconds,
         s.frames_per_second
@@ -749,47 +767,23 @@ fn print_summary(s: &launcher::RunSummary) {
 
 fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {
     use engram_bus::*;
+    let channel = schema::Channel::from_name(topic).map_err(|_| {
+        anyhow::anyhow!(
+            "unknown topic `{topic}`; topics: {}",
+            topics::ALL.join(", ")
+        )
+    })?;
     shutdown::install_handler();
     let bus = Bus::open(pipeline, "echo")?;
+    let sub = AnySubscriber::open(&bus, channel)?;
     let mut seen = 0u64;
-    let done = |seen: u64| count.is_some_and(|c| seen >= c);
-    macro_rules! fixed {
-        ($t:ty) => {{
-            let sub = bus.topic::<$t>(topic)?.subscriber()?;
-            while !done(seen) {
-                match sub.recv(None) {
-                    Ok(m) => println!("{m:?}"),
-                    Err(BusError::Shutdown) => break,
-                    Err(e) => return Err(e.into()),
-                }
-                seen += 1;
-            }
-        }};
-    }
-    macro_rules! slice {
-        ($t:ty) => {{
-            let sub = bus.slice_topic::<$t>(topic)?.subscriber()?;
-            while !done(seen) {
-                match sub.recv(None) {
-                    Ok(m) => println!("{:?} {:?}", m.header(), m.values()),
-                    Err(BusError::Shutdown) => break,
-                    Err(e) => return Err(e.into()),
-                }
-                seen += 1;
-            }
-        }};
-    }
-    match topic {
-        topics::SENSORS => slice!(SensorHeader),
-        topics::EVENTS => slice!(EventHeader),
-        topics::ODOMETRY => fixed!(Odometry),
-        topics::ACTIONS => fixed!(ActionValues),
-        topics::MOTOR => fixed!(MotorCommand),
-        topics::EPISODE => fixed!(EpisodeEvent),
-        other => anyhow::bail!(
-            "unknown topic `{other}`; topics: {}",
-            topics::ALL.join(", ")
-        ),
+    while count.is_none_or(|c| seen < c) {
+        match sub.recv(None) {
+            Ok(m) => println!("{}", m.debug_line()),
+            Err(BusError::Shutdown) => break,
+            Err(e) => return Err(e.into()),
+        }
+        seen += 1;
     }
     Ok(())
 }
@@ -800,7 +794,7 @@ fn end_name(end: Option<engram_sim::EpisodeEnd>) -> String {
 }
 
 fn events(
-    s: session::Session,
+    s: trace::Trace,
     scale: &engram_aravq::InputScale,
     plot: Option<PathBuf>,
     json: bool,
@@ -830,7 +824,7 @@ fn events(
             .find(|e| e.light)
             .map(|e| e.episode)
             .unwrap_or(0);
-        let frames: Vec<&session::FrameTrace> =
+        let frames: Vec<&trace::FrameTrace> =
             s.frames.iter().filter(|f| f.episode == first).collect();
         let raw: Vec<Vec<f32>> = frames.iter().map(|f| f.sensors.clone()).collect();
         let winners: Vec<Option<usize>> = frames.iter().map(|f| f.winner).collect();

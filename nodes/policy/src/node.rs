@@ -8,6 +8,7 @@ use engram_bus::{
     NodeReport, SensorHeader,
 };
 use engram_executor::{ExecutorConfig, Feasibility};
+use engram_plugin::PluginError;
 
 pub use crate::stage::PolicyStage;
 
@@ -35,9 +36,9 @@ pub trait Policy {
     /// A new episode begins (recurrent state resets here).
     fn begin_episode(&mut self, episode: u32);
     /// Action values for an event; returns the chosen action.
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String>;
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError>;
     /// The episode ended (or a reward was given) — online learners learn here.
-    fn reward(&mut self, _msg: &EpisodeEvent) -> Result<(), String> {
+    fn reward(&mut self, _msg: &EpisodeEvent) -> Result<(), PluginError> {
         Ok(())
     }
     /// Number of actions.
@@ -56,13 +57,22 @@ pub enum PolicyError {
     /// A bus operation failed.
     #[error(transparent)]
     Bus(#[from] BusError),
-    /// The learner failed.
-    #[error("learner: {0}")]
-    Learner(String),
+    /// The learner failed while the node ran.
+    #[error("learner")]
+    Learner(#[source] PluginError),
     /// A plugin could not be loaded or created.
     #[error(transparent)]
     Plugin(#[from] engram_plugin::PluginError),
 }
+
+/// The topics the policy node subscribes to (a source waits for these subscribers): the
+/// feasibility mask comes from `sensors`, the turns started from `motor`.
+pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
+    engram_bus::schema::Channel::Sensors,
+    engram_bus::schema::Channel::Events,
+    engram_bus::schema::Channel::Motor,
+    engram_bus::schema::Channel::Episode,
+];
 
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
 /// answer with the same seq. `executor` is the pipeline's executor config (the feasibility
@@ -125,7 +135,7 @@ pub fn run(
 /// The explorer as a [`Policy`].
 impl Policy for crate::Explorer {
     fn begin_episode(&mut self, _episode: u32) {}
-    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, String> {
+    fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
         let v = crate::Explorer::values(self, ctx.event.episode);
         values[..3].copy_from_slice(&v);
         Ok(crate::best_feasible(&v, ctx.feasible))
