@@ -1,0 +1,99 @@
+/* engram robot side, wire protocol version 1 (nodes/serial/PROTOCOL.md).
+ *
+ * Plain C99, no allocation, no hardware dependency: a microcontroller feeds received bytes to
+ * engram_decoder_push(), sends what engram_encode_*() wrote, and drives its motors with what
+ * engram_watchdog_speeds() says. One prefix (engram_), return values documented per function.
+ */
+#ifndef ENGRAM_ROBOT_H
+#define ENGRAM_ROBOT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define ENGRAM_PROTOCOL_VERSION 1
+#define ENGRAM_MAX_SENSORS 64
+#define ENGRAM_MAX_NAME_LEN 32
+
+/* Message types (byte 1 of a payload). */
+enum {
+    ENGRAM_CONNECT = 0x01,
+    ENGRAM_HELLO = 0x02,
+    ENGRAM_SENSORS = 0x03,
+    ENGRAM_MOTOR = 0x04,
+    ENGRAM_STOP = 0x05,
+    ENGRAM_EPISODE = 0x06
+};
+
+/* The longest message a robot receives (motor: 2 + 13 + 4 bytes) COBS-encoded, with room. */
+#define ENGRAM_RX_MAX 64
+
+typedef struct {
+    const char *name; /* 1..=ENGRAM_MAX_NAME_LEN bytes of UTF-8 */
+    float min, max;   /* min < max */
+} engram_sensor_spec;
+
+typedef struct {
+    uint32_t seq;     /* the robot frame answered */
+    uint8_t behavior; /* for a display; the speeds are what count */
+    float left, right; /* wheel speeds, m/s */
+} engram_motor;
+
+/* A message from the host. */
+typedef struct {
+    uint8_t type;     /* ENGRAM_CONNECT, ENGRAM_MOTOR, ENGRAM_STOP or ENGRAM_EPISODE */
+    uint32_t episode; /* ENGRAM_EPISODE: the episode that begins */
+    engram_motor motor; /* ENGRAM_MOTOR */
+} engram_msg;
+
+/* Streaming decoder of host messages; counts what it skipped. */
+typedef struct {
+    uint8_t frame[ENGRAM_RX_MAX];
+    size_t len;
+    int overflow;
+    uint32_t messages; /* valid messages decoded */
+    uint32_t skipped;  /* frames skipped: bad COBS, bad CRC, short, other version/type, too long */
+} engram_decoder;
+
+/* The motor watchdog: speeds drop to 0 when no command came for timeout_ms. */
+typedef struct {
+    uint32_t timeout_ms;
+    uint32_t last_ms;
+    int active; /* a command is in force */
+    float left, right;
+    uint32_t stops; /* times the watchdog stopped the motors */
+} engram_watchdog;
+
+/* CRC-32 (IEEE 802.3, reflected, init and xor-out 0xFFFFFFFF) of data[0..len). */
+uint32_t engram_crc32(const uint8_t *data, size_t len);
+
+/* COBS-encodes data[0..len) into out and appends the 0x00 delimiter. Returns the bytes
+ * written, or 0 when cap is too small. */
+size_t engram_cobs_frame(const uint8_t *data, size_t len, uint8_t *out, size_t cap);
+
+void engram_decoder_init(engram_decoder *d);
+
+/* Takes one received byte. Returns 1 and fills *out when it completed a valid host message,
+ * else 0. */
+int engram_decoder_push(engram_decoder *d, uint8_t byte, engram_msg *out);
+
+/* Encoders: write one whole frame (COBS + 0x00) into out; return its length, 0 when cap is
+ * too small or an argument is out of range (n = 0 or > ENGRAM_MAX_SENSORS, a long name). */
+size_t engram_encode_hello(uint8_t *out, size_t cap, float rate_hz,
+                           const engram_sensor_spec *sensors, uint8_t n);
+size_t engram_encode_sensors(uint8_t *out, size_t cap, uint32_t seq, uint64_t stamp_us,
+                             const float *values, uint8_t n, const float odometry[5]);
+/* Host-side messages, for a C host or tests. */
+size_t engram_encode_motor(uint8_t *out, size_t cap, const engram_motor *m);
+size_t engram_encode_simple(uint8_t *out, size_t cap, uint8_t type); /* CONNECT or STOP */
+size_t engram_encode_episode(uint8_t *out, size_t cap, uint32_t episode);
+
+void engram_watchdog_init(engram_watchdog *w, uint32_t timeout_ms);
+/* A motor command arrived at now_ms. */
+void engram_watchdog_command(engram_watchdog *w, const engram_motor *m, uint32_t now_ms);
+/* A stop arrived: motors off until the next command. */
+void engram_watchdog_stop(engram_watchdog *w);
+/* The speeds to drive at now_ms (0, 0 once the last command is older than timeout_ms).
+ * Call at least once per control period; now_ms may wrap. */
+void engram_watchdog_speeds(engram_watchdog *w, uint32_t now_ms, float *left, float *right);
+
+#endif

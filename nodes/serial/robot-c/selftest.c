@@ -1,0 +1,92 @@
+/* Self-test of the C reference: CRC, COBS, decoding with garbage, the watchdog. Exit 0 = pass. */
+#include "engram_robot.h"
+
+#include <stdio.h>
+#include <string.h>
+
+static int failures = 0;
+#define CHECK(c)                                                     \
+    do {                                                             \
+        if (!(c)) {                                                  \
+            fprintf(stderr, "%s:%d: CHECK(%s) failed\n", __FILE__, __LINE__, #c); \
+            failures++;                                              \
+        }                                                            \
+    } while (0)
+
+static int feed(engram_decoder *d, const uint8_t *b, size_t n, engram_msg *m) {
+    size_t i;
+    int got = 0;
+    for (i = 0; i < n; i++) {
+        got += engram_decoder_push(d, b[i], m);
+    }
+    return got;
+}
+
+int main(void) {
+    uint8_t buf[256];
+    size_t n;
+    engram_decoder d;
+    engram_msg m;
+    engram_motor cmd = {7, 2, 0.5f, -0.25f};
+    engram_watchdog w;
+    float l, r;
+    const uint8_t garbage[] = {0x13, 0x37, 0xff, 0x00, 0x01};
+
+    CHECK(engram_crc32((const uint8_t *)"123456789", 9) == 0xCBF43926u);
+    {
+        const uint8_t in[] = {0x11, 0x22, 0x00, 0x33};
+        const uint8_t want[] = {3, 0x11, 0x22, 2, 0x33, 0};
+        n = engram_cobs_frame(in, 4, buf, sizeof buf);
+        CHECK(n == 6 && memcmp(buf, want, 6) == 0);
+        CHECK(engram_cobs_frame(in, 4, buf, 4) == 0);
+    }
+
+    engram_decoder_init(&d);
+    CHECK(feed(&d, garbage, sizeof garbage, &m) == 0);
+    n = engram_encode_motor(buf, sizeof buf, &cmd);
+    CHECK(feed(&d, buf, n, &m) == 1);
+    CHECK(m.type == ENGRAM_MOTOR && m.motor.seq == 7 && m.motor.behavior == 2);
+    CHECK(m.motor.left == 0.5f && m.motor.right == -0.25f);
+    buf[3] ^= 0x01; /* a flipped bit: skipped */
+    CHECK(feed(&d, buf, n, &m) == 0);
+    n = engram_encode_episode(buf, sizeof buf, 42);
+    CHECK(feed(&d, buf, n, &m) == 1 && m.type == ENGRAM_EPISODE && m.episode == 42);
+    CHECK(d.messages == 2 && d.skipped == 2);
+    {
+        /* A frame longer than any host message is cut and skipped; the next decodes. */
+        uint8_t big[200];
+        memset(big, 0x42, sizeof big);
+        CHECK(feed(&d, big, sizeof big, &m) == 0);
+        n = engram_encode_simple(buf, sizeof buf, ENGRAM_STOP);
+        CHECK(feed(&d, buf, n, &m) == 1 && m.type == ENGRAM_STOP);
+        CHECK(d.skipped == 2); /* the big frame has no delimiter until the stop's */
+    }
+
+    engram_watchdog_init(&w, 500);
+    engram_watchdog_speeds(&w, 0, &l, &r);
+    CHECK(l == 0.0f && r == 0.0f);
+    engram_watchdog_command(&w, &cmd, 1000);
+    engram_watchdog_speeds(&w, 1500, &l, &r);
+    CHECK(l == 0.5f && r == -0.25f);
+    engram_watchdog_speeds(&w, 1501, &l, &r);
+    CHECK(l == 0.0f && r == 0.0f && w.stops == 1);
+    engram_watchdog_speeds(&w, 3000, &l, &r);
+    CHECK(w.stops == 1);
+    /* Across a wrap of the millisecond counter. */
+    engram_watchdog_command(&w, &cmd, 0xFFFFFF00u);
+    engram_watchdog_speeds(&w, 0x100u, &l, &r);
+    CHECK(l == 0.5f);
+    engram_watchdog_speeds(&w, 0x200u, &l, &r);
+    CHECK(l == 0.0f && w.stops == 2);
+    engram_watchdog_command(&w, &cmd, 10);
+    engram_watchdog_stop(&w);
+    engram_watchdog_speeds(&w, 11, &l, &r);
+    CHECK(l == 0.0f && r == 0.0f);
+
+    if (failures) {
+        fprintf(stderr, "%d checks failed\n", failures);
+        return 1;
+    }
+    puts("robot-c selftest: ok");
+    return 0;
+}

@@ -1,0 +1,659 @@
+//! The robot emulator: the built-in T-maze [`World`] behind the wire protocol, served on a
+//! pseudo-terminal ([`Pty`]) or a TCP port, so the hardware path runs end to end without a
+//! robot. [`EmulatedRobot`] is the robot's logic without any I/O (tested in-process);
+//! [`serve`] puts it on a link.
+//!
+//! It behaves as the paper's robot with its experimenter *not* automated:
+//! - it streams a sensor frame every `1 / sim.rate_hz` s of robot time (robot time runs
+//!   `speed` times faster than the wall clock; stamps are robot time) once a host connected;
+//! - **watchdog**: when no motor command came for `watchdog` (wall time, default 500 ms), the
+//!   motors stop until the next command — the same rule as the C reference;
+//! - when the robot reaches a goal (or the world's timeout), it stops there and prints one line
+//!   on its output, `goal episode=E outcome=correct|wrong|timeout reward=R frames=F` — what a
+//!   person watching would see. It never ends an episode by itself: the episode ends when the
+//!   host sends an `episode` message (after `engram reward … --end-episode`), which stands for
+//!   the person carrying the robot back to the start.
+
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use engram_sim::{EpisodeEnd, SimConfig, World, SENSOR_NAMES};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::decoder::{DecodeCounters, Decoder};
+use crate::protocol::{Hello, Message, SensorFrame, SensorSpec, WireOdometry};
+use crate::pty::Pty;
+use crate::SerialError;
+
+/// The emulated robot's sensor layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IrLayout {
+    /// The simulator's: 4 side IR (left front, left rear, right front, right rear) + light.
+    Four,
+    /// Those five, then 4 more IR beams of the same model (front-left and front-right at 45°,
+    /// front, rear): 8 IR + light = 9 values. The four extra beams are ray-cast in the same maze
+    /// with the same distance response and Gaussian noise (no spikes or bursts).
+    Eight,
+}
+
+impl IrLayout {
+    /// The layout with `n` IR sensors (4 or 8).
+    pub fn with_ir_sensors(n: usize) -> Result<Self, SerialError> {
+        match n {
+            4 => Ok(Self::Four),
+            8 => Ok(Self::Eight),
+            _ => Err(SerialError::InvalidConfig {
+                key: "--ir-sensors".into(),
+                reason: format!("the emulator has layouts of 4 or 8 IR sensors, got {n}"),
+            }),
+        }
+    }
+}
+
+/// Extra beams of [`IrLayout::Eight`]: name, angle from forward (rad, + left).
+const EXTRA_BEAMS: [(&str, f64); 4] = [
+    ("ir_front_left", std::f64::consts::FRAC_PI_4),
+    ("ir_front_right", -std::f64::consts::FRAC_PI_4),
+    ("ir_front", 0.0),
+    ("ir_rear", std::f64::consts::PI),
+];
+
+/// How the emulated robot behaves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmulatorOptions {
+    /// Motors stop when no command came for this long (wall time). Default 500 ms.
+    pub watchdog: Duration,
+    /// The sensor layout it announces. Default [`IrLayout::Four`].
+    pub layout: IrLayout,
+    /// Seed of the world's randomness. Default 1.
+    pub seed: u64,
+    /// Robot time per wall time (1 = real time). Default 1.
+    pub speed: f64,
+}
+
+impl Default for EmulatorOptions {
+    fn default() -> Self {
+        Self {
+            watchdog: Duration::from_millis(500),
+            layout: IrLayout::Four,
+            seed: 1,
+            speed: 1.0,
+        }
+    }
+}
+
+/// A goal (or timeout) reached: what the person sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalReached {
+    /// Episode.
+    pub episode: u32,
+    /// correct, wrong or timeout.
+    pub outcome: EpisodeEnd,
+    /// The reward the simulator would give.
+    pub reward: f32,
+    /// Frames in the episode.
+    pub frames: u32,
+}
+
+impl std::fmt::Display for GoalReached {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let o = match self.outcome {
+            EpisodeEnd::Correct => "correct",
+            EpisodeEnd::Wrong => "wrong",
+            EpisodeEnd::Timeout => "timeout",
+        };
+        write!(
+            f,
+            "goal episode={} outcome={o} reward={} frames={}",
+            self.episode, self.reward, self.frames
+        )
+    }
+}
+
+/// What the emulator did, printed as JSON when it stops.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct EmulatorReport {
+    /// Frames sent.
+    pub frames_sent: u64,
+    /// Frames dropped because nobody read the link (its buffer was full).
+    pub frames_dropped: u64,
+    /// Motor commands taken.
+    pub commands: u64,
+    /// Times the watchdog stopped the motors.
+    pub watchdog_stops: u64,
+    /// Hosts that connected (connect messages).
+    pub connects: u64,
+    /// Episodes begun by the host.
+    pub episodes_begun: u64,
+    /// Goals (or timeouts) reached.
+    pub goals: u64,
+    /// What the decoder skipped.
+    pub decode: DecodeCounters,
+    /// Frame sent → its motor command back, wall µs: median.
+    pub latency_median_us: Option<f64>,
+    /// … and 99th percentile.
+    pub latency_p99_us: Option<f64>,
+    /// Frames whose command came back.
+    pub latency_samples: usize,
+}
+
+/// The robot's logic, without I/O: messages and clock ticks in, messages out.
+#[derive(Debug)]
+pub struct EmulatedRobot {
+    world: World,
+    options: EmulatorOptions,
+    rng: ChaCha8Rng,
+    seq: u32,
+    speeds: (f32, f32),
+    last_command: Option<Instant>,
+    stopped_by_watchdog: bool,
+    /// At a goal, waiting for the host to begin the next episode.
+    waiting: bool,
+    started: bool,
+    sent_at: VecDeque<(u32, Instant)>,
+    latencies: Vec<f64>,
+    report: EmulatorReport,
+}
+
+impl EmulatedRobot {
+    /// A robot in `config`'s maze, in episode 0 at the start.
+    pub fn new(config: SimConfig, options: EmulatorOptions) -> Self {
+        let mut world = World::new(config, options.seed);
+        world.begin_episode(0);
+        Self {
+            world,
+            rng: ChaCha8Rng::seed_from_u64(options.seed ^ 0x8_1e5),
+            options,
+            seq: 0,
+            speeds: (0.0, 0.0),
+            last_command: None,
+            stopped_by_watchdog: false,
+            waiting: false,
+            started: false,
+            sent_at: VecDeque::new(),
+            latencies: Vec::new(),
+            report: EmulatorReport::default(),
+        }
+    }
+
+    /// The announcement.
+    pub fn hello(&self) -> Hello {
+        let s = |name: &str| SensorSpec {
+            name: name.to_string(),
+            min: 0.0,
+            max: 1.0,
+        };
+        let mut sensors: Vec<SensorSpec> = SENSOR_NAMES.iter().map(|n| s(n)).collect();
+        if self.options.layout == IrLayout::Eight {
+            sensors.extend(EXTRA_BEAMS.iter().map(|(n, _)| s(n)));
+        }
+        Hello {
+            rate_hz: self.world.config().rate_hz as f32,
+            sensors,
+        }
+    }
+
+    /// The robot-time period between frames.
+    pub fn frame_period(&self) -> Duration {
+        Duration::from_secs_f64(1.0 / self.world.config().rate_hz)
+    }
+
+    /// Wall time between frames.
+    pub fn wall_period(&self) -> Duration {
+        self.frame_period().div_f64(self.options.speed)
+    }
+
+    /// A host connected (sent a connect) at least once: frames flow.
+    pub fn streaming(&self) -> bool {
+        self.started
+    }
+
+    /// The wheel speeds in force.
+    pub fn speeds(&self) -> (f32, f32) {
+        self.speeds
+    }
+
+    /// Takes one message from the host at wall time `now`; returns the answers.
+    pub fn handle(&mut self, msg: Message, now: Instant) -> Vec<Message> {
+        match msg {
+            Message::Connect => {
+                self.started = true;
+                self.report.connects += 1;
+                return vec![Message::Hello(self.hello())];
+            }
+            Message::Motor(m) => {
+                self.report.commands += 1;
+                self.speeds = (m.left, m.right);
+                self.last_command = Some(now);
+                self.stopped_by_watchdog = false;
+                if let Some(i) = self.sent_at.iter().position(|(s, _)| *s == m.seq) {
+                    let (_, t) = self.sent_at.remove(i).expect("found");
+                    self.latencies.push(now.duration_since(t).as_secs_f64() * 1e6);
+                }
+            }
+            Message::Stop => self.speeds = (0.0, 0.0),
+            Message::Episode { episode } => {
+                self.world.begin_episode(episode);
+                self.waiting = false;
+                self.speeds = (0.0, 0.0);
+                self.report.episodes_begun += 1;
+            }
+            // A robot ignores what only robots send.
+            Message::Hello(_) | Message::Sensors(_) => {}
+        }
+        Vec::new()
+    }
+
+    /// Applies the watchdog at wall time `now`: motors off when the last command is too old.
+    pub fn watchdog(&mut self, now: Instant) {
+        let stale = self
+            .last_command
+            .is_some_and(|t| now.duration_since(t) > self.options.watchdog);
+        if stale && !self.stopped_by_watchdog {
+            self.speeds = (0.0, 0.0);
+            self.stopped_by_watchdog = true;
+            self.report.watchdog_stops += 1;
+        }
+    }
+
+    /// One frame at wall time `now`: moves the world one frame with the speeds in force
+    /// (unless it waits at a goal), then senses. Gives the frame, and the goal when this step
+    /// reached one.
+    pub fn tick(&mut self, now: Instant) -> (SensorFrame, Option<GoalReached>) {
+        self.watchdog(now);
+        let mut goal = None;
+        if !self.waiting && self.seq > 0 {
+            let step = self.world.step(self.speeds.0 as f64, self.speeds.1 as f64);
+            if let Some((outcome, reward)) = step.end {
+                self.waiting = true;
+                self.speeds = (0.0, 0.0);
+                self.report.goals += 1;
+                goal = Some(GoalReached {
+                    episode: self.world.episode(),
+                    outcome,
+                    reward,
+                    frames: self.world.frames_in_episode(),
+                });
+            }
+        }
+        let mut five = [0.0f32; engram_sim::SENSOR_LEN];
+        self.world.sense(&mut five);
+        let mut values = five.to_vec();
+        if self.options.layout == IrLayout::Eight {
+            let p = self.world.pose();
+            let s = self.world.config().sensors.clone();
+            for (_, angle) in EXTRA_BEAMS {
+                let a = p.theta + angle;
+                let d = self.world.ray_distance_from((p.x, p.y), (a.cos(), a.sin()));
+                let d = (d - self.world.config().robot.radius).clamp(s.ir_min_range, s.ir_max_range);
+                let clean = (1.0 / d - 1.0 / s.ir_max_range) / (1.0 / s.ir_min_range - 1.0 / s.ir_max_range);
+                let noise = s.ir_noise * gaussian(&mut self.rng);
+                values.push((clean + noise).clamp(0.0, 1.0) as f32);
+            }
+        }
+        let o = self.world.odometry();
+        let frame = SensorFrame {
+            seq: self.seq,
+            stamp_us: self.seq as u64 * self.frame_period().as_micros() as u64,
+            values,
+            odometry: WireOdometry {
+                x: o.x as f32,
+                y: o.y as f32,
+                theta: o.theta as f32,
+                v: o.v as f32,
+                omega: o.omega as f32,
+            },
+        };
+        self.seq = self.seq.wrapping_add(1);
+        (frame, goal)
+    }
+
+    /// Notes that frame `seq` went out at `now` (to time its command's return).
+    pub fn sent(&mut self, seq: u32, now: Instant) {
+        self.report.frames_sent += 1;
+        self.sent_at.push_back((seq, now));
+        if self.sent_at.len() > 64 {
+            self.sent_at.pop_front();
+        }
+    }
+
+    /// The report so far, with the latency figures.
+    pub fn report(&self, decode: DecodeCounters) -> EmulatorReport {
+        let mut r = self.report.clone();
+        r.decode = decode;
+        let mut l = self.latencies.clone();
+        l.sort_by(|a, b| a.total_cmp(b));
+        r.latency_samples = l.len();
+        if !l.is_empty() {
+            r.latency_median_us = Some(l[l.len() / 2]);
+            r.latency_p99_us = Some(l[((l.len() as f64 * 0.99) as usize).min(l.len() - 1)]);
+        }
+        r
+    }
+}
+
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-12);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Where the emulator serves.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Serve {
+    /// A pty whose slave is linked at this path.
+    Pty(PathBuf),
+    /// A TCP listener at `host:port` (one host at a time).
+    Tcp(String),
+}
+
+/// The robot's end of the link.
+trait Port {
+    /// Reads what arrived, waiting at most `timeout`; 0 = nothing.
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize;
+    /// Writes a whole frame or nothing (false: dropped, nobody reads).
+    fn write(&mut self, bytes: &[u8]) -> bool;
+    /// A new host attached since the last call (its stream starts afresh).
+    fn fresh(&mut self) -> bool {
+        false
+    }
+}
+
+fn poll(fd: i32, events: i16, timeout: Duration) -> bool {
+    let mut p = libc::pollfd {
+        fd,
+        events,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let n = unsafe { libc::poll(&mut p, 1, timeout.as_millis().min(i32::MAX as u128) as i32) };
+    n == 1 && p.revents & events != 0
+}
+
+struct PtyPort {
+    pty: Pty,
+    /// A frame was cut short: the next write starts with a delimiter so the host resyncs.
+    resync: bool,
+}
+
+impl Port for PtyPort {
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize {
+        if !poll(self.pty.fd(), libc::POLLIN, timeout) {
+            return 0;
+        }
+        // SAFETY: buf is valid for buf.len() bytes.
+        let n = unsafe { libc::read(self.pty.fd(), buf.as_mut_ptr().cast(), buf.len()) };
+        n.max(0) as usize
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        let mut data = Vec::with_capacity(bytes.len() + 1);
+        if self.resync {
+            data.push(0);
+        }
+        data.extend_from_slice(bytes);
+        let mut at = 0;
+        while at < data.len() {
+            // SAFETY: the slice is valid for its length.
+            let n = unsafe {
+                libc::write(self.pty.fd(), data[at..].as_ptr().cast(), data.len() - at)
+            };
+            if n > 0 {
+                at += n as usize;
+                continue;
+            }
+            // Full: nobody reads. Wait a little, then give the frame up.
+            if !poll(self.pty.fd(), libc::POLLOUT, Duration::from_millis(20)) {
+                self.resync = at > 0;
+                return false;
+            }
+        }
+        self.resync = false;
+        true
+    }
+}
+
+struct TcpPort {
+    listener: std::net::TcpListener,
+    client: Option<std::net::TcpStream>,
+    decoder_reset: bool,
+}
+
+impl Port for TcpPort {
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize {
+        use std::io::Read;
+        if self.client.is_none() {
+            use std::os::fd::AsRawFd;
+            if poll(self.listener.as_raw_fd(), libc::POLLIN, timeout) {
+                if let Ok((s, _)) = self.listener.accept() {
+                    let _ = s.set_nodelay(true);
+                    self.client = Some(s);
+                    self.decoder_reset = true;
+                }
+            }
+            return 0;
+        }
+        let c = self.client.as_mut().expect("a client");
+        let _ = c.set_read_timeout(Some(timeout.max(Duration::from_millis(1))));
+        match c.read(buf) {
+            Ok(0) => {
+                self.client = None;
+                0
+            }
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                0
+            }
+            Err(_) => {
+                self.client = None;
+                0
+            }
+        }
+    }
+
+    fn fresh(&mut self) -> bool {
+        std::mem::take(&mut self.decoder_reset)
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        use std::io::Write;
+        let Some(c) = self.client.as_mut() else {
+            return false;
+        };
+        if c.write_all(bytes).is_err() {
+            self.client = None;
+            return false;
+        }
+        true
+    }
+}
+
+/// Serves `config`'s world at `serve` until `stop()` is true; goal lines go to `out`.
+pub fn serve(
+    config: SimConfig,
+    serve: &Serve,
+    options: EmulatorOptions,
+    out: &mut dyn Write,
+    stop: &dyn Fn() -> bool,
+) -> Result<EmulatorReport, SerialError> {
+    if !(options.speed.is_finite() && options.speed > 0.0 && options.speed <= 1000.0) {
+        return Err(SerialError::InvalidConfig {
+            key: "--speed".into(),
+            reason: format!("must be in (0, 1000], got {}", options.speed),
+        });
+    }
+    let mut port: Box<dyn Port> = match serve {
+        Serve::Pty(path) => {
+            let pty = Pty::open(path)?;
+            let _ = writeln!(
+                out,
+                "serving on {} -> {}",
+                path.display(),
+                pty.slave_path().display()
+            );
+            Box::new(PtyPort { pty, resync: false })
+        }
+        Serve::Tcp(addr) => {
+            let listener = std::net::TcpListener::bind(addr)
+                .map_err(|e| SerialError::Emulator(format!("listening on {addr}: {e}")))?;
+            let local = listener
+                .local_addr()
+                .map_err(|e| SerialError::Emulator(e.to_string()))?;
+            let _ = writeln!(out, "serving on tcp://{local}");
+            Box::new(TcpPort {
+                listener,
+                client: None,
+                decoder_reset: false,
+            })
+        }
+    };
+    let _ = out.flush();
+    let mut robot = EmulatedRobot::new(config, options);
+    let mut decoder = Decoder::new();
+    let mut msgs = Vec::new();
+    let mut buf = [0u8; 4096];
+    let period = robot.wall_period();
+    let mut next = Instant::now() + period;
+    while !stop() {
+        let now = Instant::now();
+        if now >= next {
+            let (frame, goal) = robot.tick(now);
+            if let Some(g) = goal {
+                let _ = writeln!(out, "{g}");
+                let _ = out.flush();
+            }
+            if robot.streaming() {
+                let seq = frame.seq;
+                if port.write(&Message::Sensors(frame).to_wire()) {
+                    robot.sent(seq, Instant::now());
+                } else {
+                    robot.report.frames_dropped += 1;
+                }
+            }
+            next += period;
+            // Far behind (the machine stalled): skip the missed frames instead of bursting.
+            if next < now {
+                next = now + period;
+            }
+            continue;
+        }
+        let n = port.read(&mut buf, (next - now).min(Duration::from_millis(100)));
+        if port.fresh() {
+            decoder.reset();
+        }
+        if n == 0 {
+            continue;
+        }
+        decoder.push(&buf[..n], &mut msgs);
+        let now = Instant::now();
+        for m in msgs.drain(..) {
+            for answer in robot.handle(m, now) {
+                port.write(&answer.to_wire());
+            }
+        }
+    }
+    Ok(robot.report(*decoder.counters()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::MotorCommand;
+
+    fn fast() -> SimConfig {
+        let mut c = SimConfig::default();
+        c.episode.timeout_frames = 20;
+        c
+    }
+
+    #[test]
+    fn a_connect_is_answered_with_the_layout_and_frames_follow() {
+        let mut r = EmulatedRobot::new(fast(), EmulatorOptions::default());
+        assert!(!r.streaming());
+        let a = r.handle(Message::Connect, Instant::now());
+        let Message::Hello(h) = &a[0] else {
+            panic!("{a:?}")
+        };
+        assert_eq!(h.len(), 5);
+        assert_eq!(h.sensors[4].name, "light");
+        assert!(r.streaming());
+        let (f, _) = r.tick(Instant::now());
+        assert_eq!((f.seq, f.values.len()), (0, 5));
+    }
+
+    #[test]
+    fn eight_ir_sensors_announce_and_send_nine_values() {
+        let o = EmulatorOptions {
+            layout: IrLayout::Eight,
+            ..Default::default()
+        };
+        let mut r = EmulatedRobot::new(fast(), o);
+        let h = r.hello();
+        assert_eq!(h.len(), 9);
+        assert_eq!(h.sensors[..5].iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), SENSOR_NAMES);
+        let (f, _) = r.tick(Instant::now());
+        assert_eq!(f.values.len(), 9);
+        // At the start, in the stem facing up: the rear beam sees the start wall close by.
+        assert!(f.values[8] > f.values[7], "rear {} front {}", f.values[8], f.values[7]);
+        assert!(IrLayout::with_ir_sensors(6).is_err());
+    }
+
+    #[test]
+    fn the_watchdog_stops_the_motors_when_commands_stop() {
+        let mut r = EmulatedRobot::new(fast(), EmulatorOptions::default());
+        let t0 = Instant::now();
+        r.handle(
+            Message::Motor(MotorCommand {
+                seq: 0,
+                behavior: 0,
+                left: 0.1,
+                right: 0.1,
+            }),
+            t0,
+        );
+        r.watchdog(t0 + Duration::from_millis(400));
+        assert_eq!(r.speeds(), (0.1, 0.1));
+        r.watchdog(t0 + Duration::from_millis(501));
+        assert_eq!(r.speeds(), (0.0, 0.0));
+        r.watchdog(t0 + Duration::from_millis(900));
+        let rep = r.report(DecodeCounters::default());
+        assert_eq!(rep.watchdog_stops, 1, "one stop per silence");
+    }
+
+    #[test]
+    fn at_a_goal_the_robot_waits_for_the_host_to_begin_the_next_episode() {
+        let mut r = EmulatedRobot::new(fast(), EmulatorOptions::default());
+        let now = Instant::now();
+        let mut goal = None;
+        for _ in 0..30 {
+            if let (_, Some(g)) = r.tick(now) {
+                goal = Some(g);
+                break;
+            }
+        }
+        let g = goal.expect("the 20-frame timeout");
+        assert_eq!((g.episode, g.outcome), (0, EpisodeEnd::Timeout));
+        assert!(g.to_string().starts_with("goal episode=0 outcome=timeout"));
+        for _ in 0..50 {
+            assert!(r.tick(now).1.is_none(), "waits, never ends another episode");
+        }
+        r.handle(Message::Episode { episode: 1 }, now);
+        let mut again = None;
+        for _ in 0..30 {
+            if let (_, Some(g)) = r.tick(now) {
+                again = Some(g);
+                break;
+            }
+        }
+        assert_eq!(again.map(|g| g.episode), Some(1));
+    }
+}

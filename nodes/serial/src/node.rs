@@ -1,0 +1,226 @@
+//! The hardware source node: a [`Robot`] on the bus, in place of the simulator.
+//!
+//! Per robot frame it publishes `odometry` and `sensors` (its own session seq, monotonic across
+//! reconnects; stamps are the host's monotonic clock since the node started, so they never go
+//! back when the robot restarts), then waits for the executor's `motor` answer to that seq — at
+//! most `motor_wait` — and sends it to the robot. The robot paces the pipeline: the clock is
+//! realtime.
+//!
+//! Episodes: the first frame begins episode 0. A robot does not know when an episode ends — a
+//! person does: an `End` on `episode` (from `engram reward --end-episode`) ends it; the node
+//! then tells the robot (`episode` wire message: the robot was put back at the start) and the
+//! next frame begins the next episode. After the configured episodes the node stops the motors
+//! and exits. Link losses, reconnects and every skipped frame are counted into the report.
+
+use std::time::{Duration, Instant};
+
+use engram_bus::{
+    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport,
+    Odometry, Outcome, SensorHeader,
+};
+
+use crate::link::Endpoint;
+use crate::protocol::{Hello, Message};
+use crate::robot::{LinkEvent, Robot, RobotOptions};
+use crate::SerialError;
+
+/// How the hardware source runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceOptions {
+    /// Where the robot is.
+    pub endpoint: Endpoint,
+    /// Connect, hello and reconnect timing.
+    pub robot: RobotOptions,
+    /// The layout the pipeline was started with (`engram run` asks the robot first); `None`:
+    /// the first hello's.
+    pub layout: Option<Hello>,
+    /// Episodes to run, then exit; `None` runs until shutdown.
+    pub episodes: Option<u32>,
+    /// Subscribers per topic to wait for before the first frame.
+    pub wait_for: Vec<(String, usize)>,
+    /// Longest wait for those subscribers.
+    pub peer_timeout: Duration,
+    /// Longest wait for the executor's answer to a frame before reading the next.
+    pub motor_wait: Duration,
+}
+
+/// Runs the robot source on `bus` until its episodes are done or shutdown is requested.
+pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError> {
+    let mut robot = Robot::new(
+        options.endpoint.clone(),
+        options.robot.clone(),
+        options.layout.clone(),
+    );
+    // The publisher's slice length: the expected layout's, else the largest a robot can have.
+    let dim = options
+        .layout
+        .as_ref()
+        .map_or(crate::MAX_SENSORS, |h| h.len());
+    let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
+    let sensors = sensors_topic.publisher(dim)?;
+    let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
+    let odometry = odometry_topic.publisher()?;
+    let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
+    let episodes = episode_topic.publisher()?;
+    let episode_in = episode_topic.subscriber()?;
+    let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
+    let actions_topic = bus.topic::<engram_bus::ActionValues>(topics::ACTIONS)?;
+    let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
+    let motor = motor_topic.subscriber()?;
+
+    engram_bus::wait_for_subscribers(&options.wait_for, options.peer_timeout, |topic| {
+        Some(match topic {
+            topics::SENSORS => sensors_topic.subscriber_count(),
+            topics::ODOMETRY => odometry_topic.subscriber_count(),
+            // The node's own subscriber is one of them.
+            topics::EPISODE => episode_topic.subscriber_count().saturating_sub(1),
+            topics::EVENTS => events_topic.subscriber_count(),
+            topics::ACTIONS => actions_topic.subscriber_count(),
+            topics::MOTOR => motor_topic.subscriber_count(),
+            _ => return None,
+        })
+    })?;
+
+    let mut report = NodeReport::new("robot");
+    let t0 = Instant::now();
+    let mut seq: u64 = 0;
+    let mut episode: u32 = 0;
+    let mut in_episode = false;
+    let mut ended: u32 = 0;
+    let (mut unanswered, mut rewards) = (0u64, 0u64);
+    'run: while !shutdown::requested() {
+        // Ends and rewards from a person (or anyone) on `episode`.
+        while let Some(e) = episode_in.try_recv()? {
+            match e.kind() {
+                Some(EpisodeKind::End) if in_episode && e.episode == episode => {
+                    in_episode = false;
+                    ended += 1;
+                    if options.episodes.is_some_and(|n| ended >= n) {
+                        break 'run;
+                    }
+                    // The person carried the robot back to the start.
+                    robot.send(&Message::Episode {
+                        episode: episode + 1,
+                    });
+                    episode += 1;
+                }
+                Some(EpisodeKind::Reward) if e.episode == episode => rewards += 1,
+                _ => {}
+            }
+        }
+        let frame = robot.next_frame(Duration::from_millis(100));
+        for ev in robot.take_events() {
+            say(&robot, &ev);
+        }
+        let Some(frame) = frame else { continue };
+        let stamp_ns = t0.elapsed().as_nanos() as u64;
+        if !in_episode {
+            let start = EpisodeEvent {
+                seq,
+                stamp_ns,
+                episode,
+                kind: EpisodeKind::Start as u32,
+                outcome: Outcome::None as u32,
+                // The robot's cue is not known to the host.
+                cue: u32::MAX,
+                reward: 0.0,
+                frames: 0,
+            };
+            episodes.send(&start)?;
+            report.count(topics::EPISODE, &start, &[]);
+            in_episode = true;
+        }
+        let o = frame.odometry;
+        let odo = Odometry {
+            seq,
+            stamp_ns,
+            episode,
+            _reserved: 0,
+            x: o.x as f64,
+            y: o.y as f64,
+            theta: o.theta as f64,
+            v: o.v as f64,
+            omega: o.omega as f64,
+        };
+        odometry.send(&odo)?;
+        report.count(topics::ODOMETRY, &odo, &[]);
+        let header = SensorHeader {
+            seq,
+            stamp_ns,
+            episode,
+            len: frame.values.len() as u32,
+        };
+        sensors.send(&header, &frame.values)?;
+        report.count(topics::SENSORS, &header, &frame.values);
+
+        // The executor's answer to this frame, as soon as it comes.
+        let deadline = Instant::now() + options.motor_wait;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match motor.recv(Some(left)) {
+                Ok(m) if m.seq == seq => {
+                    robot.command(crate::protocol::MotorCommand {
+                        seq: frame.seq,
+                        behavior: m.behavior.min(255) as u8,
+                        left: m.left,
+                        right: m.right,
+                    });
+                    break;
+                }
+                Ok(_) => continue, // an answer to an older frame: stale
+                Err(BusError::Timeout { .. }) => {
+                    unanswered += 1;
+                    break;
+                }
+                Err(BusError::Shutdown) => break 'run,
+                Err(e) => return Err(e.into()),
+            }
+        }
+        seq += 1;
+    }
+    robot.send(&Message::Stop);
+    let (link, decode) = robot.counters();
+    report.rejected = decode.skipped() + link.layout_mismatch;
+    for (k, v) in [
+        ("episodes", ended as u64),
+        ("frames", link.frames),
+        ("unanswered", unanswered),
+        ("rewards", rewards),
+        ("connects", link.connects),
+        ("disconnects", link.disconnects),
+        ("failed_attempts", link.failed_attempts),
+        ("layout_changes", link.layout_changes),
+        ("layout_mismatch", link.layout_mismatch),
+        ("before_hello", link.before_hello),
+        ("garbage_bytes", decode.garbage_bytes),
+        ("bad_crc", decode.bad_crc),
+        ("bad_cobs", decode.bad_cobs),
+        ("short", decode.short),
+        ("wrong_version", decode.wrong_version),
+        ("unknown_type", decode.unknown_type),
+        ("invalid", decode.invalid),
+        ("oversized", decode.oversized),
+    ] {
+        report.note(k, v);
+    }
+    Ok(report)
+}
+
+fn say(robot: &Robot, ev: &LinkEvent) {
+    let at = robot.endpoint();
+    match ev {
+        LinkEvent::Connected(h) => eprintln!(
+            "engram: robot on {at}: connected, {} sensors at {} Hz",
+            h.len(),
+            h.rate_hz
+        ),
+        LinkEvent::Lost(why) => eprintln!("engram: robot on {at}: link lost ({why}); reconnecting"),
+        LinkEvent::RetryIn(why, wait) => eprintln!(
+            "engram: robot on {at}: {why}; next attempt in {} ms",
+            wait.as_millis()
+        ),
+        LinkEvent::LayoutChanged(why) => {
+            eprintln!("engram: {why}; its frames are skipped until it announces the pipeline's layout")
+        }
+    }
+}

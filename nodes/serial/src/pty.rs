@@ -1,0 +1,121 @@
+//! A pseudo-terminal whose slave end is reachable at a path of the caller's choice (a symlink
+//! to `/dev/pts/N`, removed again on drop), standing in for a robot's USB serial device.
+
+use std::ffi::CStr;
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::path::{Path, PathBuf};
+
+use crate::SerialError;
+
+/// The robot's end of a pty (the master), with its slave linked at `link`.
+#[derive(Debug)]
+pub struct Pty {
+    master: OwnedFd,
+    /// Held open so the master never sees a hangup while no host is attached (reads would
+    /// fail with EIO and polls return at once).
+    _slave: OwnedFd,
+    slave_path: PathBuf,
+    link: PathBuf,
+}
+
+fn os(what: &str) -> SerialError {
+    SerialError::Emulator(format!("{what}: {}", std::io::Error::last_os_error()))
+}
+
+impl Pty {
+    /// Opens a raw pty and links its slave at `link`. An existing symlink at `link` (a previous
+    /// emulator's, killed) is replaced; any other file there is refused.
+    pub fn open(link: &Path) -> Result<Pty, SerialError> {
+        let (mut m, mut s) = (-1, -1);
+        // SAFETY: openpty writes two fds into the ints it is given; name/termios/winsize may
+        // be null.
+        if unsafe {
+            libc::openpty(
+                &mut m,
+                &mut s,
+                std::ptr::null_mut(),
+                std::ptr::null(),
+                std::ptr::null(),
+            )
+        } != 0
+        {
+            return Err(os("openpty"));
+        }
+        // SAFETY: both fds were just returned by openpty and are owned by nobody else.
+        let (master, slave) = unsafe { (OwnedFd::from_raw_fd(m), OwnedFd::from_raw_fd(s)) };
+        // Raw: no echo, no line discipline, every byte (0x00, ^C, \n) passes unchanged.
+        // SAFETY: termios is plain data; tcgetattr fills it before cfmakeraw/tcsetattr use it.
+        unsafe {
+            let mut t: libc::termios = std::mem::zeroed();
+            if libc::tcgetattr(slave.as_raw_fd(), &mut t) != 0 {
+                return Err(os("tcgetattr"));
+            }
+            libc::cfmakeraw(&mut t);
+            if libc::tcsetattr(slave.as_raw_fd(), libc::TCSANOW, &t) != 0 {
+                return Err(os("tcsetattr"));
+            }
+            let flags = libc::fcntl(master.as_raw_fd(), libc::F_GETFL);
+            if flags < 0
+                || libc::fcntl(master.as_raw_fd(), libc::F_SETFL, flags | libc::O_NONBLOCK) != 0
+            {
+                return Err(os("fcntl O_NONBLOCK"));
+            }
+        }
+        // SAFETY: ttyname returns a pointer to a static buffer, copied at once.
+        let name = unsafe { libc::ttyname(slave.as_raw_fd()) };
+        if name.is_null() {
+            return Err(os("ttyname"));
+        }
+        let slave_path = PathBuf::from(
+            unsafe { CStr::from_ptr(name) }
+                .to_string_lossy()
+                .into_owned(),
+        );
+        match std::fs::symlink_metadata(link) {
+            Ok(m) if m.file_type().is_symlink() => {
+                std::fs::remove_file(link).map_err(|e| {
+                    SerialError::Emulator(format!("replacing the link {}: {e}", link.display()))
+                })?;
+            }
+            Ok(_) => {
+                return Err(SerialError::Emulator(format!(
+                    "{} exists and is not a symlink; refusing to replace it",
+                    link.display()
+                )))
+            }
+            Err(_) => {}
+        }
+        std::os::unix::fs::symlink(&slave_path, link).map_err(|e| {
+            SerialError::Emulator(format!(
+                "linking {} to {}: {e}",
+                link.display(),
+                slave_path.display()
+            ))
+        })?;
+        Ok(Pty {
+            master,
+            _slave: slave,
+            slave_path,
+            link: link.to_path_buf(),
+        })
+    }
+
+    /// The slave device (`/dev/pts/N`).
+    pub fn slave_path(&self) -> &Path {
+        &self.slave_path
+    }
+
+    /// The master fd (non-blocking).
+    pub fn fd(&self) -> i32 {
+        self.master.as_raw_fd()
+    }
+}
+
+impl Drop for Pty {
+    fn drop(&mut self) {
+        // Only our own link: another emulator may have replaced it meanwhile.
+        if std::fs::read_link(&self.link).is_ok_and(|t| t == self.slave_path) {
+            let _ = std::fs::remove_file(&self.link);
+        }
+    }
+}
