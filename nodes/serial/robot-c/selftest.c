@@ -30,7 +30,7 @@ int main(void) {
     engram_motor cmd = {7, 2, 0.5f, -0.25f};
     engram_watchdog w;
     float l, r;
-    const uint8_t garbage[] = {0x13, 0x37, 0xff, 0x00, 0x01};
+    const uint8_t garbage[] = {0x13, 0x37, 0xff, 0x00, 0x01, 0x00}; /* two bad frames */
 
     CHECK(engram_crc32((const uint8_t *)"123456789", 9) == 0xCBF43926u);
     {
@@ -51,15 +51,16 @@ int main(void) {
     CHECK(feed(&d, buf, n, &m) == 0);
     n = engram_encode_episode(buf, sizeof buf, 42);
     CHECK(feed(&d, buf, n, &m) == 1 && m.type == ENGRAM_EPISODE && m.episode == 42);
-    CHECK(d.messages == 2 && d.skipped == 2);
+    CHECK(d.messages == 2 && d.skipped == 3);
     {
         /* A frame longer than any host message is cut and skipped; the next decodes. */
         uint8_t big[200];
         memset(big, 0x42, sizeof big);
+        big[sizeof big - 1] = 0;
         CHECK(feed(&d, big, sizeof big, &m) == 0);
         n = engram_encode_simple(buf, sizeof buf, ENGRAM_STOP);
         CHECK(feed(&d, buf, n, &m) == 1 && m.type == ENGRAM_STOP);
-        CHECK(d.skipped == 2); /* the big frame has no delimiter until the stop's */
+        CHECK(d.skipped == 4);
     }
 
     engram_watchdog_init(&w, 500);
@@ -74,9 +75,9 @@ int main(void) {
     CHECK(w.stops == 1);
     /* Across a wrap of the millisecond counter. */
     engram_watchdog_command(&w, &cmd, 0xFFFFFF00u);
-    engram_watchdog_speeds(&w, 0x100u, &l, &r);
+    engram_watchdog_speeds(&w, 0x80u, &l, &r); /* 384 ms later */
     CHECK(l == 0.5f);
-    engram_watchdog_speeds(&w, 0x200u, &l, &r);
+    engram_watchdog_speeds(&w, 0x200u, &l, &r); /* 768 ms later */
     CHECK(l == 0.0f && w.stops == 2);
     engram_watchdog_command(&w, &cmd, 10);
     engram_watchdog_stop(&w);

@@ -1,0 +1,309 @@
+//! The host side ([`Robot`]) against the emulator on a real pty and a real TCP socket, and
+//! against a hand-made robot that sends garbage: frames flow, commands come back, the watchdog
+//! stops the motors, a link that dies is reported and reconnected, every bad frame is counted.
+
+use std::io::{Read, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use engram_serial::emulator::{serve, EmulatorOptions, EmulatorReport, Serve};
+use engram_serial::{Endpoint, LinkEvent, Message, MotorCommand, Robot, RobotOptions};
+
+struct Emulator {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<EmulatorReport>>,
+}
+
+impl Emulator {
+    fn start(at: Serve, options: EmulatorOptions) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let mut config = engram_sim::SimConfig::default();
+        config.rate_hz = 50.0;
+        config.physics_hz = 500.0;
+        let thread = std::thread::spawn(move || {
+            let mut out = Vec::new();
+            serve(config, &at, options, &mut out, &|| s.load(Ordering::Relaxed)).unwrap()
+        });
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+    fn finish(mut self) -> EmulatorReport {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread.take().unwrap().join().unwrap()
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn pty_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("engram-{name}-{}", std::process::id()))
+}
+
+fn wait_for(path: &std::path::Path) {
+    let t = Instant::now();
+    while !path.exists() {
+        assert!(t.elapsed() < Duration::from_secs(5), "no pty at {path:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn quick() -> RobotOptions {
+    RobotOptions {
+        hello_timeout: Duration::from_millis(800),
+        backoff_min: Duration::from_millis(20),
+        backoff_max: Duration::from_millis(200),
+        silence_timeout: Duration::from_millis(500),
+    }
+}
+
+fn frames(robot: &mut Robot, n: usize) -> Vec<engram_serial::SensorFrame> {
+    let t = Instant::now();
+    let mut out = Vec::new();
+    while out.len() < n {
+        assert!(t.elapsed() < Duration::from_secs(10), "{:?}", robot.counters());
+        if let Some(f) = robot.next_frame(Duration::from_millis(100)) {
+            out.push(f);
+        }
+    }
+    out
+}
+
+#[test]
+fn over_a_pty_frames_flow_commands_return_and_the_watchdog_stops_the_motors() {
+    let path = pty_path("pty-flow");
+    let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
+    wait_for(&path);
+    let endpoint = Endpoint::Serial {
+        port: path.clone(),
+        baud: 115_200,
+    };
+    let hello = Robot::probe(&endpoint, &quick()).unwrap();
+    assert_eq!(hello.len(), 5);
+    assert_eq!(hello.rate_hz, 50.0);
+    let mut robot = Robot::new(endpoint, quick(), Some(hello));
+    for f in frames(&mut robot, 20) {
+        assert_eq!(f.values.len(), 5);
+        assert!(robot.command(MotorCommand {
+            seq: f.seq,
+            behavior: 0,
+            left: 0.1,
+            right: 0.1,
+        }));
+    }
+    // Commands stop; frames go on; after the watchdog's 500 ms the robot stands still.
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_millis(800) {
+        robot.next_frame(Duration::from_millis(50));
+    }
+    let last = frames(&mut robot, 3);
+    assert!(last[2].odometry.v.abs() < 0.02, "still moving: {:?}", last[2].odometry);
+    let report = emu.finish();
+    assert!(report.commands >= 20, "{report:?}");
+    assert_eq!(report.watchdog_stops, 1, "{report:?}");
+    assert!(report.latency_samples >= 19, "{report:?}");
+    assert_eq!(report.decode.skipped(), 0);
+    assert!(!path.exists(), "the emulator removes its link");
+}
+
+#[test]
+fn a_pty_closed_mid_run_is_reported_and_reconnected() {
+    let path = pty_path("pty-lost");
+    let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
+    wait_for(&path);
+    let endpoint = Endpoint::Serial {
+        port: path.clone(),
+        baud: 115_200,
+    };
+    let mut robot = Robot::new(endpoint, quick(), None);
+    frames(&mut robot, 5);
+    emu.finish(); // unplugged
+    let t = Instant::now();
+    let mut events = Vec::new();
+    while !events.iter().any(|e| matches!(e, LinkEvent::Lost(_))) {
+        assert!(t.elapsed() < Duration::from_secs(5), "{events:?}");
+        robot.next_frame(Duration::from_millis(50));
+        events.extend(robot.take_events());
+    }
+    // Still unplugged: attempts fail with backoff, never a panic.
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_millis(300) {
+        assert!(robot.next_frame(Duration::from_millis(50)).is_none());
+    }
+    events.extend(robot.take_events());
+    assert!(events.iter().any(|e| matches!(e, LinkEvent::RetryIn(..))), "{events:?}");
+    let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
+    frames(&mut robot, 5);
+    let (link, _) = robot.counters();
+    assert_eq!((link.connects, link.disconnects), (2, 1), "{link:?}");
+    assert!(link.failed_attempts >= 1);
+    assert_eq!(link.layout_changes, 0);
+    emu.finish();
+}
+
+fn free_port() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().to_string()
+}
+
+#[test]
+fn a_tcp_reset_is_reported_and_reconnected() {
+    let addr = free_port();
+    let emu = Emulator::start(Serve::Tcp(addr.clone()), EmulatorOptions::default());
+    let endpoint = Endpoint::Tcp {
+        address: addr.clone(),
+    };
+    let mut robot = Robot::new(endpoint, quick(), None);
+    frames(&mut robot, 5);
+    emu.finish();
+    let emu = Emulator::start(Serve::Tcp(addr), EmulatorOptions::default());
+    frames(&mut robot, 5);
+    let (link, _) = robot.counters();
+    assert_eq!((link.connects, link.disconnects), (2, 1), "{link:?}");
+    emu.finish();
+}
+
+#[test]
+fn an_unreachable_robot_is_a_clear_error() {
+    let e = Robot::probe(
+        &Endpoint::Serial {
+            port: "/nonexistent/ttyUSB9".into(),
+            baud: 115_200,
+        },
+        &quick(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/ttyUSB9"), "{e}");
+}
+
+/// A robot made by hand on TCP: it answers a connect with `hello`, then sends `stream`.
+fn fake_robot(hello: Message, stream: Vec<u8>) -> (String, JoinHandle<()>) {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap().to_string();
+    let t = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        let mut b = [0u8; 64];
+        let _ = s.read(&mut b); // the connect
+        s.write_all(&hello.to_wire()).unwrap();
+        s.write_all(&stream).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    });
+    (addr, t)
+}
+
+fn frame(seq: u32, n: usize) -> Message {
+    Message::Sensors(engram_serial::SensorFrame {
+        seq,
+        stamp_us: 0,
+        values: vec![0.5; n],
+        odometry: Default::default(),
+    })
+}
+
+fn hello(n: usize) -> engram_serial::Hello {
+    engram_serial::Hello {
+        rate_hz: 5.0,
+        sensors: (0..n)
+            .map(|i| engram_serial::SensorSpec {
+                name: format!("s{i}"),
+                min: 0.0,
+                max: 1.0,
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn garbage_bad_crcs_short_frames_other_versions_and_a_changed_sensor_count_are_counted_and_skipped(
+) {
+    let mut s = Vec::new();
+    frame(0, 5).encode(&mut s);
+    s.extend_from_slice(b"\xde\xad\xbe\xef line noise \x00");
+    let mut bad = frame(1, 5).to_wire();
+    bad[8] = bad[8].wrapping_add(1).max(1);
+    s.extend_from_slice(&bad);
+    engram_serial::cobs::encode(&[1, 3, 0], &mut s); // short
+    s.push(0);
+    let mut v9 = frame(2, 5).payload();
+    v9[0] = 9;
+    let n = v9.len();
+    let crc = crc32fast::hash(&v9[..n - 4]);
+    v9[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    engram_serial::cobs::encode(&v9, &mut s);
+    s.push(0);
+    frame(3, 7).encode(&mut s); // the sensor count changed mid-run
+    frame(4, 5).encode(&mut s);
+    let (addr, robot_thread) = fake_robot(Message::Hello(hello(5)), s);
+    let mut robot = Robot::new(Endpoint::Tcp { address: addr }, quick(), None);
+    let got: Vec<u32> = frames(&mut robot, 2).iter().map(|f| f.seq).collect();
+    assert_eq!(got, [0, 4]);
+    let (link, decode) = robot.counters();
+    assert_eq!(decode.skipped(), 4, "{decode:?}");
+    assert!(decode.bad_crc + decode.bad_cobs >= 2, "garbage and the damaged frame: {decode:?}");
+    assert_eq!(decode.short, 1, "{decode:?}");
+    assert_eq!((decode.wrong_version, decode.last_wrong_version), (1, 9));
+    assert_eq!(link.layout_mismatch, 1, "{link:?}");
+    robot_thread.join().unwrap();
+}
+
+#[test]
+fn a_robot_of_another_protocol_version_is_named_in_the_error() {
+    let mut v2 = Message::Hello(hello(5)).payload();
+    v2[0] = 2;
+    let n = v2.len();
+    let crc = crc32fast::hash(&v2[..n - 4]);
+    v2[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    let mut wire = Vec::new();
+    engram_serial::cobs::encode(&v2, &mut wire);
+    wire.push(0);
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap().to_string();
+    let t = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        let mut b = [0u8; 64];
+        let deadline = Instant::now() + Duration::from_millis(900);
+        while Instant::now() < deadline {
+            if s.read(&mut b).unwrap_or(0) > 0 {
+                let _ = s.write_all(&wire);
+            }
+        }
+    });
+    let e = Robot::probe(&Endpoint::Tcp { address: addr }, &quick()).unwrap_err();
+    assert!(e.to_string().contains("protocol version 2"), "{e}");
+    t.join().unwrap();
+}
+
+#[test]
+fn a_robot_that_comes_back_with_another_layout_has_its_frames_skipped() {
+    let mut s = Vec::new();
+    frame(0, 5).encode(&mut s);
+    Message::Hello(hello(7)).encode(&mut s); // rebooted with another firmware
+    frame(1, 7).encode(&mut s);
+    frame(2, 7).encode(&mut s);
+    let (addr, t) = fake_robot(Message::Hello(hello(5)), s);
+    let mut robot = Robot::new(Endpoint::Tcp { address: addr }, quick(), None);
+    assert_eq!(frames(&mut robot, 1)[0].seq, 0);
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(200) {
+        assert!(robot.next_frame(Duration::from_millis(20)).is_none());
+    }
+    let (link, _) = robot.counters();
+    assert_eq!((link.layout_changes, link.layout_mismatch), (1, 2), "{link:?}");
+    assert!(robot
+        .take_events()
+        .iter()
+        .any(|e| matches!(e, LinkEvent::LayoutChanged(m) if m.contains("7 sensors"))));
+    t.join().unwrap();
+}

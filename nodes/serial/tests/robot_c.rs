@@ -1,0 +1,109 @@
+//! The C reference robot side (`robot-c/`, compiled by build.rs with the `cc` crate's compiler)
+//! against this crate: its self-test, then a C robot on stdin/stdout that decodes what the Rust
+//! side encodes and encodes what the Rust side decodes.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use engram_serial::{Decoder, Message, MotorCommand, SensorFrame};
+
+#[test]
+fn the_c_selftest_passes() {
+    let out = Command::new(env!("ROBOT_C_SELFTEST")).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn frames(msgs: &[Message]) -> Vec<SensorFrame> {
+    msgs.iter()
+        .filter_map(|m| match m {
+            Message::Sensors(f) => Some(f.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn rust_and_c_understand_each_other_both_ways() {
+    let mut input = Vec::new();
+    input.extend_from_slice(b"\x01\x02garbage\x00");
+    Message::Connect.encode(&mut input);
+    for i in 0..3u32 {
+        Message::Motor(MotorCommand {
+            seq: 10 + i,
+            behavior: i as u8,
+            left: 0.1 * i as f32,
+            right: -0.05,
+        })
+        .encode(&mut input);
+    }
+    // A damaged command (bad CRC): the C side must skip it.
+    let mut bad = Message::Motor(MotorCommand::default()).to_wire();
+    bad[4] ^= 0x10;
+    if bad[4] == 0 {
+        bad[4] = 1;
+    }
+    input.extend_from_slice(&bad);
+    // A message of another version.
+    let mut v2 = Message::Stop.payload();
+    v2[0] = 2;
+    let n = v2.len();
+    let crc = crc32fast_hash(&v2[..n - 4]);
+    v2[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    engram_serial::cobs::encode(&v2, &mut input);
+    input.push(0);
+    Message::Episode { episode: 3 }.encode(&mut input);
+    Message::Stop.encode(&mut input);
+
+    let mut child = Command::new(env!("ROBOT_C_STDIO"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(&input).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+
+    let mut d = Decoder::new();
+    let mut msgs = Vec::new();
+    d.push(&out.stdout, &mut msgs);
+    assert_eq!(d.counters().skipped(), 0, "every C frame is valid");
+    let Message::Hello(h) = &msgs[0] else {
+        panic!("first a hello: {msgs:?}")
+    };
+    assert_eq!(h.rate_hz, 5.0);
+    let names: Vec<_> = h.sensors.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["a", "b", "c", "d", "e"]);
+    assert_eq!((h.sensors[2].min, h.sensors[2].max), (2.0, 3.0));
+
+    let f = frames(&msgs);
+    assert_eq!(f.len(), 3 + 1 + 1 + 1, "{f:?}");
+    for (i, fr) in f[..3].iter().enumerate() {
+        assert_eq!(fr.seq, 11 + i as u32);
+        assert_eq!(fr.stamp_us, 1000 * fr.seq as u64);
+        assert_eq!(fr.values[0], 0.1 * i as f32);
+        assert_eq!(fr.values[1], -0.05);
+        assert_eq!(fr.values[2], i as f32);
+        assert_eq!(fr.odometry.x, fr.values[0]);
+    }
+    assert_eq!((f[3].seq, f[3].values[0]), (3, 3.0), "episode");
+    assert_eq!(f[4].seq, u32::MAX, "stop");
+    // Garbage, the damaged command and the version-2 stop: three skipped; 6 decoded.
+    assert_eq!(f[5].seq, u32::MAX - 1);
+    assert_eq!((f[5].values[0], f[5].values[1]), (6.0, 3.0));
+}
+
+fn crc32fast_hash(b: &[u8]) -> u32 {
+    // The IEEE CRC-32 the protocol uses, bitwise (the same as the C side's).
+    let mut crc = 0xFFFF_FFFFu32;
+    for &x in b {
+        crc ^= x as u32;
+        for _ in 0..8 {
+            crc = (crc >> 1) ^ (0xEDB8_8320 & (0u32.wrapping_sub(crc & 1)));
+        }
+    }
+    !crc
+}
