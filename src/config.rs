@@ -69,6 +69,17 @@ pub enum SourceKind {
     Sim,
     /// A recorded session (`[replay]`).
     Replay,
+    /// A robot on a serial port (`source.port`, `source.baud`), speaking nodes/serial/PROTOCOL.md.
+    Serial,
+    /// A robot on a TCP socket (`source.address`), speaking the same protocol.
+    Tcp,
+}
+
+impl SourceKind {
+    /// A robot (serial or TCP), paced by its own frame rate.
+    pub fn is_hardware(self) -> bool {
+        matches!(self, SourceKind::Serial | SourceKind::Tcp)
+    }
 }
 
 /// `[replay]`: a recorded session as the source (`source.kind = "replay"`).
@@ -93,18 +104,45 @@ impl Default for ReplaySection {
     }
 }
 
-/// `[source]`.
+/// `[source]`: where frames come from; the link settings of a robot (`serial`, `tcp`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SourceSection {
     /// Source kind. Default sim.
     pub kind: SourceKind,
+    /// `serial`: the robot's serial port. Default "/dev/ttyUSB0".
+    pub port: PathBuf,
+    /// `serial`: bits per second, 1..=4000000. Default 115200.
+    pub baud: u32,
+    /// `tcp`: the robot's `host:port`. Default "192.168.4.1:5760".
+    pub address: String,
+    /// Longest wait for the robot's hello after a connect, 1..=60000 ms. Default 3000.
+    pub hello_timeout_ms: u64,
+    /// Longest wait between reconnect attempts (the backoff doubles from 100 ms up to this),
+    /// 100..=60000 ms. Default 2000.
+    pub reconnect_max_ms: u64,
+    /// No byte from the robot for this long means the link is dead, 100..=60000 ms.
+    /// Default 2000.
+    pub silence_timeout_ms: u64,
+    /// Longest wait for the executor's answer to a frame, 1..=10000 ms. Default 100.
+    pub motor_wait_ms: u64,
+    /// The robot's announced layout. `engram run` writes it from the robot's hello into the
+    /// config every node reads; leave it unset.
+    pub layout: Option<engram_serial::Hello>,
 }
 
 impl Default for SourceSection {
     fn default() -> Self {
         Self {
             kind: SourceKind::Sim,
+            port: "/dev/ttyUSB0".into(),
+            baud: 115_200,
+            address: "192.168.4.1:5760".into(),
+            hello_timeout_ms: 3000,
+            reconnect_max_ms: 2000,
+            silence_timeout_ms: 2000,
+            motor_wait_ms: 100,
+            layout: None,
         }
     }
 }
@@ -486,22 +524,73 @@ impl PipelineConfig {
             engram_sim::SimError::InvalidConfig { key, reason } => (format!("sim.{key}"), reason),
             other => ("sim".to_string(), other.to_string()),
         })?;
-        self.aravq
-            .validate(engram_sim::SENSOR_LEN)
-            .map_err(|e| match e {
-                engram_aravq::AravqError::InvalidConfig {
-                    field,
-                    reason,
-                    value,
-                } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
-                other => ("aravq".to_string(), other.to_string()),
-            })?;
+        if self.source.kind.is_hardware() {
+            self.validate_robot_link()?;
+        }
+        // A robot's length is known once it has announced itself (`engram run` asks first);
+        // until then only the declared scale's own consistency can be checked.
+        let dim = self
+            .sensor_len()
+            .unwrap_or_else(|| self.aravq.scale.min.len().max(1));
+        self.aravq.validate(dim).map_err(|e| match e {
+            engram_aravq::AravqError::InvalidConfig {
+                field,
+                reason,
+                value,
+            } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
+            other => ("aravq".to_string(), other.to_string()),
+        })?;
         self.executor.validate().map_err(|e| match e {
             engram_executor::ExecutorError::InvalidConfig { key, reason } => {
                 (format!("executor.{key}"), reason)
             }
             other => ("executor".to_string(), other.to_string()),
         })?;
+        Ok(())
+    }
+
+    /// Values per sensor frame: the simulator's, or the robot's announced layout (`None` before
+    /// `engram run` asked the robot). A replayed session is the simulator's.
+    pub fn sensor_len(&self) -> Option<usize> {
+        match self.source.kind {
+            SourceKind::Sim | SourceKind::Replay => Some(engram_sim::SENSOR_LEN),
+            SourceKind::Serial | SourceKind::Tcp => self.source.layout.as_ref().map(|h| h.len()),
+        }
+    }
+
+    fn validate_robot_link(&self) -> Result<(), (String, String)> {
+        let s = &self.source;
+        let bad = |k: &str, m: String| Err((format!("source.{k}"), m));
+        if self.pipeline.clock != ClockMode::Realtime {
+            return Err((
+                "pipeline.clock".into(),
+                "a robot runs at its own frame rate: source.kind = \"serial\" or \"tcp\" \
+                 needs clock = \"realtime\""
+                    .into(),
+            ));
+        }
+        if s.kind == SourceKind::Serial && s.port.as_os_str().is_empty() {
+            return bad("port", "must name the robot's serial port".into());
+        }
+        if !(1..=4_000_000).contains(&s.baud) {
+            return bad("baud", format!("must be 1..=4000000, got {}", s.baud));
+        }
+        if s.kind == SourceKind::Tcp && !s.address.contains(':') {
+            return bad("address", format!("must be host:port, got `{}`", s.address));
+        }
+        for (k, v, lo, hi) in [
+            ("hello_timeout_ms", s.hello_timeout_ms, 1, 60_000),
+            ("reconnect_max_ms", s.reconnect_max_ms, 100, 60_000),
+            ("silence_timeout_ms", s.silence_timeout_ms, 100, 60_000),
+            ("motor_wait_ms", s.motor_wait_ms, 1, 10_000),
+        ] {
+            if !(lo..=hi).contains(&v) {
+                return bad(k, format!("must be {lo}..={hi} ms, got {v}"));
+            }
+        }
+        if let Some(h) = &s.layout {
+            h.validate().map_err(|m| ("source.layout".to_string(), m))?;
+        }
         Ok(())
     }
 

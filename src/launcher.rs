@@ -297,6 +297,8 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
     let outcome = msg.outcome().unwrap_or(Outcome::None);
     let light = msg.cue == 1;
     let goal = match outcome {
+        // A robot's cue is not known to the host: which goal a person rewarded is not either.
+        _ if msg.cue > 1 => "unknown",
         Outcome::Correct => {
             if light {
                 "right"
@@ -358,6 +360,14 @@ fn supervise(
     lock: &PipelineLock,
 ) -> Result<RunSummary> {
     let pipeline = pipeline.to_string();
+    // A robot announces its sensor layout first: every node reads it from the config.
+    let resolved;
+    let config = if config.source.kind.is_hardware() {
+        resolved = crate::robot_source::with_robot_layout(config)?;
+        &resolved
+    } else {
+        config
+    };
     let config_path = config.write(&dir.join("pipeline.toml"))?;
     let exe = std::env::current_exe().context("finding the engram executable")?;
 
@@ -435,6 +445,11 @@ fn supervise(
             if let Some(status) = c.child.try_wait()? {
                 if c.kind == source && status.success() {
                     break 'supervise;
+                }
+                // It stops by itself after the configured episodes, maybe before the source
+                // (a robot source learns of the last end a frame later).
+                if c.kind == "recorder" && status.success() {
+                    continue;
                 }
                 failure = Some(format!(
                     "node {} (pid {}) died with {}",

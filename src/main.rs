@@ -6,6 +6,7 @@ mod eval;
 mod launcher;
 mod node;
 mod replay_source;
+mod robot_source;
 mod session;
 mod train;
 
@@ -281,6 +282,52 @@ enum Cmd {
         /// Print every event (episode, frame, winner).
         #[arg(long)]
         verbose: bool,
+    },
+    /// A person gives a reward on a real robot (the paper's experimenter): an `episode` message
+    /// at the pipeline's newest frame; with --end-episode it also ends the episode (the robot is
+    /// then carried back to the start).
+    Reward {
+        /// The reward, e.g. 1 or -0.5.
+        #[arg(allow_hyphen_values = true)]
+        value: f32,
+        /// End the episode with this reward.
+        #[arg(long)]
+        end_episode: bool,
+        /// The outcome recorded with --end-episode: correct, wrong, timeout or aborted.
+        /// Default: correct for a reward > 0, wrong for < 0, aborted for 0.
+        #[arg(long)]
+        outcome: Option<String>,
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Longest wait for a frame of the running pipeline, ms.
+        #[arg(long, default_value_t = 5000)]
+        timeout_ms: u64,
+    },
+    /// The simulator behind the hardware wire protocol, on a pseudo-terminal or a TCP port: a
+    /// robot for `source.kind = "serial"` / `"tcp"` without a robot. Prints a line per goal
+    /// reached and a JSON report when stopped (Ctrl-C).
+    RobotEmulator {
+        /// Create a pty and link its slave at this path (removed on exit).
+        #[arg(long, conflicts_with = "tcp", required_unless_present = "tcp")]
+        pty: Option<PathBuf>,
+        /// Listen on this host:port.
+        #[arg(long)]
+        tcp: Option<String>,
+        /// Pipeline config whose [sim] section is the world (default: built-in T-maze).
+        config: Option<PathBuf>,
+        /// Override a config value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// IR sensors announced: 4 (the simulator's) or 8 (4 more beams, appended after light).
+        #[arg(long, default_value_t = 4)]
+        ir_sensors: usize,
+        /// Motors stop when no command came for this long, ms.
+        #[arg(long, default_value_t = 500)]
+        watchdog_ms: u64,
+        /// Robot time per wall time (10 = ten times faster than real time).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
     },
     /// Remove what a pipeline left in shared memory (after nodes started by hand, or a crash).
     /// Only while none of its processes runs.
@@ -687,6 +734,53 @@ fn run(cli: Cli) -> Result<u8> {
         }
         Cmd::Plugins { path, plugin_path } => {
             plugins(path, plugin_path)?;
+            Ok(exit::OK)
+        }
+        Cmd::Reward {
+            value,
+            end_episode,
+            outcome,
+            pipeline,
+            timeout_ms,
+        } => {
+            let msg = robot_source::give_reward(
+                &pipeline,
+                value,
+                end_episode.then_some(outcome.as_deref()),
+                std::time::Duration::from_millis(timeout_ms),
+            )?;
+            println!(
+                "{} {:+} at frame {} of episode {}",
+                if end_episode {
+                    "ended episode with reward"
+                } else {
+                    "reward"
+                },
+                msg.reward,
+                msg.seq,
+                msg.episode
+            );
+            Ok(exit::OK)
+        }
+        Cmd::RobotEmulator {
+            pty,
+            tcp,
+            config,
+            set,
+            ir_sensors,
+            watchdog_ms,
+            speed,
+        } => {
+            let at = match (pty, tcp) {
+                (Some(p), _) => engram_serial::emulator::Serve::Pty(p),
+                (None, Some(a)) => engram_serial::emulator::Serve::Tcp(a),
+                (None, None) => unreachable!("clap requires one"),
+            };
+            let config = match config {
+                Some(p) => PipelineConfig::load(&p, &set)?,
+                None => PipelineConfig::parse("built-in", "", &set)?,
+            };
+            robot_source::emulate(&config, &at, ir_sensors, watchdog_ms, speed)?;
             Ok(exit::OK)
         }
         Cmd::Clean { pipeline } => {

@@ -13,6 +13,7 @@ pub fn source_kind(config: &PipelineConfig) -> &'static str {
     match config.source.kind {
         crate::config::SourceKind::Sim => "sim",
         crate::config::SourceKind::Replay => "replay",
+        crate::config::SourceKind::Serial | crate::config::SourceKind::Tcp => "robot",
     }
 }
 
@@ -25,8 +26,8 @@ pub fn policy_kind(config: &PipelineConfig) -> &'static str {
 }
 
 /// Node kinds `engram node` runs.
-pub const KINDS: [&str; 7] = [
-    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay",
+pub const KINDS: [&str; 8] = [
+    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay", "robot",
 ];
 
 /// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
@@ -92,6 +93,13 @@ fn run_node(
         .with_context(|| format!("node {kind}"))?;
     let peer_timeout = Duration::from_millis(config.pipeline.peer_timeout_ms);
     let clock = config.pipeline.clock;
+    // The sensor length: the simulator's, or the robot's hello (written in by `engram run`).
+    let sensor_len = || {
+        config.sensor_len().context(
+            "the robot's sensor layout is unknown: start the pipeline with `engram run` (it asks \
+             the robot for its hello) or set source.layout",
+        )
+    };
     let result: NodeReport = match kind {
         "sim" => {
             let options = engram_sim::node::SourceOptions {
@@ -111,14 +119,9 @@ fn run_node(
                 &bundle.manifest.aravq,
                 Some(bundle.models()?),
                 config.extractor.save_models.as_deref(),
-                engram_sim::SENSOR_LEN,
+                sensor_len()?,
             )?,
-            None => engram_aravq::node::run(
-                &bus,
-                &config.aravq,
-                &config.extractor,
-                engram_sim::SENSOR_LEN,
-            )?,
+            None => engram_aravq::node::run(&bus, &config.aravq, &config.extractor, sensor_len()?)?,
         },
         "executor" => engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?,
         "explore" => {
@@ -145,7 +148,7 @@ fn run_node(
             let spec = engram_plugin::LearnerSpec {
                 n_actions: engram_executor::N_BEHAVIORS,
                 n_categories: categories.max(1),
-                vector_len: engram_sim::SENSOR_LEN,
+                vector_len: sensor_len()?,
                 seed: config.pipeline.seed,
             };
             let mut learner = plugin.create(&spec, &lc.config)?;
@@ -164,6 +167,12 @@ fn run_node(
             &expected_subscribers(recording, launched),
             peer_timeout,
             recording,
+        )?,
+        "robot" => crate::robot_source::run(
+            &bus,
+            config,
+            &expected_subscribers(recording, launched),
+            peer_timeout,
         )?,
         "recorder" => {
             let Some(output) = output else {
@@ -235,6 +244,24 @@ pub fn recorder_options(
         ("novelty", format!("{:?}", a.novelty).to_lowercase()),
     ] {
         metadata.aravq.insert(k.to_string(), v);
+    }
+    if let Some(h) = &config.source.layout {
+        // The robot's layout, readable without parsing the config.
+        let join = |f: &dyn Fn(&engram_serial::SensorSpec) -> String| {
+            h.sensors.iter().map(f).collect::<Vec<_>>().join(",")
+        };
+        metadata
+            .extra
+            .insert("sensors".into(), join(&|s| s.name.clone()));
+        metadata
+            .extra
+            .insert("sensor_min".into(), join(&|s| s.min.to_string()));
+        metadata
+            .extra
+            .insert("sensor_max".into(), join(&|s| s.max.to_string()));
+        metadata
+            .extra
+            .insert("sensor_rate_hz".into(), h.rate_hz.to_string());
     }
     options.session = options.session.clone().with_metadata(metadata);
     // The source waits for the recorder before its first frame: every loss counts.

@@ -8,7 +8,12 @@ use std::process::Command;
 fn main() {
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let dir = PathBuf::from("robot-c");
-    for f in ["engram_robot.c", "engram_robot.h", "selftest.c", "stdio_robot.c"] {
+    for f in [
+        "engram_robot.c",
+        "engram_robot.h",
+        "selftest.c",
+        "stdio_robot.c",
+    ] {
         println!("cargo:rerun-if-changed=robot-c/{f}");
     }
     let compiler = cc::Build::new()
@@ -16,7 +21,10 @@ fn main() {
         .extra_warnings(true)
         .flag_if_supported("-std=c99")
         .get_compiler();
-    for (name, main) in [("robot_c_selftest", "selftest.c"), ("robot_c_stdio", "stdio_robot.c")] {
+    for (name, main) in [
+        ("robot_c_selftest", "selftest.c"),
+        ("robot_c_stdio", "stdio_robot.c"),
+    ] {
         let exe = out.join(name);
         let status = compiler
             .to_command()
@@ -27,11 +35,7 @@ fn main() {
             .status()
             .expect("running the C compiler");
         assert!(status.success(), "compiling robot-c/{main} failed");
-        println!(
-            "cargo:rustc-env={}={}",
-            name.to_uppercase(),
-            exe.display()
-        );
+        println!("cargo:rustc-env={}={}", name.to_uppercase(), exe.display());
     }
     let _ = Command::new("true");
 }

@@ -202,7 +202,10 @@ mod tests {
         cobs::encode(&p, &mut wire);
         wire.push(0);
         let (_, c) = decode_all(&wire);
-        assert_eq!((c.wrong_version, c.last_wrong_version), (1, PROTOCOL_VERSION + 1));
+        assert_eq!(
+            (c.wrong_version, c.last_wrong_version),
+            (1, PROTOCOL_VERSION + 1)
+        );
     }
 
     #[test]
@@ -230,7 +233,11 @@ mod tests {
                     right,
                 })
             }),
-            (any::<u32>(), any::<u64>(), proptest::collection::vec(-1e3f32..1e3, 1..=64))
+            (
+                any::<u32>(),
+                any::<u64>(),
+                proptest::collection::vec(-1e3f32..1e3, 1..=64)
+            )
                 .prop_map(|(seq, stamp_us, values)| Message::Sensors(SensorFrame {
                     seq,
                     stamp_us,

@@ -232,7 +232,8 @@ impl EmulatedRobot {
                 self.stopped_by_watchdog = false;
                 if let Some(i) = self.sent_at.iter().position(|(s, _)| *s == m.seq) {
                     let (_, t) = self.sent_at.remove(i).expect("found");
-                    self.latencies.push(now.duration_since(t).as_secs_f64() * 1e6);
+                    self.latencies
+                        .push(now.duration_since(t).as_secs_f64() * 1e6);
                 }
             }
             Message::Stop => self.speeds = (0.0, 0.0),
@@ -289,8 +290,10 @@ impl EmulatedRobot {
             for (_, angle) in EXTRA_BEAMS {
                 let a = p.theta + angle;
                 let d = self.world.ray_distance_from((p.x, p.y), (a.cos(), a.sin()));
-                let d = (d - self.world.config().robot.radius).clamp(s.ir_min_range, s.ir_max_range);
-                let clean = (1.0 / d - 1.0 / s.ir_max_range) / (1.0 / s.ir_min_range - 1.0 / s.ir_max_range);
+                let d =
+                    (d - self.world.config().robot.radius).clamp(s.ir_min_range, s.ir_max_range);
+                let clean = (1.0 / d - 1.0 / s.ir_max_range)
+                    / (1.0 / s.ir_min_range - 1.0 / s.ir_max_range);
                 let noise = s.ir_noise * gaussian(&mut self.rng);
                 values.push((clean + noise).clamp(0.0, 1.0) as f32);
             }
@@ -399,9 +402,8 @@ impl Port for PtyPort {
         let mut at = 0;
         while at < data.len() {
             // SAFETY: the slice is valid for its length.
-            let n = unsafe {
-                libc::write(self.pty.fd(), data[at..].as_ptr().cast(), data.len() - at)
-            };
+            let n =
+                unsafe { libc::write(self.pty.fd(), data[at..].as_ptr().cast(), data.len() - at) };
             if n > 0 {
                 at += n as usize;
                 continue;
@@ -599,11 +601,22 @@ mod tests {
         let mut r = EmulatedRobot::new(fast(), o);
         let h = r.hello();
         assert_eq!(h.len(), 9);
-        assert_eq!(h.sensors[..5].iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), SENSOR_NAMES);
+        assert_eq!(
+            h.sensors[..5]
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>(),
+            SENSOR_NAMES
+        );
         let (f, _) = r.tick(Instant::now());
         assert_eq!(f.values.len(), 9);
         // At the start, in the stem facing up: the rear beam sees the start wall close by.
-        assert!(f.values[8] > f.values[7], "rear {} front {}", f.values[8], f.values[7]);
+        assert!(
+            f.values[8] > f.values[7],
+            "rear {} front {}",
+            f.values[8],
+            f.values[7]
+        );
         assert!(IrLayout::with_ir_sensors(6).is_err());
     }
 

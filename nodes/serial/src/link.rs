@@ -70,7 +70,9 @@ impl Link {
         };
         let inner = match endpoint {
             Endpoint::Serial { port, baud } => {
-                let path = port.to_str().ok_or_else(|| fail("the path is not UTF-8".into()))?;
+                let path = port
+                    .to_str()
+                    .ok_or_else(|| fail("the path is not UTF-8".into()))?;
                 let p = serialport::new(path, *baud)
                     .timeout(Duration::from_millis(10))
                     .open()

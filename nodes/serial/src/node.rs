@@ -15,8 +15,8 @@
 use std::time::{Duration, Instant};
 
 use engram_bus::{
-    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport,
-    Odometry, Outcome, SensorHeader,
+    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry,
+    Outcome, SensorHeader,
 };
 
 use crate::link::Endpoint;
@@ -84,37 +84,35 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
     let mut report = NodeReport::new("robot");
     let t0 = Instant::now();
     let mut seq: u64 = 0;
-    let mut episode: u32 = 0;
-    let mut in_episode = false;
-    let mut ended: u32 = 0;
-    let (mut unanswered, mut rewards) = (0u64, 0u64);
-    'run: while !shutdown::requested() {
-        // Ends and rewards from a person (or anyone) on `episode`.
-        while let Some(e) = episode_in.try_recv()? {
-            match e.kind() {
-                Some(EpisodeKind::End) if in_episode && e.episode == episode => {
-                    in_episode = false;
-                    ended += 1;
-                    if options.episodes.is_some_and(|n| ended >= n) {
-                        break 'run;
-                    }
+    let mut book = Episodes::new(options.episodes);
+    let mut unanswered = 0u64;
+    // Ends and rewards from a person (or anyone) on `episode`; false once the episodes are done.
+    let take_episode_messages =
+        |book: &mut Episodes, robot: &mut Robot| -> Result<bool, SerialError> {
+            while let Some(e) = episode_in.try_recv()? {
+                if let Some(next) = book.take(&e) {
                     // The person carried the robot back to the start.
-                    robot.send(&Message::Episode {
-                        episode: episode + 1,
-                    });
-                    episode += 1;
+                    robot.send(&Message::Episode { episode: next });
                 }
-                Some(EpisodeKind::Reward) if e.episode == episode => rewards += 1,
-                _ => {}
             }
+            Ok(!book.done())
+        };
+    'run: while !shutdown::requested() {
+        if !take_episode_messages(&mut book, &mut robot)? {
+            break;
         }
         let frame = robot.next_frame(Duration::from_millis(100));
         for ev in robot.take_events() {
             say(&robot, &ev);
         }
         let Some(frame) = frame else { continue };
+        // Again: an end that came while the frame was awaited must not get another frame.
+        if !take_episode_messages(&mut book, &mut robot)? {
+            break;
+        }
+        let episode = book.episode;
         let stamp_ns = t0.elapsed().as_nanos() as u64;
-        if !in_episode {
+        if !book.in_episode {
             let start = EpisodeEvent {
                 seq,
                 stamp_ns,
@@ -128,7 +126,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             };
             episodes.send(&start)?;
             report.count(topics::EPISODE, &start, &[]);
-            in_episode = true;
+            book.in_episode = true;
         }
         let o = frame.odometry;
         let odo = Odometry {
@@ -182,10 +180,10 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
     let (link, decode) = robot.counters();
     report.rejected = decode.skipped() + link.layout_mismatch;
     for (k, v) in [
-        ("episodes", ended as u64),
+        ("episodes", book.ended as u64),
         ("frames", link.frames),
         ("unanswered", unanswered),
-        ("rewards", rewards),
+        ("rewards", book.rewards),
         ("connects", link.connects),
         ("disconnects", link.disconnects),
         ("failed_attempts", link.failed_attempts),
@@ -206,6 +204,56 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
     Ok(report)
 }
 
+/// The episode bookkeeping of a robot source: a person's `End` for the running episode ends
+/// it, the next frame begins the next one.
+#[derive(Debug, Clone, PartialEq)]
+struct Episodes {
+    limit: Option<u32>,
+    /// The running episode, or the next to begin.
+    episode: u32,
+    in_episode: bool,
+    ended: u32,
+    rewards: u64,
+}
+
+impl Episodes {
+    fn new(limit: Option<u32>) -> Self {
+        Self {
+            limit,
+            episode: 0,
+            in_episode: false,
+            ended: 0,
+            rewards: 0,
+        }
+    }
+
+    /// Takes an `episode` message; gives the episode that begins next when it ended the
+    /// running one (and more are to run).
+    fn take(&mut self, e: &EpisodeEvent) -> Option<u32> {
+        match e.kind() {
+            Some(EpisodeKind::End) if self.in_episode && e.episode == self.episode => {
+                self.in_episode = false;
+                self.ended += 1;
+                if self.done() {
+                    return None;
+                }
+                self.episode += 1;
+                Some(self.episode)
+            }
+            Some(EpisodeKind::Reward) if e.episode == self.episode => {
+                self.rewards += 1;
+                None
+            }
+            // Our own Start, an end of an episode already over, a stranger's message.
+            _ => None,
+        }
+    }
+
+    fn done(&self) -> bool {
+        self.limit.is_some_and(|n| self.ended >= n)
+    }
+}
+
 fn say(robot: &Robot, ev: &LinkEvent) {
     let at = robot.endpoint();
     match ev {
@@ -220,7 +268,43 @@ fn say(robot: &Robot, ev: &LinkEvent) {
             wait.as_millis()
         ),
         LinkEvent::LayoutChanged(why) => {
-            eprintln!("engram: {why}; its frames are skipped until it announces the pipeline's layout")
+            eprintln!(
+                "engram: {why}; its frames are skipped until it announces the pipeline's layout"
+            )
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn msg(kind: EpisodeKind, episode: u32) -> EpisodeEvent {
+        EpisodeEvent {
+            episode,
+            kind: kind as u32,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn only_an_end_of_the_running_episode_ends_it() {
+        let mut b = Episodes::new(Some(2));
+        b.in_episode = true;
+        assert_eq!(b.take(&msg(EpisodeKind::Start, 0)), None);
+        assert_eq!(b.take(&msg(EpisodeKind::End, 5)), None, "not ours");
+        assert_eq!(b.take(&msg(EpisodeKind::Reward, 0)), None);
+        assert_eq!(b.rewards, 1);
+        assert_eq!(b.take(&msg(EpisodeKind::End, 0)), Some(1));
+        assert!(!b.in_episode && !b.done());
+        assert_eq!(
+            b.take(&msg(EpisodeKind::End, 1)),
+            None,
+            "not begun yet: a double end"
+        );
+        b.in_episode = true;
+        assert_eq!(b.take(&msg(EpisodeKind::End, 1)), None, "the last");
+        assert!(b.done());
+        assert_eq!(b.ended, 2);
     }
 }

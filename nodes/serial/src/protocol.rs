@@ -391,7 +391,10 @@ pub(crate) mod tests {
         assert_eq!(Message::from_payload(&v2), Err(FrameFault::Version(2)));
         let mut unk = vec![1, 0x7f];
         unk.extend_from_slice(&crc32fast::hash(&unk).to_le_bytes());
-        assert_eq!(Message::from_payload(&unk), Err(FrameFault::UnknownType(0x7f)));
+        assert_eq!(
+            Message::from_payload(&unk),
+            Err(FrameFault::UnknownType(0x7f))
+        );
         let mut bad = Hello {
             rate_hz: 5.0,
             sensors: vec![SensorSpec {

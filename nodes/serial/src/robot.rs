@@ -238,8 +238,12 @@ impl Robot {
         loop {
             while let Some(m) = self.pending.pop_front() {
                 match m {
-                    Message::Sensors(f) if self.layout_ok
-                        && self.expected.as_ref().is_some_and(|e| e.len() == f.values.len()) =>
+                    Message::Sensors(f)
+                        if self.layout_ok
+                            && self
+                                .expected
+                                .as_ref()
+                                .is_some_and(|e| e.len() == f.values.len()) =>
                     {
                         self.counters.frames += 1;
                         return Some(f);
@@ -265,7 +269,8 @@ impl Robot {
                         self.counters.failed_attempts += 1;
                         self.backoff = (self.backoff * 2).min(self.options.backoff_max);
                         self.next_attempt = Instant::now() + self.backoff;
-                        self.events.push(LinkEvent::RetryIn(e.to_string(), self.backoff));
+                        self.events
+                            .push(LinkEvent::RetryIn(e.to_string(), self.backoff));
                         continue;
                     }
                 }

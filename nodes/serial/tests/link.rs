@@ -26,7 +26,10 @@ impl Emulator {
         config.physics_hz = 500.0;
         let thread = std::thread::spawn(move || {
             let mut out = Vec::new();
-            serve(config, &at, options, &mut out, &|| s.load(Ordering::Relaxed)).unwrap()
+            serve(config, &at, options, &mut out, &|| {
+                s.load(Ordering::Relaxed)
+            })
+            .unwrap()
         });
         Self {
             stop,
@@ -73,7 +76,11 @@ fn frames(robot: &mut Robot, n: usize) -> Vec<engram_serial::SensorFrame> {
     let t = Instant::now();
     let mut out = Vec::new();
     while out.len() < n {
-        assert!(t.elapsed() < Duration::from_secs(10), "{:?}", robot.counters());
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            robot.counters()
+        );
         if let Some(f) = robot.next_frame(Duration::from_millis(100)) {
             out.push(f);
         }
@@ -109,7 +116,11 @@ fn over_a_pty_frames_flow_commands_return_and_the_watchdog_stops_the_motors() {
         robot.next_frame(Duration::from_millis(50));
     }
     let last = frames(&mut robot, 3);
-    assert!(last[2].odometry.v.abs() < 0.02, "still moving: {:?}", last[2].odometry);
+    assert!(
+        last[2].odometry.v.abs() < 0.02,
+        "still moving: {:?}",
+        last[2].odometry
+    );
     let report = emu.finish();
     assert!(report.commands >= 20, "{report:?}");
     assert_eq!(report.watchdog_stops, 1, "{report:?}");
@@ -143,7 +154,10 @@ fn a_pty_closed_mid_run_is_reported_and_reconnected() {
         assert!(robot.next_frame(Duration::from_millis(50)).is_none());
     }
     events.extend(robot.take_events());
-    assert!(events.iter().any(|e| matches!(e, LinkEvent::RetryIn(..))), "{events:?}");
+    assert!(
+        events.iter().any(|e| matches!(e, LinkEvent::RetryIn(..))),
+        "{events:?}"
+    );
     let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
     frames(&mut robot, 5);
     let (link, _) = robot.counters();
@@ -226,8 +240,8 @@ fn hello(n: usize) -> engram_serial::Hello {
 }
 
 #[test]
-fn garbage_bad_crcs_short_frames_other_versions_and_a_changed_sensor_count_are_counted_and_skipped(
-) {
+fn garbage_bad_crcs_short_frames_other_versions_and_a_changed_sensor_count_are_counted_and_skipped()
+{
     let mut s = Vec::new();
     frame(0, 5).encode(&mut s);
     s.extend_from_slice(b"\xde\xad\xbe\xef line noise \x00");
@@ -251,7 +265,10 @@ fn garbage_bad_crcs_short_frames_other_versions_and_a_changed_sensor_count_are_c
     assert_eq!(got, [0, 4]);
     let (link, decode) = robot.counters();
     assert_eq!(decode.skipped(), 4, "{decode:?}");
-    assert!(decode.bad_crc + decode.bad_cobs >= 2, "garbage and the damaged frame: {decode:?}");
+    assert!(
+        decode.bad_crc + decode.bad_cobs >= 2,
+        "garbage and the damaged frame: {decode:?}"
+    );
     assert_eq!(decode.short, 1, "{decode:?}");
     assert_eq!((decode.wrong_version, decode.last_wrong_version), (1, 9));
     assert_eq!(link.layout_mismatch, 1, "{link:?}");
@@ -300,7 +317,11 @@ fn a_robot_that_comes_back_with_another_layout_has_its_frames_skipped() {
         assert!(robot.next_frame(Duration::from_millis(20)).is_none());
     }
     let (link, _) = robot.counters();
-    assert_eq!((link.layout_changes, link.layout_mismatch), (1, 2), "{link:?}");
+    assert_eq!(
+        (link.layout_changes, link.layout_mismatch),
+        (1, 2),
+        "{link:?}"
+    );
     assert!(robot
         .take_events()
         .iter()
