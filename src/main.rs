@@ -328,6 +328,10 @@ enum Cmd {
         /// Robot time per wall time (10 = ten times faster than real time).
         #[arg(long, default_value_t = 1.0)]
         speed: f64,
+        /// For testing a host: after every N frames send line noise, a bad CRC, a short frame,
+        /// a frame of another protocol version and one with another sensor count.
+        #[arg(long, value_name = "N")]
+        faults_every: Option<u32>,
     },
     /// Remove what a pipeline left in shared memory (after nodes started by hand, or a crash).
     /// Only while none of its processes runs.
@@ -770,6 +774,7 @@ fn run(cli: Cli) -> Result<u8> {
             ir_sensors,
             watchdog_ms,
             speed,
+            faults_every,
         } => {
             let at = match (pty, tcp) {
                 (Some(p), _) => engram_serial::emulator::Serve::Pty(p),
@@ -780,7 +785,14 @@ fn run(cli: Cli) -> Result<u8> {
                 Some(p) => PipelineConfig::load(&p, &set)?,
                 None => PipelineConfig::parse("built-in", "", &set)?,
             };
-            robot_source::emulate(&config, &at, ir_sensors, watchdog_ms, speed)?;
+            let options = robot_source::emulator_options(
+                &config,
+                ir_sensors,
+                watchdog_ms,
+                speed,
+                faults_every,
+            )?;
+            robot_source::emulate(&config, &at, options)?;
             Ok(exit::OK)
         }
         Cmd::Clean { pipeline } => {

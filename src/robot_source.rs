@@ -255,28 +255,40 @@ pub fn give_reward(
     Ok(msg)
 }
 
+/// The emulator's options from `engram robot-emulator`'s flags, checked.
+pub fn emulator_options(
+    config: &PipelineConfig,
+    ir_sensors: usize,
+    watchdog_ms: u64,
+    speed: f64,
+    faults_every: Option<u32>,
+) -> Result<engram_serial::emulator::EmulatorOptions> {
+    use engram_serial::emulator::{EmulatorOptions, IrLayout};
+    if !(1..=60_000).contains(&watchdog_ms) {
+        anyhow::bail!("--watchdog-ms must be 1..=60000, got {watchdog_ms}");
+    }
+    if faults_every == Some(0) {
+        anyhow::bail!("--faults-every must be ≥ 1 frame");
+    }
+    Ok(EmulatorOptions {
+        watchdog: Duration::from_millis(watchdog_ms),
+        layout: IrLayout::with_ir_sensors(ir_sensors)?,
+        seed: config.pipeline.seed,
+        speed,
+        faults_every,
+    })
+}
+
 /// `engram robot-emulator`: serves `config`'s world at `at` until Ctrl-C; prints goal lines
 /// and, at the end, the report as one JSON line (`report {…}`).
 pub fn emulate(
     config: &PipelineConfig,
     at: &engram_serial::emulator::Serve,
-    ir_sensors: usize,
-    watchdog_ms: u64,
-    speed: f64,
+    options: engram_serial::emulator::EmulatorOptions,
 ) -> Result<()> {
-    use engram_serial::emulator::{serve, EmulatorOptions, IrLayout};
-    if !(1..=60_000).contains(&watchdog_ms) {
-        anyhow::bail!("--watchdog-ms must be 1..=60000, got {watchdog_ms}");
-    }
-    let options = EmulatorOptions {
-        watchdog: Duration::from_millis(watchdog_ms),
-        layout: IrLayout::with_ir_sensors(ir_sensors)?,
-        seed: config.pipeline.seed,
-        speed,
-    };
     engram_bus::shutdown::install_handler();
     let mut out = std::io::stdout();
-    let report = serve(
+    let report = engram_serial::emulator::serve(
         config.sim.clone(),
         at,
         options,

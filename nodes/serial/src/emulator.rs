@@ -73,6 +73,10 @@ pub struct EmulatorOptions {
     pub seed: u64,
     /// Robot time per wall time (1 = real time). Default 1.
     pub speed: f64,
+    /// For testing a host: after every this many frames, send one of each fault — line
+    /// noise, a frame with a bad CRC, a short frame, a frame of protocol version 2 and a frame
+    /// with another sensor count ([`fault_burst`]). Default: never.
+    pub faults_every: Option<u32>,
 }
 
 impl Default for EmulatorOptions {
@@ -82,6 +86,7 @@ impl Default for EmulatorOptions {
             layout: IrLayout::Four,
             seed: 1,
             speed: 1.0,
+            faults_every: None,
         }
     }
 }
@@ -345,6 +350,40 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
+/// One of each fault a host must count and skip, built from `frame`: 23 bytes of line noise,
+/// `frame` with a bad CRC, a short frame (a motor-command header cut after 3 bytes), `frame` in
+/// protocol version 2, and `frame` with one value less (the sensor count changed).
+pub fn fault_burst(frame: &SensorFrame) -> Vec<u8> {
+    let mut out = b"\xff\xfe line noise \x01\x02\x03\x04".to_vec();
+    out.push(0);
+    let mut p = Message::Sensors(frame.clone()).payload();
+    let n = p.len();
+    p[n - 1] ^= 0x5a; // the CRC no longer matches
+    crate::cobs::encode(&p, &mut out);
+    out.push(0);
+    let mut short = vec![
+        crate::PROTOCOL_VERSION,
+        crate::protocol::code::MOTOR,
+        1,
+        2,
+        3,
+    ];
+    let crc = crc32fast::hash(&short);
+    short.extend_from_slice(&crc.to_le_bytes());
+    crate::cobs::encode(&short, &mut out);
+    out.push(0);
+    let mut v2 = Message::Sensors(frame.clone()).payload();
+    v2[0] = crate::PROTOCOL_VERSION + 1;
+    let crc = crc32fast::hash(&v2[..n - 4]);
+    v2[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    crate::cobs::encode(&v2, &mut out);
+    out.push(0);
+    let mut fewer = frame.clone();
+    fewer.values.pop();
+    Message::Sensors(fewer).encode(&mut out);
+    out
+}
+
 /// Where the emulator serves.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Serve {
@@ -535,6 +574,13 @@ pub fn serve(
             }
             if robot.streaming() {
                 let seq = frame.seq;
+                let faults = robot
+                    .options
+                    .faults_every
+                    .is_some_and(|n| n > 0 && seq % n == n - 1);
+                if faults {
+                    port.write(&fault_burst(&frame));
+                }
                 if port.write(&Message::Sensors(frame).to_wire()) {
                     robot.sent(seq, Instant::now());
                 } else {
@@ -668,5 +714,30 @@ mod tests {
             }
         }
         assert_eq!(again.map(|g| g.episode), Some(1));
+    }
+}
+
+#[cfg(test)]
+mod fault_tests {
+    use super::*;
+
+    #[test]
+    fn a_fault_burst_is_five_skipped_frames_and_one_layout_mismatch() {
+        let mut r = EmulatedRobot::new(SimConfig::default(), EmulatorOptions::default());
+        let (f, _) = r.tick(Instant::now());
+        let mut d = Decoder::new();
+        let mut out = Vec::new();
+        d.push(&fault_burst(&f), &mut out);
+        let c = d.counters();
+        assert_eq!(
+            (c.bad_crc + c.bad_cobs, c.short, c.wrong_version),
+            (2, 1, 1),
+            "{c:?}"
+        );
+        assert_eq!(out.len(), 1, "only the frame with one value less decodes");
+        let Message::Sensors(fewer) = &out[0] else {
+            panic!()
+        };
+        assert_eq!(fewer.values.len(), f.values.len() - 1);
     }
 }

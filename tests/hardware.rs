@@ -1,0 +1,397 @@
+//! The hardware path end to end without a robot: `engram robot-emulator` on a pty (and TCP),
+//! `engram run configs/hardware-serial.toml`, and a person — this test — who watches the robot
+//! (the emulator's goal lines) and ends each episode with `engram reward … --end-episode`.
+//! Then the faults: the robot unplugged mid-run, line noise and damaged frames.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use common::{engram, inspect, scratch, signal, unique, wait_exit, wait_for};
+
+fn hardware_config(kind: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/hardware-{kind}.toml"))
+}
+
+/// What the emulator said: goal lines, and its report at the end.
+#[derive(Default)]
+struct Seen {
+    goals: Vec<String>,
+    rewards_given: Vec<String>,
+    report: Option<serde_json::Value>,
+}
+
+/// The robot emulator, with a person watching it: each goal line is answered with
+/// `engram reward` (the simulator's reward for it; 0 for a timeout) on `pipeline`.
+struct Robot {
+    child: Child,
+    seen: Arc<Mutex<Seen>>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Robot {
+    fn start(serve: &[&str], extra: &[&str], pipeline: &str) -> Robot {
+        let mut child = engram()
+            .arg("robot-emulator")
+            .args(serve)
+            .args(["--speed", "20"])
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap();
+        let out = child.stdout.take().unwrap();
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let s = seen.clone();
+        let pipeline = pipeline.to_string();
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                if let Some(json) = line.strip_prefix("report ") {
+                    s.lock().unwrap().report = serde_json::from_str(json).ok();
+                } else if line.starts_with("goal ") {
+                    let field = |k: &str| {
+                        line.split_whitespace()
+                            .find_map(|w| w.strip_prefix(k))
+                            .unwrap()
+                            .to_string()
+                    };
+                    let outcome = field("outcome=");
+                    let reward = if outcome == "timeout" {
+                        "0".to_string()
+                    } else {
+                        field("reward=")
+                    };
+                    s.lock().unwrap().goals.push(outcome.clone());
+                    let out = engram()
+                        .args(["reward", &reward, "--end-episode", "--outcome", &outcome])
+                        .args(["--pipeline", &pipeline])
+                        .output()
+                        .unwrap();
+                    let said = String::from_utf8_lossy(&out.stdout).trim().to_string();
+                    s.lock()
+                        .unwrap()
+                        .rewards_given
+                        .push(if out.status.success() {
+                            said
+                        } else {
+                            format!("FAILED: {}", String::from_utf8_lossy(&out.stderr))
+                        });
+                }
+            }
+        });
+        Robot {
+            child,
+            seen,
+            reader: Some(reader),
+        }
+    }
+
+    /// Stops the emulator (Ctrl-C) and returns what it said.
+    fn stop(mut self) -> Seen {
+        signal(self.child.id() as i32, libc::SIGINT);
+        wait_exit(&mut self.child, Duration::from_secs(10));
+        self.reader.take().unwrap().join().unwrap();
+        std::mem::take(&mut *self.seen.lock().unwrap())
+    }
+}
+
+impl Drop for Robot {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn run_json(config: &Path, pipeline: &str, extra: &[&str]) -> (i32, serde_json::Value, String) {
+    let out = engram()
+        .arg("run")
+        .arg(config)
+        .args(["--set", &format!("pipeline.name={pipeline}"), "--json"])
+        .args(extra)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let summary = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("run --json: {e}\nstderr: {stderr}"));
+    (out.status.code().unwrap_or(-1), summary, stderr)
+}
+
+fn note(summary: &serde_json::Value, node: &str, key: &str) -> u64 {
+    let n = summary["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == node)
+        .unwrap_or_else(|| panic!("no report of {node}: {summary}"));
+    n["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|kv| kv[0] == key)
+        .and_then(|kv| kv[1].as_str()?.parse().ok())
+        .unwrap_or_else(|| panic!("{node} has no note {key}: {n}"))
+}
+
+fn wait_for_link(path: &Path) {
+    wait_for(Duration::from_secs(10), "the emulator's pty", || {
+        path.exists()
+    });
+}
+
+#[test]
+fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_episodes() {
+    let dir = scratch("hw-pty");
+    let pipeline = unique("hw-pty");
+    let pty = dir.join("robot");
+    let robot = Robot::start(&["--pty", pty.to_str().unwrap()], &[], &pipeline);
+    wait_for_link(&pty);
+    let file = dir.join("session.mcap");
+    let (code, summary, stderr) = run_json(
+        &hardware_config("serial"),
+        &pipeline,
+        &[
+            "--set",
+            &format!("source.port={}", pty.display()),
+            "--episodes",
+            "4",
+            "--record",
+            file.to_str().unwrap(),
+        ],
+    );
+    let seen = robot.stop();
+    assert_eq!(code, 0, "{stderr}\n{summary}");
+    assert!(
+        seen.rewards_given
+            .iter()
+            .all(|r| r.starts_with("ended episode")),
+        "{:?}",
+        seen.rewards_given
+    );
+    // The run's episodes are the person's judgements of what the robot did, in order.
+    let outcomes: Vec<String> = summary["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["outcome"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(outcomes, seen.goals[..4], "{stderr}");
+    assert_eq!(note(&summary, "robot", "episodes"), 4);
+    assert_eq!(note(&summary, "robot", "connects"), 1);
+    assert!(note(&summary, "aravq", "events") >= 8, "{summary}");
+    // The robot drove the exploration policy's behaviors: turns at the junction.
+    let report = seen.report.unwrap();
+    assert!(report["commands"].as_u64().unwrap() > 100, "{report}");
+    assert_eq!(report["episodes_begun"], 3, "{report}");
+    assert_eq!(report["decode"]["bad_crc"], 0);
+
+    // The recording: every episode with the person's reward, and the robot's layout.
+    let i = inspect(&file);
+    let eps = i["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 4, "{i}");
+    for (e, o) in eps.iter().zip(&outcomes) {
+        assert_eq!(&e["outcome"], o);
+        let want = match o.as_str() {
+            "correct" => 1.0,
+            "wrong" => -0.5,
+            _ => 0.0,
+        };
+        assert_eq!(e["reward"].as_f64().unwrap(), want);
+        assert!(e["frames"].as_u64().unwrap() > 20);
+    }
+    let meta = &i["metadata"]["engram"];
+    assert_eq!(
+        meta["sensors"],
+        "ir_left_front,ir_left_rear,ir_right_front,ir_right_rear,light"
+    );
+    assert!(common::leftovers(&pipeline).is_empty());
+    assert!(!pty.exists(), "the emulator removed its link");
+}
+
+#[test]
+fn a_robot_with_eight_ir_sensors_runs_the_same_pipeline_and_records_nine_values() {
+    let dir = scratch("hw-ir8");
+    let pipeline = unique("hw-ir8");
+    let pty = dir.join("robot");
+    let robot = Robot::start(
+        &["--pty", pty.to_str().unwrap()],
+        &["--ir-sensors", "8"],
+        &pipeline,
+    );
+    wait_for_link(&pty);
+    let file = dir.join("session.mcap");
+    let (code, summary, stderr) = run_json(
+        &hardware_config("serial"),
+        &pipeline,
+        &[
+            "--set",
+            &format!("source.port={}", pty.display()),
+            "--episodes",
+            "2",
+            "--record",
+            file.to_str().unwrap(),
+        ],
+    );
+    robot.stop();
+    assert_eq!(code, 0, "{stderr}\n{summary}");
+    let i = inspect(&file);
+    assert_eq!(i["episodes"].as_array().unwrap().len(), 2, "{i}");
+    let vectors = i["model_vectors"]["vectors"].as_object().unwrap();
+    assert!(!vectors.is_empty());
+    for v in vectors.values() {
+        assert_eq!(v.as_array().unwrap().len(), 9, "ARAVQ ran on 9 values");
+    }
+    let meta = &i["metadata"]["engram"];
+    assert!(
+        meta["sensors"]
+            .as_str()
+            .unwrap()
+            .ends_with("ir_front,ir_rear"),
+        "{meta}"
+    );
+    assert!(meta["config"].as_str().unwrap().contains("ir_front_left"));
+}
+
+#[test]
+fn the_robot_unplugged_mid_run_is_reported_and_reconnected_with_backoff() {
+    let dir = scratch("hw-unplug");
+    let pipeline = unique("hw-unplug");
+    let pty = dir.join("robot");
+    let mut first = Robot::start(&["--pty", pty.to_str().unwrap()], &[], &pipeline);
+    wait_for_link(&pty);
+    let file = dir.join("session.mcap");
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", &format!("source.port={}", pty.display())])
+        .args(["--episodes", "2", "--json", "--record"])
+        .arg(&file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    common::wait_for_a_chunk(&file);
+    // Unplugged: the robot's end of the pty is gone at once (its link stays, dangling).
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let second = Robot::start(&["--pty", pty.to_str().unwrap()], &[], &pipeline);
+    let status = wait_exit(&mut run, Duration::from_secs(120));
+    let (stdout, stderr) = common::output_of(&mut run);
+    second.stop();
+    assert!(status.success(), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(stderr.contains("link lost"), "{stderr}");
+    assert!(
+        stderr.contains("next attempt in"),
+        "reconnect attempts: {stderr}"
+    );
+    assert_eq!(note(&summary, "robot", "disconnects"), 1);
+    assert_eq!(note(&summary, "robot", "connects"), 2);
+    assert!(note(&summary, "robot", "failed_attempts") >= 1);
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn line_noise_damaged_frames_other_versions_and_a_changed_sensor_count_are_counted_in_the_report() {
+    let dir = scratch("hw-faults");
+    let pipeline = unique("hw-faults");
+    let pty = dir.join("robot");
+    let robot = Robot::start(
+        &["--pty", pty.to_str().unwrap()],
+        &["--faults-every", "25"],
+        &pipeline,
+    );
+    wait_for_link(&pty);
+    let (code, summary, stderr) = run_json(
+        &hardware_config("serial"),
+        &pipeline,
+        &[
+            "--set",
+            &format!("source.port={}", pty.display()),
+            "--episodes",
+            "1",
+        ],
+    );
+    robot.stop();
+    assert_eq!(code, 0, "{stderr}");
+    let bursts = note(&summary, "robot", "frames") / 25;
+    assert!(bursts >= 2, "{summary}");
+    for key in ["bad_crc", "short", "wrong_version", "layout_mismatch"] {
+        assert!(
+            note(&summary, "robot", key) >= bursts - 1,
+            "{key}: {summary}"
+        );
+    }
+    assert!(note(&summary, "robot", "garbage_bytes") > 0);
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn the_tcp_variant_runs_on_the_emulator_over_tcp() {
+    let pipeline = unique("hw-tcp");
+    let addr = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().to_string()
+    };
+    let robot = Robot::start(&["--tcp", &addr], &[], &pipeline);
+    wait_for(Duration::from_secs(10), "the emulator listens", || {
+        std::net::TcpStream::connect(&addr).is_ok()
+    });
+    let (code, summary, stderr) = run_json(
+        &hardware_config("tcp"),
+        &pipeline,
+        &[
+            "--set",
+            &format!("source.address={addr}"),
+            "--episodes",
+            "1",
+        ],
+    );
+    robot.stop();
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn no_robot_at_the_port_is_a_clear_error_before_any_node_starts() {
+    let pipeline = unique("hw-none");
+    let out = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", "source.port=/nonexistent/ttyACM7"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/ttyACM7"), "{err}");
+    assert!(common::leftovers(&pipeline).is_empty());
+}
+
+#[test]
+fn a_reward_without_a_running_pipeline_says_so() {
+    let out = engram()
+        .args([
+            "reward",
+            "1",
+            "--pipeline",
+            &unique("nobody"),
+            "--timeout-ms",
+            "300",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("is it running"), "{err}");
+    let out = engram()
+        .args(["reward", "1", "--end-episode", "--outcome", "great"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown outcome `great`"));
+}
