@@ -625,6 +625,36 @@ mod tests {
     }
 
     #[test]
+    fn the_hardware_configs_differ_from_the_sim_one_only_in_source_and_clock() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let table = |name: &str| -> toml::Table {
+            let text = std::fs::read_to_string(root.join("configs").join(name)).unwrap();
+            toml::from_str(&text).unwrap()
+        };
+        let strip = |mut t: toml::Table| {
+            t.remove("source");
+            t["pipeline"].as_table_mut().unwrap().remove("clock");
+            t
+        };
+        let sim = table("sim-tmaze.toml");
+        for (name, kind) in [
+            ("hardware-serial.toml", "serial"),
+            ("hardware-tcp.toml", "tcp"),
+        ] {
+            let hw = table(name);
+            assert_eq!(hw["source"]["kind"].as_str(), Some(kind), "{name}");
+            assert_eq!(hw["pipeline"]["clock"].as_str(), Some("realtime"), "{name}");
+            assert_eq!(
+                strip(hw),
+                strip(sim.clone()),
+                "{name}: more than [source] and the clock differ"
+            );
+            let c = PipelineConfig::load(&root.join("configs").join(name), &[]).unwrap();
+            assert!(c.source.kind.is_hardware() && c.source.layout.is_none());
+        }
+    }
+
+    #[test]
     fn bad_toml_names_file_and_line() {
         let e = err("[pipeline]\nname = \"x\"\nseed = = 3\n");
         assert_eq!(e.origin, "test.toml");

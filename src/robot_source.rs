@@ -88,79 +88,6 @@ pub fn run(
     Ok(engram_serial::node::run(bus, &options)?)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn hello(n: usize, lo: f32, hi: f32) -> Hello {
-        Hello {
-            rate_hz: 10.0,
-            sensors: (0..n)
-                .map(|i| engram_serial::SensorSpec {
-                    name: format!("ir{i}"),
-                    min: lo,
-                    max: hi,
-                })
-                .collect(),
-        }
-    }
-
-    fn serial() -> PipelineConfig {
-        PipelineConfig::parse(
-            "t",
-            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"serial\"\nport = \"/dev/x\"\n",
-            &[],
-        )
-        .unwrap()
-    }
-
-    #[test]
-    fn the_announced_layout_sets_the_length_the_scaling_and_the_frame_period() {
-        let c = serial();
-        assert_eq!(
-            c.sensor_len(),
-            None,
-            "unknown until the robot announced itself"
-        );
-        let c = apply_layout(&c, hello(9, 0.0, 4095.0)).unwrap();
-        assert_eq!(c.sensor_len(), Some(9));
-        assert_eq!(c.aravq.scale.max, vec![4095.0; 9]);
-        assert_eq!(c.executor.frame_period, 0.1);
-        // What every node reads back.
-        let text = toml::to_string(&c).unwrap();
-        let back = PipelineConfig::parse("resolved", &text, &[]).unwrap();
-        assert_eq!(back.source.layout, c.source.layout);
-        assert_eq!(back.sensor_len(), Some(9));
-    }
-
-    #[test]
-    fn a_declared_scale_of_another_length_is_refused_naming_the_robot() {
-        let c = PipelineConfig::parse(
-            "t",
-            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"serial\"\n\
-             [aravq.scale]\nmin = [0, 0, 0, 0, 0]\nmax = [1, 1, 1, 1, 1]\n",
-            &[],
-        )
-        .unwrap();
-        let e = apply_layout(&c, hello(9, 0.0, 1.0)).unwrap_err();
-        assert!(e.origin.contains("hello"), "{e}");
-        assert!(e.key.starts_with("aravq.scale"), "{e}");
-    }
-
-    #[test]
-    fn a_robot_needs_the_realtime_clock() {
-        let e = PipelineConfig::parse("t", "[source]\nkind = \"tcp\"\n", &[]).unwrap_err();
-        assert_eq!(e.key, "pipeline.clock", "{e}");
-        let e = PipelineConfig::parse(
-            "t",
-            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"tcp\"\naddress = \"nocolon\"\n",
-            &[],
-        )
-        .unwrap_err();
-        assert_eq!(e.key, "source.address", "{e}");
-    }
-}
-
 /// `engram reward`: publishes a person's reward (`Reward`, or `End` when `end` is given, with
 /// its outcome name) on `episode` at the newest frame of `pipeline`, and returns it.
 pub fn give_reward(
@@ -297,4 +224,77 @@ pub fn emulate(
     )?;
     println!("report {}", serde_json::to_string(&report)?);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hello(n: usize, lo: f32, hi: f32) -> Hello {
+        Hello {
+            rate_hz: 10.0,
+            sensors: (0..n)
+                .map(|i| engram_serial::SensorSpec {
+                    name: format!("ir{i}"),
+                    min: lo,
+                    max: hi,
+                })
+                .collect(),
+        }
+    }
+
+    fn serial() -> PipelineConfig {
+        PipelineConfig::parse(
+            "t",
+            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"serial\"\nport = \"/dev/x\"\n",
+            &[],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_announced_layout_sets_the_length_the_scaling_and_the_frame_period() {
+        let c = serial();
+        assert_eq!(
+            c.sensor_len(),
+            None,
+            "unknown until the robot announced itself"
+        );
+        let c = apply_layout(&c, hello(9, 0.0, 4095.0)).unwrap();
+        assert_eq!(c.sensor_len(), Some(9));
+        assert_eq!(c.aravq.scale.max, vec![4095.0; 9]);
+        assert_eq!(c.executor.frame_period, 0.1);
+        // What every node reads back.
+        let text = toml::to_string(&c).unwrap();
+        let back = PipelineConfig::parse("resolved", &text, &[]).unwrap();
+        assert_eq!(back.source.layout, c.source.layout);
+        assert_eq!(back.sensor_len(), Some(9));
+    }
+
+    #[test]
+    fn a_declared_scale_of_another_length_is_refused_naming_the_robot() {
+        let c = PipelineConfig::parse(
+            "t",
+            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"serial\"\n\
+             [aravq.scale]\nmin = [0, 0, 0, 0, 0]\nmax = [1, 1, 1, 1, 1]\n",
+            &[],
+        )
+        .unwrap();
+        let e = apply_layout(&c, hello(9, 0.0, 1.0)).unwrap_err();
+        assert!(e.origin.contains("hello"), "{e}");
+        assert!(e.key.starts_with("aravq.scale"), "{e}");
+    }
+
+    #[test]
+    fn a_robot_needs_the_realtime_clock() {
+        let e = PipelineConfig::parse("t", "[source]\nkind = \"tcp\"\n", &[]).unwrap_err();
+        assert_eq!(e.key, "pipeline.clock", "{e}");
+        let e = PipelineConfig::parse(
+            "t",
+            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"tcp\"\naddress = \"nocolon\"\n",
+            &[],
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "source.address", "{e}");
+    }
 }

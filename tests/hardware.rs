@@ -209,6 +209,36 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
     );
     assert!(common::leftovers(&pipeline).is_empty());
     assert!(!pty.exists(), "the emulator removed its link");
+
+    // The hardware session trains like a simulated one.
+    let out = engram()
+        .arg("train")
+        .arg(&file)
+        .arg("--plugin-path")
+        .arg(std::env::current_exe().unwrap().parent().unwrap())
+        .args([
+            "--learner",
+            "rl-lstm",
+            "--iterations",
+            "2000",
+            "--json",
+            "--out",
+        ])
+        .arg(dir.join("train"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trained: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        trained["dataset"]["episodes"].as_u64().unwrap() >= 3,
+        "episodes usable for training: {trained}"
+    );
+    assert_eq!(trained["iterations"], 2000);
+    assert!(dir.join("train/policy.bundle").exists());
 }
 
 #[test]

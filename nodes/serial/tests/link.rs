@@ -21,9 +21,11 @@ impl Emulator {
     fn start(at: Serve, options: EmulatorOptions) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let s = stop.clone();
-        let mut config = engram_sim::SimConfig::default();
-        config.rate_hz = 50.0;
-        config.physics_hz = 500.0;
+        let config = engram_sim::SimConfig {
+            rate_hz: 50.0,
+            physics_hz: 500.0,
+            ..Default::default()
+        };
         let thread = std::thread::spawn(move || {
             let mut out = Vec::new();
             serve(config, &at, options, &mut out, &|| {
