@@ -34,7 +34,10 @@ fn observe(pipeline: &str, seconds: u64) -> Vec<f64> {
         if let Ok(b) = Bus::open(pipeline, "observer") {
             break b;
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "no pipeline {pipeline}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no pipeline {pipeline}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     let sensors = bus
@@ -76,7 +79,10 @@ fn report(name: &str, v: &mut [f64]) {
         return;
     }
     let (m, p) = (percentile(v, 0.5), percentile(v, 0.99));
-    println!("{name:<48} n {:>5}  median {m:>8.0} µs  p99 {p:>8.0} µs", v.len());
+    println!(
+        "{name:<48} n {:>5}  median {m:>8.0} µs  p99 {p:>8.0} µs",
+        v.len()
+    );
 }
 
 fn main() {
@@ -115,7 +121,10 @@ fn main() {
     run.wait().unwrap();
     stop(&mut emu);
     let mut wire = (None, None, 0);
-    for line in BufReader::new(emu.stdout.take().unwrap()).lines().map_while(Result::ok) {
+    for line in BufReader::new(emu.stdout.take().unwrap())
+        .lines()
+        .map_while(Result::ok)
+    {
         if let Some(j) = line.strip_prefix("report ") {
             let r: serde_json::Value = serde_json::from_str(j).unwrap();
             wire = (
@@ -152,6 +161,12 @@ fn main() {
         ),
         _ => println!("emulator over the pty: no samples"),
     }
-    report("hardware source: sensors k → motor k on the bus", &mut bus_hw);
-    report("simulator source: sensors k → motor k on the bus", &mut bus_sim);
+    report(
+        "hardware source: sensors k → motor k on the bus",
+        &mut bus_hw,
+    );
+    report(
+        "simulator source: sensors k → motor k on the bus",
+        &mut bus_sim,
+    );
 }

@@ -550,11 +550,12 @@ impl PipelineConfig {
     }
 
     /// Values per sensor frame: the simulator's, or the robot's announced layout (`None` before
-    /// `engram run` asked the robot). A replayed session is the simulator's.
+    /// `engram run` asked the robot). A replayed session has the layout it was recorded with
+    /// (`engram run` reads it from the session's config), else the simulator's.
     pub fn sensor_len(&self) -> Option<usize> {
-        match self.source.kind {
-            SourceKind::Sim | SourceKind::Replay => Some(engram_sim::SENSOR_LEN),
-            SourceKind::Serial | SourceKind::Tcp => self.source.layout.as_ref().map(|h| h.len()),
+        match (self.source.kind, &self.source.layout) {
+            (SourceKind::Sim, _) | (SourceKind::Replay, None) => Some(engram_sim::SENSOR_LEN),
+            (_, layout) => layout.as_ref().map(|h| h.len()),
         }
     }
 

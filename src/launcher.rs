@@ -365,6 +365,10 @@ fn supervise(
     let config = if config.source.kind.is_hardware() {
         resolved = crate::robot_source::with_robot_layout(config)?;
         &resolved
+    } else if config.source.kind == crate::config::SourceKind::Replay {
+        // A session recorded on a robot replays with the robot's layout.
+        resolved = crate::replay_source::with_session_layout(config)?;
+        &resolved
     } else {
         config
     };

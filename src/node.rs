@@ -167,6 +167,7 @@ fn run_node(
             &expected_subscribers(recording, launched),
             peer_timeout,
             recording,
+            config.sensor_len(),
         )?,
         "robot" => crate::robot_source::run(
             &bus,

@@ -13,6 +13,36 @@ use engram_bus::{
 
 use crate::config::ReplaySection;
 
+/// `config` with the sensor layout `replay.file` was recorded with, when it was recorded on
+/// a robot (its config holds `source.layout`): the length and, unless `aravq.scale` is set,
+/// ARAVQ's scaling from the robot's announced ranges. A simulated session leaves it as it is.
+pub fn with_session_layout(
+    config: &crate::config::PipelineConfig,
+) -> Result<crate::config::PipelineConfig> {
+    let Some(file) = &config.replay.file else {
+        return Ok(config.clone());
+    };
+    let recorded = crate::config::PipelineConfig::of_session(file, &[])
+        .with_context(|| format!("reading the config {} was recorded with", file.display()))?;
+    let Some(layout) = recorded.source.layout else {
+        return Ok(config.clone());
+    };
+    let mut c = config.clone();
+    if c.aravq.scale.is_identity() {
+        c.aravq.scale = recorded.aravq.scale;
+    }
+    c.executor.frame_period = recorded.executor.frame_period;
+    c.source.layout = Some(layout);
+    c.validate()
+        .map_err(|(key, message)| crate::config::ConfigError {
+            origin: format!("{} (the layout it was recorded with)", file.display()),
+            line: None,
+            key,
+            message,
+        })?;
+    Ok(c)
+}
+
 /// Publishes the session's frames until its end (or shutdown).
 pub fn run(
     bus: &Bus,
@@ -21,6 +51,7 @@ pub fn run(
     wait_for: &[(String, usize)],
     peer_timeout: Duration,
     recorder: bool,
+    dim: Option<usize>,
 ) -> Result<NodeReport> {
     let file = section
         .file
@@ -36,7 +67,8 @@ pub fn run(
     }
     let mut report = NodeReport::new("replay");
     crate::launcher::note_replay_gaps(&mut report, file, &source);
-    let dim = engram_sim::SENSOR_LEN; // the publisher grows for longer frames
+    // The session's own length when it was recorded on a robot; the publisher grows for longer.
+    let dim = dim.unwrap_or(engram_sim::SENSOR_LEN);
     let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
     let sensors = sensors_topic.publisher(dim)?;
     let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;

@@ -283,6 +283,23 @@ fn a_robot_with_eight_ir_sensors_runs_the_same_pipeline_and_records_nine_values(
         "{meta}"
     );
     assert!(meta["config"].as_str().unwrap().contains("ir_front_left"));
+
+    // Replayed, the session keeps its layout: ARAVQ takes every one of its 9-value frames.
+    let replay = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/replay-tmaze.toml");
+    let (code, summary, stderr) = run_json(
+        &replay,
+        &unique("hw-ir8-replay"),
+        &["--set", &format!("replay.file={}", file.display())],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let aravq = summary["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == "aravq")
+        .unwrap();
+    assert_eq!(aravq["rejected"], 0, "{aravq}");
+    assert!(note(&summary, "aravq", "events") > 0);
 }
 
 #[test]
