@@ -26,20 +26,18 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[((v.len() as f64 * p) as usize).min(v.len() - 1)]
 }
 
-/// Observes `pipeline` for `seconds`: µs from each `sensors` k to its `motor` k.
-fn observe(pipeline: &str, seconds: u64) -> Vec<f64> {
+/// Observes `pipeline` (launched by `launcher`) for `seconds`: µs from each `sensors` k to its
+/// `motor` k.
+fn observe(pipeline: &str, launcher: u32, seconds: u64) -> Vec<f64> {
+    // Join only once the launcher has made its scratch folder, after its start-up sweep (which
+    // would find the name in use by this observer).
+    let dir = engram_bus::runtime::runtime_dir().join(format!("run-{pipeline}-{launcher}"));
     let t0 = Instant::now();
-    let bus = loop {
-        // Joins once the launcher made the pipeline.
-        if let Ok(b) = Bus::open(pipeline, "observer") {
-            break b;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "no pipeline {pipeline}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    while !dir.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "no pipeline {pipeline}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let bus = Bus::open(pipeline, "observer").expect("joining the pipeline");
     let sensors = bus
         .slice_topic::<SensorHeader>(topics::SENSORS)
         .unwrap()
@@ -116,7 +114,7 @@ fn main() {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    let mut bus_hw = observe(&hw, seconds);
+    let mut bus_hw = observe(&hw, run.id(), seconds);
     stop(&mut run);
     run.wait().unwrap();
     stop(&mut emu);
@@ -149,7 +147,7 @@ fn main() {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    let mut bus_sim = observe(&sim, seconds);
+    let mut bus_sim = observe(&sim, run.id(), seconds);
     stop(&mut run);
     run.wait().unwrap();
 
