@@ -412,6 +412,18 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn wire_sizes_as_benchmarks_md_states_them() {
+        let f = Message::Sensors(SensorFrame {
+            seq: 1,
+            stamp_us: 2,
+            values: vec![0.5; 5],
+            odometry: WireOdometry::default(),
+        });
+        assert_eq!(f.to_wire().len(), 61);
+        assert_eq!(Message::Motor(MotorCommand::default()).to_wire().len(), 21);
+    }
+
+    #[test]
     fn the_largest_hello_fits_the_largest_payload() {
         let mut h = hello(MAX_SENSORS);
         for s in &mut h.sensors {
