@@ -8,6 +8,7 @@
 //! 2. on both that pipeline and `configs/sim-tmaze.toml` in realtime at the same 50 Hz, an
 //!    observer on the bus times `sensors` k → `motor` k (the pipeline without the wire), so
 //!    the hardware source and the simulator source are measured the same way.
+//!
 //! Prints medians and p99s in µs.
 
 use std::io::{BufRead, BufReader};
@@ -34,7 +35,10 @@ fn observe(pipeline: &str, launcher: u32, seconds: u64) -> Vec<f64> {
     let dir = engram_bus::runtime::runtime_dir().join(format!("run-{pipeline}-{launcher}"));
     let t0 = Instant::now();
     while !dir.exists() {
-        assert!(t0.elapsed() < Duration::from_secs(20), "no pipeline {pipeline}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no pipeline {pipeline}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let bus = Bus::open(pipeline, "observer").expect("joining the pipeline");

@@ -377,6 +377,12 @@ fn supervise(
 
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
+    // On a robot, a person at this terminal can end episodes with a key.
+    let mut person = if config.source.kind.is_hardware() && !options.quiet {
+        crate::keys::Person::join(&bus, config)?
+    } else {
+        None
+    };
 
     let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
     if options.record.is_some() {
@@ -436,6 +442,9 @@ fn supervise(
         match episode_sub.recv(Some(Duration::from_millis(50))) {
             Ok(msg) => {
                 start.get_or_insert_with(Instant::now);
+                if let Some(p) = person.as_mut() {
+                    p.saw(&msg);
+                }
                 print(&msg, &mut lines)
             }
             Err(engram_bus::BusError::Timeout { .. }) => {}
@@ -444,6 +453,9 @@ fn supervise(
                 break;
             }
             Err(e) => return Err(e.into()),
+        }
+        if let Some(p) = person.as_mut() {
+            p.poll()?;
         }
         for c in children.iter_mut() {
             if let Some(status) = c.child.try_wait()? {

@@ -3,6 +3,7 @@
 mod config;
 mod demo;
 mod eval;
+mod keys;
 mod launcher;
 mod node;
 mod replay_source;

@@ -35,6 +35,11 @@ struct Robot {
 
 impl Robot {
     fn start(serve: &[&str], extra: &[&str], pipeline: &str) -> Robot {
+        Self::start_watched(serve, extra, Some(pipeline))
+    }
+
+    /// `pipeline: None`: nobody watches (nobody gives rewards).
+    fn start_watched(serve: &[&str], extra: &[&str], pipeline: Option<&str>) -> Robot {
         let mut child = engram()
             .arg("robot-emulator")
             .args(serve)
@@ -47,12 +52,13 @@ impl Robot {
         let out = child.stdout.take().unwrap();
         let seen = Arc::new(Mutex::new(Seen::default()));
         let s = seen.clone();
-        let pipeline = pipeline.to_string();
+        let pipeline = pipeline.map(str::to_string);
         let reader = std::thread::spawn(move || {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
                 if let Some(json) = line.strip_prefix("report ") {
                     s.lock().unwrap().report = serde_json::from_str(json).ok();
-                } else if line.starts_with("goal ") {
+                } else if line.starts_with("goal ") && pipeline.is_some() {
+                    let pipeline = pipeline.as_deref().unwrap();
                     let field = |k: &str| {
                         line.split_whitespace()
                             .find_map(|w| w.strip_prefix(k))
@@ -68,7 +74,7 @@ impl Robot {
                     s.lock().unwrap().goals.push(outcome.clone());
                     let out = engram()
                         .args(["reward", &reward, "--end-episode", "--outcome", &outcome])
-                        .args(["--pipeline", &pipeline])
+                        .args(["--pipeline", pipeline])
                         .output()
                         .unwrap();
                     let said = String::from_utf8_lossy(&out.stdout).trim().to_string();
@@ -441,4 +447,70 @@ fn a_reward_without_a_running_pipeline_says_so() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown outcome `great`"));
+}
+
+#[test]
+fn a_person_at_the_terminal_of_engram_run_ends_an_episode_with_a_key() {
+    use std::io::Write;
+    use std::os::fd::{FromRawFd, OwnedFd};
+    let dir = scratch("hw-keys");
+    let pipeline = unique("hw-keys");
+    let pty = dir.join("robot");
+    let robot = Robot::start_watched(&["--pty", pty.to_str().unwrap()], &[], None);
+    wait_for_link(&pty);
+    // `engram run`'s standard input is a terminal: the person's.
+    let (mut m, mut s) = (-1, -1);
+    // SAFETY: openpty fills two fds; the rest may be null.
+    let rc = unsafe {
+        libc::openpty(
+            &mut m,
+            &mut s,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(rc, 0);
+    // SAFETY: both fds are fresh from openpty and owned here only.
+    let (master, slave) = unsafe { (OwnedFd::from_raw_fd(m), OwnedFd::from_raw_fd(s)) };
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", &format!("source.port={}", pty.display())])
+        .args(["--episodes", "1"])
+        .stdin(Stdio::from(slave))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Frames flow for a while (an episode of the emulator at 20× takes longer), then: `+`,
+    // again every half second until the run ends (a key before the first frame means nothing).
+    std::thread::sleep(Duration::from_millis(2000));
+    let mut keyboard = std::fs::File::from(master);
+    keyboard.write_all(b"x").unwrap();
+    let t = std::time::Instant::now();
+    while run.try_wait().unwrap().is_none() {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the key ended nothing"
+        );
+        keyboard.write_all(b"+").unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let status = wait_exit(&mut run, Duration::from_secs(1));
+    let (stdout, stderr) = common::output_of(&mut run);
+    robot.stop();
+    assert!(status.success(), "{stderr}");
+    assert!(stderr.contains("keys: + correct"), "{stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("episode"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(
+        line.contains("correct") && line.contains("reward +1.00"),
+        "{line}"
+    );
+    let frames: u64 = line.rsplit(' ').next().unwrap().parse().unwrap();
+    assert!(frames > 10, "{line}");
 }
