@@ -313,7 +313,8 @@ fn the_robot_unplugged_mid_run_is_reported_and_reconnected_with_backoff() {
     let dir = scratch("hw-unplug");
     let pipeline = unique("hw-unplug");
     let pty = dir.join("robot");
-    let mut first = Robot::start(&["--pty", pty.to_str().unwrap()], &[], &pipeline);
+    // Nobody ends an episode before the unplugging; the second robot's watcher ends them.
+    let mut first = Robot::start_watched(&["--pty", pty.to_str().unwrap()], &[], None);
     wait_for_link(&pty);
     let file = dir.join("session.mcap");
     let mut run = engram()
@@ -513,4 +514,94 @@ fn a_person_at_the_terminal_of_engram_run_ends_an_episode_with_a_key() {
     );
     let frames: u64 = line.rsplit(' ').next().unwrap().parse().unwrap();
     assert!(frames > 10, "{line}");
+}
+
+#[test]
+fn a_robot_that_hangs_is_declared_lost_after_its_silence_and_taken_back_when_it_answers() {
+    let dir = scratch("hw-hang");
+    let pipeline = unique("hw-hang");
+    let pty = dir.join("robot");
+    // Nobody watches: the episode ends only when this test says so, after the hang.
+    let robot = Robot::start_watched(&["--pty", pty.to_str().unwrap()], &[], None);
+    wait_for_link(&pty);
+    let file = dir.join("session.mcap");
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", &format!("source.port={}", pty.display())])
+        .args(["--set", "source.silence_timeout_ms=500"])
+        .args(["--set", "source.hello_timeout_ms=500"])
+        .args(["--episodes", "1", "--json", "--record"])
+        .arg(&file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    common::wait_for_a_chunk(&file);
+    // The robot's firmware hangs for 2 s: no byte, no answer to a connect.
+    signal(robot.child.id() as i32, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(2));
+    signal(robot.child.id() as i32, libc::SIGCONT);
+    // Taken back: frames flow again, and the person ends the episode.
+    let out = engram()
+        .args(["reward", "1", "--end-episode", "--pipeline", &pipeline])
+        .args(["--timeout-ms", "20000"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let status = wait_exit(&mut run, Duration::from_secs(60));
+    let (stdout, stderr) = common::output_of(&mut run);
+    robot.stop();
+    assert!(status.success(), "{stderr}");
+    assert!(
+        stderr.contains("no byte from the robot for 500 ms"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("no hello from the robot"), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(note(&summary, "robot", "disconnects"), 1, "{summary}");
+    assert!(note(&summary, "robot", "connects") >= 2);
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn a_second_pipeline_on_a_robot_in_use_is_refused_naming_the_port() {
+    let dir = scratch("hw-two");
+    let first = unique("hw-two-a");
+    let pty = dir.join("robot");
+    let robot = Robot::start_watched(&["--pty", pty.to_str().unwrap()], &[], None);
+    wait_for_link(&pty);
+    let file = dir.join("session.mcap");
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={first}")])
+        .args(["--set", &format!("source.port={}", pty.display())])
+        .args(["--episodes", "1", "--record"])
+        .arg(&file)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    common::wait_for_a_chunk(&file);
+    let second = unique("hw-two-b");
+    let out = engram()
+        .arg("run")
+        .arg(hardware_config("serial"))
+        .args(["--set", &format!("pipeline.name={second}")])
+        .args(["--set", &format!("source.port={}", pty.display())])
+        .output()
+        .unwrap();
+    signal(run.id() as i32, libc::SIGINT);
+    wait_exit(&mut run, Duration::from_secs(20));
+    robot.stop();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(pty.to_str().unwrap()), "{err}");
+    assert!(common::leftovers(&second).is_empty());
 }
