@@ -7,7 +7,8 @@
 //!
 //! Every message carries `seq`, the sequence number of the sensor frame it answers, and
 //! `stamp_ns`, the source's time of that frame in nanoseconds (simulated time in the simulator,
-//! the wall clock of the robot for hardware). Algorithms take time from stamps only.
+//! the host's monotonic clock at the frame's arrival for a robot, so a robot that restarts never
+//! sends time back). Algorithms take time from stamps only.
 //!
 //! Layouts are checked at compile time (`const _: () = assert!(…)`): a plugin or a third-party
 //! node built against another engram version must see the same bytes.
