@@ -163,7 +163,7 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
             "--set",
             &format!("source.port={}", pty.display()),
             "--episodes",
-            "4",
+            "20",
             "--record",
             file.to_str().unwrap(),
         ],
@@ -184,20 +184,20 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
         .iter()
         .map(|e| e["outcome"].as_str().unwrap().to_string())
         .collect();
-    assert_eq!(outcomes, seen.goals[..4], "{stderr}");
-    assert_eq!(note(&summary, "robot", "episodes"), 4);
+    assert_eq!(outcomes, seen.goals[..20], "{stderr}");
+    assert_eq!(note(&summary, "robot", "episodes"), 20);
     assert_eq!(note(&summary, "robot", "connects"), 1);
-    assert!(note(&summary, "aravq", "events") >= 8, "{summary}");
+    assert!(note(&summary, "aravq", "events") >= 40, "{summary}");
     // The robot drove the exploration policy's behaviors: turns at the junction.
     let report = seen.report.unwrap();
     assert!(report["commands"].as_u64().unwrap() > 100, "{report}");
-    assert_eq!(report["episodes_begun"], 3, "{report}");
+    assert_eq!(report["episodes_begun"], 19, "{report}");
     assert_eq!(report["decode"]["bad_crc"], 0);
 
     // The recording: every episode with the person's reward, and the robot's layout.
     let i = inspect(&file);
     let eps = i["episodes"].as_array().unwrap();
-    assert_eq!(eps.len(), 4, "{i}");
+    assert_eq!(eps.len(), 20, "{i}");
     for (e, o) in eps.iter().zip(&outcomes) {
         assert_eq!(&e["outcome"], o);
         let want = match o.as_str() {
@@ -240,7 +240,7 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
     );
     let trained: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(
-        trained["dataset"]["episodes"].as_u64().unwrap() >= 3,
+        trained["dataset"]["episodes"].as_u64().unwrap() >= 15,
         "episodes usable for training: {trained}"
     );
     assert_eq!(trained["iterations"], 2000);
