@@ -605,3 +605,26 @@ fn a_second_pipeline_on_a_robot_in_use_is_refused_naming_the_port() {
     assert!(err.contains(pty.to_str().unwrap()), "{err}");
     assert!(common::leftovers(&second).is_empty());
 }
+
+#[test]
+fn a_node_started_by_hand_without_the_robots_layout_says_how_to_get_it() {
+    let dir = scratch("hw-bynode");
+    let pipeline = unique("hw-bynode");
+    let text = std::fs::read_to_string(hardware_config("serial"))
+        .unwrap()
+        .replace("name = \"tmaze\"", &format!("name = \"{pipeline}\""));
+    let config = dir.join("pipeline.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = engram()
+        .args(["node", "aravq", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("sensor layout is unknown") && err.contains("engram run"),
+        "{err}"
+    );
+    assert!(common::leftovers(&pipeline).is_empty());
+}
