@@ -1,0 +1,241 @@
+//! [`serve`]: an [`EmulatedRobot`] on a pty or a TCP port, paced by its frame rate.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use engram_sim::SimConfig;
+
+use super::{fault_burst, EmulatedRobot, EmulatorOptions, EmulatorReport};
+use crate::decoder::Decoder;
+use crate::protocol::Message;
+use crate::pty::Pty;
+use crate::SerialError;
+
+/// Where the emulator serves.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Serve {
+    /// A pty whose slave is linked at this path.
+    Pty(PathBuf),
+    /// A TCP listener at `host:port` (one host at a time).
+    Tcp(String),
+}
+
+/// The robot's end of the link.
+trait Port {
+    /// Reads what arrived, waiting at most `timeout`; 0 = nothing.
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize;
+    /// Writes a whole frame or nothing (false: dropped, nobody reads).
+    fn write(&mut self, bytes: &[u8]) -> bool;
+    /// A new host attached since the last call (its stream starts afresh).
+    fn fresh(&mut self) -> bool {
+        false
+    }
+}
+
+fn poll(fd: i32, events: i16, timeout: Duration) -> bool {
+    let mut p = libc::pollfd {
+        fd,
+        events,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let n = unsafe { libc::poll(&mut p, 1, timeout.as_millis().min(i32::MAX as u128) as i32) };
+    n == 1 && p.revents & events != 0
+}
+
+struct PtyPort {
+    pty: Pty,
+    /// A frame was cut short: the next write starts with a delimiter so the host resyncs.
+    resync: bool,
+}
+
+impl Port for PtyPort {
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize {
+        if !poll(self.pty.fd(), libc::POLLIN, timeout) {
+            return 0;
+        }
+        // SAFETY: buf is valid for buf.len() bytes.
+        let n = unsafe { libc::read(self.pty.fd(), buf.as_mut_ptr().cast(), buf.len()) };
+        n.max(0) as usize
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        let mut data = Vec::with_capacity(bytes.len() + 1);
+        if self.resync {
+            data.push(0);
+        }
+        data.extend_from_slice(bytes);
+        let mut at = 0;
+        while at < data.len() {
+            // SAFETY: the slice is valid for its length.
+            let n =
+                unsafe { libc::write(self.pty.fd(), data[at..].as_ptr().cast(), data.len() - at) };
+            if n > 0 {
+                at += n as usize;
+                continue;
+            }
+            // Full: nobody reads. Wait a little, then give the frame up.
+            if !poll(self.pty.fd(), libc::POLLOUT, Duration::from_millis(20)) {
+                self.resync = at > 0;
+                return false;
+            }
+        }
+        self.resync = false;
+        true
+    }
+}
+
+struct TcpPort {
+    listener: std::net::TcpListener,
+    client: Option<std::net::TcpStream>,
+    decoder_reset: bool,
+}
+
+impl Port for TcpPort {
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> usize {
+        use std::io::Read;
+        if self.client.is_none() {
+            use std::os::fd::AsRawFd;
+            if poll(self.listener.as_raw_fd(), libc::POLLIN, timeout) {
+                if let Ok((s, _)) = self.listener.accept() {
+                    let _ = s.set_nodelay(true);
+                    self.client = Some(s);
+                    self.decoder_reset = true;
+                }
+            }
+            return 0;
+        }
+        let c = self.client.as_mut().expect("a client");
+        let _ = c.set_read_timeout(Some(timeout.max(Duration::from_millis(1))));
+        match c.read(buf) {
+            Ok(0) => {
+                self.client = None;
+                0
+            }
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                0
+            }
+            Err(_) => {
+                self.client = None;
+                0
+            }
+        }
+    }
+
+    fn fresh(&mut self) -> bool {
+        std::mem::take(&mut self.decoder_reset)
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> bool {
+        use std::io::Write;
+        let Some(c) = self.client.as_mut() else {
+            return false;
+        };
+        if c.write_all(bytes).is_err() {
+            self.client = None;
+            return false;
+        }
+        true
+    }
+}
+
+/// Serves `config`'s world at `serve` until `stop()` is true; goal lines go to `out`.
+pub fn serve(
+    config: SimConfig,
+    serve: &Serve,
+    options: EmulatorOptions,
+    out: &mut dyn Write,
+    stop: &dyn Fn() -> bool,
+) -> Result<EmulatorReport, SerialError> {
+    if !(options.speed.is_finite() && options.speed > 0.0 && options.speed <= 1000.0) {
+        return Err(SerialError::InvalidConfig {
+            key: "--speed".into(),
+            reason: format!("must be in (0, 1000], got {}", options.speed),
+        });
+    }
+    let mut port: Box<dyn Port> = match serve {
+        Serve::Pty(path) => {
+            let pty = Pty::open(path)?;
+            let _ = writeln!(
+                out,
+                "serving on {} -> {}",
+                path.display(),
+                pty.slave_path().display()
+            );
+            Box::new(PtyPort { pty, resync: false })
+        }
+        Serve::Tcp(addr) => {
+            let listener = std::net::TcpListener::bind(addr)
+                .map_err(|e| SerialError::Emulator(format!("listening on {addr}: {e}")))?;
+            let local = listener
+                .local_addr()
+                .map_err(|e| SerialError::Emulator(e.to_string()))?;
+            let _ = writeln!(out, "serving on tcp://{local}");
+            Box::new(TcpPort {
+                listener,
+                client: None,
+                decoder_reset: false,
+            })
+        }
+    };
+    let _ = out.flush();
+    let mut robot = EmulatedRobot::new(config, options);
+    let mut decoder = Decoder::new();
+    let mut msgs = Vec::new();
+    let mut buf = [0u8; 4096];
+    let period = robot.wall_period();
+    let mut next = Instant::now() + period;
+    while !stop() {
+        let now = Instant::now();
+        if now >= next {
+            let (frame, goal) = robot.tick(now);
+            if let Some(g) = goal {
+                let _ = writeln!(out, "{g}");
+                let _ = out.flush();
+            }
+            if robot.streaming() {
+                let seq = frame.seq;
+                let faults = robot
+                    .options
+                    .faults_every
+                    .is_some_and(|n| n > 0 && seq % n == n - 1);
+                if faults {
+                    port.write(&fault_burst(&frame));
+                }
+                if port.write(&Message::Sensors(frame).to_wire()) {
+                    robot.sent(seq, Instant::now());
+                } else {
+                    robot.report.frames_dropped += 1;
+                }
+            }
+            next += period;
+            // Far behind (the machine stalled): skip the missed frames instead of bursting.
+            if next < now {
+                next = now + period;
+            }
+            continue;
+        }
+        let n = port.read(&mut buf, (next - now).min(Duration::from_millis(100)));
+        if port.fresh() {
+            decoder.reset();
+        }
+        if n == 0 {
+            continue;
+        }
+        decoder.push(&buf[..n], &mut msgs);
+        let now = Instant::now();
+        for m in msgs.drain(..) {
+            for answer in robot.handle(m, now) {
+                port.write(&answer.to_wire());
+            }
+        }
+    }
+    Ok(robot.report(*decoder.counters()))
+}
