@@ -69,6 +69,26 @@ pub enum SourceKind {
     Sim,
     /// A recorded session (`[replay]`).
     Replay,
+    /// A robot on a serial port (`source.port`, `source.baud`), speaking nodes/serial/PROTOCOL.md.
+    Serial,
+    /// A robot on a TCP socket (`source.address`), speaking the same protocol.
+    Tcp,
+}
+
+impl SourceKind {
+    /// A robot (serial or TCP), paced by its own frame rate.
+    pub fn is_hardware(self) -> bool {
+        matches!(self, SourceKind::Serial | SourceKind::Tcp)
+    }
+}
+
+fn weights_error(e: engram_aravq::AravqError) -> (String, String) {
+    match e {
+        engram_aravq::AravqError::InvalidConfig { field, reason, .. } => {
+            (format!("aravq.{field}"), reason)
+        }
+        other => ("aravq.weights".to_string(), other.to_string()),
+    }
 }
 
 /// `[replay]`: a recorded session as the source (`source.kind = "replay"`).
@@ -93,18 +113,45 @@ impl Default for ReplaySection {
     }
 }
 
-/// `[source]`.
+/// `[source]`: where frames come from; the link settings of a robot (`serial`, `tcp`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SourceSection {
     /// Source kind. Default sim.
     pub kind: SourceKind,
+    /// `serial`: the robot's serial port. Default "/dev/ttyUSB0".
+    pub port: PathBuf,
+    /// `serial`: bits per second, 1..=4000000. Default 115200.
+    pub baud: u32,
+    /// `tcp`: the robot's `host:port`. Default "192.168.4.1:5760".
+    pub address: String,
+    /// Longest wait for the robot's hello after a connect, 1..=60000 ms. Default 3000.
+    pub hello_timeout_ms: u64,
+    /// Longest wait between reconnect attempts (the backoff doubles from 100 ms up to this),
+    /// 100..=60000 ms. Default 2000.
+    pub reconnect_max_ms: u64,
+    /// No byte from the robot for this long means the link is dead, 100..=60000 ms.
+    /// Default 2000.
+    pub silence_timeout_ms: u64,
+    /// Longest wait for the executor's answer to a frame, 1..=10000 ms. Default 100.
+    pub motor_wait_ms: u64,
+    /// The robot's announced layout. `engram run` writes it from the robot's hello into the
+    /// config every node reads; leave it unset.
+    pub layout: Option<engram_serial::Hello>,
 }
 
 impl Default for SourceSection {
     fn default() -> Self {
         Self {
             kind: SourceKind::Sim,
+            port: "/dev/ttyUSB0".into(),
+            baud: 115_200,
+            address: "192.168.4.1:5760".into(),
+            hello_timeout_ms: 3000,
+            reconnect_max_ms: 2000,
+            silence_timeout_ms: 2000,
+            motor_wait_ms: 100,
+            layout: None,
         }
     }
 }
@@ -404,17 +451,13 @@ impl PipelineConfig {
                 err
             })?;
         }
-        // The simulator's sensor names (a replayed session's too) are known here; a robot's
-        // come with its hello.
-        let weighted = config
-            .aravq
-            .apply_weights(&engram_sim::SENSOR_NAMES)
-            .map_err(|e| match e {
-                engram_aravq::AravqError::InvalidConfig { field, reason, .. } => {
-                    (format!("aravq.{field}"), reason)
-                }
-                other => ("aravq.weights".to_string(), other.to_string()),
-            });
+        // ARAVQ's weights by sensor name, where the names are known: the simulator's, or a
+        // layout given in the config. A robot's come with its hello, a replayed session's with
+        // the session (`engram run` folds them in then).
+        let weighted = match config.sensor_names() {
+            Some(names) => config.aravq.apply_weights(&names).map_err(weights_error),
+            None => Ok(()),
+        };
         weighted
             .and_then(|()| config.validate())
             .map_err(|(key, message)| {
@@ -521,16 +564,27 @@ impl PipelineConfig {
             engram_sim::SimError::InvalidConfig { key, reason } => (format!("sim.{key}"), reason),
             other => ("sim".to_string(), other.to_string()),
         })?;
-        self.aravq
-            .validate(engram_sim::SENSOR_LEN)
-            .map_err(|e| match e {
-                engram_aravq::AravqError::InvalidConfig {
-                    field,
-                    reason,
-                    value,
-                } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
-                other => ("aravq".to_string(), other.to_string()),
-            })?;
+        if self.source.kind.is_hardware() {
+            self.validate_robot_link()?;
+        }
+        // A robot's length is known once it has announced itself (`engram run` asks first);
+        // until then only the declared scale's own consistency can be checked.
+        let dim = self
+            .sensor_len()
+            .unwrap_or_else(|| self.aravq.scale.min.len().max(1));
+        let mut aravq = self.aravq.clone();
+        if self.sensor_names().is_none() {
+            // Checked when they are folded in, once the names are known.
+            aravq.weights.clear();
+        }
+        aravq.validate(dim).map_err(|e| match e {
+            engram_aravq::AravqError::InvalidConfig {
+                field,
+                reason,
+                value,
+            } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
+            other => ("aravq".to_string(), other.to_string()),
+        })?;
         self.executor.validate().map_err(|e| match e {
             engram_executor::ExecutorError::InvalidConfig { key, reason } => {
                 (format!("executor.{key}"), reason)
@@ -538,6 +592,68 @@ impl PipelineConfig {
             other => ("executor".to_string(), other.to_string()),
         })?;
         Ok(())
+    }
+
+    /// The sensors' names: the simulator's, or a layout in the config (a robot's announced one,
+    /// a replayed robot session's); `None` while a robot or a replayed session has not told.
+    pub fn sensor_names(&self) -> Option<Vec<String>> {
+        match (self.source.kind, &self.source.layout) {
+            (SourceKind::Sim, _) => Some(engram_sim::SENSOR_NAMES.map(String::from).to_vec()),
+            (_, Some(layout)) => Some(layout.sensors.iter().map(|s| s.name.clone()).collect()),
+            (_, None) => None,
+        }
+    }
+
+    /// Values per sensor frame: the simulator's, or the robot's announced layout (`None` before
+    /// `engram run` asked the robot). A replayed session has the layout it was recorded with
+    /// (`engram run` reads it from the session's config), else the simulator's.
+    pub fn sensor_len(&self) -> Option<usize> {
+        match (self.source.kind, &self.source.layout) {
+            (SourceKind::Sim, _) | (SourceKind::Replay, None) => Some(engram_sim::SENSOR_LEN),
+            (_, layout) => layout.as_ref().map(|h| h.len()),
+        }
+    }
+
+    fn validate_robot_link(&self) -> Result<(), (String, String)> {
+        let s = &self.source;
+        let bad = |k: &str, m: String| Err((format!("source.{k}"), m));
+        if self.pipeline.clock != ClockMode::Realtime {
+            return Err((
+                "pipeline.clock".into(),
+                "a robot runs at its own frame rate: source.kind = \"serial\" or \"tcp\" \
+                 needs clock = \"realtime\""
+                    .into(),
+            ));
+        }
+        if s.kind == SourceKind::Serial && s.port.as_os_str().is_empty() {
+            return bad("port", "must name the robot's serial port".into());
+        }
+        if !(1..=4_000_000).contains(&s.baud) {
+            return bad("baud", format!("must be 1..=4000000, got {}", s.baud));
+        }
+        if s.kind == SourceKind::Tcp && !s.address.contains(':') {
+            return bad("address", format!("must be host:port, got `{}`", s.address));
+        }
+        for (k, v, lo, hi) in [
+            ("hello_timeout_ms", s.hello_timeout_ms, 1, 60_000),
+            ("reconnect_max_ms", s.reconnect_max_ms, 100, 60_000),
+            ("silence_timeout_ms", s.silence_timeout_ms, 100, 60_000),
+            ("motor_wait_ms", s.motor_wait_ms, 1, 10_000),
+        ] {
+            if !(lo..=hi).contains(&v) {
+                return bad(k, format!("must be {lo}..={hi} ms, got {v}"));
+            }
+        }
+        if let Some(h) = &s.layout {
+            h.validate().map_err(|m| ("source.layout".to_string(), m))?;
+        }
+        Ok(())
+    }
+
+    /// Folds `aravq.weights` into the scale for the sensors `names` (a robot's announced
+    /// layout, a replayed session's).
+    pub fn apply_weights(&mut self, names: &[String]) -> Result<(), (String, String)> {
+        self.aravq.apply_weights(names).map_err(weights_error)
     }
 
     /// Bus options from `[bus]`.
@@ -580,6 +696,36 @@ mod tests {
         assert_eq!(e.key, "aravq.weights.lamp", "{e}");
         assert_eq!(e.line, Some(2), "{e}");
         assert!(e.to_string().contains("\"light\""), "{e}");
+    }
+
+    #[test]
+    fn the_hardware_configs_differ_from_the_sim_one_only_in_source_and_clock() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let table = |name: &str| -> toml::Table {
+            let text = std::fs::read_to_string(root.join("configs").join(name)).unwrap();
+            toml::from_str(&text).unwrap()
+        };
+        let strip = |mut t: toml::Table| {
+            t.remove("source");
+            t["pipeline"].as_table_mut().unwrap().remove("clock");
+            t
+        };
+        let sim = table("sim-tmaze.toml");
+        for (name, kind) in [
+            ("hardware-serial.toml", "serial"),
+            ("hardware-tcp.toml", "tcp"),
+        ] {
+            let hw = table(name);
+            assert_eq!(hw["source"]["kind"].as_str(), Some(kind), "{name}");
+            assert_eq!(hw["pipeline"]["clock"].as_str(), Some("realtime"), "{name}");
+            assert_eq!(
+                strip(hw),
+                strip(sim.clone()),
+                "{name}: more than [source] and the clock differ"
+            );
+            let c = PipelineConfig::load(&root.join("configs").join(name), &[]).unwrap();
+            assert!(c.source.kind.is_hardware() && c.source.layout.is_none());
+        }
     }
 
     #[test]

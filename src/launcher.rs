@@ -295,6 +295,8 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
     let outcome = msg.outcome().unwrap_or(Outcome::None);
     let light = msg.cue == 1;
     let goal = match outcome {
+        // A robot's cue is not known to the host: which goal a person rewarded is not either.
+        _ if msg.cue > 1 => "unknown",
         Outcome::Correct => {
             if light {
                 "right"
@@ -359,11 +361,29 @@ fn supervise(
     lock: &PipelineLock,
 ) -> Result<RunSummary> {
     let pipeline = pipeline.to_string();
+    // A robot announces its sensor layout first: every node reads it from the config.
+    let resolved;
+    let config = if config.source.kind.is_hardware() {
+        resolved = crate::robot_source::with_robot_layout(config)?;
+        &resolved
+    } else if config.source.kind == crate::config::SourceKind::Replay {
+        // A session recorded on a robot replays with the robot's layout.
+        resolved = crate::replay_source::with_session_layout(config)?;
+        &resolved
+    } else {
+        config
+    };
     let config_path = config.write(&dir.join("pipeline.toml"))?;
     let exe = std::env::current_exe().context("finding the engram executable")?;
 
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
+    // On a robot, a person at this terminal can end episodes with a key.
+    let mut person = if config.source.kind.is_hardware() && !options.quiet {
+        crate::keys::Person::join(&bus, config)?
+    } else {
+        None
+    };
 
     let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
     let source = crate::node::source_kind(config).name();
@@ -419,6 +439,9 @@ fn supervise(
         match episode_sub.recv(Some(Duration::from_millis(50))) {
             Ok(msg) => {
                 start.get_or_insert_with(Instant::now);
+                if let Some(p) = person.as_mut() {
+                    p.saw(&msg);
+                }
                 print(&msg, &mut lines)
             }
             Err(engram_bus::BusError::Timeout { .. }) => {}
@@ -428,10 +451,18 @@ fn supervise(
             }
             Err(e) => return Err(e.into()),
         }
+        if let Some(p) = person.as_mut() {
+            p.poll()?;
+        }
         for c in children.iter_mut() {
             if let Some(status) = c.child.try_wait()? {
                 if c.kind == source && status.success() {
                     break 'supervise;
+                }
+                // It stops by itself after the configured episodes, maybe before the source
+                // (a robot source learns of the last end a frame later).
+                if c.kind == "recorder" && status.success() {
+                    continue;
                 }
                 failure = Some(format!(
                     "node {} (pid {}) died with {}",

@@ -26,6 +26,8 @@ pub enum NodeKind {
     Recorder,
     /// A recorded session as the source.
     Replay,
+    /// A robot on a serial line or TCP as the source (`source.kind = "serial" | "tcp"`).
+    Robot,
 }
 
 impl NodeKind {
@@ -39,6 +41,7 @@ impl NodeKind {
             NodeKind::Policy => "policy",
             NodeKind::Recorder => "recorder",
             NodeKind::Replay => "replay",
+            NodeKind::Robot => "robot",
         }
     }
 
@@ -51,6 +54,7 @@ impl NodeKind {
             NodeKind::Explore | NodeKind::Policy => engram_policy::node::SUBSCRIBES,
             NodeKind::Recorder => &Channel::ALL,
             NodeKind::Replay => crate::replay_source::SUBSCRIBES,
+            NodeKind::Robot => engram_serial::node::SUBSCRIBES,
         }
     }
 }
@@ -66,6 +70,7 @@ pub fn source_kind(config: &PipelineConfig) -> NodeKind {
     match config.source.kind {
         crate::config::SourceKind::Sim => NodeKind::Sim,
         crate::config::SourceKind::Replay => NodeKind::Replay,
+        crate::config::SourceKind::Serial | crate::config::SourceKind::Tcp => NodeKind::Robot,
     }
 }
 
@@ -157,6 +162,13 @@ fn run_node(
         .with_context(|| format!("node {kind}"))?;
     let peer_timeout = Duration::from_millis(config.pipeline.peer_timeout_ms);
     let clock = config.pipeline.clock;
+    // The sensor length: the simulator's, or the robot's hello (written in by `engram run`).
+    let sensor_len = || {
+        config.sensor_len().context(
+            "the robot's sensor layout is unknown: start the pipeline with `engram run` (it asks \
+             the robot for its hello) or set source.layout",
+        )
+    };
     let result: NodeReport = match kind {
         NodeKind::Sim => {
             let options = engram_sim::node::SourceOptions {
@@ -176,14 +188,9 @@ fn run_node(
                 &bundle.manifest.aravq,
                 Some(bundle.models()?),
                 config.extractor.save_models.as_deref(),
-                engram_sim::SENSOR_LEN,
+                sensor_len()?,
             )?,
-            None => engram_aravq::node::run(
-                &bus,
-                &config.aravq,
-                &config.extractor,
-                engram_sim::SENSOR_LEN,
-            )?,
+            None => engram_aravq::node::run(&bus, &config.aravq, &config.extractor, sensor_len()?)?,
         },
         NodeKind::Executor => {
             engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?
@@ -212,7 +219,7 @@ fn run_node(
             let spec = engram_plugin::LearnerSpec {
                 n_actions: engram_executor::N_BEHAVIORS,
                 n_categories: categories.max(1),
-                vector_len: engram_sim::SENSOR_LEN,
+                vector_len: sensor_len()?,
                 seed: config.pipeline.seed,
             };
             let mut learner = plugin.create(&spec, &lc.config)?;
@@ -231,6 +238,13 @@ fn run_node(
             &expected_subscribers(config, recording, launched),
             peer_timeout,
             recording,
+            config.sensor_len(),
+        )?,
+        NodeKind::Robot => crate::robot_source::run(
+            &bus,
+            config,
+            &expected_subscribers(config, recording, launched),
+            peer_timeout,
         )?,
         NodeKind::Recorder => {
             let Some(output) = output else {
@@ -304,6 +318,24 @@ pub fn recorder_options(
         ("novelty", format!("{:?}", a.novelty).to_lowercase()),
     ] {
         metadata.aravq.insert(k.to_string(), v);
+    }
+    if let Some(h) = &config.source.layout {
+        // The robot's layout, readable without parsing the config.
+        let join = |f: &dyn Fn(&engram_serial::SensorSpec) -> String| {
+            h.sensors.iter().map(f).collect::<Vec<_>>().join(",")
+        };
+        metadata
+            .extra
+            .insert("sensors".into(), join(&|s| s.name.clone()));
+        metadata
+            .extra
+            .insert("sensor_min".into(), join(&|s| s.min.to_string()));
+        metadata
+            .extra
+            .insert("sensor_max".into(), join(&|s| s.max.to_string()));
+        metadata
+            .extra
+            .insert("sensor_rate_hz".into(), h.rate_hz.to_string());
     }
     options.session = options.session.clone().with_metadata(metadata);
     // The source waits for the recorder before its first frame: every loss counts.
