@@ -295,6 +295,14 @@ enum Cmd {
         #[arg(long, default_value = "tmaze")]
         pipeline: String,
     },
+    /// Print an `iceoryx2.toml` with which iceoryx2's own tools (`iox2 service list|hz|subscribe`)
+    /// see the pipeline's services: `mkdir -p config && engram iox2-config > config/iceoryx2.toml`.
+    #[command(name = "iox2-config")]
+    Iox2Config {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+    },
     /// Print every message on a topic until Ctrl-C.
     Echo {
         /// sensors | odometry | events | actions | motor | episode
@@ -698,6 +706,10 @@ fn run(cli: Cli) -> Result<u8> {
             for t in engram_bus::topics::list(&pipeline)? {
                 println!("{:<32} {}", t.service, t.pattern);
             }
+            Ok(exit::OK)
+        }
+        Cmd::Iox2Config { pipeline } => {
+            print!("{}", engram_bus::iceoryx2_toml(&pipeline)?);
             Ok(exit::OK)
         }
         Cmd::Echo {

@@ -10,7 +10,8 @@
 //! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM;
 //!   [`lockstep`]: the recorder's part of the frame protocol.
 //! - [`runtime`]: the per-user runtime directory, the pipeline lock (one owner per name), and
-//!   removing a pipeline's files once nothing of it runs.
+//!   removing a pipeline's files once nothing of it runs; [`iox2`]: an `iceoryx2.toml` so
+//!   iceoryx2's own CLI sees a pipeline.
 //!
 //! ```no_run
 //! use engram_bus::{topics, Bus, SensorHeader};
@@ -30,6 +31,7 @@
 pub mod channel;
 pub mod clock;
 mod error;
+pub mod iox2;
 pub mod lockstep;
 pub mod messages;
 pub mod report;
@@ -45,6 +47,7 @@ pub use channel::{
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::BusError;
+pub use iox2::iceoryx2_toml;
 pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
 pub use report::{NodeReport, RecordedCount, TopicCount};
