@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use engram_bus::Outcome;
+use engram_train::maze_plot::PathSource;
 use engram_train::{Bundle, EpisodeOutcome, Evaluation};
 use serde::Serialize;
 
@@ -41,6 +42,8 @@ pub struct EvalArgs {
     pub plugin_path: Vec<PathBuf>,
     /// Print nothing but the result (JSON mode).
     pub quiet: bool,
+    /// Draw the maze with every episode's path into this PNG (`crate::eval_plot`).
+    pub plot: Option<PathBuf>,
 }
 
 /// An evaluation's result.
@@ -89,7 +92,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         .learner
         .plugin_path
         .extend(args.plugin_path.iter().map(|p| absolute(p)));
-    run_with_config(
+    evaluate(
         &config,
         &[],
         &args.policy,
@@ -97,6 +100,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         seed,
         args.in_process,
         args.quiet,
+        args.plot.as_deref(),
     )
 }
 
@@ -110,6 +114,23 @@ pub fn run_with_config(
     seed: u64,
     in_process: bool,
     quiet: bool,
+) -> Result<EvalResult> {
+    evaluate(
+        config, sets, policy, episodes, seed, in_process, quiet, None,
+    )
+}
+
+/// [`run_with_config`], drawing the episodes' paths into `plot` when given.
+#[allow(clippy::too_many_arguments)] // run_with_config's seven and the plot
+fn evaluate(
+    config: &PipelineConfig,
+    sets: &[String],
+    policy: &Path,
+    episodes: u32,
+    seed: u64,
+    in_process: bool,
+    quiet: bool,
+    plot: Option<&Path>,
 ) -> Result<EvalResult> {
     let bundle = Bundle::load(policy)?;
     let mut config = if sets.is_empty() {
@@ -125,11 +146,34 @@ pub fn run_with_config(
     // The learner is checked here, before any process starts.
     let search = engram_plugin::search_path(&config.learner.plugin_path);
     drop(bundle.resolve_learner(&search, policy)?);
+    if let Some(file) = plot {
+        // Before the episodes, not after them.
+        std::fs::File::create(file)
+            .with_context(|| format!("cannot write the plot {}", file.display()))?;
+    }
     let started = std::time::Instant::now();
     let (per_episode, mode) = if in_process {
-        (self::in_process(&config, &bundle, policy)?, "in-process")
+        let mut poses = plot.map(|_| crate::eval_plot::PoseCollector::default());
+        let per_episode = self::in_process(&config, &bundle, policy, poses.as_mut())?;
+        if let (Some(file), Some(poses)) = (plot, poses) {
+            let paths = poses.paths(&per_episode);
+            crate::eval_plot::draw(file, &config.sim, &paths, PathSource::TruePose)?;
+        }
+        (per_episode, "in-process")
+    } else if let Some(file) = plot {
+        // The odometry of every frame, losslessly: the run is recorded (then the file removed).
+        let recording =
+            std::env::temp_dir().join(format!("engram-eval-{}.mcap", std::process::id()));
+        let result = live(&config, quiet, Some(&recording)).and_then(|per_episode| {
+            let paths = crate::eval_plot::odometry_paths(&recording, &config.sim, &per_episode)?;
+            crate::eval_plot::draw(file, &config.sim, &paths, PathSource::Odometry)?;
+            Ok(per_episode)
+        });
+        let _ = std::fs::remove_file(&recording);
+        let per_episode = result?;
+        (per_episode, "live")
     } else {
-        (live(&config, quiet)?, "live")
+        (live(&config, quiet, None)?, "live")
     };
     Ok(EvalResult {
         evaluation: Evaluation::of(&per_episode),
@@ -149,12 +193,16 @@ fn absolute(p: &Path) -> PathBuf {
 }
 
 /// The live multi-process pipeline, the bundle in the policy slot.
-fn live(config: &PipelineConfig, quiet: bool) -> Result<Vec<EpisodeOutcome>> {
+fn live(
+    config: &PipelineConfig,
+    quiet: bool,
+    record: Option<&Path>,
+) -> Result<Vec<EpisodeOutcome>> {
     let summary = crate::launcher::run(
         config,
         &crate::launcher::RunOptions {
             quiet: true,
-            record: None,
+            record: record.map(Path::to_path_buf),
         },
     )
     .context("the live evaluation pipeline")?;
@@ -186,6 +234,7 @@ fn in_process(
     config: &PipelineConfig,
     bundle: &Bundle,
     origin: &Path,
+    mut poses: Option<&mut crate::eval_plot::PoseCollector>,
 ) -> Result<Vec<EpisodeOutcome>> {
     let search = engram_plugin::search_path(&config.learner.plugin_path);
     let learner = bundle.resolve_learner(&search, origin)?;
@@ -200,7 +249,11 @@ fn in_process(
             episodes: config.pipeline.episodes,
         },
         &mut policy,
-        &mut |_| {},
+        &mut |frame| {
+            if let Some(p) = poses.as_mut() {
+                p.frame(frame)
+            }
+        },
     )?;
     Ok(run
         .episodes

@@ -3,6 +3,7 @@
 mod config;
 mod demo;
 mod eval;
+mod eval_plot;
 mod launcher;
 mod node;
 mod replay_source;
@@ -148,6 +149,10 @@ enum Cmd {
         /// In one process (fast) instead of the live pipeline.
         #[arg(long)]
         in_process: bool,
+        /// Draw the maze from above with every episode's path, coloured by outcome, into this
+        /// PNG (in-process: the true pose; live: the odometry from the nominal start).
+        #[arg(long)]
+        plot: Option<PathBuf>,
         /// Extra directories to search for the bundle's learner plugin.
         #[arg(long = "plugin-path")]
         plugin_path: Vec<PathBuf>,
@@ -452,6 +457,7 @@ fn run(cli: Cli) -> Result<u8> {
             episodes,
             seed,
             in_process,
+            plot,
             plugin_path,
             json,
         } => {
@@ -464,6 +470,7 @@ fn run(cli: Cli) -> Result<u8> {
                 in_process,
                 plugin_path,
                 quiet: json,
+                plot,
             })?;
             if json {
                 println!("{}", serde_json::to_string(&r)?);

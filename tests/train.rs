@@ -412,3 +412,47 @@ fn a_bundle_of_another_learner_or_abi_is_refused_before_anything_runs() {
         text(&out)
     );
 }
+
+#[test]
+fn eval_plot_draws_the_maze_with_the_paths_live_and_in_process_and_checks_the_file_first() {
+    let dir = scratch("eval-plot");
+    let j = json(&train(&dir, "rl-lstm", &["--set", "learner.alpha=0.001"]));
+    let bundle = PathBuf::from(j["bundle"].as_str().unwrap());
+    for mode in [&[][..], &["--in-process"][..]] {
+        let png = dir.join(format!("maze{}.png", mode.len()));
+        let png_arg = png.to_str().unwrap();
+        let r = json(&eval(
+            &bundle,
+            &[&["--episodes", "20", "--plot", png_arg][..], mode].concat(),
+        ));
+        assert_eq!(r["episodes"], 20);
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+        // The default maze is 2.7 m across with its border: 260 px per metre + 32 px margins.
+        let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+        assert_eq!(width, 734);
+        assert!(
+            bytes.len() > 5_000,
+            "{} bytes: no paths drawn?",
+            bytes.len()
+        );
+    }
+    // A plot that cannot be written fails at once (not after a million episodes), naming it.
+    let started = std::time::Instant::now();
+    let out = eval(
+        &bundle,
+        &[
+            "--episodes",
+            "1000000",
+            "--plot",
+            "/nonexistent-dir/maze.png",
+        ],
+    );
+    assert!(!out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("/nonexistent-dir/maze.png"),
+        "{}",
+        text(&out)
+    );
+    assert!(started.elapsed() < Duration::from_secs(60), "it ran first");
+}

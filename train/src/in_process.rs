@@ -24,7 +24,7 @@ use engram_executor::node::ExecutorStage;
 use engram_executor::{ExecutorConfig, Feasibility};
 use engram_policy::node::{Policy, PolicyError, PolicyStage};
 use engram_sim::node::SourceStage;
-use engram_sim::{SimConfig, SENSOR_LEN};
+use engram_sim::{Pose, SimConfig, SENSOR_LEN};
 
 use crate::TrainError;
 
@@ -62,6 +62,9 @@ pub struct FrameRecord<'a> {
     pub actions: Option<&'a ActionValues>,
     /// The `motor` message.
     pub motor: &'a MotorCommand,
+    /// The robot's true pose in the maze when frame k was sensed (no live node publishes it;
+    /// `engram eval --plot` draws it).
+    pub pose: Pose,
 }
 
 /// How one episode went.
@@ -127,6 +130,7 @@ pub fn run(
         let mut events = 0;
         loop {
             let frame = source.sense();
+            let pose = source.world().pose();
             let (sensors, values) = (&frame.header, &frame.values[..]);
             let (event, vector) = extractor.step(sensors, values);
             policy.sensors(sensors, values);
@@ -144,6 +148,7 @@ pub fn run(
                 vector,
                 actions: actions.as_ref(),
                 motor: &motor,
+                pose,
             });
             if let Some(end) = source.step(&motor) {
                 policy.episode_message(&end).map_err(policy_error)?;

@@ -38,6 +38,8 @@ pub mod estimate;
 mod evaluate;
 pub mod in_process;
 #[cfg(feature = "plot")]
+pub mod maze_plot;
+#[cfg(feature = "plot")]
 pub mod plot;
 mod trainer;
 

@@ -32,6 +32,31 @@ impl Default for MazeConfig {
     }
 }
 
+impl MazeConfig {
+    /// The maze's floor outline (a closed polygon, m, in the maze frame of [`crate::Pose`]):
+    /// from the start wall's left corner, counter-clockwise. Its edges are the walls.
+    pub fn outline(&self) -> Vec<(f64, f64)> {
+        let (w, l, a) = (self.corridor_width, self.stem_length, self.arm_length);
+        let h = w / 2.0;
+        vec![
+            (-h, 0.0),
+            (h, 0.0),
+            (h, l),
+            (a + h, l),
+            (a + h, l + w),
+            (-a - h, l + w),
+            (-a - h, l),
+            (-h, l),
+        ]
+    }
+
+    /// The goals: in the bar (y > `stem_length`), |x| beyond this edge is the right (x > 0) or
+    /// the left goal zone, `goal_depth` deep at each arm's end.
+    pub fn goal_edge(&self) -> f64 {
+        self.arm_length + self.corridor_width / 2.0 - self.goal_depth
+    }
+}
+
 /// The robot's body and drive, modelled on the CSEM Pele (differential drive, ~0.2 m across).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

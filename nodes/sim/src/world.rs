@@ -89,19 +89,7 @@ pub struct World {
 impl World {
     /// A world from a validated config and a seed; call [`World::begin_episode`] first.
     pub fn new(config: SimConfig, seed: u64) -> Self {
-        let m = &config.maze;
-        let (w, l, a) = (m.corridor_width, m.stem_length, m.arm_length);
-        let h = w / 2.0;
-        let polygon = vec![
-            (-h, 0.0),
-            (h, 0.0),
-            (h, l),
-            (a + h, l),
-            (a + h, l + w),
-            (-a - h, l + w),
-            (-a - h, l),
-            (-h, l),
-        ];
+        let polygon = config.maze.outline();
         let walls = (0..polygon.len())
             .map(|i| Segment {
                 a: polygon[i],
@@ -384,7 +372,7 @@ impl World {
     fn check_end(&self) -> Option<(EpisodeEnd, f32)> {
         let m = &self.config.maze;
         let e = &self.config.episode;
-        let edge = m.arm_length + m.corridor_width / 2.0 - m.goal_depth;
+        let edge = m.goal_edge();
         let p = self.pose;
         if p.y > m.stem_length && p.x.abs() > edge {
             let right = p.x > 0.0;
