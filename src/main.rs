@@ -308,6 +308,19 @@ enum Cmd {
         #[arg(long, default_value = "tmaze")]
         pipeline: String,
     },
+    /// Serve a running pipeline live to Foxglove (WebSocket, `foxglove.websocket.v1`) until
+    /// Ctrl-C: in Foxglove, Open connection → Foxglove WebSocket → ws://localhost:8765.
+    View {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Port to listen on (0: any free port; the address is printed).
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+        /// Address to listen on (0.0.0.0: other hosts too).
+        #[arg(long, default_value = "127.0.0.1")]
+        host: std::net::IpAddr,
+    },
     /// Print every message on a topic until Ctrl-C.
     Echo {
         /// sensors | odometry | events | actions | motor | episode
@@ -715,6 +728,14 @@ fn run(cli: Cli) -> Result<u8> {
             }
             Ok(exit::OK)
         }
+        Cmd::View {
+            pipeline,
+            port,
+            host,
+        } => {
+            view(pipeline, std::net::SocketAddr::new(host, port))?;
+            Ok(exit::OK)
+        }
         Cmd::Iox2Config { pipeline } => {
             print!("{}", engram_bus::iceoryx2_toml(&pipeline)?);
             Ok(exit::OK)
@@ -764,6 +785,33 @@ fn print_summary(s: &launcher::RunSummary) {
             );
         }
     }
+}
+
+fn view(pipeline: String, addr: std::net::SocketAddr) -> Result<()> {
+    use std::io::Write;
+    engram_bus::shutdown::install_handler();
+    let view = engram_view::View::bind(engram_view::ViewOptions {
+        pipeline: pipeline.clone(),
+        addr,
+        ..Default::default()
+    })?;
+    println!(
+        "engram view: pipeline {pipeline} on ws://{} (Foxglove: Open connection → Foxglove WebSocket)",
+        view.local_addr()
+    );
+    std::io::stdout().flush()?;
+    let s = view.serve()?;
+    println!(
+        "{} clients; {} messages sent, {} dropped for slow clients",
+        s.clients, s.sent, s.dropped
+    );
+    for (topic, t) in &s.topics {
+        println!(
+            "  {topic:<10} {} received, {} lost on the bus, {} queued, {} dropped",
+            t.received, t.bus_lost, t.queued, t.dropped
+        );
+    }
+    Ok(())
 }
 
 fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {

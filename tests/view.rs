@@ -1,0 +1,343 @@
+//! `engram view` serves a running pipeline over the Foxglove WebSocket protocol: clients that
+//! speak `foxglove.websocket.v1` get the channels and decode the live messages (a Rust client
+//! always; Python's `websockets` + `mcap-ros2-support` when ENGRAM_PYTHON is set); a client
+//! that stops reading is dropped for and never holds the pipeline back.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use engram_bus::schema::{Channel, Message as BusMessage};
+use tungstenite::client::IntoClientRequest;
+use tungstenite::{Message, WebSocket};
+
+/// `engram view` of `pipeline` on a free port: the child and its `ws://` URL (from its first
+/// line). Its stdout is drained to a buffer the caller gets back from [`stop_view`].
+fn start_view(pipeline: &str) -> (Child, String, std::thread::JoinHandle<String>) {
+    let mut child = engram()
+        .args(["view", "--pipeline", pipeline, "--port", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    let url = first
+        .split_whitespace()
+        .find(|w| w.starts_with("ws://"))
+        .unwrap_or_else(|| panic!("no ws:// address in {first:?}"))
+        .to_string();
+    let rest = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut out, &mut s).unwrap();
+        s
+    });
+    (child, url, rest)
+}
+
+/// Ctrl-C to the view; its exit status and summary.
+fn stop_view(
+    mut child: Child,
+    rest: std::thread::JoinHandle<String>,
+) -> (std::process::ExitStatus, String) {
+    signal(child.id() as i32, libc::SIGINT);
+    let status = wait_exit(&mut child, Duration::from_secs(20));
+    (status, rest.join().unwrap())
+}
+
+/// A figure after `label` in the view's summary, e.g. `sent` in "… 12 messages sent, …".
+fn figure_before(summary: &str, label: &str) -> u64 {
+    summary
+        .split(label)
+        .next()
+        .and_then(|s| s.split_whitespace().last())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no `{label}` figure in {summary}"))
+}
+
+fn connect(url: &str, subprotocol: Option<&str>) -> tungstenite::Result<WebSocket<TcpStream>> {
+    let mut request = url.into_client_request().unwrap();
+    if let Some(p) = subprotocol {
+        request
+            .headers_mut()
+            .insert("Sec-WebSocket-Protocol", p.parse().unwrap());
+    }
+    let addr = url.trim_start_matches("ws://");
+    let stream = TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    tungstenite::client(request, stream)
+        .map(|(ws, _)| ws)
+        .map_err(|e| match e {
+            tungstenite::HandshakeError::Failure(e) => e,
+            tungstenite::HandshakeError::Interrupted(_) => panic!("interrupted handshake"),
+        })
+}
+
+fn next_text(ws: &mut WebSocket<TcpStream>) -> serde_json::Value {
+    loop {
+        match ws.read().unwrap() {
+            Message::Text(t) => return serde_json::from_str(&t).unwrap(),
+            Message::Binary(_) => continue,
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+}
+
+/// An endless lockstep run of pipeline `name`: as fast as the machine allows.
+fn endless_lockstep(name: &str) -> Child {
+    engram()
+        .arg("run")
+        .arg(config())
+        .args(["--set", &format!("pipeline.name={name}"), "--episodes", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The seq of the next `sensors` frame on the bus (via `engram echo`).
+fn current_seq(name: &str) -> u64 {
+    let out = engram()
+        .args(["echo", "sensors", "--pipeline", name, "--count", "1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.split("seq: ")
+        .nth(1)
+        .and_then(|s| s.split(',').next())
+        .and_then(|s| s.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no seq in {text:?}"))
+}
+
+fn stop_run(mut run: Child, name: &str) {
+    signal(run.id() as i32, libc::SIGINT);
+    wait_exit(&mut run, Duration::from_secs(30));
+    assert_eq!(leftovers(name), Vec::<PathBuf>::new());
+}
+
+#[test]
+fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
+    let name = unique("view");
+    let run = endless_run(&name, &[]);
+    wait_up(&name, &["sim", "aravq", "executor"]);
+    let (view, url, rest) = start_view(&name);
+
+    // Without the subprotocol the handshake is refused.
+    match connect(&url, None) {
+        Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 400),
+        other => panic!("expected HTTP 400, got {:?}", other.map(|_| ())),
+    }
+
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    let info = next_text(&mut ws);
+    assert_eq!(info["op"], "serverInfo");
+    assert_eq!(info["metadata"]["pipeline"], name.as_str());
+    let adv = next_text(&mut ws);
+    assert_eq!(adv["op"], "advertise");
+    let channels = adv["channels"].as_array().unwrap();
+    assert_eq!(channels.len(), 6);
+    let sensors = channels.iter().find(|c| c["topic"] == "/sensors").unwrap();
+    assert_eq!(sensors["encoding"], "cdr");
+    assert_eq!(sensors["schemaName"], "engram_msgs/msg/SensorFrame");
+
+    // A request the server cannot parse is answered with a warning, and nothing breaks.
+    ws.send(Message::text("{\"op\": \"subscribe\"}")).unwrap();
+    let warning = next_text(&mut ws);
+    assert_eq!(warning["op"], "status");
+    assert_eq!(warning["level"], 1);
+    assert!(warning["message"]
+        .as_str()
+        .unwrap()
+        .contains("subscriptions"));
+
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{"id": 42, "channelId": sensors["id"]}],
+    });
+    ws.send(Message::text(subscribe.to_string())).unwrap();
+    let mut last = None;
+    for _ in 0..20 {
+        let frame = loop {
+            match ws.read().unwrap() {
+                Message::Binary(b) => break b,
+                Message::Text(t) => panic!("unexpected {t}"),
+                _ => continue,
+            }
+        };
+        assert_eq!(frame[0], 1, "messageData opcode");
+        assert_eq!(u32::from_le_bytes(frame[1..5].try_into().unwrap()), 42);
+        let stamp = u64::from_le_bytes(frame[5..13].try_into().unwrap());
+        let BusMessage::Sensors { header, values } =
+            BusMessage::decode(Channel::Sensors, &frame[13..]).unwrap()
+        else {
+            panic!("not a sensors message");
+        };
+        assert_eq!(header.stamp_ns, stamp);
+        assert_eq!(values.len(), 5);
+        assert!(values.iter().all(|v| (0.0..=1.0).contains(v)), "{values:?}");
+        if let Some(prev) = last {
+            assert!(header.seq > prev, "seq {} after {prev}", header.seq);
+        }
+        last = Some(header.seq);
+    }
+    ws.close(None).unwrap();
+    drop(ws);
+
+    // A client that vanishes mid-stream (no close handshake, its socket reset) costs the view
+    // nothing but its thread: the next client is served as before.
+    for _ in 0..3 {
+        let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+        let all = serde_json::json!({
+            "op": "subscribe",
+            "subscriptions": (1..=6).map(|c| serde_json::json!({"id": c, "channelId": c}))
+                .collect::<Vec<_>>(),
+        });
+        ws.send(Message::text(all.to_string())).unwrap();
+        while !matches!(ws.read().unwrap(), Message::Binary(_)) {}
+        let linger = libc::linger {
+            l_onoff: 1,
+            l_linger: 0,
+        };
+        // SAFETY: setsockopt on the open socket of `ws`; SO_LINGER 0 makes close() send RST.
+        unsafe {
+            libc::setsockopt(
+                std::os::fd::AsRawFd::as_raw_fd(ws.get_ref()),
+                libc::SOL_SOCKET,
+                libc::SO_LINGER,
+                (&linger as *const libc::linger).cast(),
+                std::mem::size_of::<libc::linger>() as libc::socklen_t,
+            );
+        }
+        drop(ws);
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    assert_eq!(next_text(&mut ws)["op"], "serverInfo");
+    ws.close(None).unwrap();
+    drop(ws);
+
+    // Python's websockets, decoding with mcap-ros2-support from the advertised schemas.
+    if let Some(python) = std::env::var_os("ENGRAM_PYTHON") {
+        let has = Command::new(&python)
+            .args(["-c", "import websockets, mcap_ros2"])
+            .status()
+            .unwrap();
+        assert!(
+            has.success(),
+            "ENGRAM_PYTHON lacks websockets or mcap-ros2-support: pip install websockets mcap-ros2-support"
+        );
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/foxglove_client.py");
+        let out = Command::new(&python)
+            .arg(script)
+            .arg(&url)
+            .args(["--messages", "50"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let seen: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(seen["pipeline"], name.as_str());
+        assert!(seen["counts"]["/sensors"].as_u64().unwrap() >= 50, "{seen}");
+        assert!(
+            seen["counts"]["/odometry"].as_u64().unwrap() >= 50,
+            "{seen}"
+        );
+    } else {
+        println!("ENGRAM_PYTHON is not set: skipping the Python Foxglove client check");
+    }
+
+    let (status, summary) = stop_view(view, rest);
+    assert!(status.success(), "{summary}");
+    // The Rust client, the three that vanished, the one after them, and Python's.
+    let clients = if std::env::var_os("ENGRAM_PYTHON").is_some() {
+        6
+    } else {
+        5
+    };
+    assert_eq!(figure_before(&summary, "clients"), clients, "{summary}");
+    assert!(figure_before(&summary, "messages sent") >= 20, "{summary}");
+    stop_run(run, &name);
+}
+
+#[test]
+fn a_client_that_stops_reading_is_dropped_for_and_never_holds_the_pipeline_back() {
+    let name = unique("viewslow");
+    let run = endless_lockstep(&name);
+    wait_up(&name, &["sim", "aravq", "executor"]);
+    let (view, url, rest) = start_view(&name);
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    // A small receive buffer, so the kernel holds little of what the client does not read.
+    let small: libc::c_int = 4096;
+    // SAFETY: setsockopt on the open socket of `ws` with a c_int option of its size.
+    let rc = unsafe {
+        libc::setsockopt(
+            std::os::fd::AsRawFd::as_raw_fd(ws.get_ref()),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&small as *const libc::c_int).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        )
+    };
+    assert_eq!(rc, 0);
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": (1..=6).map(|c| serde_json::json!({"id": c, "channelId": c}))
+            .collect::<Vec<_>>(),
+    });
+    ws.send(Message::text(subscribe.to_string())).unwrap();
+    // From here on the client reads nothing: its socket, the view's unsent bytes and its queue
+    // fill up within a second of lockstep frames.
+    let started = Instant::now();
+    let before = current_seq(&name);
+    std::thread::sleep(Duration::from_secs(6));
+    let after = current_seq(&name);
+    // The pipeline goes on (debug build, two loaded cores: hundreds of frames a second).
+    assert!(
+        after > before + 300,
+        "frames {before} → {after} in {:?} with a stalled client",
+        started.elapsed()
+    );
+    let (status, summary) = stop_view(view, rest);
+    assert!(status.success(), "{summary}");
+    assert!(
+        figure_before(&summary, "dropped for slow clients") > 0,
+        "{summary}"
+    );
+    drop(ws);
+    stop_run(run, &name);
+}
+
+#[test]
+fn a_port_in_use_or_a_bad_pipeline_name_is_a_clear_error() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let out = engram()
+        .args(["view", "--pipeline", "tmaze", "--port", &port])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!("cannot listen on 127.0.0.1:{port}")),
+        "{err}"
+    );
+    let out = engram()
+        .args(["view", "--pipeline", "No Such", "--port", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("`No Such`"), "{err}");
+}

@@ -1,0 +1,591 @@
+//! The view: one bus thread (every topic, an iceoryx2 WaitSet, CDR encoding) and one thread
+//! per client (the WebSocket, its subscriptions, a bounded queue between them).
+//!
+//! Nothing the view does can hold the pipeline back: it takes samples from the bus like any
+//! subscriber and hands them to each client's queue with `try_send`; a full queue drops the
+//! message for that client and counts it. A client thread writes on a non-blocking socket
+//! into a bounded WebSocket buffer, so a stalled client stalls only itself.
+
+use std::collections::BTreeMap;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{
+    sync_channel, Receiver, RecvTimeoutError, SyncSender, TryRecvError, TrySendError,
+};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use engram_bus::schema::{self, Channel};
+use engram_bus::{
+    shutdown, ActionValues, Bus, BusError, EpisodeEvent, EventHeader, Ipc, MotorCommand, Odometry,
+    SensorHeader, SliceSubscriber, Subscriber,
+};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use tungstenite::handshake::server::{ErrorResponse, Request, Response};
+use tungstenite::http::{HeaderValue, StatusCode};
+use tungstenite::protocol::WebSocketConfig;
+use tungstenite::{Message, WebSocket};
+
+use crate::protocol::{self, Subscriptions};
+use crate::ViewError;
+
+/// Longest the bus thread sleeps before it looks at the shutdown flag again.
+const SHUTDOWN_POLL: Duration = Duration::from_millis(100);
+/// Longest an idle client thread sleeps before it reads the client's requests again.
+const CLIENT_POLL: Duration = Duration::from_millis(20);
+/// Bytes of WebSocket frames a client may have unsent before further messages are dropped.
+const MAX_UNSENT_BYTES: usize = 256 << 10;
+/// The kernel's send buffer of a client socket. Linux grows it to 4 MiB by default: a minute
+/// of a 5 Hz pipeline that a stalled client would get late instead of dropped.
+const SOCKET_SEND_BUFFER: libc::c_int = 256 << 10;
+/// How long a client has to finish its WebSocket handshake.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// What to serve, and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewOptions {
+    /// The pipeline whose bus to serve. Default: `tmaze`.
+    pub pipeline: String,
+    /// Where to listen (port 0: any free port, see [`View::local_addr`]). Default:
+    /// `127.0.0.1:8765`, Foxglove's default; `0.0.0.0` serves other hosts too.
+    pub addr: SocketAddr,
+    /// Messages queued per client before further ones are dropped for it. Default: 4096
+    /// (about 700 lockstep frames of all six topics).
+    pub queue: usize,
+}
+
+impl Default for ViewOptions {
+    fn default() -> Self {
+        Self {
+            pipeline: "tmaze".into(),
+            addr: SocketAddr::from(([127, 0, 0, 1], 8765)),
+            queue: 4096,
+        }
+    }
+}
+
+/// What a view received and passed on, per topic.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct TopicSummary {
+    /// Messages taken from the bus.
+    pub received: u64,
+    /// Messages the bus overwrote before the view took them (its buffer was full).
+    pub bus_lost: u64,
+    /// Messages handed to clients' queues (one per subscribed client).
+    pub queued: u64,
+    /// Messages dropped because a client's queue was full (a slow client).
+    pub dropped: u64,
+}
+
+/// What a [`View::serve`] did.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ViewSummary {
+    /// Per MCAP topic (`/sensors`, …), sorted by name.
+    pub topics: BTreeMap<String, TopicSummary>,
+    /// Clients that connected (and finished the handshake).
+    pub clients: u64,
+    /// Messages written to clients' sockets.
+    pub sent: u64,
+    /// Messages dropped for slow clients (queue full, or too many unsent bytes).
+    pub dropped: u64,
+}
+
+/// A message from the bus, encoded once, shared by every client's queue.
+#[derive(Debug, Clone)]
+struct Outgoing {
+    channel: Channel,
+    stamp_ns: u64,
+    cdr: Arc<Vec<u8>>,
+}
+
+/// What the bus thread knows of a client.
+struct Slot {
+    subscriptions: Arc<Mutex<Subscriptions>>,
+    queue: SyncSender<Outgoing>,
+    gone: Arc<AtomicBool>,
+}
+
+#[derive(Default)]
+struct Counters {
+    clients: AtomicU64,
+    sent: AtomicU64,
+    /// Dropped in a client thread (its unsent bytes over the limit).
+    dropped_unsent: AtomicU64,
+}
+
+/// A bound Foxglove WebSocket server of one pipeline's bus.
+pub struct View {
+    options: ViewOptions,
+    listener: TcpListener,
+    local: SocketAddr,
+}
+
+impl View {
+    /// Listens on `options.addr`. Joins the bus only in [`View::serve`].
+    pub fn bind(options: ViewOptions) -> Result<Self, ViewError> {
+        engram_bus::validate_pipeline_name(&options.pipeline)?;
+        let listen = |source| ViewError::Listen {
+            addr: options.addr.to_string(),
+            source,
+        };
+        let listener = TcpListener::bind(options.addr).map_err(listen)?;
+        let local = listener.local_addr().map_err(listen)?;
+        Ok(Self {
+            options,
+            listener,
+            local,
+        })
+    }
+
+    /// The address clients connect to (`ws://<this>`).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    /// Joins the pipeline's bus as node `view`, subscribes to every topic and serves clients
+    /// until shutdown is requested ([`engram_bus::shutdown`]: Ctrl-C, SIGTERM, or code).
+    pub fn serve(self) -> Result<ViewSummary, ViewError> {
+        let bus = Bus::open(&self.options.pipeline, "view")?;
+        let ports = Channel::ALL
+            .iter()
+            .map(|&c| Port::open(&bus, c))
+            .collect::<Result<Vec<_>, _>>()?;
+        let slots: Arc<Mutex<Vec<Slot>>> = Arc::default();
+        let counters = Arc::new(Counters::default());
+        let session = format!("{}-{}", std::process::id(), self.local);
+        let acceptor = {
+            let (slots, counters) = (slots.clone(), counters.clone());
+            let (pipeline, queue) = (self.options.pipeline.clone(), self.options.queue);
+            let listener = self
+                .listener
+                .try_clone()
+                .map_err(|source| ViewError::Listen {
+                    addr: self.local.to_string(),
+                    source,
+                })?;
+            std::thread::Builder::new()
+                .name("view-accept".into())
+                .spawn(move || accept(listener, slots, counters, pipeline, session, queue))
+                .expect("spawning the view's accept thread")
+        };
+        let result = pump(&ports, &slots);
+        // Wake the acceptor out of `accept` so it sees the flag, then let every client go.
+        shutdown::request();
+        let _ = TcpStream::connect(self.local);
+        let _ = acceptor.join();
+        let mut clients = std::mem::take(&mut *slots.lock().unwrap());
+        for c in &mut clients {
+            c.gone.store(true, Ordering::SeqCst);
+        }
+        drop(clients);
+        let mut summary = result?;
+        for (port, t) in ports.iter().zip(summary.topics.values_mut()) {
+            t.bus_lost = port.lost();
+        }
+        summary.clients = counters.clients.load(Ordering::SeqCst);
+        summary.sent = counters.sent.load(Ordering::SeqCst);
+        summary.dropped += counters.dropped_unsent.load(Ordering::SeqCst);
+        Ok(summary)
+    }
+}
+
+/// The bus thread: every sample of every topic to every client subscribed to its channel.
+fn pump(ports: &[Port], slots: &Mutex<Vec<Slot>>) -> Result<ViewSummary, ViewError> {
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+    let _guards = ports
+        .iter()
+        .map(|p| waitset.attach_notification(p.listener()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+    // By position in Channel::ALL, as `ports`.
+    let mut stats: Vec<TopicSummary> = vec![TopicSummary::default(); ports.len()];
+    while !shutdown::requested() {
+        let mut got = drain(ports, slots, &mut stats)?;
+        if !got {
+            // Going to sleep: consume the wake-ups, then look once more for what came
+            // between the last look and now (as the recorder does).
+            for p in ports {
+                p.listener()
+                    .try_wait(|_| {})
+                    .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+            }
+            got = drain(ports, slots, &mut stats)?;
+        }
+        if !got {
+            waitset
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    SHUTDOWN_POLL,
+                )
+                .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+        }
+    }
+    let dropped = stats.iter().map(|t| t.dropped).sum();
+    Ok(ViewSummary {
+        topics: Channel::ALL
+            .iter()
+            .map(|c| c.mcap_topic().to_string())
+            .zip(stats)
+            .collect(),
+        dropped,
+        ..ViewSummary::default()
+    })
+}
+
+/// Takes every waiting sample; true when there was one.
+fn drain(
+    ports: &[Port],
+    slots: &Mutex<Vec<Slot>>,
+    stats: &mut [TopicSummary],
+) -> Result<bool, ViewError> {
+    let mut any = false;
+    for (i, port) in ports.iter().enumerate() {
+        let channel = Channel::ALL[i];
+        loop {
+            // Encode only what some client wants; an unwatched pipeline costs the view no CDR.
+            let wanted = {
+                let mut slots = slots.lock().unwrap();
+                slots.retain(|s| !s.gone.load(Ordering::SeqCst));
+                slots
+                    .iter()
+                    .any(|s| s.subscriptions.lock().unwrap().id_of(channel).is_some())
+            };
+            let mut cdr = Vec::new();
+            let Some(stamp_ns) = port.recv_one(wanted, &mut cdr)? else {
+                break;
+            };
+            any = true;
+            stats[i].received += 1;
+            if !wanted {
+                continue;
+            }
+            let out = Outgoing {
+                channel,
+                stamp_ns,
+                cdr: Arc::new(cdr),
+            };
+            for s in slots.lock().unwrap().iter() {
+                if s.subscriptions.lock().unwrap().id_of(channel).is_none() {
+                    continue;
+                }
+                match s.queue.try_send(out.clone()) {
+                    Ok(()) => stats[i].queued += 1,
+                    Err(TrySendError::Full(_)) => stats[i].dropped += 1,
+                    Err(TrySendError::Disconnected(_)) => s.gone.store(true, Ordering::SeqCst),
+                }
+            }
+        }
+    }
+    Ok(any)
+}
+
+/// Accepts clients until shutdown; each gets its own thread.
+fn accept(
+    listener: TcpListener,
+    slots: Arc<Mutex<Vec<Slot>>>,
+    counters: Arc<Counters>,
+    pipeline: String,
+    session: String,
+    queue: usize,
+) {
+    let mut threads = Vec::new();
+    for stream in listener.incoming() {
+        if shutdown::requested() {
+            break;
+        }
+        threads.retain(|t: &std::thread::JoinHandle<()>| !t.is_finished());
+        let Ok(stream) = stream else { continue };
+        let peer = stream
+            .peer_addr()
+            .map(|a| a.to_string())
+            .unwrap_or_else(|_| "?".into());
+        let (slots, counters) = (slots.clone(), counters.clone());
+        let (pipeline, session) = (pipeline.clone(), session.clone());
+        let spawned = std::thread::Builder::new()
+            .name(format!("view-{peer}"))
+            .spawn(move || {
+                if let Err(e) = client(stream, &slots, &counters, &pipeline, &session, queue) {
+                    eprintln!("engram view: client {peer}: {e}");
+                }
+            });
+        match spawned {
+            Ok(t) => threads.push(t),
+            Err(e) => eprintln!("engram view: cannot serve a client: {e}"),
+        }
+    }
+    // Each sees the flag within CLIENT_POLL and says goodbye.
+    for t in threads {
+        let _ = t.join();
+    }
+}
+
+/// The WebSocket handshake: the client must offer `foxglove.websocket.v1`, which the server
+/// then selects.
+fn handshake(stream: TcpStream) -> Result<WebSocket<TcpStream>, String> {
+    stream
+        .set_read_timeout(Some(HANDSHAKE_TIMEOUT))
+        .map_err(|e| e.to_string())?;
+    let config = WebSocketConfig::default().max_write_buffer_size(MAX_UNSENT_BYTES);
+    let check = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
+        let offered = req
+            .headers()
+            .get_all("Sec-WebSocket-Protocol")
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .flat_map(|v| v.split(','))
+            .any(|p| p.trim() == protocol::SUBPROTOCOL);
+        if !offered {
+            let mut e = ErrorResponse::new(Some(format!(
+                "this server speaks only the WebSocket subprotocol {}",
+                protocol::SUBPROTOCOL
+            )));
+            *e.status_mut() = StatusCode::BAD_REQUEST;
+            return Err(e);
+        }
+        resp.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            HeaderValue::from_static(protocol::SUBPROTOCOL),
+        );
+        Ok(resp)
+    };
+    set_send_buffer(&stream).map_err(|e| format!("setting the socket's send buffer: {e}"))?;
+    let ws = tungstenite::accept_hdr_with_config(stream, check, Some(config))
+        .map_err(|e| format!("WebSocket handshake: {e}"))?;
+    ws.get_ref()
+        .set_nonblocking(true)
+        .map_err(|e| e.to_string())?;
+    Ok(ws)
+}
+
+fn set_send_buffer(stream: &TcpStream) -> std::io::Result<()> {
+    use std::os::fd::AsRawFd;
+    // SAFETY: setsockopt on an open socket with a c_int option and its size.
+    let rc = unsafe {
+        libc::setsockopt(
+            stream.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            (&SOCKET_SEND_BUFFER as *const libc::c_int).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        )
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+fn is_would_block(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if io.kind() == ErrorKind::WouldBlock)
+}
+
+/// One client: announces the server and its channels, then streams what it subscribed to and
+/// reads its requests, until it goes away or the view stops.
+fn client(
+    stream: TcpStream,
+    slots: &Mutex<Vec<Slot>>,
+    counters: &Counters,
+    pipeline: &str,
+    session: &str,
+    queue: usize,
+) -> Result<(), String> {
+    let mut ws = handshake(stream)?;
+    let subscriptions: Arc<Mutex<Subscriptions>> = Arc::default();
+    let gone = Arc::new(AtomicBool::new(false));
+    let (tx, rx): (SyncSender<Outgoing>, Receiver<Outgoing>) = sync_channel(queue);
+    counters.clients.fetch_add(1, Ordering::SeqCst);
+    for text in [
+        protocol::server_info(pipeline, session),
+        protocol::advertise(),
+    ] {
+        ws.write(Message::text(text))
+            .or_else(|e| if is_would_block(&e) { Ok(()) } else { Err(e) })
+            .map_err(|e| e.to_string())?;
+    }
+    slots.lock().unwrap().push(Slot {
+        subscriptions: subscriptions.clone(),
+        queue: tx,
+        gone: gone.clone(),
+    });
+    let result = serve_client(&mut ws, &rx, &subscriptions, &gone, counters);
+    gone.store(true, Ordering::SeqCst);
+    let _ = ws.close(None);
+    let _ = ws.flush();
+    result
+}
+
+fn serve_client(
+    ws: &mut WebSocket<TcpStream>,
+    rx: &Receiver<Outgoing>,
+    subscriptions: &Mutex<Subscriptions>,
+    gone: &AtomicBool,
+    counters: &Counters,
+) -> Result<(), String> {
+    while !gone.load(Ordering::SeqCst) && !shutdown::requested() {
+        // The client's requests.
+        loop {
+            match ws.read() {
+                Ok(Message::Text(text)) => {
+                    let warnings = match protocol::parse_request(&text) {
+                        Ok(request) => subscriptions.lock().unwrap().apply(&request),
+                        Err(e) => vec![e.to_string()],
+                    };
+                    for w in warnings {
+                        let _ = ws.write(Message::text(protocol::status(1, &w)));
+                    }
+                }
+                Ok(Message::Close(_)) => return Ok(()),
+                Ok(_) => {} // pings are answered by tungstenite; binary: no clientPublish
+                Err(e) if is_would_block(&e) => break,
+                Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                    return Ok(())
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        // What the bus thread queued, while the socket takes it: wait for the first message
+        // (at most CLIENT_POLL, then read requests again), take the rest as they are.
+        let mut first = true;
+        loop {
+            let out = if first {
+                match rx.recv_timeout(CLIENT_POLL) {
+                    Ok(o) => o,
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => return Ok(()),
+                }
+            } else {
+                match rx.try_recv() {
+                    Ok(o) => o,
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return Ok(()),
+                }
+            };
+            first = false;
+            // A message queued before an unsubscribe is not sent.
+            let Some(id) = subscriptions.lock().unwrap().id_of(out.channel) else {
+                continue;
+            };
+            let mut frame = Vec::new();
+            protocol::message_data(id, out.stamp_ns, &out.cdr, &mut frame);
+            match ws.write(Message::binary(frame)) {
+                Ok(()) => {
+                    counters.sent.fetch_add(1, Ordering::Relaxed);
+                }
+                // Buffered, not yet on the wire: the socket is full. Stop writing this round.
+                Err(e) if is_would_block(&e) => {
+                    counters.sent.fetch_add(1, Ordering::Relaxed);
+                    break;
+                }
+                // Over MAX_UNSENT_BYTES: the client is not reading. Dropped, counted.
+                Err(tungstenite::Error::WriteBufferFull(_)) => {
+                    counters.dropped_unsent.fetch_add(1, Ordering::Relaxed);
+                    break;
+                }
+                Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                    return Ok(())
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        match ws.flush() {
+            Ok(()) => {}
+            Err(e) if is_would_block(&e) => std::thread::sleep(CLIENT_POLL / 4),
+            Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                return Ok(())
+            }
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+    Ok(())
+}
+
+/// A subscription to one topic.
+enum Port {
+    Sensors(SliceSubscriber<SensorHeader>),
+    Odometry(Subscriber<Odometry>),
+    Events(SliceSubscriber<EventHeader>),
+    Actions(Subscriber<ActionValues>),
+    Motor(Subscriber<MotorCommand>),
+    Episode(Subscriber<EpisodeEvent>),
+}
+
+impl Port {
+    fn open(bus: &Bus, channel: Channel) -> Result<Port, BusError> {
+        let name = channel.name();
+        Ok(match channel {
+            Channel::Sensors => Port::Sensors(bus.slice_topic(name)?.subscriber()?),
+            Channel::Odometry => Port::Odometry(bus.topic(name)?.subscriber()?),
+            Channel::Events => Port::Events(bus.slice_topic(name)?.subscriber()?),
+            Channel::Actions => Port::Actions(bus.topic(name)?.subscriber()?),
+            Channel::Motor => Port::Motor(bus.topic(name)?.subscriber()?),
+            Channel::Episode => Port::Episode(bus.topic(name)?.subscriber()?),
+        })
+    }
+
+    fn listener(&self) -> &Listener<Ipc> {
+        match self {
+            Port::Sensors(s) => s.listener(),
+            Port::Odometry(s) => s.listener(),
+            Port::Events(s) => s.listener(),
+            Port::Actions(s) => s.listener(),
+            Port::Motor(s) => s.listener(),
+            Port::Episode(s) => s.listener(),
+        }
+    }
+
+    fn lost(&self) -> u64 {
+        match self {
+            Port::Sensors(s) => s.lost(),
+            Port::Odometry(s) => s.lost(),
+            Port::Events(s) => s.lost(),
+            Port::Actions(s) => s.lost(),
+            Port::Motor(s) => s.lost(),
+            Port::Episode(s) => s.lost(),
+        }
+    }
+
+    /// Takes one sample, if one is waiting, and returns its stamp; appends its CDR to `out`
+    /// when `encode`.
+    fn recv_one(&self, encode: bool, out: &mut Vec<u8>) -> Result<Option<u64>, ViewError> {
+        macro_rules! slice {
+            ($s:expr, $encode_fn:path) => {
+                match $s.try_recv()? {
+                    Some(x) => {
+                        if encode {
+                            $encode_fn(x.header(), x.values(), out)?;
+                        }
+                        Some(x.header().stamp_ns)
+                    }
+                    None => None,
+                }
+            };
+        }
+        macro_rules! fixed {
+            ($s:expr, $encode_fn:path) => {
+                match $s.try_recv()? {
+                    Some(m) => {
+                        if encode {
+                            $encode_fn(&m, out)?;
+                        }
+                        Some(m.stamp_ns)
+                    }
+                    None => None,
+                }
+            };
+        }
+        Ok(match self {
+            Port::Sensors(s) => slice!(s, schema::encode_sensors),
+            Port::Events(s) => slice!(s, schema::encode_event),
+            Port::Odometry(s) => fixed!(s, schema::encode_odometry),
+            Port::Actions(s) => fixed!(s, schema::encode_actions),
+            Port::Motor(s) => fixed!(s, schema::encode_motor),
+            Port::Episode(s) => fixed!(s, schema::encode_episode),
+        })
+    }
+}
