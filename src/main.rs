@@ -801,6 +801,9 @@ fn view(pipeline: String, addr: std::net::SocketAddr) -> Result<()> {
     );
     std::io::stdout().flush()?;
     let s = view.serve()?;
+    if s.pipeline_ended {
+        println!("engram view: pipeline {pipeline} stopped");
+    }
     println!(
         "{} clients; {} messages sent, {} dropped for slow clients",
         s.clients, s.sent, s.dropped

@@ -258,8 +258,19 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
         println!("ENGRAM_PYTHON is not set: skipping the Python Foxglove client check");
     }
 
-    let (status, summary) = stop_view(view, rest);
+    // The run ends; the view sees its launcher go and ends too, leaving nothing behind.
+    let mut run = run;
+    signal(run.id() as i32, libc::SIGINT);
+    wait_exit(&mut run, Duration::from_secs(30));
+    let mut view = view;
+    let status = wait_exit(&mut view, Duration::from_secs(20));
+    let summary = rest.join().unwrap();
     assert!(status.success(), "{summary}");
+    assert!(
+        summary.contains(&format!("pipeline {name} stopped")),
+        "{summary}"
+    );
+    assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
     // The Rust client, the three that vanished, the one after them, and Python's.
     let clients = if std::env::var_os("ENGRAM_PYTHON").is_some() {
         6
@@ -268,7 +279,6 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
     };
     assert_eq!(figure_before(&summary, "clients"), clients, "{summary}");
     assert!(figure_before(&summary, "messages sent") >= 20, "{summary}");
-    stop_run(run, &name);
 }
 
 #[test]

@@ -5,7 +5,8 @@
 //! schemas a recording carries.
 //!
 //! - [`protocol`]: the protocol's server side, sans-io (advertise, subscribe, `messageData`).
-//! - [`View`]: the server — [`View::bind`], then [`View::serve`] until shutdown; a
+//! - [`View`]: the server — [`View::bind`], then [`View::serve`] until shutdown or the end of
+//!   the pipeline's `engram run`; a
 //!   [`ViewSummary`] of what it received, sent and dropped.
 //!
 //! The pipeline never waits for a viewer: the bus hands the view its samples like any
@@ -25,7 +26,7 @@
 //! engram_bus::shutdown::install_handler();
 //! let view = View::bind(ViewOptions { pipeline: "tmaze".into(), ..ViewOptions::default() })?;
 //! println!("Foxglove: ws://{}", view.local_addr());
-//! let summary = view.serve()?; // until Ctrl-C
+//! let summary = view.serve()?; // until Ctrl-C or the run's end
 //! println!("{} messages sent, {} dropped", summary.sent, summary.dropped);
 //! # Ok(())
 //! # }

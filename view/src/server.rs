@@ -33,6 +33,8 @@ use crate::ViewError;
 
 /// Longest the bus thread sleeps before it looks at the shutdown flag again.
 const SHUTDOWN_POLL: Duration = Duration::from_millis(100);
+/// How often the bus thread looks whether the pipeline's launcher still runs.
+const LAUNCHER_POLL: Duration = Duration::from_secs(1);
 /// Longest an idle client thread sleeps before it reads the client's requests again.
 const CLIENT_POLL: Duration = Duration::from_millis(20);
 /// Bytes of WebSocket frames a client may have unsent before further messages are dropped.
@@ -90,6 +92,8 @@ pub struct ViewSummary {
     pub sent: u64,
     /// Messages dropped for slow clients (queue full, or too many unsent bytes).
     pub dropped: u64,
+    /// The view stopped because the pipeline's `engram run` ended (else: shutdown requested).
+    pub pipeline_ended: bool,
 }
 
 /// A message from the bus, encoded once, shared by every client's queue.
@@ -145,7 +149,9 @@ impl View {
     }
 
     /// Joins the pipeline's bus as node `view`, subscribes to every topic and serves clients
-    /// until shutdown is requested ([`engram_bus::shutdown`]: Ctrl-C, SIGTERM, or code).
+    /// until shutdown is requested ([`engram_bus::shutdown`]: Ctrl-C, SIGTERM, or code) or the
+    /// pipeline's launcher (`engram run`, iceoryx2 node `launcher`), seen once, is gone: while
+    /// a view is attached a new run of that name is refused, so staying would only block it.
     pub fn serve(self) -> Result<ViewSummary, ViewError> {
         let bus = Bus::open(&self.options.pipeline, "view")?;
         let ports = Channel::ALL
@@ -170,7 +176,7 @@ impl View {
                 .spawn(move || accept(listener, slots, counters, pipeline, session, queue))
                 .expect("spawning the view's accept thread")
         };
-        let result = pump(&ports, &slots);
+        let result = pump(&self.options.pipeline, &ports, &slots);
         // Wake the acceptor out of `accept` so it sees the flag, then let every client go.
         shutdown::request();
         let _ = TcpStream::connect(self.local);
@@ -192,7 +198,11 @@ impl View {
 }
 
 /// The bus thread: every sample of every topic to every client subscribed to its channel.
-fn pump(ports: &[Port], slots: &Mutex<Vec<Slot>>) -> Result<ViewSummary, ViewError> {
+fn pump(
+    pipeline: &str,
+    ports: &[Port],
+    slots: &Mutex<Vec<Slot>>,
+) -> Result<ViewSummary, ViewError> {
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
@@ -204,7 +214,13 @@ fn pump(ports: &[Port], slots: &Mutex<Vec<Slot>>) -> Result<ViewSummary, ViewErr
         .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
     // By position in Channel::ALL, as `ports`.
     let mut stats: Vec<TopicSummary> = vec![TopicSummary::default(); ports.len()];
+    let mut launcher = Launcher::default();
+    let mut pipeline_ended = false;
     while !shutdown::requested() {
+        if launcher.ended(pipeline) {
+            pipeline_ended = true;
+            break;
+        }
         let mut got = drain(ports, slots, &mut stats)?;
         if !got {
             // Going to sleep: consume the wake-ups, then look once more for what came
@@ -233,8 +249,33 @@ fn pump(ports: &[Port], slots: &Mutex<Vec<Slot>>) -> Result<ViewSummary, ViewErr
             .zip(stats)
             .collect(),
         dropped,
+        pipeline_ended,
         ..ViewSummary::default()
     })
+}
+
+/// Whether the pipeline's launcher, once seen, has gone.
+#[derive(Default)]
+struct Launcher {
+    seen: bool,
+    checked: Option<std::time::Instant>,
+}
+
+impl Launcher {
+    fn ended(&mut self, pipeline: &str) -> bool {
+        if self.checked.is_some_and(|t| t.elapsed() < LAUNCHER_POLL) {
+            return false;
+        }
+        self.checked = Some(std::time::Instant::now());
+        // A failing look (a moment of contention) decides nothing.
+        let Ok(nodes) = engram_bus::runtime::live_nodes(pipeline) else {
+            return false;
+        };
+        let running = nodes.iter().any(|n| n.name == "launcher");
+        let ended = self.seen && !running;
+        self.seen |= running;
+        ended
+    }
 }
 
 /// Takes every waiting sample; true when there was one.
