@@ -98,6 +98,7 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         &crate::launcher::RunOptions {
             quiet: !verbose,
             record: Some(session.clone()),
+            view: None,
         },
     )
     .with_context(|| format!("seed {seed}: exploration"))?;

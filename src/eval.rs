@@ -203,6 +203,7 @@ fn live(
         &crate::launcher::RunOptions {
             quiet: true,
             record: record.map(Path::to_path_buf),
+            view: None,
         },
     )
     .context("the live evaluation pipeline")?;

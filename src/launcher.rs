@@ -259,6 +259,9 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Record every topic into this MCAP file.
     pub record: Option<PathBuf>,
+    /// Serve the pipeline for Foxglove at this address while it runs (`engram view`, its
+    /// lines on stderr).
+    pub view: Option<std::net::SocketAddr>,
 }
 
 /// User + system CPU time of this process's children that have been waited for, s.
@@ -392,6 +395,24 @@ fn supervise(
             .with_context(|| format!("starting node {kind}"))?;
         children.push(Running {
             kind: kind.to_string(),
+            child,
+        });
+    }
+
+    if let Some(addr) = options.view {
+        // One more subscriber, outside the frame protocol; supervised like a node, so a view
+        // that cannot start (its port taken) stops the run with its reason.
+        let mut cmd = Command::new(&exe);
+        cmd.args(["view", "--pipeline", &pipeline])
+            .arg("--port")
+            .arg(addr.port().to_string())
+            .arg("--host")
+            .arg(addr.ip().to_string())
+            .stdout(std::io::stderr());
+        stop_with_launcher(&mut cmd);
+        let child = cmd.spawn().context("starting engram view")?;
+        children.push(Running {
+            kind: "view".into(),
             child,
         });
     }

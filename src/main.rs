@@ -183,6 +183,10 @@ enum Cmd {
         /// Record every topic into this MCAP file (ROS 2 profile).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Serve the running pipeline for Foxglove too (`engram view`): on this port of
+        /// 127.0.0.1, 8765 without a value.
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+        view: Option<u16>,
         /// Exit 0 even when the recording lost messages (realtime: the bus dropped what the
         /// recorder could not take in time). They are counted and reported either way.
         #[arg(long, requires = "record")]
@@ -396,6 +400,7 @@ fn run(cli: Cli) -> Result<u8> {
             policy,
             plugin_path,
             record,
+            view,
             allow_drops,
         } => {
             if let Some(bundle) = policy {
@@ -431,6 +436,7 @@ fn run(cli: Cli) -> Result<u8> {
                 &launcher::RunOptions {
                     quiet: json,
                     record,
+                    view: view.map(|port| std::net::SocketAddr::from(([127, 0, 0, 1], port))),
                 },
             )?;
             if json {

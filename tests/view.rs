@@ -103,13 +103,27 @@ fn endless_lockstep(name: &str) -> Child {
         .unwrap()
 }
 
-/// The seq of the next `sensors` frame on the bus (via `engram echo`).
-fn current_seq(name: &str) -> u64 {
-    let out = engram()
+/// The seq of the next `sensors` frame on the bus (via `engram echo`); fails the test, with
+/// what the run said, if none comes within 30 s.
+fn current_seq(name: &str, run: &mut Child) -> u64 {
+    let mut echo = engram()
         .args(["echo", "sensors", "--pipeline", name, "--count", "1"])
-        .output()
+        .stdout(Stdio::piped())
+        .spawn()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    let started = Instant::now();
+    while echo.try_wait().unwrap().is_none() {
+        if started.elapsed() > Duration::from_secs(30) {
+            let _ = echo.kill();
+            let _ = echo.wait();
+            let status = run.try_wait().unwrap();
+            let _ = run.kill();
+            let (out, err) = output_of(run);
+            panic!("no sensors frame within 30 s; the run: {status:?}\n{out}\n{err}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (text, _) = output_of(&mut echo);
     text.split("seq: ")
         .nth(1)
         .and_then(|s| s.split(',').next())
@@ -284,7 +298,7 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
 #[test]
 fn a_client_that_stops_reading_is_dropped_for_and_never_holds_the_pipeline_back() {
     let name = unique("viewslow");
-    let run = endless_lockstep(&name);
+    let mut run = endless_lockstep(&name);
     wait_up(&name, &["sim", "aravq", "executor"]);
     let (view, url, rest) = start_view(&name);
     let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
@@ -310,9 +324,9 @@ fn a_client_that_stops_reading_is_dropped_for_and_never_holds_the_pipeline_back(
     // From here on the client reads nothing: its socket, the view's unsent bytes and its queue
     // fill up within a second of lockstep frames.
     let started = Instant::now();
-    let before = current_seq(&name);
+    let before = current_seq(&name, &mut run);
     std::thread::sleep(Duration::from_secs(6));
-    let after = current_seq(&name);
+    let after = current_seq(&name, &mut run);
     // The pipeline goes on (debug build, two loaded cores: hundreds of frames a second).
     assert!(
         after > before + 300,
@@ -350,4 +364,61 @@ fn a_port_in_use_or_a_bad_pipeline_name_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("`No Such`"), "{err}");
+}
+
+#[test]
+fn run_with_view_serves_the_pipeline_while_it_runs_and_a_taken_port_stops_the_run() {
+    let name = unique("runview");
+    let mut run = endless_run(&name, &["--view", "0"]);
+    let mut err = BufReader::new(run.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("ws://") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "no view address");
+    }
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("ws://"))
+        .unwrap()
+        .to_string();
+    let drain = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut err, &mut s).unwrap();
+        s
+    });
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    assert_eq!(next_text(&mut ws)["metadata"]["pipeline"], name.as_str());
+    assert_eq!(next_text(&mut ws)["op"], "advertise");
+    ws.send(Message::text(
+        r#"{"op":"subscribe","subscriptions":[{"id":5,"channelId":2}]}"#,
+    ))
+    .unwrap();
+    let frame = loop {
+        if let Message::Binary(b) = ws.read().unwrap() {
+            break b;
+        }
+    };
+    assert!(matches!(
+        BusMessage::decode(Channel::Odometry, &frame[13..]).unwrap(),
+        BusMessage::Odometry(_)
+    ));
+    drop(ws);
+    signal(run.id() as i32, libc::SIGINT);
+    wait_exit(&mut run, Duration::from_secs(30));
+    let err = drain.join().unwrap();
+    assert!(err.contains("1 clients"), "{err}");
+    assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
+
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    // An endless run: only the view's failure can end it.
+    let mut run = endless_run(&name, &["--view", &port]);
+    let status = wait_exit(&mut run, Duration::from_secs(30));
+    assert_eq!(status.code(), Some(1));
+    let (_, err) = output_of(&mut run);
+    assert!(
+        err.contains("node view") && err.contains(&format!("cannot listen on 127.0.0.1:{port}")),
+        "{err}"
+    );
+    assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
 }
