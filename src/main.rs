@@ -313,7 +313,8 @@ enum Cmd {
         pipeline: String,
     },
     /// Serve a running pipeline live to Foxglove (WebSocket, `foxglove.websocket.v1`) until
-    /// Ctrl-C: in Foxglove, Open connection → Foxglove WebSocket → ws://localhost:8765.
+    /// its run ends or Ctrl-C: in Foxglove, Open connection → Foxglove WebSocket →
+    /// ws://localhost:8765.
     View {
         /// Pipeline name.
         #[arg(long, default_value = "tmaze")]
