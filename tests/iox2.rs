@@ -108,6 +108,25 @@ fn iceoryx2s_own_cli_lists_and_measures_a_running_pipeline_with_the_generated_co
         .unwrap_or_else(|| panic!("no rate in {text}"));
     assert!((25.0..75.0).contains(&rate), "sensors at {rate} Hz: {text}");
 
+    // Raw samples: the 64-byte `Odometry` behind engram's 8-byte per-publisher counter.
+    let odometry = format!("engram/{name}/odometry");
+    let sub = run_iox2(
+        &iox2,
+        &with,
+        &[
+            "service",
+            "subscribe",
+            &odometry,
+            "--max-messages",
+            "2",
+            "--timeout",
+            "10000",
+        ],
+    );
+    let text = String::from_utf8(sub.stdout).unwrap();
+    assert_eq!(text.matches("payload_len: 64").count(), 2, "{text}");
+    assert_eq!(text.matches("user_header_len: 8").count(), 2, "{text}");
+
     // The nodes of the pipeline, by name.
     let nodes = run_iox2(&iox2, &with, &["node", "list"]);
     let nodes = String::from_utf8(nodes.stdout).unwrap();
