@@ -3,6 +3,7 @@
 mod config;
 mod demo;
 mod eval;
+mod eval_plot;
 mod keys;
 mod launcher;
 mod node;
@@ -172,6 +173,10 @@ enum Cmd {
         /// In one process (fast) instead of the live pipeline.
         #[arg(long)]
         in_process: bool,
+        /// Draw the maze from above with every episode's path, coloured by outcome, into this
+        /// PNG (in-process: the true pose; live: the odometry from the nominal start).
+        #[arg(long)]
+        plot: Option<PathBuf>,
         /// Extra directories to search for the bundle's learner plugin.
         #[arg(long = "plugin-path")]
         plugin_path: Vec<PathBuf>,
@@ -202,6 +207,10 @@ enum Cmd {
         /// Record every topic into this MCAP file (ROS 2 profile).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Serve the running pipeline for Foxglove too (`engram view`): on this port of
+        /// 127.0.0.1, 8765 without a value.
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "8765")]
+        view: Option<u16>,
         /// Exit 0 even when the recording lost messages (realtime: the bus dropped what the
         /// recorder could not take in time). They are counted and reported either way.
         #[arg(long, requires = "record")]
@@ -369,6 +378,28 @@ enum Cmd {
         #[arg(long, default_value = "tmaze")]
         pipeline: String,
     },
+    /// Print an `iceoryx2.toml` with which iceoryx2's own tools (`iox2 service list|hz|subscribe`)
+    /// see the pipeline's services: `mkdir -p config && engram iox2-config > config/iceoryx2.toml`.
+    #[command(name = "iox2-config")]
+    Iox2Config {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+    },
+    /// Serve a running pipeline live to Foxglove (WebSocket, `foxglove.websocket.v1`) until
+    /// its run ends or Ctrl-C: in Foxglove, Open connection → Foxglove WebSocket →
+    /// ws://localhost:8765.
+    View {
+        /// Pipeline name.
+        #[arg(long, default_value = "tmaze")]
+        pipeline: String,
+        /// Port to listen on (0: any free port; the address is printed).
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+        /// Address to listen on (0.0.0.0: other hosts too).
+        #[arg(long, default_value = "127.0.0.1")]
+        host: std::net::IpAddr,
+    },
     /// Print every message on a topic until Ctrl-C.
     Echo {
         /// sensors | odometry | events | actions | motor | episode
@@ -442,6 +473,7 @@ fn run(cli: Cli) -> Result<u8> {
             policy,
             plugin_path,
             record,
+            view,
             allow_drops,
         } => {
             if let Some(bundle) = policy {
@@ -477,6 +509,7 @@ fn run(cli: Cli) -> Result<u8> {
                 &launcher::RunOptions {
                     quiet: json,
                     record,
+                    view: view.map(|port| std::net::SocketAddr::from(([127, 0, 0, 1], port))),
                 },
             )?;
             if json {
@@ -516,6 +549,7 @@ fn run(cli: Cli) -> Result<u8> {
             episodes,
             seed,
             in_process,
+            plot,
             plugin_path,
             json,
         } => {
@@ -528,6 +562,7 @@ fn run(cli: Cli) -> Result<u8> {
                 in_process,
                 plugin_path,
                 quiet: json,
+                plot,
             })?;
             if json {
                 println!("{}", serde_json::to_string(&r)?);
@@ -824,6 +859,18 @@ fn run(cli: Cli) -> Result<u8> {
             }
             Ok(exit::OK)
         }
+        Cmd::View {
+            pipeline,
+            port,
+            host,
+        } => {
+            view(pipeline, std::net::SocketAddr::new(host, port))?;
+            Ok(exit::OK)
+        }
+        Cmd::Iox2Config { pipeline } => {
+            print!("{}", engram_bus::iceoryx2_toml(&pipeline)?);
+            Ok(exit::OK)
+        }
         Cmd::Echo {
             topic,
             pipeline,
@@ -870,6 +917,36 @@ fn print_summary(s: &launcher::RunSummary) {
             );
         }
     }
+}
+
+fn view(pipeline: String, addr: std::net::SocketAddr) -> Result<()> {
+    use std::io::Write;
+    engram_bus::shutdown::install_handler();
+    let view = engram_view::View::bind(engram_view::ViewOptions {
+        pipeline: pipeline.clone(),
+        addr,
+        ..Default::default()
+    })?;
+    println!(
+        "engram view: pipeline {pipeline} on ws://{} (Foxglove: Open connection → Foxglove WebSocket)",
+        view.local_addr()
+    );
+    std::io::stdout().flush()?;
+    let s = view.serve()?;
+    if s.pipeline_ended {
+        println!("engram view: pipeline {pipeline} stopped");
+    }
+    println!(
+        "{} clients; {} messages sent, {} dropped for slow clients",
+        s.clients, s.sent, s.dropped
+    );
+    for (topic, t) in &s.topics {
+        println!(
+            "  {topic:<10} {} received, {} lost on the bus, {} queued, {} dropped",
+            t.received, t.bus_lost, t.queued, t.dropped
+        );
+    }
+    Ok(())
 }
 
 fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {

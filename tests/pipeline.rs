@@ -521,9 +521,12 @@ fn in_process_config(episodes: u32) -> engram_train::in_process::InProcessConfig
     let text = std::fs::read_to_string(config()).unwrap();
     let table: toml::Table = text.parse().unwrap();
     let section = |key: &str| table.get(key).cloned().unwrap();
+    // As `engram run` resolves it: the weights by the simulator's sensor names.
+    let mut aravq: engram_aravq::AravqConfig = section("aravq").try_into().unwrap();
+    aravq.apply_weights(&engram_sim::SENSOR_NAMES).unwrap();
     engram_train::in_process::InProcessConfig {
         sim: section("sim").try_into().unwrap(),
-        aravq: section("aravq").try_into().unwrap(),
+        aravq,
         models: None,
         executor: section("executor").try_into().unwrap(),
         seed: table["pipeline"]["seed"].as_integer().unwrap() as u64,

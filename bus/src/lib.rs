@@ -13,7 +13,8 @@
 //!   message definitions of recordings; [`AnySubscriber`] / [`AnyPublisher`] for a topic chosen
 //!   at run time.
 //! - [`runtime`]: the per-user runtime directory, the pipeline lock (one owner per name), and
-//!   removing a pipeline's files once nothing of it runs.
+//!   removing a pipeline's files once nothing of it runs; [`iox2`]: an `iceoryx2.toml` so
+//!   iceoryx2's own CLI sees a pipeline.
 //!
 //! ```no_run
 //! use engram_bus::{topics, Bus, SensorHeader};
@@ -33,6 +34,7 @@
 pub mod channel;
 pub mod clock;
 mod error;
+pub mod iox2;
 pub mod lockstep;
 pub mod messages;
 pub mod ports;
@@ -49,6 +51,7 @@ pub use channel::{
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::{BusError, Iceoryx2Error};
+pub use iox2::iceoryx2_toml;
 pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
 pub use ports::{AnyPublisher, AnySubscriber, Encoded};
