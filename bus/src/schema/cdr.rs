@@ -38,11 +38,16 @@ fn encode_into<T: Topic>(msg: &T, payload: &[f32], out: &mut Vec<u8>) -> Result<
     let mut w = CdrWriter::new(out, std::mem::size_of::<T>() + 4 * payload.len());
     // The visit takes `&mut`: walk a copy (at most 64 bytes) of the shared-memory sample.
     let mut copy = *msg;
-    copy.visit(&mut Encoder {
+    let mut encoder = Encoder {
         w: &mut w,
         topic,
         seq,
-    })?;
+        error: None,
+    };
+    copy.visit(&mut encoder)?;
+    if let Some(e) = encoder.error {
+        return Err(e);
+    }
     if T::PAYLOAD.is_some() {
         w.f32_seq(payload);
     }
@@ -68,56 +73,74 @@ pub fn decode<T: Topic>(bytes: &[u8]) -> Result<(T, Vec<f32>), SchemaError> {
 }
 
 /// Splits a stamp into `builtin_interfaces/Time` (`sec`, `nanosec`).
+#[inline]
 pub fn stamp_to_time(stamp_ns: u64) -> Option<(i32, u32)> {
     let sec = i32::try_from(stamp_ns / NS_PER_SEC).ok()?;
     Some((sec, (stamp_ns % NS_PER_SEC) as u32))
 }
 
+/// Writes each field; a value the recorded type cannot carry is kept in `error` (the first
+/// one) and the walk goes on, so every `?` of the walk is on a constant `Ok` and folds away.
 struct Encoder<'w, 'o> {
     w: &'w mut CdrWriter<'o>,
     topic: &'static str,
     seq: u64,
+    error: Option<SchemaError>,
+}
+
+impl Encoder<'_, '_> {
+    #[cold]
+    fn fail(&mut self, e: SchemaError) {
+        self.error.get_or_insert(e);
+    }
 }
 
 impl Visitor for Encoder<'_, '_> {
+    // Inlined into each field of each `visit`, the match on the slot folds away: the encoding
+    // is the straight-line code a hand-written encoder would be. The writer's and reader's
+    // methods are `#[inline]` because `encode::<T>` is instantiated in the calling crate (the
+    // recorder's), where non-generic calls into this crate would not be inlined (BENCHMARKS.md).
+    #[inline(always)]
     fn field(&mut self, name: &'static str, slot: Slot<'_>) -> Result<(), SchemaError> {
-        let w = &mut *self.w;
         match slot {
-            Slot::Time(&mut stamp_ns) => {
-                let (sec, nanosec) =
-                    stamp_to_time(stamp_ns).ok_or(SchemaError::StampOutOfRange {
-                        topic: self.topic,
-                        seq: self.seq,
-                        stamp_ns,
-                    })?;
-                w.u32(sec as u32);
-                w.u32(nanosec);
-            }
-            Slot::Bool(&mut v) => w.u8((v != 0) as u8),
-            Slot::BoolU32(&mut v) => w.u8((v != 0) as u8),
-            Slot::U8InU32(&mut v) => {
-                let v = u8::try_from(v).map_err(|_| SchemaError::FieldOutOfRange {
+            Slot::Time(&mut stamp_ns) => match stamp_to_time(stamp_ns) {
+                Some((sec, nanosec)) => {
+                    self.w.u32(sec as u32);
+                    self.w.u32(nanosec);
+                }
+                None => self.fail(SchemaError::StampOutOfRange {
+                    topic: self.topic,
+                    seq: self.seq,
+                    stamp_ns,
+                }),
+            },
+            Slot::Bool(&mut v) => self.w.u8((v != 0) as u8),
+            Slot::BoolU32(&mut v) => self.w.u8((v != 0) as u8),
+            Slot::U8InU32(&mut v) => match u8::try_from(v) {
+                Ok(v) => self.w.u8(v),
+                Err(_) => self.fail(SchemaError::FieldOutOfRange {
                     topic: self.topic,
                     seq: self.seq,
                     field: name,
                     value: v as u64,
                     max: u8::MAX as u64,
-                })?;
-                w.u8(v);
-            }
-            Slot::I32(&mut v) => w.u32(v as u32),
-            Slot::U32(&mut v) => w.u32(v),
-            Slot::U64(&mut v) => w.u64(v),
-            Slot::F32(&mut v) => w.u32(v.to_bits()),
-            Slot::F64(&mut v) => w.u64(v.to_bits()),
+                }),
+            },
+            Slot::I32(&mut v) => self.w.u32(v as u32),
+            Slot::U32(&mut v) => self.w.u32(v),
+            Slot::U64(&mut v) => self.w.u64(v),
+            Slot::F32(&mut v) => self.w.u32(v.to_bits()),
+            Slot::F64(&mut v) => self.w.u64(v.to_bits()),
             Slot::F32Prefix {
                 values,
                 len,
                 len_field,
             } => {
                 let n = *len as usize;
-                if n > values.len() {
-                    return Err(SchemaError::FieldOutOfRange {
+                if n <= values.len() {
+                    self.w.f32_seq(&values[..n]);
+                } else {
+                    self.fail(SchemaError::FieldOutOfRange {
                         topic: self.topic,
                         seq: self.seq,
                         field: len_field,
@@ -125,7 +148,6 @@ impl Visitor for Encoder<'_, '_> {
                         max: values.len() as u64,
                     });
                 }
-                w.f32_seq(&values[..n]);
             }
         }
         Ok(())
@@ -137,6 +159,7 @@ struct Decoder<'r, 'b> {
 }
 
 impl Visitor for Decoder<'_, '_> {
+    #[inline(always)]
     fn field(&mut self, name: &'static str, slot: Slot<'_>) -> Result<(), SchemaError> {
         let r = &mut *self.r;
         match slot {
@@ -174,6 +197,7 @@ struct CdrWriter<'a> {
 }
 
 impl<'a> CdrWriter<'a> {
+    #[inline]
     fn new(out: &'a mut Vec<u8>, size_hint: usize) -> Self {
         out.reserve(4 + size_hint);
         out.extend_from_slice(&CDR_LE_HEADER);
@@ -181,23 +205,28 @@ impl<'a> CdrWriter<'a> {
         CdrWriter { out, origin }
     }
 
+    #[inline]
     fn align(&mut self, n: usize) {
         let pos = self.out.len() - self.origin;
         let pad = (n - pos % n) % n;
         self.out.extend(std::iter::repeat_n(0u8, pad));
     }
 
+    #[inline]
     fn u8(&mut self, v: u8) {
         self.out.push(v);
     }
+    #[inline]
     fn u32(&mut self, v: u32) {
         self.align(4);
         self.out.extend_from_slice(&v.to_le_bytes());
     }
+    #[inline]
     fn u64(&mut self, v: u64) {
         self.align(8);
         self.out.extend_from_slice(&v.to_le_bytes());
     }
+    #[inline]
     fn f32_seq(&mut self, values: &[f32]) {
         self.u32(values.len() as u32);
         if cfg!(target_endian = "little") {
@@ -227,6 +256,7 @@ struct CdrReader<'a> {
 }
 
 impl<'a> CdrReader<'a> {
+    #[inline]
     fn new(topic: &'static str, bytes: &'a [u8]) -> Result<Self, SchemaError> {
         if bytes.len() < 4 || bytes[0] != 0x00 || bytes[1] != 0x01 {
             return Err(SchemaError::BadEncapsulation {
@@ -241,6 +271,7 @@ impl<'a> CdrReader<'a> {
         })
     }
 
+    #[inline]
     fn take(
         &mut self,
         field: &'static str,
@@ -262,9 +293,11 @@ impl<'a> CdrReader<'a> {
         Ok(&self.body[start..end])
     }
 
+    #[inline]
     fn u8(&mut self, field: &'static str) -> Result<u8, SchemaError> {
         Ok(self.take(field, 1, 1)?[0])
     }
+    #[inline]
     fn bool(&mut self, field: &'static str) -> Result<u8, SchemaError> {
         match self.u8(field)? {
             v @ (0 | 1) => Ok(v),
@@ -275,16 +308,19 @@ impl<'a> CdrReader<'a> {
             }),
         }
     }
+    #[inline]
     fn u32(&mut self, field: &'static str) -> Result<u32, SchemaError> {
         let b = self.take(field, 4, 4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
+    #[inline]
     fn u64(&mut self, field: &'static str) -> Result<u64, SchemaError> {
         let b = self.take(field, 8, 8)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(b);
         Ok(u64::from_le_bytes(a))
     }
+    #[inline]
     fn f32_seq(&mut self, field: &'static str) -> Result<Vec<f32>, SchemaError> {
         let n = self.u32(field)? as usize;
         // Checked against the remaining bytes before allocating: a corrupt count must not
@@ -297,6 +333,7 @@ impl<'a> CdrReader<'a> {
     }
 
     /// A `builtin_interfaces/Time` as a stamp in ns.
+    #[inline]
     fn time(&mut self) -> Result<u64, SchemaError> {
         let sec = self.u32("stamp.sec")?;
         let nanosec = self.u32("stamp.nanosec")?;
@@ -317,6 +354,7 @@ impl<'a> CdrReader<'a> {
         Ok(sec as u64 * NS_PER_SEC + nanosec as u64)
     }
 
+    #[inline]
     fn finish(self) -> Result<(), SchemaError> {
         // CDR serializers may pad the message to a multiple of 4; allow up to 3 zero bytes.
         let extra = self.body.len() - self.pos;

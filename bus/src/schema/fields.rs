@@ -75,6 +75,7 @@ pub trait Fields {
 }
 
 /// The three fields every engram message starts with.
+#[inline(always)]
 fn frame<V: Visitor>(
     v: &mut V,
     stamp_ns: &mut u64,
@@ -87,12 +88,14 @@ fn frame<V: Visitor>(
 }
 
 impl Fields for SensorHeader {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)
     }
 }
 
 impl Fields for Odometry {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
         v.field("x", Slot::F64(&mut self.x))?;
@@ -104,6 +107,7 @@ impl Fields for Odometry {
 }
 
 impl Fields for EventHeader {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
         v.field("winner", Slot::I32(&mut self.winner))?;
@@ -115,6 +119,7 @@ impl Fields for EventHeader {
 }
 
 impl Fields for ActionValues {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
         v.field("action", Slot::U32(&mut self.action))?;
@@ -130,6 +135,7 @@ impl Fields for ActionValues {
 }
 
 impl Fields for MotorCommand {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
         v.field("behavior", Slot::U32(&mut self.behavior))?;
@@ -141,6 +147,7 @@ impl Fields for MotorCommand {
 }
 
 impl Fields for EpisodeEvent {
+    #[inline(always)]
     fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
         frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
         v.field("kind", Slot::U8InU32(&mut self.kind))?;
