@@ -1,5 +1,5 @@
 //! CDR (XCDR1, little-endian) encoding and decoding of any [`Topic`], driven by its field list
-//! ([`Fields`]).
+//! ([`Fields`](crate::schema::Fields)).
 //!
 //! A message is the 4-byte encapsulation header `00 01 00 00`, then the fields in order; a
 //! primitive of size n starts at an offset that is a multiple of n, counted from the end of the

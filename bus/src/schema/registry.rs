@@ -1,4 +1,4 @@
-//! The topic registry: every topic of a pipeline declared once ([`topics!`] below: its name,
+//! The topic registry: every topic of a pipeline declared once (`topics!` below: its name,
 //! bus type, ROS 2 message file and whether it carries one message per frame), the [`Topic`]
 //! trait tying each bus type to its [`Channel`], and [`Message`], a decoded message of any topic.
 //!
