@@ -40,7 +40,7 @@
 
 use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
 use engram_plugin::checkpoint::{self, CheckpointError, Format};
-use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, StepError, Transition};
 use serde::{Deserialize, Serialize};
 
 /// The memoryless checkpoint format ([`engram_plugin::checkpoint`]).
@@ -80,41 +80,10 @@ pub enum MemorylessError {
         /// What was given.
         got: usize,
     },
-    /// An observation's category is not below `n_categories`.
-    #[error("observation category {got} out of range: n_categories is {n_categories}")]
-    Category {
-        /// The category given.
-        got: u32,
-        /// The spec's number of categories.
-        n_categories: usize,
-    },
-    /// The values slice has the wrong length.
-    #[error("values slice has {got} entries, expected n_actions {expected}")]
-    ValuesLen {
-        /// The spec's number of actions.
-        expected: usize,
-        /// The length given.
-        got: usize,
-    },
-    /// The executed action is not below `n_actions`.
-    #[error("action {got} out of range: n_actions is {n_actions}")]
-    Action {
-        /// The action given.
-        got: u32,
-        /// The spec's number of actions.
-        n_actions: usize,
-    },
-    /// The feasibility mask has no bit set below `n_actions`.
-    #[error("feasible mask {mask:#b} has no feasible action among n_actions {n_actions}")]
-    NoFeasibleAction {
-        /// The mask given.
-        mask: u32,
-        /// The spec's number of actions.
-        n_actions: usize,
-    },
-    /// A step came after a terminal step without `begin_episode` in between.
-    #[error("step after a terminal step: call begin_episode first")]
-    AfterTerminal,
+    /// A call the learner contract refuses (bad category, length, action or mask, or a step after
+    /// a terminal one).
+    #[error(transparent)]
+    Step(#[from] StepError),
     /// The checkpoint bytes are not a memoryless checkpoint (magic, version, body).
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
@@ -306,23 +275,23 @@ impl Memoryless {
 
     fn row(&self, obs: &Observation<'_>) -> Result<usize, MemorylessError> {
         if self.terminated {
-            return Err(MemorylessError::AfterTerminal);
+            return Err(MemorylessError::Step(StepError::AfterTerminal));
         }
         if obs.category as usize >= self.spec.n_categories {
-            return Err(MemorylessError::Category {
+            return Err(MemorylessError::Step(StepError::Category {
                 got: obs.category,
                 n_categories: self.spec.n_categories,
-            });
+            }));
         }
         Ok(obs.category as usize * self.spec.n_actions)
     }
 
     fn check_values(&self, values: &[f32]) -> Result<(), MemorylessError> {
         if values.len() != self.spec.n_actions {
-            return Err(MemorylessError::ValuesLen {
+            return Err(MemorylessError::Step(StepError::ValuesLen {
                 expected: self.spec.n_actions,
                 got: values.len(),
-            });
+            }));
         }
         Ok(())
     }
@@ -336,17 +305,17 @@ impl Memoryless {
         self.check_values(values)?;
         let n = self.spec.n_actions;
         if tr.action as usize >= n {
-            return Err(MemorylessError::Action {
+            return Err(MemorylessError::Step(StepError::Action {
                 got: tr.action,
                 n_actions: n,
-            });
+            }));
         }
         let row = self.row(&tr.observation)?;
         let v_t = max_feasible(&self.table[row..row + n], tr.feasible).ok_or(
-            MemorylessError::NoFeasibleAction {
+            MemorylessError::Step(StepError::NoFeasibleAction {
                 mask: tr.feasible,
                 n_actions: n,
-            },
+            }),
         )?;
         values.copy_from_slice(&self.table[row..row + n]);
         let a_t = self.table[row + tr.action as usize];

@@ -26,14 +26,6 @@ pub enum RlLstmError {
         /// What was given.
         got: usize,
     },
-    /// An observation's category is not below `n_categories`.
-    #[error("observation category {got} out of range: n_categories is {n_categories}")]
-    Category {
-        /// The category given.
-        got: u32,
-        /// The spec's number of categories.
-        n_categories: usize,
-    },
     /// An observation's vector has the wrong length for the vector encoding.
     #[error("observation vector has {got} values, expected vector_len {expected}")]
     VectorLen {
@@ -42,33 +34,10 @@ pub enum RlLstmError {
         /// The length given.
         got: usize,
     },
-    /// The output slice for action values has the wrong length.
-    #[error("values slice has {got} entries, expected n_actions {expected}")]
-    ValuesLen {
-        /// The spec's number of actions.
-        expected: usize,
-        /// The length given.
-        got: usize,
-    },
-    /// The executed action is not below `n_actions`.
-    #[error("action {got} out of range: n_actions is {n_actions}")]
-    Action {
-        /// The action given.
-        got: u32,
-        /// The spec's number of actions.
-        n_actions: usize,
-    },
-    /// The feasibility mask has no bit set below `n_actions`.
-    #[error("feasible mask {mask:#b} has no feasible action among n_actions {n_actions}")]
-    NoFeasibleAction {
-        /// The mask given.
-        mask: u32,
-        /// The spec's number of actions.
-        n_actions: usize,
-    },
-    /// A step came after a terminal step without `begin_episode` in between.
-    #[error("step after a terminal step: call begin_episode first")]
-    AfterTerminal,
+    /// A call the learner contract refuses (bad category, length, action or mask, or a step after
+    /// a terminal one).
+    #[error(transparent)]
+    Step(#[from] engram_plugin::StepError),
     /// The checkpoint bytes are not an rl-lstm checkpoint (magic, version, body).
     #[error(transparent)]
     Checkpoint(#[from] engram_plugin::checkpoint::CheckpointError),

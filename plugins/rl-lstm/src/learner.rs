@@ -1,7 +1,7 @@
 //! [`RlLstm`]: Advantage(λ) learning (eq. 9–11) with the [`Lstm`] as function approximator.
 
 use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
-use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, StepError, Transition};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -119,10 +119,10 @@ impl RlLstm {
 
     fn check_values(&self, values: &[f32]) -> Result<(), RlLstmError> {
         if values.len() != self.spec.n_actions {
-            return Err(RlLstmError::ValuesLen {
+            return Err(RlLstmError::Step(StepError::ValuesLen {
                 expected: self.spec.n_actions,
                 got: values.len(),
-            });
+            }));
         }
         Ok(())
     }
@@ -130,16 +130,16 @@ impl RlLstm {
     /// Encodes `obs` into the input and runs the forward pass and the partials.
     fn advance(&mut self, obs: &Observation<'_>) -> Result<(), RlLstmError> {
         if self.terminated {
-            return Err(RlLstmError::AfterTerminal);
+            return Err(RlLstmError::Step(StepError::AfterTerminal));
         }
         match self.config.encoding {
             Encoding::OneHot => {
                 let n = self.spec.n_categories;
                 if obs.category as usize >= n {
-                    return Err(RlLstmError::Category {
+                    return Err(RlLstmError::Step(StepError::Category {
                         got: obs.category,
                         n_categories: n,
-                    });
+                    }));
                 }
                 let x = self.net.input_mut();
                 x.fill(0.0);
@@ -178,17 +178,17 @@ impl RlLstm {
         self.check_values(values)?;
         let n = self.spec.n_actions;
         if tr.action as usize >= n {
-            return Err(RlLstmError::Action {
+            return Err(RlLstmError::Step(StepError::Action {
                 got: tr.action,
                 n_actions: n,
-            });
+            }));
         }
         let mask_ok = (0..n).any(|k| tr.feasible & (1 << k) != 0);
         if !mask_ok {
-            return Err(RlLstmError::NoFeasibleAction {
+            return Err(RlLstmError::Step(StepError::NoFeasibleAction {
                 mask: tr.feasible,
                 n_actions: n,
-            });
+            }));
         }
         self.advance(&tr.observation)?;
         let c = &self.config;

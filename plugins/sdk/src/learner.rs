@@ -42,6 +42,47 @@ pub struct Transition<'a> {
     pub terminal: bool,
 }
 
+/// A call the learner contract refuses, the same for every learner: the checks a learner makes
+/// on the host's arguments before it steps (the built-ins keep it as a variant of their error).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StepError {
+    /// An observation's category is not below `n_categories`.
+    #[error("observation category {got} out of range: n_categories is {n_categories}")]
+    Category {
+        /// The category given.
+        got: u32,
+        /// The spec's number of categories.
+        n_categories: usize,
+    },
+    /// The values slice has the wrong length.
+    #[error("values slice has {got} entries, expected n_actions {expected}")]
+    ValuesLen {
+        /// The spec's number of actions.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// The executed action is not below `n_actions`.
+    #[error("action {got} out of range: n_actions is {n_actions}")]
+    Action {
+        /// The action given.
+        got: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// The feasibility mask has no bit set below `n_actions`.
+    #[error("feasible mask {mask:#b} has no feasible action among n_actions {n_actions}")]
+    NoFeasibleAction {
+        /// The mask given.
+        mask: u32,
+        /// The spec's number of actions.
+        n_actions: usize,
+    },
+    /// A step came after a terminal step without `begin_episode` in between.
+    #[error("step after a terminal step: call begin_episode first")]
+    AfterTerminal,
+}
+
 /// The error of a [`Learner`] method: any error type — the learner's own `thiserror` enum, or a
 /// `String` (`Err("bad config".into())`, or `?` on a `Result<_, String>`). Crossing the C ABI it
 /// becomes its message followed by its causes ([`error_message`]).

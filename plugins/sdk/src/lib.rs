@@ -190,7 +190,9 @@ mod learner;
 mod loader;
 
 pub use error::PluginError;
-pub use learner::{error_message, Learner, LearnerError, LearnerSpec, Observation, Transition};
+pub use learner::{
+    error_message, Learner, LearnerError, LearnerSpec, Observation, StepError, Transition,
+};
 pub use loader::{
     discover, resolve, search_path, search_path_from, Discovery, LearnerPlugin, LoadedLearner,
     PluginInfo, Rejected, PLUGIN_PATH_ENV,
