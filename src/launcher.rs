@@ -11,6 +11,7 @@ use engram_bus::{shutdown, topics, Bus, EpisodeEvent, EpisodeKind, NodeReport, O
 use serde::Serialize;
 
 use crate::config::PipelineConfig;
+use crate::node::NodeKind;
 
 /// One finished episode, as printed.
 #[derive(Debug, Clone, Serialize)]
@@ -432,6 +433,12 @@ fn supervise(
             if let Some(status) = c.child.try_wait()? {
                 if c.kind == source && status.success() {
                     break 'supervise;
+                }
+                // The recorder stops by itself 100 ms after the last episode's end; a source
+                // still leaving then (its exit can take longer on a loaded machine) must not
+                // turn the recorder's normal exit into a failure.
+                if c.kind == NodeKind::Recorder.name() && status.success() {
+                    continue;
                 }
                 failure = Some(format!(
                     "node {} (pid {}) died with {}",
