@@ -11,6 +11,7 @@ use engram_bus::{shutdown, topics, Bus, EpisodeEvent, EpisodeKind, NodeReport, O
 use serde::Serialize;
 
 use crate::config::PipelineConfig;
+use crate::node::NodeKind;
 
 /// One finished episode, as printed.
 #[derive(Debug, Clone, Serialize)]
@@ -480,9 +481,11 @@ fn supervise(
                 if c.kind == source && status.success() {
                     break 'supervise;
                 }
-                // It stops by itself after the configured episodes, maybe before the source
-                // (a robot source learns of the last end a frame later).
-                if c.kind == "recorder" && status.success() {
+                // The recorder stops by itself 100 ms after the last episode's end; a source
+                // still leaving then (its exit can take longer on a loaded machine; a robot
+                // source learns of the last end a frame later) must not turn the recorder's
+                // normal exit into a failure.
+                if c.kind == NodeKind::Recorder.name() && status.success() {
                     continue;
                 }
                 failure = Some(format!(
