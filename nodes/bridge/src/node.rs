@@ -1,0 +1,562 @@
+//! The bridge node: one half's end of a pipeline split over two hosts.
+//!
+//! ## Startup (the frame protocol's barrier, across the link)
+//!
+//! 1. Zenoh session; a liveliness subscriber for the peer's token; one Zenoh subscriber per
+//!    topic bridged in (samples queue until step 5).
+//! 2. Local publishers for the topics bridged in; the bridge waits until this half's nodes
+//!    subscribe to them ([`BridgeOptions::wait_for`], as a source waits for its subscribers).
+//! 3. Local subscribers and Zenoh publishers for the topics bridged out. The local source's
+//!    startup barrier counts the bridge among its subscribers; its first frame waits in the
+//!    bridge's subscriber buffer until step 4.
+//! 4. The bridge declares its own token `engram/<network>/bridge/<side>` and waits for the
+//!    peer's. A token is declared only after its half's subscribers are, on the same session,
+//!    so seeing the peer's token means the peer listens: forwarding starts.
+//! 5. Out: the bridge waits on all its local subscribers at once (an iceoryx2 WaitSet), takes
+//!    every sample until a pass finds none, sorts them in lockstep order (seq, rank in frame),
+//!    and puts them in that order on one session, so they arrive in the order they were
+//!    published. In: samples are checked ([`crate::envelope::accept`]) and republished locally
+//!    in arrival order by one thread; refused ones are counted and dropped with a warning.
+//!
+//! In lockstep the far nodes then wait for the republished messages exactly as they wait for a
+//! local publisher. When this half records, the bridge plays the source's part towards the
+//! local recorder (`engram_bus::lockstep`): before it republishes anything after `motor` k it
+//! waits until the recorder acknowledged k − W, so the recorder never falls a buffer behind.
+//!
+//! ## A lost peer
+//!
+//! Zenoh closes a link that was silent for the lease ([`BridgeConfig::lease_ms`], keep-alives
+//! four times per lease) and at once when the peer's socket closes (its process died); the
+//! peer's liveliness token goes with it. The bridge sees the token's deletion and fails with
+//! [`BridgeError::PeerLost`], unless the pipeline's episodes are done (then the peer's leaving
+//! is the normal end). `engram run` then stops the half's other nodes and removes its shared
+//! memory.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use engram_bus::{shutdown, Bus, BusError, ClockMode, NodeReport, RecorderGate};
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::{Locality, SampleKind};
+use zenoh::Wait;
+
+use crate::envelope::{self, Attachment};
+use crate::registry::{self, Channel, LocalPublisher, LocalSubscriber, Message};
+use crate::{BridgeConfig, BridgeError};
+
+/// How the bridge fits into its half of the pipeline.
+#[derive(Debug, Clone)]
+pub struct BridgeOptions {
+    /// The pipeline's clock.
+    pub clock: ClockMode,
+    /// Episodes of the run (`None`: until stopped); the bridge stops after the last one ends.
+    pub episodes: Option<u32>,
+    /// Longest wait for a local peer (subscribers at start, the recorder's acknowledgements).
+    pub peer_timeout: Duration,
+    /// Subscribers each topic bridged in must have on the local bus before the bridge says it
+    /// is ready: the nodes of this half that read it.
+    pub wait_for: Vec<(String, usize)>,
+    /// This half records in lockstep: the bridge paces what it republishes by the recorder's
+    /// acknowledgements, as a local source would.
+    pub recorder: bool,
+    /// Most `f32` values of a `sensors` or `events` sample.
+    pub max_values: usize,
+}
+
+/// Warnings per kind of refusal: the first few, then one per this many.
+const WARN_EVERY: u64 = 1000;
+/// How often the loops look at the stop conditions while idle.
+const POLL: Duration = Duration::from_millis(50);
+/// After the last episode's end, how long the bridge still forwards (the last frame's
+/// messages may still be on their way).
+const LINGER: Duration = Duration::from_millis(200);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Peer {
+    Absent,
+    Present,
+    Lost,
+}
+
+/// State shared by the Zenoh callbacks and the two loops.
+struct Shared {
+    peer: Mutex<Peer>,
+    peer_changed: Condvar,
+    stop: AtomicBool,
+    episodes_ended: AtomicU32,
+    sent: AtomicU64,
+    received: AtomicU64,
+    refused: Mutex<BTreeMap<&'static str, u64>>,
+}
+
+impl Shared {
+    fn peer(&self) -> Peer {
+        *self.peer.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn refuse(&self, key: &str, refusal: &envelope::Refusal) {
+        let mut counts = self.refused.lock().unwrap_or_else(|e| e.into_inner());
+        let n = counts.entry(refusal.kind()).or_default();
+        *n += 1;
+        if *n <= 3 || *n % WARN_EVERY == 0 {
+            tracing::warn!(
+                "bridge: dropped a sample on {key}: {refusal} ({} {} so far)",
+                n,
+                refusal.kind()
+            );
+            eprintln!(
+                "engram bridge: dropped a sample on {key}: {refusal} ({n} {} so far)",
+                refusal.kind()
+            );
+        }
+    }
+}
+
+fn channels(names: &[String]) -> Result<Vec<Channel>, BridgeError> {
+    names
+        .iter()
+        .map(|n| {
+            registry::channel(n).ok_or_else(|| BridgeError::Config {
+                key: "topics",
+                message: format!("unknown topic `{n}`"),
+            })
+        })
+        .collect()
+}
+
+/// Runs the bridge of `config` for the pipeline of `bus` until the episodes are done, shutdown,
+/// or the peer is lost. The report counts what it republished locally (per topic, with the
+/// digests a local publisher of the same messages would have) and what it refused.
+pub fn run(
+    bus: &Bus,
+    config: &BridgeConfig,
+    options: &BridgeOptions,
+) -> Result<NodeReport, BridgeError> {
+    config.validate()?;
+    shutdown::install_handler();
+    let network = config.network_name(bus.pipeline()).to_string();
+    let outs = channels(&config.topics_out)?;
+    let ins = channels(&config.topics_in)?;
+    let join_timeout = if config.join_timeout_ms == 0 {
+        options.peer_timeout
+    } else {
+        Duration::from_millis(config.join_timeout_ms)
+    };
+
+    let session = zenoh::open(config.zenoh_config()?)
+        .wait()
+        .map_err(|e| BridgeError::zenoh("opening the session", e))?;
+    let shared = Arc::new(Shared {
+        peer: Mutex::new(Peer::Absent),
+        peer_changed: Condvar::new(),
+        stop: AtomicBool::new(false),
+        episodes_ended: AtomicU32::new(0),
+        sent: AtomicU64::new(0),
+        received: AtomicU64::new(0),
+        refused: Mutex::new(BTreeMap::new()),
+    });
+    let result = run_session(
+        &session,
+        bus,
+        config,
+        options,
+        &network,
+        &outs,
+        &ins,
+        join_timeout,
+        &shared,
+    );
+    shared.stop.store(true, Ordering::SeqCst);
+    let _ = session.close().wait();
+    result
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_session(
+    session: &zenoh::Session,
+    bus: &Bus,
+    config: &BridgeConfig,
+    options: &BridgeOptions,
+    network: &str,
+    outs: &[Channel],
+    ins: &[Channel],
+    join_timeout: Duration,
+    shared: &Arc<Shared>,
+) -> Result<NodeReport, BridgeError> {
+    // 1. The peer's token, then the subscribers of what comes in (queued until step 5).
+    let peer_key = envelope::liveliness_key(network, &config.peer);
+    let watcher = Arc::clone(shared);
+    let _peer_watch = session
+        .liveliness()
+        .declare_subscriber(&peer_key)
+        .history(true)
+        .callback(move |sample| {
+            let mut p = watcher.peer.lock().unwrap_or_else(|e| e.into_inner());
+            *p = match (sample.kind(), *p) {
+                (SampleKind::Put, Peer::Absent) => Peer::Present,
+                (SampleKind::Delete, Peer::Present) => Peer::Lost,
+                (_, p) => p,
+            };
+            watcher.peer_changed.notify_all();
+        })
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("watching {peer_key}"), e))?;
+
+    let (tx, rx) = mpsc::channel::<Message>();
+    let mut _subscribers = Vec::new();
+    for &ch in ins {
+        let key = envelope::key_expr(network, ch.name());
+        let tx = tx.clone();
+        let counts = Arc::clone(shared);
+        let k = key.clone();
+        let sub = session
+            .declare_subscriber(&key)
+            .callback(move |sample| {
+                let attachment = sample.attachment().map(|a| a.to_bytes());
+                let payload = sample.payload().to_bytes();
+                match envelope::accept(ch, attachment.as_deref(), &payload) {
+                    Ok(msg) => {
+                        counts.received.fetch_add(1, Ordering::Relaxed);
+                        // The receiving loop is gone only when the bridge is stopping.
+                        let _ = tx.send(msg);
+                    }
+                    Err(refusal) => counts.refuse(&k, &refusal),
+                }
+            })
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("subscribing to {key}"), e))?;
+        _subscribers.push(sub);
+    }
+    drop(tx);
+
+    // 2. The receiving half: its own bus handle in its own thread (iceoryx2 ports stay in the
+    // thread that made them).
+    let (ready_tx, ready_rx) = mpsc::channel::<Result<(), BridgeError>>();
+    let receiver = {
+        let shared = Arc::clone(shared);
+        let options = options.clone();
+        let pipeline = bus.pipeline().to_string();
+        let bus_options = bus.options().clone();
+        let ins = ins.to_vec();
+        std::thread::Builder::new()
+            .name("bridge-in".into())
+            .spawn(move || {
+                receive(
+                    &pipeline,
+                    bus_options,
+                    &ins,
+                    &options,
+                    join_timeout,
+                    rx,
+                    &shared,
+                    ready_tx,
+                )
+            })
+            .map_err(|_| BridgeError::Thread("receiving"))?
+    };
+    let ready = ready_rx
+        .recv()
+        .unwrap_or(Err(BridgeError::Thread("receiving")));
+    if let Err(e) = ready {
+        shared.stop.store(true, Ordering::SeqCst);
+        let _ = receiver.join();
+        return Err(e);
+    }
+
+    // 3. The sending half's ports.
+    let result = send_loop(
+        session,
+        bus,
+        config,
+        options,
+        network,
+        outs,
+        join_timeout,
+        shared,
+    );
+    shared.stop.store(true, Ordering::SeqCst);
+    let received = receiver
+        .join()
+        .map_err(|_| BridgeError::Thread("receiving"))?;
+    let (sent_lost, peer_lost) = result?;
+    let mut report = received?;
+    report.note("side", &config.side);
+    report.note("peer", &config.peer);
+    report.note("network_name", network);
+    report.note("sent", shared.sent.load(Ordering::Relaxed));
+    report.note("received", shared.received.load(Ordering::Relaxed));
+    report.note("local_lost", sent_lost);
+    let refused = shared
+        .refused
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone();
+    for (kind, n) in &refused {
+        report.note(&format!("refused_{kind}"), n);
+    }
+    report.rejected = refused.values().sum();
+    if peer_lost {
+        report.note("peer_left_after_the_end", true);
+    }
+    Ok(report)
+}
+
+/// Outcome of the sending loop: (samples lost on the local bus, the peer left after the end).
+type Sent = (u64, bool);
+
+#[allow(clippy::too_many_arguments)]
+fn send_loop(
+    session: &zenoh::Session,
+    bus: &Bus,
+    config: &BridgeConfig,
+    options: &BridgeOptions,
+    network: &str,
+    outs: &[Channel],
+    join_timeout: Duration,
+    shared: &Arc<Shared>,
+) -> Result<Sent, BridgeError> {
+    let locals = outs
+        .iter()
+        .map(|&ch| LocalSubscriber::open(bus, ch))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut publishers = BTreeMap::new();
+    for &ch in outs {
+        let key = envelope::key_expr(network, ch.name());
+        let p = session
+            .declare_publisher(key.clone())
+            // Lossless like the local bus: a slow link slows the run, it drops nothing.
+            .congestion_control(CongestionControl::Block)
+            .allowed_destination(Locality::Remote)
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("declaring a publisher on {key}"), e))?;
+        publishers.insert(ch, (p, Attachment::of(ch).encode()));
+    }
+
+    // 4. Our token, then the peer's.
+    let own_key = envelope::liveliness_key(network, &config.side);
+    let _token = session
+        .liveliness()
+        .declare_token(&own_key)
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declaring {own_key}"), e))?;
+    let started = Instant::now();
+    {
+        let mut p = shared.peer.lock().unwrap_or_else(|e| e.into_inner());
+        while *p == Peer::Absent {
+            if shutdown::requested() || shared.stop.load(Ordering::SeqCst) {
+                return Ok((0, false));
+            }
+            if started.elapsed() >= join_timeout {
+                return Err(BridgeError::PeerMissing {
+                    peer: config.peer.clone(),
+                    key: envelope::liveliness_key(network, &config.peer),
+                    waited_ms: started.elapsed().as_millis() as u64,
+                });
+            }
+            p = shared
+                .peer_changed
+                .wait_timeout(p, POLL)
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+    }
+    // The peer declared its subscribers before its token; make sure they reached us.
+    for (ch, (p, _)) in &publishers {
+        while !p
+            .matching_status()
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("matching status of {ch}"), e))?
+            .matching()
+        {
+            if started.elapsed() >= join_timeout || shutdown::requested() {
+                return Err(BridgeError::PeerMissing {
+                    peer: config.peer.clone(),
+                    key: envelope::key_expr(network, ch.name()),
+                    waited_ms: started.elapsed().as_millis() as u64,
+                });
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    eprintln!(
+        "engram bridge: {} joined {} as `{}` (peer `{}`); out: {}; in: {}",
+        bus.pipeline(),
+        envelope::key_expr(network, "*"),
+        config.side,
+        config.peer,
+        config.topics_out.join(", "),
+        config.topics_in.join(", ")
+    );
+
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<engram_bus::Ipc>()
+        .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+    let _guards = locals
+        .iter()
+        .map(|l| waitset.attach_notification(l.listener()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+
+    let mut batch: Vec<Message> = Vec::new();
+    let mut buf = Vec::new();
+    let mut done_at: Option<Instant> = None;
+    loop {
+        // Wake-ups first, then the samples: one sent after this look leaves its wake-up pending.
+        for l in &locals {
+            l.listener()
+                .try_wait(|_| {})
+                .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+        }
+        // Take until a pass finds nothing: then every message published before any taken one
+        // is taken too, and sorting restores the order they were published in.
+        loop {
+            let before = batch.len();
+            for l in &locals {
+                while let Some(m) = l.try_recv()? {
+                    batch.push(m);
+                }
+            }
+            if batch.len() == before {
+                break;
+            }
+        }
+        batch.sort_by_key(registry::order_key);
+        for msg in batch.drain(..) {
+            let ch = msg.topic();
+            if let Err(e) = registry::encode(&msg, &mut buf) {
+                tracing::warn!("bridge: {e}; not sent");
+                continue;
+            }
+            let (p, att) = &publishers[&ch];
+            p.put(buf.clone())
+                .attachment(att.clone())
+                .wait()
+                .map_err(|e| BridgeError::zenoh(format!("sending on {}", p.key_expr()), e))?;
+            shared.sent.fetch_add(1, Ordering::Relaxed);
+            if registry::is_episode_end(&msg) {
+                shared.episodes_ended.fetch_add(1, Ordering::SeqCst);
+            }
+        }
+
+        let finished = options
+            .episodes
+            .is_some_and(|n| shared.episodes_ended.load(Ordering::SeqCst) >= n);
+        if finished && done_at.is_none() {
+            done_at = Some(Instant::now());
+        }
+        if done_at.is_some_and(|t| t.elapsed() >= LINGER) || shutdown::requested() {
+            break;
+        }
+        if shared.peer() == Peer::Lost {
+            if finished {
+                break;
+            }
+            return Err(BridgeError::PeerLost {
+                peer: config.peer.clone(),
+                lease_ms: config.lease_ms,
+                forwarded: shared.sent.load(Ordering::Relaxed),
+                received: shared.received.load(Ordering::Relaxed),
+            });
+        }
+        if shared.stop.load(Ordering::SeqCst) {
+            // The receiving thread stopped (an error it reports itself).
+            break;
+        }
+        waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, POLL)
+            .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+    }
+    let lost = locals.iter().map(|l| l.lost()).sum();
+    Ok((lost, shared.peer() == Peer::Lost))
+}
+
+fn waitset_err(e: impl std::fmt::Debug) -> BusError {
+    BusError::Receive {
+        topic: "bridge waitset".into(),
+        reason: format!("{e:?}"),
+    }
+}
+
+/// The receiving loop: republishes what the peer sent on the local bus, in arrival order.
+#[allow(clippy::too_many_arguments)]
+fn receive(
+    pipeline: &str,
+    bus_options: engram_bus::BusOptions,
+    ins: &[Channel],
+    options: &BridgeOptions,
+    join_timeout: Duration,
+    rx: mpsc::Receiver<Message>,
+    shared: &Shared,
+    ready: mpsc::Sender<Result<(), BridgeError>>,
+) -> Result<NodeReport, BridgeError> {
+    let mut report = NodeReport::new("bridge");
+    let setup = (|| -> Result<_, BridgeError> {
+        let bus = Bus::with_options(pipeline, "bridge-in", bus_options)?;
+        let publishers = ins
+            .iter()
+            .map(|&ch| Ok((ch, LocalPublisher::open(&bus, ch, options.max_values)?)))
+            .collect::<Result<BTreeMap<_, _>, BusError>>()?;
+        let gate = (options.recorder && options.clock == ClockMode::Lockstep)
+            .then(|| RecorderGate::open(&bus))
+            .transpose()?;
+        engram_bus::wait_for_subscribers(&options.wait_for, join_timeout, |topic| {
+            let ch = registry::channel(topic)?;
+            ins.contains(&ch)
+                .then(|| registry::subscriber_count(&bus, ch).ok())
+                .flatten()
+        })?;
+        Ok((bus, publishers, gate))
+    })();
+    let (bus, publishers, mut gate) = match setup {
+        Ok(s) => {
+            let _ = ready.send(Ok(()));
+            s
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return Ok(report);
+        }
+    };
+    // The frame last ended by a `motor` republished, and the one the gate last waited for.
+    let mut motor_seq: Option<u64> = None;
+    let mut waited: Option<u64> = None;
+    loop {
+        if shared.stop.load(Ordering::SeqCst) {
+            break;
+        }
+        let msg = match rx.recv_timeout(POLL) {
+            Ok(m) => m,
+            Err(mpsc::RecvTimeoutError::Timeout) => continue,
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        if let Some(gate) = gate.as_mut() {
+            // What follows `motor` k (the episode's end, frame k + 1) waits for the recorder,
+            // as the source itself would (engram_bus::lockstep).
+            if let Some(k) = motor_seq.filter(|_| !registry::is_motor(&msg)) {
+                if waited != Some(k) {
+                    match gate.wait(k, options.peer_timeout) {
+                        Err(BusError::Shutdown) => break,
+                        r => r?,
+                    }
+                    waited = Some(k);
+                }
+            }
+        }
+        if registry::is_motor(&msg) {
+            motor_seq = Some(msg.seq());
+        }
+        publishers[&msg.topic()].send(&msg)?;
+        registry::count(&mut report, &msg);
+        if registry::is_episode_end(&msg) {
+            shared.episodes_ended.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+    drop(publishers);
+    drop(bus);
+    Ok(report)
+}
