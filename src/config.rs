@@ -27,6 +27,11 @@ pub struct PipelineSection {
     pub episodes: u32,
     /// Longest a node waits for a peer before it reports it gone. Default 10000 ms.
     pub peer_timeout_ms: u64,
+    /// The nodes `engram run` starts on this host (`source`, `aravq`, `executor`, `policy`,
+    /// `recorder`, `bridge`); empty: all but the bridge (one host). A split pipeline lists each
+    /// half's own.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub nodes: Vec<String>,
 }
 
 impl Default for PipelineSection {
@@ -37,6 +42,7 @@ impl Default for PipelineSection {
             seed: 1,
             episodes: 20,
             peer_timeout_ms: 10_000,
+            nodes: Vec::new(),
         }
     }
 }
@@ -161,6 +167,8 @@ pub struct PipelineConfig {
     pub explore: ExploreConfig,
     /// `[learner]`: the learner plugin in the policy slot.
     pub learner: LearnerConfig,
+    /// `[bridge]`: the topics that cross to the other half of a split pipeline.
+    pub bridge: engram_bridge::BridgeConfig,
 }
 
 /// Most episodes a run can be asked for (0 runs until stopped).
@@ -502,6 +510,7 @@ impl PipelineConfig {
             }
             other => ("executor".to_string(), other.to_string()),
         })?;
+        crate::node::validate_nodes(self)?;
         Ok(())
     }
 

@@ -364,12 +364,19 @@ fn supervise(
     let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
 
-    let mut kinds = vec!["aravq", "executor", crate::node::policy_kind(config)];
-    if options.record.is_some() {
-        kinds.push("recorder");
+    let kinds = crate::node::host_kinds(config, options.record.is_some());
+    if kinds.contains(&"recorder") && options.record.is_none() {
+        bail!("pipeline.nodes lists the recorder: run with --record FILE.mcap");
     }
-    let source = crate::node::source_kind(config);
-    kinds.push(source); // last: it waits for the others to listen
+    // The node whose end is the run's end: the source, or on a half without one, its bridge
+    // (it stops after the last episode's end came through).
+    let source = match kinds.last() {
+        Some(&k) if k == crate::node::source_kind(config) => k,
+        _ if kinds.contains(&"bridge") => "bridge",
+        _ => {
+            bail!("pipeline.nodes lists neither the source nor a bridge: nothing would end the run")
+        }
+    };
     let mut children = Vec::new();
     for kind in &kinds {
         let mut cmd = Command::new(&exe);
@@ -436,6 +443,11 @@ fn supervise(
                 if c.kind == source && status.success() {
                     break 'supervise;
                 }
+                // A recorder stops by itself once the last episode ended, which on a half
+                // without the source may come before the bridge forwarded the last frame.
+                if c.kind == "recorder" && status.success() && source == "bridge" {
+                    continue;
+                }
                 failure = Some(format!(
                     "node {} (pid {}) died with {}",
                     c.kind,
@@ -451,13 +463,17 @@ fn supervise(
     }
     let seconds = start.map(|s| s.elapsed().as_secs_f64()).unwrap_or(0.0);
     if failure.is_none() && !interrupted {
-        // The recorder stops by itself after the last episode (it may still be writing).
+        // The recorder and a bridge stop by themselves after the last episode (the recorder
+        // may still be writing, the bridge still forwarding the last frame).
         let deadline = Instant::now() + Duration::from_secs(20);
-        if let Some(r) = children.iter_mut().find(|c| c.kind == "recorder") {
+        for r in children
+            .iter_mut()
+            .filter(|c| c.kind == "recorder" || (c.kind == "bridge" && source != "bridge"))
+        {
             while Instant::now() < deadline {
                 match r.child.try_wait() {
                     Ok(Some(status)) if !status.success() => {
-                        failure = Some(format!("node recorder died with {}", describe(status)));
+                        failure = Some(format!("node {} died with {}", r.kind, describe(status)));
                         break;
                     }
                     Ok(Some(_)) => break,

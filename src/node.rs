@@ -25,9 +25,120 @@ pub fn policy_kind(config: &PipelineConfig) -> &'static str {
 }
 
 /// Node kinds `engram node` runs.
-pub const KINDS: [&str; 7] = [
-    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay",
+pub const KINDS: [&str; 8] = [
+    "sim", "aravq", "executor", "explore", "policy", "recorder", "replay", "bridge",
 ];
+
+/// Names `pipeline.nodes` may list: the source and policy slots by role, the rest by kind.
+pub const HOST_NODES: [&str; 6] = [
+    "source", "aravq", "executor", "policy", "recorder", "bridge",
+];
+
+/// Checks `pipeline.nodes` (and `[bridge]` when it lists the bridge); the error is (key, message).
+pub fn validate_nodes(config: &PipelineConfig) -> Result<(), (String, String)> {
+    let nodes = &config.pipeline.nodes;
+    for n in nodes {
+        if !HOST_NODES.contains(&n.as_str()) {
+            return Err((
+                "pipeline.nodes".into(),
+                format!("unknown node `{n}` (nodes: {})", HOST_NODES.join(", ")),
+            ));
+        }
+        if nodes.iter().filter(|m| *m == n).count() > 1 {
+            return Err(("pipeline.nodes".into(), format!("`{n}` is listed twice")));
+        }
+    }
+    if nodes.iter().any(|n| n == "bridge") {
+        config.bridge.validate().map_err(|e| match e {
+            engram_bridge::BridgeError::Config { key, message } => {
+                (format!("bridge.{key}"), message)
+            }
+            other => ("bridge".into(), other.to_string()),
+        })?;
+    }
+    Ok(())
+}
+
+/// The node kinds `engram run` starts on this host, the source last (it waits for the others
+/// to listen): `pipeline.nodes`, or every node but the bridge; the recorder when `recording`.
+pub fn host_kinds(config: &PipelineConfig, recording: bool) -> Vec<&'static str> {
+    let listed =
+        |n: &str| config.pipeline.nodes.is_empty() || config.pipeline.nodes.iter().any(|m| m == n);
+    let mut kinds = Vec::new();
+    for (name, kind) in [
+        ("aravq", "aravq"),
+        ("executor", "executor"),
+        ("policy", policy_kind(config)),
+        ("bridge", "bridge"),
+    ] {
+        if listed(name) && (name != "bridge" || !config.pipeline.nodes.is_empty()) {
+            kinds.push(kind);
+        }
+    }
+    if recording || config.pipeline.nodes.iter().any(|n| n == "recorder") {
+        kinds.push("recorder");
+    }
+    if listed("source") {
+        kinds.push(source_kind(config));
+    }
+    kinds
+}
+
+/// Topics node `kind` subscribes to (the bridge: its `topics_out`).
+fn subscriptions<'c>(kind: &str, config: &'c PipelineConfig) -> Vec<&'c str> {
+    match kind {
+        "sim" | "replay" => vec![topics::MOTOR],
+        "aravq" => vec![topics::SENSORS],
+        "executor" => vec![
+            topics::SENSORS,
+            topics::ODOMETRY,
+            topics::EVENTS,
+            topics::ACTIONS,
+        ],
+        "explore" | "policy" => vec![
+            topics::SENSORS,
+            topics::EVENTS,
+            topics::EPISODE,
+            topics::MOTOR,
+        ],
+        "recorder" => topics::ALL.to_vec(),
+        "bridge" => config
+            .bridge
+            .topics_out
+            .iter()
+            .map(|t| t.as_str())
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Subscribers per topic on this host's bus once its nodes run: [`expected_subscribers`] for a
+/// one-host pipeline, else counted from `pipeline.nodes` (the bridge counts for its
+/// `topics_out`). A source waits for these before its first frame, a bridge for those of its
+/// `topics_in` before it tells the other half it is ready.
+pub fn expected_subscribers_for(
+    config: &PipelineConfig,
+    recording: bool,
+    launched: bool,
+) -> Vec<(String, usize)> {
+    if config.pipeline.nodes.is_empty() {
+        return expected_subscribers(recording, launched);
+    }
+    let kinds = host_kinds(config, recording);
+    topics::ALL
+        .iter()
+        .map(|&t| {
+            let n = kinds
+                .iter()
+                .filter(|k| subscriptions(k, config).contains(&t))
+                .count();
+            (
+                t.to_string(),
+                n + (launched && t == topics::EPISODE) as usize,
+            )
+        })
+        .collect()
+}
 
 /// Subscribers per topic the source waits for before its first frame (`recording`: a recorder
 /// listens to every topic too; `launched`: `engram run` listens to `episode`).
@@ -98,11 +209,22 @@ fn run_node(
                 clock,
                 seed: config.pipeline.seed,
                 episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
-                wait_for: expected_subscribers(recording, launched),
+                wait_for: expected_subscribers_for(config, recording, launched),
                 peer_timeout,
                 recorder: recording,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
+        }
+        "bridge" => {
+            let options = engram_bridge::BridgeOptions {
+                clock,
+                episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
+                peer_timeout,
+                wait_for: expected_subscribers_for(config, recording, launched),
+                recorder: recording,
+                max_values: engram_sim::SENSOR_LEN,
+            };
+            engram_bridge::run(&bus, &config.bridge, &options)?
         }
         "aravq" => match policy_bundle(config)? {
             // The policy's events must be the ones it was trained on: the bundle's frozen set.
@@ -161,7 +283,7 @@ fn run_node(
             &bus,
             &config.replay,
             clock,
-            &expected_subscribers(recording, launched),
+            &expected_subscribers_for(config, recording, launched),
             peer_timeout,
             recording,
         )?,
@@ -245,4 +367,71 @@ pub fn recorder_options(
         options.stop_after_episodes = Some(config.pipeline.episodes);
     }
     Ok(options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn listing(nodes: &[&str]) -> PipelineConfig {
+        let mut c = PipelineConfig::default();
+        c.pipeline.nodes = nodes.iter().map(|n| n.to_string()).collect();
+        c
+    }
+
+    #[test]
+    fn listing_every_node_counts_the_subscribers_of_one_host() {
+        let all = listing(&["source", "aravq", "executor", "policy"]);
+        for recording in [false, true] {
+            for launched in [false, true] {
+                assert_eq!(
+                    expected_subscribers_for(&all, recording, launched),
+                    expected_subscribers(recording, launched)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_split_half_counts_its_own_nodes_and_the_bridge() {
+        let mut robot = listing(&["source", "executor", "bridge"]);
+        robot.bridge.topics_out = ["sensors", "odometry", "episode", "motor"]
+            .map(String::from)
+            .to_vec();
+        let want: Vec<(String, usize)> = [
+            ("sensors", 2),
+            ("odometry", 2),
+            ("events", 1),
+            ("actions", 1),
+            ("motor", 2),
+            ("episode", 2),
+        ]
+        .iter()
+        .map(|(t, n)| (t.to_string(), *n))
+        .collect();
+        assert_eq!(expected_subscribers_for(&robot, false, true), want);
+        assert_eq!(host_kinds(&robot, false), vec!["executor", "bridge", "sim"]);
+        let learner = listing(&["aravq", "policy", "recorder", "bridge"]);
+        assert_eq!(
+            host_kinds(&learner, false),
+            vec!["aravq", "explore", "bridge", "recorder"]
+        );
+    }
+
+    #[test]
+    fn unknown_or_repeated_nodes_are_refused() {
+        assert_eq!(
+            validate_nodes(&listing(&["sim"])).unwrap_err().0,
+            "pipeline.nodes"
+        );
+        assert_eq!(
+            validate_nodes(&listing(&["aravq", "aravq"])).unwrap_err().0,
+            "pipeline.nodes"
+        );
+        // A listed bridge needs its section.
+        assert!(validate_nodes(&listing(&["bridge"]))
+            .unwrap_err()
+            .0
+            .starts_with("bridge."));
+    }
 }
