@@ -39,15 +39,14 @@ pub enum BridgeError {
     },
     /// The peer bridge went away during the run.
     #[error(
-        "bridge: peer `{peer}` lost after {forwarded} messages sent and {received} received \
-         (its liveliness token is gone: its session closed or the link was silent for the \
-         {lease_ms} ms lease); stopping this half"
+        "bridge: peer `{peer}` lost ({how}) after {forwarded} messages sent and {received} \
+         received; stopping this half"
     )]
     PeerLost {
         /// The peer's side name.
         peer: String,
-        /// The lease after which a silent link counts as lost, ms.
-        lease_ms: u64,
+        /// How it was noticed.
+        how: String,
         /// Messages this half sent before.
         forwarded: u64,
         /// Messages this half received before.

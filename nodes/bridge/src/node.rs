@@ -25,12 +25,14 @@
 //!
 //! ## A lost peer
 //!
-//! Zenoh closes a link that was silent for the lease ([`BridgeConfig::lease_ms`], keep-alives
-//! four times per lease) and at once when the peer's socket closes (its process died); the
-//! peer's liveliness token goes with it. The bridge sees the token's deletion and fails with
-//! [`BridgeError::PeerLost`], unless the pipeline's episodes are done (then the peer's leaving
-//! is the normal end). `engram run` then stops the half's other nodes and removes its shared
-//! memory.
+//! Each bridge puts a heartbeat on `engram/<network>/bridge/<side>/heartbeat` four times per
+//! lease ([`BridgeConfig::lease_ms`], 2000 ms by default; Zenoh's link lease is set to the same).
+//! The peer counts as lost when nothing (heartbeat or sample) came from it for a lease — a link
+//! cut silently (cable out, veth down) — or at once when its liveliness token goes away (its
+//! process died and its socket closed, or it stopped). The bridge then fails with
+//! [`BridgeError::PeerLost`] (the node exits 1), unless the pipeline's episodes are done (then
+//! the peer's leaving is the normal end). `engram run` stops the half's other nodes, removes
+//! its shared memory and exits 1.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -91,11 +93,24 @@ struct Shared {
     sent: AtomicU64,
     received: AtomicU64,
     refused: Mutex<BTreeMap<&'static str, u64>>,
+    /// When the peer was last heard from: a heartbeat or any sample.
+    last_heard: Mutex<Instant>,
 }
 
 impl Shared {
     fn peer(&self) -> Peer {
         *self.peer.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn heard(&self) {
+        *self.last_heard.lock().unwrap_or_else(|e| e.into_inner()) = Instant::now();
+    }
+
+    fn silent_for(&self) -> Duration {
+        self.last_heard
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .elapsed()
     }
 
     fn refuse(&self, key: &str, refusal: &envelope::Refusal) {
@@ -158,6 +173,7 @@ pub fn run(
         sent: AtomicU64::new(0),
         received: AtomicU64::new(0),
         refused: Mutex::new(BTreeMap::new()),
+        last_heard: Mutex::new(Instant::now()),
     });
     let result = run_session(
         &session,
@@ -171,9 +187,19 @@ pub fn run(
         &shared,
     );
     shared.stop.store(true, Ordering::SeqCst);
-    let _ = session.close().wait();
+    // A clean close says goodbye to the peer at once; over a dead link it can hang on the
+    // link's teardown, so the half waits for it only briefly before it reports and exits.
+    let (closed_tx, closed_rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = session.close().wait();
+        let _ = closed_tx.send(());
+    });
+    let _ = closed_rx.recv_timeout(CLOSE_WAIT);
     result
 }
+
+/// Longest wait for Zenoh's session close at exit.
+const CLOSE_WAIT: Duration = Duration::from_millis(500);
 
 #[allow(clippy::too_many_arguments)]
 fn run_session(
@@ -206,6 +232,41 @@ fn run_session(
         .wait()
         .map_err(|e| BridgeError::zenoh(format!("watching {peer_key}"), e))?;
 
+    // The peer's heartbeat: a link that goes silent (cable out, veth down) is noticed after
+    // the lease, whatever Zenoh's own link teardown takes.
+    let beat_key = format!("{peer_key}/heartbeat");
+    let hearer = Arc::clone(shared);
+    let _peer_beat = session
+        .declare_subscriber(&beat_key)
+        .callback(move |_| hearer.heard())
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("subscribing to {beat_key}"), e))?;
+    let own_beat = format!(
+        "{}/heartbeat",
+        envelope::liveliness_key(network, &config.side)
+    );
+    let _beat = {
+        let session = session.clone();
+        let shared = Arc::clone(shared);
+        let every = Duration::from_millis(config.lease_ms / 4);
+        std::thread::Builder::new()
+            .name("bridge-heartbeat".into())
+            .spawn(move || {
+                while !shared.stop.load(Ordering::SeqCst) {
+                    // Never blocks: a heartbeat that cannot go out now is not worth queueing.
+                    let _ = session
+                        .put(&own_beat, Vec::<u8>::new())
+                        .congestion_control(CongestionControl::Drop)
+                        .wait();
+                    let until = Instant::now() + every;
+                    while Instant::now() < until && !shared.stop.load(Ordering::SeqCst) {
+                        std::thread::sleep(Duration::from_millis(10).min(every));
+                    }
+                }
+            })
+            .map_err(|_| BridgeError::Thread("heartbeat"))?
+    };
+
     let (tx, rx) = mpsc::channel::<Message>();
     let mut _subscribers = Vec::new();
     for &ch in ins {
@@ -216,6 +277,7 @@ fn run_session(
         let sub = session
             .declare_subscriber(&key)
             .callback(move |sample| {
+                counts.heard();
                 let attachment = sample.attachment().map(|a| a.to_bytes());
                 let payload = sample.payload().to_bytes();
                 match envelope::accept(ch, attachment.as_deref(), &payload) {
@@ -364,6 +426,7 @@ fn send_loop(
                 .0;
         }
     }
+    shared.heard();
     // The peer declared its subscribers before its token; make sure they reached us.
     for (ch, (p, _)) in &publishers {
         while !p
@@ -452,13 +515,23 @@ fn send_loop(
         if done_at.is_some_and(|t| t.elapsed() >= LINGER) || shutdown::requested() {
             break;
         }
-        if shared.peer() == Peer::Lost {
+        let silent = shared.silent_for();
+        if shared.peer() == Peer::Lost || silent > Duration::from_millis(config.lease_ms) {
             if finished {
                 break;
             }
+            let how = if shared.peer() == Peer::Lost {
+                "its liveliness token is gone: its session closed".to_string()
+            } else {
+                format!(
+                    "nothing heard for {} ms, over the {} ms lease",
+                    silent.as_millis(),
+                    config.lease_ms
+                )
+            };
             return Err(BridgeError::PeerLost {
                 peer: config.peer.clone(),
-                lease_ms: config.lease_ms,
+                how,
                 forwarded: shared.sent.load(Ordering::Relaxed),
                 received: shared.received.load(Ordering::Relaxed),
             });

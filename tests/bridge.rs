@@ -1,0 +1,589 @@
+//! A pipeline split over two hosts through the Zenoh bridge: the robot's half (sim, executor,
+//! bridge) and the learner's half (aravq, explore, recorder, bridge), each its own `engram run`
+//! with its own pipeline name (so its own iceoryx2 files).
+//!
+//! As root with `ip netns` working, each half runs in its own network namespace and the two
+//! are joined by a veth pair (two hosts, no traffic leaves the machine); otherwise both run on
+//! loopback. Every test prints which it ran.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{engram, leftovers, scratch, unique};
+
+fn split_config(half: &str) -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/split-{half}.toml"))
+}
+
+/// Where the two halves run.
+enum Hosts {
+    /// Two network namespaces joined by a veth pair: (robot ns, learner ns, robot address).
+    Namespaces {
+        robot: String,
+        learner: String,
+        robot_ip: String,
+    },
+    Loopback,
+}
+
+impl Hosts {
+    /// Two namespaces when this process may make them, else loopback. `n` keeps the addresses
+    /// of tests running at once apart.
+    fn make(tag: &str, n: u8) -> Hosts {
+        // ENGRAM_TEST_LOOPBACK=1 runs the loopback variant where namespaces would work too.
+        let is_root =
+            unsafe { libc::geteuid() } == 0 && std::env::var_os("ENGRAM_TEST_LOOPBACK").is_none();
+        let ip = |args: &[&str]| {
+            Command::new("ip")
+                .args(args)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        let pid = std::process::id();
+        let (robot, learner) = (format!("eg{pid}{tag}r"), format!("eg{pid}{tag}l"));
+        let (va, vb) = (
+            format!("ve{}{tag}r", pid % 100000),
+            format!("ve{}{tag}l", pid % 100000),
+        );
+        let robot_ip = format!("10.231.{n}.1");
+        let learner_ip = format!("10.231.{n}.2");
+        if is_root
+            && ip(&["netns", "add", &robot])
+            && ip(&["netns", "add", &learner])
+            && ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])
+            && ip(&["link", "set", &va, "netns", &robot])
+            && ip(&["link", "set", &vb, "netns", &learner])
+            && ip(&[
+                "-n",
+                &robot,
+                "addr",
+                "add",
+                &format!("{robot_ip}/24"),
+                "dev",
+                &va,
+            ])
+            && ip(&[
+                "-n",
+                &learner,
+                "addr",
+                "add",
+                &format!("{learner_ip}/24"),
+                "dev",
+                &vb,
+            ])
+            && ip(&["-n", &robot, "link", "set", &va, "up"])
+            && ip(&["-n", &learner, "link", "set", &vb, "up"])
+            && ip(&["-n", &robot, "link", "set", "lo", "up"])
+            && ip(&["-n", &learner, "link", "set", "lo", "up"])
+        {
+            println!("bridge test {tag}: two network namespaces joined by a veth pair ({robot_ip} ↔ {learner_ip})");
+            Hosts::Namespaces {
+                robot,
+                learner,
+                robot_ip,
+            }
+        } else {
+            let _ = ip(&["netns", "del", &robot]);
+            let _ = ip(&["netns", "del", &learner]);
+            println!(
+                "bridge test {tag}: loopback, two pipeline names (no network namespaces here)"
+            );
+            Hosts::Loopback
+        }
+    }
+
+    fn robot_ip(&self) -> &str {
+        match self {
+            Hosts::Namespaces { robot_ip, .. } => robot_ip,
+            Hosts::Loopback => "127.0.0.1",
+        }
+    }
+
+    /// A command running `engram` in the namespace of `half`.
+    fn engram(&self, half: &str) -> Command {
+        match self {
+            Hosts::Namespaces { robot, learner, .. } => {
+                let mut c = Command::new("ip");
+                c.args([
+                    "netns",
+                    "exec",
+                    if half == "robot" { robot } else { learner },
+                ])
+                .arg(env!("CARGO_BIN_EXE_engram"));
+                c
+            }
+            Hosts::Loopback => engram(),
+        }
+    }
+
+    /// Cuts the link: the robot's end of the veth pair goes down. On loopback there is no link
+    /// to cut: kills the robot's bridge with SIGKILL instead. Says which.
+    fn cut(&self, robot_pipeline: &str) -> &'static str {
+        match self {
+            Hosts::Namespaces { robot, .. } => {
+                let out = Command::new("ip")
+                    .args(["-n", robot, "-o", "link", "show", "type", "veth"])
+                    .output()
+                    .unwrap();
+                let text = String::from_utf8_lossy(&out.stdout);
+                let dev = text
+                    .split(':')
+                    .nth(1)
+                    .unwrap()
+                    .trim()
+                    .split('@')
+                    .next()
+                    .unwrap()
+                    .to_string();
+                assert!(Command::new("ip")
+                    .args(["-n", robot, "link", "set", &dev, "down"])
+                    .status()
+                    .unwrap()
+                    .success());
+                "veth down"
+            }
+            Hosts::Loopback => {
+                let pids = common::pids_of(robot_pipeline, Some("bridge"));
+                assert!(!pids.is_empty(), "the robot's bridge runs");
+                for p in pids {
+                    unsafe { libc::kill(p, libc::SIGKILL) };
+                }
+                "kill -9 of the robot's bridge"
+            }
+        }
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        if let Hosts::Namespaces { robot, learner, .. } = self {
+            for ns in [robot, learner] {
+                let _ = Command::new("ip").args(["netns", "del", ns]).status();
+            }
+        }
+    }
+}
+
+struct Half {
+    name: String,
+    child: Child,
+    stdout: PathBuf,
+    stderr: PathBuf,
+}
+
+impl Drop for Half {
+    fn drop(&mut self) {
+        // A failed test leaves no half running: SIGTERM lets it clean up like Ctrl-C.
+        if let Ok(None) = self.child.try_wait() {
+            unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+            let _ = self.child.wait();
+        }
+    }
+}
+
+impl Half {
+    fn wait(mut self, limit: Duration) -> (std::process::ExitStatus, String, String) {
+        let start = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            if start.elapsed() > limit {
+                let _ = self.child.kill();
+                panic!(
+                    "half {} still runs after {limit:?}: {}",
+                    self.name,
+                    std::fs::read_to_string(&self.stderr).unwrap_or_default()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        (
+            status,
+            std::fs::read_to_string(&self.stdout).unwrap(),
+            std::fs::read_to_string(&self.stderr).unwrap(),
+        )
+    }
+}
+
+/// Starts one half with `engram run … --json`.
+fn start(
+    hosts: &Hosts,
+    half: &str,
+    pipeline: &str,
+    port: u16,
+    dir: &std::path::Path,
+    extra: &[&str],
+) -> Half {
+    let endpoint = format!("[\"tcp/{}:{port}\"]", hosts.robot_ip());
+    let key = if half == "robot" {
+        "bridge.listen"
+    } else {
+        "bridge.connect"
+    };
+    let stdout = dir.join(format!("{half}.out"));
+    let stderr = dir.join(format!("{half}.err"));
+    let child = hosts
+        .engram(half)
+        .arg("run")
+        .arg(split_config(half))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", &format!("{key}={endpoint}")])
+        .args(["--set", &format!("bridge.network_name={}", unique("net"))])
+        .arg("--json")
+        .args(extra)
+        .stdout(std::fs::File::create(&stdout).unwrap())
+        .stderr(std::fs::File::create(&stderr).unwrap())
+        .spawn()
+        .unwrap();
+    Half {
+        name: half.to_string(),
+        child,
+        stdout,
+        stderr,
+    }
+}
+
+fn port(n: u16) -> u16 {
+    20_000 + (std::process::id() % 10_000) as u16 * 4 + n
+}
+
+/// (node, topic, count, digest) of every non-bridge node in `summaries`.
+fn digests(summaries: &[&serde_json::Value]) -> Vec<(String, String, u64, u64)> {
+    let mut d = Vec::new();
+    for s in summaries {
+        for n in s["nodes"].as_array().unwrap() {
+            if n["node"] == "bridge" || n["node"] == "recorder" {
+                continue;
+            }
+            for t in n["published"].as_array().unwrap() {
+                d.push((
+                    n["node"].as_str().unwrap().to_string(),
+                    t["topic"].as_str().unwrap().to_string(),
+                    t["count"].as_u64().unwrap(),
+                    t["digest"].as_u64().unwrap(),
+                ));
+            }
+        }
+    }
+    d.sort();
+    d
+}
+
+fn note(s: &serde_json::Value, node: &str, key: &str) -> Option<String> {
+    s["nodes"].as_array()?.iter().find(|n| n["node"] == node)?["notes"]
+        .as_array()?
+        .iter()
+        .find(|kv| kv[0] == key)
+        .map(|kv| kv[1].as_str().unwrap().to_string())
+}
+
+/// The injector: a third Zenoh session that connects to the robot's endpoint and puts junk on
+/// the robot's `events` key: no attachment, garbage CDR, a foreign type, another schema hash,
+/// three of each. Run by the test below in the robot's namespace (as this test binary).
+#[test]
+#[ignore = "helper run by split_lockstep_… in the robot's namespace"]
+fn inject_junk_helper() {
+    use zenoh::Wait;
+    let (Ok(endpoint), Ok(network)) = (
+        std::env::var("ENGRAM_INJECT_ENDPOINT"),
+        std::env::var("ENGRAM_INJECT_NETWORK"),
+    ) else {
+        return;
+    };
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let session = zenoh::open(c).wait().unwrap();
+    // Wait until the robot's bridge is up (its token), so the junk reaches it.
+    let token = format!("engram/{network}/bridge/robot");
+    let start = Instant::now();
+    while session
+        .liveliness()
+        .get(&token)
+        .wait()
+        .unwrap()
+        .recv_timeout(Duration::from_secs(1))
+        .ok()
+        .flatten()
+        .is_none()
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the robot's bridge never came up"
+        );
+    }
+    let key = format!("engram/{network}/events");
+    let motor = engram_bridge::registry::Message::Motor(engram_bus::MotorCommand::default());
+    let mut motor_cdr = Vec::new();
+    engram_bridge::registry::encode(&motor, &mut motor_cdr).unwrap();
+    let ours = engram_bridge::envelope::Attachment::of(engram_bridge::registry::Channel::Events);
+    let mut other = ours.clone();
+    other.schema_sha256[31] ^= 0xff;
+    let motor_att =
+        engram_bridge::envelope::Attachment::of(engram_bridge::registry::Channel::Motor).encode();
+    for _ in 0..3 {
+        session
+            .put(&key, b"\xde\xad\xbe\xef".to_vec())
+            .wait()
+            .unwrap();
+        session
+            .put(&key, b"not CDR at all".to_vec())
+            .attachment(ours.encode())
+            .wait()
+            .unwrap();
+        session
+            .put(&key, motor_cdr.clone())
+            .attachment(motor_att.clone())
+            .wait()
+            .unwrap();
+        session
+            .put(&key, motor_cdr.clone())
+            .attachment(other.encode())
+            .wait()
+            .unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    session.close().wait().unwrap();
+    println!("injected 12 junk samples on {key}");
+}
+
+#[test]
+fn split_lockstep_episodes_match_the_single_host_run_and_junk_is_dropped() {
+    let single_name = unique("single");
+    let single = {
+        let out = engram()
+            .arg("run")
+            .arg(common::config())
+            .args(["--set", &format!("pipeline.name={single_name}"), "--json"])
+            .args(["--episodes", "20"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+
+    let hosts = Hosts::make("d", 1);
+    let dir = scratch(&unique("bridge-digests"));
+    let (robot_name, learner_name) = (unique("robot"), unique("learner"));
+    let p = port(0);
+    let file = dir.join("learner.mcap");
+    let robot = start(&hosts, "robot", &robot_name, p, &dir, &["--episodes", "20"]);
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", "20", "--record", file.to_str().unwrap()],
+    );
+    // Junk from a third session beside the robot.
+    let injector = {
+        let mut c = match &hosts {
+            Hosts::Namespaces { robot, .. } => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", robot])
+                    .arg(std::env::current_exe().unwrap());
+                c
+            }
+            Hosts::Loopback => Command::new(std::env::current_exe().unwrap()),
+        };
+        c.args(["--ignored", "--exact", "inject_junk_helper", "--nocapture"])
+            .env(
+                "ENGRAM_INJECT_ENDPOINT",
+                format!("tcp/{}:{p}", hosts.robot_ip()),
+            )
+            .env("ENGRAM_INJECT_NETWORK", unique("net"))
+            .output()
+            .unwrap()
+    };
+    assert!(
+        injector.status.success()
+            && String::from_utf8_lossy(&injector.stdout).contains("injected 12"),
+        "injector: {}{}",
+        String::from_utf8_lossy(&injector.stdout),
+        String::from_utf8_lossy(&injector.stderr)
+    );
+    let (rs, rout, rerr) = robot.wait(Duration::from_secs(600));
+    let (ls, lout, lerr) = learner.wait(Duration::from_secs(600));
+    assert!(rs.success(), "robot half: {rerr}");
+    assert!(ls.success(), "learner half: {lerr}");
+    let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
+
+    // The same session message for message: every node's per-topic digests.
+    let split = digests(&[&r, &l]);
+    assert_eq!(split.len(), 6, "six topics published: {split:?}");
+    assert_eq!(split, digests(&[&single]));
+    assert_eq!(l["episodes"], single["episodes"]);
+    // Each bridge republished exactly what the far node published.
+    let published = |s: &serde_json::Value, node: &str, topic: &str| -> (u64, u64) {
+        let t = s["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == node)
+            .unwrap()["published"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["topic"] == topic)
+            .unwrap()
+            .clone();
+        (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap())
+    };
+    for (far, topic) in [
+        ("sim", "sensors"),
+        ("sim", "odometry"),
+        ("sim", "episode"),
+        ("executor", "motor"),
+    ] {
+        assert_eq!(
+            published(&l, "bridge", topic),
+            published(&r, far, topic),
+            "{topic}"
+        );
+    }
+    for (far, topic) in [("aravq", "events"), ("explore", "actions")] {
+        assert_eq!(
+            published(&r, "bridge", topic),
+            published(&l, far, topic),
+            "{topic}"
+        );
+    }
+    // The learner recorded every message of both halves.
+    assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
+    let frames = single["frames"].as_u64().unwrap();
+    assert_eq!(l["frames"].as_u64().unwrap(), frames);
+
+    // The junk: three of each kind, counted and dropped by the robot's bridge.
+    for kind in [
+        "bad_attachment",
+        "garbage",
+        "foreign_type",
+        "schema_mismatch",
+    ] {
+        assert_eq!(
+            note(&r, "bridge", &format!("refused_{kind}")).as_deref(),
+            Some("3"),
+            "{kind}: {rerr}"
+        );
+    }
+    assert!(
+        rerr.contains("message type `engram_msgs/msg/MotorCommand`"),
+        "{rerr}"
+    );
+    println!(
+        "frames/s: single host {:.0}, split {:.0} (robot half)",
+        single["frames_per_second"].as_f64().unwrap(),
+        r["frames_per_second"].as_f64().unwrap()
+    );
+    for name in [&single_name, &robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
+
+#[test]
+fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
+    let hosts = Hosts::make("c", 2);
+    let dir = scratch(&unique("bridge-cut"));
+    let (robot_name, learner_name) = (unique("cut-robot"), unique("cut-learner"));
+    let p = port(1);
+    let file = dir.join("learner.mcap");
+    // Until stopped: the cut ends the run.
+    let robot = start(&hosts, "robot", &robot_name, p, &dir, &["--episodes", "0"]);
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", "0", "--record", file.to_str().unwrap()],
+    );
+    // Frames flow: both bridges joined and the learner's recorder holds a chunk.
+    let start_wait = Instant::now();
+    while !(std::fs::read_to_string(&learner.stderr)
+        .unwrap_or_default()
+        .contains("joined")
+        && std::fs::read_to_string(&robot.stderr)
+            .unwrap_or_default()
+            .contains("joined"))
+    {
+        assert!(
+            start_wait.elapsed() < Duration::from_secs(120),
+            "the halves never joined"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let cut_at = Instant::now();
+    let how = hosts.cut(&robot_name);
+    println!("cut the link: {how}");
+    // The lease is 2000 ms (configs/split-*.toml): the learner's bridge reports the loss
+    // within it (plus its 50 ms look and a margin for a loaded machine); each half then stops
+    // its nodes (SIGTERM, the recorder finishes its file) within a few seconds.
+    let lease = Duration::from_millis(2000);
+    let reported = loop {
+        if std::fs::read_to_string(&learner.stderr)
+            .unwrap_or_default()
+            .contains("peer `robot` lost")
+        {
+            break cut_at.elapsed();
+        }
+        assert!(
+            cut_at.elapsed() < lease * 3,
+            "no report of the lost peer within {:?}",
+            lease * 3
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let limit = reported + Duration::from_secs(8);
+    let (ls, _, lerr) = learner.wait(limit + Duration::from_secs(5));
+    let learner_stopped = cut_at.elapsed();
+    let (rs, _, rerr) = robot.wait(limit + Duration::from_secs(5));
+    let robot_stopped = cut_at.elapsed();
+    println!(
+        "after the cut: learner reported it after {reported:?}; stopped: learner {learner_stopped:?}, robot {robot_stopped:?}"
+    );
+    assert!(
+        reported < lease + Duration::from_millis(1000),
+        "reported after {reported:?}"
+    );
+    assert!(
+        !ls.success(),
+        "the learner's half reports the failure: {lerr}"
+    );
+    assert!(lerr.contains("peer `robot` lost"), "{lerr}");
+    assert!(
+        learner_stopped < limit,
+        "learner took {learner_stopped:?}: {lerr}"
+    );
+    assert!(
+        !rs.success(),
+        "the robot's half reports the failure: {rerr}"
+    );
+    if matches!(hosts, Hosts::Namespaces { .. }) {
+        assert!(rerr.contains("peer `learner` lost"), "{rerr}");
+    } else {
+        assert!(rerr.contains("node bridge"), "{rerr}");
+    }
+    assert!(
+        robot_stopped < limit,
+        "robot took {robot_stopped:?}: {rerr}"
+    );
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
