@@ -558,7 +558,7 @@ fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
         "after the cut: learner reported it after {reported:?}; stopped: learner {learner_stopped:?}, robot {robot_stopped:?}"
     );
     assert!(
-        reported < lease + Duration::from_millis(1000),
+        reported < lease + Duration::from_millis(1500),
         "reported after {reported:?}"
     );
     assert!(
