@@ -540,9 +540,14 @@ fn send_loop(
             // The receiving thread stopped (an error it reports itself).
             break;
         }
-        waitset
-            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, POLL)
-            .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+        if locals.is_empty() {
+            // A half that only receives (a remote recorder): nothing to wait on but the clock.
+            std::thread::sleep(POLL);
+        } else {
+            waitset
+                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, POLL)
+                .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+        }
     }
     let lost = locals.iter().map(|l| l.lost()).sum();
     Ok((lost, shared.peer() == Peer::Lost))
