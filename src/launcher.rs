@@ -390,7 +390,18 @@ fn supervise(
     };
 
     let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
-    let source = crate::node::source_kind(config).name();
+    if kinds.contains(&NodeKind::Recorder) && options.record.is_none() {
+        bail!("pipeline.nodes lists the recorder: run with --record FILE.mcap");
+    }
+    // The node whose end is the run's end: the source, or on a half without one, its bridge
+    // (it stops after the last episode's end came through).
+    let source = match kinds.last() {
+        Some(&k) if k == crate::node::source_kind(config) => k.name(),
+        _ if kinds.contains(&NodeKind::Bridge) => NodeKind::Bridge.name(),
+        _ => {
+            bail!("pipeline.nodes lists neither the source nor a bridge: nothing would end the run")
+        }
+    };
     let mut children = Vec::new();
     for kind in &kinds {
         let mut cmd = Command::new(&exe);
@@ -503,13 +514,17 @@ fn supervise(
     }
     let seconds = start.map(|s| s.elapsed().as_secs_f64()).unwrap_or(0.0);
     if failure.is_none() && !interrupted {
-        // The recorder stops by itself after the last episode (it may still be writing).
+        // The recorder and a bridge stop by themselves after the last episode (the recorder
+        // may still be writing, the bridge still forwarding the last frame).
         let deadline = Instant::now() + Duration::from_secs(20);
-        if let Some(r) = children.iter_mut().find(|c| c.kind == "recorder") {
+        for r in children
+            .iter_mut()
+            .filter(|c| c.kind == "recorder" || (c.kind == "bridge" && source != "bridge"))
+        {
             while Instant::now() < deadline {
                 match r.child.try_wait() {
                     Ok(Some(status)) if !status.success() => {
-                        failure = Some(format!("node recorder died with {}", describe(status)));
+                        failure = Some(format!("node {} died with {}", r.kind, describe(status)));
                         break;
                     }
                     Ok(Some(_)) => break,

@@ -28,6 +28,8 @@ pub enum NodeKind {
     Replay,
     /// A robot on a serial line or TCP as the source (`source.kind = "serial" | "tcp"`).
     Robot,
+    /// One half's end of a pipeline split over two hosts (Zenoh, `[bridge]`).
+    Bridge,
 }
 
 impl NodeKind {
@@ -42,6 +44,7 @@ impl NodeKind {
             NodeKind::Recorder => "recorder",
             NodeKind::Replay => "replay",
             NodeKind::Robot => "robot",
+            NodeKind::Bridge => "bridge",
         }
     }
 
@@ -55,6 +58,8 @@ impl NodeKind {
             NodeKind::Recorder => &Channel::ALL,
             NodeKind::Replay => crate::replay_source::SUBSCRIBES,
             NodeKind::Robot => engram_serial::node::SUBSCRIBES,
+            // Its `bridge.topics_out`, known only from the config (see `expected_subscribers`).
+            NodeKind::Bridge => &[],
         }
     }
 }
@@ -82,14 +87,59 @@ pub fn policy_kind(config: &PipelineConfig) -> NodeKind {
     }
 }
 
-/// The nodes of the pipeline of `config`, in start order: the source last (it waits for the
-/// others to listen).
+/// Names `pipeline.nodes` may list: the source and policy slots by role, the rest by kind.
+pub const HOST_NODES: [&str; 6] = [
+    "source", "aravq", "executor", "policy", "recorder", "bridge",
+];
+
+/// Checks `pipeline.nodes` (and `[bridge]` when it lists the bridge); the error is (key, message).
+pub fn validate_nodes(config: &PipelineConfig) -> Result<(), (String, String)> {
+    let nodes = &config.pipeline.nodes;
+    for n in nodes {
+        if !HOST_NODES.contains(&n.as_str()) {
+            return Err((
+                "pipeline.nodes".into(),
+                format!("unknown node `{n}` (nodes: {})", HOST_NODES.join(", ")),
+            ));
+        }
+        if nodes.iter().filter(|m| *m == n).count() > 1 {
+            return Err(("pipeline.nodes".into(), format!("`{n}` is listed twice")));
+        }
+    }
+    if nodes.iter().any(|n| n == "bridge") {
+        config.bridge.validate().map_err(|e| match e {
+            engram_bridge::BridgeError::Config { key, message } => {
+                (format!("bridge.{key}"), message)
+            }
+            other => ("bridge".into(), other.to_string()),
+        })?;
+    }
+    Ok(())
+}
+
+/// The nodes `engram run` starts on this host, in start order, the source last (it waits for
+/// the others to listen): `pipeline.nodes`, or every node but the bridge; the recorder when
+/// `recording` (or listed).
 pub fn pipeline_kinds(config: &PipelineConfig, recording: bool) -> Vec<NodeKind> {
-    let mut kinds = vec![NodeKind::Aravq, NodeKind::Executor, policy_kind(config)];
-    if recording {
+    let nodes = &config.pipeline.nodes;
+    let listed = |n: &str| nodes.is_empty() || nodes.iter().any(|m| m == n);
+    let mut kinds = Vec::new();
+    for (name, kind) in [
+        ("aravq", NodeKind::Aravq),
+        ("executor", NodeKind::Executor),
+        ("policy", policy_kind(config)),
+        ("bridge", NodeKind::Bridge),
+    ] {
+        if listed(name) && (kind != NodeKind::Bridge || !nodes.is_empty()) {
+            kinds.push(kind);
+        }
+    }
+    if recording || nodes.iter().any(|n| n == "recorder") {
         kinds.push(NodeKind::Recorder);
     }
-    kinds.push(source_kind(config));
+    if listed("source") {
+        kinds.push(source_kind(config));
+    }
     kinds
 }
 
@@ -101,12 +151,21 @@ pub fn expected_subscribers(
     recording: bool,
     launched: bool,
 ) -> Vec<(String, usize)> {
-    let mut subscriptions: Vec<&[Channel]> = pipeline_kinds(config, recording)
+    let mut subscriptions: Vec<Vec<Channel>> = pipeline_kinds(config, recording)
         .into_iter()
-        .map(NodeKind::subscribes)
+        .map(|kind| match kind {
+            // The bridge reads what it sends to the other half.
+            NodeKind::Bridge => config
+                .bridge
+                .topics_out
+                .iter()
+                .filter_map(|t| Channel::from_name(t).ok())
+                .collect(),
+            kind => kind.subscribes().to_vec(),
+        })
         .collect();
     if launched {
-        subscriptions.push(crate::launcher::SUBSCRIBES);
+        subscriptions.push(crate::launcher::SUBSCRIBES.to_vec());
     }
     Channel::ALL
         .into_iter()
@@ -180,6 +239,17 @@ fn run_node(
                 recorder: recording,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
+        }
+        NodeKind::Bridge => {
+            let options = engram_bridge::BridgeOptions {
+                clock,
+                episodes: (config.pipeline.episodes > 0).then_some(config.pipeline.episodes),
+                peer_timeout,
+                wait_for: expected_subscribers(config, recording, launched),
+                recorder: recording,
+                max_values: config.sensor_len().unwrap_or(engram_sim::SENSOR_LEN),
+            };
+            engram_bridge::run(&bus, &config.bridge, &options)?
         }
         NodeKind::Aravq => match policy_bundle(config)? {
             // The policy's events must be the ones it was trained on: the bundle's frozen set.
@@ -428,5 +498,75 @@ mod tests {
         for kind in NodeKind::value_variants() {
             assert_eq!(NodeKind::from_str(kind.name(), false), Ok(*kind));
         }
+    }
+
+    fn listing(nodes: &[&str]) -> PipelineConfig {
+        let mut c = PipelineConfig::default();
+        c.pipeline.nodes = nodes.iter().map(|n| n.to_string()).collect();
+        c
+    }
+
+    #[test]
+    fn listing_every_node_counts_the_subscribers_of_one_host() {
+        let all = listing(&["source", "aravq", "executor", "policy"]);
+        for recording in [false, true] {
+            for launched in [false, true] {
+                assert_eq!(
+                    expected_subscribers(&all, recording, launched),
+                    expected_subscribers(&PipelineConfig::default(), recording, launched)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_split_half_counts_its_own_nodes_and_the_bridge() {
+        let mut robot = listing(&["source", "executor", "bridge"]);
+        robot.bridge.topics_out = ["sensors", "odometry", "episode", "motor"]
+            .map(String::from)
+            .to_vec();
+        let want: Vec<(String, usize)> = [
+            ("sensors", 2),
+            ("odometry", 2),
+            ("events", 1),
+            ("actions", 1),
+            ("motor", 2),
+            ("episode", 2),
+        ]
+        .iter()
+        .map(|(t, n)| (t.to_string(), *n))
+        .collect();
+        assert_eq!(expected_subscribers(&robot, false, true), want);
+        assert_eq!(
+            pipeline_kinds(&robot, false),
+            [NodeKind::Executor, NodeKind::Bridge, NodeKind::Sim]
+        );
+        let learner = listing(&["aravq", "policy", "recorder", "bridge"]);
+        assert_eq!(
+            pipeline_kinds(&learner, false),
+            [
+                NodeKind::Aravq,
+                NodeKind::Explore,
+                NodeKind::Bridge,
+                NodeKind::Recorder
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_or_repeated_nodes_are_refused() {
+        assert_eq!(
+            validate_nodes(&listing(&["sim"])).unwrap_err().0,
+            "pipeline.nodes"
+        );
+        assert_eq!(
+            validate_nodes(&listing(&["aravq", "aravq"])).unwrap_err().0,
+            "pipeline.nodes"
+        );
+        // A listed bridge needs its section.
+        assert!(validate_nodes(&listing(&["bridge"]))
+            .unwrap_err()
+            .0
+            .starts_with("bridge."));
     }
 }

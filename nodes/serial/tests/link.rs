@@ -140,7 +140,20 @@ fn a_port_in_use_by_another_host_is_refused_without_disturbing_it() {
         port: path.clone(),
         baud: 115_200,
     };
-    let hello = Robot::probe(&endpoint, &quick()).unwrap();
+    // Seen once in a full workspace run: this first probe found the fresh pty locked for a
+    // moment (cause not found; no engram process was left). Retried, so the test is about
+    // the second host below.
+    let t = Instant::now();
+    let hello = loop {
+        match Robot::probe(&endpoint, &quick()) {
+            Ok(h) => break h,
+            Err(e) if t.elapsed() < Duration::from_secs(3) => {
+                eprintln!("first probe: {e}; again");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
     let mut first = Robot::new(endpoint.clone(), quick(), Some(hello));
     frames(&mut first, 5);
     // A second host (another pipeline's probe): refused at once, naming the port; the first
