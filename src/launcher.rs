@@ -535,6 +535,9 @@ fn supervise(
     }
     terminate(&mut children);
     let node_cpu_seconds = children_cpu_seconds();
+    // Every port before the bus: a port alive keeps the launcher's iceoryx2 node (and its
+    // management segment) from being removed by the sweep.
+    drop(person);
     drop(episode_sub);
     drop(bus);
     let removed = match engram_bus::runtime::sweep(&pipeline, Some(lock)) {

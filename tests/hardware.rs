@@ -514,6 +514,8 @@ fn a_person_at_the_terminal_of_engram_run_ends_an_episode_with_a_key() {
     );
     let frames: u64 = line.rsplit(' ').next().unwrap().parse().unwrap();
     assert!(frames > 10, "{line}");
+    // The person's ports were the launcher's last: they left no shared memory either.
+    assert!(common::leftovers(&pipeline).is_empty());
 }
 
 #[test]
