@@ -54,5 +54,5 @@ pub use error::{BusError, Iceoryx2Error};
 pub use iox2::iceoryx2_toml;
 pub use lockstep::{RecorderAck, RecorderGate};
 pub use messages::*;
-pub use ports::{AnyPublisher, AnySubscriber, Encoded};
+pub use ports::{subscriber_count, AnyPublisher, AnySubscriber, Encoded};
 pub use report::{NodeReport, RecordedCount, TopicCount};

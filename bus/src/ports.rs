@@ -100,6 +100,24 @@ impl AnySubscriber {
     }
 }
 
+/// Subscribers `channel` has on `bus` now (a topic chosen at run time, as a startup barrier
+/// counts them).
+pub fn subscriber_count(bus: &Bus, channel: Channel) -> Result<usize, BusError> {
+    struct Count<'a>(&'a Bus);
+    impl TopicFn for Count<'_> {
+        type Output = Result<usize, BusError>;
+        fn call<T: Topic>(self) -> Self::Output {
+            let name = T::CHANNEL.name();
+            Ok(if T::PAYLOAD.is_some() {
+                self.0.slice_topic::<T>(name)?.subscriber_count()
+            } else {
+                self.0.topic::<T>(name)?.subscriber_count()
+            })
+        }
+    }
+    channel.dispatch(Count(bus))
+}
+
 trait ErasedSubscriber {
     fn try_recv_encoded(&self, buf: &mut Vec<u8>) -> Result<Option<Encoded>, BusError>;
     fn try_recv(&self) -> Result<Option<Message>, BusError>;

@@ -586,7 +586,7 @@ fn receive(
         engram_bus::wait_for_subscribers(&options.wait_for, join_timeout, |topic| {
             let ch = registry::channel(topic)?;
             ins.contains(&ch)
-                .then(|| registry::subscriber_count(&bus, ch).ok())
+                .then(|| engram_bus::subscriber_count(&bus, ch).ok())
                 .flatten()
         })?;
         Ok((bus, publishers, gate))

@@ -7,10 +7,7 @@
 
 use engram_bus::schema::SchemaError;
 pub use engram_bus::schema::{Channel, Message};
-use engram_bus::{
-    topics, ActionValues, Bus, BusError, EpisodeEvent, EpisodeKind, EventHeader, MotorCommand,
-    NodeReport, Odometry, SensorHeader,
-};
+use engram_bus::{EpisodeKind, NodeReport};
 
 /// The channel of bus topic `name` (`sensors`, …); only engram's data topics are bridged.
 pub fn channel(name: &str) -> Option<Channel> {
@@ -85,24 +82,4 @@ pub fn count(report: &mut NodeReport, msg: &Message) {
         Message::Motor(m) => report.count(topic, m, &[]),
         Message::Episode(m) => report.count(topic, m, &[]),
     }
-}
-
-/// How many subscribers `channel` has on `bus` now.
-pub fn subscriber_count(bus: &Bus, channel: Channel) -> Result<usize, BusError> {
-    Ok(match channel {
-        Channel::Sensors => bus
-            .slice_topic::<SensorHeader>(topics::SENSORS)?
-            .subscriber_count(),
-        Channel::Odometry => bus.topic::<Odometry>(topics::ODOMETRY)?.subscriber_count(),
-        Channel::Events => bus
-            .slice_topic::<EventHeader>(topics::EVENTS)?
-            .subscriber_count(),
-        Channel::Actions => bus
-            .topic::<ActionValues>(topics::ACTIONS)?
-            .subscriber_count(),
-        Channel::Motor => bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber_count(),
-        Channel::Episode => bus
-            .topic::<EpisodeEvent>(topics::EPISODE)?
-            .subscriber_count(),
-    })
 }
