@@ -659,10 +659,20 @@ impl PipelineConfig {
         Ok(())
     }
 
-    /// Folds `aravq.weights` into the scale for the sensors `names` (a robot's announced
-    /// layout, a replayed session's).
-    pub fn apply_weights(&mut self, names: &[String]) -> Result<(), (String, String)> {
-        self.aravq.apply_weights(names).map_err(weights_error)
+    /// Folds `aravq.weights` into the scale for the sensors `names`, a layout learned after
+    /// parsing (a robot's hello, a replayed session's), and checks the config again; an error
+    /// names `origin`.
+    pub fn resolve_layout(&mut self, names: &[String], origin: &str) -> Result<(), ConfigError> {
+        self.aravq
+            .apply_weights(names)
+            .map_err(weights_error)
+            .and_then(|()| self.validate())
+            .map_err(|(key, message)| ConfigError {
+                origin: origin.to_string(),
+                line: None,
+                key,
+                message,
+            })
     }
 
     /// Bus options from `[bus]`.

@@ -32,13 +32,7 @@ pub fn with_session_layout(
     let Some(layout) = recorded.source.layout else {
         // A simulated session: the simulator's sensors.
         let names = engram_sim::SENSOR_NAMES.map(String::from).to_vec();
-        c.apply_weights(&names)
-            .map_err(|(key, message)| crate::config::ConfigError {
-                origin: "(replay config)".into(),
-                line: None,
-                key,
-                message,
-            })?;
+        c.resolve_layout(&names, "(replay config)")?;
         return Ok(c);
     };
     if c.aravq.scale.is_identity() {
@@ -49,14 +43,10 @@ pub fn with_session_layout(
     c.executor.frame_period = recorded.executor.frame_period;
     c.source.layout = Some(layout);
     let names = c.sensor_names().expect("the layout is set");
-    c.apply_weights(&names)
-        .and_then(|()| c.validate())
-        .map_err(|(key, message)| crate::config::ConfigError {
-            origin: format!("{} (the layout it was recorded with)", file.display()),
-            line: None,
-            key,
-            message,
-        })?;
+    c.resolve_layout(
+        &names,
+        &format!("{} (the layout it was recorded with)", file.display()),
+    )?;
     Ok(c)
 }
 

@@ -60,14 +60,8 @@ pub fn apply_layout(
     c.executor.frame_period = 1.0 / hello.rate_hz as f64;
     c.source.layout = Some(hello);
     let names = c.sensor_names().expect("the layout is set");
-    c.apply_weights(&names)
-        .and_then(|()| c.validate())
-        .map_err(|(key, message)| crate::config::ConfigError {
-            origin: format!("the robot's hello on {}", endpoint(&c.source)),
-            line: None,
-            key,
-            message,
-        })?;
+    let origin = format!("the robot's hello on {}", endpoint(&c.source));
+    c.resolve_layout(&names, &origin)?;
     Ok(c)
 }
 
