@@ -433,6 +433,8 @@ fn supervise(
         // that cannot start (its port taken) stops the run with its reason.
         let mut cmd = Command::new(&exe);
         cmd.args(["view", "--pipeline", &pipeline])
+            .arg("--config")
+            .arg(&config_path)
             .arg("--port")
             .arg(addr.port().to_string())
             .arg("--host")

@@ -399,6 +399,10 @@ enum Cmd {
         /// Address to listen on (0.0.0.0: other hosts too).
         #[arg(long, default_value = "127.0.0.1")]
         host: std::net::IpAddr,
+        /// The pipeline's config, for the scene's maze and robot (`/scene/*`, `/tf`); default:
+        /// the built-in T-maze (configs/sim-tmaze.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Print every message on a topic until Ctrl-C.
     Echo {
@@ -863,8 +867,11 @@ fn run(cli: Cli) -> Result<u8> {
             pipeline,
             port,
             host,
+            config,
         } => {
-            view(pipeline, std::net::SocketAddr::new(host, port))?;
+            let config = eval::load_config(config.as_deref(), &[])?;
+            let scene = node::scene_geometry(&config);
+            view(pipeline, std::net::SocketAddr::new(host, port), scene)?;
             Ok(exit::OK)
         }
         Cmd::Iox2Config { pipeline } => {
@@ -919,12 +926,17 @@ fn print_summary(s: &launcher::RunSummary) {
     }
 }
 
-fn view(pipeline: String, addr: std::net::SocketAddr) -> Result<()> {
+fn view(
+    pipeline: String,
+    addr: std::net::SocketAddr,
+    scene: engram_scene::SceneGeometry,
+) -> Result<()> {
     use std::io::Write;
     engram_bus::shutdown::install_handler();
     let view = engram_view::View::bind(engram_view::ViewOptions {
         pipeline: pipeline.clone(),
         addr,
+        scene: Some(scene),
         ..Default::default()
     })?;
     println!(
@@ -942,7 +954,7 @@ fn view(pipeline: String, addr: std::net::SocketAddr) -> Result<()> {
     );
     for (topic, t) in &s.topics {
         println!(
-            "  {topic:<10} {} received, {} lost on the bus, {} queued, {} dropped",
+            "  {topic:<20} {} received, {} lost on the bus, {} queued, {} dropped",
             t.received, t.bus_lost, t.queued, t.dropped
         );
     }

@@ -361,6 +361,15 @@ pub fn recorder_report(summary: &engram_recorder::RecordSummary) -> NodeReport {
     r
 }
 
+/// What the scene of a session or a live view is drawn from: the simulator's maze and robot, or,
+/// for a robot (a session with a robot's layout), its odometry alone (its world is not known).
+pub fn scene_geometry(config: &PipelineConfig) -> engram_scene::SceneGeometry {
+    match config.source.layout {
+        Some(_) => engram_scene::SceneGeometry::robot(config.sim.robot.radius),
+        None => engram_scene::SceneGeometry::simulated(&config.sim),
+    }
+}
+
 /// Recorder options for `config`: every topic, the pipeline's bus options, the config text and
 /// the ARAVQ parameters as metadata; stops by itself after the configured episodes.
 pub fn recorder_options(
@@ -408,6 +417,7 @@ pub fn recorder_options(
             .insert("sensor_rate_hz".into(), h.rate_hz.to_string());
     }
     options.session = options.session.clone().with_metadata(metadata);
+    options.scene = Some(scene_geometry(config));
     // The source waits for the recorder before its first frame: every loss counts.
     options.from_start = true;
     // In lockstep the recorder is part of the frame protocol: the source waits for it.

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use engram_bus::{
     shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, EpisodeKind, MotorCommand,
-    NodeReport, Odometry, SensorHeader,
+    NodeReport, Odometry, SensorHeader, TruePose,
 };
 
 use crate::config::ReplaySection;
@@ -80,6 +80,8 @@ pub fn run(
     let sensors = sensors_topic.publisher(dim)?;
     let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
     let odometry = odometry_topic.publisher()?;
+    let true_pose_topic = bus.topic::<TruePose>(topics::TRUE_POSE)?;
+    let true_pose = true_pose_topic.publisher()?;
     let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
     let episodes = episode_topic.publisher()?;
     let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
@@ -93,6 +95,7 @@ pub fn run(
         Some(match topic {
             topics::SENSORS => sensors_topic.subscriber_count(),
             topics::ODOMETRY => odometry_topic.subscriber_count(),
+            topics::TRUE_POSE => true_pose_topic.subscriber_count(),
             topics::EPISODE => episode_topic.subscriber_count(),
             topics::EVENTS => events_topic.subscriber_count(),
             _ => return None,
@@ -126,6 +129,10 @@ pub fn run(
         if let Some(o) = &frame.odometry {
             odometry.send(o)?;
             report.count(topics::ODOMETRY, o, &[]);
+        }
+        if let Some(p) = &frame.true_pose {
+            true_pose.send(p)?;
+            report.count(topics::TRUE_POSE, p, &[]);
         }
         sensors.send(&h, &frame.values)?;
         report.count(topics::SENSORS, &h, &frame.values);

@@ -160,7 +160,7 @@ fn two_lockstep_runs_with_one_seed_are_identical_message_for_message() {
         &unique("other"),
         &["--episodes", "6", "--set", "pipeline.seed=99"],
     );
-    assert_eq!(digests(&a).len(), 6, "six topics published: {a}");
+    assert_eq!(digests(&a).len(), 7, "seven topics published: {a}");
     assert_eq!(digests(&a), digests(&b));
     assert_ne!(digests(&a), digests(&c), "another seed, another session");
 }
@@ -326,7 +326,7 @@ fn a_recorded_lockstep_run_holds_every_published_message() {
                 .or_default() += t["count"].as_u64().unwrap();
         }
     }
-    assert_eq!(published.len(), 6, "{published:?}");
+    assert_eq!(published.len(), 7, "{published:?}");
     for (topic, count) in &published {
         assert_eq!(recorded(topic), *count, "topic {topic}");
     }

@@ -157,10 +157,17 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
     let adv = next_text(&mut ws);
     assert_eq!(adv["op"], "advertise");
     let channels = adv["channels"].as_array().unwrap();
-    assert_eq!(channels.len(), 6);
+    // Seven topics, then the six scene channels.
+    assert_eq!(channels.len(), 13);
     let sensors = channels.iter().find(|c| c["topic"] == "/sensors").unwrap();
     assert_eq!(sensors["encoding"], "cdr");
     assert_eq!(sensors["schemaName"], "engram_msgs/msg/SensorFrame");
+    let id_of = |topic: &str| channels.iter().find(|c| c["topic"] == topic).unwrap()["id"].clone();
+    let maze = channels
+        .iter()
+        .find(|c| c["topic"] == "/scene/maze")
+        .unwrap();
+    assert_eq!(maze["schemaName"], "visualization_msgs/msg/MarkerArray");
 
     // A request the server cannot parse is answered with a warning, and nothing breaks.
     ws.send(Message::text("{\"op\": \"subscribe\"}")).unwrap();
@@ -201,6 +208,42 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
             assert!(header.seq > prev, "seq {} after {prev}", header.seq);
         }
         last = Some(header.seq);
+    }
+    ws.close(None).unwrap();
+    drop(ws);
+
+    // The scene, live: the latched maze at once on subscribing (the view joined mid-episode),
+    // then a transform map -> base_link per frame.
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    next_text(&mut ws);
+    next_text(&mut ws);
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{"id": 1, "channelId": id_of("/scene/maze")},
+                          {"id": 2, "channelId": id_of("/tf")}],
+    });
+    ws.send(Message::text(subscribe.to_string())).unwrap();
+    let (mut mazes, mut transforms) = (0, 0);
+    while transforms < 10 {
+        let Message::Binary(frame) = ws.read().unwrap() else {
+            continue;
+        };
+        let body = &frame[13..];
+        match u32::from_le_bytes(frame[1..5].try_into().unwrap()) {
+            1 => {
+                // Twelve markers: eight walls, two goals, the lamp, the label.
+                assert_eq!(u32::from_le_bytes(body[4..8].try_into().unwrap()), 12);
+                mazes += 1;
+            }
+            2 => {
+                assert!(body.windows(10).any(|w| w == b"base_link\0"));
+                transforms += 1;
+            }
+            other => panic!("subscription {other}"),
+        }
+        if transforms == 1 {
+            assert_eq!(mazes, 1, "the latched maze comes first");
+        }
     }
     ws.close(None).unwrap();
     drop(ws);
@@ -268,6 +311,11 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
             seen["counts"]["/odometry"].as_u64().unwrap() >= 50,
             "{seen}"
         );
+        assert!(seen["counts"]["/tf"].as_u64().unwrap() >= 50, "{seen}");
+        assert!(
+            seen["counts"]["/scene/maze"].as_u64().unwrap() >= 1,
+            "{seen}"
+        );
     } else {
         println!("ENGRAM_PYTHON is not set: skipping the Python Foxglove client check");
     }
@@ -285,11 +333,11 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
         "{summary}"
     );
     assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
-    // The Rust client, the three that vanished, the one after them, and Python's.
+    // The Rust client, the scene's, the three that vanished, the one after them, and Python's.
     let clients = if std::env::var_os("ENGRAM_PYTHON").is_some() {
-        6
+        7
     } else {
-        5
+        6
     };
     assert_eq!(figure_before(&summary, "clients"), clients, "{summary}");
     assert!(figure_before(&summary, "messages sent") >= 20, "{summary}");

@@ -67,6 +67,30 @@ pub struct Odometry {
 }
 const _: () = assert!(core::mem::size_of::<Odometry>() == 64);
 
+/// The robot's true pose in the maze frame (`true_pose`), published by a source that knows it:
+/// the simulator (a robot without an external tracker publishes none). Scenes and evaluation
+/// read it; no learning node does.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]
+#[type_name("engram::TruePose")]
+#[repr(C)]
+pub struct TruePose {
+    /// Frame number the pose belongs to.
+    pub seq: u64,
+    /// Time of the frame, ns.
+    pub stamp_ns: u64,
+    /// Episode, counting from 0.
+    pub episode: u32,
+    /// Padding, always 0.
+    pub _reserved: u32,
+    /// Position x in the maze frame, m (the stem's centre line is x = 0).
+    pub x: f64,
+    /// Position y in the maze frame, m (the start wall is y = 0).
+    pub y: f64,
+    /// Heading, rad, counter-clockwise from +x (π/2 faces up the stem).
+    pub theta: f64,
+}
+const _: () = assert!(core::mem::size_of::<TruePose>() == 48);
+
 /// Header of an `events` sample (one per sensor frame, from ARAVQ); the payload is the winning
 /// model vector (empty when there is no winner).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, NoUninit)]

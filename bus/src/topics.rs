@@ -18,6 +18,9 @@ pub const ACTIONS: &str = Channel::Actions.name();
 pub const MOTOR: &str = Channel::Motor.name();
 /// `episode`: [`crate::EpisodeEvent`], source (or `engram reward`) → all.
 pub const EPISODE: &str = Channel::Episode.name();
+/// `true_pose`: [`crate::TruePose`], a simulated source → recorder, view (scenes and evaluation;
+/// no learning node reads it).
+pub const TRUE_POSE: &str = Channel::TruePose.name();
 
 /// `recorded`: [`crate::RecordedUpTo`], recorder → source, in lockstep only (the recorder's part
 /// of the frame protocol; not itself recorded).

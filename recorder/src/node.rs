@@ -7,8 +7,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use engram_bus::schema::Channel;
+use engram_bus::schema::{Channel, Message};
 use engram_bus::{shutdown, AnySubscriber, Bus, BusOptions, EpisodeKind, Ipc};
+use engram_scene::{Scene, SceneGeometry};
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use serde::Serialize;
 
@@ -26,7 +27,7 @@ pub struct RecorderOptions {
     pub pipeline: String,
     /// Output file (replaced if it exists). Required.
     pub output: PathBuf,
-    /// Topics to record. Default: all six.
+    /// Topics to record. Default: all of them.
     pub channels: Vec<Channel>,
     /// Bus options; must match the pipeline's. Default: [`BusOptions::default`].
     pub bus: BusOptions,
@@ -65,6 +66,9 @@ pub struct RecorderOptions {
     /// waits for the recorder ([`engram_bus::lockstep`]). Default: false (realtime: nobody waits,
     /// losses are counted instead).
     pub acknowledge: bool,
+    /// Also write the robot's world as standard ROS 2 messages (`/scene/*`, `/tf`;
+    /// [`engram_scene`]), drawn from the recorded messages and this geometry. Default: none.
+    pub scene: Option<SceneGeometry>,
 }
 
 impl std::fmt::Debug for RecorderOptions {
@@ -108,6 +112,7 @@ impl RecorderOptions {
             on_ready: None,
             from_start: false,
             acknowledge: false,
+            scene: None,
         }
     }
 }
@@ -161,6 +166,8 @@ pub struct RecordSummary {
     pub path: PathBuf,
     /// Counts by topic name.
     pub topics: BTreeMap<String, TopicStats>,
+    /// Scene messages written, by channel (`/scene/maze`, `/tf`, …).
+    pub scene: BTreeMap<String, u64>,
     /// Chunks in the file.
     pub chunks: u64,
     /// Smallest and largest stamp recorded, ns.
@@ -202,8 +209,7 @@ fn rank(ch: Channel, kind: Option<EpisodeKind>) -> u8 {
 }
 
 /// Order rank of an episode `End` (after everything else of its frame).
-const RANK_END: u8 = 7;
-const _: () = assert!(Channel::Episode as u8 + 1 < RANK_END);
+const RANK_END: u8 = Channel::ALL.len() as u8 + 1;
 
 /// A message held for the reorder window.
 struct Held {
@@ -219,6 +225,8 @@ struct Held {
 /// nearly in order, so the queue is a deque kept sorted by inserting from the back.
 struct Reorder {
     window: Duration,
+    /// Draws the scene from each message as it is written.
+    scene: Option<Scene>,
     /// Held messages, sorted by key.
     queue: VecDeque<Held>,
     /// (arrival time, key) in arrival order; entries whose message was written are skipped.
@@ -229,9 +237,10 @@ struct Reorder {
 }
 
 impl Reorder {
-    fn new(window: Duration) -> Self {
+    fn new(window: Duration, scene: Option<SceneGeometry>) -> Self {
         Reorder {
             window,
+            scene: scene.map(Scene::new),
             queue: VecDeque::new(),
             arrivals: VecDeque::new(),
             count: 0,
@@ -287,6 +296,14 @@ impl Reorder {
             let p = self.queue.pop_front().expect("front exists");
             w.write_cdr(p.ch, p.key.0, &p.bytes)?;
             stats.entry(p.ch).or_default().written += 1;
+            if let Some(scene) = self.scene.as_mut() {
+                // The bytes were encoded from a message a moment ago; they decode.
+                if let Ok(m) = Message::decode(p.ch, &p.bytes) {
+                    for s in scene.observe(&m) {
+                        w.write_scene(s)?;
+                    }
+                }
+            }
             self.recycle(p.bytes);
         }
         // Arrival entries of messages written here ahead of their time stay until they come
@@ -363,7 +380,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         .iter()
         .map(|&c| (c, TopicStats::default()))
         .collect();
-    let mut reorder = Reorder::new(options.reorder_window);
+    let mut reorder = Reorder::new(options.reorder_window, options.scene.clone());
     let mut last_message: Option<Instant> = None;
     let mut episodes_ended = 0u32;
     let mut stop_at: Option<(Instant, StopReason)> = None;
@@ -573,6 +590,11 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
             .into_iter()
             .map(|(ch, st)| (ch.name().to_string(), st))
             .collect(),
+        scene: summary
+            .scene
+            .iter()
+            .map(|(t, n)| (t.topic().to_string(), *n))
+            .collect(),
         chunks: summary.chunks,
         stamp_range: summary.stamp_range,
         wall_time_s: started.elapsed().as_secs_f64(),
@@ -612,7 +634,7 @@ mod tests {
         )
         .unwrap();
         let mut stats = BTreeMap::new();
-        let mut r = Reorder::new(Duration::from_millis(30));
+        let mut r = Reorder::new(Duration::from_millis(30), None);
         let t = Instant::now();
         // Arrival order: motor 1, sensors 2, sensors 1, events 1 (all within the window).
         for (stamp, rank, ch) in [

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use engram_bus::schema::{self, Channel, Message, Topic};
 use engram_bus::SensorHeader;
+use engram_scene::{SceneMessage, SceneTopic};
 use mcap::records::{MessageHeader, Metadata};
 
 use crate::RecorderError;
@@ -150,6 +151,9 @@ pub struct SessionSummary {
     pub messages: BTreeMap<Channel, u64>,
     /// CDR bytes written per channel.
     pub bytes: BTreeMap<Channel, u64>,
+    /// Scene messages written per scene channel (`/scene/*`, `/tf`; channels never written are
+    /// absent).
+    pub scene: BTreeMap<SceneTopic, u64>,
     /// Chunks in the file.
     pub chunks: u64,
     /// Smallest and largest message stamp, ns (`None` without messages).
@@ -157,13 +161,21 @@ pub struct SessionSummary {
 }
 
 impl SessionSummary {
-    /// All messages written.
+    /// All messages of engram's topics written (the scene's are in [`SessionSummary::scene`]).
     pub fn total_messages(&self) -> u64 {
         self.messages.values().sum()
     }
 }
 
 const N_TOPICS: usize = Channel::ALL.len();
+const N_SCENE: usize = SceneTopic::ALL.len();
+
+/// The QoS rosbag2 records for a latched topic (reliable, transient local, keep last 1), so a
+/// ROS 2 player republishes it latched; other channels record an empty string ("unknown").
+const LATCHED_QOS: &str = "- history: 1\n  depth: 1\n  reliability: 1\n  durability: 1\n  \
+deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    \
+nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    \
+nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
 
 /// Position of `ch` in per-channel arrays ([`Channel::ALL`] is in declaration order).
 fn index(ch: Channel) -> usize {
@@ -184,6 +196,8 @@ pub struct SessionWriter<W: Write + Seek> {
     counts: [u64; N_TOPICS],
     bytes: [u64; N_TOPICS],
     sequence: [u32; N_TOPICS],
+    scene_ids: [Option<u16>; N_SCENE],
+    scene_counts: [u64; N_SCENE],
     buf: Vec<u8>,
     flush_interval: Duration,
     last_flush: Instant,
@@ -238,6 +252,8 @@ impl<W: Write + Seek> SessionWriter<W> {
             counts: [0; N_TOPICS],
             bytes: [0; N_TOPICS],
             sequence: [0; N_TOPICS],
+            scene_ids: [None; N_SCENE],
+            scene_counts: [0; N_SCENE],
             buf: Vec::with_capacity(256),
             flush_interval: options.flush_interval,
             last_flush: Instant::now(),
@@ -313,6 +329,50 @@ impl<W: Write + Seek> SessionWriter<W> {
             None => (stamp_ns, stamp_ns),
             Some((a, b)) => (a.min(stamp_ns), b.max(stamp_ns)),
         });
+        self.tick()?;
+        Ok(())
+    }
+
+    fn declare_scene(&mut self, t: SceneTopic) -> Result<u16, RecorderError> {
+        if let Some(id) = self.scene_ids[t as usize] {
+            return Ok(id);
+        }
+        let label = &self.label;
+        let schema_id = self
+            .writer
+            .add_schema(
+                t.schema_name(),
+                schema::SCHEMA_ENCODING,
+                t.schema_text().as_bytes(),
+            )
+            .map_err(|e| RecorderError::mcap(label, "add schema", e))?;
+        let mut meta = BTreeMap::new();
+        let qos = if t.latched() { LATCHED_QOS } else { "" };
+        meta.insert("offered_qos_profiles".to_string(), qos.to_string());
+        let id = self
+            .writer
+            .add_channel(schema_id, t.topic(), schema::MESSAGE_ENCODING, &meta)
+            .map_err(|e| RecorderError::mcap(label, "add channel", e))?;
+        self.scene_ids[t as usize] = Some(id);
+        Ok(id)
+    }
+
+    /// Writes one scene message (`engram_scene`): a standard ROS 2 message of the robot's world,
+    /// on its own channel beside engram's topics.
+    pub fn write_scene(&mut self, m: &SceneMessage) -> Result<(), RecorderError> {
+        let id = self.declare_scene(m.topic)?;
+        let i = m.topic as usize;
+        let header = MessageHeader {
+            channel_id: id,
+            sequence: self.scene_counts[i] as u32,
+            log_time: m.stamp_ns,
+            publish_time: m.stamp_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, &m.data)
+            .map_err(|e| RecorderError::mcap(&self.label, "write message", e))?;
+        self.scene_counts[i] += 1;
+        self.pending = true;
         self.tick()?;
         Ok(())
     }
@@ -418,6 +478,11 @@ impl<W: Write + Seek> SessionWriter<W> {
             if self.channel_ids[index(ch)].is_some() {
                 out.messages.insert(ch, self.counts[index(ch)]);
                 out.bytes.insert(ch, self.bytes[index(ch)]);
+            }
+        }
+        for t in SceneTopic::ALL {
+            if self.scene_ids[t as usize].is_some() {
+                out.scene.insert(t, self.scene_counts[t as usize]);
             }
         }
         Ok(out)

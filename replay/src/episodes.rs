@@ -230,7 +230,7 @@ pub fn episodes_from_messages<'a>(messages: impl IntoIterator<Item = &'a Message
                 Some(EpisodeKind::Reward) => g.rewards.push(*e),
                 None => {}
             },
-            Message::Odometry(_) => {}
+            Message::Odometry(_) | Message::TruePose(_) => {}
         }
     }
     by_episode

@@ -8,7 +8,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use engram_bus::schema::{Channel, Message};
-use engram_bus::{shutdown, AnyPublisher, Bus, BusOptions, EpisodeEvent, Odometry, SensorHeader};
+use engram_bus::{
+    shutdown, AnyPublisher, Bus, BusOptions, EpisodeEvent, Odometry, SensorHeader, TruePose,
+};
 use serde::Serialize;
 
 use crate::episodes::read_messages;
@@ -275,6 +277,8 @@ pub struct SourceFrame {
     pub values: Vec<f32>,
     /// The `odometry` message of the same frame, if recorded.
     pub odometry: Option<Odometry>,
+    /// The `true_pose` of the same frame, if recorded (a simulated session).
+    pub true_pose: Option<TruePose>,
     /// `episode` messages of the same frame, in file order (a `Start` for the first frame of an
     /// episode, an `End` for its last).
     pub episode: Vec<EpisodeEvent>,
@@ -295,7 +299,7 @@ pub struct ReplaySource {
 }
 
 impl ReplaySource {
-    /// Loads the `sensors`, `odometry` and `episode` messages of the session at `path` (its whole
+    /// Loads the `sensors`, `odometry`, `true_pose` and `episode` messages of the session at `path` (its whole
     /// part, if damaged). With `looping`, [`ReplaySource::next_frame`] starts again at the end,
     /// shifting seq, stamp and episode past the previous pass.
     ///
@@ -309,6 +313,7 @@ impl ReplaySource {
         let mut frames: Vec<SourceFrame> = Vec::new();
         let mut by_seq: BTreeMap<u64, usize> = BTreeMap::new();
         let mut odometry: BTreeMap<u64, Odometry> = BTreeMap::new();
+        let mut true_pose: BTreeMap<u64, TruePose> = BTreeMap::new();
         let mut episode: BTreeMap<u64, Vec<EpisodeEvent>> = BTreeMap::new();
         let mut span = Shift::default();
         for m in messages {
@@ -322,11 +327,15 @@ impl ReplaySource {
                         sensors: header,
                         values,
                         odometry: None,
+                        true_pose: None,
                         episode: Vec::new(),
                     });
                 }
                 Message::Odometry(o) => {
                     odometry.insert(o.seq, o);
+                }
+                Message::TruePose(p) => {
+                    true_pose.insert(p.seq, p);
                 }
                 Message::Episode(e) => episode.entry(e.seq).or_default().push(e),
                 _ => {}
@@ -335,6 +344,11 @@ impl ReplaySource {
         for (seq, o) in odometry {
             if let Some(&i) = by_seq.get(&seq) {
                 frames[i].odometry = Some(o);
+            }
+        }
+        for (seq, p) in true_pose {
+            if let Some(&i) = by_seq.get(&seq) {
+                frames[i].true_pose = Some(p);
             }
         }
         for (seq, es) in episode {
@@ -491,6 +505,11 @@ impl ReplaySource {
             o.seq += s.seq;
             o.stamp_ns += s.stamp;
             o.episode += s.episode;
+        }
+        if let Some(p) = f.true_pose.as_mut() {
+            p.seq += s.seq;
+            p.stamp_ns += s.stamp;
+            p.episode += s.episode;
         }
         for e in &mut f.episode {
             e.seq += s.seq;

@@ -77,7 +77,8 @@ async def main():
             if decoders[cid] is None:
                 fail(f"no decoder for {c['schemaName']}")
         by_topic = {c["topic"]: cid for cid, c in channels.items()}
-        for topic in ["/sensors", "/odometry", "/events", "/motor", "/episode", "/actions"]:
+        for topic in ["/sensors", "/odometry", "/events", "/motor", "/episode", "/actions",
+                      "/scene/maze", "/tf", "/scene/robot", "/scene/status"]:
             if topic not in by_topic:
                 fail(f"{topic} not advertised: {sorted(by_topic)}")
         # Subscription ids chosen by us (100 + channel id), to check the server uses ours.
@@ -89,7 +90,7 @@ async def main():
         last_seq = {}
         first = {}
         deadline = time.monotonic() + args.timeout
-        want = ["/sensors", "/odometry"]
+        want = ["/sensors", "/odometry", "/tf", "/scene/robot"]
         while any(counts[t] < args.messages for t in want):
             if time.monotonic() > deadline:
                 fail(f"within {args.timeout} s only {counts}")
@@ -105,9 +106,21 @@ async def main():
                 fail(f"frame for subscription {sub}, which we never made")
             topic = channels[cid]["topic"]
             m = decoders[cid](payload)
-            got = m.stamp.sec * 1_000_000_000 + m.stamp.nanosec
+            # engram's topics carry `stamp`; the scene's standard messages a std_msgs/Header.
+            if hasattr(m, "markers"):
+                t = m.markers[0].header.stamp
+            elif hasattr(m, "transforms"):
+                t = m.transforms[0].header.stamp
+            elif hasattr(m, "header"):
+                t = m.header.stamp
+            else:
+                t = m.stamp
+            got = t.sec * 1_000_000_000 + t.nanosec
             if got != stamp:
                 fail(f"{topic}: frame stamp {stamp}, message stamp {got}")
+            if not hasattr(m, "seq"):
+                counts[topic] += 1
+                continue
             if topic in last_seq and m.seq <= last_seq[topic] and topic != "/episode":
                 fail(f"{topic}: seq {m.seq} after {last_seq[topic]}")
             last_seq[topic] = m.seq

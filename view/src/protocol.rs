@@ -11,13 +11,59 @@
 //! ```
 //!
 //! Channels are engram's topics with the schema a recording carries
-//! ([`engram_bus::schema::Channel`]): encoding `cdr`, schema encoding `ros2msg`, schema name
-//! `engram_msgs/msg/…`, topic `/sensors`, …; channel id = position in [`Channel::ALL`] + 1.
+//! ([`engram_bus::schema::Channel`]: encoding `cdr`, schema encoding `ros2msg`, schema name
+//! `engram_msgs/msg/…`, topic `/sensors`, …), then the scene a recording carries
+//! ([`engram_scene::SceneTopic`]: `/scene/maze`, `/tf`, …, standard ROS 2 types); channel id =
+//! position in [`ViewChannel::all`] + 1.
 
 use std::collections::HashMap;
 
 use engram_bus::schema::{Channel, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use engram_scene::SceneTopic;
 use serde_json::{json, Value};
+
+/// A channel the view serves: a bus topic or a scene channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ViewChannel {
+    /// One of engram's topics, as the bus carries it.
+    Bus(Channel),
+    /// One of the scene's channels, drawn from the bus topics.
+    Scene(SceneTopic),
+}
+
+/// Number of channels the view serves.
+pub const CHANNELS: usize = Channel::ALL.len() + SceneTopic::ALL.len();
+
+impl ViewChannel {
+    /// Every channel, bus topics first.
+    pub fn all() -> impl Iterator<Item = ViewChannel> {
+        Channel::ALL
+            .into_iter()
+            .map(ViewChannel::Bus)
+            .chain(SceneTopic::ALL.into_iter().map(ViewChannel::Scene))
+    }
+    /// The topic (`/sensors`, `/scene/maze`).
+    pub fn topic(self) -> &'static str {
+        match self {
+            ViewChannel::Bus(c) => c.mcap_topic(),
+            ViewChannel::Scene(t) => t.topic(),
+        }
+    }
+    /// The ROS 2 type.
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            ViewChannel::Bus(c) => c.schema_name(),
+            ViewChannel::Scene(t) => t.schema_name(),
+        }
+    }
+    /// The `ros2msg` schema text.
+    pub fn schema_text(self) -> &'static str {
+        match self {
+            ViewChannel::Bus(c) => c.schema_text(),
+            ViewChannel::Scene(t) => t.schema_text(),
+        }
+    }
+}
 
 use crate::ViewError;
 
@@ -28,14 +74,14 @@ pub const MESSAGE_DATA: u8 = 0x01;
 /// Bytes of a `messageData` frame before the message.
 pub const MESSAGE_DATA_HEADER: usize = 1 + 4 + 8;
 
-/// The channel id of `channel`: its position in [`Channel::ALL`] + 1.
-pub fn channel_id(channel: Channel) -> u32 {
-    Channel::ALL.iter().position(|&c| c == channel).unwrap() as u32 + 1
+/// The channel id of `channel`: its position in [`ViewChannel::all`] + 1.
+pub fn channel_id(channel: ViewChannel) -> u32 {
+    ViewChannel::all().position(|c| c == channel).unwrap() as u32 + 1
 }
 
 /// The channel of id `id`, if there is one.
-pub fn channel_of(id: u32) -> Option<Channel> {
-    Channel::ALL.get((id as usize).checked_sub(1)?).copied()
+pub fn channel_of(id: u32) -> Option<ViewChannel> {
+    ViewChannel::all().nth((id as usize).checked_sub(1)?)
 }
 
 /// The `serverInfo` message: no optional capabilities (engram only streams), the pipeline in
@@ -51,14 +97,13 @@ pub fn server_info(pipeline: &str, session_id: &str) -> String {
     .to_string()
 }
 
-/// The `advertise` message of every engram topic.
+/// The `advertise` message of every engram topic and scene channel.
 pub fn advertise() -> String {
-    let channels: Vec<Value> = Channel::ALL
-        .iter()
-        .map(|&c| {
+    let channels: Vec<Value> = ViewChannel::all()
+        .map(|c| {
             json!({
                 "id": channel_id(c),
-                "topic": c.mcap_topic(),
+                "topic": c.topic(),
                 "encoding": MESSAGE_ENCODING,
                 "schemaName": c.schema_name(),
                 "schema": c.schema_text(),
@@ -151,13 +196,20 @@ pub fn parse_request(text: &str) -> Result<Request, ViewError> {
 /// One client's subscriptions: at most one per channel, ids chosen by the client.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Subscriptions {
-    by_channel: HashMap<Channel, u32>,
+    by_channel: HashMap<ViewChannel, u32>,
 }
 
 impl Subscriptions {
     /// The subscription id of `channel`, if the client subscribed to it.
-    pub fn id_of(&self, channel: Channel) -> Option<u32> {
+    pub fn id_of(&self, channel: ViewChannel) -> Option<u32> {
         self.by_channel.get(&channel).copied()
+    }
+
+    /// Whether the client subscribed to any scene channel.
+    pub fn wants_scene(&self) -> bool {
+        self.by_channel
+            .keys()
+            .any(|c| matches!(c, ViewChannel::Scene(_)))
     }
 
     /// Applies `request`; returns the warnings to send back (unknown channel, an id or a
@@ -170,7 +222,7 @@ impl Subscriptions {
                     let Some(channel) = channel_of(channel_id) else {
                         warnings.push(format!(
                             "subscription {id}: no channel {channel_id} (channels are 1..={})",
-                            Channel::ALL.len()
+                            CHANNELS
                         ));
                         continue;
                     };
@@ -179,7 +231,7 @@ impl Subscriptions {
                     } else if let Some(old) = self.by_channel.get(&channel) {
                         warnings.push(format!(
                             "channel {channel_id} ({}) is already subscribed as {old}",
-                            channel.mcap_topic()
+                            channel.topic()
                         ));
                     } else {
                         self.by_channel.insert(channel, id);
@@ -212,10 +264,10 @@ mod tests {
         let v: Value = serde_json::from_str(&advertise()).unwrap();
         assert_eq!(v["op"], "advertise");
         let channels = v["channels"].as_array().unwrap();
-        assert_eq!(channels.len(), Channel::ALL.len());
-        for (c, ch) in channels.iter().zip(Channel::ALL) {
+        assert_eq!(channels.len(), CHANNELS);
+        for (c, ch) in channels.iter().zip(ViewChannel::all()) {
             assert_eq!(c["id"], channel_id(ch));
-            assert_eq!(c["topic"], ch.mcap_topic());
+            assert_eq!(c["topic"], ch.topic());
             assert_eq!(c["encoding"], "cdr");
             assert_eq!(c["schemaEncoding"], "ros2msg");
             assert_eq!(c["schemaName"], ch.schema_name());
@@ -223,7 +275,11 @@ mod tests {
             assert_eq!(channel_of(c["id"].as_u64().unwrap() as u32), Some(ch));
         }
         assert_eq!(channel_of(0), None);
-        assert_eq!(channel_of(7), None);
+        assert_eq!(channel_of(CHANNELS as u32 + 1), None);
+        assert_eq!(
+            channel_of(Channel::ALL.len() as u32 + 1),
+            Some(ViewChannel::Scene(SceneTopic::Maze))
+        );
     }
 
     #[test]
@@ -258,9 +314,9 @@ mod tests {
         )
         .unwrap();
         assert!(s.apply(&sub).is_empty());
-        assert_eq!(s.id_of(Channel::Sensors), Some(7));
-        assert_eq!(s.id_of(Channel::Odometry), Some(8));
-        assert_eq!(s.id_of(Channel::Motor), None);
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Sensors)), Some(7));
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Odometry)), Some(8));
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Motor)), None);
         // The same id again, the same channel again, a channel that does not exist.
         let again = Request::Subscribe(vec![(7, 5), (9, 1), (10, 99)]);
         let w = s.apply(&again);
@@ -268,14 +324,14 @@ mod tests {
         assert!(w[0].contains("id 7 is already in use"));
         assert!(w[1].contains("/sensors") && w[1].contains("already subscribed as 7"));
         assert!(w[2].contains("no channel 99"));
-        assert_eq!(s.id_of(Channel::Motor), None);
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Motor)), None);
         let unsub = parse_request(r#"{"op":"unsubscribe","subscriptionIds":[7,3]}"#).unwrap();
         let w = s.apply(&unsub);
         assert_eq!(w, vec!["no subscription 3".to_string()]);
-        assert_eq!(s.id_of(Channel::Sensors), None);
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Sensors)), None);
         // After unsubscribing, the id may be used again.
         assert!(s.apply(&Request::Subscribe(vec![(7, 3)])).is_empty());
-        assert_eq!(s.id_of(Channel::Events), Some(7));
+        assert_eq!(s.id_of(ViewChannel::Bus(Channel::Events)), Some(7));
     }
 
     #[test]

@@ -16,15 +16,16 @@ use std::sync::mpsc::{
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use engram_bus::schema::Channel;
+use engram_bus::schema::{self as schema, Channel};
 use engram_bus::{shutdown, AnySubscriber, Bus, Ipc};
+use engram_scene::{Scene, SceneGeometry};
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use tungstenite::handshake::server::{ErrorResponse, Request, Response};
 use tungstenite::http::{HeaderValue, StatusCode};
 use tungstenite::protocol::WebSocketConfig;
 use tungstenite::{Message, WebSocket};
 
-use crate::protocol::{self, Subscriptions};
+use crate::protocol::{self, Request as ClientRequest, Subscriptions, ViewChannel};
 use crate::ViewError;
 
 /// Longest the bus thread sleeps before it looks at the shutdown flag again.
@@ -50,8 +51,11 @@ pub struct ViewOptions {
     /// `127.0.0.1:8765`, Foxglove's default; `0.0.0.0` serves other hosts too.
     pub addr: SocketAddr,
     /// Messages queued per client before further ones are dropped for it. Default: 4096
-    /// (about 700 lockstep frames of all six topics).
+    /// (about 600 lockstep frames of all seven topics).
     pub queue: usize,
+    /// What the scene channels (`/scene/*`, `/tf`) are drawn from; `None` serves the topics
+    /// only. Default: the simulator's default T-maze.
+    pub scene: Option<SceneGeometry>,
 }
 
 impl Default for ViewOptions {
@@ -60,6 +64,7 @@ impl Default for ViewOptions {
             pipeline: "tmaze".into(),
             addr: SocketAddr::from(([127, 0, 0, 1], 8765)),
             queue: 4096,
+            scene: Some(SceneGeometry::simulated(&engram_sim::SimConfig::default())),
         }
     }
 }
@@ -80,7 +85,8 @@ pub struct TopicSummary {
 /// What a [`View::serve`] did.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct ViewSummary {
-    /// Per MCAP topic (`/sensors`, …), sorted by name.
+    /// Per topic and scene channel (`/sensors`, `/scene/maze`, …), sorted by name; a scene
+    /// channel's `received` counts the messages the view drew.
     pub topics: BTreeMap<String, TopicSummary>,
     /// Clients that connected (and finished the handshake).
     pub clients: u64,
@@ -95,7 +101,7 @@ pub struct ViewSummary {
 /// A message from the bus, encoded once, shared by every client's queue.
 #[derive(Debug, Clone)]
 struct Outgoing {
-    channel: Channel,
+    channel: ViewChannel,
     stamp_ns: u64,
     cdr: Arc<Vec<u8>>,
 }
@@ -113,6 +119,9 @@ struct Counters {
     sent: AtomicU64,
     /// Dropped in a client thread (its unsent bytes over the limit).
     dropped_unsent: AtomicU64,
+    /// The latest message of the latched scene channel (the maze, drawn at each episode
+    /// start), sent to a client as it subscribes to it, as a ROS 2 transient-local topic is.
+    latched: Mutex<Option<Outgoing>>,
 }
 
 /// A bound Foxglove WebSocket server of one pipeline's bus.
@@ -172,7 +181,8 @@ impl View {
                 .spawn(move || accept(listener, slots, counters, pipeline, session, queue))
                 .expect("spawning the view's accept thread")
         };
-        let result = pump(&self.options.pipeline, &ports, &slots);
+        let scene = self.options.scene.clone().map(Scene::new);
+        let result = pump(&self.options.pipeline, &ports, &slots, scene, &counters);
         // Wake the acceptor out of `accept` so it sees the flag, then let every client go.
         shutdown::request();
         let _ = TcpStream::connect(self.local);
@@ -183,8 +193,11 @@ impl View {
         }
         drop(clients);
         let mut summary = result?;
-        for (port, t) in ports.iter().zip(summary.topics.values_mut()) {
-            t.bus_lost = port.lost();
+        // By name: the summary is sorted by topic name, the ports are in pipeline order.
+        for (port, c) in ports.iter().zip(Channel::ALL) {
+            if let Some(t) = summary.topics.get_mut(c.mcap_topic()) {
+                t.bus_lost = port.lost();
+            }
         }
         summary.clients = counters.clients.load(Ordering::SeqCst);
         summary.sent = counters.sent.load(Ordering::SeqCst);
@@ -198,6 +211,8 @@ fn pump(
     pipeline: &str,
     ports: &[AnySubscriber],
     slots: &Mutex<Vec<Slot>>,
+    mut scene: Option<Scene>,
+    counters: &Counters,
 ) -> Result<ViewSummary, ViewError> {
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -208,8 +223,8 @@ fn pump(
         .map(|p| waitset.attach_notification(p.listener()))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
-    // By position in Channel::ALL, as `ports`.
-    let mut stats: Vec<TopicSummary> = vec![TopicSummary::default(); ports.len()];
+    // By channel id - 1: the bus topics as `ports`, then the scene's.
+    let mut stats: Vec<TopicSummary> = vec![TopicSummary::default(); protocol::CHANNELS];
     let mut launcher = Launcher::default();
     let mut pipeline_ended = false;
     while !shutdown::requested() {
@@ -217,7 +232,7 @@ fn pump(
             pipeline_ended = true;
             break;
         }
-        let mut got = drain(ports, slots, &mut stats)?;
+        let mut got = drain(ports, slots, &mut stats, &mut scene, counters)?;
         if !got {
             // Going to sleep: consume the wake-ups, then look once more for what came
             // between the last look and now (as the recorder does).
@@ -226,7 +241,7 @@ fn pump(
                     .try_wait(|_| {})
                     .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
             }
-            got = drain(ports, slots, &mut stats)?;
+            got = drain(ports, slots, &mut stats, &mut scene, counters)?;
         }
         if !got {
             waitset
@@ -239,9 +254,8 @@ fn pump(
     }
     let dropped = stats.iter().map(|t| t.dropped).sum();
     Ok(ViewSummary {
-        topics: Channel::ALL
-            .iter()
-            .map(|c| c.mcap_topic().to_string())
+        topics: ViewChannel::all()
+            .map(|c| c.topic().to_string())
             .zip(stats)
             .collect(),
         dropped,
@@ -274,51 +288,80 @@ impl Launcher {
     }
 }
 
-/// Takes every waiting sample; true when there was one.
+/// Takes every waiting sample; true when there was one. Draws the scene from them while a
+/// client watches it (and from every `episode` message, so the latched maze is always current).
 fn drain(
     ports: &[AnySubscriber],
     slots: &Mutex<Vec<Slot>>,
     stats: &mut [TopicSummary],
+    scene: &mut Option<Scene>,
+    counters: &Counters,
 ) -> Result<bool, ViewError> {
     let mut any = false;
     for (i, port) in ports.iter().enumerate() {
-        let channel = Channel::ALL[i];
+        let topic = Channel::ALL[i];
+        let channel = ViewChannel::Bus(topic);
         loop {
             // Encode only what some client wants; an unwatched pipeline costs the view no CDR.
-            let wanted = {
+            let (wanted, scene_wanted) = {
                 let mut slots = slots.lock().unwrap();
                 slots.retain(|s| !s.gone.load(Ordering::SeqCst));
-                slots
-                    .iter()
-                    .any(|s| s.subscriptions.lock().unwrap().id_of(channel).is_some())
+                let subs = || slots.iter().map(|s| s.subscriptions.lock().unwrap());
+                (
+                    subs().any(|s| s.id_of(channel).is_some()),
+                    subs().any(|s| s.wants_scene()),
+                )
             };
+            let draw = scene.is_some() && (scene_wanted || topic == Channel::Episode);
             let mut cdr = Vec::new();
-            let Some(stamp_ns) = recv_one(port, wanted, &mut cdr)? else {
+            let Some(stamp_ns) = recv_one(port, wanted || draw, &mut cdr)? else {
                 break;
             };
             any = true;
             stats[i].received += 1;
-            if !wanted {
-                continue;
+            if let (true, Some(scene)) = (draw, scene.as_mut()) {
+                // The bytes were encoded from the sample a moment ago; they decode.
+                if let Ok(m) = schema::Message::decode(topic, &cdr) {
+                    for drawn in scene.observe(&m) {
+                        let out = Outgoing {
+                            channel: ViewChannel::Scene(drawn.topic),
+                            stamp_ns: drawn.stamp_ns,
+                            cdr: Arc::new(drawn.data.clone()),
+                        };
+                        if drawn.topic.latched() {
+                            *counters.latched.lock().unwrap() = Some(out.clone());
+                        }
+                        let at = protocol::channel_id(out.channel) as usize - 1;
+                        stats[at].received += 1;
+                        offer(slots, out, &mut stats[at]);
+                    }
+                }
             }
-            let out = Outgoing {
-                channel,
-                stamp_ns,
-                cdr: Arc::new(cdr),
-            };
-            for s in slots.lock().unwrap().iter() {
-                if s.subscriptions.lock().unwrap().id_of(channel).is_none() {
-                    continue;
-                }
-                match s.queue.try_send(out.clone()) {
-                    Ok(()) => stats[i].queued += 1,
-                    Err(TrySendError::Full(_)) => stats[i].dropped += 1,
-                    Err(TrySendError::Disconnected(_)) => s.gone.store(true, Ordering::SeqCst),
-                }
+            if wanted {
+                let out = Outgoing {
+                    channel,
+                    stamp_ns,
+                    cdr: Arc::new(cdr),
+                };
+                offer(slots, out, &mut stats[i]);
             }
         }
     }
     Ok(any)
+}
+
+/// Hands `out` to the queue of every client subscribed to its channel.
+fn offer(slots: &Mutex<Vec<Slot>>, out: Outgoing, stats: &mut TopicSummary) {
+    for s in slots.lock().unwrap().iter() {
+        if s.subscriptions.lock().unwrap().id_of(out.channel).is_none() {
+            continue;
+        }
+        match s.queue.try_send(out.clone()) {
+            Ok(()) => stats.queued += 1,
+            Err(TrySendError::Full(_)) => stats.dropped += 1,
+            Err(TrySendError::Disconnected(_)) => s.gone.store(true, Ordering::SeqCst),
+        }
+    }
 }
 
 /// Accepts clients until shutdown; each gets its own thread.
@@ -469,12 +512,31 @@ fn serve_client(
         loop {
             match ws.read() {
                 Ok(Message::Text(text)) => {
-                    let warnings = match protocol::parse_request(&text) {
-                        Ok(request) => subscriptions.lock().unwrap().apply(&request),
+                    let request = protocol::parse_request(&text);
+                    let warnings = match &request {
+                        Ok(request) => subscriptions.lock().unwrap().apply(request),
                         Err(e) => vec![e.to_string()],
                     };
                     for w in warnings {
                         let _ = ws.write(Message::text(protocol::status(1, &w)));
+                    }
+                    // A latched channel's last message goes to a new subscriber at once.
+                    if let Ok(ClientRequest::Subscribe(pairs)) = request {
+                        let latched = counters.latched.lock().unwrap().clone();
+                        let id = latched
+                            .as_ref()
+                            .filter(|l| {
+                                let asked = |&(_, c): &(u32, u32)| protocol::channel_of(c);
+                                pairs.iter().any(|p| asked(p) == Some(l.channel))
+                            })
+                            .and_then(|l| subscriptions.lock().unwrap().id_of(l.channel));
+                        if let (Some(out), Some(id)) = (latched, id) {
+                            let mut frame = Vec::new();
+                            protocol::message_data(id, out.stamp_ns, &out.cdr, &mut frame);
+                            if ws.write(Message::binary(frame)).is_ok() {
+                                counters.sent.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }
                     }
                 }
                 Ok(Message::Close(_)) => return Ok(()),

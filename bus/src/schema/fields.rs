@@ -7,7 +7,7 @@
 //! (`len` is the length of the payload, [`crate::schema::Topic::PAYLOAD`]).
 
 use crate::messages::{
-    ActionValues, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader,
+    ActionValues, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader, TruePose,
 };
 use crate::schema::SchemaError;
 
@@ -155,5 +155,15 @@ impl Fields for EpisodeEvent {
         v.field("cue", Slot::U32(&mut self.cue))?;
         v.field("reward", Slot::F32(&mut self.reward))?;
         v.field("frames", Slot::U32(&mut self.frames))
+    }
+}
+
+impl Fields for TruePose {
+    #[inline(always)]
+    fn visit<V: Visitor>(&mut self, v: &mut V) -> Result<(), SchemaError> {
+        frame(v, &mut self.stamp_ns, &mut self.seq, &mut self.episode)?;
+        v.field("x", Slot::F64(&mut self.x))?;
+        v.field("y", Slot::F64(&mut self.y))?;
+        v.field("theta", Slot::F64(&mut self.theta))
     }
 }

@@ -23,6 +23,7 @@
 //! | `actions` | `/actions` | `engram_msgs/msg/ActionValues` |
 //! | `motor` | `/motor` | `engram_msgs/msg/MotorCommand` |
 //! | `episode` | `/episode` | `engram_msgs/msg/EpisodeEvent` |
+//! | `true_pose` | `/true_pose` | `engram_msgs/msg/TruePose` (simulator only) |
 //!
 //! Every message starts with `builtin_interfaces/Time stamp` (the bus's `stamp_ns` split into
 //! seconds and nanoseconds), then `uint64 seq` and `uint32 episode`. The `_reserved` padding

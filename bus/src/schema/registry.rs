@@ -11,6 +11,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::messages::{
     ActionValues, EpisodeEvent, EpisodeKind, EventHeader, MotorCommand, Odometry, SensorHeader,
+    TruePose,
 };
 use crate::schema::fields::Fields;
 use crate::schema::{cdr, SchemaError};
@@ -108,6 +109,8 @@ topics! {
     Motor = "motor", MotorCommand, "MotorCommand", one_per_frame: true;
     /// `episode`: [`EpisodeEvent`].
     Episode = "episode", EpisodeEvent, "EpisodeEvent", one_per_frame: false;
+    /// `true_pose`: [`TruePose`] (simulated sources only).
+    TruePose = "true_pose", TruePose, "TruePose", one_per_frame: true;
 }
 
 impl Channel {
@@ -362,6 +365,20 @@ impl Topic for EpisodeEvent {
     }
 }
 
+impl Topic for TruePose {
+    const CHANNEL: Channel = Channel::TruePose;
+    frame_accessors!();
+    fn into_message(self, _: Vec<f32>) -> Message {
+        Message::TruePose(self)
+    }
+    fn view(m: &Message) -> Option<(&Self, &[f32])> {
+        match m {
+            Message::TruePose(x) => Some((x, &[])),
+            _ => None,
+        }
+    }
+}
+
 /// A decoded message of any topic, owning its payload.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
@@ -387,6 +404,8 @@ pub enum Message {
     Motor(MotorCommand),
     /// An `episode` message.
     Episode(EpisodeEvent),
+    /// A `true_pose`.
+    TruePose(TruePose),
 }
 
 impl Message {
@@ -402,6 +421,7 @@ impl Message {
             Message::Actions(m) => f.call(m, &[]),
             Message::Motor(m) => f.call(m, &[]),
             Message::Episode(m) => f.call(m, &[]),
+            Message::TruePose(m) => f.call(m, &[]),
         }
     }
 
@@ -414,6 +434,7 @@ impl Message {
             Message::Actions(m) => m.frame_mut(),
             Message::Motor(m) => m.frame_mut(),
             Message::Episode(m) => m.frame_mut(),
+            Message::TruePose(m) => m.frame_mut(),
         }
     }
 

@@ -457,7 +457,7 @@ fn schema_texts_carry_the_time_dependency_once() {
     let err = Channel::from_name("lidar").unwrap_err();
     assert_eq!(
         err.to_string(),
-        "unknown topic or schema \"lidar\" (known: sensors, odometry, events, actions, motor, episode)"
+        "unknown topic or schema \"lidar\" (known: sensors, odometry, events, actions, motor, episode, true_pose)"
     );
 }
 

@@ -47,7 +47,8 @@ pub fn decode(channel: Channel, bytes: &[u8]) -> Result<Message, SchemaError> {
 pub fn order_key(msg: &Message) -> (u64, u8) {
     let rank = match msg {
         Message::Episode(e) if e.kind() == Some(EpisodeKind::Start) => 0,
-        Message::Odometry(_) => 1,
+        // Published between the two; no node waits on it, so its place beside odometry is enough.
+        Message::Odometry(_) | Message::TruePose(_) => 1,
         Message::Sensors { .. } => 2,
         Message::Events { .. } => 3,
         Message::Actions(_) => 4,
@@ -81,5 +82,6 @@ pub fn count(report: &mut NodeReport, msg: &Message) {
         Message::Actions(m) => report.count(topic, m, &[]),
         Message::Motor(m) => report.count(topic, m, &[]),
         Message::Episode(m) => report.count(topic, m, &[]),
+        Message::TruePose(m) => report.count(topic, m, &[]),
     }
 }

@@ -1,6 +1,6 @@
 //! The simulator source node: puts the [`World`](crate::World) on the bus.
 //!
-//! Per frame k it publishes `odometry` and `sensors` (seq k), then — in lockstep — waits for the
+//! Per frame k it publishes `odometry`, `true_pose` and `sensors` (seq k), then — in lockstep — waits for the
 //! executor's `motor` for seq k and steps the world with it; in realtime it steps with the newest
 //! motor command at its frame rate. Episode starts and ends go out on `episode`. The world and
 //! its bookkeeping are [`SourceStage`]; this loop only paces, waits and sends.
@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use engram_bus::{
     shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, MotorCommand, NodeReport, Odometry,
-    SensorHeader, Ticker,
+    SensorHeader, Ticker, TruePose,
 };
 
 pub use crate::stage::{SourceFrame, SourceStage};
@@ -42,6 +42,8 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
     let sensors = sensors_topic.publisher(SENSOR_LEN)?;
     let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
     let odometry = odometry_topic.publisher()?;
+    let true_pose_topic = bus.topic::<TruePose>(topics::TRUE_POSE)?;
+    let true_pose = true_pose_topic.publisher()?;
     let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
     let episodes = episode_topic.publisher()?;
     let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
@@ -57,6 +59,7 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
         Some(match topic {
             topics::SENSORS => sensors_topic.subscriber_count(),
             topics::ODOMETRY => odometry_topic.subscriber_count(),
+            topics::TRUE_POSE => true_pose_topic.subscriber_count(),
             topics::EPISODE => episode_topic.subscriber_count(),
             topics::EVENTS => events_topic.subscriber_count(),
             topics::ACTIONS => actions_topic.subscriber_count(),
@@ -79,6 +82,7 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
             }
             let frame = stage.sense();
             odometry.send(&frame.odometry)?;
+            true_pose.send(&frame.true_pose)?;
             sensors.send(&frame.header, &frame.values)?;
 
             let (seq, episode) = (frame.header.seq, frame.header.episode);

@@ -4,15 +4,18 @@
 
 use engram_bus::{
     topics, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry, Outcome, SensorHeader,
+    TruePose,
 };
 
 use crate::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
 
-/// One sensed frame, as the source publishes it: `odometry` first, then `sensors`.
+/// One sensed frame, as the source publishes it: `odometry`, `true_pose`, then `sensors`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SourceFrame {
     /// The odometry estimate of the frame.
     pub odometry: Odometry,
+    /// Where the robot really was when it sensed the frame.
+    pub true_pose: TruePose,
     /// The `sensors` header.
     pub header: SensorHeader,
     /// The sensor values (4 IR proximities, the light reading).
@@ -120,6 +123,17 @@ impl SourceStage {
             omega: o.omega,
         };
         self.report.count(topics::ODOMETRY, &odometry, &[]);
+        let p = self.world.pose();
+        let true_pose = TruePose {
+            seq: self.seq,
+            stamp_ns,
+            episode: self.episode,
+            _reserved: 0,
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        };
+        self.report.count(topics::TRUE_POSE, &true_pose, &[]);
         let header = SensorHeader {
             seq: self.seq,
             stamp_ns,
@@ -129,6 +143,7 @@ impl SourceStage {
         self.report.count(topics::SENSORS, &header, &values);
         SourceFrame {
             odometry,
+            true_pose,
             header,
             values,
         }
@@ -270,6 +285,7 @@ mod tests {
         loop {
             let f = stage.sense();
             expected.count(topics::ODOMETRY, &f.odometry, &[]);
+            expected.count(topics::TRUE_POSE, &f.true_pose, &[]);
             expected.count(topics::SENSORS, &f.header, &f.values);
             if let Some(end) = stage.step(&forward()) {
                 expected.count(topics::EPISODE, &end, &[]);

@@ -1,0 +1,572 @@
+//! engram-scene: the robot's world as standard ROS 2 messages, for the 3D panel of Foxglove (or
+//! RViz): the maze, the lamp and the goals, the robot's true pose and its odometry, its IR beams
+//! and what it is doing. The recorder writes these channels into every session beside engram's
+//! own topics; `engram view` serves them live.
+//!
+//! A [`Scene`] is fed a pipeline's messages in frame order ([`Scene::observe`]) and answers with
+//! the scene messages they make, CDR-encoded with the standard schemas of [`SceneTopic`]:
+//!
+//! | channel | type | when |
+//! |---|---|---|
+//! | `/scene/maze` | `visualization_msgs/msg/MarkerArray` | each episode start (latched): walls, goals, lamp on/off, a label |
+//! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry) |
+//! | `/scene/true_pose` | `geometry_msgs/msg/PoseStamped` | each frame with a `true_pose` (simulator) |
+//! | `/scene/odometry_pose` | `geometry_msgs/msg/PoseStamped` | each frame: the odometry placed at the nominal start |
+//! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, IR beams, light |
+//! | `/scene/status` | `visualization_msgs/msg/MarkerArray` | each `motor` command: the current event and behavior as text |
+//!
+//! Frames: `map` is the maze frame of the simulator (m; x = 0 the stem's centre line, y = 0 the
+//! start wall); `base_link` the robot (x forward, y left). No bus, no file: pure.
+//!
+//! ```
+//! use engram_bus::schema::Message;
+//! use engram_bus::{EpisodeEvent, EpisodeKind, TruePose};
+//! use engram_scene::{Scene, SceneGeometry, SceneTopic};
+//!
+//! let mut scene = Scene::new(SceneGeometry::simulated(&engram_sim::SimConfig::default()));
+//! let start = EpisodeEvent { kind: EpisodeKind::Start as u32, cue: 1, ..Default::default() };
+//! assert_eq!(scene.observe(&Message::Episode(start))[0].topic, SceneTopic::Maze);
+//! let pose = TruePose { seq: 0, x: 0.0, y: 0.3, theta: 1.57, ..Default::default() };
+//! let topics: Vec<SceneTopic> =
+//!     scene.observe(&Message::TruePose(pose)).iter().map(|m| m.topic).collect();
+//! assert_eq!(topics, [SceneTopic::Tf, SceneTopic::TruePose]);
+//! ```
+#![deny(missing_docs)]
+
+mod cdr;
+pub mod ros;
+
+use engram_bus::schema::Message;
+use engram_bus::{EpisodeEvent, EpisodeKind, EventHeader, MotorCommand, Odometry, TruePose};
+use ros::{Color, Header, Marker, Point, Pose2, Shape, Transform};
+
+/// The scene's channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum SceneTopic {
+    /// `/scene/maze`: walls, goals, lamp and a label, at each episode start.
+    Maze,
+    /// `/tf`: `map` → `base_link`.
+    Tf,
+    /// `/scene/true_pose`: where the robot really is (simulator).
+    TruePose,
+    /// `/scene/odometry_pose`: where its odometry says it is.
+    OdometryPose,
+    /// `/scene/robot`: body, heading, IR beams, light reading.
+    Robot,
+    /// `/scene/status`: the current event and behavior, as text above the robot.
+    Status,
+}
+
+const MARKER_ARRAY: &str = include_str!("msg/MarkerArray.msg");
+const TF_MESSAGE: &str = include_str!("msg/TFMessage.msg");
+const POSE_STAMPED: &str = include_str!("msg/PoseStamped.msg");
+
+impl SceneTopic {
+    /// Every scene channel.
+    pub const ALL: [SceneTopic; 6] = [
+        SceneTopic::Maze,
+        SceneTopic::Tf,
+        SceneTopic::TruePose,
+        SceneTopic::OdometryPose,
+        SceneTopic::Robot,
+        SceneTopic::Status,
+    ];
+
+    /// The MCAP / ROS 2 topic name.
+    pub const fn topic(self) -> &'static str {
+        match self {
+            SceneTopic::Maze => "/scene/maze",
+            SceneTopic::Tf => "/tf",
+            SceneTopic::TruePose => "/scene/true_pose",
+            SceneTopic::OdometryPose => "/scene/odometry_pose",
+            SceneTopic::Robot => "/scene/robot",
+            SceneTopic::Status => "/scene/status",
+        }
+    }
+
+    /// The ROS 2 type of its messages.
+    pub const fn schema_name(self) -> &'static str {
+        match self {
+            SceneTopic::Maze | SceneTopic::Robot | SceneTopic::Status => {
+                "visualization_msgs/msg/MarkerArray"
+            }
+            SceneTopic::Tf => "tf2_msgs/msg/TFMessage",
+            SceneTopic::TruePose | SceneTopic::OdometryPose => "geometry_msgs/msg/PoseStamped",
+        }
+    }
+
+    /// The `ros2msg` schema text: the definition, then its dependencies (ROS 2 Humble's).
+    pub const fn schema_text(self) -> &'static str {
+        match self {
+            SceneTopic::Maze | SceneTopic::Robot | SceneTopic::Status => MARKER_ARRAY,
+            SceneTopic::Tf => TF_MESSAGE,
+            SceneTopic::TruePose | SceneTopic::OdometryPose => POSE_STAMPED,
+        }
+    }
+
+    /// Published once per episode and meant to be kept (ROS 2 `transient_local` durability).
+    pub const fn latched(self) -> bool {
+        matches!(self, SceneTopic::Maze)
+    }
+
+    /// The channel named `topic` (`/scene/maze`), if it is one.
+    pub fn from_topic(topic: &str) -> Option<SceneTopic> {
+        SceneTopic::ALL.into_iter().find(|t| t.topic() == topic)
+    }
+}
+
+/// The maze, as the simulator builds it (m, in the `map` frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Maze {
+    /// The floor outline, a closed polygon: its edges are the walls.
+    pub outline: Vec<(f64, f64)>,
+    /// In the bar (y > `stem_length`), |x| beyond this is a goal zone.
+    pub goal_edge: f64,
+    /// Length of the stem.
+    pub stem_length: f64,
+    /// Width of the corridors.
+    pub corridor_width: f64,
+    /// Half the bar's length (the arm beyond the stem plus half a corridor).
+    pub half_bar: f64,
+    /// The lamp's distance from the start wall.
+    pub lamp_position: f64,
+}
+
+/// One IR sensor: where it sits on the robot and how its reading maps to a distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IrBeam {
+    /// Index of its value in a `sensors` frame.
+    pub index: usize,
+    /// Mount, m ahead of the robot's centre (negative: behind).
+    pub forward: f64,
+    /// Mount, m left of the centre (negative: right).
+    pub left: f64,
+    /// It looks left (+1) or right (−1).
+    pub side: f64,
+    /// Nearest distance it resolves (reading 1), m.
+    pub min_range: f64,
+    /// Farthest it sees (reading 0), m.
+    pub max_range: f64,
+}
+
+impl IrBeam {
+    /// The distance a reading stands for: the simulator's proximity model
+    /// `(1/d − 1/max) / (1/min − 1/max)` inverted (0 or less: nothing within range).
+    pub fn distance(&self, reading: f32) -> f64 {
+        let r = (reading as f64).clamp(0.0, 1.0);
+        let inv = r * (1.0 / self.min_range - 1.0 / self.max_range) + 1.0 / self.max_range;
+        1.0 / inv
+    }
+}
+
+/// Where the robot's `base_link` comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseFrom {
+    /// `true_pose` (a simulator knows it).
+    TruePose,
+    /// `odometry`, placed at the nominal start (a robot without a tracker).
+    Odometry,
+}
+
+/// What a scene is drawn from: the world, the robot and its behaviors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneGeometry {
+    /// The maze, when it is known (the simulator's).
+    pub maze: Option<Maze>,
+    /// The robot's body radius, m.
+    pub robot_radius: f64,
+    /// Its IR sensors.
+    pub ir: Vec<IrBeam>,
+    /// Index of the light reading in a `sensors` frame.
+    pub light_index: Option<usize>,
+    /// The nominal start pose: odometry (reset at each episode start) is placed there.
+    pub start: Pose2,
+    /// Names of the behaviors, by action index.
+    pub behaviors: Vec<&'static str>,
+    /// Where `base_link` comes from.
+    pub pose_from: PoseFrom,
+}
+
+impl SceneGeometry {
+    /// The simulated T-maze and robot of `config`.
+    pub fn simulated(config: &engram_sim::SimConfig) -> Self {
+        let m = &config.maze;
+        let s = &config.sensors;
+        let (f, l) = (s.ir_forward_offset, s.ir_side_offset);
+        // The simulator's mounts, in its order of the sensor values.
+        let ir = [(f, l, 1.0), (-f, l, 1.0), (f, -l, -1.0), (-f, -l, -1.0)]
+            .into_iter()
+            .enumerate()
+            .map(|(index, (forward, left, side))| IrBeam {
+                index,
+                forward,
+                left,
+                side,
+                min_range: s.ir_min_range,
+                max_range: s.ir_max_range,
+            })
+            .collect();
+        SceneGeometry {
+            maze: Some(Maze {
+                outline: m.outline(),
+                goal_edge: m.goal_edge(),
+                stem_length: m.stem_length,
+                corridor_width: m.corridor_width,
+                half_bar: m.arm_length + m.corridor_width / 2.0,
+                lamp_position: m.lamp_position,
+            }),
+            robot_radius: config.robot.radius,
+            ir,
+            light_index: Some(engram_sim::SENSOR_LEN - 1),
+            start: Pose2::new(
+                0.0,
+                config.robot.start_position,
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+            ),
+            behaviors: behavior_names(),
+            pose_from: PoseFrom::TruePose,
+        }
+    }
+
+    /// A robot whose world is unknown: its odometry from the origin, its body, what it does.
+    pub fn robot(radius: f64) -> Self {
+        SceneGeometry {
+            maze: None,
+            robot_radius: radius,
+            ir: Vec::new(),
+            light_index: None,
+            start: Pose2::default(),
+            behaviors: behavior_names(),
+            pose_from: PoseFrom::Odometry,
+        }
+    }
+}
+
+fn behavior_names() -> Vec<&'static str> {
+    engram_executor::Behavior::ALL
+        .iter()
+        .map(|b| b.name())
+        .collect()
+}
+
+/// One scene message: its channel, its stamp (ns, the frame's) and its CDR bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneMessage {
+    /// Channel.
+    pub topic: SceneTopic,
+    /// Stamp of the frame it shows, ns (log and publish time).
+    pub stamp_ns: u64,
+    /// CDR bytes, encapsulation header first.
+    pub data: Vec<u8>,
+}
+
+/// Turns a pipeline's messages into scene messages ([`Scene::observe`]).
+#[derive(Debug, Clone)]
+pub struct Scene {
+    geometry: SceneGeometry,
+    /// The latest event: (winner, model vectors, was it an event at its frame).
+    event: Option<(i32, u32, bool)>,
+    /// The episode drawn (its maze sent), once one is.
+    episode: Option<u32>,
+    out: Vec<SceneMessage>,
+    used: usize,
+    markers: Vec<Marker>,
+}
+
+const MAP: &str = "map";
+const BASE: &str = "base_link";
+const WALL: Color = Color::rgba(0.55, 0.57, 0.62, 1.0);
+const RIGHT_GOAL: Color = Color::rgba(0.20, 0.75, 0.30, 0.6);
+const WRONG_GOAL: Color = Color::rgba(0.85, 0.25, 0.20, 0.35);
+const UNKNOWN_GOAL: Color = Color::rgba(0.60, 0.60, 0.60, 0.35);
+
+impl Scene {
+    /// A scene of `geometry`, before any message.
+    pub fn new(geometry: SceneGeometry) -> Self {
+        Scene {
+            geometry,
+            event: None,
+            episode: None,
+            out: Vec::new(),
+            used: 0,
+            markers: Vec::new(),
+        }
+    }
+
+    /// What it is drawn from.
+    pub fn geometry(&self) -> &SceneGeometry {
+        &self.geometry
+    }
+
+    /// The scene messages `msg` makes (none for most topics; see the crate doc's table). Feed
+    /// the messages in the order of the file or the bus; the returned slice lives until the
+    /// next call. A scene that joins an episode after its start (a live view attached late)
+    /// draws the maze at the first message of it, its lamp unknown.
+    pub fn observe(&mut self, msg: &Message) -> &[SceneMessage] {
+        self.used = 0;
+        let start = matches!(msg, Message::Episode(e) if e.kind() == Some(EpisodeKind::Start));
+        if !start && self.episode != Some(msg.episode()) {
+            // Joined mid-episode (a live view attached late): the maze now, lamp unknown.
+            self.start(&EpisodeEvent {
+                seq: msg.seq(),
+                stamp_ns: msg.stamp_ns(),
+                episode: msg.episode(),
+                kind: EpisodeKind::Start as u32,
+                cue: u32::MAX,
+                ..Default::default()
+            });
+        }
+        match msg {
+            Message::Episode(e) if e.kind() == Some(EpisodeKind::Start) => self.start(e),
+            Message::Odometry(o) => self.odometry(o),
+            Message::TruePose(p) => self.true_pose(p),
+            Message::Sensors { header, values } => self.robot(header.stamp_ns, values),
+            Message::Events { header, .. } => self.event(header),
+            Message::Motor(m) => self.status(m),
+            _ => {}
+        }
+        &self.out[..self.used]
+    }
+
+    /// A fresh output buffer for `topic`.
+    fn push(&mut self, topic: SceneTopic, stamp_ns: u64) -> &mut Vec<u8> {
+        if self.used == self.out.len() {
+            self.out.push(SceneMessage {
+                topic,
+                stamp_ns,
+                data: Vec::new(),
+            });
+        }
+        let m = &mut self.out[self.used];
+        self.used += 1;
+        m.topic = topic;
+        m.stamp_ns = stamp_ns;
+        m.data.clear();
+        &mut m.data
+    }
+
+    fn marker_array(&mut self, topic: SceneTopic, stamp_ns: u64) {
+        let markers = std::mem::take(&mut self.markers);
+        ros::marker_array(&markers, self.push(topic, stamp_ns));
+        self.markers = markers;
+        self.markers.clear();
+    }
+
+    fn start(&mut self, e: &EpisodeEvent) {
+        self.episode = Some(e.episode);
+        self.event = None;
+        let Some(maze) = self.geometry.maze.clone() else {
+            return;
+        };
+        let header = Header {
+            stamp_ns: e.stamp_ns,
+            frame_id: MAP,
+        };
+        self.markers.clear();
+        let n = maze.outline.len();
+        for i in 0..n {
+            let (a, b) = (maze.outline[i], maze.outline[(i + 1) % n]);
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let mid = Pose2::new((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0, 0.075, dy.atan2(dx));
+            let mut wall = Marker::new(header, "walls", i as i32, Shape::Cube, mid);
+            wall.scale = Point::new(dx.hypot(dy), 0.02, 0.15);
+            wall.color = WALL;
+            self.markers.push(wall);
+        }
+        // cue 1: lamp on, the right goal; 0: off, the left; anything else: unknown.
+        let lamp_on = match e.cue {
+            1 => Some(true),
+            0 => Some(false),
+            _ => None,
+        };
+        let w = maze.corridor_width;
+        let depth = maze.half_bar - maze.goal_edge;
+        for (id, sign) in [(0, -1.0), (1, 1.0)] {
+            let centre = sign * (maze.goal_edge + depth / 2.0);
+            let pose = Pose2::new(centre, maze.stem_length + w / 2.0, 0.005, 0.0);
+            let mut goal = Marker::new(header, "goals", id, Shape::Cube, pose);
+            goal.scale = Point::new(depth, w, 0.01);
+            goal.color = match lamp_on {
+                Some(on) if on == (sign > 0.0) => RIGHT_GOAL,
+                Some(_) => WRONG_GOAL,
+                None => UNKNOWN_GOAL,
+            };
+            self.markers.push(goal);
+        }
+        // The lamp hangs on the stem's wall (the simulator measures its light from x = ±w/2).
+        let lamp_pose = Pose2::new(w / 2.0 + 0.03, maze.lamp_position, 0.2, 0.0);
+        let mut lamp = Marker::new(header, "lamp", 0, Shape::Sphere, lamp_pose);
+        lamp.scale = Point::new(0.08, 0.08, 0.08);
+        lamp.color = match lamp_on {
+            Some(true) => Color::rgba(1.0, 0.9, 0.2, 1.0),
+            _ => Color::rgba(0.25, 0.25, 0.25, 1.0),
+        };
+        self.markers.push(lamp);
+        let label_pose = Pose2::new(0.0, maze.stem_length + w + 0.25, 0.3, 0.0);
+        let mut label = Marker::new(header, "label", 0, Shape::Text, label_pose);
+        label.scale = Point::new(0.0, 0.0, 0.12);
+        label.text = match lamp_on {
+            Some(true) => format!("episode {}: lamp on, goal right", e.episode),
+            Some(false) => format!("episode {}: lamp off, goal left", e.episode),
+            None => format!("episode {}", e.episode),
+        };
+        self.markers.push(label);
+        self.marker_array(SceneTopic::Maze, e.stamp_ns);
+    }
+
+    fn odometry(&mut self, o: &Odometry) {
+        let s = self.geometry.start;
+        let (sin, cos) = s.yaw.sin_cos();
+        let placed = Pose2::new(
+            s.x + cos * o.x - sin * o.y,
+            s.y + sin * o.x + cos * o.y,
+            0.0,
+            s.yaw + o.theta,
+        );
+        let header = Header {
+            stamp_ns: o.stamp_ns,
+            frame_id: MAP,
+        };
+        if self.geometry.pose_from == PoseFrom::Odometry {
+            self.tf(header, placed);
+        }
+        ros::pose_stamped(
+            header,
+            placed,
+            self.push(SceneTopic::OdometryPose, o.stamp_ns),
+        );
+    }
+
+    fn true_pose(&mut self, p: &TruePose) {
+        let header = Header {
+            stamp_ns: p.stamp_ns,
+            frame_id: MAP,
+        };
+        let pose = Pose2::new(p.x, p.y, 0.0, p.theta);
+        if self.geometry.pose_from == PoseFrom::TruePose {
+            self.tf(header, pose);
+        }
+        ros::pose_stamped(header, pose, self.push(SceneTopic::TruePose, p.stamp_ns));
+    }
+
+    fn tf(&mut self, header: Header, pose: Pose2) {
+        let t = Transform {
+            header,
+            child: BASE,
+            pose,
+        };
+        ros::tf_message(&[t], self.push(SceneTopic::Tf, header.stamp_ns));
+    }
+
+    fn robot(&mut self, stamp_ns: u64, values: &[f32]) {
+        let header = Header {
+            stamp_ns,
+            frame_id: BASE,
+        };
+        let r = self.geometry.robot_radius;
+        let mut body = Marker::new(
+            header,
+            "body",
+            0,
+            Shape::Cylinder,
+            Pose2::new(0.0, 0.0, 0.05, 0.0),
+        );
+        body.scale = Point::new(2.0 * r, 2.0 * r, 0.1);
+        body.color = Color::rgba(0.20, 0.45, 0.90, 0.9);
+        body.frame_locked = true;
+        let mut heading = Marker::new(
+            header,
+            "body",
+            1,
+            Shape::Arrow,
+            Pose2::new(0.0, 0.0, 0.11, 0.0),
+        );
+        heading.scale = Point::new(1.3 * r, 0.03, 0.03);
+        heading.color = Color::rgba(1.0, 1.0, 1.0, 1.0);
+        heading.frame_locked = true;
+        self.markers.push(body);
+        self.markers.push(heading);
+        for b in self.geometry.ir.clone() {
+            let Some(&reading) = values.get(b.index) else {
+                continue;
+            };
+            let d = b.distance(reading);
+            let mut beam = Marker::new(
+                header,
+                "ir",
+                b.index as i32,
+                Shape::LineList,
+                Pose2::default(),
+            );
+            beam.points = vec![
+                Point::new(b.forward, b.left, 0.08),
+                Point::new(b.forward, b.left + b.side * d, 0.08),
+            ];
+            beam.scale = Point::new(0.01, 0.0, 0.0);
+            // Red as the reading rises (a wall near), faint when nothing is seen.
+            let v = reading.clamp(0.0, 1.0);
+            beam.color = Color::rgba(1.0, 0.2 + 0.6 * (1.0 - v), 0.1, 0.35 + 0.65 * v);
+            beam.frame_locked = true;
+            self.markers.push(beam);
+        }
+        if let Some(&light) = self.geometry.light_index.and_then(|i| values.get(i)) {
+            let v = light.clamp(0.0, 1.0);
+            let mut bulb = Marker::new(
+                header,
+                "light",
+                0,
+                Shape::Sphere,
+                Pose2::new(0.0, 0.0, 0.15, 0.0),
+            );
+            bulb.scale = Point::new(0.05, 0.05, 0.05);
+            bulb.color = Color::rgba(0.3 + 0.7 * v, 0.3 + 0.6 * v, 0.2, 1.0);
+            bulb.frame_locked = true;
+            self.markers.push(bulb);
+        }
+        self.marker_array(SceneTopic::Robot, stamp_ns);
+    }
+
+    fn event(&mut self, h: &EventHeader) {
+        if h.winner != EventHeader::NO_WINNER {
+            self.event = Some((h.winner, h.model_count, h.is_event != 0));
+        }
+    }
+
+    fn status(&mut self, m: &MotorCommand) {
+        let header = Header {
+            stamp_ns: m.stamp_ns,
+            frame_id: BASE,
+        };
+        let behavior = self
+            .geometry
+            .behaviors
+            .get(m.behavior as usize)
+            .copied()
+            .unwrap_or("?");
+        let event = match self.event {
+            Some((w, n, true)) => format!("event {w} of {n} (new)"),
+            Some((w, n, false)) => format!("event {w} of {n}"),
+            None => "no event yet".to_string(),
+        };
+        let mut text = Marker::new(
+            header,
+            "status",
+            0,
+            Shape::Text,
+            Pose2::new(0.0, 0.0, 0.35, 0.0),
+        );
+        text.scale = Point::new(0.0, 0.0, 0.08);
+        text.text = format!(
+            "episode {} · {event} · {behavior}{}",
+            m.episode,
+            if m.decision != 0 { " (chosen)" } else { "" }
+        );
+        text.frame_locked = true;
+        self.markers.push(text);
+        self.marker_array(SceneTopic::Status, m.stamp_ns);
+    }
+}
+
+#[cfg(test)]
+mod tests;

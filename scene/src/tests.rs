@@ -1,0 +1,230 @@
+use super::*;
+use engram_bus::SensorHeader;
+use proptest::prelude::*;
+
+fn sim() -> SceneGeometry {
+    SceneGeometry::simulated(&engram_sim::SimConfig::default())
+}
+
+/// One frame as a simulated pipeline publishes it (in the recorder's order).
+fn frame(seq: u64, episode: u32) -> Vec<Message> {
+    let stamp_ns = seq * 200_000_000;
+    vec![
+        Message::Sensors {
+            header: SensorHeader {
+                seq,
+                stamp_ns,
+                episode,
+                len: 5,
+            },
+            values: vec![0.5, 0.4, 0.0, 1.0, 0.7],
+        },
+        Message::Odometry(Odometry {
+            seq,
+            stamp_ns,
+            episode,
+            x: 0.1 * seq as f64,
+            ..Default::default()
+        }),
+        Message::Events {
+            header: EventHeader {
+                seq,
+                stamp_ns,
+                episode,
+                winner: 2,
+                model_count: 4,
+                is_event: (seq % 3 == 0) as u8,
+                ..Default::default()
+            },
+            model_vector: vec![0.1; 5],
+        },
+        Message::Motor(MotorCommand {
+            seq,
+            stamp_ns,
+            episode,
+            behavior: 1,
+            ..Default::default()
+        }),
+        Message::TruePose(TruePose {
+            seq,
+            stamp_ns,
+            episode,
+            x: 0.0,
+            y: 0.3,
+            theta: 1.0,
+            ..Default::default()
+        }),
+    ]
+}
+
+fn start(seq: u64, episode: u32, cue: u32) -> Message {
+    Message::Episode(EpisodeEvent {
+        seq,
+        episode,
+        kind: EpisodeKind::Start as u32,
+        cue,
+        ..Default::default()
+    })
+}
+
+fn counts(
+    scene: &mut Scene,
+    messages: &[Message],
+) -> std::collections::BTreeMap<SceneTopic, usize> {
+    let mut counts = std::collections::BTreeMap::new();
+    for m in messages {
+        for s in scene.observe(m) {
+            assert_eq!(
+                &s.data[..4],
+                &[0, 1, 0, 0],
+                "{:?} lacks the CDR header",
+                s.topic
+            );
+            assert_eq!(s.stamp_ns, m.stamp_ns());
+            *counts.entry(s.topic).or_default() += 1;
+        }
+    }
+    counts
+}
+
+#[test]
+fn a_simulated_session_has_every_channel_at_its_rate() {
+    let mut messages = vec![start(0, 0, 1)];
+    for seq in 0..10 {
+        messages.extend(frame(seq, 0));
+    }
+    messages.push(start(10, 1, 0));
+    for seq in 10..15 {
+        messages.extend(frame(seq, 1));
+    }
+    let c = counts(&mut Scene::new(sim()), &messages);
+    assert_eq!(c[&SceneTopic::Maze], 2, "once per episode");
+    for t in [
+        SceneTopic::Tf,
+        SceneTopic::TruePose,
+        SceneTopic::OdometryPose,
+        SceneTopic::Robot,
+        SceneTopic::Status,
+    ] {
+        assert_eq!(c[&t], 15, "{t:?}: one per frame");
+    }
+}
+
+#[test]
+fn a_robot_without_a_maze_gets_its_odometry_as_tf_and_no_maze() {
+    let mut messages = vec![start(0, 0, u32::MAX)];
+    for seq in 0..4 {
+        // A robot publishes no true pose.
+        messages.extend(
+            frame(seq, 0)
+                .into_iter()
+                .filter(|m| !matches!(m, Message::TruePose(_))),
+        );
+    }
+    let c = counts(&mut Scene::new(SceneGeometry::robot(0.1)), &messages);
+    assert_eq!(c.get(&SceneTopic::Maze), None);
+    assert_eq!(c.get(&SceneTopic::TruePose), None);
+    assert_eq!(c[&SceneTopic::Tf], 4);
+    assert_eq!(c[&SceneTopic::OdometryPose], 4);
+}
+
+#[test]
+fn the_transform_carries_the_true_pose() {
+    let mut scene = Scene::new(sim());
+    let p = TruePose {
+        stamp_ns: 1_500_000_000,
+        x: 0.25,
+        y: 1.5,
+        theta: std::f64::consts::FRAC_PI_2,
+        ..Default::default()
+    };
+    let out = scene.observe(&Message::TruePose(p));
+    let tf = &out.iter().find(|m| m.topic == SceneTopic::Tf).unwrap().data;
+    // count 1; header: sec 1, nanosec 5e8, "map"; child "base_link"; then the translation.
+    let b = &tf[4..];
+    assert_eq!(&b[0..4], &1u32.to_le_bytes());
+    assert_eq!(&b[4..8], &1i32.to_le_bytes());
+    assert_eq!(&b[8..12], &500_000_000u32.to_le_bytes());
+    assert_eq!(&b[12..16], &4u32.to_le_bytes());
+    assert_eq!(&b[16..20], b"map\0");
+    assert_eq!(&b[20..24], &10u32.to_le_bytes());
+    assert_eq!(&b[24..34], b"base_link\0");
+    // padding to 8, then x, y, z, qx, qy, qz, qw.
+    let f = |i: usize| f64::from_le_bytes(b[i..i + 8].try_into().unwrap());
+    assert_eq!((f(40), f(48), f(56)), (0.25, 1.5, 0.0));
+    let half = std::f64::consts::FRAC_PI_4;
+    assert!((f(80) - half.sin()).abs() < 1e-12 && (f(88) - half.cos()).abs() < 1e-12);
+    assert_eq!(b.len(), 96);
+}
+
+#[test]
+fn the_schemas_are_the_standard_ones() {
+    for t in SceneTopic::ALL {
+        let first = t.schema_text().lines().next().unwrap();
+        let expected = match t.schema_name() {
+            "visualization_msgs/msg/MarkerArray" => "visualization_msgs/Marker[] markers",
+            "tf2_msgs/msg/TFMessage" => "geometry_msgs/TransformStamped[] transforms",
+            "geometry_msgs/msg/PoseStamped" => "std_msgs/Header header",
+            other => panic!("unexpected schema {other}"),
+        };
+        assert_eq!(first, expected);
+        assert_eq!(SceneTopic::from_topic(t.topic()), Some(t));
+    }
+    assert!(MARKER_ARRAY.contains("MSG: visualization_msgs/MeshFile"));
+}
+
+#[test]
+fn the_maze_shows_which_goal_the_lamp_points_at() {
+    let mut scene = Scene::new(sim());
+    let on = scene.observe(&start(0, 0, 1))[0].data.clone();
+    let off = scene.observe(&start(0, 0, 0))[0].data.clone();
+    assert_ne!(on, off);
+    let text = |b: &[u8], s: &str| b.windows(s.len()).any(|w| w == s.as_bytes());
+    assert!(text(&on, "lamp on, goal right") && text(&off, "lamp off, goal left"));
+}
+
+#[test]
+fn a_scene_joining_mid_episode_draws_the_maze_at_once_with_the_lamp_unknown() {
+    let mut scene = Scene::new(sim());
+    let topics: Vec<SceneTopic> = scene
+        .observe(&frame(40, 3)[0])
+        .iter()
+        .map(|m| m.topic)
+        .collect();
+    assert_eq!(topics, [SceneTopic::Maze, SceneTopic::Robot]);
+    // The same episode goes on without another maze; the next starts with its own.
+    assert_eq!(scene.observe(&frame(41, 3)[0]).len(), 1);
+    assert_eq!(scene.observe(&start(42, 4, 1))[0].topic, SceneTopic::Maze);
+    assert_eq!(scene.observe(&frame(42, 4)[0]).len(), 1);
+}
+
+proptest! {
+    /// The beam's length is the distance the simulator's IR model saw.
+    #[test]
+    fn a_beam_is_as_long_as_the_distance_the_reading_stands_for(d in 0.1f64..0.8) {
+        let b = sim().ir[0];
+        let reading = (1.0 / d - 1.0 / b.max_range) / (1.0 / b.min_range - 1.0 / b.max_range);
+        prop_assert!((b.distance(reading as f32) - d).abs() < 1e-5 * d.max(1.0) * 10.0);
+    }
+
+    /// No message, however odd its values, makes the scene panic or write a malformed string.
+    #[test]
+    fn any_message_is_drawn_without_panic(
+        values in proptest::collection::vec(proptest::num::f32::ANY, 0..12),
+        behavior in any::<u32>(),
+        winner in any::<i32>(),
+        stamp in any::<u64>(),
+        cue in any::<u32>(),
+    ) {
+        let mut scene = Scene::new(sim());
+        let header = SensorHeader { stamp_ns: stamp, len: values.len() as u32, ..Default::default() };
+        scene.observe(&start(0, 0, cue));
+        scene.observe(&Message::Sensors { header, values });
+        scene.observe(&Message::Events {
+            header: EventHeader { winner, stamp_ns: stamp, ..Default::default() },
+            model_vector: vec![],
+        });
+        let out = scene.observe(&Message::Motor(MotorCommand { behavior, stamp_ns: stamp, ..Default::default() }));
+        prop_assert_eq!(out.len(), 1);
+    }
+}

@@ -1,0 +1,112 @@
+//! Every recorded session carries the robot's world as standard ROS 2 messages (`/scene/*`,
+//! `/tf`; engram-scene), one per frame (the maze once per episode), which independent readers
+//! decode with their own ROS 2 types: `tests/python/check_scene.py` with rosbags and
+//! mcap-ros2-support when ENGRAM_PYTHON is set (CI sets it), the counts always.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::process::Command;
+
+use common::*;
+
+/// Messages per channel of an MCAP file, read with the mcap crate.
+fn channel_counts(file: &std::path::Path) -> BTreeMap<String, u64> {
+    let bytes = std::fs::read(file).unwrap();
+    let mut counts = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        *counts.entry(m.unwrap().channel.topic.clone()).or_default() += 1;
+    }
+    counts
+}
+
+fn record(name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = scratch(name);
+    let file = dir.join("session.mcap");
+    let out = engram()
+        .arg("run")
+        .arg(config())
+        .args(["--set", &format!("pipeline.name={name}")])
+        .args(["--episodes", "4", "--record", file.to_str().unwrap()])
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        leftovers(name).is_empty(),
+        "shared memory left: {:?}",
+        leftovers(name)
+    );
+    file
+}
+
+#[test]
+fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_decode() {
+    let name = unique("scene");
+    let file = record(&name, &[]);
+    let c = channel_counts(&file);
+    let frames = c["/sensors"];
+    assert!(frames > 100, "{c:?}");
+    for topic in [
+        "/tf",
+        "/true_pose",
+        "/scene/true_pose",
+        "/scene/odometry_pose",
+        "/scene/robot",
+    ] {
+        assert_eq!(c.get(topic), Some(&frames), "{topic}: one per frame; {c:?}");
+    }
+    assert_eq!(c["/scene/status"], c["/motor"]);
+    assert_eq!(c["/scene/maze"], 4, "one per episode");
+
+    match std::env::var_os("ENGRAM_PYTHON") {
+        Some(python) => {
+            let out = Command::new(python)
+                .arg(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/tests/python/check_scene.py"
+                ))
+                .arg(&file)
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "check_scene.py failed:\n{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        None => println!("ENGRAM_PYTHON is not set: skipping the rosbags / mcap-ros2 check"),
+    }
+}
+
+#[test]
+fn a_replayed_simulated_session_keeps_its_true_pose_and_so_its_scene() {
+    let name = unique("scene-replay");
+    let file = record(&name, &[]);
+    let again = file.with_file_name("again.mcap");
+    let out = engram()
+        .arg("run")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/replay-tmaze.toml"
+        ))
+        .args(["--set", &format!("pipeline.name={name}-r")])
+        .args(["--set", &format!("replay.file={}", file.display())])
+        .args(["--record", again.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (a, b) = (channel_counts(&file), channel_counts(&again));
+    for topic in ["/true_pose", "/tf", "/scene/maze", "/scene/robot"] {
+        assert_eq!(a[topic], b[topic], "{topic}");
+    }
+}
