@@ -1,10 +1,12 @@
 //! Lockstep throughput with and without `--record`: how much the recorder's part in the frame
-//! protocol (the source waits for its acknowledgement of every frame) costs.
+//! protocol (the source waits for its acknowledgement of every frame) costs, and how much of
+//! that the scene (`/scene/*`, `/tf`, drawn by the recorder) is.
 //!
 //! `cargo bench -p engram --bench lockstep` runs `engram run configs/sim-tmaze.toml --episodes N
-//! --json` R times without and R times with `--record`, interleaved (so both see the same
-//! machine load), checks that every recording holds every published message, and prints each
-//! run's frames/s and the medians. `LOCKSTEP_EPISODES` (default 300) and `LOCKSTEP_RUNS`
+//! --json` R rounds of three cases — without `--record`, with it and `pipeline.scene = false`,
+//! with it and the scene — interleaved (so all see the same machine load), checks that every
+//! recording holds every published message, and prints each run's frames/s, the medians and
+//! the files' sizes. `LOCKSTEP_EPISODES` (default 300) and `LOCKSTEP_RUNS`
 //! (default 5) change the size.
 
 use std::path::Path;
@@ -28,7 +30,7 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// One run: (frames/s, node CPU µs per frame, messages lost by the recording).
-fn run(episodes: u32, record: Option<&Path>) -> (f64, f64, u64) {
+fn run(episodes: u32, record: Option<&Path>, scene: bool) -> (f64, f64, u64) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_engram"));
     cmd.arg("run")
@@ -37,6 +39,7 @@ fn run(episodes: u32, record: Option<&Path>) -> (f64, f64, u64) {
             "--set",
             &format!("pipeline.name=bench{}", std::process::id()),
         ])
+        .args(["--set", &format!("pipeline.scene={scene}")])
         .args(["--episodes", &episodes.to_string(), "--json"]);
     if let Some(f) = record {
         cmd.arg("--record").arg(f);
@@ -69,44 +72,50 @@ fn main() {
         env_u32("LOCKSTEP_RUNS", 5)
     };
     let file = std::env::temp_dir().join(format!("engram-bench-{}.mcap", std::process::id()));
-    let (mut plain, mut recorded) = (Vec::new(), Vec::new());
-    let (mut plain_cpu, mut recorded_cpu) = (Vec::new(), Vec::new());
-    println!("lockstep, {episodes} episodes per run, {runs} runs each, interleaved");
-    println!("| run | without --record | with --record | node CPU without | node CPU with |");
-    println!("|---|---:|---:|---:|---:|");
-    for r in 0..runs {
-        // Alternate which goes first.
-        let (a, b) = if r % 2 == 0 {
-            let a = run(episodes, None);
-            (a, run(episodes, Some(&file)))
-        } else {
-            let b = run(episodes, Some(&file));
-            (run(episodes, None), b)
-        };
-        assert_eq!(b.2, 0, "a lockstep recording lost messages");
-        plain.push(a.0);
-        recorded.push(b.0);
-        plain_cpu.push(a.1);
-        recorded_cpu.push(b.1);
-        println!(
-            "| {} | {:.0} frames/s | {:.0} frames/s | {:.1} µs/frame | {:.1} µs/frame |",
-            r + 1,
-            a.0,
-            b.0,
-            a.1,
-            b.1
-        );
-    }
-    let (m0, m1) = (median(&plain), median(&recorded));
-    let (c0, c1) = (median(&plain_cpu), median(&recorded_cpu));
+    // Without --record; with it, no scene; with it and the scene (the default).
+    let cases: [(Option<&Path>, bool, &str); 3] = [
+        (None, false, "without --record"),
+        (Some(&file), false, "--record, no scene"),
+        (Some(&file), true, "--record + scene"),
+    ];
+    let mut fps = vec![Vec::new(); 3];
+    let mut cpu = vec![Vec::new(); 3];
+    let mut size = vec![Vec::new(); 3];
+    println!("lockstep, {episodes} episodes per run, {runs} rounds of three cases, interleaved");
     println!(
-        "| median | **{m0:.0} frames/s** | **{m1:.0} frames/s** | {c0:.1} µs/frame | {c1:.1} µs/frame |"
+        "| round | {} | {} | {} |",
+        cases[0].2, cases[1].2, cases[2].2
+    );
+    println!("|---|---:|---:|---:|");
+    for r in 0..runs {
+        // Rotate which case goes first, so none always runs on a fresh (or tired) machine.
+        let mut cells = vec![String::new(); 3];
+        for k in 0..3 {
+            let i = (r as usize + k) % 3;
+            let (record, scene, _) = cases[i];
+            let (f, c, lost) = run(episodes, record, scene);
+            assert_eq!(lost, 0, "a lockstep recording lost messages");
+            let bytes = record.map_or(0, |p| std::fs::metadata(p).map_or(0, |m| m.len()));
+            fps[i].push(f);
+            cpu[i].push(c);
+            size[i].push(bytes as f64);
+            cells[i] = format!("{f:.0} frames/s, {c:.1} µs/frame");
+        }
+        println!("| {} | {} | {} | {} |", r + 1, cells[0], cells[1], cells[2]);
+    }
+    let m: Vec<f64> = fps.iter().map(|v| median(v)).collect();
+    let c: Vec<f64> = cpu.iter().map(|v| median(v)).collect();
+    println!(
+        "| median | **{:.0} frames/s**, {:.1} µs/frame | **{:.0}** ({:.2} ×), {:.1} µs/frame | **{:.0}** ({:.2} ×), {:.1} µs/frame |",
+        m[0], c[0], m[1], m[1] / m[0], c[1], m[2], m[2] / m[0], c[2]
     );
     println!(
-        "with --record: {:.0} % of the frames/s without, {:.0} % more node CPU per frame \
-         (every recording lossless)",
-        100.0 * m1 / m0,
-        100.0 * (c1 / c0 - 1.0)
+        "file size, median: no scene {:.1} MB, with the scene {:.1} MB ({:.2} ×); the scene costs \
+         {:.0} % of the recorded frames/s (every recording lossless)",
+        median(&size[1]) / 1e6,
+        median(&size[2]) / 1e6,
+        median(&size[2]) / median(&size[1]).max(1.0),
+        100.0 * (1.0 - m[2] / m[1])
     );
     let _ = std::fs::remove_file(&file);
 }

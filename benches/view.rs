@@ -1,5 +1,6 @@
 //! Lockstep throughput with `engram view` attached: no view; a view with a Foxglove-protocol
-//! client subscribed to every topic and reading everything; a view whose client has left.
+//! client subscribed to every topic and the scene and reading everything; a view whose client
+//! has left.
 //!
 //! `cargo bench -p engram --bench view` runs an endless lockstep pipeline per case, measures its
 //! frames/s over a window (the `sensors` seq from `engram echo` at both ends), rounds of the
@@ -87,7 +88,9 @@ fn client(url: &str, stop: Arc<AtomicBool>, frames: Arc<AtomicU64>) -> std::thre
     ws.get_ref()
         .set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
-    let all: Vec<String> = (1..=6)
+    // Every topic (channels 1..=7) and the scene's six channels, as Foxglove's 3D panel with
+    // the plots would.
+    let all: Vec<String> = (1..=13)
         .map(|c| format!("{{\"id\":{c},\"channelId\":{c}}}"))
         .collect();
     ws.send(Message::text(format!(

@@ -32,6 +32,9 @@ pub struct PipelineSection {
     /// half's own.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub nodes: Vec<String>,
+    /// Recordings and `engram view` carry the scene: the robot's world as standard ROS 2
+    /// messages (`/scene/*`, `/tf`; engram-scene). Default true.
+    pub scene: bool,
 }
 
 impl Default for PipelineSection {
@@ -43,6 +46,7 @@ impl Default for PipelineSection {
             episodes: 20,
             peer_timeout_ms: 10_000,
             nodes: Vec::new(),
+            scene: true,
         }
     }
 }

@@ -159,12 +159,16 @@ fn evaluate(
         }
         (per_episode, "in-process")
     } else if let Some(file) = plot {
-        // The odometry of every frame, losslessly: the run is recorded (then the file removed).
+        // The pose of every frame, losslessly: the run is recorded (then the file removed),
+        // without the scene, which the plot does not read.
         let recording =
             std::env::temp_dir().join(format!("engram-eval-{}.mcap", std::process::id()));
-        let result = live(&config, quiet, Some(&recording)).and_then(|per_episode| {
-            let paths = crate::eval_plot::odometry_paths(&recording, &config.sim, &per_episode)?;
-            crate::eval_plot::draw(file, &config.sim, &paths, PathSource::Odometry)?;
+        let mut recorded = config.clone();
+        recorded.pipeline.scene = false;
+        let result = live(&recorded, quiet, Some(&recording)).and_then(|per_episode| {
+            let (paths, source) =
+                crate::eval_plot::recorded_paths(&recording, &config.sim, &per_episode)?;
+            crate::eval_plot::draw(file, &config.sim, &paths, source)?;
             Ok(per_episode)
         });
         let _ = std::fs::remove_file(&recording);

@@ -1,7 +1,8 @@
 //! `engram eval --plot F.png`: collects the path of every evaluated episode and draws them on
 //! the maze (engram-train's [`maze_plot`]). In-process the path is the true pose the
-//! simulator stage holds; live it is the `odometry` topic — read back from a recording of the
-//! evaluation run (lossless in lockstep), placed at the nominal start pose.
+//! simulator stage holds; live it is read back from a recording of the evaluation run (lossless
+//! in lockstep): the `true_pose` topic a simulator publishes, or for a session without it the
+//! `odometry` topic placed at the nominal start pose.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -50,33 +51,39 @@ fn pair(
         .collect()
 }
 
-/// The odometry paths of the episodes in `outcomes` from the session `recording`, placed at the
-/// nominal start pose of `sim`.
-pub fn odometry_paths(
+/// The paths of the episodes in `outcomes` from the session `recording`: its `true_pose` when
+/// it has one (a simulated run), else its odometry placed at the nominal start pose of `sim`.
+pub fn recorded_paths(
     recording: &Path,
     sim: &SimConfig,
     outcomes: &[EpisodeOutcome],
-) -> Result<Vec<EpisodePath>> {
+) -> Result<(Vec<EpisodePath>, PathSource)> {
     let mut reader = engram_replay::SessionReader::open(recording)?;
-    let mut points: BTreeMap<u32, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut odometry: BTreeMap<u32, Vec<(f64, f64)>> = BTreeMap::new();
+    let mut true_pose: BTreeMap<u32, Vec<(f64, f64)>> = BTreeMap::new();
     for item in reader.by_ref() {
         if let engram_replay::Item::Message(m) = item? {
-            if m.channel.engram != Some(Channel::Odometry) {
-                continue;
-            }
-            let Message::Odometry(o) = Message::decode(Channel::Odometry, &m.data)
-                .with_context(|| format!("an odometry message of {}", recording.display()))?
-            else {
+            let Some(ch @ (Channel::Odometry | Channel::TruePose)) = m.channel.engram else {
                 continue;
             };
-            points.entry(o.episode).or_default().push((o.x, o.y));
+            match Message::decode(ch, &m.data)
+                .with_context(|| format!("a {ch} message of {}", recording.display()))?
+            {
+                Message::Odometry(o) => odometry.entry(o.episode).or_default().push((o.x, o.y)),
+                Message::TruePose(p) => true_pose.entry(p.episode).or_default().push((p.x, p.y)),
+                _ => {}
+            }
         }
     }
+    if !true_pose.is_empty() {
+        return Ok((pair(true_pose, outcomes), PathSource::TruePose));
+    }
     let start = maze_plot::nominal_start(sim);
-    Ok(pair(points, outcomes)
+    let paths = pair(odometry, outcomes)
         .into_iter()
         .map(|p| EpisodePath::from_odometry(p.episode, p.outcome, start, p.points))
-        .collect())
+        .collect();
+    Ok((paths, PathSource::Odometry))
 }
 
 /// Draws `paths` on the maze of `sim` into `file`.

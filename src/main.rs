@@ -174,7 +174,8 @@ enum Cmd {
         #[arg(long)]
         in_process: bool,
         /// Draw the maze from above with every episode's path, coloured by outcome, into this
-        /// PNG (in-process: the true pose; live: the odometry from the nominal start).
+        /// PNG (the true pose: in-process the simulator's, live its `true_pose` topic; a session
+        /// without one: the odometry from the nominal start).
         #[arg(long)]
         plot: Option<PathBuf>,
         /// Extra directories to search for the bundle's learner plugin.
@@ -870,7 +871,7 @@ fn run(cli: Cli) -> Result<u8> {
             config,
         } => {
             let config = eval::load_config(config.as_deref(), &[])?;
-            let scene = node::scene_geometry(&config);
+            let scene = config.pipeline.scene.then(|| node::scene_geometry(&config));
             view(pipeline, std::net::SocketAddr::new(host, port), scene)?;
             Ok(exit::OK)
         }
@@ -929,14 +930,14 @@ fn print_summary(s: &launcher::RunSummary) {
 fn view(
     pipeline: String,
     addr: std::net::SocketAddr,
-    scene: engram_scene::SceneGeometry,
+    scene: Option<engram_scene::SceneGeometry>,
 ) -> Result<()> {
     use std::io::Write;
     engram_bus::shutdown::install_handler();
     let view = engram_view::View::bind(engram_view::ViewOptions {
         pipeline: pipeline.clone(),
         addr,
-        scene: Some(scene),
+        scene,
         ..Default::default()
     })?;
     println!(

@@ -417,7 +417,7 @@ pub fn recorder_options(
             .insert("sensor_rate_hz".into(), h.rate_hz.to_string());
     }
     options.session = options.session.clone().with_metadata(metadata);
-    options.scene = Some(scene_geometry(config));
+    options.scene = config.pipeline.scene.then(|| scene_geometry(config));
     // The source waits for the recorder before its first frame: every loss counts.
     options.from_start = true;
     // In lockstep the recorder is part of the frame protocol: the source waits for it.
@@ -460,7 +460,8 @@ mod tests {
                 ("events", 2),
                 ("actions", 1),
                 ("motor", 2),
-                ("episode", 1)
+                ("episode", 1),
+                ("true_pose", 0)
             ]
         );
         // A recorder takes every topic; the launcher takes `episode`.
@@ -472,7 +473,8 @@ mod tests {
                 ("events", 3),
                 ("actions", 2),
                 ("motor", 3),
-                ("episode", 3)
+                ("episode", 3),
+                ("true_pose", 1)
             ]
         );
     }
@@ -542,6 +544,7 @@ mod tests {
             ("actions", 1),
             ("motor", 2),
             ("episode", 2),
+            ("true_pose", 0),
         ]
         .iter()
         .map(|(t, n)| (t.to_string(), *n))
