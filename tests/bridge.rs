@@ -380,7 +380,16 @@ fn split_lockstep_episodes_match_the_single_host_run_and_junk_is_dropped() {
     let (robot_name, learner_name) = (unique("robot"), unique("learner"));
     let p = port(0);
     let file = dir.join("learner.mcap");
-    let robot = start(&hosts, "robot", &robot_name, p, &dir, &["--episodes", "20"]);
+    let robot_file = dir.join("robot.mcap");
+    // Both halves record: the robot's recorder takes `events` and `actions` from its bridge.
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &["--episodes", "20", "--record", robot_file.to_str().unwrap()],
+    );
     let learner = start(
         &hosts,
         "learner",
@@ -463,8 +472,21 @@ fn split_lockstep_episodes_match_the_single_host_run_and_junk_is_dropped() {
             "{topic}"
         );
     }
-    // The learner recorded every message of both halves.
+    // Each half recorded every message of both halves: the same messages in both files.
     assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
+    assert_eq!(r["recording"]["lost"], 0, "{}", r["recording"]);
+    let (li, ri) = (common::inspect(&file), common::inspect(&robot_file));
+    for topic in [
+        "sensors", "odometry", "events", "actions", "motor", "episode",
+    ] {
+        let n = common::recorded(&li, topic);
+        assert!(n > 0, "{topic} recorded on the learner's half");
+        assert_eq!(
+            common::recorded(&ri, topic),
+            n,
+            "{topic} on the robot's half"
+        );
+    }
     let frames = single["frames"].as_u64().unwrap();
     assert_eq!(l["frames"].as_u64().unwrap(), frames);
 
@@ -583,6 +605,103 @@ fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
         robot_stopped < limit,
         "robot took {robot_stopped:?}: {rerr}"
     );
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
+
+/// Waits until both halves said they joined; fails at once, with what it said, when one ends.
+fn wait_joined(robot: &Half, learner: &Half) {
+    common::wait_for(Duration::from_secs(120), "both halves join", || {
+        [robot, learner].iter().all(|h| {
+            let err = std::fs::read_to_string(&h.stderr).unwrap_or_default();
+            // `engram: …` is the launcher's error line; the bridge's own say `engram bridge:`.
+            assert!(
+                !err.lines().any(|l| l.starts_with("engram: ")),
+                "half {} failed: {err}",
+                h.name
+            );
+            err.contains("joined")
+        })
+    });
+}
+
+/// `engram topics` of `pipeline`: its service names.
+fn topics(pipeline: &str) -> String {
+    let out = engram()
+        .args(["topics", "--pipeline", pipeline])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// `engram echo TOPIC --pipeline PIPELINE --count 3`: its lines, or the test fails after 30 s.
+fn echo3(pipeline: &str, topic: &str) -> String {
+    let mut echo = engram()
+        .args(["echo", topic, "--pipeline", pipeline, "--count", "3"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    common::wait_exit(&mut echo, Duration::from_secs(30));
+    let (out, err) = common::output_of(&mut echo);
+    assert_eq!(
+        out.lines().count(),
+        3,
+        "echo {topic} on {pipeline}: {out}{err}"
+    );
+    out
+}
+
+#[test]
+fn topics_and_echo_see_the_bridged_topics_on_the_half_that_receives_them() {
+    let hosts = Hosts::make("e", 3);
+    let dir = scratch(&unique("bridge-echo"));
+    let (robot_name, learner_name) = (unique("echo-robot"), unique("echo-learner"));
+    let p = port(2);
+    let robot = start(&hosts, "robot", &robot_name, p, &dir, &["--episodes", "0"]);
+    let file = dir.join("learner.mcap");
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", "0", "--record", file.to_str().unwrap()],
+    );
+    wait_joined(&robot, &learner);
+    // The shared memory of a host is not in its network namespace: the tools run here.
+    let (rt, lt) = (topics(&robot_name), topics(&learner_name));
+    for t in ["events", "actions"] {
+        assert!(
+            rt.contains(&format!("engram/{robot_name}/{t} ")),
+            "{t}: {rt}"
+        );
+    }
+    for t in ["sensors", "odometry", "episode", "motor"] {
+        assert!(
+            lt.contains(&format!("engram/{learner_name}/{t} ")),
+            "{t}: {lt}"
+        );
+    }
+    // Events come to the robot's half over the bridge, sensors to the learner's.
+    let events = echo3(&robot_name, "events");
+    assert!(events.contains("seq"), "{events}");
+    let sensors = echo3(&learner_name, "sensors");
+    assert!(sensors.contains("seq"), "{sensors}");
+    // Both stopped at once, as by Ctrl-C on each host: neither sees its peer lost first.
+    for h in [&robot, &learner] {
+        common::signal(h.child.id() as i32, libc::SIGINT);
+    }
+    let (rs, _, rerr) = robot.wait(Duration::from_secs(30));
+    let (ls, _, lerr) = learner.wait(Duration::from_secs(30));
+    assert_eq!(rs.code(), Some(130), "robot: {rerr}");
+    assert_eq!(ls.code(), Some(130), "learner: {lerr}");
     for name in [&robot_name, &learner_name] {
         assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
     }
