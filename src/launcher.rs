@@ -39,7 +39,8 @@ pub struct RunSummary {
     pub episodes: Vec<EpisodeLine>,
     /// Frames over all episodes.
     pub frames: u64,
-    /// Wall time, s.
+    /// Wall time from the first frame to the end, s (after a rejoin: of each start, added up,
+    /// without the waits for the peer).
     pub seconds: f64,
     /// Frames per second through all processes.
     pub frames_per_second: f64,
@@ -52,8 +53,14 @@ pub struct RunSummary {
     pub node_cpu_seconds: f64,
     /// Ctrl-C (or SIGTERM) stopped the run before its episodes were done.
     pub interrupted: bool,
-    /// What the recorder took against what was published, when recording.
+    /// What the recorder took against what was published, when recording (after a rejoin:
+    /// of the last file).
     pub recording: Option<RecordingCheck>,
+    /// Times the half's nodes were started again after its bridge lost the peer
+    /// (`bridge.rejoin_ms`); `nodes` are the reports of the last start.
+    pub rejoins: u32,
+    /// The files recorded, one per start of the nodes (`session.mcap`, `session.1.mcap`, …).
+    pub recordings: Vec<PathBuf>,
 }
 
 /// A recorded topic: what the nodes published and what the file holds.
@@ -357,6 +364,55 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
 /// The topics `engram run` itself subscribes to: `episode`, for its per-episode lines.
 pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Episode];
 
+/// Where a half that rejoined its peer goes on: the episodes done so far and where the source
+/// resumes.
+#[derive(Debug, Clone, Copy, Default)]
+struct Progress {
+    /// Episodes ended (not counting the aborted ones).
+    completed: u32,
+    /// The next episode's number (aborted ones keep theirs).
+    next_episode: u32,
+    /// The next frame's seq.
+    next_seq: u64,
+}
+
+/// What one round (one start of the half's nodes) gave.
+struct Round {
+    lines: Vec<EpisodeLine>,
+    /// The last episode started and not ended (the one a lost peer interrupted).
+    open: Option<EpisodeEvent>,
+    /// The highest episode number seen.
+    last_episode: Option<u32>,
+    seconds: f64,
+    nodes: Vec<NodeReport>,
+    failure: Option<String>,
+    /// The bridge lost its peer (`engram node bridge` exit 5).
+    peer_lost: bool,
+    interrupted: bool,
+    removed: usize,
+}
+
+/// `session.mcap` → `session.1.mcap` (the first of `.1`, `.2`, … that does not exist): where a
+/// half that rejoined records, so the part before stays.
+pub fn next_recording(first: &std::path::Path) -> PathBuf {
+    let stem = first
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = first
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    (1u32..)
+        .map(|k| first.with_file_name(format!("{stem}.{k}{ext}")))
+        .find(|p| !p.exists())
+        .expect("some number is free")
+}
+
+/// How long a recorder may still take after the bridge that ends its half's run left: it has
+/// every message by then (the bridge lingered), it only closes its file.
+const RECORDER_GRACE: Duration = Duration::from_secs(2);
+
 fn supervise(
     config: &PipelineConfig,
     options: &RunOptions,
@@ -377,10 +433,213 @@ fn supervise(
     } else {
         config
     };
-    let config_path = config.write(&dir.join("pipeline.toml"))?;
-    let exe = std::env::current_exe().context("finding the engram executable")?;
 
-    let bus = Bus::with_options(&pipeline, "launcher", config.bus_options())?;
+    let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
+    if kinds.contains(&NodeKind::Recorder) && options.record.is_none() {
+        bail!("pipeline.nodes lists the recorder: run with --record FILE.mcap");
+    }
+    // The node whose end is the run's end: the source, or on a half without one, its bridge
+    // (it stops after the last episode's end came through).
+    let source_here = kinds.last() == Some(&crate::node::source_kind(config));
+    let source = if source_here {
+        crate::node::source_kind(config).name()
+    } else if kinds.contains(&NodeKind::Bridge) {
+        NodeKind::Bridge.name()
+    } else {
+        bail!("pipeline.nodes lists neither the source nor a bridge: nothing would end the run")
+    };
+    let rejoin_ms = if kinds.contains(&NodeKind::Bridge) {
+        config.bridge.rejoin_ms
+    } else {
+        0
+    };
+
+    let mut progress = Progress::default();
+    let mut lines = Vec::new();
+    let mut frames = 0u64;
+    let mut seconds = 0.0;
+    let mut removed = 0;
+    let mut rejoins = 0u32;
+    let mut recordings = Vec::new();
+    let last = loop {
+        // After a rejoin: the remaining episodes (a half without the source follows its
+        // peer's), resumed where the last round stopped, its bridge waiting for the peer.
+        let mut round_config = config.clone();
+        let mut record = options.record.clone();
+        if rejoins > 0 {
+            let c = &mut round_config;
+            if config.pipeline.episodes > 0 {
+                c.pipeline.episodes = if source_here {
+                    config.pipeline.episodes - progress.completed
+                } else {
+                    0
+                };
+            }
+            c.bridge.join_timeout_ms = rejoin_ms;
+            // The source's barrier waits for the bridge, which waits for the peer: the
+            // bridge's wait ends first, with its message.
+            c.pipeline.peer_timeout_ms = c
+                .pipeline
+                .peer_timeout_ms
+                .max(rejoin_ms + 5000)
+                .min(crate::config::MAX_PEER_TIMEOUT_MS);
+            record = record.map(|f| next_recording(&f));
+        } else if rejoin_ms > 0 {
+            // A half that rejoins never replaces a recording: the file of a run of this half
+            // that died stays too.
+            record = record.map(|f| if f.exists() { next_recording(&f) } else { f });
+        }
+        if let Some(f) = &record {
+            if Some(f) != options.record.as_ref() {
+                eprintln!(
+                    "engram: recording to {} ({} exists)",
+                    f.display(),
+                    recordings
+                        .last()
+                        .or(options.record.as_ref())
+                        .map(|p: &PathBuf| p.display().to_string())
+                        .unwrap_or_default()
+                );
+            }
+            recordings.push(f.clone());
+        }
+        let config_path = round_config.write(&dir.join(if rejoins == 0 {
+            "pipeline.toml".to_string()
+        } else {
+            format!("pipeline.{rejoins}.toml")
+        }))?;
+        let round = run_round(
+            &round_config,
+            &config_path,
+            record.as_deref(),
+            options,
+            &pipeline,
+            dir,
+            lock,
+            &kinds,
+            source,
+            progress,
+        )?;
+        removed += round.removed;
+        seconds += round.seconds;
+        let round_frames = round_frames(&round, source);
+        frames += round_frames;
+        lines.extend(round.lines.iter().cloned());
+        let done = config.pipeline.episodes > 0
+            && source_here
+            && progress.completed + round.lines.len() as u32 >= config.pipeline.episodes;
+        let rejoin = round.peer_lost && rejoin_ms > 0 && !round.interrupted && !done;
+        if !rejoin {
+            break (round, record);
+        }
+        // The episode the loss cut short counts as aborted, with the frames it had.
+        progress.completed += round.lines.len() as u32;
+        if let Some(open) = round.open {
+            let counted: u64 = round.lines.iter().map(|l| l.frames as u64).sum();
+            let aborted = EpisodeEvent {
+                kind: EpisodeKind::End as u32,
+                outcome: Outcome::Aborted as u32,
+                reward: 0.0,
+                frames: round_frames.saturating_sub(counted) as u32,
+                ..open
+            };
+            print_line(options, &aborted, &mut lines);
+        }
+        progress.next_episode = round
+            .last_episode
+            .map_or(progress.next_episode, |e| e + 1)
+            .max(progress.next_episode);
+        progress.next_seq += round_frames;
+        rejoins += 1;
+        eprintln!(
+            "engram: {pipeline}: the peer was lost after {} of {} episodes; this half's nodes \
+             stopped and its shared memory is removed; starting them again, waiting up to {} ms \
+             for the peer to rejoin (rejoin {rejoins})",
+            progress.completed,
+            match config.pipeline.episodes {
+                0 => "unlimited".to_string(),
+                n => n.to_string(),
+            },
+            rejoin_ms
+        );
+    };
+    let (round, record) = last;
+    let node_cpu_seconds = children_cpu_seconds();
+    if let Some(f) = round.failure {
+        bail!("{f}; the pipeline was stopped and its shared memory removed");
+    }
+    let recording = record
+        .as_deref()
+        .and_then(|file| check_recording(file, &round.nodes));
+    Ok(RunSummary {
+        pipeline,
+        episodes: lines,
+        frames,
+        seconds,
+        frames_per_second: frames as f64 / seconds.max(1e-9),
+        nodes: round.nodes,
+        leftovers_removed: removed,
+        node_cpu_seconds,
+        interrupted: round.interrupted,
+        recording,
+        rejoins,
+        recordings,
+    })
+}
+
+/// Frames the source published in `round` (also those of an episode cut short): the source's
+/// report, or the episodes' frames without one.
+fn round_frames(round: &Round, source: &str) -> u64 {
+    round
+        .nodes
+        .iter()
+        .find(|n| n.node == source)
+        .and_then(|n| n.published.iter().find(|t| t.topic == topics::SENSORS))
+        .map(|t| t.count)
+        .unwrap_or_else(|| round.lines.iter().map(|l| l.frames as u64).sum())
+}
+
+/// Prints (unless quiet) and keeps the line of an episode's end.
+fn print_line(options: &RunOptions, msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>) {
+    if msg.kind() == Some(EpisodeKind::End) {
+        let l = line_for(msg);
+        if !options.quiet {
+            println!(
+                "episode {:>3}  light {:<3}  goal {:<5}  {:<7}  reward {:+.2}  frames {}",
+                l.episode,
+                if l.light { "on" } else { "off" },
+                l.goal,
+                l.outcome,
+                l.reward,
+                l.frames
+            );
+        }
+        lines.push(l);
+    }
+}
+
+/// One start of the half's nodes: spawns them, supervises them until the source (or the
+/// bridge) is done, a node dies or Ctrl-C, stops them and removes the pipeline's shared memory.
+#[allow(clippy::too_many_arguments)]
+fn run_round(
+    config: &PipelineConfig,
+    config_path: &std::path::Path,
+    record: Option<&std::path::Path>,
+    options: &RunOptions,
+    pipeline: &str,
+    dir: &std::path::Path,
+    lock: &PipelineLock,
+    kinds: &[NodeKind],
+    source: &str,
+    progress: Progress,
+) -> Result<Round> {
+    let exe = std::env::current_exe().context("finding the engram executable")?;
+    for kind in kinds {
+        // A report of an earlier round is not this round's.
+        let _ = std::fs::remove_file(dir.join(format!("{kind}.json")));
+    }
+
+    let bus = Bus::with_options(pipeline, "launcher", config.bus_options())?;
     let episode_sub = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
     // On a robot, a person at this terminal can end episodes with a key.
     let mut person = if config.source.kind.is_hardware() && !options.quiet {
@@ -389,34 +648,27 @@ fn supervise(
         None
     };
 
-    let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
-    if kinds.contains(&NodeKind::Recorder) && options.record.is_none() {
-        bail!("pipeline.nodes lists the recorder: run with --record FILE.mcap");
-    }
-    // The node whose end is the run's end: the source, or on a half without one, its bridge
-    // (it stops after the last episode's end came through).
-    let source = match kinds.last() {
-        Some(&k) if k == crate::node::source_kind(config) => k.name(),
-        _ if kinds.contains(&NodeKind::Bridge) => NodeKind::Bridge.name(),
-        _ => {
-            bail!("pipeline.nodes lists neither the source nor a bridge: nothing would end the run")
-        }
-    };
     let mut children = Vec::new();
-    for kind in &kinds {
+    for kind in kinds {
         let mut cmd = Command::new(&exe);
         cmd.arg("node")
             .arg(kind.name())
             .arg("--config")
-            .arg(&config_path)
+            .arg(config_path)
             .arg("--report")
             .arg(dir.join(format!("{kind}.json")))
             .arg("--launched");
-        if let Some(out) = &options.record {
+        if let Some(out) = record {
             cmd.arg("--recording");
-            if *kind == crate::node::NodeKind::Recorder {
+            if *kind == NodeKind::Recorder {
                 cmd.arg("--output").arg(out);
             }
+        }
+        if *kind == NodeKind::Sim && (progress.next_episode, progress.next_seq) != (0, 0) {
+            cmd.arg("--first-episode")
+                .arg(progress.next_episode.to_string())
+                .arg("--first-seq")
+                .arg(progress.next_seq.to_string());
         }
         stop_with_launcher(&mut cmd);
         let child = cmd
@@ -432,7 +684,7 @@ fn supervise(
         // One more subscriber, outside the frame protocol; supervised like a node, so a view
         // that cannot start (its port taken) stops the run with its reason.
         let mut cmd = Command::new(&exe);
-        cmd.args(["view", "--pipeline", &pipeline])
+        cmd.args(["view", "--pipeline", pipeline])
             .arg("--port")
             .arg(addr.port().to_string())
             .arg("--host")
@@ -449,24 +701,19 @@ fn supervise(
     // Timing starts at the first frame (the first episode start), not at process spawn.
     let mut start: Option<Instant> = None;
     let mut lines = Vec::new();
+    let mut open: Option<EpisodeEvent> = None;
+    let mut last_episode: Option<u32> = None;
     let mut failure: Option<String> = None;
+    let mut peer_lost = false;
     let mut interrupted = false;
-    let print = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
-        if msg.kind() == Some(EpisodeKind::End) {
-            let l = line_for(msg);
-            if !options.quiet {
-                println!(
-                    "episode {:>3}  light {:<3}  goal {:<5}  {:<7}  reward {:+.2}  frames {}",
-                    l.episode,
-                    if l.light { "on" } else { "off" },
-                    l.goal,
-                    l.outcome,
-                    l.reward,
-                    l.frames
-                );
-            }
-            lines.push(l);
+    let mut saw = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
+        match msg.kind() {
+            Some(EpisodeKind::Start) => open = Some(*msg),
+            Some(EpisodeKind::End) => open = None,
+            _ => {}
         }
+        last_episode = Some(last_episode.map_or(msg.episode, |e| e.max(msg.episode)));
+        print_line(options, msg, lines);
     };
     'supervise: loop {
         match episode_sub.recv(Some(Duration::from_millis(50))) {
@@ -475,7 +722,7 @@ fn supervise(
                 if let Some(p) = person.as_mut() {
                     p.saw(&msg);
                 }
-                print(&msg, &mut lines)
+                saw(&msg, &mut lines)
             }
             Err(engram_bus::BusError::Timeout { .. }) => {}
             Err(engram_bus::BusError::Shutdown) => {
@@ -499,24 +746,38 @@ fn supervise(
                 if c.kind == NodeKind::Recorder.name() && status.success() {
                     continue;
                 }
+                peer_lost = c.kind == NodeKind::Bridge.name()
+                    && status.code() == Some(crate::exit::PEER_LOST as i32);
                 failure = Some(format!(
-                    "node {} (pid {}) died with {}",
+                    "node {} (pid {}) died with {}{}",
                     c.kind,
                     c.child.id(),
-                    describe(status)
+                    describe(status),
+                    if peer_lost {
+                        " (its peer was lost)"
+                    } else {
+                        ""
+                    }
                 ));
                 break 'supervise;
             }
         }
     }
     while let Ok(Some(msg)) = episode_sub.try_recv() {
-        print(&msg, &mut lines);
+        saw(&msg, &mut lines);
     }
     let seconds = start.map(|s| s.elapsed().as_secs_f64()).unwrap_or(0.0);
     if failure.is_none() && !interrupted {
         // The recorder and a bridge stop by themselves after the last episode (the recorder
-        // may still be writing, the bridge still forwarding the last frame).
-        let deadline = Instant::now() + Duration::from_secs(20);
+        // may still be writing, the bridge still forwarding the last frame). After a bridge
+        // that ended the run, the recorder only closes its file: on a half that joined late
+        // or rejoined it does not know the episodes' count and is stopped.
+        let deadline = Instant::now()
+            + if source == NodeKind::Bridge.name() {
+                RECORDER_GRACE
+            } else {
+                Duration::from_secs(20)
+            };
         for r in children
             .iter_mut()
             .filter(|c| c.kind == "recorder" || (c.kind == "bridge" && source != "bridge"))
@@ -534,50 +795,51 @@ fn supervise(
         }
     }
     terminate(&mut children);
-    let node_cpu_seconds = children_cpu_seconds();
     // Every port before the bus: a port alive keeps the launcher's iceoryx2 node (and its
     // management segment) from being removed by the sweep.
     drop(person);
     drop(episode_sub);
     drop(bus);
-    let removed = match engram_bus::runtime::sweep(&pipeline, Some(lock)) {
+    let removed = match engram_bus::runtime::sweep(pipeline, Some(lock)) {
         Ok(Sweep::Removed(n)) => n,
         // Something attached by hand (echo, record) still runs: it cleans up when it leaves.
         _ => 0,
     };
 
     let mut nodes = Vec::new();
-    for kind in &kinds {
+    for kind in kinds {
         if let Ok(text) = std::fs::read_to_string(dir.join(format!("{kind}.json"))) {
             if let Ok(r) = serde_json::from_str::<NodeReport>(&text) {
                 nodes.push(r);
             }
         }
     }
-    if let Some(f) = failure {
-        bail!("{f}; the pipeline was stopped and its shared memory removed");
-    }
-    let recording = options
-        .record
-        .as_deref()
-        .and_then(|file| check_recording(file, &nodes));
-    // Frames the source published (also those of an episode cut short by Ctrl-C).
-    let frames: u64 = nodes
-        .iter()
-        .find(|n| n.node == source)
-        .and_then(|n| n.published.iter().find(|t| t.topic == topics::SENSORS))
-        .map(|t| t.count)
-        .unwrap_or_else(|| lines.iter().map(|l| l.frames as u64).sum());
-    Ok(RunSummary {
-        pipeline,
-        episodes: lines,
-        frames,
+    Ok(Round {
+        lines,
+        open,
+        last_episode,
         seconds,
-        frames_per_second: frames as f64 / seconds.max(1e-9),
         nodes,
-        leftovers_removed: removed,
-        node_cpu_seconds,
+        failure,
+        peer_lost,
         interrupted,
-        recording,
+        removed,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rejoined_half_records_into_the_next_free_name() {
+        let dir = std::env::temp_dir().join(format!("engram-next-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let first = dir.join("session.mcap");
+        assert_eq!(next_recording(&first), dir.join("session.1.mcap"));
+        std::fs::write(dir.join("session.1.mcap"), b"").unwrap();
+        assert_eq!(next_recording(&first), dir.join("session.2.mcap"));
+        assert_eq!(next_recording(&dir.join("log")), dir.join("log.1"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -289,6 +289,12 @@ enum Cmd {
         /// Started by `engram run` (the source waits for the launcher too).
         #[arg(long)]
         launched: bool,
+        /// The simulator's first episode number (`engram run` resumes a rejoined half so).
+        #[arg(long, default_value_t = 0)]
+        first_episode: u32,
+        /// The simulator's first frame seq (`engram run` resumes a rejoined half so).
+        #[arg(long, default_value_t = 0)]
+        first_seq: u64,
     },
     /// ARAVQ's view of a session: model vectors, events per episode, a Fig. 5-style PNG. Of a
     /// recording (`engram events F.mcap`), or of a fresh in-process simulator run.
@@ -428,6 +434,9 @@ mod exit {
     /// A recording lost messages (`run --record` without `--allow-drops`, `record`, or
     /// `inspect` of a file whose recorder counted losses).
     pub const LOST: u8 = 4;
+    /// `node bridge`: the peer half was lost (`engram run` restarts the half when
+    /// `bridge.rejoin_ms` > 0, else stops it with 1).
+    pub const PEER_LOST: u8 = 5;
     /// Stopped by Ctrl-C (SIGINT) or SIGTERM; `run` printed its summary first.
     pub const INTERRUPTED: u8 = 130;
 }
@@ -661,16 +670,31 @@ fn run(cli: Cli) -> Result<u8> {
             output,
             recording,
             launched,
+            first_episode,
+            first_seq,
         } => {
-            node::run(
+            match node::run(
                 kind,
                 &config,
                 report.as_deref(),
                 output.as_deref(),
                 recording,
                 launched,
-            )?;
-            Ok(exit::OK)
+                (first_episode, first_seq),
+            ) {
+                Ok(()) => Ok(exit::OK),
+                // Said apart from other failures: `engram run` may restart the half for it.
+                Err(e)
+                    if matches!(
+                        e.downcast_ref::<engram_bridge::BridgeError>(),
+                        Some(engram_bridge::BridgeError::PeerLost { .. })
+                    ) =>
+                {
+                    eprintln!("engram: {}", render(&e));
+                    Ok(exit::PEER_LOST)
+                }
+                Err(e) => Err(e),
+            }
         }
         Cmd::Record {
             output,
@@ -900,6 +924,22 @@ fn print_summary(s: &launcher::RunSummary) {
             let notes: Vec<String> = r.notes.iter().map(|(k, v)| format!("{k} {v}")).collect();
             println!("  {:<9} {}", r.node, notes.join(", "));
         }
+    }
+    if s.rejoins > 0 {
+        let files: Vec<String> = s
+            .recordings
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect();
+        println!(
+            "the peer was lost and rejoined {} times{}",
+            s.rejoins,
+            if files.is_empty() {
+                String::new()
+            } else {
+                format!("; recorded in turn to {}", files.join(", "))
+            }
+        );
     }
     if let Some(r) = &s.recording {
         let recorded: u64 = r.topics.values().map(|t| t.recorded).sum();

@@ -177,8 +177,10 @@ pub fn expected_subscribers(
 }
 
 /// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
-/// At exit, the last process of a pipeline whose launcher is gone (killed) removes the
-/// pipeline's files and the launcher's scratch folder.
+/// `resume` is where a simulator source resumes a session (first episode, first seq; see
+/// `engram_sim::SourceStage::resume`). At exit, the last process of a pipeline whose launcher
+/// is gone (killed) removes the pipeline's files and the launcher's scratch folder.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     kind: NodeKind,
     config_path: &Path,
@@ -186,6 +188,7 @@ pub fn run(
     output: Option<&Path>,
     recording: bool,
     launched: bool,
+    resume: (u32, u64),
 ) -> Result<()> {
     shutdown::install_handler();
     let config = PipelineConfig::load(config_path, &[])?;
@@ -197,6 +200,7 @@ pub fn run(
         output,
         recording,
         launched,
+        resume,
     );
     // The bus is dropped by now. While the launcher lives it holds the pipeline's lock and
     // cleans up itself; otherwise whoever leaves last does.
@@ -208,6 +212,7 @@ pub fn run(
     result
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_node(
     kind: NodeKind,
     config: &PipelineConfig,
@@ -216,6 +221,7 @@ fn run_node(
     output: Option<&Path>,
     recording: bool,
     launched: bool,
+    resume: (u32, u64),
 ) -> Result<()> {
     let bus = Bus::with_options(&config.pipeline.name, kind.name(), config.bus_options())
         .with_context(|| format!("node {kind}"))?;
@@ -237,6 +243,7 @@ fn run_node(
                 wait_for: expected_subscribers(config, recording, launched),
                 peer_timeout,
                 recorder: recording,
+                resume,
             };
             engram_sim::node::run(&bus, &config.sim, &options)?
         }
@@ -248,6 +255,7 @@ fn run_node(
                 wait_for: expected_subscribers(config, recording, launched),
                 recorder: recording,
                 max_values: config.sensor_len().unwrap_or(engram_sim::SENSOR_LEN),
+                follows_peer: !pipeline_kinds(config, recording).contains(&source_kind(config)),
             };
             engram_bridge::run(&bus, &config.bridge, &options)?
         }

@@ -121,30 +121,49 @@ impl Hosts {
         }
     }
 
+    /// The robot's end of the veth pair (namespaces only).
+    fn robot_dev(&self) -> Option<(String, String)> {
+        let Hosts::Namespaces { robot, .. } = self else {
+            return None;
+        };
+        let out = Command::new("ip")
+            .args(["-n", robot, "-o", "link", "show", "type", "veth"])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        let dev = text
+            .split(':')
+            .nth(1)?
+            .trim()
+            .split('@')
+            .next()?
+            .to_string();
+        Some((robot.clone(), dev))
+    }
+
+    /// Sets the robot's end of the veth pair up or down (namespaces only).
+    fn link(&self, up: bool) {
+        let (ns, dev) = self.robot_dev().expect("a veth pair");
+        assert!(Command::new("ip")
+            .args([
+                "-n",
+                &ns,
+                "link",
+                "set",
+                &dev,
+                if up { "up" } else { "down" }
+            ])
+            .status()
+            .unwrap()
+            .success());
+    }
+
     /// Cuts the link: the robot's end of the veth pair goes down. On loopback there is no link
     /// to cut: kills the robot's bridge with SIGKILL instead. Says which.
     fn cut(&self, robot_pipeline: &str) -> &'static str {
         match self {
-            Hosts::Namespaces { robot, .. } => {
-                let out = Command::new("ip")
-                    .args(["-n", robot, "-o", "link", "show", "type", "veth"])
-                    .output()
-                    .unwrap();
-                let text = String::from_utf8_lossy(&out.stdout);
-                let dev = text
-                    .split(':')
-                    .nth(1)
-                    .unwrap()
-                    .trim()
-                    .split('@')
-                    .next()
-                    .unwrap()
-                    .to_string();
-                assert!(Command::new("ip")
-                    .args(["-n", robot, "link", "set", &dev, "down"])
-                    .status()
-                    .unwrap()
-                    .success());
+            Hosts::Namespaces { .. } => {
+                self.link(false);
                 "veth down"
             }
             Hosts::Loopback => {
@@ -524,15 +543,27 @@ fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
     let (robot_name, learner_name) = (unique("cut-robot"), unique("cut-learner"));
     let p = port(1);
     let file = dir.join("learner.mcap");
-    // Until stopped: the cut ends the run.
-    let robot = start(&hosts, "robot", &robot_name, p, &dir, &["--episodes", "0"]);
+    // Until stopped: the cut ends the run (rejoin off: the halves stop at once).
+    let no_rejoin = ["--set", "bridge.rejoin_ms=0"];
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &[&["--episodes", "0"][..], &no_rejoin].concat(),
+    );
     let learner = start(
         &hosts,
         "learner",
         &learner_name,
         p,
         &dir,
-        &["--episodes", "0", "--record", file.to_str().unwrap()],
+        &[
+            &["--episodes", "0", "--record", file.to_str().unwrap()][..],
+            &no_rejoin,
+        ]
+        .concat(),
     );
     // Frames flow: both bridges joined and the learner's recorder holds a chunk.
     let start_wait = Instant::now();
@@ -702,6 +733,330 @@ fn topics_and_echo_see_the_bridged_topics_on_the_half_that_receives_them() {
     let (ls, _, lerr) = learner.wait(Duration::from_secs(30));
     assert_eq!(rs.code(), Some(130), "robot: {rerr}");
     assert_eq!(ls.code(), Some(130), "learner: {lerr}");
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
+
+/// The lines of `engram run --json`'s episodes of `s`: (episode, outcome).
+fn episode_list(s: &serde_json::Value) -> Vec<(u64, String)> {
+    s["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["episode"].as_u64().unwrap(),
+                e["outcome"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Checks the robot's episodes of a run of `n` that rejoined: `n` completed ones, the ones a
+/// loss cut short aborted, every number once, in order. Returns how many were aborted.
+fn check_rejoined_episodes(r: &serde_json::Value, n: usize) -> usize {
+    let list = episode_list(r);
+    let aborted = list.iter().filter(|(_, o)| o == "aborted").count();
+    assert_eq!(list.len() - aborted, n, "{list:?}");
+    assert!(
+        aborted <= r["rejoins"].as_u64().unwrap() as usize,
+        "{list:?}"
+    );
+    let numbers: Vec<u64> = list.iter().map(|(e, _)| *e).collect();
+    assert_eq!(
+        numbers,
+        (0..list.len() as u64).collect::<Vec<_>>(),
+        "{list:?}"
+    );
+    aborted
+}
+
+/// Waits until `half`'s stderr holds `text` `n` times; fails after `limit`. Returns the time
+/// since `since` then.
+fn wait_said(half: &Half, text: &str, n: usize, since: Instant, limit: Duration) -> Duration {
+    let start = Instant::now();
+    loop {
+        if std::fs::read_to_string(&half.stderr)
+            .unwrap_or_default()
+            .matches(text)
+            .count()
+            >= n
+        {
+            return since.elapsed();
+        }
+        assert!(
+            start.elapsed() < limit,
+            "half {} did not say `{text}` within {limit:?}: {}",
+            half.name,
+            std::fs::read_to_string(&half.stderr).unwrap_or_default()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Waits until pipeline `name` ended `n` episodes (via `engram echo episode`): mid-run.
+fn wait_episodes(name: &str, n: u64) {
+    let mut echo = engram()
+        .args(["echo", "episode", "--pipeline", name])
+        .args(["--count", &(2 * n).to_string()])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    common::wait_exit(&mut echo, Duration::from_secs(60));
+}
+
+#[test]
+fn realtime_across_the_bridge_keeps_the_rate_and_waits_for_the_peer() {
+    let hosts = Hosts::make("t", 4);
+    let dir = scratch(&unique("bridge-realtime"));
+    let (robot_name, learner_name) = (unique("rt-robot"), unique("rt-learner"));
+    let p = port(3);
+    let file = dir.join("learner.mcap");
+    // 100 Hz, episodes of at most 1.5 s (a timeout ends them): 2 episodes, ≤ 300 frames.
+    let rt = [
+        "--set",
+        "pipeline.clock=realtime",
+        "--set",
+        "sim.rate_hz=100",
+        "--set",
+        "sim.physics_hz=1000",
+        "--set",
+        "sim.episode.timeout_frames=150",
+        "--episodes",
+        "2",
+    ];
+    let robot = start(&hosts, "robot", &robot_name, p, &dir, &rt);
+    // The learner comes 3 s later, longer than the robot's bridge buffers (256 frames, 2.56 s):
+    // the robot's source must wait for it, not run into the void.
+    std::thread::sleep(Duration::from_secs(3));
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &[&rt[..], &["--record", file.to_str().unwrap()]].concat(),
+    );
+    let (rs, rout, rerr) = robot.wait(Duration::from_secs(120));
+    let (ls, lout, lerr) = learner.wait(Duration::from_secs(60));
+    assert!(rs.success(), "robot half: {rerr}");
+    assert!(ls.success(), "learner half: {lerr}");
+    let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
+    assert_eq!(episode_list(&r).len(), 2, "{}", r["episodes"]);
+    assert_eq!(l["episodes"], r["episodes"]);
+    // Every frame crossed, none was dropped waiting for the learner.
+    let (sent, _) = common::published(&r, "sim", "sensors").unwrap();
+    let (came, _) = common::published(&l, "bridge", "sensors").unwrap();
+    assert_eq!(came, sent, "frames the learner got of the robot's");
+    assert_eq!(note(&r, "bridge", "local_lost").as_deref(), Some("0"));
+    assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
+    let fps = r["frames_per_second"].as_f64().unwrap();
+    println!("realtime across the bridge: {sent} frames at {fps:.1} frames/s (rate_hz 100)");
+    assert!(
+        (90.0..=110.0).contains(&fps),
+        "{fps} frames/s for rate_hz 100"
+    );
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
+
+#[test]
+fn a_killed_learner_half_restarted_rejoins_and_the_episodes_go_on() {
+    let hosts = Hosts::make("j", 5);
+    let dir = scratch(&unique("bridge-rejoin"));
+    let (robot_name, learner_name) = (unique("rj-robot"), unique("rj-learner"));
+    let p = port(4);
+    let n = 60;
+    let episodes = n.to_string();
+    // The restarted learner is given the same file: it keeps the first and writes the next.
+    let (first, second) = (dir.join("learner.mcap"), dir.join("learner.1.mcap"));
+    // The shipped configs rejoin (bridge.rejoin_ms = 60000).
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &["--episodes", &episodes],
+    );
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", &episodes, "--record", first.to_str().unwrap()],
+    );
+    wait_joined(&robot, &learner);
+    wait_episodes(&robot_name, 3);
+    // The whole learner's half dies at once: its launcher and every node, by SIGKILL.
+    let mut doomed = common::pids_of(&learner_name, None);
+    doomed.push(learner.child.id() as i32);
+    let killed = Instant::now();
+    for pid in doomed {
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    }
+    let lost = wait_said(
+        &robot,
+        "peer `learner` lost",
+        1,
+        killed,
+        Duration::from_secs(6),
+    );
+    let waiting = wait_said(
+        &robot,
+        "waiting up to 60000 ms",
+        1,
+        killed,
+        Duration::from_secs(15),
+    );
+    drop(learner);
+    // The robot's half stays up, its nodes started again and waiting for the peer.
+    std::thread::sleep(Duration::from_secs(1));
+    for kind in ["executor", "bridge", "sim"] {
+        assert!(
+            !common::pids_of(&robot_name, Some(kind)).is_empty(),
+            "{kind} runs again"
+        );
+    }
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", &episodes, "--record", first.to_str().unwrap()],
+    );
+    let restarted = Instant::now();
+    let rejoined = wait_said(&learner, "joined", 1, restarted, Duration::from_secs(60));
+    let robot_rejoined = wait_said(&robot, "joined", 2, restarted, Duration::from_secs(60));
+    let (rs, rout, rerr) = robot.wait(Duration::from_secs(300));
+    let (ls, lout, lerr) = learner.wait(Duration::from_secs(30));
+    println!(
+        "killed the learner's half: the robot reported it after {lost:?}, its nodes were up \
+         again and waiting after {waiting:?}; after the learner's restart, the halves joined \
+         after {rejoined:?} (learner), {robot_rejoined:?} (robot)"
+    );
+    assert!(rs.success(), "robot half: {rerr}");
+    assert!(ls.success(), "learner half: {lerr}");
+    assert!(
+        lost < Duration::from_millis(3500),
+        "reported after {lost:?}"
+    );
+    let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
+    assert_eq!(r["rejoins"], 1, "{rerr}");
+    let aborted = check_rejoined_episodes(&r, n);
+    // The restarted learner saw the rest: what the robot's second start ran.
+    let rest = episode_list(&l);
+    let all = episode_list(&r);
+    assert!(!rest.is_empty() && rest.len() < n, "{rest:?}");
+    assert_eq!(rest, all[all.len() - rest.len()..].to_vec());
+    assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
+    assert!(
+        lerr.contains(&format!("recording to {}", second.display())),
+        "{lerr}"
+    );
+    assert_eq!(
+        common::recorded(&common::inspect(&second), "episode") as usize,
+        2 * rest.len()
+    );
+    // The first run's file, cut off by the kill, is still there.
+    assert!(std::fs::metadata(&first).unwrap().len() > 0);
+    println!(
+        "{} episodes before the kill, {aborted} aborted, {} after",
+        n - rest.len(),
+        rest.len()
+    );
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}
+
+#[test]
+fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
+    let hosts = Hosts::make("u", 6);
+    if !matches!(hosts, Hosts::Namespaces { .. }) {
+        println!("skipped: no link to take down on loopback");
+        return;
+    }
+    let dir = scratch(&unique("bridge-relink"));
+    let (robot_name, learner_name) = (unique("ru-robot"), unique("ru-learner"));
+    let p = port(5);
+    let n = 60;
+    let episodes = n.to_string();
+    let file = dir.join("session.mcap");
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &["--episodes", &episodes],
+    );
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", &episodes, "--record", file.to_str().unwrap()],
+    );
+    wait_joined(&robot, &learner);
+    wait_episodes(&robot_name, 3);
+    let cut = Instant::now();
+    hosts.link(false);
+    let lease = Duration::from_millis(2000);
+    let robot_lost = wait_said(&robot, "peer `learner` lost", 1, cut, lease * 3);
+    let learner_lost = wait_said(&learner, "peer `robot` lost", 1, cut, lease * 3);
+    wait_said(&robot, "waiting up to", 1, cut, Duration::from_secs(15));
+    wait_said(&learner, "waiting up to", 1, cut, Duration::from_secs(15));
+    std::thread::sleep(Duration::from_secs(1));
+    let up = Instant::now();
+    hosts.link(true);
+    let robot_back = wait_said(&robot, "joined", 2, up, Duration::from_secs(30));
+    let learner_back = wait_said(&learner, "joined", 2, up, Duration::from_secs(30));
+    let (rs, rout, rerr) = robot.wait(Duration::from_secs(300));
+    let (ls, lout, lerr) = learner.wait(Duration::from_secs(30));
+    println!(
+        "veth down: the robot reported it after {robot_lost:?}, the learner after \
+         {learner_lost:?}; up again {:?} after the cut; joined again after {robot_back:?} \
+         (robot), {learner_back:?} (learner); both done {:?} after it came up",
+        up - cut,
+        up.elapsed()
+    );
+    assert!(robot_lost.max(learner_lost) < lease + Duration::from_millis(1500));
+    assert!(rs.success(), "robot half: {rerr}");
+    assert!(ls.success(), "learner half: {lerr}");
+    let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
+    assert_eq!(
+        (r["rejoins"].as_u64(), l["rejoins"].as_u64()),
+        (Some(1), Some(1))
+    );
+    check_rejoined_episodes(&r, n);
+    // The learner's recorder started again into a second file; the first one stays.
+    let again = dir.join("session.1.mcap");
+    assert_eq!(
+        l["recordings"],
+        serde_json::json!([file.to_str().unwrap(), again.to_str().unwrap()])
+    );
+    assert!(
+        lerr.contains(&format!("recording to {}", again.display())),
+        "{lerr}"
+    );
+    let (a, b) = (common::inspect(&file), common::inspect(&again));
+    let ends = |i: &serde_json::Value| common::recorded(i, "episode");
+    assert!(
+        ends(&a) >= 6 && ends(&b) >= 2,
+        "{} then {}",
+        ends(&a),
+        ends(&b)
+    );
+    assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
     for name in [&robot_name, &learner_name] {
         assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
     }

@@ -57,6 +57,7 @@ fn main() {
         wait_for: wait,
         recorder: false,
         max_values: 5,
+        follows_peer: false,
     };
 
     let bus_a = Bus::open(&a, "bench-a").unwrap();

@@ -59,6 +59,10 @@ pub struct BridgeConfig {
     /// Zenoh multicast scouting (finding peers on the LAN without endpoints). Default off, so
     /// nothing leaves the configured links.
     pub multicast_scouting: bool,
+    /// After the peer is lost, how long `engram run` waits for it to come back, ms, before it
+    /// gives up: it stops this half's nodes, removes their shared memory, starts them again and
+    /// their bridge waits this long for the peer. 0 (default): the half stops at once.
+    pub rejoin_ms: u64,
 }
 
 impl Default for BridgeConfig {
@@ -75,6 +79,7 @@ impl Default for BridgeConfig {
             lease_ms: 2000,
             join_timeout_ms: 0,
             multicast_scouting: false,
+            rejoin_ms: 0,
         }
     }
 }
@@ -83,6 +88,8 @@ impl Default for BridgeConfig {
 pub const MIN_LEASE_MS: u64 = 100;
 /// Longest lease, ms.
 pub const MAX_LEASE_MS: u64 = 600_000;
+/// Longest wait for a lost peer to rejoin, ms (an hour, as the join timeout).
+pub const MAX_REJOIN_MS: u64 = 3_600_000;
 
 fn err(key: &'static str, message: impl Into<String>) -> BridgeError {
     BridgeError::Config {
@@ -187,6 +194,15 @@ impl BridgeConfig {
                 format!(
                     "must be {MIN_LEASE_MS}..={MAX_LEASE_MS}, got {}",
                     self.lease_ms
+                ),
+            ));
+        }
+        if self.rejoin_ms > MAX_REJOIN_MS {
+            return Err(err(
+                "rejoin_ms",
+                format!(
+                    "must be 0..={MAX_REJOIN_MS} (0: stop when the peer is lost), got {}",
+                    self.rejoin_ms
                 ),
             ));
         }
@@ -295,6 +311,9 @@ mod tests {
         let mut c = robot();
         c.mode = Mode::Client;
         assert_eq!(key_of(c), "connect");
+        let mut c = robot();
+        c.rejoin_ms = MAX_REJOIN_MS + 1;
+        assert_eq!(key_of(c), "rejoin_ms");
     }
 
     #[test]

@@ -7,8 +7,9 @@
 //!   SHA-256 of its schema text ([`envelope`]). A sample of another type, another schema
 //!   version, or garbage is counted and dropped with a warning.
 //! - Lockstep holds across the link: the bridge republishes in publication order and joins the
-//!   startup barrier of its half; a lost peer (its Zenoh liveliness token gone) stops the half
-//!   within the link lease ([`node`]).
+//!   startup barrier of its half; a lost peer (its Zenoh liveliness token gone, or nothing heard
+//!   for the link lease) stops the half within the lease, and with `rejoin_ms` its nodes start
+//!   again and wait for the peer to come back ([`node`]).
 //! - [`registry`] is the only module that knows engram's topics, types and ports.
 //!
 //! ```

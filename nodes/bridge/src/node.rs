@@ -6,12 +6,16 @@
 //!    topic bridged in (samples queue until step 5).
 //! 2. Local publishers for the topics bridged in; the bridge waits until this half's nodes
 //!    subscribe to them ([`BridgeOptions::wait_for`], as a source waits for its subscribers).
-//! 3. Local subscribers and Zenoh publishers for the topics bridged out. The local source's
-//!    startup barrier counts the bridge among its subscribers; its first frame waits in the
-//!    bridge's subscriber buffer until step 4.
+//! 3. Zenoh publishers for the topics bridged out, and local subscribers for those of them that
+//!    answer what comes in (`events`, `actions`, `motor`: an answer may follow the peer's first
+//!    sample at once).
 //! 4. The bridge declares its own token `engram/<network>/bridge/<side>` and waits for the
 //!    peer's. A token is declared only after its half's subscribers are, on the same session,
-//!    so seeing the peer's token means the peer listens: forwarding starts.
+//!    so seeing the peer's token means the peer listens: forwarding starts. Only now does the
+//!    bridge subscribe locally to what a source publishes by itself (`sensors`, `odometry`,
+//!    `episode`, [`registry::from_source`]): the local source's startup barrier counts the
+//!    bridge among its subscribers, so its first frame waits for the peer — in realtime too,
+//!    where frames published before the peer is there would go nowhere.
 //! 5. Out: the bridge waits on all its local subscribers at once (an iceoryx2 WaitSet), takes
 //!    every sample until a pass finds none, sorts them in lockstep order (seq, rank in frame),
 //!    and puts them in that order on one session, so they arrive in the order they were
@@ -23,16 +27,46 @@
 //! local recorder (`engram_bus::lockstep`): before it republishes anything after `motor` k it
 //! waits until the recorder acknowledged k − W, so the recorder never falls a buffer behind.
 //!
+//! ## The end
+//!
+//! A bridge whose half counted its episodes' ends ([`BridgeOptions::episodes`]) puts
+//! `engram/<network>/bridge/<side>/done` after the last sample it sent, lingers 200 ms and
+//! stops. A half without the source ([`BridgeOptions::follows_peer`]) also ends on the peer's
+//! `done`: one that joined late or rejoined does not know how many episodes remain, the source's
+//! half does.
+//!
 //! ## A lost peer
 //!
 //! Each bridge puts a heartbeat on `engram/<network>/bridge/<side>/heartbeat` four times per
 //! lease ([`BridgeConfig::lease_ms`], 2000 ms by default; Zenoh's link lease is set to the same).
 //! The peer counts as lost when nothing (heartbeat or sample) came from it for a lease — a link
-//! cut silently (cable out, veth down) — or at once when its liveliness token goes away (its
-//! process died and its socket closed, or it stopped). The bridge then fails with
-//! [`BridgeError::PeerLost`] (the node exits 1), unless the pipeline's episodes are done (then
-//! the peer's leaving is the normal end). `engram run` stops the half's other nodes, removes
-//! its shared memory and exits 1.
+//! cut silently (cable out, veth down): reported after 2.2–2.7 s with the default lease — or at
+//! once when its liveliness token goes away (its process died and its socket closed, or it
+//! stopped): reported within 0.2 s. The bridge then fails with [`BridgeError::PeerLost`]
+//! (`engram node bridge` exits 5), unless the pipeline's episodes are done (then the peer's
+//! leaving is the normal end). `engram run` stops the half's other nodes (SIGTERM; a recorder
+//! closes its file) and removes its shared memory; with [`BridgeConfig::rejoin_ms`] 0 it exits 1.
+//!
+//! ## Rejoining
+//!
+//! With `rejoin_ms` > 0 (the split configs ship 60000), `engram run` then starts the half's
+//! nodes again at once; their bridge waits up to `rejoin_ms` for the peer (its join timeout),
+//! the source's barrier waits for the bridge (step 4), and when the peer is back — a restarted
+//! half, or the same one after its link came back — the pipeline forms again; a peer that does
+//! not come back within `rejoin_ms` ends the run with exit 1 ([`BridgeError::PeerMissing`]).
+//! The source's half goes on where it stopped: the episode the loss cut short is printed as
+//! aborted and keeps its number, the simulator resumes with the next number and frame seq
+//! (`engram_sim::SourceStage::resume`) and runs the episodes still missing, so `episodes = N`
+//! means N ended episodes over all rejoins; the other half follows until the source's half
+//! says `done`. A recorder started again writes the next free name (`s.mcap`, then `s.1.mcap`,
+//! …; the run says which). The nodes of the half are new processes: ARAVQ's model vectors and
+//! an online learner's state start afresh. Measured (`cargo test --test bridge -- a_killed
+//! a_link_down --nocapture`, two namespaces, default lease): after a `kill -9` of the learner's
+//! whole half the robot's half reports it after 0.12–0.2 s and runs its nodes again, waiting,
+//! 0.3 s after the kill; a learner restarted then joins 0.9–1.0 s after its `engram run`
+//! starts. After a veth down both halves report it after 2.2–2.7 s; after the link is up
+//! again they join within 0.5 s (Zenoh retries the connection every 1 s, doubling up to 4 s, so
+//! a longer outage can take up to ≈ 4 s more).
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -68,6 +102,9 @@ pub struct BridgeOptions {
     pub recorder: bool,
     /// Most `f32` values of a `sensors` or `events` sample.
     pub max_values: usize,
+    /// This half has no source: its run also ends when the peer's half says its episodes are
+    /// done (a half that joined late, or after a rejoin, does not know how many remain).
+    pub follows_peer: bool,
 }
 
 /// Warnings per kind of refusal: the first few, then one per this many.
@@ -90,6 +127,8 @@ struct Shared {
     peer: Mutex<Peer>,
     peer_changed: Condvar,
     stop: AtomicBool,
+    /// The peer said its episodes are done (`…/bridge/<peer>/done`).
+    peer_done: AtomicBool,
     episodes_ended: AtomicU32,
     sent: AtomicU64,
     received: AtomicU64,
@@ -170,6 +209,7 @@ pub fn run(
         peer: Mutex::new(Peer::Absent),
         peer_changed: Condvar::new(),
         stop: AtomicBool::new(false),
+        peer_done: AtomicBool::new(false),
         episodes_ended: AtomicU32::new(0),
         sent: AtomicU64::new(0),
         received: AtomicU64::new(0),
@@ -242,6 +282,14 @@ fn run_session(
         .callback(move |_| hearer.heard())
         .wait()
         .map_err(|e| BridgeError::zenoh(format!("subscribing to {beat_key}"), e))?;
+    // The peer's end: put after its last sample on the same session, so it arrives after them.
+    let done_key = format!("{peer_key}/done");
+    let finisher = Arc::clone(shared);
+    let _peer_done = session
+        .declare_subscriber(&done_key)
+        .callback(move |_| finisher.peer_done.store(true, Ordering::SeqCst))
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("subscribing to {done_key}"), e))?;
     let own_beat = format!(
         "{}/heartbeat",
         envelope::liveliness_key(network, &config.side)
@@ -382,8 +430,12 @@ fn send_loop(
     join_timeout: Duration,
     shared: &Arc<Shared>,
 ) -> Result<Sent, BridgeError> {
-    let locals = outs
+    // What this half's nodes publish in answer to what comes in is taken from the start (an
+    // answer may follow the peer's first sample at once); what a local source publishes by
+    // itself only once the peer is there (below), so the source waits for the peer.
+    let mut locals = outs
         .iter()
+        .filter(|&&ch| !registry::from_source(ch))
         .map(|&ch| AnySubscriber::open(bus, ch))
         .collect::<Result<Vec<_>, _>>()?;
     let mut publishers = BTreeMap::new();
@@ -446,6 +498,9 @@ fn send_loop(
             std::thread::sleep(Duration::from_millis(2));
         }
     }
+    for &ch in outs.iter().filter(|&&ch| registry::from_source(ch)) {
+        locals.push(AnySubscriber::open(bus, ch)?);
+    }
     eprintln!(
         "engram bridge: {} joined {} as `{}` (peer `{}`); out: {}; in: {}",
         bus.pipeline(),
@@ -507,11 +562,21 @@ fn send_loop(
             }
         }
 
-        let finished = options
+        let counted = options
             .episodes
             .is_some_and(|n| shared.episodes_ended.load(Ordering::SeqCst) >= n);
+        let finished = counted || (options.follows_peer && shared.peer_done.load(Ordering::SeqCst));
         if finished && done_at.is_none() {
             done_at = Some(Instant::now());
+            if counted {
+                // After every sample this half sent: the peer ends when it has them all.
+                let key = format!("{}/done", envelope::liveliness_key(network, &config.side));
+                session
+                    .put(&key, Vec::<u8>::new())
+                    .congestion_control(CongestionControl::Block)
+                    .wait()
+                    .map_err(|e| BridgeError::zenoh(format!("sending on {key}"), e))?;
+            }
         }
         if done_at.is_some_and(|t| t.elapsed() >= LINGER) || shutdown::requested() {
             break;

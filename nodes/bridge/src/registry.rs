@@ -58,6 +58,16 @@ pub fn order_key(msg: &Message) -> (u64, u8) {
     (msg.seq(), rank)
 }
 
+/// True for the topics a source publishes unprompted (`sensors`, `odometry`, `episode`); the
+/// others answer them. The bridge subscribes to these only once the peer is there, so the
+/// source's startup barrier (which counts the bridge) holds its first frame until then.
+pub fn from_source(channel: Channel) -> bool {
+    matches!(
+        channel,
+        Channel::Sensors | Channel::Odometry | Channel::Episode
+    )
+}
+
 /// True for an episode's end.
 pub fn is_episode_end(msg: &Message) -> bool {
     matches!(msg, Message::Episode(e) if e.kind() == Some(EpisodeKind::End))

@@ -35,6 +35,7 @@ fn a_receive_only_half_gets_every_frame_in_order() {
         wait_for: wait,
         recorder: false,
         max_values: 5,
+        follows_peer: false,
     };
     let bus_a = Bus::open(&a, "test-a").unwrap();
     let bus_b = Bus::open(&b, "test-b").unwrap();

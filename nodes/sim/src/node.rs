@@ -31,6 +31,9 @@ pub struct SourceOptions {
     /// A recorder is part of the pipeline: in lockstep, wait for its acknowledgement of each
     /// frame before the next ([`engram_bus::lockstep`]), so it never loses a message.
     pub recorder: bool,
+    /// Where the session resumes: (first episode's number, first frame's seq); (0, 0) for a
+    /// fresh one ([`SourceStage::resume`]).
+    pub resume: (u32, u64),
 }
 
 /// The topics the simulator node subscribes to: the executor's wheel commands.
@@ -65,7 +68,8 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
         })
     })?;
 
-    let mut stage = SourceStage::new(config, options.seed, options.episodes);
+    let (episode, seq) = options.resume;
+    let mut stage = SourceStage::resume(config, options.seed, options.episodes, episode, seq);
     let mut ticker = Ticker::new(Duration::from_nanos(stage.frame_ns()));
     'episodes: while let Some(start) = stage.begin_episode() {
         episodes.send(&start)?;

@@ -29,6 +29,8 @@ pub struct SourceStage {
     world: World,
     frame_ns: u64,
     limit: Option<u32>,
+    /// The first episode's number (0, or where a rejoined run resumes).
+    first: u32,
     seq: u64,
     episode: u32,
     cue: u32,
@@ -52,12 +54,35 @@ impl SourceStage {
             world: World::new(config.clone(), seed),
             frame_ns: (1e9 / config.rate_hz) as u64,
             limit: episodes,
+            first: 0,
             seq: 0,
             episode: 0,
             cue: 0,
             results: (0, 0, 0),
             report: NodeReport::new("sim"),
         }
+    }
+
+    /// The same stage resuming a session that stopped before frame `seq`, its next episode
+    /// numbered `episode`: a half of a split pipeline that lost its peer and rejoined goes on
+    /// from there. `episodes` counts from `episode`; the world's randomness is seeded from the
+    /// seed and the episode, so the resumed part does not repeat the first one's noise.
+    pub fn resume(
+        config: &SimConfig,
+        seed: u64,
+        episodes: Option<u32>,
+        episode: u32,
+        seq: u64,
+    ) -> Self {
+        let mut stage = Self::new(
+            config,
+            seed ^ (episode as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            episodes,
+        );
+        stage.first = episode;
+        stage.episode = episode;
+        stage.seq = seq;
+        stage
     }
 
     /// The frame period, ns (the realtime source paces at it).
@@ -83,7 +108,7 @@ impl SourceStage {
     /// Starts the next episode and gives its `episode` Start message; `None` once the episodes
     /// asked for are done.
     pub fn begin_episode(&mut self) -> Option<EpisodeEvent> {
-        if self.limit.is_some_and(|n| self.episode >= n) {
+        if self.limit.is_some_and(|n| self.episode - self.first >= n) {
             return None;
         }
         self.world.begin_episode(self.episode);
@@ -164,7 +189,7 @@ impl SourceStage {
     /// The report: messages made, episodes begun or done, results, collisions.
     pub fn finish(self) -> NodeReport {
         let mut report = self.report;
-        report.note("episodes", self.episode);
+        report.note("episodes", self.episode - self.first);
         report.note("correct", self.results.0);
         report.note("wrong", self.results.1);
         report.note("timeout", self.results.2);
@@ -241,6 +266,31 @@ mod tests {
         let report = stage.finish();
         assert!(report.notes.contains(&("episodes".into(), "2".into())));
         assert!(report.notes.contains(&("timeout".into(), "2".into())));
+    }
+
+    #[test]
+    fn a_resumed_stage_numbers_on_and_counts_its_own_episodes() {
+        let mut stage = SourceStage::resume(&short(), 1, Some(2), 7, 1000);
+        let start = stage.begin_episode().unwrap();
+        assert_eq!((start.seq, start.episode, start.cue), (1000, 7, 0));
+        let (_, end) = drive_episode(&mut stage);
+        assert_eq!((end.seq, end.episode, end.frames), (1004, 7, 5));
+        assert_eq!(end.stamp_ns, 1004 * stage.frame_ns());
+        assert_eq!(stage.begin_episode().unwrap().episode, 8);
+        drive_episode(&mut stage);
+        assert!(stage.begin_episode().is_none());
+        assert!(stage
+            .finish()
+            .notes
+            .contains(&("episodes".into(), "2".into())));
+        // Episode 0 of a fresh stage is the stage of `new`.
+        let (mut a, mut b) = (
+            SourceStage::new(&short(), 3, None),
+            SourceStage::resume(&short(), 3, None, 0, 0),
+        );
+        a.begin_episode();
+        b.begin_episode();
+        assert_eq!(a.sense(), b.sense());
     }
 
     #[test]
