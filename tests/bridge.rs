@@ -1061,3 +1061,82 @@ fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
         assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
     }
 }
+
+#[test]
+fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
+    let hosts = Hosts::make("k", 7);
+    let dir = scratch(&unique("bridge-rejoin-robot"));
+    let (robot_name, learner_name) = (unique("rk-robot"), unique("rk-learner"));
+    let p = port(6);
+    let (n, episodes) = (30, "30");
+    let file = dir.join("learner.mcap");
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &["--episodes", episodes],
+    );
+    let learner = start(
+        &hosts,
+        "learner",
+        &learner_name,
+        p,
+        &dir,
+        &["--episodes", episodes, "--record", file.to_str().unwrap()],
+    );
+    wait_joined(&robot, &learner);
+    wait_episodes(&robot_name, 3);
+    let mut doomed = common::pids_of(&robot_name, None);
+    doomed.push(robot.child.id() as i32);
+    let killed = Instant::now();
+    for pid in doomed {
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    }
+    wait_said(
+        &learner,
+        "peer `robot` lost",
+        1,
+        killed,
+        Duration::from_secs(6),
+    );
+    wait_said(
+        &learner,
+        "waiting up to",
+        1,
+        killed,
+        Duration::from_secs(15),
+    );
+    drop(robot);
+    // A new run of the robot's half knows nothing of the first: it runs its episodes from 0,
+    // the learner's half follows it to its end.
+    let robot = start(
+        &hosts,
+        "robot",
+        &robot_name,
+        p,
+        &dir,
+        &["--episodes", episodes],
+    );
+    let (rs, rout, rerr) = robot.wait(Duration::from_secs(300));
+    let (ls, lout, lerr) = learner.wait(Duration::from_secs(30));
+    assert!(rs.success(), "robot half: {rerr}");
+    assert!(ls.success(), "learner half: {lerr}");
+    let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
+    let ran = episode_list(&r);
+    assert_eq!(ran.len(), n, "{ran:?}");
+    assert_eq!(l["rejoins"], 1, "{lerr}");
+    let seen = episode_list(&l);
+    assert_eq!(
+        seen[seen.len() - n..].to_vec(),
+        ran,
+        "the learner saw the new run whole"
+    );
+    assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
+    assert!(lerr.contains("recording to"), "{lerr}");
+    for name in [&robot_name, &learner_name] {
+        assert!(leftovers(name).is_empty(), "{name}: {:?}", leftovers(name));
+    }
+}

@@ -58,8 +58,10 @@
 //! aborted and keeps its number, the simulator resumes with the next number and frame seq
 //! (`engram_sim::SourceStage::resume`) and runs the episodes still missing, so `episodes = N`
 //! means N ended episodes over all rejoins; the other half follows until the source's half
-//! says `done`. A recorder started again writes the next free name (`s.mcap`, then `s.1.mcap`,
-//! …; the run says which). The nodes of the half are new processes: ARAVQ's model vectors and
+//! says `done`. The count lives in the source's half: a new run of that half, after it died
+//! itself, starts from episode 0 and the other half follows it. A recorder started again, or a
+//! rejoining half's recorder given an existing file, writes the next free name (`s.mcap`, then
+//! `s.1.mcap`, …; the run says which). The nodes of the half are new processes: ARAVQ's model vectors and
 //! an online learner's state start afresh. Measured (`cargo test --test bridge -- a_killed
 //! a_link_down --nocapture`, two namespaces, default lease): after a `kill -9` of the learner's
 //! whole half the robot's half reports it after 0.12–0.2 s and runs its nodes again, waiting,
