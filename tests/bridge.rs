@@ -268,6 +268,13 @@ fn start(
     }
 }
 
+/// The tests here run one at a time: each runs two pipelines and Zenoh sessions, and the
+/// fault tests time their detection, which eight at once on two cores would stretch.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn port(n: u16) -> u16 {
     20_000 + (std::process::id() % 10_000) as u16 * 4 + n
 }
@@ -377,6 +384,7 @@ fn inject_junk_helper() {
 
 #[test]
 fn split_lockstep_episodes_match_the_single_host_run_and_junk_is_dropped() {
+    let _serial = serial();
     let single_name = unique("single");
     let single = {
         let out = engram()
@@ -538,6 +546,7 @@ fn split_lockstep_episodes_match_the_single_host_run_and_junk_is_dropped() {
 
 #[test]
 fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
+    let _serial = serial();
     let hosts = Hosts::make("c", 2);
     let dir = scratch(&unique("bridge-cut"));
     let (robot_name, learner_name) = (unique("cut-robot"), unique("cut-learner"));
@@ -691,6 +700,7 @@ fn echo3(pipeline: &str, topic: &str) -> String {
 
 #[test]
 fn topics_and_echo_see_the_bridged_topics_on_the_half_that_receives_them() {
+    let _serial = serial();
     let hosts = Hosts::make("e", 3);
     let dir = scratch(&unique("bridge-echo"));
     let (robot_name, learner_name) = (unique("echo-robot"), unique("echo-learner"));
@@ -808,6 +818,7 @@ fn wait_episodes(name: &str, n: u64) {
 
 #[test]
 fn realtime_across_the_bridge_keeps_the_rate_and_waits_for_the_peer() {
+    let _serial = serial();
     let hosts = Hosts::make("t", 4);
     let dir = scratch(&unique("bridge-realtime"));
     let (robot_name, learner_name) = (unique("rt-robot"), unique("rt-learner"));
@@ -865,6 +876,7 @@ fn realtime_across_the_bridge_keeps_the_rate_and_waits_for_the_peer() {
 
 #[test]
 fn a_killed_learner_half_restarted_rejoins_and_the_episodes_go_on() {
+    let _serial = serial();
     let hosts = Hosts::make("j", 5);
     let dir = scratch(&unique("bridge-rejoin"));
     let (robot_name, learner_name) = (unique("rj-robot"), unique("rj-learner"));
@@ -978,6 +990,7 @@ fn a_killed_learner_half_restarted_rejoins_and_the_episodes_go_on() {
 
 #[test]
 fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
+    let _serial = serial();
     let hosts = Hosts::make("u", 6);
     if !matches!(hosts, Hosts::Namespaces { .. }) {
         println!("skipped: no link to take down on loopback");
@@ -1064,6 +1077,7 @@ fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
 
 #[test]
 fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
+    let _serial = serial();
     let hosts = Hosts::make("k", 7);
     let dir = scratch(&unique("bridge-rejoin-robot"));
     let (robot_name, learner_name) = (unique("rk-robot"), unique("rk-learner"));

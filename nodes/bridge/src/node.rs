@@ -40,7 +40,7 @@
 //! Each bridge puts a heartbeat on `engram/<network>/bridge/<side>/heartbeat` four times per
 //! lease ([`BridgeConfig::lease_ms`], 2000 ms by default; Zenoh's link lease is set to the same).
 //! The peer counts as lost when nothing (heartbeat or sample) came from it for a lease — a link
-//! cut silently (cable out, veth down): reported after 2.2–2.7 s with the default lease — or at
+//! cut silently (cable out, veth down): reported after 2.1–2.8 s with the default lease — or at
 //! once when its liveliness token goes away (its process died and its socket closed, or it
 //! stopped): reported within 0.2 s. The bridge then fails with [`BridgeError::PeerLost`]
 //! (`engram node bridge` exits 5), unless the pipeline's episodes are done (then the peer's
@@ -64,11 +64,11 @@
 //! `s.1.mcap`, …; the run says which). The nodes of the half are new processes: ARAVQ's model vectors and
 //! an online learner's state start afresh. Measured (`cargo test --test bridge -- a_killed
 //! a_link_down --nocapture`, two namespaces, default lease): after a `kill -9` of the learner's
-//! whole half the robot's half reports it after 0.12–0.2 s and runs its nodes again, waiting,
-//! 0.3 s after the kill; a learner restarted then joins 0.9–1.0 s after its `engram run`
-//! starts. After a veth down both halves report it after 2.2–2.7 s; after the link is up
-//! again they join within 0.5 s (Zenoh retries the connection every 1 s, doubling up to 4 s, so
-//! a longer outage can take up to ≈ 4 s more).
+//! whole half the robot's half reports it after 0.12–0.22 s and runs its nodes again, waiting,
+//! 0.25–0.56 s after the kill; a learner restarted then joins 0.9–1.2 s after its `engram run`
+//! starts. After a veth down both halves report it after 2.1–2.8 s; after the link is up
+//! again they join within 0.4–1.1 s (Zenoh retries the connection every 1 s, doubling up to
+//! 4 s, so a longer outage can take up to ≈ 4 s more). BENCHMARKS.md has the table.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -116,6 +116,9 @@ const POLL: Duration = Duration::from_millis(50);
 /// After the last episode's end, how long the bridge still forwards (the last frame's
 /// messages may still be on their way).
 const LINGER: Duration = Duration::from_millis(200);
+/// Longest the bridge waits after the linger for what it received to be republished (the
+/// receiving thread may wait for the recorder's acknowledgements).
+const DRAIN_MAX: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Peer {
@@ -134,6 +137,8 @@ struct Shared {
     episodes_ended: AtomicU32,
     sent: AtomicU64,
     received: AtomicU64,
+    /// Samples the receiving thread published on the local bus.
+    republished: AtomicU64,
     refused: Mutex<BTreeMap<&'static str, u64>>,
     /// When the peer was last heard from: a heartbeat or any sample.
     last_heard: Mutex<Instant>,
@@ -215,6 +220,7 @@ pub fn run(
         episodes_ended: AtomicU32::new(0),
         sent: AtomicU64::new(0),
         received: AtomicU64::new(0),
+        republished: AtomicU64::new(0),
         refused: Mutex::new(BTreeMap::new()),
         last_heard: Mutex::new(Instant::now()),
     });
@@ -580,14 +586,25 @@ fn send_loop(
                     .map_err(|e| BridgeError::zenoh(format!("sending on {key}"), e))?;
             }
         }
-        if done_at.is_some_and(|t| t.elapsed() >= LINGER) || shutdown::requested() {
+        // The end: after the linger, once everything received is on the local bus too (a
+        // half that ends on the peer's `done` may still hold the last frame's samples).
+        let drained =
+            shared.republished.load(Ordering::SeqCst) >= shared.received.load(Ordering::SeqCst);
+        if done_at.is_some_and(|t| {
+            t.elapsed() >= LINGER && (drained || t.elapsed() >= LINGER + DRAIN_MAX)
+        }) || shutdown::requested()
+        {
             break;
         }
         let silent = shared.silent_for();
-        if shared.peer() == Peer::Lost || silent > Duration::from_millis(config.lease_ms) {
-            if finished {
+        let lost = shared.peer() == Peer::Lost || silent > Duration::from_millis(config.lease_ms);
+        if lost && finished {
+            // The peer left after the end: nothing more comes; stop once what came is
+            // republished (or the drain's time is up, above).
+            if drained {
                 break;
             }
+        } else if lost {
             let how = if shared.peer() == Peer::Lost {
                 "its liveliness token is gone: its session closed".to_string()
             } else {
@@ -698,6 +715,7 @@ fn receive(
         }
         publishers[&msg.topic()].send(&msg)?;
         registry::count(&mut report, &msg);
+        shared.republished.fetch_add(1, Ordering::SeqCst);
         if registry::is_episode_end(&msg) {
             shared.episodes_ended.fetch_add(1, Ordering::SeqCst);
         }
