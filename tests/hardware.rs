@@ -213,6 +213,17 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
         meta["sensors"],
         "ir_left_front,ir_left_rear,ir_right_front,ir_right_rear,light"
     );
+    // A robot's scene: its odometry as /tf; no true pose and no maze (its world is not known).
+    let odometry = common::recorded(&i, "odometry");
+    assert!(odometry > 100);
+    assert_eq!(common::recorded(&i, "tf"), odometry, "{i}");
+    assert_eq!(common::recorded(&i, "scene/odometry_pose"), odometry);
+    assert_eq!(
+        common::recorded(&i, "scene/robot"),
+        common::recorded(&i, "sensors")
+    );
+    assert_eq!(common::recorded(&i, "true_pose"), 0);
+    assert_eq!(common::recorded(&i, "scene/maze"), 0);
     assert!(common::leftovers(&pipeline).is_empty());
     assert!(!pty.exists(), "the emulator removed its link");
 

@@ -282,10 +282,25 @@ impl Inspection {
             }
         }
         let _ = writeln!(s, "channels:");
+        // Columns as wide as the longest name (`/scene/odometry_pose`, a standard type's).
+        let tw = self
+            .channels
+            .iter()
+            .map(|c| c.topic.len())
+            .max()
+            .unwrap_or(0)
+            .max(12);
+        let sw = self
+            .channels
+            .iter()
+            .map(|c| c.schema.len())
+            .max()
+            .unwrap_or(0)
+            .max(32);
         for c in &self.channels {
             let _ = write!(
                 s,
-                "  {:<12} {:<32} {:>9} messages",
+                "  {:<tw$} {:<sw$} {:>9} messages",
                 c.topic, c.schema, c.messages
             );
             if c.decode_errors > 0 {
