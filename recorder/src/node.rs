@@ -558,6 +558,11 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
     };
 
     reorder.emit(&mut writer, &mut stats, true)?;
+    if let Some(scene) = reorder.scene.as_mut() {
+        for s in scene.finish() {
+            writer.write_scene(s)?;
+        }
+    }
     for port in &ports {
         stats.entry(port.channel()).or_default().lost = port.lost();
     }

@@ -544,7 +544,11 @@ mod tests {
             assert_eq!(m.seq(), i as u64);
         }
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        assert_eq!(summary.channels.len(), 6, "all channels declared up front");
+        assert_eq!(
+            summary.channels.len(),
+            Channel::ALL.len(),
+            "all channels declared up front"
+        );
         let schema = summary
             .channels
             .values()

@@ -182,7 +182,10 @@ fn inspect_and_episodes_describe_the_session() {
     );
     let json = ins.to_json();
     assert_eq!(json["episodes"][2]["outcome"], "wrong");
-    assert_eq!(json["channels"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        json["channels"].as_array().unwrap().len(),
+        engram_bus::schema::Channel::ALL.len()
+    );
 
     let episodes = read_episodes(&file, true).unwrap();
     assert_eq!(episodes.len(), 3);

@@ -9,7 +9,7 @@
 //! | channel | type | when |
 //! |---|---|---|
 //! | `/scene/maze` | `visualization_msgs/msg/MarkerArray` | each episode start (latched): walls, goals, lamp on/off, a label |
-//! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry) |
+//! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry; [`Scene::finish`] gives the last frame's) |
 //! | `/scene/true_pose` | `geometry_msgs/msg/PoseStamped` | each frame with a `true_pose` (simulator) |
 //! | `/scene/odometry_pose` | `geometry_msgs/msg/PoseStamped` | each frame: the odometry placed at the nominal start |
 //! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, IR beams, light |
@@ -162,7 +162,8 @@ impl IrBeam {
 /// Where the robot's `base_link` comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PoseFrom {
-    /// `true_pose` (a simulator knows it).
+    /// `true_pose` (a simulator knows it); a frame without one (a session recorded before the
+    /// topic existed) falls back on its odometry.
     TruePose,
     /// `odometry`, placed at the nominal start (a robot without a tracker).
     Odometry,
@@ -269,6 +270,10 @@ pub struct Scene {
     event: Option<(i32, u32, bool)>,
     /// The episode drawn (its maze sent), once one is.
     episode: Option<u32>,
+    /// With [`PoseFrom::TruePose`]: a frame's odometry pose, held until its true pose comes
+    /// (then dropped) or a later frame does (then it is the frame's transform: a session
+    /// recorded before `true_pose` existed still gets its robot drawn).
+    pending_tf: Option<(u64, Header, Pose2)>,
     out: Vec<SceneMessage>,
     used: usize,
     markers: Vec<Marker>,
@@ -288,6 +293,7 @@ impl Scene {
             geometry,
             event: None,
             episode: None,
+            pending_tf: None,
             out: Vec::new(),
             used: 0,
             markers: Vec::new(),
@@ -305,6 +311,12 @@ impl Scene {
     /// draws the maze at the first message of it, its lamp unknown.
     pub fn observe(&mut self, msg: &Message) -> &[SceneMessage] {
         self.used = 0;
+        if let Some((seq, header, pose)) = self.pending_tf {
+            if msg.seq() > seq {
+                self.pending_tf = None;
+                self.tf(header, pose);
+            }
+        }
         let start = matches!(msg, Message::Episode(e) if e.kind() == Some(EpisodeKind::Start));
         if !start && self.episode != Some(msg.episode()) {
             // Joined mid-episode (a live view attached late): the maze now, lamp unknown.
@@ -325,6 +337,16 @@ impl Scene {
             Message::Events { header, .. } => self.event(header),
             Message::Motor(m) => self.status(m),
             _ => {}
+        }
+        &self.out[..self.used]
+    }
+
+    /// What is still held at the end of a session: the last frame's transform from odometry,
+    /// when no true pose came for it. Call once after the last message.
+    pub fn finish(&mut self) -> &[SceneMessage] {
+        self.used = 0;
+        if let Some((_, header, pose)) = self.pending_tf.take() {
+            self.tf(header, pose);
         }
         &self.out[..self.used]
     }
@@ -428,8 +450,9 @@ impl Scene {
             stamp_ns: o.stamp_ns,
             frame_id: MAP,
         };
-        if self.geometry.pose_from == PoseFrom::Odometry {
-            self.tf(header, placed);
+        match self.geometry.pose_from {
+            PoseFrom::Odometry => self.tf(header, placed),
+            PoseFrom::TruePose => self.pending_tf = Some((o.seq, header, placed)),
         }
         ros::pose_stamped(
             header,
@@ -445,6 +468,9 @@ impl Scene {
         };
         let pose = Pose2::new(p.x, p.y, 0.0, p.theta);
         if self.geometry.pose_from == PoseFrom::TruePose {
+            if self.pending_tf.is_some_and(|(seq, ..)| seq == p.seq) {
+                self.pending_tf = None;
+            }
             self.tf(header, pose);
         }
         ros::pose_stamped(header, pose, self.push(SceneTopic::TruePose, p.stamp_ns));

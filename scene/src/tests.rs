@@ -80,7 +80,12 @@ fn counts(
                 "{:?} lacks the CDR header",
                 s.topic
             );
-            assert_eq!(s.stamp_ns, m.stamp_ns());
+            // A transform held for its frame comes out with the next frame's first message.
+            assert!(
+                s.stamp_ns == m.stamp_ns() || s.topic == SceneTopic::Tf,
+                "{:?}",
+                s.topic
+            );
             *counts.entry(s.topic).or_default() += 1;
         }
     }
@@ -181,6 +186,41 @@ fn the_maze_shows_which_goal_the_lamp_points_at() {
     assert_ne!(on, off);
     let text = |b: &[u8], s: &str| b.windows(s.len()).any(|w| w == s.as_bytes());
     assert!(text(&on, "lamp on, goal right") && text(&off, "lamp off, goal left"));
+}
+
+#[test]
+fn a_simulated_session_without_true_pose_gets_its_transforms_from_odometry() {
+    // As recorded before the `true_pose` topic existed.
+    let mut messages = vec![start(0, 0, 1)];
+    for seq in 0..6 {
+        messages.extend(
+            frame(seq, 0)
+                .into_iter()
+                .filter(|m| !matches!(m, Message::TruePose(_))),
+        );
+    }
+    let mut scene = Scene::new(sim());
+    let c = counts(&mut scene, &messages);
+    assert_eq!(
+        c[&SceneTopic::Tf],
+        5,
+        "each frame's, once the next shows no true pose came"
+    );
+    let last = scene.finish();
+    assert_eq!(last.len(), 1);
+    assert_eq!(
+        (last[0].topic, last[0].stamp_ns),
+        (SceneTopic::Tf, 5 * 200_000_000)
+    );
+    assert!(scene.finish().is_empty());
+}
+
+#[test]
+fn with_a_true_pose_in_every_frame_nothing_is_left_to_finish() {
+    let mut scene = Scene::new(sim());
+    let c = counts(&mut scene, &frame(0, 0));
+    assert_eq!(c[&SceneTopic::Tf], 1);
+    assert!(scene.finish().is_empty());
 }
 
 #[test]
