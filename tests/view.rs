@@ -470,3 +470,52 @@ fn run_with_view_serves_the_pipeline_while_it_runs_and_a_taken_port_stops_the_ru
     );
     assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
 }
+
+#[test]
+fn the_view_subscribes_only_to_the_topics_a_client_watches() {
+    let name = unique("view-subs");
+    let mut run = endless_run(&name, &[]);
+    wait_up(&name, &["sim", "aravq", "executor", "explore"]);
+    // Frames flow: every node of the pipeline has subscribed (and the echo has gone again).
+    current_seq(&name, &mut run);
+    let bus = engram_bus::Bus::open(&name, "test").unwrap();
+    let count = |c| engram_bus::subscriber_count(&bus, c).unwrap();
+    let (sensors, episode) = (count(Channel::Sensors), count(Channel::Episode));
+    assert_eq!(sensors, 3, "aravq, executor, policy");
+    let (view, url, rest) = start_view(&name);
+
+    // No client: the view is a subscriber of `episode` only (for the latched maze), so a
+    // pipeline nobody watches pays for nothing else.
+    wait_for(Duration::from_secs(10), "the view on episode", || {
+        count(Channel::Episode) == episode + 1
+    });
+    assert_eq!(count(Channel::Sensors), sensors);
+
+    let mut ws = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    next_text(&mut ws);
+    let adv = next_text(&mut ws);
+    let id = adv["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/sensors")
+        .unwrap()["id"]
+        .clone();
+    let sub = serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": id}]});
+    ws.send(Message::text(sub.to_string())).unwrap();
+    while !matches!(ws.read().unwrap(), Message::Binary(_)) {}
+    assert_eq!(count(Channel::Sensors), sensors + 1, "watched: subscribed");
+    ws.close(None).unwrap();
+    drop(ws);
+    // Gone within the client thread's poll and the bus thread's.
+    wait_for(
+        Duration::from_secs(10),
+        "the view to let sensors go",
+        || count(Channel::Sensors) == sensors,
+    );
+
+    drop(bus);
+    let (status, summary) = stop_view(view, rest);
+    assert!(status.success(), "{summary}");
+    stop_run(run, &name);
+}

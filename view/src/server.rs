@@ -153,16 +153,12 @@ impl View {
         self.local
     }
 
-    /// Joins the pipeline's bus as node `view`, subscribes to every topic and serves clients
+    /// Joins the pipeline's bus as node `view`, subscribes to what clients watch and serves them
     /// until shutdown is requested ([`engram_bus::shutdown`]: Ctrl-C, SIGTERM, or code) or the
     /// pipeline's launcher (`engram run`, iceoryx2 node `launcher`), seen once, is gone: while
     /// a view is attached a new run of that name is refused, so staying would only block it.
     pub fn serve(self) -> Result<ViewSummary, ViewError> {
         let bus = Bus::open(&self.options.pipeline, "view")?;
-        let ports = Channel::ALL
-            .iter()
-            .map(|&c| AnySubscriber::open(&bus, c))
-            .collect::<Result<Vec<_>, _>>()?;
         let slots: Arc<Mutex<Vec<Slot>>> = Arc::default();
         let counters = Arc::new(Counters::default());
         let session = format!("{}-{}", std::process::id(), self.local);
@@ -182,7 +178,7 @@ impl View {
                 .expect("spawning the view's accept thread")
         };
         let scene = self.options.scene.clone().map(Scene::new);
-        let result = pump(&self.options.pipeline, &ports, &slots, scene, &counters);
+        let result = pump(&self.options.pipeline, &bus, &slots, scene, &counters);
         // Wake the acceptor out of `accept` so it sees the flag, then let every client go.
         shutdown::request();
         let _ = TcpStream::connect(self.local);
@@ -193,12 +189,6 @@ impl View {
         }
         drop(clients);
         let mut summary = result?;
-        // By name: the summary is sorted by topic name, the ports are in pipeline order.
-        for (port, c) in ports.iter().zip(Channel::ALL) {
-            if let Some(t) = summary.topics.get_mut(c.mcap_topic()) {
-                t.bus_lost = port.lost();
-            }
-        }
         summary.clients = counters.clients.load(Ordering::SeqCst);
         summary.sent = counters.sent.load(Ordering::SeqCst);
         summary.dropped += counters.dropped_unsent.load(Ordering::SeqCst);
@@ -206,50 +196,102 @@ impl View {
     }
 }
 
-/// The bus thread: every sample of every topic to every client subscribed to its channel.
+/// The topics the view subscribes to now: those a client watches; while a client watches the
+/// scene, those it is drawn from; and `episode` always (so the latched maze is current, and the
+/// wait set is never empty). A topic nobody watches costs the pipeline nothing: the view is
+/// not its subscriber.
+fn wanted(slots: &Mutex<Vec<Slot>>, scene: bool) -> [bool; N_TOPICS] {
+    let slots = slots.lock().unwrap();
+    let subs: Vec<Subscriptions> = slots
+        .iter()
+        .filter(|s| !s.gone.load(Ordering::SeqCst))
+        .map(|s| s.subscriptions.lock().unwrap().clone())
+        .collect();
+    let drawn = scene && subs.iter().any(|s| s.wants_scene());
+    let mut w = [false; N_TOPICS];
+    for (i, c) in Channel::ALL.into_iter().enumerate() {
+        w[i] = c == Channel::Episode
+            || (drawn && c != Channel::Actions)
+            || subs.iter().any(|s| s.id_of(ViewChannel::Bus(c)).is_some());
+    }
+    w
+}
+
+const N_TOPICS: usize = Channel::ALL.len();
+
+/// The bus thread: every sample of every topic watched to every client subscribed to its
+/// channel. It subscribes to a topic only while it is [`wanted`], rebuilding its wait set when
+/// that changes (noticed within [`SHUTDOWN_POLL`]).
 fn pump(
     pipeline: &str,
-    ports: &[AnySubscriber],
+    bus: &Bus,
     slots: &Mutex<Vec<Slot>>,
     mut scene: Option<Scene>,
     counters: &Counters,
 ) -> Result<ViewSummary, ViewError> {
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Ipc>()
-        .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
-    let _guards = ports
-        .iter()
-        .map(|p| waitset.attach_notification(p.listener()))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+    let wait_err = |e: &dyn std::fmt::Debug| ViewError::WaitSet(format!("{e:?}"));
+    // By position in Channel::ALL; `None` while nobody watches the topic.
+    let mut ports: Vec<Option<AnySubscriber>> = Channel::ALL.iter().map(|_| None).collect();
     // By channel id - 1: the bus topics as `ports`, then the scene's.
     let mut stats: Vec<TopicSummary> = vec![TopicSummary::default(); protocol::CHANNELS];
     let mut launcher = Launcher::default();
     let mut pipeline_ended = false;
-    while !shutdown::requested() {
-        if launcher.ended(pipeline) {
-            pipeline_ended = true;
-            break;
-        }
-        let mut got = drain(ports, slots, &mut stats, &mut scene, counters)?;
-        if !got {
-            // Going to sleep: consume the wake-ups, then look once more for what came
-            // between the last look and now (as the recorder does).
-            for p in ports {
-                p.listener()
-                    .try_wait(|_| {})
-                    .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+    'run: loop {
+        let want = wanted(slots, scene.is_some());
+        for (i, c) in Channel::ALL.into_iter().enumerate() {
+            match (want[i], ports[i].is_some()) {
+                (true, false) => ports[i] = Some(AnySubscriber::open(bus, c)?),
+                (false, true) => {
+                    if let Some(p) = ports[i].take() {
+                        stats[i].bus_lost += p.lost();
+                    }
+                }
+                _ => {}
             }
-            got = drain(ports, slots, &mut stats, &mut scene, counters)?;
         }
-        if !got {
-            waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    SHUTDOWN_POLL,
-                )
-                .map_err(|e| ViewError::WaitSet(format!("{e:?}")))?;
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| wait_err(&e))?;
+        let _guards = ports
+            .iter()
+            .flatten()
+            .map(|p| waitset.attach_notification(p.listener()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| wait_err(&e))?;
+        loop {
+            if shutdown::requested() {
+                break 'run;
+            }
+            if launcher.ended(pipeline) {
+                pipeline_ended = true;
+                break 'run;
+            }
+            if wanted(slots, scene.is_some()) != want {
+                continue 'run;
+            }
+            let mut got = drain(&ports, slots, &mut stats, &mut scene, counters)?;
+            if !got {
+                // Going to sleep: consume the wake-ups, then look once more for what came
+                // between the last look and now (as the recorder does).
+                for p in ports.iter().flatten() {
+                    p.listener().try_wait(|_| {}).map_err(|e| wait_err(&e))?;
+                }
+                got = drain(&ports, slots, &mut stats, &mut scene, counters)?;
+            }
+            if !got {
+                waitset
+                    .wait_and_process_once_with_timeout(
+                        |_| CallbackProgression::Continue,
+                        SHUTDOWN_POLL,
+                    )
+                    .map_err(|e| wait_err(&e))?;
+            }
+        }
+    }
+    for (i, p) in ports.iter().enumerate() {
+        if let Some(p) = p {
+            stats[i].bus_lost += p.lost();
         }
     }
     let dropped = stats.iter().map(|t| t.dropped).sum();
@@ -291,7 +333,7 @@ impl Launcher {
 /// Takes every waiting sample; true when there was one. Draws the scene from them while a
 /// client watches it (and from every `episode` message, so the latched maze is always current).
 fn drain(
-    ports: &[AnySubscriber],
+    ports: &[Option<AnySubscriber>],
     slots: &Mutex<Vec<Slot>>,
     stats: &mut [TopicSummary],
     scene: &mut Option<Scene>,
@@ -299,6 +341,7 @@ fn drain(
 ) -> Result<bool, ViewError> {
     let mut any = false;
     for (i, port) in ports.iter().enumerate() {
+        let Some(port) = port else { continue };
         let topic = Channel::ALL[i];
         let channel = ViewChannel::Bus(topic);
         loop {
