@@ -318,8 +318,9 @@ impl Scene {
             }
         }
         let start = matches!(msg, Message::Episode(e) if e.kind() == Some(EpisodeKind::Start));
-        if !start && self.episode != Some(msg.episode()) {
-            // Joined mid-episode (a live view attached late): the maze now, lamp unknown.
+        if !start && self.episode.is_none_or(|e| msg.episode() > e) {
+            // Joined mid-episode (a live view attached late): the maze now, lamp unknown. Only
+            // for a newer episode: live, a late message of the last one is no new episode.
             self.start(&EpisodeEvent {
                 seq: msg.seq(),
                 stamp_ns: msg.stamp_ns(),

@@ -236,6 +236,14 @@ fn a_scene_joining_mid_episode_draws_the_maze_at_once_with_the_lamp_unknown() {
     assert_eq!(scene.observe(&frame(41, 3)[0]).len(), 1);
     assert_eq!(scene.observe(&start(42, 4, 1))[0].topic, SceneTopic::Maze);
     assert_eq!(scene.observe(&frame(42, 4)[0]).len(), 1);
+    // Live, the last episode's end may come after the next one's first frame: no maze for it.
+    let end = Message::Episode(EpisodeEvent {
+        seq: 41,
+        episode: 3,
+        kind: EpisodeKind::End as u32,
+        ..Default::default()
+    });
+    assert!(scene.observe(&end).is_empty());
 }
 
 proptest! {
