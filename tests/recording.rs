@@ -46,7 +46,7 @@ fn a_recorder_stalled_for_five_seconds_in_lockstep_delays_the_run_and_loses_noth
     let inspection = inspect(&file);
     assert_eq!(inspection["status"], "complete");
     let published = published_per_topic(&s);
-    assert_eq!(published.len(), 6, "{published:?}");
+    assert_eq!(published.len(), 7, "{published:?}");
     for (topic, count) in &published {
         assert_eq!(recorded(&inspection, topic), *count, "topic {topic}");
         assert_eq!(inspection["lost"][topic], 0, "topic {topic}");

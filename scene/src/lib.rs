@@ -270,10 +270,14 @@ pub struct Scene {
     event: Option<(i32, u32, bool)>,
     /// The episode drawn (its maze sent), once one is.
     episode: Option<u32>,
-    /// With [`PoseFrom::TruePose`]: a frame's odometry pose, held until its true pose comes
-    /// (then dropped) or a later frame does (then it is the frame's transform: a session
-    /// recorded before `true_pose` existed still gets its robot drawn).
-    pending_tf: Option<(u64, Header, Pose2)>,
+    /// With [`PoseFrom::TruePose`]: each frame's odometry pose, held until its true pose comes
+    /// (then dropped) or a message two frames later does (then it is the frame's transform: a
+    /// session recorded before `true_pose` existed still gets its robot drawn). Two frames,
+    /// since a recorder under load may write a true pose after the next frame's first message.
+    pending_tf: std::collections::VecDeque<(u64, Header, Pose2)>,
+    /// A true pose came: the session has them, so a held odometry pose is never used (a true
+    /// pose written late, after the next frame's first message, still comes).
+    true_poses: bool,
     out: Vec<SceneMessage>,
     used: usize,
     markers: Vec<Marker>,
@@ -293,7 +297,8 @@ impl Scene {
             geometry,
             event: None,
             episode: None,
-            pending_tf: None,
+            pending_tf: Default::default(),
+            true_poses: false,
             out: Vec::new(),
             used: 0,
             markers: Vec::new(),
@@ -311,9 +316,12 @@ impl Scene {
     /// draws the maze at the first message of it, its lamp unknown.
     pub fn observe(&mut self, msg: &Message) -> &[SceneMessage] {
         self.used = 0;
-        if let Some((seq, header, pose)) = self.pending_tf {
-            if msg.seq() > seq {
-                self.pending_tf = None;
+        while let Some(&(seq, header, pose)) = self.pending_tf.front() {
+            if msg.seq() < seq + 2 {
+                break;
+            }
+            self.pending_tf.pop_front();
+            if !self.true_poses {
                 self.tf(header, pose);
             }
         }
@@ -342,12 +350,14 @@ impl Scene {
         &self.out[..self.used]
     }
 
-    /// What is still held at the end of a session: the last frame's transform from odometry,
-    /// when no true pose came for it. Call once after the last message.
+    /// What is still held at the end of a session: the last frames' transforms from odometry,
+    /// when no true pose came in the session. Call once after the last message.
     pub fn finish(&mut self) -> &[SceneMessage] {
         self.used = 0;
-        if let Some((_, header, pose)) = self.pending_tf.take() {
-            self.tf(header, pose);
+        while let Some((_, header, pose)) = self.pending_tf.pop_front() {
+            if !self.true_poses {
+                self.tf(header, pose);
+            }
         }
         &self.out[..self.used]
     }
@@ -453,7 +463,7 @@ impl Scene {
         };
         match self.geometry.pose_from {
             PoseFrom::Odometry => self.tf(header, placed),
-            PoseFrom::TruePose => self.pending_tf = Some((o.seq, header, placed)),
+            PoseFrom::TruePose => self.pending_tf.push_back((o.seq, header, placed)),
         }
         ros::pose_stamped(
             header,
@@ -469,9 +479,8 @@ impl Scene {
         };
         let pose = Pose2::new(p.x, p.y, 0.0, p.theta);
         if self.geometry.pose_from == PoseFrom::TruePose {
-            if self.pending_tf.is_some_and(|(seq, ..)| seq == p.seq) {
-                self.pending_tf = None;
-            }
+            self.true_poses = true;
+            self.pending_tf.retain(|&(seq, ..)| seq != p.seq);
             self.tf(header, pose);
         }
         ros::pose_stamped(header, pose, self.push(SceneTopic::TruePose, p.stamp_ns));

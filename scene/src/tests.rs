@@ -80,7 +80,7 @@ fn counts(
                 "{:?} lacks the CDR header",
                 s.topic
             );
-            // A transform held for its frame comes out with the next frame's first message.
+            // A transform held for its frame comes out with a later frame's message.
             assert!(
                 s.stamp_ns == m.stamp_ns() || s.topic == SceneTopic::Tf,
                 "{:?}",
@@ -203,16 +203,54 @@ fn a_simulated_session_without_true_pose_gets_its_transforms_from_odometry() {
     let c = counts(&mut scene, &messages);
     assert_eq!(
         c[&SceneTopic::Tf],
-        5,
-        "each frame's, once the next shows no true pose came"
+        4,
+        "each frame's, once two later show no true pose came"
     );
     let last = scene.finish();
-    assert_eq!(last.len(), 1);
+    assert_eq!(last.len(), 2);
     assert_eq!(
-        (last[0].topic, last[0].stamp_ns),
+        (last[1].topic, last[1].stamp_ns),
         (SceneTopic::Tf, 5 * 200_000_000)
     );
     assert!(scene.finish().is_empty());
+}
+
+#[test]
+fn a_true_pose_written_after_the_next_frames_first_message_gives_one_transform() {
+    // Under load the recorder's reorder window can be too short: frame 1's sensors ahead of
+    // frame 0's true pose. Each frame still has exactly one transform, its true pose.
+    let (f0, f1) = (frame(0, 0), frame(1, 0));
+    let pose = |f: &[Message]| {
+        f.iter()
+            .find(|m| matches!(m, Message::TruePose(_)))
+            .cloned()
+    };
+    let mut late = vec![start(0, 0, 1), pose(&f0).unwrap()];
+    late.extend(
+        f0.iter()
+            .filter(|m| !matches!(m, Message::TruePose(_)))
+            .cloned(),
+    );
+    late.extend(f1.iter().cloned());
+    let mut messages = vec![start(0, 0, 1)];
+    messages.extend(frame(0, 0));
+    let (sensors1, rest1): (Vec<_>, Vec<_>) = f1
+        .iter()
+        .cloned()
+        .partition(|m| matches!(m, Message::Sensors { .. }));
+    let (pose0, rest0): (Vec<_>, Vec<_>) = messages
+        .drain(..)
+        .partition(|m| matches!(m, Message::TruePose(_)));
+    let mut out_of_order = rest0;
+    out_of_order.extend(sensors1);
+    out_of_order.extend(pose0);
+    out_of_order.extend(rest1);
+    for order in [late, out_of_order] {
+        let mut scene = Scene::new(sim());
+        let c = counts(&mut scene, &order);
+        assert_eq!(c[&SceneTopic::Tf], 2, "{order:?}");
+        assert!(scene.finish().is_empty());
+    }
 }
 
 #[test]
