@@ -11,7 +11,9 @@ Checks, each failure printed, exit status 0 when all hold:
      type: the scene is standard ROS 2, not merely self-consistent;
   3. the counts match the frames: /tf, /scene/true_pose, /scene/odometry_pose and /scene/robot one
      per /sensors frame, /scene/status one per /motor command, /scene/maze one per episode start;
-  4. what they show is what happened: each frame's transform map -> base_link is that frame's
+  4. rosbags' MCAP storage reader (rosbag2's `mcap` plugin, types registered from the file's
+     schemas, as check_session.py does) reads the whole file, every channel;
+  5. what they show is what happened: each frame's transform map -> base_link is that frame's
      /true_pose; the maze holds 8 walls, 2 goals, the lamp and a label, and its lamp is lit
      exactly in the episodes whose cue was on; every IR beam starts on the robot.
 
@@ -23,6 +25,7 @@ import collections
 import json
 import math
 import sys
+from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -95,6 +98,14 @@ def main(path):
                 a, b = decoded.pose.position, own.pose.position
                 if (a.x, a.y, a.z) != (b.x, b.y, b.z):
                     failures.append(f"{topic} @ {message.log_time}: the two readers disagree")
+
+    # The file as rosbag2 tooling reads it: every message of every channel, the scene's too.
+    sys.path.insert(0, str(Path(__file__).parent))
+    import check_session
+
+    storage = collections.Counter(t for t, _, _ in check_session.read_with_rosbags_storage(path))
+    if storage != counts:
+        failures.append(f"rosbags' MCAP storage reader read {dict(storage)}, expected {dict(counts)}")
 
     frames, motors = counts["/sensors"], counts["/motor"]
     starts = len(cues)
