@@ -278,15 +278,6 @@ impl<W: Write + Seek> SessionWriter<W> {
         if let Some(id) = self.channel_ids[index(ch)] {
             return Ok(id);
         }
-        let label = &self.label;
-        let schema_id = self
-            .writer
-            .add_schema(
-                ch.schema_name(),
-                schema::SCHEMA_ENCODING,
-                ch.schema_text().as_bytes(),
-            )
-            .map_err(|e| RecorderError::mcap(label, "add schema", e))?;
         let mut meta = BTreeMap::new();
         meta.insert("engram.topic".to_string(), ch.name().to_string());
         if !self.pipeline.is_empty() {
@@ -294,12 +285,49 @@ impl<W: Write + Seek> SessionWriter<W> {
         }
         // rosbag2 writes the QoS it offered; readers treat an empty string as "unknown".
         meta.insert("offered_qos_profiles".to_string(), String::new());
-        let id = self
-            .writer
-            .add_channel(schema_id, ch.mcap_topic(), schema::MESSAGE_ENCODING, &meta)
-            .map_err(|e| RecorderError::mcap(label, "add channel", e))?;
+        let id = self.add_channel(ch.schema_name(), ch.schema_text(), ch.mcap_topic(), &meta)?;
         self.channel_ids[index(ch)] = Some(id);
         Ok(id)
+    }
+
+    /// Adds a `ros2msg` schema and a CDR channel of it on `topic`.
+    fn add_channel(
+        &mut self,
+        schema_name: &str,
+        schema_text: &str,
+        topic: &str,
+        meta: &BTreeMap<String, String>,
+    ) -> Result<u16, RecorderError> {
+        let label = &self.label;
+        let schema_id = self
+            .writer
+            .add_schema(schema_name, schema::SCHEMA_ENCODING, schema_text.as_bytes())
+            .map_err(|e| RecorderError::mcap(label, "add schema", e))?;
+        self.writer
+            .add_channel(schema_id, topic, schema::MESSAGE_ENCODING, meta)
+            .map_err(|e| RecorderError::mcap(label, "add channel", e))
+    }
+
+    /// Writes one message on channel `id`, log and publish time its stamp (the caller counts it,
+    /// then closes the chunk if due: [`SessionWriter::tick`]).
+    fn put(
+        &mut self,
+        id: u16,
+        sequence: u32,
+        stamp_ns: u64,
+        data: &[u8],
+    ) -> Result<(), RecorderError> {
+        let header = MessageHeader {
+            channel_id: id,
+            sequence,
+            log_time: stamp_ns,
+            publish_time: stamp_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| RecorderError::mcap(&self.label, "write message", e))?;
+        self.pending = true;
+        Ok(())
     }
 
     /// Writes one already CDR-encoded message of `ch` (as [`schema`] encodes it).
@@ -311,20 +339,12 @@ impl<W: Write + Seek> SessionWriter<W> {
     ) -> Result<(), RecorderError> {
         let id = self.declare(ch)?;
         let i = index(ch);
-        let header = MessageHeader {
-            channel_id: id,
-            sequence: self.sequence[i],
-            log_time: stamp_ns,
-            publish_time: stamp_ns,
-        };
         // Per-channel MCAP sequence (wraps after 2^32 messages; `seq` is in the payload).
-        self.sequence[i] = self.sequence[i].wrapping_add(1);
-        self.writer
-            .write_to_known_channel(&header, cdr)
-            .map_err(|e| RecorderError::mcap(&self.label, "write message", e))?;
+        let sequence = self.sequence[i];
+        self.sequence[i] = sequence.wrapping_add(1);
+        self.put(id, sequence, stamp_ns, cdr)?;
         self.counts[i] += 1;
         self.bytes[i] += cdr.len() as u64;
-        self.pending = true;
         self.stamp_range = Some(match self.stamp_range {
             None => (stamp_ns, stamp_ns),
             Some((a, b)) => (a.min(stamp_ns), b.max(stamp_ns)),
@@ -337,22 +357,9 @@ impl<W: Write + Seek> SessionWriter<W> {
         if let Some(id) = self.scene_ids[t as usize] {
             return Ok(id);
         }
-        let label = &self.label;
-        let schema_id = self
-            .writer
-            .add_schema(
-                t.schema_name(),
-                schema::SCHEMA_ENCODING,
-                t.schema_text().as_bytes(),
-            )
-            .map_err(|e| RecorderError::mcap(label, "add schema", e))?;
-        let mut meta = BTreeMap::new();
         let qos = if t.latched() { LATCHED_QOS } else { "" };
-        meta.insert("offered_qos_profiles".to_string(), qos.to_string());
-        let id = self
-            .writer
-            .add_channel(schema_id, t.topic(), schema::MESSAGE_ENCODING, &meta)
-            .map_err(|e| RecorderError::mcap(label, "add channel", e))?;
+        let meta = BTreeMap::from([("offered_qos_profiles".to_string(), qos.to_string())]);
+        let id = self.add_channel(t.schema_name(), t.schema_text(), t.topic(), &meta)?;
         self.scene_ids[t as usize] = Some(id);
         Ok(id)
     }
@@ -362,17 +369,8 @@ impl<W: Write + Seek> SessionWriter<W> {
     pub fn write_scene(&mut self, m: &SceneMessage) -> Result<(), RecorderError> {
         let id = self.declare_scene(m.topic)?;
         let i = m.topic as usize;
-        let header = MessageHeader {
-            channel_id: id,
-            sequence: self.scene_counts[i] as u32,
-            log_time: m.stamp_ns,
-            publish_time: m.stamp_ns,
-        };
-        self.writer
-            .write_to_known_channel(&header, &m.data)
-            .map_err(|e| RecorderError::mcap(&self.label, "write message", e))?;
+        self.put(id, self.scene_counts[i] as u32, m.stamp_ns, &m.data)?;
         self.scene_counts[i] += 1;
-        self.pending = true;
         self.tick()?;
         Ok(())
     }
