@@ -5,20 +5,9 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::process::Command;
 
 use common::*;
-
-/// Messages per channel of an MCAP file, read with the mcap crate.
-fn channel_counts(file: &std::path::Path) -> BTreeMap<String, u64> {
-    let bytes = std::fs::read(file).unwrap();
-    let mut counts = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        *counts.entry(m.unwrap().channel.topic.clone()).or_default() += 1;
-    }
-    counts
-}
 
 fn record(name: &str, extra: &[&str]) -> std::path::PathBuf {
     let dir = scratch(name);
@@ -48,20 +37,20 @@ fn record(name: &str, extra: &[&str]) -> std::path::PathBuf {
 fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_decode() {
     let name = unique("scene");
     let file = record(&name, &[]);
-    let c = channel_counts(&file);
-    let frames = c["/sensors"];
-    assert!(frames > 100, "{c:?}");
+    let i = inspect(&file);
+    let frames = recorded(&i, "sensors");
+    assert!(frames > 100, "{i}");
     for topic in [
-        "/tf",
-        "/true_pose",
-        "/scene/true_pose",
-        "/scene/odometry_pose",
-        "/scene/robot",
+        "tf",
+        "true_pose",
+        "scene/true_pose",
+        "scene/odometry_pose",
+        "scene/robot",
     ] {
-        assert_eq!(c.get(topic), Some(&frames), "{topic}: one per frame; {c:?}");
+        assert_eq!(recorded(&i, topic), frames, "{topic}: one per frame; {i}");
     }
-    assert_eq!(c["/scene/status"], c["/motor"]);
-    assert_eq!(c["/scene/maze"], 4, "one per episode");
+    assert_eq!(recorded(&i, "scene/status"), recorded(&i, "motor"));
+    assert_eq!(recorded(&i, "scene/maze"), 4, "one per episode");
 
     match std::env::var_os("ENGRAM_PYTHON") {
         Some(python) => {
@@ -105,8 +94,9 @@ fn a_replayed_simulated_session_keeps_its_true_pose_and_so_its_scene() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let (a, b) = (channel_counts(&file), channel_counts(&again));
-    for topic in ["/true_pose", "/tf", "/scene/maze", "/scene/robot"] {
-        assert_eq!(a[topic], b[topic], "{topic}");
+    let (a, b) = (inspect(&file), inspect(&again));
+    for topic in ["true_pose", "tf", "scene/maze", "scene/robot"] {
+        assert!(recorded(&a, topic) > 0, "{topic}");
+        assert_eq!(recorded(&a, topic), recorded(&b, topic), "{topic}");
     }
 }
