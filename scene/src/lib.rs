@@ -523,7 +523,8 @@ impl Scene {
         heading.frame_locked = true;
         self.markers.push(body);
         self.markers.push(heading);
-        for b in self.geometry.ir.clone() {
+        for k in 0..self.geometry.ir.len() {
+            let b = self.geometry.ir[k];
             let Some(&reading) = values.get(b.index) else {
                 continue;
             };

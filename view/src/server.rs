@@ -201,18 +201,18 @@ impl View {
 /// wait set is never empty). A topic nobody watches costs the pipeline nothing: the view is
 /// not its subscriber.
 fn wanted(slots: &Mutex<Vec<Slot>>, scene: bool) -> [bool; N_TOPICS] {
-    let slots = slots.lock().unwrap();
-    let subs: Vec<Subscriptions> = slots
-        .iter()
-        .filter(|s| !s.gone.load(Ordering::SeqCst))
-        .map(|s| s.subscriptions.lock().unwrap().clone())
-        .collect();
-    let drawn = scene && subs.iter().any(|s| s.wants_scene());
     let mut w = [false; N_TOPICS];
-    for (i, c) in Channel::ALL.into_iter().enumerate() {
-        w[i] = c == Channel::Episode
-            || (drawn && c != Channel::Actions)
-            || subs.iter().any(|s| s.id_of(ViewChannel::Bus(c)).is_some());
+    w[Channel::Episode as usize] = true;
+    // One look at each live client's subscriptions (this runs on every pass of the bus loop).
+    for slot in slots.lock().unwrap().iter() {
+        if slot.gone.load(Ordering::SeqCst) {
+            continue;
+        }
+        let subs = slot.subscriptions.lock().unwrap();
+        let drawn = scene && subs.wants_scene();
+        for (i, c) in Channel::ALL.into_iter().enumerate() {
+            w[i] |= (drawn && c != Channel::Actions) || subs.id_of(ViewChannel::Bus(c)).is_some();
+        }
     }
     w
 }
