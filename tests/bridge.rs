@@ -651,6 +651,37 @@ fn a_cut_link_stops_both_halves_within_the_lease_leaving_no_shared_memory() {
 }
 
 /// Waits until both halves said they joined; fails at once, with what it said, when one ends.
+/// Both halves of one run of `episodes`, the learner's recording to `file`, joined and three
+/// episodes in: a run to break (the fault tests).
+fn start_running(
+    hosts: &Hosts,
+    (robot_name, learner_name): (&str, &str),
+    port: u16,
+    dir: &std::path::Path,
+    episodes: &str,
+    file: &std::path::Path,
+) -> (Half, Half) {
+    let robot = start(
+        hosts,
+        "robot",
+        robot_name,
+        port,
+        dir,
+        &["--episodes", episodes],
+    );
+    let learner = start(
+        hosts,
+        "learner",
+        learner_name,
+        port,
+        dir,
+        &["--episodes", episodes, "--record", file.to_str().unwrap()],
+    );
+    wait_joined(&robot, &learner);
+    wait_episodes(robot_name, 3);
+    (robot, learner)
+}
+
 fn wait_joined(robot: &Half, learner: &Half) {
     common::wait_for(Duration::from_secs(120), "both halves join", || {
         [robot, learner].iter().all(|h| {
@@ -886,24 +917,14 @@ fn a_killed_learner_half_restarted_rejoins_and_the_episodes_go_on() {
     // The restarted learner is given the same file: it keeps the first and writes the next.
     let (first, second) = (dir.join("learner.mcap"), dir.join("learner.1.mcap"));
     // The shipped configs rejoin (bridge.rejoin_ms = 60000).
-    let robot = start(
+    let (robot, learner) = start_running(
         &hosts,
-        "robot",
-        &robot_name,
+        (&robot_name, &learner_name),
         p,
         &dir,
-        &["--episodes", &episodes],
+        &episodes,
+        &first,
     );
-    let learner = start(
-        &hosts,
-        "learner",
-        &learner_name,
-        p,
-        &dir,
-        &["--episodes", &episodes, "--record", first.to_str().unwrap()],
-    );
-    wait_joined(&robot, &learner);
-    wait_episodes(&robot_name, 3);
     // The whole learner's half dies at once: its launcher and every node, by SIGKILL.
     let mut doomed = common::pids_of(&learner_name, None);
     doomed.push(learner.child.id() as i32);
@@ -1002,24 +1023,14 @@ fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
     let n = 60;
     let episodes = n.to_string();
     let file = dir.join("session.mcap");
-    let robot = start(
+    let (robot, learner) = start_running(
         &hosts,
-        "robot",
-        &robot_name,
+        (&robot_name, &learner_name),
         p,
         &dir,
-        &["--episodes", &episodes],
+        &episodes,
+        &file,
     );
-    let learner = start(
-        &hosts,
-        "learner",
-        &learner_name,
-        p,
-        &dir,
-        &["--episodes", &episodes, "--record", file.to_str().unwrap()],
-    );
-    wait_joined(&robot, &learner);
-    wait_episodes(&robot_name, 3);
     let cut = Instant::now();
     hosts.link(false);
     let lease = Duration::from_millis(2000);
@@ -1084,24 +1095,14 @@ fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
     let p = port(6);
     let (n, episodes) = (30, "30");
     let file = dir.join("learner.mcap");
-    let robot = start(
+    let (robot, learner) = start_running(
         &hosts,
-        "robot",
-        &robot_name,
+        (&robot_name, &learner_name),
         p,
         &dir,
-        &["--episodes", episodes],
+        episodes,
+        &file,
     );
-    let learner = start(
-        &hosts,
-        "learner",
-        &learner_name,
-        p,
-        &dir,
-        &["--episodes", episodes, "--record", file.to_str().unwrap()],
-    );
-    wait_joined(&robot, &learner);
-    wait_episodes(&robot_name, 3);
     let mut doomed = common::pids_of(&robot_name, None);
     doomed.push(robot.child.id() as i32);
     let killed = Instant::now();
