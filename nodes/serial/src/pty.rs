@@ -61,13 +61,20 @@ impl Pty {
                 return Err(os("fcntl O_NONBLOCK"));
             }
         }
-        // SAFETY: ttyname returns a pointer to a static buffer, copied at once.
-        let name = unsafe { libc::ttyname(slave.as_raw_fd()) };
-        if name.is_null() {
-            return Err(os("ttyname"));
+        // ttyname_r, not ttyname: ttyname's static buffer is shared by every thread, and two
+        // emulators opened at once (parallel tests) read each other's name, or an empty one.
+        let mut buf = [0 as libc::c_char; 256];
+        // SAFETY: ttyname_r writes a NUL-terminated name of at most `buf.len()` bytes into buf.
+        let rc = unsafe { libc::ttyname_r(slave.as_raw_fd(), buf.as_mut_ptr(), buf.len()) };
+        if rc != 0 {
+            return Err(SerialError::Emulator(format!(
+                "ttyname_r: {}",
+                std::io::Error::from_raw_os_error(rc)
+            )));
         }
+        // SAFETY: on success buf holds a NUL-terminated string.
         let slave_path = PathBuf::from(
-            unsafe { CStr::from_ptr(name) }
+            unsafe { CStr::from_ptr(buf.as_ptr()) }
                 .to_string_lossy()
                 .into_owned(),
         );
@@ -117,5 +124,44 @@ impl Drop for Pty {
         if std::fs::read_link(&self.link).is_ok_and(|t| t == self.slave_path) {
             let _ = std::fs::remove_file(&self.link);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Caught in CI as "linking … to : No such file or directory": with `ttyname`'s shared
+    /// buffer, ptys opened at once on several threads could get an empty or another's name.
+    #[test]
+    fn ptys_opened_on_many_threads_at_once_each_link_their_own_slave() {
+        let dir = std::env::temp_dir().join(format!("engram-pty-threads-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let barrier = std::sync::Arc::new(std::sync::Barrier::new(8));
+        let handles: Vec<_> = (0..8)
+            .map(|i| {
+                let (dir, barrier) = (dir.clone(), barrier.clone());
+                std::thread::spawn(move || {
+                    let mut names = Vec::new();
+                    // Once at the start: a thread that fails must not leave the others waiting.
+                    barrier.wait();
+                    for k in 0..25 {
+                        let link = dir.join(format!("pty-{i}-{k}"));
+                        let pty = Pty::open(&link).unwrap();
+                        let target = std::fs::read_link(&link).unwrap();
+                        assert_eq!(target, pty.slave_path);
+                        assert!(target.starts_with("/dev/pts/"), "{target:?}");
+                        names.push(target);
+                        drop(pty);
+                        let _ = std::fs::remove_file(&link);
+                    }
+                    names
+                })
+            })
+            .collect();
+        for h in handles {
+            h.join().unwrap();
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
