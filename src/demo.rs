@@ -42,6 +42,92 @@ pub struct DemoArgs {
     pub learner_config: String,
     /// Extra plugin directories.
     pub plugin_path: Vec<PathBuf>,
+    /// Run on the emulated robot (the hardware path) instead of the simulator source.
+    pub robot: Option<crate::robot_demo::EmulatedRobot>,
+}
+
+/// One seed's robot: the config file the emulator and the pipeline share, and where its pty
+/// goes.
+struct RobotRun {
+    robot: crate::robot_demo::EmulatedRobot,
+    config_file: PathBuf,
+    pty: PathBuf,
+    seed: u64,
+}
+
+impl RobotRun {
+    fn new(
+        args: &DemoArgs,
+        robot: &crate::robot_demo::EmulatedRobot,
+        dir: &Path,
+        seed: u64,
+    ) -> Result<Self> {
+        let config_file = dir.join("robot.toml");
+        std::fs::write(&config_file, toml::to_string(&args.config)?)
+            .with_context(|| format!("writing {}", config_file.display()))?;
+        Ok(Self {
+            robot: robot.clone(),
+            config_file,
+            pty: std::env::temp_dir()
+                .join(format!("engram-demo-{}-s{seed}.pty", std::process::id())),
+            seed,
+        })
+    }
+
+    fn explore(
+        &self,
+        cfg: &PipelineConfig,
+        seed: u64,
+        session: &Path,
+        run: &dyn Fn(&PipelineConfig, Option<PathBuf>) -> Result<crate::launcher::RunSummary>,
+    ) -> Result<crate::launcher::RunSummary> {
+        let name = format!("demo{}r{seed}", std::process::id());
+        let cfg =
+            crate::robot_demo::robot_config(cfg, &self.pty, &name, seed, cfg.pipeline.episodes);
+        let robot = crate::robot_demo::Robot::start(
+            &self.robot,
+            &self.config_file,
+            &self.pty,
+            seed,
+            &name,
+        )?;
+        let summary = run(&cfg, Some(session.to_path_buf()));
+        robot.stop()?;
+        let _ = engram_bus::runtime::sweep(&name, None);
+        summary
+    }
+
+    fn evaluate(
+        &self,
+        args: &DemoArgs,
+        sets: &[String],
+        bundle: &Path,
+        eval_seed: u64,
+    ) -> Result<crate::eval::EvalResult> {
+        let name = format!("demo{}q{}", std::process::id(), self.seed);
+        let mut sets = sets.to_vec();
+        sets.push(format!("pipeline.name={name}"));
+        sets.push(format!("source.port={:?}", self.pty.display().to_string()));
+        let robot = crate::robot_demo::Robot::start(
+            &self.robot,
+            &self.config_file,
+            &self.pty,
+            eval_seed,
+            &name,
+        )?;
+        let eval = crate::eval::run_with_config(
+            &args.config,
+            &sets,
+            bundle,
+            args.eval_episodes,
+            eval_seed,
+            false,
+            true,
+        );
+        robot.stop()?;
+        let _ = engram_bus::runtime::sweep(&name, None);
+        eval
+    }
 }
 
 /// One seed's figures.
@@ -89,18 +175,38 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
     cfg.pipeline.episodes = args.episodes;
     cfg.pipeline.name = format!("demo{}s{seed}", std::process::id());
     let session = dir.join("exploration.mcap");
-    say(format!(
-        "1. online exploration: {} episodes, each node its own process",
-        args.episodes
-    ));
-    let summary = crate::launcher::run(
-        &cfg,
-        &crate::launcher::RunOptions {
-            quiet: !verbose,
-            record: Some(session.clone()),
-            view: None,
-        },
-    )
+    let robot = match &args.robot {
+        Some(r) => {
+            say(format!(
+                "1. online exploration on the robot: `engram robot-emulator` ({} IR + light) on a \
+                 pty, {} episodes, each node its own process; a scripted person ends each \
+                 episode at the goal the robot reaches",
+                r.ir_sensors, args.episodes
+            ));
+            Some(RobotRun::new(args, r, &dir, seed)?)
+        }
+        None => {
+            say(format!(
+                "1. online exploration: {} episodes, each node its own process",
+                args.episodes
+            ));
+            None
+        }
+    };
+    let run = |cfg: &PipelineConfig, record: Option<PathBuf>| {
+        crate::launcher::run(
+            cfg,
+            &crate::launcher::RunOptions {
+                quiet: !verbose,
+                record,
+                view: None,
+            },
+        )
+    };
+    let summary = match &robot {
+        Some(r) => r.explore(&cfg, seed, &session, &run),
+        None => run(&cfg, Some(session.clone())),
+    }
     .with_context(|| format!("seed {seed}: exploration"))?;
     say(format!(
         "   {} frames in {:.2} s, recorded to {}",
@@ -174,7 +280,7 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         "4. the learned policy drives the live pipeline for {} new episodes (seed {eval_seed})",
         args.eval_episodes
     ));
-    let mut sets = vec![format!("pipeline.name=demo{}e{seed}", std::process::id())];
+    let mut sets = vec![];
     if !args.plugin_path.is_empty() {
         let dirs: Vec<String> = args
             .plugin_path
@@ -183,15 +289,21 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
             .collect();
         sets.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
     }
-    let eval = crate::eval::run_with_config(
-        &args.config,
-        &sets,
-        &bundle,
-        args.eval_episodes,
-        eval_seed,
-        false,
-        true,
-    )?;
+    let eval = match &robot {
+        Some(r) => r.evaluate(args, &sets, &bundle, eval_seed)?,
+        None => {
+            sets.push(format!("pipeline.name=demo{}e{seed}", std::process::id()));
+            crate::eval::run_with_config(
+                &args.config,
+                &sets,
+                &bundle,
+                args.eval_episodes,
+                eval_seed,
+                false,
+                true,
+            )?
+        }
+    };
     say(format!("   {} (paper: optimal)", eval.evaluation.line()));
     Ok(SeedResult {
         seed,

@@ -263,7 +263,7 @@ fn in_process(
         .iter()
         .map(|e| EpisodeOutcome {
             episode: e.index,
-            light: e.light,
+            light: Some(e.light),
             outcome: e.outcome,
             reward: e.reward,
             frames: e.frames,

@@ -18,9 +18,9 @@ use crate::node::NodeKind;
 pub struct EpisodeLine {
     /// Episode number.
     pub episode: u32,
-    /// Lamp on.
-    pub light: bool,
-    /// Goal reached: "right", "left" or "none".
+    /// Lamp on; `None` when the host cannot know it (a robot's episode, ended by a person).
+    pub light: Option<bool>,
+    /// Goal reached: "right", "left", "none", or "unknown" on a robot.
     pub goal: String,
     /// How it ended (serialized as `correct`, `wrong`, `timeout`, `aborted`).
     pub outcome: Outcome,
@@ -326,7 +326,7 @@ fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
     };
     EpisodeLine {
         episode: msg.episode,
-        light,
+        light: (msg.cue <= 1).then_some(light),
         goal: goal.to_string(),
         outcome,
         reward: msg.reward,
@@ -607,7 +607,11 @@ fn print_line(options: &RunOptions, msg: &EpisodeEvent, lines: &mut Vec<EpisodeL
             println!(
                 "episode {:>3}  light {:<3}  goal {:<5}  {:<7}  reward {:+.2}  frames {}",
                 l.episode,
-                if l.light { "on" } else { "off" },
+                match l.light {
+                    Some(true) => "on",
+                    Some(false) => "off",
+                    None => "?",
+                },
                 l.goal,
                 l.outcome,
                 l.reward,

@@ -8,6 +8,7 @@ mod keys;
 mod launcher;
 mod node;
 mod replay_source;
+mod robot_demo;
 mod robot_source;
 mod trace;
 mod train;
@@ -95,6 +96,16 @@ enum Cmd {
         /// Print the per-seed figures as one JSON array on stdout too.
         #[arg(long)]
         json: bool,
+        /// The robot workflow instead of the simulator source: `engram robot-emulator` on a
+        /// pty, exploration and evaluation over the wire protocol, every episode ended by a
+        /// scripted person at the goal the robot reaches (what a user does by hand with a
+        /// robot: README, "On a robot"); default config configs/hardware-serial.toml.
+        #[arg(long)]
+        robot_emulator: bool,
+        /// With --robot-emulator: IR sensors the robot has, 4 or 8 (then the light is the
+        /// ninth value).
+        #[arg(long, default_value_t = 4, requires = "robot_emulator")]
+        ir_sensors: usize,
     },
     /// Train a learner plugin offline from recorded sessions (experience replay, paper §IV);
     /// writes the policy bundle, the Fig. 6 learning curve (CSV, PNG) and a summary.
@@ -131,13 +142,16 @@ enum Cmd {
         /// noise, time warp, start shift; 0: the recorded episodes only).
         #[arg(long, default_value_t = 16)]
         augment: usize,
-        /// Fixed perturbed copies of every episode the estimate also judges.
-        #[arg(long, default_value_t = 8)]
+        /// Fixed perturbed copies of every episode the estimate also judges (docs/selection.md).
+        #[arg(long, default_value_t = 32)]
         estimate_copies: usize,
         /// Distinct sets of training copies, cycled pass after pass.
         #[arg(long, default_value_t = 64)]
         augment_pool: usize,
-        /// The learning curve's estimator: first-turn (the T-maze's) or consistency (generic).
+        /// The learning curve's estimator, which also chooses the network kept: first-turn (the
+        /// network's first turn, judged by the recorded episodes that made the same turn) or
+        /// consistency (weighted importance sampling over whole episodes). Neither reads the
+        /// cue, the goal or the true pose (docs/selection.md).
         #[arg(long, default_value = "first-turn", value_parser = ["first-turn", "consistency"])]
         estimator: String,
         /// Choose only among the actions the data took in each situation (batch-constrained).
@@ -358,7 +372,8 @@ enum Cmd {
         /// Override a config value (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// IR sensors announced: 4 (the simulator's) or 8 (4 more beams, appended after light).
+        /// IR sensors announced: 4 (the simulator's) or 8 (4 more beams after the side ones; the
+        /// light comes last).
         #[arg(long, default_value_t = 4)]
         ir_sensors: usize,
         /// Motors stop when no command came for this long, ms.
@@ -367,6 +382,11 @@ enum Cmd {
         /// Robot time per wall time (10 = ten times faster than real time).
         #[arg(long, default_value_t = 1.0)]
         speed: f64,
+        /// Robot time waits for the host: each frame goes out when the last one's motor command
+        /// came back (or the watchdog expired), as fast as the host answers; --speed paces it
+        /// only at a goal. For tests and evaluations at machine speed.
+        #[arg(long)]
+        lockstep: bool,
         /// For testing a host: after every N frames send line noise, a bad CRC, a short frame,
         /// a frame of another protocol version and one with another sensor count.
         #[arg(long, value_name = "N")]
@@ -649,9 +669,26 @@ fn run(cli: Cli) -> Result<u8> {
             episodes,
             plugin_path,
             json,
+            robot_emulator,
+            ir_sensors,
         } => {
-            let config = eval::load_config(config.as_deref(), &set)?;
+            let config = match (&config, robot_emulator) {
+                (None, true) => config::PipelineConfig::parse(
+                    "(built-in configs/hardware-serial.toml)",
+                    robot_demo::HARDWARE_CONFIG,
+                    &set,
+                )?,
+                _ => eval::load_config(config.as_deref(), &set)?,
+            };
+            if robot_emulator && !config.source.kind.is_hardware() {
+                anyhow::bail!(
+                    "--robot-emulator runs a robot's pipeline: the config needs source.kind = \
+                     \"serial\" (configs/hardware-serial.toml)"
+                );
+            }
+            engram_serial::emulator::IrLayout::with_ir_sensors(ir_sensors)?;
             let results = demo::run(&demo::DemoArgs {
+                robot: robot_emulator.then_some(robot_demo::EmulatedRobot { ir_sensors }),
                 config,
                 out,
                 seed,
@@ -856,6 +893,7 @@ fn run(cli: Cli) -> Result<u8> {
             ir_sensors,
             watchdog_ms,
             speed,
+            lockstep,
             faults_every,
         } => {
             let at = match (pty, tcp) {
@@ -867,13 +905,14 @@ fn run(cli: Cli) -> Result<u8> {
                 Some(p) => PipelineConfig::load(&p, &set)?,
                 None => PipelineConfig::parse("built-in", "", &set)?,
             };
-            let options = robot_source::emulator_options(
+            let mut options = robot_source::emulator_options(
                 &config,
                 ir_sensors,
                 watchdog_ms,
                 speed,
                 faults_every,
             )?;
+            options.lockstep = lockstep;
             robot_source::emulate(&config, &at, options)?;
             Ok(exit::OK)
         }

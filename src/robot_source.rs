@@ -199,6 +199,7 @@ pub fn emulator_options(
         layout: IrLayout::with_ir_sensors(ir_sensors)?,
         seed: config.pipeline.seed,
         speed,
+        lockstep: false,
         faults_every,
     })
 }

@@ -456,3 +456,182 @@ fn eval_plot_draws_the_maze_with_the_paths_live_and_in_process_and_checks_the_fi
     );
     assert!(started.elapsed() < Duration::from_secs(60), "it ran first");
 }
+
+/// `input` as a robot would have recorded it: the cue of every `episode` message unknown, and
+/// no `/true_pose` (nor the scene drawn from it); every other message and the metadata as they
+/// were, re-encoded one by one. With `flip`, the cues are swapped instead (on ↔ off): a
+/// trainer that read them would learn the opposite.
+fn blinded(input: &Path, output: &Path, flip: bool) {
+    use engram_bus::schema::{Channel, Message};
+    use engram_recorder::{SessionMetadata, SessionOptions, SessionWriter};
+    let data = engram_replay::read_session(input).unwrap();
+    let metadata = SessionMetadata::from_map(&data.metadata["engram"]);
+    let channels: Vec<Channel> = Channel::ALL
+        .into_iter()
+        .filter(|c| *c != Channel::TruePose)
+        .collect();
+    let options = SessionOptions::default()
+        .with_channels(channels)
+        .with_metadata(metadata);
+    let mut w = SessionWriter::create(output, options).unwrap();
+    let mut episodes = 0;
+    for m in &data.messages {
+        match m {
+            Message::TruePose(_) => continue,
+            Message::Episode(e) => {
+                let mut e = *e;
+                e.cue = match (flip, e.cue) {
+                    (true, 0) => 1,
+                    (true, 1) => 0,
+                    _ => u32::MAX,
+                };
+                episodes += 1;
+                w.write_message(&Message::Episode(e)).unwrap();
+            }
+            m => w.write_message(m).unwrap(),
+        }
+    }
+    w.finish(None).unwrap();
+    assert!(episodes >= 24, "starts and ends of 12 episodes: {episodes}");
+    let copy = engram_replay::read_session(output).unwrap();
+    assert!(!copy.topics.iter().any(|t| t == "/true_pose"));
+    assert!(copy.messages.iter().all(|m| match m {
+        Message::Episode(e) => flip || e.cue == u32::MAX,
+        _ => true,
+    }));
+}
+
+/// The checkpoint and training figures of a bundle (not the session hashes, which differ).
+fn learned(bundle: &Path) -> (Vec<u8>, String) {
+    let b = engram_train::Bundle::load(bundle).unwrap();
+    (
+        b.checkpoint,
+        serde_json::to_string(&b.manifest.training).unwrap(),
+    )
+}
+
+#[test]
+fn training_reads_nothing_a_robot_cannot_know() {
+    let dir = scratch("blind");
+    let (blind, flipped) = (dir.join("blind.mcap"), dir.join("flipped.mcap"));
+    blinded(session(), &blind, false);
+    blinded(session(), &flipped, true);
+    let args = ["--seed", "2", "--iterations", "40000"];
+    let mut runs = Vec::new();
+    for (name, file) in [
+        ("original", session()),
+        ("blind", &blind),
+        ("flipped", &flipped),
+    ] {
+        let out = scratch(&format!("blind-{name}"));
+        let j = json(
+            &engram()
+                .arg("train")
+                .arg("--plugin-path")
+                .arg(plugins())
+                .arg(file)
+                .args(["--learner", "rl-lstm", "--json", "--out"])
+                .arg(&out)
+                .args(args)
+                .output()
+                .unwrap(),
+        );
+        runs.push((name, learned(Path::new(j["bundle"].as_str().unwrap()))));
+    }
+    for (name, r) in &runs[1..] {
+        assert!(
+            r == &runs[0].1,
+            "{name}: another network than from the session itself: training read the cue or the true pose"
+        );
+    }
+}
+
+#[test]
+fn a_blinded_simulator_session_trains_to_98_percent_live() {
+    // The paper's workflow with nothing a robot cannot know: no cue, no true pose.
+    let dir = scratch("blind-live");
+    let blind = dir.join("blind.mcap");
+    blinded(session(), &blind, false);
+    let out = scratch("blind-live-out");
+    let j = json(
+        &engram()
+            .arg("train")
+            .arg("--plugin-path")
+            .arg(plugins())
+            .arg(&blind)
+            .args([
+                "--learner",
+                "rl-lstm",
+                "--json",
+                "--iterations",
+                "100000",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap(),
+    );
+    assert!(j["estimated_reward"].as_f64().unwrap() > 0.95, "{j}");
+    let bundle = PathBuf::from(j["bundle"].as_str().unwrap());
+    let live = json(&eval(&bundle, &["--episodes", "300"]));
+    assert_eq!(live["mode"], "live");
+    let rate = live["success_rate"].as_f64().unwrap();
+    assert!(rate >= 0.98, "{rate}: {live}");
+}
+
+#[test]
+fn a_session_whose_episodes_all_got_the_same_reward_is_refused_saying_why() {
+    use engram_bus::schema::Message;
+    use engram_recorder::{SessionMetadata, SessionOptions, SessionWriter};
+    let dir = scratch("same-reward");
+    let same = dir.join("same.mcap");
+    let data = engram_replay::read_session(session()).unwrap();
+    let options = SessionOptions::default()
+        .with_metadata(SessionMetadata::from_map(&data.metadata["engram"]));
+    let mut w = SessionWriter::create(&same, options).unwrap();
+    for m in &data.messages {
+        match m {
+            // A person who pressed "+" at every goal.
+            Message::Episode(e) if e.kind == engram_bus::EpisodeKind::End as u32 => {
+                let mut e = *e;
+                e.reward = 1.0;
+                w.write_message(&Message::Episode(e)).unwrap();
+            }
+            m => w.write_message(m).unwrap(),
+        }
+    }
+    w.finish(None).unwrap();
+    refused(
+        "same-reward",
+        &[&same],
+        &["--learner", "rl-lstm"],
+        &[
+            "same.mcap",
+            "all 12 episodes",
+            "reward 1",
+            "nothing can be learned",
+        ],
+    );
+    // A person who never ended an episode.
+    let endless = dir.join("endless.mcap");
+    let options = SessionOptions::default()
+        .with_metadata(SessionMetadata::from_map(&data.metadata["engram"]));
+    let mut w = SessionWriter::create(&endless, options).unwrap();
+    for m in &data.messages {
+        match m {
+            Message::Episode(e) if e.kind == engram_bus::EpisodeKind::End as u32 => {}
+            m => w.write_message(m).unwrap(),
+        }
+    }
+    w.finish(None).unwrap();
+    refused(
+        "endless",
+        &[&endless],
+        &["--learner", "rl-lstm"],
+        &[
+            "endless.mcap",
+            "without an end",
+            "engram reward R --end-episode",
+        ],
+    );
+}

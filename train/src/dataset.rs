@@ -53,8 +53,6 @@ pub struct Episode {
     pub session: usize,
     /// Episode number in that session.
     pub index: u32,
-    /// Whether the cue (lamp) was on, when the session says.
-    pub cue: Option<bool>,
     /// How it ended.
     #[serde(serialize_with = "ser_outcome")]
     pub outcome: Outcome,
@@ -77,6 +75,8 @@ pub struct Dataset {
     pub models: ModelSet,
     /// Sensor values per frame.
     pub sensor_len: usize,
+    /// The sessions' sensor layout (names and ranges), which the augmentation reads.
+    pub layout: crate::SensorLayout,
     /// Complete episodes, in session order.
     pub episodes: Vec<Episode>,
     /// The recorded frames of each of `episodes` (same order), for [`crate::Augmentation`].
@@ -204,6 +204,57 @@ fn aravq_of(path: &Path, config_text: &str) -> Result<Option<AravqConfig>, Train
     }
 }
 
+/// The sessions' sensor layout: the first one's recorded robot layout, else the simulator's
+/// (a simulator session, or one recorded before layouts were), else unnamed channels; every
+/// session that records one must record the same names.
+fn layout_of(loaded: &[Loaded], dim: usize) -> Result<crate::SensorLayout, TrainError> {
+    let mut found: Option<(crate::SensorLayout, &Path)> = None;
+    for l in loaded {
+        let Some(text) = &l.config_text else { continue };
+        let Some(layout) =
+            crate::SensorLayout::of_config(text).map_err(|reason| TrainError::SessionConfig {
+                path: l.path.clone(),
+                reason,
+            })?
+        else {
+            continue;
+        };
+        if layout.len() != dim {
+            return Err(TrainError::Layout {
+                what: format!("the layout recorded in {}", l.path.display()),
+                got: layout.len(),
+                expected: dim,
+                why: "its sensor frames".into(),
+            });
+        }
+        match &found {
+            Some((first, path)) if first.sensors != layout.sensors => {
+                return Err(TrainError::SessionConfig {
+                    path: l.path.clone(),
+                    reason: format!(
+                        "its sensor layout differs from the one of {}: {} against {}",
+                        path.display(),
+                        names(&layout),
+                        names(first)
+                    ),
+                })
+            }
+            Some(_) => {}
+            None => found = Some((layout, &l.path)),
+        }
+    }
+    Ok(match found {
+        Some((layout, _)) => layout,
+        None if dim == engram_sim::SENSOR_LEN => crate::SensorLayout::simulator(),
+        None => crate::SensorLayout::unnamed(dim),
+    })
+}
+
+fn names(layout: &crate::SensorLayout) -> String {
+    let n: Vec<&str> = layout.sensors.iter().map(|s| s.name.as_str()).collect();
+    format!("[{}]", n.join(", "))
+}
+
 /// `episode` cut into steps by the events `extractor` (frozen, buffer emptied first) finds.
 fn steps_with(
     extractor: &mut Aravq,
@@ -240,7 +291,7 @@ impl Dataset {
         let mut out = Vec::with_capacity(copies * self.episodes.len());
         for _ in 0..copies {
             for (e, r) in self.episodes.iter().zip(&self.recorded) {
-                let copy = augmentation.perturb(r, rng);
+                let copy = augmentation.perturb(r, &self.layout, rng);
                 let steps = steps_with(&mut extractor, &self.models, &copy);
                 if !steps.is_empty() {
                     out.push(Episode { steps, ..e.clone() });
@@ -298,6 +349,7 @@ impl Dataset {
                 detail: "no sensor frames at all".into(),
             });
         };
+        let layout = layout_of(&loaded, dim)?;
         let aravq = match &options.aravq {
             Some(c) => c.clone(),
             None => match &loaded[0].config_text {
@@ -377,12 +429,15 @@ impl Dataset {
                 episodes.push(Episode {
                     session: si,
                     index: e.index,
-                    cue: e.cue,
                     outcome: e.outcome.unwrap_or(Outcome::None),
                     reward: e.reward,
                     steps,
                 });
-                recorded.push(e.clone());
+                // What a robot cannot know stays out: the training data has no cue.
+                recorded.push(engram_replay::Episode {
+                    cue: None,
+                    ..e.clone()
+                });
             }
             sessions.push(source);
         }
@@ -395,10 +450,19 @@ impl Dataset {
                 ),
             });
         }
+        let first = episodes[0].reward;
+        if episodes.iter().all(|e| e.reward == first) {
+            return Err(TrainError::SameReward {
+                paths: list(),
+                episodes: episodes.len(),
+                reward: first,
+            });
+        }
         Ok(Dataset {
             aravq: frozen,
             models,
             sensor_len: dim,
+            layout,
             support: support_of(&episodes),
             new_turns_at: new_turns_at(&recorded),
             episodes,

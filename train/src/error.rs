@@ -37,15 +37,26 @@ pub enum TrainError {
         why: String,
     },
     /// No complete episode (with its end and every motor command) in the sessions.
-    #[error("no complete episode in {paths}: a training episode needs its start, its end, and a motor command for every frame ({detail})")]
+    #[error("no complete episode in {paths}: a training episode needs its start, its end, and a motor command for every frame ({detail}); nothing can be learned without episode ends, which on a robot a person gives with `engram reward R --end-episode`")]
     NoEpisodes {
         /// The files.
         paths: String,
         /// What was found instead.
         detail: String,
     },
-    /// A session's recorded config could not be read for its ARAVQ parameters.
-    #[error("session {path}: its recorded config has an unusable [aravq] section: {reason}")]
+    /// Every episode ended with the same reward: no choice can be told better than another.
+    #[error("all {episodes} episodes of {paths} ended with reward {reward}: nothing tells a good choice from a bad one, so nothing can be learned; the episodes need different rewards (a person gives each its own with `engram reward R --end-episode`: e.g. 1 at the correct goal, -0.5 at the wrong one)")]
+    SameReward {
+        /// The files.
+        paths: String,
+        /// Episodes.
+        episodes: usize,
+        /// The one reward.
+        reward: f32,
+    },
+    /// A session's recorded config could not be read for its ARAVQ parameters or its sensor
+    /// layout.
+    #[error("session {path}: its recorded config is unusable: {reason}")]
     SessionConfig {
         /// The file.
         path: PathBuf,

@@ -1,16 +1,29 @@
 //! The learning curve's measure (paper Fig. 6): the estimated average reward per episode *if
 //! the network were in control of the robot*, computed from the recorded data alone.
 //!
+//! Every estimator reads only what a robot knows: the recorded events, the behaviors executed,
+//! the feasibility masks, and the rewards and episode ends a person gave. None reads the cue
+//! (lamp), the goal, the true pose or the simulator's config: a selection that needs the
+//! simulator's truth would learn nothing on a robot (issue #19; docs/selection.md measures them).
+//!
 //! Two estimators ([`Estimator`]):
 //!
-//! **First turn** (the default, the T-maze's): the network reads each episode's events and, as
-//! the executor does, takes the best feasible action at each event; the first time that is
-//! not forward (action 0) — or the recorded robot turned by the stall fallback, when the better
-//! turn by this event's values counts — the turn decides the episode, and its reward is the
-//! mean reward of the recorded episodes with the same cue whose first turn was the same
-//! ([`TurnRewards`]); an episode in which the network never turns counts 0. Judged over the
-//! recorded episodes and fixed perturbed copies of them ([`crate::Augmentation`]), this is the
-//! estimate that predicts what the policy does live (docs/paper-result-notes.md).
+//! **First turn** (the default): the network reads each episode's events and, as the executor
+//! does, takes the best feasible action at each event; the first time that is not forward
+//! (action 0) — or the recorded robot turned by the stall fallback, when the better turn by this
+//! event's values counts — the turn decides the episode. The episode counts only when the
+//! network's first turn is the one the recorded robot made there: then what the network would
+//! have got is what the robot got, the episode's recorded reward. This is importance sampling
+//! on the one decision that decides the episode: episode i weighs w_i = 1/π̂(turn_i), π̂ the
+//! share of judged episodes whose first turn was turn_i (the explorer's turn frequency; ½ each
+//! for the balanced explorer), and the estimate is Σ w_i R_i / Σ w_i over the matching
+//! episodes. [`Estimate::coverage`] is Σ w_i / N (≈ 1 for a network that turns, whichever way;
+//! 0 for one that never turns, whose estimate is 0). An episode in which the recorded robot
+//! made no turn a step shows says nothing about where a turn leads and is left out (N counts
+//! the others): on the robot path a turn can begin and end between two events of a perturbed
+//! copy, and such a rare class, weighed by 1/π̂, once outweighed everything else. Judged over the recorded episodes and fixed
+//! perturbed copies of them ([`crate::Augmentation`]), this is the estimate that predicts what
+//! the policy does live.
 //!
 //! **Consistency** (generic, for tasks without one decisive turn):
 //!
@@ -48,39 +61,17 @@ use crate::{Dataset, Episode, TrainError};
 /// Which estimator the learning curve uses (module docs).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub enum Estimator {
-    /// The first turn decides, rewarded as the data rewarded it.
+    /// The first turn decides; judged by the recorded episodes that made the same turn.
     #[default]
     FirstTurn,
     /// Weighted importance sampling over the episodes consistent with the network.
     Consistency,
 }
 
-/// The mean recorded reward per (cue, first turn), for [`Estimator::FirstTurn`].
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct TurnRewards {
-    table: std::collections::BTreeMap<(Option<bool>, u32), (f64, u32)>,
-}
-
-impl TurnRewards {
-    /// From the recorded episodes: each one's first non-forward action and its reward.
-    pub fn of(episodes: &[Episode]) -> Self {
-        let mut t = TurnRewards::default();
-        for e in episodes {
-            if let Some(turn) = e.steps.iter().map(|s| s.action).find(|a| *a != 0) {
-                let entry = t.table.entry((e.cue, turn)).or_insert((0.0, 0));
-                entry.0 += f64::from(e.reward);
-                entry.1 += 1;
-            }
-        }
-        t
-    }
-
-    /// The mean reward of episodes with `cue` whose first turn was `turn` (`None`: none).
-    pub fn reward(&self, cue: Option<bool>, turn: u32) -> Option<f32> {
-        self.table
-            .get(&(cue, turn))
-            .map(|(sum, n)| (*sum / f64::from(*n)) as f32)
-    }
+/// The first non-forward action the recorded robot executed in `episode` (`None`: it never
+/// turned).
+pub fn recorded_first_turn(episode: &Episode) -> Option<u32> {
+    episode.steps.iter().map(|s| s.action).find(|a| *a != 0)
 }
 
 /// The first-turn estimate of one episode: the reward of the network's first turn, or `None`
@@ -121,13 +112,12 @@ fn first_turn(
 }
 
 /// Estimates `learner` on `episodes` with `estimator` (module docs); `support`, when given,
-/// constrains the network's choices as it will live; `rewards` are the recorded episodes'.
+/// constrains the network's choices as it will live.
 pub fn estimate_on(
     learner: &mut LoadedLearner,
     episodes: &[Episode],
     support: Option<&Support>,
     estimator: Estimator,
-    rewards: &TurnRewards,
 ) -> Result<Estimate, TrainError> {
     match estimator {
         Estimator::Consistency => {
@@ -135,18 +125,34 @@ pub fn estimate_on(
         }
         Estimator::FirstTurn => {
             let mut values = vec![0.0f32; learner.spec().n_actions];
-            let (mut total, mut turned) = (0.0f64, 0u32);
-            for e in episodes {
-                if let Some(turn) = first_turn(learner, e, support, &mut values)? {
-                    turned += 1;
-                    total += f64::from(rewards.reward(e.cue, turn).unwrap_or(0.0));
+            // Only episodes in which the robot turned say where a turn leads.
+            let turned: Vec<(&Episode, u32)> = episodes
+                .iter()
+                .filter_map(|e| recorded_first_turn(e).map(|t| (e, t)))
+                .collect();
+            let mut share = std::collections::BTreeMap::<u32, f64>::new();
+            for (_, t) in &turned {
+                *share.entry(*t).or_default() += 1.0;
+            }
+            let n = turned.len().max(1) as f64;
+            let (mut weighted, mut weights, mut matched) = (0.0f64, 0.0f64, 0u32);
+            for (e, t) in &turned {
+                if first_turn(learner, e, support, &mut values)? == Some(*t) {
+                    // 1/π̂: π̂ = share[t] / n.
+                    let w = n / share[t];
+                    weighted += w * f64::from(e.reward);
+                    weights += w;
+                    matched += 1;
                 }
             }
-            let n = episodes.len().max(1) as f64;
             Ok(Estimate {
-                reward: (total / n) as f32,
-                coverage: (f64::from(turned) / n) as f32,
-                consistent: turned,
+                reward: if matched == 0 {
+                    0.0
+                } else {
+                    (weighted / weights) as f32
+                },
+                coverage: (weights / n) as f32,
+                consistent: matched,
             })
         }
     }
@@ -157,10 +163,10 @@ pub fn estimate_on(
 pub struct Estimate {
     /// Estimated average reward per episode with the network in control.
     pub reward: f32,
-    /// First turn: the fraction of episodes in which the network turned. Consistency: Σ w_i / N
-    /// over the consistent episodes, ≈ 1 when the data covers the network's choices.
+    /// Σ w_i / N over the episodes that counted: ≈ 1 when the data covers the network's choices,
+    /// small when it goes where the data has little to say.
     pub coverage: f32,
-    /// Episodes that counted (turned; consistent).
+    /// Episodes that counted (the same first turn; consistent).
     pub consistent: u32,
 }
 
@@ -226,13 +232,7 @@ fn weight(support: &Support, previous: Option<u32>, step: &Step) -> f64 {
 /// (module docs). Runs the learner's `action_values` (no learning), resetting it at each
 /// episode.
 pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate, TrainError> {
-    estimate_on(
-        learner,
-        &data.episodes,
-        None,
-        Estimator::default(),
-        &TurnRewards::of(&data.episodes),
-    )
+    estimate_on(learner, &data.episodes, None, Estimator::default())
 }
 
 /// The consistency estimate (module docs).

@@ -12,8 +12,8 @@ use serde::Serialize;
 pub struct EpisodeOutcome {
     /// Episode number.
     pub episode: u32,
-    /// Lamp on.
-    pub light: bool,
+    /// Lamp on; `None` when the host cannot know (a robot: only the person saw the lamp).
+    pub light: Option<bool>,
     /// How it ended.
     #[serde(serialize_with = "ser_outcome")]
     pub outcome: Outcome,
@@ -72,9 +72,9 @@ pub struct Evaluation {
     pub mean_reward: f64,
     /// Mean ARAVQ events per episode (when known).
     pub events_per_episode: Option<f64>,
-    /// Episodes with the lamp on.
+    /// Episodes with the lamp on (of those whose lamp is known).
     pub light_on: Counts,
-    /// Episodes with the lamp off.
+    /// Episodes with the lamp off (of those whose lamp is known).
     pub light_off: Counts,
 }
 
@@ -102,10 +102,10 @@ impl Evaluation {
         let mut events = (0u64, 0u32);
         for e in episodes {
             all.add(e.outcome);
-            if e.light {
-                on.add(e.outcome)
-            } else {
-                off.add(e.outcome)
+            match e.light {
+                Some(true) => on.add(e.outcome),
+                Some(false) => off.add(e.outcome),
+                None => {}
             }
             reward += e.reward as f64;
             if let Some(n) = e.events {
@@ -128,10 +128,22 @@ impl Evaluation {
         }
     }
 
-    /// One line for people: `986/1000 correct (98.6 %, 95 % CI 97.7–99.2 %), 9 wrong, 5 timeout`.
+    /// One line for people: `986/1000 correct (98.6 %, 95 % CI 97.7–99.2 %), 9 wrong, 5 timeout`,
+    /// then the lamp's split where the lamp is known, and the mean reward.
     pub fn line(&self) -> String {
+        let lamp = if self.light_on.episodes + self.light_off.episodes > 0 {
+            format!(
+                "; lamp on {}/{}, off {}/{}",
+                self.light_on.correct,
+                self.light_on.episodes,
+                self.light_off.correct,
+                self.light_off.episodes
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout; lamp on {}/{}, off {}/{}; mean reward {:+.3}",
+            "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout{lamp}; mean reward {:+.3}",
             self.correct,
             self.episodes,
             100.0 * self.success_rate,
@@ -139,10 +151,6 @@ impl Evaluation {
             100.0 * self.success_interval[1],
             self.wrong,
             self.timeout,
-            self.light_on.correct,
-            self.light_on.episodes,
-            self.light_off.correct,
-            self.light_off.episodes,
             self.mean_reward
         )
     }
@@ -175,10 +183,10 @@ mod tests {
             events: Some(10),
         };
         let s = Evaluation::of(&[
-            e(true, Outcome::Correct, 1.0),
-            e(false, Outcome::Wrong, -0.5),
-            e(false, Outcome::Timeout, 0.0),
-            e(false, Outcome::Correct, 1.0),
+            e(Some(true), Outcome::Correct, 1.0),
+            e(Some(false), Outcome::Wrong, -0.5),
+            e(Some(false), Outcome::Timeout, 0.0),
+            e(Some(false), Outcome::Correct, 1.0),
         ]);
         assert_eq!((s.episodes, s.correct, s.wrong, s.timeout), (4, 2, 1, 1));
         assert_eq!(s.light_on.correct, 1);
@@ -186,5 +194,10 @@ mod tests {
         assert!((s.mean_reward - 0.375).abs() < 1e-9);
         assert_eq!(s.events_per_episode, Some(10.0));
         assert!(s.line().starts_with("2/4 correct (50.0 %"));
+        assert!(s.line().contains("lamp on 1/1"));
+        // A robot's episodes: the lamp is not known, and the line does not pretend.
+        let robot = Evaluation::of(&[e(None, Outcome::Correct, 1.0)]);
+        assert_eq!(robot.light_off.episodes, 0);
+        assert!(!robot.line().contains("lamp"), "{}", robot.line());
     }
 }

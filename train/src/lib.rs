@@ -37,6 +37,7 @@ mod error;
 pub mod estimate;
 mod evaluate;
 pub mod in_process;
+mod layout;
 #[cfg(feature = "plot")]
 pub mod maze_plot;
 #[cfg(feature = "plot")]
@@ -49,8 +50,9 @@ pub use dataset::{new_turns_at, support_of, Dataset, DatasetOptions, Episode, Se
 pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
-pub use estimate::{estimate, estimate_on, Estimate, Estimator, TurnRewards};
+pub use estimate::{estimate, estimate_on, recorded_first_turn, Estimate, Estimator};
 pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
+pub use layout::{Role, SensorChannel, SensorLayout, Side};
 pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
 
 /// The bundle of a training run: `trainer`'s learner and config, `report`'s kept checkpoint,

@@ -20,7 +20,7 @@ use engram_plugin::{LearnerPlugin, Observation, Transition};
 use serde::Serialize;
 
 use crate::augment::rng;
-use crate::estimate::{estimate_on, optimum, Estimate, Estimator, TurnRewards};
+use crate::estimate::{estimate_on, optimum, Estimate, Estimator};
 use crate::{Augmentation, Episode};
 use crate::{Dataset, TrainError};
 use engram_policy::Support;
@@ -191,7 +191,6 @@ impl Trainer {
         let mut done = 0u64;
         let mut kept: Option<(f32, u64, Vec<u8>, bool)> = None;
         let mut reached: Option<(u64, f64)> = None;
-        let rewards = TurnRewards::of(&data.episodes);
         let mut judged: Vec<Episode> = data.episodes.clone();
         let a = &options.augmentation;
         judged.extend(data.augmented(a, a.estimate_copies, &mut rng(options.seed, 1)));
@@ -202,7 +201,7 @@ impl Trainer {
          -> Result<(), TrainError> {
             let checkpoint = learner.save()?;
             judge.load(&checkpoint)?;
-            let e = estimate_on(&mut judge, &judged, support, options.estimator, &rewards)?;
+            let e = estimate_on(&mut judge, &judged, support, options.estimator)?;
             curve.push(CurvePoint {
                 iteration: done,
                 reward: e.reward,

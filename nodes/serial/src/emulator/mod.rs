@@ -37,9 +37,10 @@ pub use serve::{serve, Serve};
 pub enum IrLayout {
     /// The simulator's: 4 side IR (left front, left rear, right front, right rear) + light.
     Four,
-    /// Those five, then 4 more IR beams of the same model (front-left and front-right at 45°,
-    /// front, rear): 8 IR + light = 9 values. The four extra beams are ray-cast in the same maze
-    /// with the same distance response and Gaussian noise (no spikes or bursts).
+    /// The four side IR, 4 more IR beams of the same model (front-left and front-right at 45°,
+    /// front, rear), then the light: 8 IR + light = 9 values, the light last (channel 8), as on
+    /// a robot whose layout is not the simulator's. The four extra beams are ray-cast in the
+    /// same maze with the same distance response and Gaussian noise (no spikes or bursts).
     Eight,
 }
 
@@ -76,6 +77,12 @@ pub struct EmulatorOptions {
     pub seed: u64,
     /// Robot time per wall time (1 = real time). Default 1.
     pub speed: f64,
+    /// Robot time waits for the host: the next frame goes out as soon as the motor command for
+    /// the last one came back (or the watchdog expired), so the world moves exactly one frame
+    /// per command, as fast as the host answers. At a goal, and before a host connects, frames
+    /// are paced by `speed`. For tests and evaluations at machine speed; a real robot does not
+    /// wait. Default false.
+    pub lockstep: bool,
     /// For testing a host: after every this many frames, send one of each fault — line
     /// noise, a frame with a bad CRC, a short frame, a frame of protocol version 2 and a frame
     /// with another sensor count ([`fault_burst`]). Default: never.
@@ -89,6 +96,7 @@ impl Default for EmulatorOptions {
             layout: IrLayout::Four,
             seed: 1,
             speed: 1.0,
+            lockstep: false,
             faults_every: None,
         }
     }
@@ -163,6 +171,8 @@ pub struct EmulatedRobot {
     waiting: bool,
     started: bool,
     sent_at: VecDeque<(u32, Instant)>,
+    /// The last frame sent whose motor command has not come back.
+    unanswered: Option<u32>,
     latencies: Vec<f64>,
     report: EmulatorReport,
 }
@@ -183,6 +193,7 @@ impl EmulatedRobot {
             waiting: false,
             started: false,
             sent_at: VecDeque::new(),
+            unanswered: None,
             latencies: Vec::new(),
             report: EmulatorReport::default(),
         }
@@ -197,7 +208,9 @@ impl EmulatedRobot {
         };
         let mut sensors: Vec<SensorSpec> = SENSOR_NAMES.iter().map(|n| s(n)).collect();
         if self.options.layout == IrLayout::Eight {
+            let light = sensors.pop().expect("the simulator's light");
             sensors.extend(EXTRA_BEAMS.iter().map(|(n, _)| s(n)));
+            sensors.push(light);
         }
         Hello {
             rate_hz: self.world.config().rate_hz as f32,
@@ -220,6 +233,16 @@ impl EmulatedRobot {
         self.started
     }
 
+    /// At a goal, waiting for the host to begin the next episode.
+    pub fn at_goal(&self) -> bool {
+        self.waiting
+    }
+
+    /// The motor command for the last frame sent came back (or no frame is out).
+    pub fn answered(&self) -> bool {
+        self.unanswered.is_none()
+    }
+
     /// The wheel speeds in force.
     pub fn speeds(&self) -> (f32, f32) {
         self.speeds
@@ -238,6 +261,12 @@ impl EmulatedRobot {
                 self.speeds = (m.left, m.right);
                 self.last_command = Some(now);
                 self.stopped_by_watchdog = false;
+                if self
+                    .unanswered
+                    .is_some_and(|s| m.seq.wrapping_sub(s) < u32::MAX / 2)
+                {
+                    self.unanswered = None;
+                }
                 if let Some(i) = self.sent_at.iter().position(|(s, _)| *s == m.seq) {
                     let (_, t) = self.sent_at.remove(i).expect("found");
                     self.latencies
@@ -293,6 +322,7 @@ impl EmulatedRobot {
         self.world.sense(&mut five);
         let mut values = five.to_vec();
         if self.options.layout == IrLayout::Eight {
+            let light = values.pop().expect("the simulator's light");
             let p = self.world.pose();
             let s = self.world.config().sensors.clone();
             for (_, angle) in EXTRA_BEAMS {
@@ -305,6 +335,7 @@ impl EmulatedRobot {
                 let noise = s.ir_noise * gaussian(&mut self.rng);
                 values.push((clean + noise).clamp(0.0, 1.0) as f32);
             }
+            values.push(light);
         }
         let o = self.world.odometry();
         let frame = SensorFrame {
@@ -326,6 +357,7 @@ impl EmulatedRobot {
     /// Notes that frame `seq` went out at `now` (to time its command's return).
     pub fn sent(&mut self, seq: u32, now: Instant) {
         self.report.frames_sent += 1;
+        self.unanswered = Some(seq);
         self.sent_at.push_back((seq, now));
         if self.sent_at.len() > 64 {
             self.sent_at.pop_front();
@@ -388,22 +420,22 @@ mod tests {
         let mut r = EmulatedRobot::new(fast(), o);
         let h = r.hello();
         assert_eq!(h.len(), 9);
-        assert_eq!(
-            h.sensors[..5]
-                .iter()
-                .map(|s| s.name.as_str())
-                .collect::<Vec<_>>(),
-            SENSOR_NAMES
-        );
+        let names: Vec<&str> = h.sensors.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names[..4], SENSOR_NAMES[..4]);
+        assert_eq!(names[8], "light", "the light last: {names:?}");
         let (f, _) = r.tick(Instant::now());
         assert_eq!(f.values.len(), 9);
         // At the start, in the stem facing up: the rear beam sees the start wall close by.
         assert!(
-            f.values[8] > f.values[7],
+            f.values[7] > f.values[6],
             "rear {} front {}",
-            f.values[8],
-            f.values[7]
+            f.values[7],
+            f.values[6]
         );
+        // The lamp is near the start: the light reads above ambient.
+        let mut five = [0.0f32; engram_sim::SENSOR_LEN];
+        r.world.sense(&mut five);
+        assert!((f.values[8] - five[4]).abs() < 0.2, "light {}", f.values[8]);
         assert!(IrLayout::with_ir_sensors(6).is_err());
     }
 

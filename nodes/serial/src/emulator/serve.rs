@@ -192,9 +192,20 @@ pub fn serve(
     let mut buf = [0u8; 4096];
     let period = robot.wall_period();
     let mut next = Instant::now() + period;
+    let lockstep = robot.options.lockstep;
+    let watchdog = robot.options.watchdog;
+    let mut last_sent = Instant::now();
     while !stop() {
         let now = Instant::now();
-        if now >= next {
+        // In lockstep a moving robot's next frame waits for the last one's command (or the
+        // watchdog), not for the clock.
+        let paced = !(lockstep && robot.streaming() && !robot.at_goal());
+        let due = if paced {
+            now >= next
+        } else {
+            robot.answered() || now >= last_sent + watchdog
+        };
+        if due {
             let (frame, goal) = robot.tick(now);
             if let Some(g) = goal {
                 let _ = writeln!(out, "{g}");
@@ -210,19 +221,27 @@ pub fn serve(
                     port.write(&fault_burst(&frame));
                 }
                 if port.write(&Message::Sensors(frame).to_wire()) {
-                    robot.sent(seq, Instant::now());
+                    last_sent = Instant::now();
+                    robot.sent(seq, last_sent);
                 } else {
                     robot.report.frames_dropped += 1;
                 }
             }
             next += period;
-            // Far behind (the machine stalled): skip the missed frames instead of bursting.
+            // Far behind (the machine stalled, or lockstep ran ahead of the clock): skip the
+            // missed frames instead of bursting.
             if next < now {
                 next = now + period;
             }
             continue;
         }
-        let n = port.read(&mut buf, (next - now).min(Duration::from_millis(100)));
+        let until = if paced { next } else { last_sent + watchdog };
+        let n = port.read(
+            &mut buf,
+            until
+                .saturating_duration_since(now)
+                .min(Duration::from_millis(100)),
+        );
         if port.fresh() {
             decoder.reset();
         }
