@@ -296,8 +296,8 @@ fn a_robot_with_eight_ir_sensors_runs_the_same_pipeline_and_records_nine_values(
         meta["sensors"]
             .as_str()
             .unwrap()
-            .ends_with("ir_front,ir_rear"),
-        "{meta}"
+            .ends_with("ir_front,ir_rear,light"),
+        "the light last: {meta}"
     );
     assert!(meta["config"].as_str().unwrap().contains("ir_front_left"));
 
@@ -640,4 +640,65 @@ fn a_node_started_by_hand_without_the_robots_layout_says_how_to_get_it() {
         "{err}"
     );
     assert!(common::leftovers(&pipeline).is_empty());
+}
+
+#[test]
+fn demo_robot_emulator_runs_the_robot_workflow_end_to_end_and_learns() {
+    // The paper's workflow on the robot path: the emulator on a pty, exploration and evaluation
+    // over the wire protocol, every episode ended by the scripted person, training with the
+    // defaults (fewer iterations: seed 1 reaches the optimum well before 100,000).
+    let out = scratch("robot-demo");
+    let plugins = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let o = engram()
+        .args([
+            "demo",
+            "--robot-emulator",
+            "--seed",
+            "1",
+            "--iterations",
+            "100000",
+        ])
+        .args(["--eval-episodes", "60", "--out"])
+        .arg(&out)
+        .arg("--plugin-path")
+        .arg(&plugins)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("scripted person"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let e = &report[0]["evaluation"];
+    assert_eq!(e["episodes"], 60, "{e}");
+    let rate = e["success_rate"].as_f64().unwrap();
+    assert!(rate >= 0.9, "the robot learned: {rate} ({e})");
+    // The host never knew the lamp: not in the session, not in the evaluation's split.
+    let i = inspect(&out.join("exploration.mcap"));
+    let episodes = i["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 12, "{i}");
+    assert!(episodes.iter().all(|e| e["cue"].is_null()), "{i}");
+    assert_eq!(e["light_on"]["episodes"], 0);
+    assert!(i["metadata"]["engram"]["config"]
+        .as_str()
+        .unwrap()
+        .contains("kind = \"serial\""));
+    // The emulators are gone, and their ptys with them.
+    let ptys: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter(|f| {
+            let n = f.file_name().to_string_lossy().into_owned();
+            n.starts_with("engram-demo-") && n.ends_with(".pty")
+        })
+        .collect();
+    assert!(ptys.is_empty(), "{ptys:?}");
 }

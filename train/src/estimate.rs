@@ -21,9 +21,9 @@
 //! 0 for one that never turns, whose estimate is 0). An episode in which the recorded robot
 //! made no turn a step shows says nothing about where a turn leads and is left out (N counts
 //! the others): on the robot path a turn can begin and end between two events of a perturbed
-//! copy, and such a rare class, weighed by 1/π̂, once outweighed everything else. Judged over the recorded episodes and fixed
-//! perturbed copies of them ([`crate::Augmentation`]), this is the estimate that predicts what
-//! the policy does live.
+//! copy, and such a rare class, weighed by 1/π̂, once outweighed everything else. Judged over
+//! the recorded episodes and fixed perturbed copies of them ([`crate::Augmentation`]), this is
+//! the estimate that predicts what the policy does live ([`matched_turns`]).
 //!
 //! **Consistency** (generic, for tasks without one decisive turn):
 //!
@@ -125,36 +125,46 @@ pub fn estimate_on(
         }
         Estimator::FirstTurn => {
             let mut values = vec![0.0f32; learner.spec().n_actions];
-            // Only episodes in which the robot turned say where a turn leads.
-            let turned: Vec<(&Episode, u32)> = episodes
-                .iter()
-                .filter_map(|e| recorded_first_turn(e).map(|t| (e, t)))
-                .collect();
-            let mut share = std::collections::BTreeMap::<u32, f64>::new();
-            for (_, t) in &turned {
-                *share.entry(*t).or_default() += 1.0;
-            }
-            let n = turned.len().max(1) as f64;
-            let (mut weighted, mut weights, mut matched) = (0.0f64, 0.0f64, 0u32);
-            for (e, t) in &turned {
-                if first_turn(learner, e, support, &mut values)? == Some(*t) {
-                    // 1/π̂: π̂ = share[t] / n.
-                    let w = n / share[t];
-                    weighted += w * f64::from(e.reward);
-                    weights += w;
-                    matched += 1;
+            let mut judged = Vec::with_capacity(episodes.len());
+            for e in episodes {
+                // Only episodes in which the robot turned say where a turn leads.
+                if let Some(recorded) = recorded_first_turn(e) {
+                    let chosen = first_turn(learner, e, support, &mut values)?;
+                    judged.push((recorded, chosen, e.reward));
                 }
             }
-            Ok(Estimate {
-                reward: if matched == 0 {
-                    0.0
-                } else {
-                    (weighted / weights) as f32
-                },
-                coverage: (weights / n) as f32,
-                consistent: matched,
-            })
+            Ok(matched_turns(&judged))
         }
+    }
+}
+
+/// The first-turn estimate of (recorded first turn, the network's first turn, reward) per
+/// judged episode (module docs): weighted importance sampling over the episodes whose turns
+/// match, each weighing 1/π̂ of its recorded turn.
+pub fn matched_turns(judged: &[(u32, Option<u32>, f32)]) -> Estimate {
+    let mut share = std::collections::BTreeMap::<u32, f64>::new();
+    for (recorded, _, _) in judged {
+        *share.entry(*recorded).or_default() += 1.0;
+    }
+    let n = judged.len().max(1) as f64;
+    let (mut weighted, mut weights, mut matched) = (0.0f64, 0.0f64, 0u32);
+    for (recorded, chosen, reward) in judged {
+        if *chosen == Some(*recorded) {
+            // 1/π̂, π̂ = share / n.
+            let w = n / share[recorded];
+            weighted += w * f64::from(*reward);
+            weights += w;
+            matched += 1;
+        }
+    }
+    Estimate {
+        reward: if matched == 0 {
+            0.0
+        } else {
+            (weighted / weights) as f32
+        },
+        coverage: (weights / n) as f32,
+        consistent: matched,
     }
 }
 
@@ -324,6 +334,54 @@ mod tests {
         let stalled = step(0b001, 0, 1, 0b110);
         assert!(consistent(&[0.0, 0.9, 0.1], &stalled));
         assert!(!consistent(&[0.0, 0.1, 0.9], &stalled));
+    }
+
+    #[test]
+    fn a_turn_counts_only_where_the_robot_made_it_and_weighs_by_how_rarely() {
+        // Balanced data: left (1) and right (2), each half right (+1) and half wrong (−0.5).
+        let data = [(1, 1.0), (1, -0.5), (2, 1.0), (2, -0.5)];
+        let judge = |policy: &dyn Fn(usize) -> Option<u32>| {
+            let j: Vec<_> = data
+                .iter()
+                .enumerate()
+                .map(|(i, (t, r))| (*t, policy(i), *r))
+                .collect();
+            matched_turns(&j)
+        };
+        // Right every time (it knows the cue): the correct episodes only.
+        let perfect = judge(&|i| {
+            Some(if i == 1 {
+                2
+            } else if i == 3 {
+                1
+            } else {
+                data[i].0
+            })
+        });
+        assert_eq!((perfect.reward, perfect.coverage), (1.0, 1.0));
+        // Always left: the left episodes, a chance policy's 0.25.
+        let left = judge(&|_| Some(1));
+        assert_eq!(
+            (left.reward, left.coverage, left.consistent),
+            (0.25, 1.0, 2)
+        );
+        // Wrong every time: the recorded turn where it was wrong, the other one elsewhere.
+        let wrong = judge(&|i| Some(if i % 2 == 1 { data[i].0 } else { 3 - data[i].0 }));
+        assert_eq!(wrong.reward, -0.5);
+        // A turn the data never shows from here counts nothing.
+        assert_eq!(judge(&|i| Some(3 - data[i].0)).consistent, 0);
+        // Never turns: nothing to judge it by, and never kept.
+        let never = judge(&|_| None);
+        assert_eq!((never.reward, never.coverage), (0.0, 0.0));
+        // An explorer that turned left 3 times out of 4: a right turn weighs 3× a left one.
+        let skewed = matched_turns(&[
+            (1, Some(1), 1.0),
+            (1, Some(1), 1.0),
+            (1, Some(1), 1.0),
+            (2, Some(2), -0.5),
+        ]);
+        assert!((skewed.reward - 0.25).abs() < 1e-6, "{skewed:?}");
+        assert!((skewed.coverage - 2.0).abs() < 1e-6);
     }
 
     #[test]

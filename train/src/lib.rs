@@ -50,7 +50,9 @@ pub use dataset::{new_turns_at, support_of, Dataset, DatasetOptions, Episode, Se
 pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
-pub use estimate::{estimate, estimate_on, recorded_first_turn, Estimate, Estimator};
+pub use estimate::{
+    estimate, estimate_on, matched_turns, recorded_first_turn, Estimate, Estimator,
+};
 pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
 pub use layout::{Role, SensorChannel, SensorLayout, Side};
 pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
