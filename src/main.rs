@@ -466,12 +466,27 @@ mod exit {
     pub const INTERRUPTED: u8 = 130;
 }
 
+/// The learners linked into `engram`: found by name through the same plugin ABI (vtable and
+/// checks) as a plugin file, without `dlopen` (engram_plugin::register_builtin has the rule for
+/// a file of the same name).
+fn register_builtin_learners() {
+    for vtable in [
+        engram_rl_lstm::engram_learner_vtable(),
+        engram_memoryless::engram_learner_vtable(),
+    ] {
+        if let Err(e) = engram_plugin::register_builtin(vtable) {
+            eprintln!("engram: a built-in learner is unusable: {e}");
+        }
+    }
+}
+
 fn main() -> ExitCode {
     // Default SIGPIPE: `engram events | head` ends quietly instead of panicking on a closed pipe.
     // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let cli = Cli::parse();
     init_tracing(cli.verbosity);
+    register_builtin_learners();
     match run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
@@ -1177,6 +1192,10 @@ fn plugins(path: Option<PathBuf>, plugin_path: Vec<PathBuf>) -> Result<()> {
         None => engram_plugin::search_path(&plugin_path),
     };
     let found = engram_plugin::discover(&dirs);
+    println!(
+        "engram hosts learner ABI {}; built-ins first, then the files found",
+        engram_plugin::abi::ABI_VERSION
+    );
     for p in &found.plugins {
         print(p.info());
     }
@@ -1185,7 +1204,7 @@ fn plugins(path: Option<PathBuf>, plugin_path: Vec<PathBuf>) -> Result<()> {
     }
     if found.plugins.is_empty() {
         println!(
-            "no learner plugins in {} (build them: cargo build --release --workspace)",
+            "no learner plugins in {}",
             dirs.iter()
                 .map(|d| d.display().to_string())
                 .collect::<Vec<_>>()

@@ -150,8 +150,8 @@ pub fn resolve_learner(name_or_path: &str, plugin_path: &[PathBuf]) -> Result<Le
                 }
             }
             text.push_str(
-                "\n(build the built-in learners with `cargo build --release --workspace`; add \
-                 directories with --plugin-path or ENGRAM_PLUGIN_PATH)",
+                "\n(the built-in learners are rl-lstm and memoryless; for a plugin file add its \
+                 directory with --plugin-path or ENGRAM_PLUGIN_PATH, or give its path)",
             );
             Err(anyhow::anyhow!(text))
         }

@@ -297,3 +297,52 @@ fn a_session_cut_mid_episode_replays_to_its_end_and_ends_the_open_episode() {
     let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
+
+#[test]
+fn engram_alone_in_an_empty_directory_runs_the_demo_with_its_built_in_learners() {
+    // What `cargo install` gives: the binary without the checkout, the plugin files or a
+    // plugin path. The learners are linked in and the config is built in.
+    let dir = scratch("lone-engram");
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let lone = bin.join("engram");
+    std::fs::copy(env!("CARGO_BIN_EXE_engram"), &lone).unwrap();
+    let work = dir.join("work");
+    std::fs::create_dir_all(&work).unwrap();
+    let plugins = std::process::Command::new(&lone)
+        .arg("plugins")
+        .current_dir(&work)
+        .env_remove("ENGRAM_PLUGIN_PATH")
+        .output()
+        .unwrap();
+    let listed = String::from_utf8_lossy(&plugins.stdout);
+    assert!(plugins.status.success(), "{listed}");
+    for name in ["rl-lstm", "memoryless"] {
+        assert!(
+            listed
+                .lines()
+                .any(|l| l.starts_with(name) && l.contains("abi 1")),
+            "{listed}"
+        );
+    }
+    assert_eq!(listed.matches("built-in").count(), 2, "{listed}");
+    let o = std::process::Command::new(&lone)
+        .args(["demo", "--iterations", "60000", "--eval-episodes", "100"])
+        .current_dir(&work)
+        .env_remove("ENGRAM_PLUGIN_PATH")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(work.join("out/demo/report.json")).unwrap())
+            .unwrap();
+    let e = &report[0]["evaluation"];
+    assert_eq!(e["episodes"], 100, "{text}");
+    assert!(e["success_rate"].as_f64().unwrap() >= 0.95, "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

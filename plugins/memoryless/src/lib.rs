@@ -440,8 +440,9 @@ impl Learner for Memoryless {
 #[cfg(test)]
 mod tests;
 
-// The plugin's C ABI (see engram-plugin): `--learner memoryless` loads this library.
-engram_plugin::export_learner!(
+// The learner's vtable (engram-plugin's ABI): `engram` registers it as the built-in `memoryless`,
+// and plugin/ exports it as a plugin library.
+engram_plugin::learner_vtable!(
     Memoryless,
     name = "memoryless",
     version = env!("CARGO_PKG_VERSION"),

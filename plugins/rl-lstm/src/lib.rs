@@ -54,8 +54,9 @@ pub use error::RlLstmError;
 pub use learner::RlLstm;
 pub use network::Lstm;
 
-// The plugin's C ABI (see engram-plugin): `--learner rl-lstm` loads this library.
-engram_plugin::export_learner!(
+// The learner's vtable (engram-plugin's ABI): `engram` registers it as the built-in `rl-lstm`,
+// and plugin/ exports it as a plugin library.
+engram_plugin::learner_vtable!(
     RlLstm,
     name = "rl-lstm",
     version = env!("CARGO_PKG_VERSION"),

@@ -66,6 +66,53 @@ macro_rules! export_learner {
         description = $description:expr,
         max_actions = $max_actions:expr $(,)?
     ) => {
+        $crate::learner_vtable!(
+            $learner,
+            name = $name,
+            version = $version,
+            description = $description,
+            max_actions = $max_actions,
+        );
+        $crate::export_vtable!(engram_learner_vtable);
+    };
+}
+
+/// Defines `pub fn engram_learner_vtable() -> &'static EngramPluginVTable` for a [`Learner`]
+/// type, with the same arguments as [`export_learner!`](crate::export_learner), and exports no
+/// symbol.
+///
+/// For a learner crate that is linked into a host (a *built-in*: the host registers the vtable
+/// with [`register_builtin`](crate::register_builtin)) and also built as a plugin by a thin
+/// `cdylib` crate that calls [`export_vtable!`](crate::export_vtable) on it. Two crates that
+/// each exported the fixed symbols could not be linked into one binary.
+#[macro_export]
+macro_rules! learner_vtable {
+    (
+        $learner:ty,
+        name = $name:expr,
+        version = $version:expr,
+        description = $description:expr,
+        max_actions = $max_actions:expr $(,)?
+    ) => {
+        /// This learner's engram plugin vtable (static; the same one its plugin library exports).
+        pub fn engram_learner_vtable() -> &'static $crate::abi::EngramPluginVTable {
+            static VTABLE: $crate::abi::EngramPluginVTable =
+                $crate::export::vtable::<$learner, { $max_actions }>(
+                    $crate::export::c_str(concat!($name, "\0")),
+                    $crate::export::c_str(concat!($version, "\0")),
+                    $crate::export::c_str(concat!($description, "\0")),
+                );
+            &VTABLE
+        }
+    };
+}
+
+/// Exports the plugin symbols `engram_plugin_abi_version` and `engram_plugin_entry` for the
+/// vtable that `$vtable()` returns (a function made by [`learner_vtable!`](crate::learner_vtable)):
+/// `engram_plugin::export_vtable!(my_learner::engram_learner_vtable);` is the whole `cdylib`.
+#[macro_export]
+macro_rules! export_vtable {
+    ($vtable:path) => {
         /// The engram learner plugin handshake: the ABI version this plugin was built for.
         #[unsafe(no_mangle)]
         pub extern "C" fn engram_plugin_abi_version() -> u32 {
@@ -75,13 +122,7 @@ macro_rules! export_learner {
         /// The engram learner plugin entry: this plugin's static vtable.
         #[unsafe(no_mangle)]
         pub extern "C" fn engram_plugin_entry() -> *const $crate::abi::EngramPluginVTable {
-            static VTABLE: $crate::abi::EngramPluginVTable =
-                $crate::export::vtable::<$learner, { $max_actions }>(
-                    $crate::export::c_str(concat!($name, "\0")),
-                    $crate::export::c_str(concat!($version, "\0")),
-                    $crate::export::c_str(concat!($description, "\0")),
-                );
-            &VTABLE
+            $vtable()
         }
     };
 }

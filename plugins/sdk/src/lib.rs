@@ -194,6 +194,6 @@ pub use learner::{
     error_message, Learner, LearnerError, LearnerSpec, Observation, StepError, Transition,
 };
 pub use loader::{
-    discover, resolve, search_path, search_path_from, Discovery, LearnerPlugin, LoadedLearner,
-    PluginInfo, Rejected, PLUGIN_PATH_ENV,
+    builtins, discover, register_builtin, resolve, search_path, search_path_from, Discovery,
+    LearnerPlugin, LoadedLearner, PluginInfo, Rejected, BUILTIN_ORIGIN, PLUGIN_PATH_ENV,
 };

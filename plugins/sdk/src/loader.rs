@@ -17,6 +17,43 @@ use crate::PluginError;
 /// The environment variable listing extra plugin directories, separated like `PATH` (`:`).
 pub const PLUGIN_PATH_ENV: &str = "ENGRAM_PLUGIN_PATH";
 
+/// [`PluginInfo::path`] of a learner linked into the host ([`register_builtin`]).
+pub const BUILTIN_ORIGIN: &str = "built-in";
+
+/// The learners linked into this process, in registration order.
+static BUILTINS: std::sync::Mutex<Vec<LearnerPlugin>> = std::sync::Mutex::new(Vec::new());
+
+/// Registers a learner linked into the host (its vtable from
+/// [`learner_vtable!`](crate::learner_vtable)) as a *built-in*: [`discover`] lists it first and
+/// [`resolve`] finds it by name, through the same checks and the same [`LearnerPlugin`] as a
+/// plugin file, without `dlopen`.
+///
+/// **The rule for a file of the same name:** a built-in wins by name. A plugin file on the
+/// search path whose learner has a built-in's name is not loaded by that name; [`discover`]
+/// lists it in [`Discovery::rejected`] as [`PluginError::Shadowed`] by the built-in. To load
+/// that file anyway, give its path (`--learner ./libengram_x.so`): a path always opens the file.
+///
+/// Registering a name twice keeps the first registration (`Err` names the learner).
+pub fn register_builtin(vtable: &'static EngramPluginVTable) -> Result<LearnerPlugin, PluginError> {
+    // SAFETY: a `&'static` vtable made by `learner_vtable!` stays valid for the process.
+    let plugin = unsafe { LearnerPlugin::from_vtable(vtable, Path::new(BUILTIN_ORIGIN))? };
+    let mut builtins = BUILTINS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(first) = builtins.iter().find(|b| b.info.name == plugin.info.name) {
+        return Err(PluginError::Shadowed {
+            path: PathBuf::from(BUILTIN_ORIGIN),
+            name: first.info.name.clone(),
+            by: PathBuf::from(BUILTIN_ORIGIN),
+        });
+    }
+    builtins.push(plugin.clone());
+    Ok(plugin)
+}
+
+/// The built-in learners registered so far ([`register_builtin`]).
+pub fn builtins() -> Vec<LearnerPlugin> {
+    BUILTINS.lock().unwrap_or_else(|p| p.into_inner()).clone()
+}
+
 /// What a plugin says about itself, plus where it was loaded from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PluginInfo {
@@ -30,8 +67,16 @@ pub struct PluginInfo {
     pub max_actions: u32,
     /// The plugin's ABI version (equal to [`ABI_VERSION`] for every loaded plugin).
     pub abi_version: u32,
-    /// The shared library it was loaded from.
+    /// The shared library it was loaded from; [`BUILTIN_ORIGIN`] for a built-in.
     pub path: PathBuf,
+}
+
+impl PluginInfo {
+    /// Whether the learner is linked into the host ([`register_builtin`]) rather than loaded
+    /// from a file.
+    pub fn is_builtin(&self) -> bool {
+        self.path.as_os_str() == BUILTIN_ORIGIN
+    }
 }
 
 /// The function pointers of a checked vtable (all present).
@@ -556,14 +601,19 @@ fn is_named_like_plugin(path: &Path) -> bool {
         .is_some_and(|n| n.starts_with(&prefix))
 }
 
-/// Lists every loadable learner in the `search_path` directories (not recursing).
+/// Lists the built-in learners ([`register_builtin`]), then every loadable learner in the
+/// `search_path` directories (not recursing); a file whose learner has the name of one listed
+/// before it is rejected as shadowed.
 ///
 /// Candidates are the shared libraries (`*.so` on Linux) in each directory, in file-name
 /// order. A library that lacks the handshake symbol is skipped silently unless its name starts
 /// with `libengram_` (then it is reported as rejected); any other failure is reported. Missing
 /// or unreadable directories are skipped. Every candidate is loaded (and stays loaded).
 pub fn discover(search_path: &[PathBuf]) -> Discovery {
-    let mut discovery = Discovery::default();
+    let mut discovery = Discovery {
+        plugins: builtins(),
+        rejected: Vec::new(),
+    };
     let mut seen_files: Vec<PathBuf> = Vec::new();
     for dir in search_path {
         let Ok(entries) = std::fs::read_dir(dir) else {
@@ -615,7 +665,8 @@ pub fn discover(search_path: &[PathBuf]) -> Discovery {
 /// opened as that file, never searched for. Anything else is a learner *name*, looked up with
 /// [`discover`] in `search_path` only: a file of that name in the current directory is never
 /// loaded, and the dynamic loader's own search (`LD_LIBRARY_PATH`, whose empty entries mean the
-/// current directory) is never asked.
+/// current directory) is never asked. A built-in of that name ([`register_builtin`]) wins
+/// without any file being opened.
 pub fn resolve(name_or_path: &str, search_path: &[PathBuf]) -> Result<LearnerPlugin, PluginError> {
     if name_or_path.contains(std::path::MAIN_SEPARATOR) || name_or_path.contains('/') {
         // (A path with a separator is never searched for by dlopen, even if it stays relative
@@ -623,6 +674,9 @@ pub fn resolve(name_or_path: &str, search_path: &[PathBuf]) -> Result<LearnerPlu
         let path =
             std::path::absolute(name_or_path).unwrap_or_else(|_| PathBuf::from(name_or_path));
         return LearnerPlugin::load(path);
+    }
+    if let Some(builtin) = builtins().into_iter().find(|b| b.info.name == name_or_path) {
+        return Ok(builtin);
     }
     let discovery = discover(search_path);
     if let Some(plugin) = discovery.find(name_or_path) {

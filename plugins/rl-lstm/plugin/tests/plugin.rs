@@ -1,17 +1,17 @@
-//! The built cdylib loads through engram-plugin's loader and behaves exactly like the
+//! The built cdylib (this crate's `libengram_rl_lstm_plugin.so`) loads through engram-plugin's loader and behaves exactly like the
 //! in-process learner (same seed, same steps, same values and checkpoint).
 
 use std::path::PathBuf;
 
-use engram_memoryless::Memoryless;
 use engram_plugin::{Learner, LearnerPlugin};
+use engram_rl_lstm::{tmaze::TMaze, RlLstm};
 
 /// The `.so` cargo built for this test run: next to the test binary in `deps/`.
 fn library() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let deps = exe.parent().unwrap();
     let name = format!(
-        "{}engram_memoryless{}",
+        "{}engram_rl_lstm_plugin{}",
         std::env::consts::DLL_PREFIX,
         std::env::consts::DLL_SUFFIX
     );
@@ -23,38 +23,24 @@ fn library() -> PathBuf {
 #[test]
 fn the_plugin_loads_and_matches_the_in_process_learner() {
     let plugin = LearnerPlugin::load(library()).unwrap();
-    assert_eq!(plugin.info().name, "memoryless");
+    assert_eq!(plugin.info().name, "rl-lstm");
     assert_eq!(plugin.info().version, env!("CARGO_PKG_VERSION"));
-    let spec = engram_plugin::LearnerSpec {
-        n_actions: 3,
-        n_categories: 4,
-        vector_len: 3,
-        seed: 11,
-    };
-    let mut loaded = plugin.create(&spec, "alpha = 0.2").unwrap();
-    let mut local = Memoryless::new(&spec, "alpha = 0.2").unwrap();
-    let length = 5;
+    let spec = TMaze::spec(11);
+    let mut loaded = plugin.create(&spec, "cells = 3").unwrap();
+    let mut local = RlLstm::new(&spec, "cells = 3").unwrap();
+    let maze = TMaze::new(5);
     for episode in 0..20u32 {
         let cue = episode % 2;
         let turn = 1 + (episode / 2) % 2;
         loaded.begin_episode().unwrap();
         local.begin_episode();
-        for pos in 0..=length {
-            let last = pos == length;
+        for pos in 0..=maze.length {
+            let last = pos == maze.length;
             let tr = engram_plugin::Transition {
-                observation: engram_plugin::Observation {
-                    category: if pos == 0 {
-                        cue
-                    } else if last {
-                        3
-                    } else {
-                        2
-                    },
-                    vector: &[0.0; 3],
-                },
-                feasible: if last { 0b110 } else { 0b001 },
+                observation: maze.observation(cue, pos),
+                feasible: maze.feasible(pos),
                 action: if last { turn } else { 0 },
-                reward: if last && turn == 1 + cue { 4.0 } else { 0.0 },
+                reward: if last { maze.reward(cue, turn) } else { 0.0 },
                 terminal: last,
             };
             let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
@@ -75,13 +61,18 @@ fn the_plugin_loads_and_matches_the_in_process_learner() {
     let e = loaded.load(b"not a checkpoint").unwrap_err();
     assert!(e.to_string().contains("bad magic"), "{e}");
     loaded
-        .action_values(
-            &engram_plugin::Observation {
-                category: 0,
-                vector: &[0.0; 3],
-            },
-            1,
-            &mut [0.0; 3],
-        )
+        .action_values(&maze.observation(0, 0), 1, &mut [0.0; 3])
         .unwrap();
+}
+
+#[test]
+fn the_library_and_the_built_in_share_one_vtable() {
+    let file = LearnerPlugin::load(library()).unwrap();
+    let vtable = engram_rl_lstm::engram_learner_vtable();
+    // SAFETY: a static vtable of this build.
+    let linked =
+        unsafe { LearnerPlugin::from_vtable(vtable, std::path::Path::new("linked")) }.unwrap();
+    assert_eq!(file.info().name, linked.info().name);
+    assert_eq!(file.info().version, linked.info().version);
+    assert_eq!(file.info().abi_version, linked.info().abi_version);
 }
