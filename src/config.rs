@@ -394,10 +394,51 @@ fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<(), String
     Ok(())
 }
 
+/// The configs engram ships, by name (`configs/NAME.toml` in the checkout): a command given a
+/// CONFIG that is no file but one of these names takes the built-in one, so an installed
+/// `engram` needs no checkout; `engram config show NAME` prints one to edit.
+pub const BUILTIN_CONFIGS: &[(&str, &str)] = &[
+    ("sim-tmaze", include_str!("../configs/sim-tmaze.toml")),
+    (
+        "hardware-serial",
+        include_str!("../configs/hardware-serial.toml"),
+    ),
+    ("hardware-tcp", include_str!("../configs/hardware-tcp.toml")),
+    ("replay-tmaze", include_str!("../configs/replay-tmaze.toml")),
+    (
+        "split-learner",
+        include_str!("../configs/split-learner.toml"),
+    ),
+    ("split-robot", include_str!("../configs/split-robot.toml")),
+];
+
+/// The built-in config called `name` (with or without `configs/` and `.toml`).
+pub fn builtin_config(name: &str) -> Option<&'static str> {
+    let name = name.strip_prefix("configs/").unwrap_or(name);
+    let name = name.strip_suffix(".toml").unwrap_or(name);
+    BUILTIN_CONFIGS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
+}
+
 impl PipelineConfig {
-    /// Reads `path`, applies `overrides` (`key=value`), checks every value.
+    /// The built-in config `name` ([`BUILTIN_CONFIGS`]) with `overrides`; never a file, whatever
+    /// the current directory holds.
+    pub fn builtin(name: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        let text = builtin_config(name).unwrap_or_else(|| panic!("no built-in config {name}"));
+        Self::parse(&format!("(built-in {name})"), text, overrides)
+    }
+
+    /// Reads `path`, applies `overrides` (`key=value`), checks every value. A `path` that is no
+    /// file but names a built-in config ([`BUILTIN_CONFIGS`]) is that one.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
+        if !path.exists() {
+            if let Some(text) = path.to_str().and_then(builtin_config) {
+                return Self::parse(&format!("(built-in {origin})"), text, overrides);
+            }
+        }
         let fail = |message: String| ConfigError {
             origin: origin.clone(),
             line: None,

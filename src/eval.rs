@@ -12,14 +12,11 @@ use serde::Serialize;
 
 use crate::config::{PipelineConfig, PolicyKind};
 
-/// The pipeline config engram ships (`configs/sim-tmaze.toml`), for commands run without one.
-pub const DEFAULT_CONFIG: &str = include_str!("../configs/sim-tmaze.toml");
-
 /// The config `path` (or the built-in one) with `sets` applied.
 pub fn load_config(path: Option<&Path>, sets: &[String]) -> Result<PipelineConfig> {
     Ok(match path {
         Some(p) => PipelineConfig::load(p, sets)?,
-        None => PipelineConfig::parse("(built-in configs/sim-tmaze.toml)", DEFAULT_CONFIG, sets)?,
+        None => PipelineConfig::builtin("sim-tmaze", sets)?,
     })
 }
 

@@ -55,6 +55,17 @@ fn init_tracing(verbose: u8) {
 }
 
 #[derive(Subcommand)]
+enum ConfigAction {
+    /// List the built-in configs.
+    List,
+    /// Print a built-in config, to save and edit: `engram config show sim-tmaze > my.toml`.
+    Show {
+        /// Its name (`engram config list`).
+        name: String,
+    },
+}
+
+#[derive(Subcommand)]
 enum Cmd {
     /// The paper's experiment end to end on the built-in simulator: 12 exploration episodes
     /// recorded live → offline training → 1,000 live evaluation episodes; the paper's figures
@@ -392,6 +403,12 @@ enum Cmd {
         #[arg(long, value_name = "N")]
         faults_every: Option<u32>,
     },
+    /// The configs built into engram (`configs/*.toml`): any command that takes a CONFIG file
+    /// also takes one of these names.
+    Config {
+        #[command(subcommand)]
+        action: ConfigAction,
+    },
     /// Remove what a pipeline left in shared memory (after nodes started by hand, or a crash).
     /// Only while none of its processes runs.
     Clean {
@@ -688,11 +705,7 @@ fn run(cli: Cli) -> Result<u8> {
             ir_sensors,
         } => {
             let config = match (&config, robot_emulator) {
-                (None, true) => config::PipelineConfig::parse(
-                    "(built-in configs/hardware-serial.toml)",
-                    robot_demo::HARDWARE_CONFIG,
-                    &set,
-                )?,
+                (None, true) => config::PipelineConfig::builtin("hardware-serial", &set)?,
                 _ => eval::load_config(config.as_deref(), &set)?,
             };
             if robot_emulator && !config.source.kind.is_hardware() {
@@ -929,6 +942,27 @@ fn run(cli: Cli) -> Result<u8> {
             )?;
             options.lockstep = lockstep;
             robot_source::emulate(&config, &at, options)?;
+            Ok(exit::OK)
+        }
+        Cmd::Config { action } => {
+            match action {
+                ConfigAction::List => {
+                    for (name, _) in config::BUILTIN_CONFIGS {
+                        println!("{name}");
+                    }
+                }
+                ConfigAction::Show { name } => match config::builtin_config(&name) {
+                    Some(text) => print!("{text}"),
+                    None => anyhow::bail!(
+                        "no built-in config named `{name}`; the built-in configs: {}",
+                        config::BUILTIN_CONFIGS
+                            .iter()
+                            .map(|(n, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                },
+            }
             Ok(exit::OK)
         }
         Cmd::Clean { pipeline } => {

@@ -31,9 +31,6 @@ use engram_bus::{topics, Bus, BusError, EpisodeEvent, EpisodeKind, Outcome, Sens
 
 use crate::config::PipelineConfig;
 
-/// The pipeline config engram ships for a robot on a serial port.
-pub const HARDWARE_CONFIG: &str = include_str!("../configs/hardware-serial.toml");
-
 /// How the emulated robot runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EmulatedRobot {

@@ -325,7 +325,11 @@ fn engram_alone_in_an_empty_directory_runs_the_demo_with_its_built_in_learners()
             "{listed}"
         );
     }
-    assert_eq!(listed.matches("built-in").count(), 2, "{listed}");
+    assert_eq!(
+        listed.lines().filter(|l| l.trim() == "built-in").count(),
+        2,
+        "{listed}"
+    );
     let o = std::process::Command::new(&lone)
         .args(["demo", "--iterations", "60000", "--eval-episodes", "100"])
         .current_dir(&work)
@@ -345,4 +349,52 @@ fn engram_alone_in_an_empty_directory_runs_the_demo_with_its_built_in_learners()
     assert_eq!(e["episodes"], 100, "{text}");
     assert!(e["success_rate"].as_f64().unwrap() >= 0.95, "{text}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_built_in_configs_are_shown_listed_and_taken_by_name_where_no_file_has_it() {
+    let list = engram().args(["config", "list"]).output().unwrap();
+    let names = String::from_utf8_lossy(&list.stdout).into_owned();
+    for n in [
+        "sim-tmaze",
+        "hardware-serial",
+        "hardware-tcp",
+        "replay-tmaze",
+    ] {
+        assert!(names.lines().any(|l| l == n), "{names}");
+    }
+    let shown = engram()
+        .args(["config", "show", "sim-tmaze"])
+        .output()
+        .unwrap();
+    assert!(shown.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&shown.stdout),
+        std::fs::read_to_string(config()).unwrap(),
+        "the built-in is the checkout's configs/sim-tmaze.toml"
+    );
+    let none = engram().args(["config", "show", "nope"]).output().unwrap();
+    assert!(!none.status.success());
+    let err = String::from_utf8_lossy(&none.stderr);
+    assert!(err.contains("nope") && err.contains("sim-tmaze"), "{err}");
+
+    // Outside the checkout a built-in's name runs it; a file of that name there is a file.
+    let dir = scratch("builtin-config");
+    let name = unique("builtin-config");
+    let run = |cwd: &Path| {
+        engram()
+            .args(["run", "sim-tmaze", "--episodes", "1", "--json"])
+            .args(["--set", &format!("pipeline.name={name}")])
+            .current_dir(cwd)
+            .output()
+            .unwrap()
+    };
+    let o = run(&dir);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(dir.join("sim-tmaze"), "[pipeline\nname = 3").unwrap();
+    let o = run(&dir);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("sim-tmaze") && err.contains("line"), "{err}");
+    assert!(leftovers(&name).is_empty());
 }
