@@ -320,13 +320,15 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
     })
 }
 
-/// The Fig. 5-style plot of the first lamp-on episode, seen through the frozen model vectors.
+/// The Fig. 5-style plot of the first lamp-on episode (the first complete one when the session
+/// does not know the lamp, a robot's), seen through the frozen model vectors.
 fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
     let s = engram_replay::read_session(session)?;
     let episodes = engram_replay::episodes_from_messages(&s.messages);
     let Some(e) = episodes
         .iter()
         .find(|e| e.cue == Some(true) && e.is_complete())
+        .or_else(|| episodes.iter().find(|e| e.is_complete()))
     else {
         return Ok(());
     };
@@ -341,7 +343,12 @@ fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
         &scaled(&data.aravq.scale, &raw),
         &winners,
         &data.models,
-        &["IR1", "IR2", "IR3", "IR4", "light"],
+        &data
+            .layout
+            .sensors
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>(),
     )?;
     Ok(())
 }
