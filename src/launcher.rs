@@ -284,7 +284,7 @@ fn children_cpu_seconds() -> f64 {
 /// Makes a spawned node stop when its launcher dies, however it dies: the kernel sends it
 /// SIGTERM (`PR_SET_PDEATHSIG`), and a launcher already gone before the child got there makes the
 /// spawn fail.
-fn stop_with_launcher(cmd: &mut Command) {
+pub(crate) fn stop_with_launcher(cmd: &mut Command) {
     use std::os::unix::process::CommandExt;
     let launcher = std::process::id() as libc::pid_t;
     // SAFETY: the closure runs in the child between fork and exec and calls only

@@ -58,7 +58,10 @@ impl Robot {
         pipeline: &str,
     ) -> Result<Self> {
         let exe = std::env::current_exe().context("finding the engram executable")?;
-        let mut child = Command::new(exe)
+        let mut command = Command::new(exe);
+        // Killed with us, however we die (kill -9 of the demo leaves no robot serving).
+        crate::launcher::stop_with_launcher(&mut command);
+        let mut child = command
             .arg("robot-emulator")
             .arg(config_file)
             .arg("--pty")

@@ -702,3 +702,35 @@ fn demo_robot_emulator_runs_the_robot_workflow_end_to_end_and_learns() {
         .collect();
     assert!(ptys.is_empty(), "{ptys:?}");
 }
+
+#[test]
+fn a_robot_demo_killed_with_sigkill_leaves_no_emulator_no_pty_and_no_nodes() {
+    let out = scratch("robot-demo-kill");
+    let mut demo = engram()
+        .args(["demo", "--robot-emulator", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let marker = format!("engram-demo-{}-", demo.id());
+    wait_for(Duration::from_secs(120), "the emulator to start", || {
+        !common::pids_with_arg(&marker).is_empty()
+    });
+    std::thread::sleep(Duration::from_millis(500));
+    signal(demo.id() as i32, libc::SIGKILL);
+    let _ = demo.wait();
+    wait_for(Duration::from_secs(10), "the emulator to stop", || {
+        common::pids_with_arg(&marker).is_empty()
+    });
+    let pipeline = format!("demo{}", demo.id());
+    wait_for(Duration::from_secs(10), "the nodes to stop", || {
+        common::pids_with_arg(&format!("run-{pipeline}")).is_empty()
+    });
+    let ptys: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter(|f| f.file_name().to_string_lossy().starts_with(&marker))
+        .collect();
+    assert!(ptys.is_empty(), "{ptys:?}");
+}

@@ -53,6 +53,15 @@ fn processes() -> Vec<(i32, Vec<String>)> {
     out
 }
 
+/// Pids of the processes one of whose arguments contains `needle`.
+pub fn pids_with_arg(needle: &str) -> Vec<i32> {
+    processes()
+        .into_iter()
+        .filter(|(_, args)| args.iter().any(|a| a.contains(needle)))
+        .map(|(pid, _)| pid)
+        .collect()
+}
+
 /// Pids of the nodes `kind` (`None`: every kind) that a launcher of `pipeline` started.
 pub fn pids_of(pipeline: &str, kind: Option<&str>) -> Vec<i32> {
     let marker = format!("/run-{pipeline}-");
