@@ -15,8 +15,8 @@
 //!    emulator of seed S + 1000, episodes ended by the scripted person again.
 //!
 //! The emulator runs in lockstep (`--lockstep`: each frame goes out when the host's motor
-//! command for the last one came back), so 1,000 live episodes take seconds, not hours; the
-//! host's pipeline is the robot path unchanged (realtime clock, wire protocol, the person's
+//! command for the last one came back), so 1,000 live episodes take about a minute, not hours;
+//! the host's pipeline is the robot path unchanged (realtime clock, wire protocol, the person's
 //! episode ends).
 
 use std::io::{BufRead, BufReader};
