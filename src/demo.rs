@@ -74,6 +74,17 @@ impl RobotRun {
         })
     }
 
+    /// Runs `work` with the robot emulator (world seed `seed`) serving and the person ending
+    /// the episodes of pipeline `name`; then stops both and sweeps the pipeline's files.
+    fn with_robot<T>(&self, seed: u64, name: &str, work: impl FnOnce() -> Result<T>) -> Result<T> {
+        let robot =
+            crate::robot_demo::Robot::start(&self.robot, &self.config_file, &self.pty, seed, name)?;
+        let result = work();
+        robot.stop()?;
+        let _ = engram_bus::runtime::sweep(name, None);
+        result
+    }
+
     fn explore(
         &self,
         cfg: &PipelineConfig,
@@ -84,17 +95,7 @@ impl RobotRun {
         let name = format!("demo{}r{seed}", std::process::id());
         let cfg =
             crate::robot_demo::robot_config(cfg, &self.pty, &name, seed, cfg.pipeline.episodes);
-        let robot = crate::robot_demo::Robot::start(
-            &self.robot,
-            &self.config_file,
-            &self.pty,
-            seed,
-            &name,
-        )?;
-        let summary = run(&cfg, Some(session.to_path_buf()));
-        robot.stop()?;
-        let _ = engram_bus::runtime::sweep(&name, None);
-        summary
+        self.with_robot(seed, &name, || run(&cfg, Some(session.to_path_buf())))
     }
 
     fn evaluate(
@@ -108,25 +109,17 @@ impl RobotRun {
         let mut sets = sets.to_vec();
         sets.push(format!("pipeline.name={name}"));
         sets.push(format!("source.port={:?}", self.pty.display().to_string()));
-        let robot = crate::robot_demo::Robot::start(
-            &self.robot,
-            &self.config_file,
-            &self.pty,
-            eval_seed,
-            &name,
-        )?;
-        let eval = crate::eval::run_with_config(
-            &args.config,
-            &sets,
-            bundle,
-            args.eval_episodes,
-            eval_seed,
-            false,
-            true,
-        );
-        robot.stop()?;
-        let _ = engram_bus::runtime::sweep(&name, None);
-        eval
+        self.with_robot(eval_seed, &name, || {
+            crate::eval::run_with_config(
+                &args.config,
+                &sets,
+                bundle,
+                args.eval_episodes,
+                eval_seed,
+                false,
+                true,
+            )
+        })
     }
 }
 

@@ -336,11 +336,7 @@ fn engram_alone_in_an_empty_directory_runs_the_demo_with_its_built_in_learners()
         .env_remove("ENGRAM_PLUGIN_PATH")
         .output()
         .unwrap();
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let text = common::stdout_and_stderr(&o);
     assert!(o.status.success(), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(work.join("out/demo/report.json")).unwrap())

@@ -668,11 +668,7 @@ fn demo_robot_emulator_runs_the_robot_workflow_end_to_end_and_learns() {
         .arg(&plugins)
         .output()
         .unwrap();
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let text = common::stdout_and_stderr(&o);
     assert!(o.status.success(), "{text}");
     assert!(text.contains("scripted person"), "{text}");
     let report: serde_json::Value =

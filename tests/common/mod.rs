@@ -53,6 +53,15 @@ fn processes() -> Vec<(i32, Vec<String>)> {
     out
 }
 
+/// A finished command's stdout, then its stderr, for assertion messages.
+pub fn stdout_and_stderr(o: &std::process::Output) -> String {
+    format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
 /// Pids of the processes one of whose arguments contains `needle`.
 pub fn pids_with_arg(needle: &str) -> Vec<i32> {
     processes()

@@ -54,9 +54,9 @@ use crate::learner::{error_message, Learner, LearnerSpec, Observation, Transitio
 /// # fn main() { let _ = engram_plugin_entry(); }
 /// ```
 ///
-/// Because the symbols have fixed names, a crate that is both an `rlib` and a `cdylib` and is
-/// linked into one binary together with another plugin crate would define them twice; put the
-/// invocation behind a cargo feature or `#[cfg]` in that case.
+/// Because the symbols have fixed names, two crates that invoke it cannot be linked into one
+/// binary; a learner crate that a host links in uses [`learner_vtable!`](crate::learner_vtable)
+/// instead, and a thin `cdylib` crate exports it with [`export_vtable!`](crate::export_vtable).
 #[macro_export]
 macro_rules! export_learner {
     (
