@@ -17,31 +17,100 @@ use anyhow::{Context, Result};
 use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, Trainer};
 use serde::Serialize;
 
-use crate::config::PipelineConfig;
+use engram_pipeline::PipelineConfig;
 
-/// What `engram demo` was asked.
-#[derive(Debug, Clone)]
+/// `engram demo`: the paper's experiment end to end on the built-in simulator.
+#[derive(Debug, Clone, clap::Args)]
 pub struct DemoArgs {
-    /// The pipeline config (sim, ARAVQ, executor).
-    pub config: PipelineConfig,
-    /// Output directory.
+    /// Where the sessions, bundles, curves, plots and report go.
+    #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
-    /// First seed.
+    /// Seed of exploration and training (evaluation: seed + 1000).
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Seeds.
+    /// Run this many seeds (seed, seed+1, …) on every core and print one table.
+    #[arg(long, default_value_t = 1)]
     pub seeds: u64,
     /// Exploration episodes (paper: 12).
+    #[arg(long, default_value_t = 12)]
     pub episodes: u32,
-    /// Training iterations.
+    /// Offline training iterations (one iteration = one event step).
+    #[arg(long, default_value_t = 1_600_000)]
     pub iterations: u64,
-    /// Evaluation episodes.
+    /// Live evaluation episodes.
+    #[arg(long, default_value_t = 1000)]
     pub eval_episodes: u32,
-    /// The learner (name or path).
+    /// Pipeline config: a file or a built-in's name (`engram config list`); default: the
+    /// built-in T-maze, sim-tmaze (hardware-serial with --robot-emulator).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The learner plugin (name or path).
+    #[arg(long, default_value = "rl-lstm")]
     pub learner: String,
-    /// Its configuration text.
+    /// The learner's configuration (TOML text for the built-ins), e.g. `preset = "paper"`.
+    #[arg(long, default_value = crate::train::DEMO_LEARNER_CONFIG)]
     pub learner_config: String,
-    /// Extra plugin directories.
+    /// Override a pipeline config value.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Extra directories to search for learner plugins.
+    #[arg(long = "plugin-path")]
     pub plugin_path: Vec<PathBuf>,
+    /// Print the per-seed figures as one JSON array on stdout too.
+    #[arg(long)]
+    pub json: bool,
+    /// The robot workflow instead of the simulator source: `engram robot-emulator` on a
+    /// pty, exploration and evaluation over the wire protocol, every episode ended by a
+    /// scripted person at the goal the robot reaches (what a user does by hand with a
+    /// robot: README, "On a robot"); default config hardware-serial.
+    #[arg(long)]
+    pub robot_emulator: bool,
+    /// With --robot-emulator: IR sensors the robot has, 4 or 8 (then the light is the
+    /// ninth value).
+    #[arg(long, default_value_t = 4, requires = "robot_emulator")]
+    pub ir_sensors: usize,
+}
+
+impl DemoArgs {
+    /// Runs the demo and prints its table (and the JSON array with `--json`).
+    pub fn run(&self) -> Result<u8> {
+        let builtin = if self.robot_emulator {
+            "hardware-serial"
+        } else {
+            engram_pipeline::DEFAULT_CONFIG
+        };
+        let config = PipelineConfig::load_or_builtin(self.config.as_deref(), builtin, &self.set)?;
+        if self.robot_emulator && !config.source.kind.is_hardware() {
+            anyhow::bail!(
+                "--robot-emulator runs a robot's pipeline: the config needs source.kind = \
+                 \"serial\" (the built-in hardware-serial)"
+            );
+        }
+        engram_serial::emulator::IrLayout::with_ir_sensors(self.ir_sensors)?;
+        let demo = Demo {
+            args: self.clone(),
+            config,
+            robot: self
+                .robot_emulator
+                .then_some(crate::robot_demo::EmulatedRobot {
+                    ir_sensors: self.ir_sensors,
+                }),
+        };
+        let results = run(&demo)?;
+        if self.json {
+            println!("{}", serde_json::to_string(&results)?);
+        }
+        Ok(crate::exit::OK)
+    }
+}
+
+/// A demo about to run: its flags, its config resolved, its robot.
+#[derive(Debug, Clone)]
+pub struct Demo {
+    /// The flags.
+    pub args: DemoArgs,
+    /// The pipeline config (sim, ARAVQ, executor).
+    pub config: PipelineConfig,
     /// Run on the emulated robot (the hardware path) instead of the simulator source.
     pub robot: Option<crate::robot_demo::EmulatedRobot>,
 }
@@ -57,13 +126,13 @@ struct RobotRun {
 
 impl RobotRun {
     fn new(
-        args: &DemoArgs,
+        demo: &Demo,
         robot: &crate::robot_demo::EmulatedRobot,
         dir: &Path,
         seed: u64,
     ) -> Result<Self> {
         let config_file = dir.join("robot.toml");
-        std::fs::write(&config_file, toml::to_string(&args.config)?)
+        std::fs::write(&config_file, toml::to_string(&demo.config)?)
             .with_context(|| format!("writing {}", config_file.display()))?;
         Ok(Self {
             robot: robot.clone(),
@@ -100,7 +169,7 @@ impl RobotRun {
 
     fn evaluate(
         &self,
-        args: &DemoArgs,
+        demo: &Demo,
         sets: &[String],
         bundle: &Path,
         eval_seed: u64,
@@ -111,10 +180,10 @@ impl RobotRun {
         sets.push(format!("source.port={:?}", self.pty.display().to_string()));
         self.with_robot(eval_seed, &name, || {
             crate::eval::run_with_config(
-                &args.config,
+                &demo.config,
                 &sets,
                 bundle,
-                args.eval_episodes,
+                demo.args.eval_episodes,
                 eval_seed,
                 false,
                 true,
@@ -150,11 +219,11 @@ pub struct SeedResult {
     pub dir: PathBuf,
 }
 
-fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
-    let dir = if args.seeds == 1 {
-        args.out.clone()
+fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
+    let dir = if demo.args.seeds == 1 {
+        demo.args.out.clone()
     } else {
-        args.out.join(format!("seed-{seed}"))
+        demo.args.out.join(format!("seed-{seed}"))
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let say = |s: String| {
@@ -163,25 +232,25 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         }
     };
     // 1. Exploration, live.
-    let mut cfg = args.config.clone();
+    let mut cfg = demo.config.clone();
     cfg.pipeline.seed = seed;
-    cfg.pipeline.episodes = args.episodes;
+    cfg.pipeline.episodes = demo.args.episodes;
     cfg.pipeline.name = format!("demo{}s{seed}", std::process::id());
     let session = dir.join("exploration.mcap");
-    let robot = match &args.robot {
+    let robot = match &demo.robot {
         Some(r) => {
             say(format!(
                 "1. online exploration on the robot: `engram robot-emulator` ({} IR + light) on a \
                  pty, {} episodes, each node its own process; a scripted person ends each \
                  episode at the goal the robot reaches",
-                r.ir_sensors, args.episodes
+                r.ir_sensors, demo.args.episodes
             ));
-            Some(RobotRun::new(args, r, &dir, seed)?)
+            Some(RobotRun::new(demo, r, &dir, seed)?)
         }
         None => {
             say(format!(
                 "1. online exploration: {} episodes, each node its own process",
-                args.episodes
+                demo.args.episodes
             ));
             None
         }
@@ -222,20 +291,20 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         fig5(&session, &data, &png)?;
         say(format!("   wrote {}", png.display()));
     }
-    let plugin = crate::train::resolve_learner(&args.learner, &args.plugin_path)?;
+    let plugin = crate::train::resolve_learner(&demo.args.learner, &demo.args.plugin_path)?;
     let trainer = Trainer::new(
         plugin,
-        args.learner_config.clone(),
+        demo.args.learner_config.clone(),
         engram_executor::N_BEHAVIORS,
     );
     say(format!(
         "3. offline {} training by experience replay of the {} recorded episodes ({} iterations)",
         trainer.plugin().info().name,
         data.episodes.len(),
-        args.iterations
+        demo.args.iterations
     ));
     let options = TrainOptions {
-        iterations: args.iterations,
+        iterations: demo.args.iterations,
         seed,
         augmentation: engram_train::Augmentation::recommended(),
         ..TrainOptions::default()
@@ -271,11 +340,12 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
     let eval_seed = seed + 1000;
     say(format!(
         "4. the learned policy drives the live pipeline for {} new episodes (seed {eval_seed})",
-        args.eval_episodes
+        demo.args.eval_episodes
     ));
     let mut sets = vec![];
-    if !args.plugin_path.is_empty() {
-        let dirs: Vec<String> = args
+    if !demo.args.plugin_path.is_empty() {
+        let dirs: Vec<String> = demo
+            .args
             .plugin_path
             .iter()
             .map(|p| format!("{:?}", p.display().to_string()))
@@ -283,14 +353,14 @@ fn one_seed(args: &DemoArgs, seed: u64, verbose: bool) -> Result<SeedResult> {
         sets.push(format!("learner.plugin_path=[{}]", dirs.join(", ")));
     }
     let eval = match &robot {
-        Some(r) => r.evaluate(args, &sets, &bundle, eval_seed)?,
+        Some(r) => r.evaluate(demo, &sets, &bundle, eval_seed)?,
         None => {
             sets.push(format!("pipeline.name=demo{}e{seed}", std::process::id()));
             crate::eval::run_with_config(
-                &args.config,
+                &demo.config,
                 &sets,
                 &bundle,
-                args.eval_episodes,
+                demo.args.eval_episodes,
                 eval_seed,
                 false,
                 true,
@@ -359,24 +429,26 @@ pub fn scaled(scale: &engram_aravq::InputScale, frames: &[Vec<f32>]) -> Vec<Vec<
 }
 
 /// Runs the demo; returns each seed's figures.
-pub fn run(args: &DemoArgs) -> Result<Vec<SeedResult>> {
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let seeds: Vec<u64> = (0..args.seeds.max(1)).map(|k| args.seed + k).collect();
+pub fn run(demo: &Demo) -> Result<Vec<SeedResult>> {
+    std::fs::create_dir_all(&demo.args.out)
+        .with_context(|| format!("creating {}", demo.args.out.display()))?;
+    let seeds: Vec<u64> = (0..demo.args.seeds.max(1))
+        .map(|k| demo.args.seed + k)
+        .collect();
     let results = if seeds.len() == 1 {
-        vec![one_seed(args, seeds[0], true)?]
+        vec![one_seed(demo, seeds[0], true)?]
     } else {
         println!(
             "{} seeds ({}–{}), each: {} exploration episodes → {} training iterations → {} live evaluation episodes",
             seeds.len(),
             seeds[0],
             seeds[seeds.len() - 1],
-            args.episodes,
-            args.iterations,
-            args.eval_episodes
+            demo.args.episodes,
+            demo.args.iterations,
+            demo.args.eval_episodes
         );
         let results = crate::train::on_every_core(&seeds, |&seed| {
-            let r = one_seed(args, seed, false);
+            let r = one_seed(demo, seed, false);
             if let Ok(r) = &r {
                 eprintln!(
                     "seed {seed}: {:.1} % live",
@@ -393,12 +465,12 @@ pub fn run(args: &DemoArgs) -> Result<Vec<SeedResult>> {
     };
     print_table(&results);
     std::fs::write(
-        args.out.join("report.json"),
+        demo.args.out.join("report.json"),
         serde_json::to_string_pretty(&results)?,
     )?;
     println!(
         "report, sessions, bundles, curves and plots in {}",
-        args.out.display()
+        demo.args.out.display()
     );
     Ok(results)
 }

@@ -10,37 +10,52 @@ use engram_train::maze_plot::PathSource;
 use engram_train::{Bundle, EpisodeOutcome, Evaluation};
 use serde::Serialize;
 
-use crate::config::{PipelineConfig, PolicyKind};
+use engram_pipeline::{PipelineConfig, PolicyKind};
 
-/// The config `path` (or the built-in one) with `sets` applied.
-pub fn load_config(path: Option<&Path>, sets: &[String]) -> Result<PipelineConfig> {
-    Ok(match path {
-        Some(p) => PipelineConfig::load(p, sets)?,
-        None => PipelineConfig::builtin("sim-tmaze", sets)?,
-    })
-}
-
-/// What `engram eval` was asked.
-#[derive(Debug, Clone)]
+/// `engram eval`: a policy bundle drives the robot for many episodes.
+#[derive(Debug, Clone, clap::Args)]
 pub struct EvalArgs {
-    /// The policy bundle.
+    /// The policy bundle (`engram train`'s output).
+    #[arg(long)]
     pub policy: PathBuf,
-    /// The pipeline config (default: the built-in T-maze).
+    /// Pipeline config: a file or a built-in's name; default: the built-in T-maze (sim-tmaze).
     pub config: Option<PathBuf>,
-    /// Overrides.
+    /// Override a config value: `--set sim.maze.corridor_width=0.375`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Episodes.
+    #[arg(long, default_value_t = 1000)]
     pub episodes: u32,
-    /// Evaluation seed (default: the bundle's seed + 1000, a seed its sessions never used).
+    /// Evaluation seed; default: the bundle's seed + 1000, one its sessions never used.
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// In one process instead of the live pipeline.
+    /// In one process (fast) instead of the live pipeline.
+    #[arg(long)]
     pub in_process: bool,
-    /// Extra plugin directories.
-    pub plugin_path: Vec<PathBuf>,
-    /// Print nothing but the result (JSON mode).
-    pub quiet: bool,
-    /// Draw the maze with every episode's path into this PNG (`crate::eval_plot`).
+    /// Draw the maze from above with every episode's path, coloured by outcome, into this
+    /// PNG (the true pose: in-process the simulator's, live its `true_pose` topic; a session
+    /// without one: the odometry from the nominal start).
+    #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Extra directories to search for the bundle's learner plugin.
+    #[arg(long = "plugin-path")]
+    pub plugin_path: Vec<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl EvalArgs {
+    /// Runs `engram eval` and prints the result.
+    pub fn run(&self) -> Result<u8> {
+        let r = run(self)?;
+        if self.json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else {
+            print(&r);
+        }
+        Ok(crate::exit::OK)
+    }
 }
 
 /// An evaluation's result.
@@ -78,7 +93,11 @@ fn outcome_of(outcome: Outcome) -> Outcome {
 pub fn run(args: &EvalArgs) -> Result<EvalResult> {
     let bundle = Bundle::load(&args.policy)?;
     let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
-    let mut config = load_config(args.config.as_deref(), &args.set)?;
+    let mut config = PipelineConfig::load_or_builtin(
+        args.config.as_deref(),
+        engram_pipeline::DEFAULT_CONFIG,
+        &args.set,
+    )?;
     if !args.set.iter().any(|s| s.starts_with("pipeline.name=")) {
         // Its own bus: an evaluation never meets a pipeline the user runs.
         config.pipeline.name = format!("eval{}", std::process::id());
@@ -94,7 +113,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         args.episodes,
         seed,
         args.in_process,
-        args.quiet,
+        args.json,
         args.plot.as_deref(),
     )
 }

@@ -10,7 +10,7 @@ use engram_bus::{
     topics, Bus, EpisodeEvent, EpisodeKind, Outcome, Publisher, SensorHeader, SliceSubscriber,
 };
 
-use crate::config::PipelineConfig;
+use engram_pipeline::PipelineConfig;
 
 /// What a key means: the reward and the outcome, or nothing.
 pub fn meaning(key: u8, config: &PipelineConfig) -> Option<(f32, Outcome)> {

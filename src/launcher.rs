@@ -10,8 +10,8 @@ use engram_bus::runtime::{PipelineLock, Sweep};
 use engram_bus::{shutdown, topics, Bus, EpisodeEvent, EpisodeKind, NodeReport, Outcome};
 use serde::Serialize;
 
-use crate::config::PipelineConfig;
-use crate::node::NodeKind;
+use engram_pipeline::topology::{self, NodeKind};
+use engram_pipeline::PipelineConfig;
 
 /// One finished episode, as printed.
 #[derive(Debug, Clone, Serialize)]
@@ -169,38 +169,6 @@ fn terminate(children: &mut [Running]) {
     }
 }
 
-/// The launcher's scratch folder of `pipeline` (resolved config, node reports), in the
-/// per-user runtime directory: `run-<pipeline>-<launcher pid>`.
-pub fn run_dir(pipeline: &str, pid: u32) -> PathBuf {
-    engram_bus::runtime::runtime_dir().join(format!("run-{pipeline}-{pid}"))
-}
-
-/// Removes the scratch folders of `pipeline`'s launchers that are dead (killed before they could
-/// remove their own). Returns how many were removed.
-pub fn remove_orphaned_run_dirs(pipeline: &str) -> usize {
-    let prefix = format!("run-{pipeline}-");
-    let Ok(entries) = std::fs::read_dir(engram_bus::runtime::runtime_dir()) else {
-        return 0;
-    };
-    let mut removed = 0;
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let Some(pid) = name
-            .strip_prefix(&prefix)
-            .and_then(|p| p.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        if pid != std::process::id()
-            && !engram_bus::runtime::process_alive(pid)
-            && std::fs::remove_dir_all(e.path()).is_ok()
-        {
-            removed += 1;
-        }
-    }
-    removed
-}
-
 /// `engram clean`: removes what a pipeline left behind, refused while any process of it runs
 /// (its launcher, or nodes and tools started by hand). Returns how many files were removed.
 pub fn clean(pipeline: &str) -> Result<usize> {
@@ -213,33 +181,8 @@ pub fn clean(pipeline: &str) -> Result<usize> {
         // Not with the lock held; said as what it would mean.
         Sweep::Locked(_) => return Err(in_use(pipeline, &[]).into()),
     };
-    remove_orphaned_run_dirs(pipeline);
+    crate::scratch::remove_orphaned_run_dirs(pipeline);
     Ok(removed)
-}
-
-/// Notes (and says on stderr) what a replayed session lacked: frames without odometry left out,
-/// episodes without an end closed as aborted.
-pub fn note_replay_gaps(
-    report: &mut NodeReport,
-    file: &std::path::Path,
-    source: &engram_replay::ReplaySource,
-) {
-    if source.skipped_frames() > 0 {
-        eprintln!(
-            "engram: {}: {} frames without odometry left out",
-            file.display(),
-            source.skipped_frames()
-        );
-        report.note("skipped_frames", source.skipped_frames());
-    }
-    if source.closed_episodes() > 0 {
-        eprintln!(
-            "engram: {}: {} episodes without an end (the file is cut off or lost messages) end as aborted",
-            file.display(),
-            source.closed_episodes()
-        );
-        report.note("aborted_episodes", source.closed_episodes());
-    }
 }
 
 fn in_use(pipeline: &str, nodes: &[engram_bus::runtime::LiveNode]) -> engram_bus::BusError {
@@ -346,8 +289,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     if let Sweep::InUse(nodes) = engram_bus::runtime::sweep(&pipeline, Some(&lock))? {
         bail!(in_use(&pipeline, &nodes));
     }
-    remove_orphaned_run_dirs(&pipeline);
-    let dir = run_dir(&pipeline, std::process::id());
+    crate::scratch::remove_orphaned_run_dirs(&pipeline);
+    let dir = crate::scratch::run_dir(&pipeline, std::process::id());
     {
         use std::os::unix::fs::DirBuilderExt;
         std::fs::DirBuilder::new()
@@ -360,9 +303,6 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
     drop(lock);
     result
 }
-
-/// The topics `engram run` itself subscribes to: `episode`, for its per-episode lines.
-pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Channel::Episode];
 
 /// Where a half that rejoined its peer goes on: the episodes done so far and where the source
 /// resumes.
@@ -424,25 +364,25 @@ fn supervise(
     // A robot announces its sensor layout first: every node reads it from the config.
     let resolved;
     let config = if config.source.kind.is_hardware() {
-        resolved = crate::robot_source::with_robot_layout(config)?;
+        resolved = engram_pipeline::resolve::with_robot_layout(config)?;
         &resolved
-    } else if config.source.kind == crate::config::SourceKind::Replay {
+    } else if config.source.kind == engram_pipeline::SourceKind::Replay {
         // A session recorded on a robot replays with the robot's layout.
-        resolved = crate::replay_source::with_session_layout(config)?;
+        resolved = engram_pipeline::resolve::with_session_layout(config)?;
         &resolved
     } else {
         config
     };
 
-    let kinds = crate::node::pipeline_kinds(config, options.record.is_some());
+    let kinds = topology::pipeline_kinds(config, options.record.is_some());
     if kinds.contains(&NodeKind::Recorder) && options.record.is_none() {
         bail!("pipeline.nodes lists the recorder: run with --record FILE.mcap");
     }
     // The node whose end is the run's end: the source, or on a half without one, its bridge
     // (it stops after the last episode's end came through).
-    let source_here = kinds.last() == Some(&crate::node::source_kind(config));
+    let source_here = kinds.last() == Some(&topology::source_kind(config));
     let source = if source_here {
-        crate::node::source_kind(config).name()
+        topology::source_kind(config).name()
     } else if kinds.contains(&NodeKind::Bridge) {
         NodeKind::Bridge.name()
     } else {
@@ -482,7 +422,7 @@ fn supervise(
                 .pipeline
                 .peer_timeout_ms
                 .max(rejoin_ms + 5000)
-                .min(crate::config::MAX_PEER_TIMEOUT_MS);
+                .min(engram_pipeline::MAX_PEER_TIMEOUT_MS);
             record = record.map(|f| next_recording(&f));
         } else if rejoin_ms > 0 {
             // A half that rejoins never replaces a recording: the file of a run of this half

@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use engram_bus::{topics, Bus, BusError, EpisodeEvent, EpisodeKind, Outcome, SensorHeader};
 
-use crate::config::PipelineConfig;
+use engram_pipeline::PipelineConfig;
 
 /// How the emulated robot runs.
 #[derive(Debug, Clone, PartialEq)]

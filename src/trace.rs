@@ -11,7 +11,7 @@ use engram_policy::Explorer;
 use engram_sim::EpisodeEnd;
 use engram_train::in_process::{self, InProcessConfig};
 
-use crate::config::PipelineConfig;
+use engram_pipeline::PipelineConfig;
 
 /// One frame of a trace.
 #[derive(Debug, Clone)]

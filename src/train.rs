@@ -2,7 +2,7 @@
 //! engram-train; this is flags, progress and files).
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
@@ -12,35 +12,115 @@ use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-/// What `engram train` was asked.
-#[derive(Debug, Clone)]
+/// The demo's learner settings (README "Choices we made").
+pub const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
+
+/// `engram train`: a learner plugin trained offline from recorded sessions.
+#[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// Session files.
+    /// Recorded sessions (MCAP), e.g. from `engram run … --record F.mcap`.
+    #[arg(required = true)]
     pub sessions: Vec<PathBuf>,
-    /// Learner name or path.
+    /// Learner plugin: a name `engram plugins` lists, or a path to its shared library.
+    #[arg(long)]
     pub learner: String,
-    /// The learner's configuration text (file contents plus `--set learner.k=v` lines).
-    pub learner_config: String,
-    /// Iterations per seed.
+    /// The learner's configuration file (its own format; TOML for the built-ins).
+    #[arg(long)]
+    pub learner_config: Option<PathBuf>,
+    /// A learner setting, after the file: `--set learner.alpha=0.001`.
+    #[arg(long = "set", value_name = "learner.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Iterations (event steps replayed) per seed (the paper's run: 200,000, without copies).
+    #[arg(long, default_value_t = 1_600_000)]
     pub iterations: u64,
-    /// Estimate interval.
+    /// Estimate the network every this many iterations.
+    #[arg(long, default_value_t = 2_000)]
     pub eval_interval: u64,
-    /// First seed.
+    /// The learner's seed (the first one with --seeds).
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Seeds to train (`seed`, `seed + 1`, …).
+    /// Train this many seeds (seed, seed+1, …) on every core.
+    #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Output directory.
-    pub out: PathBuf,
-    /// Extra plugin directories.
-    pub plugin_path: Vec<PathBuf>,
-    /// Frozen model vectors to use instead of the sessions' final set.
+    /// Frozen model vectors (JSON) to re-extract the events with, instead of the sessions'
+    /// final set.
+    #[arg(long)]
     pub models: Option<PathBuf>,
-    /// Perturbed copies per training pass and for the estimate.
-    pub augmentation: engram_train::Augmentation,
-    /// The curve's estimator.
-    pub estimator: engram_train::Estimator,
-    /// Constrain the choice to the data's support.
+    /// Perturbed copies of every recorded episode added to each training pass (fresh
+    /// noise, time warp, start shift; 0: the recorded episodes only).
+    #[arg(long, default_value_t = 16)]
+    pub augment: usize,
+    /// Fixed perturbed copies of every episode the estimate also judges (docs/selection.md).
+    #[arg(long, default_value_t = 32)]
+    pub estimate_copies: usize,
+    /// Distinct sets of training copies, cycled pass after pass.
+    #[arg(long, default_value_t = 64)]
+    pub augment_pool: usize,
+    /// The learning curve's estimator, which also chooses the network kept: first-turn (the
+    /// network's first turn, judged by the recorded episodes that made the same turn) or
+    /// consistency (weighted importance sampling over whole episodes). Neither reads the
+    /// cue, the goal or the true pose (docs/selection.md).
+    #[arg(long, default_value = "first-turn", value_parser = ["first-turn", "consistency"])]
+    pub estimator: String,
+    /// Choose only among the actions the data took in each situation (batch-constrained).
+    #[arg(long)]
     pub constrain: bool,
+    /// Output directory.
+    #[arg(long, default_value = "out/train")]
+    pub out: PathBuf,
+    /// Extra directories to search for learner plugins.
+    #[arg(long = "plugin-path")]
+    pub plugin_path: Vec<PathBuf>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl TrainArgs {
+    /// Runs `engram train` and prints what it made.
+    pub fn run(&self) -> Result<u8> {
+        let (data, runs) = run(self)?;
+        if self.json {
+            println!("{}", to_json(self, &data, &runs));
+        } else {
+            print(&data, &runs);
+        }
+        Ok(crate::exit::OK)
+    }
+
+    /// The perturbed copies asked for.
+    fn augmentation(&self) -> engram_train::Augmentation {
+        engram_train::Augmentation {
+            copies: self.augment,
+            estimate_copies: self.estimate_copies,
+            pool: self.augment_pool,
+            ..Default::default()
+        }
+    }
+
+    /// The estimator asked for.
+    fn estimator(&self) -> engram_train::Estimator {
+        if self.estimator == "consistency" {
+            engram_train::Estimator::Consistency
+        } else {
+            engram_train::Estimator::FirstTurn
+        }
+    }
+
+    /// The learner's settings: `--learner-config`'s text with every `--set learner.KEY=VALUE`.
+    fn learner_settings(&self) -> Result<String> {
+        let (origin, text) = match &self.learner_config {
+            Some(f) => (
+                f.display().to_string(),
+                std::fs::read_to_string(f)
+                    .with_context(|| format!("reading the learner config {}", f.display()))?,
+            ),
+            None => ("(no --learner-config)".to_string(), String::new()),
+        };
+        Ok(engram_pipeline::overrides::apply_section(
+            &origin, &text, "learner", &self.set,
+        )?)
+    }
 }
 
 /// One seed's result, as printed and written.
@@ -99,41 +179,6 @@ pub fn on_every_core<I: Sync, T: Send>(items: &[I], job: impl Fn(&I) -> T + Sync
         .collect()
 }
 
-/// The learner configuration text: `file`'s contents, then one `key = value` line per
-/// `--set learner.key=value`.
-pub fn learner_config_text(file: Option<&Path>, sets: &[String]) -> Result<String> {
-    let mut text = match file {
-        Some(f) => std::fs::read_to_string(f)
-            .with_context(|| format!("reading the learner config {}", f.display()))?,
-        None => String::new(),
-    };
-    for s in sets {
-        let Some(rest) = s.strip_prefix("learner.") else {
-            anyhow::bail!(
-                "--set {s}: engram train takes learner settings only (learner.KEY=VALUE)"
-            );
-        };
-        let (k, v) = rest
-            .split_once('=')
-            .with_context(|| format!("--set {s}: expected learner.KEY=VALUE"))?;
-        if v.contains('\n') || k.contains('\n') {
-            anyhow::bail!("--set {s}: a value cannot hold a newline");
-        }
-        // A bare word is a string; numbers, booleans, quoted strings stay as they are.
-        let v = v.trim();
-        let value = if v.parse::<toml::Value>().is_ok() || v.starts_with('"') {
-            v.to_string()
-        } else {
-            format!("{v:?}")
-        };
-        if !text.is_empty() && !text.ends_with('\n') {
-            text.push('\n');
-        }
-        text.push_str(&format!("{} = {value}\n", k.trim()));
-    }
-    Ok(text)
-}
-
 /// Resolves a learner by name or path; a name that matches nothing says what was found and
 /// what was rejected, and why.
 pub fn resolve_learner(name_or_path: &str, plugin_path: &[PathBuf]) -> Result<LearnerPlugin> {
@@ -177,7 +222,7 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     let plugin = resolve_learner(&args.learner, &args.plugin_path)?;
     let trainer = Trainer::new(
         plugin,
-        args.learner_config.clone(),
+        args.learner_settings()?,
         engram_executor::N_BEHAVIORS,
     );
     // Refuse a bad config (unknown key, bad value) before any thread starts.
@@ -210,8 +255,8 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
             eval_interval: args.eval_interval,
             keep_best: true,
             seed,
-            augmentation: args.augmentation.clone(),
-            estimator: args.estimator,
+            augmentation: args.augmentation(),
+            estimator: args.estimator(),
             constrain: args.constrain,
             new_turns: true,
         };

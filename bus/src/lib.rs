@@ -42,6 +42,7 @@ pub mod report;
 pub mod runtime;
 pub mod schema;
 pub mod shutdown;
+pub mod source;
 pub mod topics;
 
 pub use channel::{

@@ -30,6 +30,7 @@
 mod episodes;
 mod inspect;
 mod json;
+pub mod node;
 mod publish;
 pub mod reader;
 mod recover;

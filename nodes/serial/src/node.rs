@@ -14,9 +14,10 @@
 
 use std::time::{Duration, Instant};
 
+use engram_bus::source::{SourcePorts, SourceSpec};
 use engram_bus::{
-    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry,
-    Outcome, SensorHeader,
+    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, NodeReport, Odometry, Outcome,
+    SensorHeader,
 };
 
 use crate::link::Endpoint;
@@ -63,30 +64,18 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         .layout
         .as_ref()
         .map_or(crate::MAX_SENSORS, |h| h.len());
-    let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
-    let sensors = sensors_topic.publisher(dim)?;
-    let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
-    let odometry = odometry_topic.publisher()?;
-    let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
-    let episodes = episode_topic.publisher()?;
-    let episode_in = episode_topic.subscriber()?;
-    let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
-    let actions_topic = bus.topic::<engram_bus::ActionValues>(topics::ACTIONS)?;
-    let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
-    let motor = motor_topic.subscriber()?;
-
-    engram_bus::wait_for_subscribers(&options.wait_for, options.peer_timeout, |topic| {
-        Some(match topic {
-            topics::SENSORS => sensors_topic.subscriber_count(),
-            topics::ODOMETRY => odometry_topic.subscriber_count(),
-            // The node's own subscribers are counted, as SUBSCRIBES declares them.
-            topics::EPISODE => episode_topic.subscriber_count(),
-            topics::EVENTS => events_topic.subscriber_count(),
-            topics::ACTIONS => actions_topic.subscriber_count(),
-            topics::MOTOR => motor_topic.subscriber_count(),
-            _ => return None,
-        })
-    })?;
+    let spec = SourceSpec {
+        dim,
+        // A robot does not know its true pose.
+        true_pose: false,
+        // A person's ends and rewards (`engram reward`).
+        episode_in: true,
+        // Realtime: the robot paces the pipeline; the recorder never gates it.
+        recorder_gate: false,
+    };
+    let ports = SourcePorts::open(bus, &spec)?;
+    let episode_in = ports.episode_in.as_ref().expect("opened with episode_in");
+    ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
 
     let mut report = NodeReport::new("robot");
     let t0 = Instant::now();
@@ -131,7 +120,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
                 reward: 0.0,
                 frames: 0,
             };
-            episodes.send(&start)?;
+            ports.episodes.send(&start)?;
             report.count(topics::EPISODE, &start, &[]);
             book.in_episode = true;
         }
@@ -147,7 +136,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             v: o.v as f64,
             omega: o.omega as f64,
         };
-        odometry.send(&odo)?;
+        ports.odometry.send(&odo)?;
         report.count(topics::ODOMETRY, &odo, &[]);
         let header = SensorHeader {
             seq,
@@ -155,31 +144,22 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             episode,
             len: frame.values.len() as u32,
         };
-        sensors.send(&header, &frame.values)?;
+        ports.sensors.send(&header, &frame.values)?;
         report.count(topics::SENSORS, &header, &frame.values);
 
         // The executor's answer to this frame, as soon as it comes.
-        let deadline = Instant::now() + options.motor_wait;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match motor.recv(Some(left)) {
-                Ok(m) if m.seq == seq => {
-                    robot.command(crate::protocol::MotorCommand {
-                        seq: frame.seq,
-                        behavior: m.behavior.min(255) as u8,
-                        left: m.left,
-                        right: m.right,
-                    });
-                    break;
-                }
-                Ok(_) => continue, // an answer to an older frame: stale
-                Err(BusError::Timeout { .. }) => {
-                    unanswered += 1;
-                    break;
-                }
-                Err(BusError::Shutdown) => break 'run,
-                Err(e) => return Err(e.into()),
+        match ports.await_motor(seq, options.motor_wait) {
+            Ok(m) => {
+                robot.command(crate::protocol::MotorCommand {
+                    seq: frame.seq,
+                    behavior: m.behavior.min(255) as u8,
+                    left: m.left,
+                    right: m.right,
+                });
             }
+            Err(BusError::Timeout { .. }) => unanswered += 1,
+            Err(BusError::Shutdown) => break 'run,
+            Err(e) => return Err(e.into()),
         }
         seq += 1;
     }

@@ -7,10 +7,8 @@
 
 use std::time::Duration;
 
-use engram_bus::{
-    shutdown, topics, Bus, BusError, ClockMode, EpisodeEvent, MotorCommand, NodeReport, Odometry,
-    SensorHeader, Ticker, TruePose,
-};
+use engram_bus::source::{SourcePorts, SourceSpec};
+use engram_bus::{shutdown, Bus, BusError, ClockMode, MotorCommand, NodeReport, Ticker};
 
 pub use crate::stage::{SourceFrame, SourceStage};
 use crate::{SimConfig, SimError, SENSOR_LEN};
@@ -41,41 +39,21 @@ pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[engram_bus::schema::Cha
 
 /// Runs the simulator on `bus` until the episodes are done or shutdown is requested.
 pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<NodeReport, SimError> {
-    let sensors_topic = bus.slice_topic::<SensorHeader>(topics::SENSORS)?;
-    let sensors = sensors_topic.publisher(SENSOR_LEN)?;
-    let odometry_topic = bus.topic::<Odometry>(topics::ODOMETRY)?;
-    let odometry = odometry_topic.publisher()?;
-    let true_pose_topic = bus.topic::<TruePose>(topics::TRUE_POSE)?;
-    let true_pose = true_pose_topic.publisher()?;
-    let episode_topic = bus.topic::<EpisodeEvent>(topics::EPISODE)?;
-    let episodes = episode_topic.publisher()?;
-    let events_topic = bus.slice_topic::<engram_bus::EventHeader>(topics::EVENTS)?;
-    let actions_topic = bus.topic::<engram_bus::ActionValues>(topics::ACTIONS)?;
-    let motor_topic = bus.topic::<MotorCommand>(topics::MOTOR)?;
-    let motor = motor_topic.subscriber()?;
-    let mut gate = (options.recorder && options.clock == ClockMode::Lockstep)
-        .then(|| engram_bus::RecorderGate::open(bus))
-        .transpose()?;
-
+    let spec = SourceSpec {
+        dim: SENSOR_LEN,
+        true_pose: true,
+        episode_in: false,
+        recorder_gate: options.recorder && options.clock == ClockMode::Lockstep,
+    };
+    let mut ports = SourcePorts::open(bus, &spec)?;
     // Startup barrier: the first frame goes out only once every peer listens.
-    engram_bus::wait_for_subscribers(&options.wait_for, options.peer_timeout, |topic| {
-        Some(match topic {
-            topics::SENSORS => sensors_topic.subscriber_count(),
-            topics::ODOMETRY => odometry_topic.subscriber_count(),
-            topics::TRUE_POSE => true_pose_topic.subscriber_count(),
-            topics::EPISODE => episode_topic.subscriber_count(),
-            topics::EVENTS => events_topic.subscriber_count(),
-            topics::ACTIONS => actions_topic.subscriber_count(),
-            topics::MOTOR => motor_topic.subscriber_count(),
-            _ => return None,
-        })
-    })?;
+    ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
 
     let (episode, seq) = options.resume;
     let mut stage = SourceStage::resume(config, options.seed, options.episodes, episode, seq);
     let mut ticker = Ticker::new(Duration::from_nanos(stage.frame_ns()));
     'episodes: while let Some(start) = stage.begin_episode() {
-        episodes.send(&start)?;
+        ports.episodes.send(&start)?;
         let mut last_motor = MotorCommand::default();
         loop {
             if shutdown::requested() {
@@ -85,37 +63,32 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
                 ticker.wait();
             }
             let frame = stage.sense();
-            odometry.send(&frame.odometry)?;
-            true_pose.send(&frame.true_pose)?;
-            sensors.send(&frame.header, &frame.values)?;
+            ports.odometry.send(&frame.odometry)?;
+            if let Some(p) = &ports.true_pose {
+                p.send(&frame.true_pose)?;
+            }
+            ports.sensors.send(&frame.header, &frame.values)?;
 
             let (seq, episode) = (frame.header.seq, frame.header.episode);
             let command = match options.clock {
-                ClockMode::Lockstep => loop {
-                    match motor.recv(Some(options.peer_timeout)) {
-                        Ok(m) if m.seq == seq => break m,
-                        Ok(_) => continue, // an answer to an older frame: stale
-                        Err(BusError::Shutdown) => break 'episodes,
-                        Err(e) => return Err(e.into()),
-                    }
+                ClockMode::Lockstep => match ports.await_motor(seq, options.peer_timeout) {
+                    Ok(m) => m,
+                    Err(BusError::Shutdown) => break 'episodes,
+                    Err(e) => return Err(e.into()),
                 },
                 ClockMode::Realtime => {
-                    while let Some(m) = motor.try_recv()? {
-                        if m.episode == episode {
-                            last_motor = m;
-                        }
+                    if let Some(m) = ports.newest_motor(episode)? {
+                        last_motor = m;
                     }
                     last_motor
                 }
             };
-            if let Some(gate) = gate.as_mut() {
-                match gate.wait(stage.seq(), options.peer_timeout) {
-                    Err(BusError::Shutdown) => break 'episodes,
-                    r => r?,
-                }
+            match ports.await_recorder(stage.seq(), options.peer_timeout) {
+                Err(BusError::Shutdown) => break 'episodes,
+                r => r?,
             }
             if let Some(end) = stage.step(&command) {
-                episodes.send(&end)?;
+                ports.episodes.send(&end)?;
                 break;
             }
         }

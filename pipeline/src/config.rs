@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
 use engram_aravq::node::ExtractorOptions;
@@ -12,6 +11,9 @@ use engram_bus::ClockMode;
 use engram_executor::ExecutorConfig;
 use engram_policy::{ExploreConfig, LearnerConfig};
 use engram_sim::SimConfig;
+
+use crate::overrides::{from_toml_error, line_of_key, MAX_TOML_INTEGER};
+use crate::{ConfigError, PipelineError};
 
 /// `[pipeline]`: name, clock, seed, episodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -233,184 +235,39 @@ pub const MAX_SPIN_US: u64 = 1000;
 /// Most event categories a learner's input can have.
 pub const MAX_CATEGORIES: usize = 65_536;
 
-/// A config problem: where, which key, what.
-#[derive(Debug, thiserror::Error)]
-#[error(
-    "{origin}{}{}: {message}",
-    line.map(|l| format!(":{l}")).unwrap_or_default(),
-    if key.is_empty() { String::new() } else { format!(": key `{key}`") }
-)]
-pub struct ConfigError {
-    /// The file (or `--set k=v`).
-    pub origin: String,
-    /// 1-based line, when known.
-    pub line: Option<usize>,
-    /// Dotted key.
-    pub key: String,
-    /// What is wrong.
-    pub message: String,
-}
-
-/// Line (1-based) of byte `offset` in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
-}
-
-/// Every dotted key of `text` with the byte range from its key to the end of its value, from
-/// toml's own parser (its spans); a text with syntax errors gives what toml recovered of it.
-fn key_spans(text: &str) -> Vec<(String, std::ops::Range<usize>)> {
-    fn walk(
-        prefix: &str,
-        table: &toml::de::DeTable<'_>,
-        out: &mut Vec<(String, std::ops::Range<usize>)>,
-    ) {
-        for (key, value) in table {
-            let dotted = if prefix.is_empty() {
-                key.get_ref().to_string()
-            } else {
-                format!("{prefix}.{}", key.get_ref())
-            };
-            let span = key.span().start..value.span().end.max(key.span().end);
-            out.push((dotted.clone(), span));
-            if let toml::de::DeValue::Table(inner) = value.get_ref() {
-                walk(&dotted, inner, out);
-            }
-        }
-    }
-    let (root, _errors) = toml::de::DeTable::parse_recoverable(text);
-    let mut out = Vec::new();
-    walk("", root.get_ref(), &mut out);
-    out
-}
-
-/// The dotted key a byte offset sits on: the innermost key whose key or value holds it. A
-/// syntax error can leave no key-value pair at all (`seed = = 1`); then the key is read off the
-/// error's line, under the last `[section]` header above it.
-fn key_at(text: &str, offset: usize) -> String {
-    key_spans(text)
-        .into_iter()
-        .filter(|(_, span)| span.contains(&offset) || span.end == offset)
-        .max_by_key(|(key, span)| (key.matches('.').count(), std::cmp::Reverse(span.len())))
-        .map(|(key, _)| key)
-        .unwrap_or_else(|| key_on_line(text, offset))
-}
-
-/// The `key` of the `key = …` line holding `offset`, under the last `[section]` above it.
-fn key_on_line(text: &str, offset: usize) -> String {
-    let line_no = line_of(text, offset);
-    let mut section = String::new();
-    let mut key = String::new();
-    for (i, line) in text.lines().enumerate().take(line_no) {
-        let t = line.trim();
-        if t.starts_with('[') && !t.starts_with("[[") {
-            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-        }
-        if i + 1 == line_no {
-            if let Some((k, _)) = t.split_once('=') {
-                key = k.trim().trim_matches('"').to_string();
-            }
-        }
-    }
-    match (section.is_empty(), key.is_empty()) {
-        (true, _) => key,
-        (false, true) => section,
-        (false, false) => format!("{section}.{key}"),
-    }
-}
-
-/// Line of dotted `key` (`sim.maze.corridor_width`) in `text`.
-fn line_of_key(text: &str, key: &str) -> Option<usize> {
-    key_spans(text)
-        .into_iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, span)| line_of(text, span.start))
-}
-
-fn from_toml_error(origin: &str, text: &str, e: toml::de::Error) -> ConfigError {
-    let (line, key) = match e.span() {
-        Some(span) => (Some(line_of(text, span.start)), key_at(text, span.start)),
-        None => (None, String::new()),
-    };
-    let mut message = e.message().trim().to_string();
-    // serde names the unknown field in the message; make it the key when the span missed it.
-    if let Some(rest) = message.strip_prefix("unknown field `") {
-        if let Some((field, _)) = rest.split_once('`') {
-            if !key.ends_with(field) {
-                message = format!("unknown key `{field}`: {message}");
-            }
-        }
-    }
-    ConfigError {
-        origin: origin.to_string(),
-        line,
-        key,
-        message,
-    }
-}
-
 /// Largest config file read, bytes: a pipeline config is a few KiB; this keeps `run /dev/zero`
 /// or a huge file from filling memory.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
-
-/// TOML integers are 64-bit signed: the largest value a config can hold.
-const MAX_TOML_INTEGER: &str = "9223372036854775807";
-
-/// Sets dotted `key` to `value` (parsed as one TOML value, else taken as a string) in `table`.
-fn set_key(table: &mut toml::Table, key: &str, value: &str) -> Result<(), String> {
-    if value.contains(['\n', '\r']) {
-        return Err("a --set value is one line; it contains a line break".into());
-    }
-    let digits = value.strip_prefix(['+', '-']).unwrap_or(value);
-    if !digits.is_empty()
-        && digits.bytes().all(|b| b.is_ascii_digit() || b == b'_')
-        && value.replace('_', "").parse::<i64>().is_err()
-    {
-        return Err(format!(
-            "integer {value} is out of range: config integers are at most {MAX_TOML_INTEGER} \
-             (TOML's 64-bit signed integers)"
-        ));
-    }
-    let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
-        // Exactly one value: `1 # x` is 1, but `1, w = 2` or anything that adds keys is no value.
-        Ok(mut t) if t.len() == 1 => t.remove("v").expect("just parsed"),
-        Ok(_) => return Err(format!("`{value}` is more than one value")),
-        Err(_) => toml::Value::String(value.to_string()),
-    };
-    let parts: Vec<&str> = key.split('.').collect();
-    if parts.iter().any(|p| p.is_empty()) {
-        return Err("empty part in a dotted key".into());
-    }
-    let mut t = table;
-    for p in &parts[..parts.len() - 1] {
-        let entry = t
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = match entry {
-            toml::Value::Table(inner) => inner,
-            _ => return Err(format!("`{p}` is a value, not a section")),
-        };
-    }
-    t.insert(parts[parts.len() - 1].to_string(), parsed);
-    Ok(())
-}
 
 /// The configs engram ships, by name (`configs/NAME.toml` in the checkout): a command given a
 /// CONFIG that is no file but one of these names takes the built-in one, so an installed
 /// `engram` needs no checkout; `engram config show NAME` prints one to edit.
 pub const BUILTIN_CONFIGS: &[(&str, &str)] = &[
-    ("sim-tmaze", include_str!("../configs/sim-tmaze.toml")),
+    ("sim-tmaze", include_str!("../../configs/sim-tmaze.toml")),
     (
         "hardware-serial",
-        include_str!("../configs/hardware-serial.toml"),
+        include_str!("../../configs/hardware-serial.toml"),
     ),
-    ("hardware-tcp", include_str!("../configs/hardware-tcp.toml")),
-    ("replay-tmaze", include_str!("../configs/replay-tmaze.toml")),
+    (
+        "hardware-tcp",
+        include_str!("../../configs/hardware-tcp.toml"),
+    ),
+    (
+        "replay-tmaze",
+        include_str!("../../configs/replay-tmaze.toml"),
+    ),
     (
         "split-learner",
-        include_str!("../configs/split-learner.toml"),
+        include_str!("../../configs/split-learner.toml"),
     ),
-    ("split-robot", include_str!("../configs/split-robot.toml")),
+    (
+        "split-robot",
+        include_str!("../../configs/split-robot.toml"),
+    ),
 ];
+
+/// The built-in config a command takes when it is given none: the simulated T-maze.
+pub const DEFAULT_CONFIG: &str = "sim-tmaze";
 
 /// The built-in config called `name` (with or without `configs/` and `.toml`).
 pub fn builtin_config(name: &str) -> Option<&'static str> {
@@ -428,6 +285,19 @@ impl PipelineConfig {
     pub fn builtin(name: &str, overrides: &[String]) -> Result<Self, ConfigError> {
         let text = builtin_config(name).unwrap_or_else(|| panic!("no built-in config {name}"));
         Self::parse(&format!("(built-in {name})"), text, overrides)
+    }
+
+    /// The config file (or built-in name) `path`, else the built-in `builtin`, with
+    /// `overrides`: what every command given an optional CONFIG takes.
+    pub fn load_or_builtin(
+        path: Option<&Path>,
+        builtin: &str,
+        overrides: &[String],
+    ) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => Self::load(p, overrides),
+            None => Self::builtin(builtin, overrides),
+        }
     }
 
     /// Reads `path`, applies `overrides` (`key=value`), checks every value. A `path` that is no
@@ -467,8 +337,12 @@ impl PipelineConfig {
 
     /// The config a session was recorded with (its `engram` metadata record), with
     /// `overrides`; the built-in defaults when the file holds none.
-    pub fn of_session(path: &Path, overrides: &[String]) -> anyhow::Result<Self> {
-        let text = engram_replay::read_metadata(path, "engram")?
+    pub fn of_session(path: &Path, overrides: &[String]) -> Result<Self, PipelineError> {
+        let text = engram_replay::read_metadata(path, "engram")
+            .map_err(|source| PipelineError::Session {
+                file: path.to_path_buf(),
+                source,
+            })?
             .and_then(|m| m.get("config").cloned())
             .unwrap_or_default();
         let origin = format!("{} (its recorded config)", path.display());
@@ -481,21 +355,8 @@ impl PipelineConfig {
             toml::from_str(text).map_err(|e| from_toml_error(origin, text, e))?;
         let mut overridden = Vec::new();
         if !overrides.is_empty() {
-            let mut table: toml::Table =
-                toml::from_str(text).map_err(|e| from_toml_error(origin, text, e))?;
-            for o in overrides {
-                let set_err = |message: String| ConfigError {
-                    origin: format!("--set {o}"),
-                    line: None,
-                    key: o.split('=').next().unwrap_or("").to_string(),
-                    message,
-                };
-                let (k, v) = o
-                    .split_once('=')
-                    .ok_or_else(|| set_err("expected key=value".into()))?;
-                set_key(&mut table, k.trim(), v.trim()).map_err(set_err)?;
-                overridden.push(k.trim().to_string());
-            }
+            let (table, keys) = crate::overrides::apply(origin, text, overrides)?;
+            overridden = keys;
             let merged = toml::to_string(&table).expect("a table always serializes");
             config = toml::from_str(&merged).map_err(|e| {
                 let mut err = from_toml_error("--set", &merged, e);
@@ -644,7 +505,7 @@ impl PipelineConfig {
             }
             other => ("executor".to_string(), other.to_string()),
         })?;
-        crate::node::validate_nodes(self)?;
+        crate::topology::validate_nodes(self)?;
         Ok(())
     }
 
@@ -730,8 +591,12 @@ impl PipelineConfig {
     }
 
     /// Writes the resolved config (what every child process reads).
-    pub fn write(&self, path: &Path) -> Result<PathBuf> {
-        std::fs::write(path, toml::to_string(self)?)?;
+    pub fn write(&self, path: &Path) -> Result<PathBuf, PipelineError> {
+        let text = toml::to_string(self).expect("a config always serializes");
+        std::fs::write(path, text).map_err(|source| PipelineError::Write {
+            file: path.to_path_buf(),
+            source,
+        })?;
         Ok(path.to_path_buf())
     }
 }
@@ -746,13 +611,13 @@ mod tests {
 
     #[test]
     fn the_shipped_config_is_valid() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/sim-tmaze.toml");
         PipelineConfig::load(&path, &[]).unwrap();
     }
 
     #[test]
     fn the_shipped_weights_become_the_scale_and_an_unknown_sensor_is_named_with_its_line() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim-tmaze.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/sim-tmaze.toml");
         let c = PipelineConfig::load(&path, &[]).unwrap();
         assert!(c.aravq.weights.is_empty(), "folded into the scale");
         assert_eq!(c.aravq.scale.max, vec![1.0, 1.0, 1.0, 1.0, 0.5]);
@@ -764,7 +629,7 @@ mod tests {
 
     #[test]
     fn the_hardware_configs_differ_from_the_sim_one_only_in_source_and_clock() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let table = |name: &str| -> toml::Table {
             let text = std::fs::read_to_string(root.join("configs").join(name)).unwrap();
             toml::from_str(&text).unwrap()

@@ -1,0 +1,114 @@
+//! `engram robot-emulator`: the simulator behind the hardware wire protocol.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Result;
+use engram_pipeline::PipelineConfig;
+
+/// `engram robot-emulator (--pty PATH | --tcp HOST:PORT) [CONFIG]`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RobotEmulatorArgs {
+    /// Create a pty and link its slave at this path (removed on exit).
+    #[arg(long, conflicts_with = "tcp", required_unless_present = "tcp")]
+    pub pty: Option<PathBuf>,
+    /// Listen on this host:port.
+    #[arg(long)]
+    pub tcp: Option<String>,
+    /// Pipeline config whose [sim] section is the world: a file or a built-in's name (default:
+    /// the built-in T-maze, sim-tmaze).
+    pub config: Option<PathBuf>,
+    /// Override a config value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// IR sensors announced: 4 (the simulator's) or 8 (4 more beams after the side ones; the
+    /// light comes last).
+    #[arg(long, default_value_t = 4)]
+    pub ir_sensors: usize,
+    /// Motors stop when no command came for this long, ms.
+    #[arg(long, default_value_t = 500)]
+    pub watchdog_ms: u64,
+    /// Robot time per wall time (10 = ten times faster than real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Robot time waits for the host: each frame goes out when the last one's motor command
+    /// came back (or the watchdog expired), as fast as the host answers; --speed paces it
+    /// only at a goal. For tests and evaluations at machine speed.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// For testing a host: after every N frames send line noise, a bad CRC, a short frame,
+    /// a frame of another protocol version and one with another sensor count.
+    #[arg(long, value_name = "N")]
+    pub faults_every: Option<u32>,
+}
+
+impl RobotEmulatorArgs {
+    /// Serves until Ctrl-C.
+    pub fn run(&self) -> Result<u8> {
+        let at = match (&self.pty, &self.tcp) {
+            (Some(p), _) => engram_serial::emulator::Serve::Pty(p.clone()),
+            (None, Some(a)) => engram_serial::emulator::Serve::Tcp(a.clone()),
+            (None, None) => unreachable!("clap requires one"),
+        };
+        let config = PipelineConfig::load_or_builtin(
+            self.config.as_deref(),
+            engram_pipeline::DEFAULT_CONFIG,
+            &self.set,
+        )?;
+        let mut options = emulator_options(
+            &config,
+            self.ir_sensors,
+            self.watchdog_ms,
+            self.speed,
+            self.faults_every,
+        )?;
+        options.lockstep = self.lockstep;
+        emulate(&config, &at, options)?;
+        Ok(crate::exit::OK)
+    }
+}
+
+/// The emulator's options from `engram robot-emulator`'s flags, checked.
+pub fn emulator_options(
+    config: &PipelineConfig,
+    ir_sensors: usize,
+    watchdog_ms: u64,
+    speed: f64,
+    faults_every: Option<u32>,
+) -> Result<engram_serial::emulator::EmulatorOptions> {
+    use engram_serial::emulator::{EmulatorOptions, IrLayout};
+    if !(1..=60_000).contains(&watchdog_ms) {
+        anyhow::bail!("--watchdog-ms must be 1..=60000, got {watchdog_ms}");
+    }
+    if faults_every == Some(0) {
+        anyhow::bail!("--faults-every must be ≥ 1 frame");
+    }
+    Ok(EmulatorOptions {
+        watchdog: Duration::from_millis(watchdog_ms),
+        layout: IrLayout::with_ir_sensors(ir_sensors)?,
+        seed: config.pipeline.seed,
+        speed,
+        lockstep: false,
+        faults_every,
+    })
+}
+
+/// `engram robot-emulator`: serves `config`'s world at `at` until Ctrl-C; prints goal lines
+/// and, at the end, the report as one JSON line (`report {…}`).
+pub fn emulate(
+    config: &PipelineConfig,
+    at: &engram_serial::emulator::Serve,
+    options: engram_serial::emulator::EmulatorOptions,
+) -> Result<()> {
+    engram_bus::shutdown::install_handler();
+    let mut out = std::io::stdout();
+    let report = engram_serial::emulator::serve(
+        config.sim.clone(),
+        at,
+        options,
+        &mut out,
+        &engram_bus::shutdown::requested,
+    )?;
+    println!("report {}", serde_json::to_string(&report)?);
+    Ok(())
+}
