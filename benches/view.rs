@@ -48,7 +48,7 @@ fn seq(pipeline: &str) -> Option<u64> {
     String::from_utf8_lossy(&out.stdout)
         .split("seq: ")
         .nth(1)?
-        .split(',')
+        .split(['\n', ','])
         .next()?
         .trim()
         .parse()

@@ -85,8 +85,9 @@ enum Cmd {
     /// its run ends or Ctrl-C: in Foxglove, Open connection → Foxglove WebSocket →
     /// ws://localhost:8765.
     View(cmd::bus::ViewArgs),
-    /// Print every message on a topic until Ctrl-C.
-    Echo(cmd::bus::EchoArgs),
+    /// Print the messages of a topic until Ctrl-C, as `ros2 topic echo` does: YAML `field: value`
+    /// lines with the ROS 2 field names and `---` after each message, or one JSON object per line.
+    Echo(cmd::echo::EchoArgs),
 }
 
 fn main() -> ExitCode {

@@ -714,7 +714,15 @@ fn topics(pipeline: &str) -> String {
 /// `engram echo TOPIC --pipeline PIPELINE --count 3`: its lines, or the test fails after 30 s.
 fn echo3(pipeline: &str, topic: &str) -> String {
     let mut echo = engram()
-        .args(["echo", topic, "--pipeline", pipeline, "--count", "3"])
+        .args([
+            "echo",
+            topic,
+            "--pipeline",
+            pipeline,
+            "--count",
+            "3",
+            "--json",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

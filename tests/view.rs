@@ -126,7 +126,7 @@ fn current_seq(name: &str, run: &mut Child) -> u64 {
     let (text, _) = output_of(&mut echo);
     text.split("seq: ")
         .nth(1)
-        .and_then(|s| s.split(',').next())
+        .and_then(|s| s.split(['\n', ',']).next())
         .and_then(|s| s.trim().parse().ok())
         .unwrap_or_else(|| panic!("no seq in {text:?}"))
 }

@@ -107,27 +107,6 @@ impl ViewArgs {
     }
 }
 
-/// `engram echo TOPIC`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct EchoArgs {
-    /// sensors | odometry | events | actions | motor | episode
-    pub topic: String,
-    /// Pipeline name.
-    #[arg(long, default_value = "tmaze")]
-    pub pipeline: String,
-    /// Stop after this many messages.
-    #[arg(long)]
-    pub count: Option<u64>,
-}
-
-impl EchoArgs {
-    /// Prints the topic's messages.
-    pub fn run(&self) -> Result<u8> {
-        echo(&self.pipeline, &self.topic, self.count)?;
-        Ok(exit::OK)
-    }
-}
-
 fn view(
     pipeline: String,
     addr: std::net::SocketAddr,
@@ -159,24 +138,6 @@ fn view(
             "  {topic:<20} {} received, {} lost on the bus, {} queued, {} dropped",
             t.received, t.bus_lost, t.queued, t.dropped
         );
-    }
-    Ok(())
-}
-
-fn echo(pipeline: &str, topic: &str, count: Option<u64>) -> Result<()> {
-    use engram_bus::*;
-    let channel = channel(topic)?;
-    shutdown::install_handler();
-    let bus = Bus::open(pipeline, "echo")?;
-    let sub = AnySubscriber::open(&bus, channel)?;
-    let mut seen = 0u64;
-    while count.is_none_or(|c| seen < c) {
-        match sub.recv(None) {
-            Ok(m) => println!("{}", m.debug_line()),
-            Err(BusError::Shutdown) => break,
-            Err(e) => return Err(e.into()),
-        }
-        seen += 1;
     }
     Ok(())
 }

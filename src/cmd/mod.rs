@@ -4,6 +4,7 @@
 
 pub mod bus;
 pub mod config;
+pub mod echo;
 pub mod events;
 pub mod plugins;
 pub mod reward;

@@ -8,6 +8,7 @@
 //! - `msg/*.msg`: the ROS 2 message definitions, as recorded; a test checks them against the
 //!   field lists.
 //! - [`view`]: a message as named field values (the JSON view).
+//! - [`text`]: a message as YAML text, as `ros2 topic echo` prints it (`engram echo`).
 //!
 //! A recorded session is an MCAP file with the ROS 2 profile: every channel carries one of the
 //! [`Channel`]s, its schema is the `ros2msg` text of [`Channel::schema_text`] (the `.msg` file
@@ -49,6 +50,7 @@ pub mod cdr;
 mod error;
 pub mod fields;
 pub mod registry;
+pub mod text;
 pub mod view;
 
 pub use cdr::{decode, encode, stamp_to_time, CDR_LE_HEADER};

@@ -483,8 +483,7 @@ impl Message {
         topic.dispatch(Decode(bytes))
     }
 
-    /// The message as `engram echo` prints it: the bus type's `Debug`, then the payload's for a
-    /// slice topic.
+    /// The message on one line: the bus type's `Debug`, then the payload's for a slice topic.
     pub fn debug_line(&self) -> String {
         struct Line;
         impl MessageFn for Line {
