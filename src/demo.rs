@@ -395,12 +395,13 @@ fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
     else {
         return Ok(());
     };
-    let mut aravq = engram_aravq::Aravq::with_models(data.aravq.clone(), data.models.clone())?;
+    let mut stage = engram_aravq::node::ExtractorStage::new(
+        &data.aravq,
+        Some(data.models.clone()),
+        data.models.dim(),
+    )?;
     let raw: Vec<Vec<f32>> = e.frames.iter().map(|f| f.values.clone()).collect();
-    let winners: Vec<Option<usize>> = raw
-        .iter()
-        .map(|f| aravq.step(f).ok().and_then(|st| st.winner))
-        .collect();
+    let winners: Vec<Option<usize>> = raw.iter().map(|f| stage.classify(f).0).collect();
     engram_aravq::plot::plot_fig5(
         png,
         &scaled(&data.aravq.scale, &raw),

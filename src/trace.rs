@@ -4,7 +4,8 @@
 //! give) or of a recording, an MCAP session file ([`from_recording`]).
 
 use anyhow::Result;
-use engram_aravq::{Aravq, ModelSet};
+use engram_aravq::node::ExtractorStage;
+use engram_aravq::ModelSet;
 use engram_bus::Outcome;
 use engram_policy::node::Policy;
 use engram_policy::Explorer;
@@ -148,22 +149,20 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
         .map(|f| f.values.len())
         .next()
         .ok_or_else(|| anyhow::anyhow!("{}: no sensor frames", path.display()))?;
-    let mut aravq = Aravq::new(config.aravq.clone(), dim)?;
+    // The extractor node's own stage, so the events are the ones the node would find.
+    let mut stage = ExtractorStage::new(&config.aravq, None, dim)?;
     let mut frames = Vec::new();
     let mut traces = Vec::new();
-    for (i, e) in episodes.iter().enumerate() {
-        if i > 0 {
-            aravq.reset_episode();
-        }
+    for e in &episodes {
+        stage.begin_episode();
         let mut events = 0;
         for f in &e.frames {
-            let step = aravq.step(&f.values).ok();
-            let is_event = step.is_some_and(|s| s.is_event);
+            let (winner, is_event) = stage.classify(&f.values);
             events += is_event as u32;
             frames.push(FrameTrace {
                 episode: e.index,
                 sensors: f.values.clone(),
-                winner: step.and_then(|s| s.winner),
+                winner,
                 is_event,
                 behavior: motor.get(&f.seq).map_or(0, |c| c.behavior as usize),
                 feasible: motor.get(&f.seq).map_or(0, |c| c.feasible_mask),
@@ -177,10 +176,12 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
             events,
         });
     }
+    let rejected = stage.aravq().rejected();
+    let (_, models) = stage.finish();
     Ok(Trace {
         frames,
         episodes: traces,
-        rejected: aravq.rejected(),
-        models: aravq.into_models(),
+        rejected,
+        models,
     })
 }

@@ -11,7 +11,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use engram_aravq::{Aravq, AravqConfig, ModelSet};
+use engram_aravq::node::ExtractorStage;
+use engram_aravq::{AravqConfig, ModelSet};
 use engram_bus::Outcome;
 use engram_policy::Support;
 use engram_replay::{EventAt, Step};
@@ -255,23 +256,22 @@ fn names(layout: &crate::SensorLayout) -> String {
     format!("[{}]", n.join(", "))
 }
 
-/// `episode` cut into steps by the events `extractor` (frozen, buffer emptied first) finds.
+/// `episode` cut into steps by the events `extractor` (frozen; the extractor node's own stage,
+/// its buffer emptied first) finds.
 fn steps_with(
-    extractor: &mut Aravq,
+    extractor: &mut ExtractorStage,
     models: &ModelSet,
     episode: &engram_replay::Episode,
 ) -> Vec<Step> {
-    extractor.reset_episode();
+    extractor.begin_episode();
     let mut events = Vec::new();
     for (i, f) in episode.frames.iter().enumerate() {
-        if let Ok(step) = extractor.step(&f.values) {
-            if let (true, Some(w)) = (step.is_event, step.winner) {
-                events.push(EventAt {
-                    frame: i,
-                    category: w as u32,
-                    vector: models.get(w).unwrap_or(&[]).to_vec(),
-                });
-            }
+        if let (Some(w), true) = extractor.classify(&f.values) {
+            events.push(EventAt {
+                frame: i,
+                category: w as u32,
+                vector: models.get(w).unwrap_or(&[]).to_vec(),
+            });
         }
     }
     engram_replay::build_steps(episode, &events, &BTreeMap::new())
@@ -286,8 +286,9 @@ impl Dataset {
         copies: usize,
         rng: &mut rand_chacha::ChaCha8Rng,
     ) -> Vec<Episode> {
-        let mut extractor = Aravq::with_models(self.aravq.clone(), self.models.clone())
-            .expect("the dataset's own frozen set");
+        let mut extractor =
+            ExtractorStage::new(&self.aravq, Some(self.models.clone()), self.models.dim())
+                .expect("the dataset's own frozen set");
         let mut out = Vec::with_capacity(copies * self.episodes.len());
         for _ in 0..copies {
             for (e, r) in self.episodes.iter().zip(&self.recorded) {
@@ -375,27 +376,23 @@ impl Dataset {
                     adapt: true,
                     ..aravq.clone()
                 };
-                let mut online = Aravq::new(learning, dim)?;
-                let mut first = true;
+                let mut online = ExtractorStage::new(&learning, None, dim)?;
                 for l in &loaded {
                     for e in &l.episodes {
-                        if !first {
-                            online.reset_episode();
-                        }
-                        first = false;
+                        online.begin_episode();
                         for f in &e.frames {
-                            let _ = online.step(&f.values);
+                            online.classify(&f.values);
                         }
                     }
                 }
-                online.into_models()
+                online.finish().1
             }
         };
         let frozen = AravqConfig {
             adapt: false,
             ..aravq.clone()
         };
-        let mut extractor = Aravq::with_models(frozen.clone(), models.clone())?;
+        let mut extractor = ExtractorStage::new(&frozen, Some(models.clone()), models.dim())?;
         let mut episodes = Vec::new();
         let mut recorded = Vec::new();
         let mut sessions = Vec::new();

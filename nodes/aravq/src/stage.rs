@@ -74,6 +74,36 @@ impl ExtractorStage {
         (header, vector)
     }
 
+    /// The next frame begins a new episode, whatever its number (an offline pass over recorded
+    /// episodes: each one's buffer starts empty, as live).
+    pub fn begin_episode(&mut self) {
+        if self.episode != u32::MAX {
+            self.aravq.reset_episode();
+        }
+        self.episode = u32::MAX;
+    }
+
+    /// An offline frame (a recorded or perturbed episode's, after [`begin_episode`]): its
+    /// winner and whether it is an event, exactly as [`ExtractorStage::step`] answers it live.
+    ///
+    /// [`begin_episode`]: ExtractorStage::begin_episode
+    pub fn classify(&mut self, values: &[f32]) -> (Option<usize>, bool) {
+        let episode = if self.episode == u32::MAX {
+            0
+        } else {
+            self.episode
+        };
+        let header = SensorHeader {
+            seq: 0,
+            stamp_ns: 0,
+            episode,
+            len: values.len() as u32,
+        };
+        let (h, _) = self.step(&header, values);
+        let winner = (h.winner != EventHeader::NO_WINNER).then_some(h.winner as usize);
+        (winner, h.is_event != 0)
+    }
+
     /// The extractor (its model vectors, rejected count).
     pub fn aravq(&self) -> &Aravq {
         &self.aravq
@@ -109,6 +139,29 @@ mod tests {
             buffer_len: 3,
             ..AravqConfig::default()
         }
+    }
+
+    #[test]
+    fn an_offline_pass_answers_as_the_live_stage_with_the_same_episode_resets() {
+        let frames = [[0.5, 0.5], [0.5, 0.5], [0.9, 0.1], [0.9, 0.1], [0.9, 0.1]];
+        let mut live = ExtractorStage::new(&config(), None, 2).unwrap();
+        let mut offline = live.clone();
+        for episode in 0..3u32 {
+            offline.begin_episode();
+            for (i, f) in frames.iter().enumerate() {
+                let (h, _) = live.step(&header(i as u64, episode), f);
+                let live_answer = (
+                    (h.winner != EventHeader::NO_WINNER).then_some(h.winner as usize),
+                    h.is_event != 0,
+                );
+                assert_eq!(
+                    offline.classify(f),
+                    live_answer,
+                    "episode {episode} frame {i}"
+                );
+            }
+        }
+        assert_eq!(live.aravq().models(), offline.aravq().models());
     }
 
     #[test]
