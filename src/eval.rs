@@ -138,7 +138,8 @@ fn evaluate(
     config.learner.bundle = Some(absolute(policy));
     config.pipeline.seed = seed;
     config.pipeline.episodes = episodes;
-    // The learner is checked here, before any process starts.
+    // The learner is checked here, before any process starts (the line saying which file it
+    // is comes from whoever hosts it: `in_process` or the policy node).
     let search = engram_plugin::search_path(&config.learner.plugin_path);
     drop(bundle.resolve_learner(&search, policy)?);
     if let Some(file) = plot {
@@ -237,7 +238,10 @@ fn in_process(
     mut poses: Option<&mut crate::eval_plot::PoseCollector>,
 ) -> Result<Vec<EpisodeOutcome>> {
     let search = engram_plugin::search_path(&config.learner.plugin_path);
-    let learner = bundle.resolve_learner(&search, origin)?;
+    let found = bundle.find_learner(&search, origin)?;
+    // Which file hosts the learner (stderr: stdout may be JSON). Live, the policy node says it.
+    eprintln!("engram: {found}");
+    let learner = bundle.learner(&found.plugin, origin)?;
     let mut policy = bundle.policy(learner, &config.learner);
     let run = engram_train::in_process::run(
         &engram_train::in_process::InProcessConfig {

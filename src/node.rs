@@ -282,7 +282,10 @@ fn run_node(
             let (bundle, path) = policy_bundle(config)?.expect("a bundle is configured");
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
-            let learner = bundle.resolve_learner(&search, &path)?;
+            let found = bundle.find_learner(&search, &path)?;
+            // Once per node start, on stderr (the launcher passes it through; stdout may be JSON).
+            eprintln!("engram: {found}");
+            let learner = bundle.learner(&found.plugin, &path)?;
             let mut policy = bundle.policy(learner, lc);
             engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
         }

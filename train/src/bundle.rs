@@ -16,12 +16,23 @@
 //! 24+M+C      4     CRC-32 (IEEE) of every byte before it
 //! ```
 //!
-//! The manifest holds no time or path, so one seed and the same sessions give the same bytes.
+//! The manifest holds no time, and no path but the learner file's ([`LearnerOrigin`]), so one
+//! seed, the same sessions and the same learner (built in, or the same file) give the same bytes.
+//!
+//! # Finding the learner
+//!
+//! [`Bundle::find_learner`] (used by `engram eval` and `engram run --policy`) looks for the
+//! learner by name on the search path first (the built-ins, then the `--plugin-path` and
+//! `ENGRAM_PLUGIN_PATH` directories): the first learner of that name is used if its version and
+//! ABI are the bundle's. Otherwise the file recorded at training time
+//! ([`LearnerIdentity::origin`]) is opened, and used only if it holds the same name, version and
+//! ABI. Otherwise the error names the learner, the directories searched, the recorded file and
+//! why it was not used, and the `--plugin-path DIR` to add.
 
 use std::path::{Path, PathBuf};
 
 use engram_aravq::{AravqConfig, ModelSet};
-use engram_plugin::{LearnerPlugin, LearnerSpec, LoadedLearner};
+use engram_plugin::{LearnerPlugin, LearnerSpec, LoadedLearner, PluginInfo};
 use serde::{Deserialize, Serialize};
 
 use crate::dataset::SessionSource;
@@ -43,6 +54,164 @@ pub struct LearnerIdentity {
     pub version: String,
     /// The plugin ABI version.
     pub abi_version: u32,
+    /// Where the learner was loaded from at training time (manifest key `origin`); `None` in
+    /// bundles written before it was recorded, and for a file whose path is not UTF-8.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<LearnerOrigin>,
+}
+
+impl LearnerIdentity {
+    /// The identity of `info`'s learner, with its origin.
+    pub fn of(info: &PluginInfo) -> Self {
+        Self {
+            name: info.name.clone(),
+            version: info.version.clone(),
+            abi_version: info.abi_version,
+            origin: LearnerOrigin::of(info),
+        }
+    }
+
+    /// Whether `info` is this learner: same name, version and ABI (the origin is not compared).
+    pub fn matches(&self, info: &PluginInfo) -> bool {
+        info.name == self.name
+            && info.version == self.version
+            && info.abi_version == self.abi_version
+    }
+}
+
+/// Where a bundle's learner was loaded from when it was trained. In the manifest:
+/// `"origin": "built-in"` or `"origin": {"file": "/abs/path/libengram_x.so"}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LearnerOrigin {
+    /// Linked into the engram that trained it ([`engram_plugin::BUILTIN_ORIGIN`]).
+    #[serde(rename = "built-in")]
+    BuiltIn,
+    /// A plugin file, by its absolute path (UTF-8: the manifest is JSON).
+    #[serde(rename = "file")]
+    File(PathBuf),
+}
+
+impl LearnerOrigin {
+    /// The origin of a loaded plugin: built-in, or its file made absolute; `None` for a path
+    /// that is not UTF-8 (JSON cannot hold it).
+    pub fn of(info: &PluginInfo) -> Option<Self> {
+        if info.is_builtin() {
+            return Some(Self::BuiltIn);
+        }
+        let path = std::path::absolute(&info.path).unwrap_or_else(|_| info.path.clone());
+        path.to_str().is_some().then_some(Self::File(path))
+    }
+}
+
+/// Where [`Bundle::find_learner`] found a bundle's learner.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LearnerSource {
+    /// A built-in learner of this engram, by name.
+    BuiltIn,
+    /// A plugin file found by name in a directory of the search path.
+    SearchPath(PathBuf),
+    /// The plugin file recorded in the bundle ([`LearnerOrigin::File`]).
+    Recorded(PathBuf),
+}
+
+impl std::fmt::Display for LearnerSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::BuiltIn => write!(f, "(built-in)"),
+            Self::SearchPath(p) => write!(f, "from {} (on the plugin search path)", p.display()),
+            Self::Recorded(p) => write!(f, "from {} (recorded in the bundle)", p.display()),
+        }
+    }
+}
+
+/// A bundle's learner plugin, checked to be the bundle's, and where it was found. Displays as
+/// `learner rl-lstm 0.1.0 (built-in)` or `learner x 0.2.0 from /abs/libx.so (recorded in the
+/// bundle)`: the line `engram eval` and the policy node print.
+#[derive(Debug, Clone)]
+pub struct FoundLearner {
+    /// The plugin.
+    pub plugin: LearnerPlugin,
+    /// Where it was found.
+    pub source: LearnerSource,
+}
+
+impl std::fmt::Display for FoundLearner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let info = self.plugin.info();
+        write!(f, "learner {} {} {}", info.name, info.version, self.source)
+    }
+}
+
+/// What the search path gave for a learner name.
+enum OnSearchPath {
+    /// The first learner of that name (a built-in or a file).
+    Found(LearnerPlugin),
+    /// None: the names found, and the files rejected that may matter.
+    NotFound {
+        available: Vec<String>,
+        rejected: Vec<String>,
+    },
+}
+
+/// What the recorded file holds now.
+enum AtRecordedFile {
+    Missing,
+    Unloadable(String),
+    Holds(LearnerPlugin),
+}
+
+/// Looks `name` up like [`engram_plugin::resolve`] does for a name (built-ins, then
+/// [`engram_plugin::discover`]) — never as a path, whatever the bundle's name holds.
+fn on_search_path(name: &str, search_path: &[PathBuf]) -> OnSearchPath {
+    if let Some(b) = engram_plugin::builtins()
+        .into_iter()
+        .find(|b| b.info().name == name)
+    {
+        return OnSearchPath::Found(b);
+    }
+    let found = engram_plugin::discover(search_path);
+    if let Some(p) = found.find(name) {
+        return OnSearchPath::Found(p.clone());
+    }
+    OnSearchPath::NotFound {
+        available: found
+            .plugins
+            .iter()
+            .map(|p| p.info().name.clone())
+            .collect(),
+        rejected: found
+            .rejected
+            .iter()
+            // A file shadowed by another learner's built-in is noise here.
+            .filter(|r| match &r.error {
+                engram_plugin::PluginError::Shadowed { name: n, .. } => n == name,
+                _ => true,
+            })
+            .map(|r| format!("{}: {}", r.path.display(), r.error))
+            .collect(),
+    }
+}
+
+fn open_recorded(path: &Path) -> AtRecordedFile {
+    if !path.is_file() {
+        return AtRecordedFile::Missing;
+    }
+    match LearnerPlugin::load(path) {
+        Ok(p) => AtRecordedFile::Holds(p),
+        Err(e) => AtRecordedFile::Unloadable(e.to_string()),
+    }
+}
+
+fn describe(info: &PluginInfo) -> String {
+    let at = if info.is_builtin() {
+        "(built-in)".to_string()
+    } else {
+        format!("at {}", info.path.display())
+    };
+    format!(
+        "`{}` {} (ABI {}) {at}",
+        info.name, info.version, info.abi_version
+    )
 }
 
 impl std::fmt::Display for LearnerIdentity {
@@ -330,14 +499,32 @@ impl Bundle {
         Ok(learner)
     }
 
-    /// Finds the bundle's learner on `search_path` (by name) and loads it, see
-    /// [`Bundle::learner`]. The error for a learner that is not found lists what was found and
-    /// what was rejected.
+    /// Finds the bundle's learner ([`Bundle::find_learner`]) and loads it
+    /// ([`Bundle::learner`]).
     pub fn resolve_learner(
         &self,
         search_path: &[PathBuf],
         origin: &Path,
     ) -> Result<LoadedLearner, TrainError> {
+        let found = self.find_learner(search_path, origin)?;
+        self.learner(&found.plugin, origin)
+    }
+
+    /// Finds the bundle's learner plugin; `origin` (the bundle's path) names it in errors.
+    ///
+    /// The rule: the first learner of the bundle's name on `search_path` (built-ins first, then
+    /// its directories; a name is never taken as a path), if its version and ABI are the
+    /// bundle's; else the file recorded in the bundle ([`LearnerOrigin::File`]), loaded only if
+    /// it holds the same name, version and ABI. Otherwise the error names the learner, the
+    /// directories searched, what was found there, the recorded file and why it was not used
+    /// (missing, unloadable, or the learner it holds now), and the `--plugin-path DIR` to add.
+    ///
+    /// Opening the recorded file runs its initialisers, like any plugin: use bundles you trust.
+    pub fn find_learner(
+        &self,
+        search_path: &[PathBuf],
+        origin: &Path,
+    ) -> Result<FoundLearner, TrainError> {
         let want = &self.manifest.learner;
         if want.abi_version != engram_plugin::abi::ABI_VERSION {
             return Err(TrainError::BundleLearner {
@@ -349,8 +536,114 @@ impl Bundle {
                 ),
             });
         }
-        let plugin = engram_plugin::resolve(&want.name, search_path)?;
-        self.learner(&plugin, origin)
+        self.choose_learner(
+            search_path,
+            origin,
+            on_search_path(&want.name, search_path),
+            open_recorded,
+        )
+    }
+
+    /// [`Bundle::find_learner`]'s rule, given what the search path holds and how to open the
+    /// recorded file (opened only when the search path has no match).
+    fn choose_learner(
+        &self,
+        search_path: &[PathBuf],
+        origin: &Path,
+        on_path: OnSearchPath,
+        open: impl FnOnce(&Path) -> AtRecordedFile,
+    ) -> Result<FoundLearner, TrainError> {
+        let want = &self.manifest.learner;
+        let dirs = if search_path.is_empty() {
+            "the built-ins only".to_string()
+        } else {
+            let d: Vec<String> = search_path
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect();
+            format!("the built-ins, then {}", d.join(", "))
+        };
+        let on_path_note = match on_path {
+            OnSearchPath::Found(plugin) if want.matches(plugin.info()) => {
+                let info = plugin.info();
+                let source = if info.is_builtin() {
+                    LearnerSource::BuiltIn
+                } else {
+                    LearnerSource::SearchPath(info.path.clone())
+                };
+                return Ok(FoundLearner { plugin, source });
+            }
+            OnSearchPath::Found(plugin) => format!(
+                "the plugin search path ({dirs}) has {}, not this bundle's",
+                describe(plugin.info())
+            ),
+            OnSearchPath::NotFound {
+                available,
+                rejected,
+            } => {
+                let mut note = format!(
+                    "the plugin search path ({dirs}) has no learner `{}` (found: {})",
+                    want.name,
+                    if available.is_empty() {
+                        "none".to_string()
+                    } else {
+                        available.join(", ")
+                    }
+                );
+                for r in rejected {
+                    note.push_str(&format!("; rejected {r}"));
+                }
+                note
+            }
+        };
+        let recorded_note = match &want.origin {
+            Some(LearnerOrigin::File(path)) => match open(path) {
+                AtRecordedFile::Holds(plugin) if want.matches(plugin.info()) => {
+                    return Ok(FoundLearner {
+                        plugin,
+                        source: LearnerSource::Recorded(path.clone()),
+                    });
+                }
+                AtRecordedFile::Holds(plugin) => {
+                    let info = plugin.info();
+                    format!(
+                        "the file recorded in the bundle, {}, now holds learner `{}` {} (ABI {}), \
+                         not this bundle's: refused",
+                        path.display(),
+                        info.name,
+                        info.version,
+                        info.abi_version
+                    )
+                }
+                AtRecordedFile::Missing => format!(
+                    "the file recorded in the bundle, {}, is missing",
+                    path.display()
+                ),
+                AtRecordedFile::Unloadable(e) => format!(
+                    "the file recorded in the bundle, {}, cannot be used: {e}",
+                    path.display()
+                ),
+            },
+            Some(LearnerOrigin::BuiltIn) => format!(
+                "the bundle records no file: the learner was built into the engram {} that \
+                 trained it",
+                self.manifest.engram_version
+            ),
+            None => format!(
+                "the bundle records no file (written by engram {}, before bundles recorded it)",
+                self.manifest.engram_version
+            ),
+        };
+        Err(TrainError::BundleLearner {
+            path: origin.to_owned(),
+            want: want.to_string(),
+            found: format!(
+                "no such learner was found:\n  - {on_path_note}\n  - {recorded_note}\n\
+                 add the directory of a plugin file of `{}` {} with --plugin-path DIR (or \
+                 ENGRAM_PLUGIN_PATH=DIR, or learner.plugin_path in the config)",
+                want.name, want.version
+            ),
+        })
     }
 }
 
@@ -373,6 +666,9 @@ mod tests {
                     name: "rl-lstm".into(),
                     version: "0.1.0".into(),
                     abi_version: 1,
+                    origin: Some(LearnerOrigin::File(
+                        "/opt/engram/libengram_rl_lstm_plugin.so".into(),
+                    )),
                 },
                 learner_config: "alpha = 0.001".into(),
                 spec: BundleSpec {
@@ -438,5 +734,264 @@ mod tests {
             framed.extend_from_slice(&bytes);
             let _ = Bundle::from_bytes(&framed, Path::new("p"));
         }
+    }
+
+    #[test]
+    fn the_origin_is_in_the_manifest_and_a_bundle_without_it_still_loads() {
+        let mut b = bundle();
+        let text = String::from_utf8(b.to_bytes())
+            .unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
+        assert!(
+            text.contains(r#""origin": {"#) && text.contains(r#""file": "/opt/engram/"#),
+            "{text}"
+        );
+        b.manifest.learner.origin = Some(LearnerOrigin::BuiltIn);
+        let bytes = b.to_bytes();
+        assert!(String::from_utf8_lossy(&bytes).contains(r#""origin": "built-in""#));
+        assert_eq!(Bundle::from_bytes(&bytes, Path::new("b")).unwrap(), b);
+        // A bundle of before: no `origin` key at all, the same format version.
+        b.manifest.learner.origin = None;
+        let old = b.to_bytes();
+        assert!(!String::from_utf8_lossy(&old).contains("origin"));
+        assert_eq!(u32::from_le_bytes(old[8..12].try_into().unwrap()), 1);
+        assert_eq!(Bundle::from_bytes(&old, Path::new("b")).unwrap(), b);
+        // An engram of before reads the new key's learner (LearnerIdentity allows unknown keys).
+        #[derive(Deserialize)]
+        #[allow(dead_code)]
+        struct OldIdentity {
+            name: String,
+            version: String,
+            abi_version: u32,
+        }
+        let new = serde_json::to_string(&bundle().manifest.learner).unwrap();
+        assert!(serde_json::from_str::<OldIdentity>(&new).is_ok(), "{new}");
+    }
+
+    /// A learner that does nothing, under other names and versions than the real one.
+    struct Nothing;
+
+    impl engram_plugin::Learner for Nothing {
+        fn new(_: &LearnerSpec, _: &str) -> Result<Self, engram_plugin::LearnerError> {
+            Ok(Nothing)
+        }
+        fn begin_episode(&mut self) {}
+        fn action_values(
+            &mut self,
+            _: &engram_plugin::Observation<'_>,
+            _: u32,
+            _: &mut [f32],
+        ) -> Result<(), engram_plugin::LearnerError> {
+            Ok(())
+        }
+        fn learn(
+            &mut self,
+            _: &engram_plugin::Transition<'_>,
+            _: &mut [f32],
+        ) -> Result<f32, engram_plugin::LearnerError> {
+            Ok(0.0)
+        }
+        fn save(&self) -> Result<Vec<u8>, engram_plugin::LearnerError> {
+            Ok(Vec::new())
+        }
+        fn load(&mut self, _: &[u8]) -> Result<(), engram_plugin::LearnerError> {
+            Ok(())
+        }
+    }
+
+    mod other {
+        engram_plugin::learner_vtable!(
+            super::Nothing,
+            name = "other",
+            version = "2.0.0",
+            description = "another learner",
+            max_actions = 3,
+        );
+    }
+
+    mod newer {
+        engram_plugin::learner_vtable!(
+            super::Nothing,
+            name = "rl-lstm",
+            version = "9.9.9",
+            description = "another version of the bundle's learner",
+            max_actions = 3,
+        );
+    }
+
+    fn plugin(vtable: &'static engram_plugin::abi::EngramPluginVTable, at: &str) -> LearnerPlugin {
+        // SAFETY: a static vtable of this test binary.
+        unsafe { LearnerPlugin::from_vtable(vtable, Path::new(at)) }.unwrap()
+    }
+
+    const RECORDED: &str = "/opt/engram/libengram_rl_lstm_plugin.so";
+
+    /// `bundle()` with the real rl-lstm's identity, recorded as the file [`RECORDED`].
+    fn rl_bundle() -> Bundle {
+        let mut b = bundle();
+        let real = plugin(engram_rl_lstm::engram_learner_vtable(), RECORDED);
+        b.manifest.learner = LearnerIdentity::of(real.info());
+        b
+    }
+
+    fn not_found() -> OnSearchPath {
+        OnSearchPath::NotFound {
+            available: vec!["memoryless".into()],
+            rejected: vec![],
+        }
+    }
+
+    fn dirs() -> Vec<PathBuf> {
+        vec![PathBuf::from("/a/plugins"), PathBuf::from("/b/plugins")]
+    }
+
+    fn choose(
+        b: &Bundle,
+        on_path: OnSearchPath,
+        recorded: impl FnOnce() -> AtRecordedFile,
+    ) -> Result<FoundLearner, String> {
+        let mut opened = None;
+        let r = b.choose_learner(&dirs(), Path::new("p.bundle"), on_path, |p| {
+            opened = Some(p.to_owned());
+            recorded()
+        });
+        if let Some(p) = opened {
+            assert_eq!(p, Path::new(RECORDED), "only the recorded file is opened");
+        }
+        r.map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_origin_of_a_plugin_is_built_in_or_its_absolute_file() {
+        let builtin = plugin(
+            engram_rl_lstm::engram_learner_vtable(),
+            engram_plugin::BUILTIN_ORIGIN,
+        );
+        assert_eq!(
+            LearnerOrigin::of(builtin.info()),
+            Some(LearnerOrigin::BuiltIn)
+        );
+        let file = plugin(engram_rl_lstm::engram_learner_vtable(), RECORDED);
+        assert_eq!(
+            LearnerOrigin::of(file.info()),
+            Some(LearnerOrigin::File(RECORDED.into()))
+        );
+        let relative = plugin(engram_rl_lstm::engram_learner_vtable(), "lib/libx.so");
+        match LearnerOrigin::of(relative.info()) {
+            Some(LearnerOrigin::File(p)) => assert!(p.is_absolute() && p.ends_with("lib/libx.so")),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_search_path_comes_first_and_the_recorded_file_is_then_not_opened() {
+        let b = rl_bundle();
+        let builtin = plugin(
+            engram_rl_lstm::engram_learner_vtable(),
+            engram_plugin::BUILTIN_ORIGIN,
+        );
+        let never = || -> AtRecordedFile { panic!("the recorded file was opened") };
+        let found = choose(&b, OnSearchPath::Found(builtin), never).unwrap();
+        assert_eq!(found.source, LearnerSource::BuiltIn);
+        let v = &b.manifest.learner.version;
+        assert_eq!(found.to_string(), format!("learner rl-lstm {v} (built-in)"));
+        let file = plugin(
+            engram_rl_lstm::engram_learner_vtable(),
+            "/a/plugins/librl.so",
+        );
+        let found = choose(&b, OnSearchPath::Found(file), never).unwrap();
+        assert_eq!(
+            found.to_string(),
+            format!("learner rl-lstm {v} from /a/plugins/librl.so (on the plugin search path)")
+        );
+    }
+
+    #[test]
+    fn the_recorded_file_is_used_when_it_holds_the_same_learner() {
+        let b = rl_bundle();
+        let v = b.manifest.learner.version.clone();
+        let recorded =
+            || AtRecordedFile::Holds(plugin(engram_rl_lstm::engram_learner_vtable(), RECORDED));
+        let found = choose(&b, not_found(), recorded).unwrap();
+        assert_eq!(found.source, LearnerSource::Recorded(RECORDED.into()));
+        assert_eq!(
+            found.to_string(),
+            format!("learner rl-lstm {v} from {RECORDED} (recorded in the bundle)")
+        );
+        // Also when the search path has another version of it.
+        let newer = plugin(newer::engram_learner_vtable(), "/a/plugins/librl9.so");
+        let recorded =
+            || AtRecordedFile::Holds(plugin(engram_rl_lstm::engram_learner_vtable(), RECORDED));
+        let found = choose(&b, OnSearchPath::Found(newer), recorded).unwrap();
+        assert_eq!(found.source, LearnerSource::Recorded(RECORDED.into()));
+    }
+
+    #[test]
+    fn a_recorded_file_holding_another_learner_or_version_is_refused_naming_both() {
+        let b = rl_bundle();
+        let v = b.manifest.learner.version.clone();
+        let e = choose(&b, not_found(), || {
+            AtRecordedFile::Holds(plugin(other::engram_learner_vtable(), RECORDED))
+        })
+        .unwrap_err();
+        for needle in [
+            format!("trained with learner `rl-lstm` {v} (ABI 1)"),
+            format!("{RECORDED}, now holds learner `other` 2.0.0 (ABI 1)"),
+            "refused".into(),
+            "--plugin-path DIR".into(),
+        ] {
+            assert!(e.contains(&needle), "`{needle}` not in: {e}");
+        }
+        let e = choose(&b, not_found(), || {
+            AtRecordedFile::Holds(plugin(newer::engram_learner_vtable(), RECORDED))
+        })
+        .unwrap_err();
+        assert!(
+            e.contains("now holds learner `rl-lstm` 9.9.9 (ABI 1)"),
+            "{e}"
+        );
+        assert!(e.contains(&format!("`rl-lstm` {v} (ABI 1)")), "{e}");
+        let e = choose(&b, not_found(), || {
+            AtRecordedFile::Unloadable("plugin X has ABI version 2, this host needs 1".into())
+        })
+        .unwrap_err();
+        assert!(
+            e.contains("cannot be used: plugin X has ABI version 2"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn nothing_found_names_the_dirs_the_recorded_file_why_and_the_flag_to_add() {
+        let b = rl_bundle();
+        let v = b.manifest.learner.version.clone();
+        let e = choose(&b, not_found(), || AtRecordedFile::Missing).unwrap_err();
+        for needle in [
+            "policy bundle p.bundle was trained with learner `rl-lstm`",
+            "the built-ins, then /a/plugins, /b/plugins) has no learner `rl-lstm` (found: memoryless)",
+            &format!("the file recorded in the bundle, {RECORDED}, is missing"),
+            &format!("a plugin file of `rl-lstm` {v} with --plugin-path DIR"),
+        ] {
+            assert!(e.contains(needle), "`{needle}` not in: {e}");
+        }
+        // Another version on the search path is named, not used.
+        let newer = plugin(newer::engram_learner_vtable(), "/a/plugins/librl9.so");
+        let e = choose(&b, OnSearchPath::Found(newer), || AtRecordedFile::Missing).unwrap_err();
+        assert!(
+            e.contains("has `rl-lstm` 9.9.9 (ABI 1) at /a/plugins/librl9.so, not this bundle's"),
+            "{e}"
+        );
+        // A built-in's bundle and a bundle of before the origin was recorded open no file.
+        let mut builtin = rl_bundle();
+        builtin.manifest.learner.origin = Some(LearnerOrigin::BuiltIn);
+        let never = || -> AtRecordedFile { panic!("opened") };
+        let e = choose(&builtin, not_found(), never).unwrap_err();
+        assert!(
+            e.contains("built into the engram 0.1.0 that trained it"),
+            "{e}"
+        );
+        let mut old = rl_bundle();
+        old.manifest.learner.origin = None;
+        let e = choose(&old, not_found(), never).unwrap_err();
+        assert!(e.contains("the bundle records no file"), "{e}");
     }
 }

@@ -45,7 +45,9 @@ pub mod plot;
 mod trainer;
 
 pub use augment::Augmentation;
-pub use bundle::{Bundle, BundleManifest, LearnerIdentity};
+pub use bundle::{
+    Bundle, BundleManifest, FoundLearner, LearnerIdentity, LearnerOrigin, LearnerSource,
+};
 pub use dataset::{new_turns_at, support_of, Dataset, DatasetOptions, Episode, SessionSource};
 pub use engram_policy::Support;
 pub use engram_replay::Step;
@@ -57,18 +59,14 @@ pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
 pub use layout::{Role, SensorChannel, SensorLayout, Side};
 pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
 
-/// The bundle of a training run: `trainer`'s learner and config, `report`'s kept checkpoint,
+/// The bundle of a training run: `trainer`'s learner (and where it was loaded from) and config, `report`'s kept checkpoint,
 /// `data`'s ARAVQ config, frozen model vectors and sessions.
 pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: u64) -> Bundle {
     let info = trainer.plugin().info();
     let spec = data.spec(trainer.n_actions(), seed);
     Bundle {
         manifest: BundleManifest {
-            learner: LearnerIdentity {
-                name: info.name.clone(),
-                version: info.version.clone(),
-                abi_version: info.abi_version,
-            },
+            learner: LearnerIdentity::of(info),
             learner_config: trainer.config().to_string(),
             spec: bundle::BundleSpec::from(&spec),
             aravq: data.aravq.clone(),
