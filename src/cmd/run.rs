@@ -53,8 +53,6 @@ impl RunArgs {
     pub fn run(&self) -> Result<u8> {
         let mut set = self.set.clone();
         if let Some(bundle) = &self.policy {
-            // Checked here, so a bad file fails before any process starts.
-            engram_train::Bundle::load(bundle)?;
             set.push("policy.kind=learner".into());
             set.push(format!("learner.bundle={}", toml_path(bundle)));
         }
@@ -66,6 +64,11 @@ impl RunArgs {
             set.push(format!("pipeline.episodes={n}"));
         }
         let cfg = PipelineConfig::load(&self.config, &set)?;
+        if let Some(bundle) = &self.policy {
+            // Its learner is found before any process starts (the policy node says which).
+            let search = engram_plugin::search_path(&cfg.learner.plugin_path);
+            engram_train::Bundle::load(bundle)?.find_learner(&search, bundle)?;
+        }
         let summary = launcher::run(
             &cfg,
             &launcher::RunOptions {
