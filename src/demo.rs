@@ -187,6 +187,7 @@ impl RobotRun {
                 eval_seed,
                 false,
                 true,
+                None,
             )
         })
     }
@@ -364,6 +365,7 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
                 eval_seed,
                 false,
                 true,
+                None,
             )?
         }
     };

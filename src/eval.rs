@@ -106,7 +106,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         .learner
         .plugin_path
         .extend(args.plugin_path.iter().map(|p| absolute(p)));
-    evaluate(
+    run_with_config(
         &config,
         &[],
         &args.policy,
@@ -119,24 +119,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
 }
 
 /// Evaluates the bundle at `policy` on `config` (plus `sets`), `episodes` episodes of seed
-/// `seed`, live or in-process.
+/// `seed`, live or in-process; draws the episodes' paths into `plot` when given.
+#[allow(clippy::too_many_arguments)]
 pub fn run_with_config(
-    config: &PipelineConfig,
-    sets: &[String],
-    policy: &Path,
-    episodes: u32,
-    seed: u64,
-    in_process: bool,
-    quiet: bool,
-) -> Result<EvalResult> {
-    evaluate(
-        config, sets, policy, episodes, seed, in_process, quiet, None,
-    )
-}
-
-/// [`run_with_config`], drawing the episodes' paths into `plot` when given.
-#[allow(clippy::too_many_arguments)] // run_with_config's seven and the plot
-fn evaluate(
     config: &PipelineConfig,
     sets: &[String],
     policy: &Path,

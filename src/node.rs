@@ -1,6 +1,6 @@
 //! `engram node KIND`: one process of a pipeline.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -41,15 +41,7 @@ pub struct NodeArgs {
 impl NodeArgs {
     /// Runs the node; exit 5 when a bridge lost its peer (`engram run` may restart the half).
     pub fn run(&self) -> Result<u8> {
-        match run(
-            self.kind,
-            &self.config,
-            self.report.as_deref(),
-            self.output.as_deref(),
-            self.recording,
-            self.launched,
-            (self.first_episode, self.first_seq),
-        ) {
+        match self.run_node() {
             Ok(()) => Ok(crate::exit::OK),
             Err(e)
                 if matches!(
@@ -65,53 +57,35 @@ impl NodeArgs {
     }
 }
 
-/// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
-/// `resume` is where a simulator source resumes a session (first episode, first seq; see
-/// `engram_sim::SourceStage::resume`). At exit, the last process of a pipeline whose launcher
-/// is gone (killed) removes the pipeline's files and the launcher's scratch folder.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    kind: NodeKind,
-    config_path: &Path,
-    report: Option<&Path>,
-    output: Option<&Path>,
-    recording: bool,
-    launched: bool,
-    resume: (u32, u64),
-) -> Result<()> {
-    shutdown::install_handler();
-    let config = PipelineConfig::load(config_path, &[])?;
-    let result = run_node(
-        kind,
-        &config,
-        config_path,
-        report,
-        output,
-        recording,
-        launched,
-        resume,
-    );
-    // The bus is dropped by now. While the launcher lives it holds the pipeline's lock and
-    // cleans up itself; otherwise whoever leaves last does.
-    if let Ok(engram_bus::runtime::Sweep::Removed(_)) =
-        engram_bus::runtime::sweep(&config.pipeline.name, None)
-    {
-        crate::scratch::remove_orphaned_run_dirs(&config.pipeline.name);
+impl NodeArgs {
+    /// Runs node `kind` with the resolved config at `config_path`; writes its report to `report`.
+    /// `resume` is where a simulator source resumes a session (first episode, first seq; see
+    /// `engram_sim::SourceStage::resume`). At exit, the last process of a pipeline whose launcher
+    /// is gone (killed) removes the pipeline's files and the launcher's scratch folder.
+    fn run_node(&self) -> Result<()> {
+        shutdown::install_handler();
+        let config = PipelineConfig::load(&self.config, &[])?;
+        let result = run_node(self, &config);
+        // The bus is dropped by now. While the launcher lives it holds the pipeline's lock and
+        // cleans up itself; otherwise whoever leaves last does.
+        if let Ok(engram_bus::runtime::Sweep::Removed(_)) =
+            engram_bus::runtime::sweep(&config.pipeline.name, None)
+        {
+            crate::scratch::remove_orphaned_run_dirs(&config.pipeline.name);
+        }
+        result
     }
-    result
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_node(
-    kind: NodeKind,
-    config: &PipelineConfig,
-    config_path: &Path,
-    report: Option<&Path>,
-    output: Option<&Path>,
-    recording: bool,
-    launched: bool,
-    resume: (u32, u64),
-) -> Result<()> {
+fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
+    let (kind, config_path, recording, launched) = (
+        args.kind,
+        args.config.as_path(),
+        args.recording,
+        args.launched,
+    );
+    let (report, output) = (args.report.as_deref(), args.output.as_deref());
+    let resume = (args.first_episode, args.first_seq);
     let bus = Bus::with_options(&config.pipeline.name, kind.name(), config.bus_options())
         .with_context(|| format!("node {kind}"))?;
     let peer_timeout = Duration::from_millis(config.pipeline.peer_timeout_ms);
