@@ -1,5 +1,7 @@
 //! Typed iceoryx2 channels: a [`Bus`] per process, [`Publisher`]/[`Subscriber`] for fixed-size
-//! messages and [`SlicePublisher`]/[`SliceSubscriber`] for `[f32]` payloads with a header.
+//! messages and [`SlicePublisher`]/[`SliceSubscriber`] for `[f32]` payloads with a header. Both
+//! kinds are written once: [`TopicOf`], [`PublisherOf`] and [`SubscriberOf`] are generic over
+//! the topic's [`Kind`] ([`Fixed`] or [`Slice`]), and the six names above are aliases of them.
 //!
 //! Each topic is two iceoryx2 services of the same name, `engram/<pipeline>/<topic>`: a
 //! publish-subscribe service carrying the samples, and an event service a publisher notifies
@@ -12,7 +14,9 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::ReceiveError;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 
 use crate::error::BusError;
 use crate::shutdown;
@@ -277,26 +281,7 @@ impl Bus {
         &self,
         topic: &str,
     ) -> Result<Topic<'_, T>, BusError> {
-        let (full, name) = self.name(topic)?;
-        let o = &self.options;
-        let service = self
-            .node()
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .user_header::<Wire>()
-            .subscriber_max_buffer_size(o.buffer)
-            .history_size(0)
-            .max_subscribers(o.max_subscribers)
-            .max_publishers(o.max_publishers)
-            .open_or_create()
-            .map_err(|e| open_err(&full, "publish-subscribe service", e))?;
-        let events = self.events(&full, &name)?;
-        Ok(Topic {
-            bus: self,
-            full,
-            service,
-            events,
-        })
+        self.open_topic(topic)
     }
 
     /// A topic of `[f32]` payloads with the header `H`.
@@ -304,21 +289,26 @@ impl Bus {
         &self,
         topic: &str,
     ) -> Result<SliceTopic<'_, H>, BusError> {
+        self.open_topic(topic)
+    }
+
+    /// Opens (or creates) the two services of a topic of either kind.
+    fn open_topic<K: Kind>(&self, topic: &str) -> Result<TopicOf<'_, K>, BusError> {
         let (full, name) = self.name(topic)?;
         let o = &self.options;
-        let service = self
+        let builder = self
             .node()
             .service_builder(&name)
-            .publish_subscribe::<[f32]>()
-            .user_header::<SliceWire<H>>()
+            .publish_subscribe::<K::Payload>()
+            .user_header::<K::UserHeader>()
             .subscriber_max_buffer_size(o.buffer)
             .history_size(0)
             .max_subscribers(o.max_subscribers)
-            .max_publishers(o.max_publishers)
-            .open_or_create()
+            .max_publishers(o.max_publishers);
+        let service = K::open_or_create(builder)
             .map_err(|e| open_err(&full, "publish-subscribe service", e))?;
         let events = self.events(&full, &name)?;
-        Ok(SliceTopic {
+        Ok(TopicOf {
             bus: self,
             full,
             service,
@@ -405,30 +395,141 @@ fn open_err(
     }
 }
 
-/// A fixed-size topic, from [`Bus::topic`]; makes its publishers and subscribers.
-pub struct Topic<'b, T: Debug + ZeroCopySend + Copy + 'static> {
-    bus: &'b Bus,
-    full: String,
-    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, Wire>,
-    events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+mod sealed {
+    pub trait Sealed {}
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
+/// What a topic carries, as iceoryx2 sees it: [`Fixed`] messages or a [`Slice`] of `f32` with a
+/// header. The topic, publisher and subscriber types are written once, generic over it
+/// ([`TopicOf`], [`PublisherOf`], [`SubscriberOf`]); [`Topic`], [`Publisher`], [`Subscriber`]
+/// and their `Slice*` twins name the two kinds. Sealed: these two are all the bus carries.
+pub trait Kind: sealed::Sealed + 'static {
+    /// The iceoryx2 payload: the message itself, or `[f32]`.
+    type Payload: IceoryxSend + Debug + ?Sized + 'static;
+    /// The iceoryx2 user header: [`Wire`], or [`SliceWire`] with the topic's header.
+    type UserHeader: Debug + ZeroCopySend + Copy + Default + 'static;
+    /// What a receive yields: a copy of the message, or a [`SliceSample`] read in place.
+    type Received;
+
+    /// The publisher's counter in `header`.
+    #[doc(hidden)]
+    fn count(header: &Self::UserHeader) -> u64;
+    /// iceoryx2's `open_or_create`, which it writes once per kind.
+    #[doc(hidden)]
+    fn open_or_create(
+        builder: ServiceBuilder<Self>,
+    ) -> Result<Service<Self>, PublishSubscribeOpenOrCreateError>;
+    /// iceoryx2's `receive`, which it writes once per kind.
+    #[doc(hidden)]
+    fn receive(port: &IoxSubscriber<Self>) -> Result<Option<IoxSample<Self>>, ReceiveError>;
+    /// What a receive hands out for `sample`.
+    #[doc(hidden)]
+    fn received(sample: IoxSample<Self>) -> Self::Received;
+}
+
+type ServiceBuilder<K> = iceoryx2::service::builder::publish_subscribe::Builder<
+    <K as Kind>::Payload,
+    <K as Kind>::UserHeader,
+    Ipc,
+>;
+type Service<K> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    Ipc,
+    <K as Kind>::Payload,
+    <K as Kind>::UserHeader,
+>;
+type IoxPublisher<K> =
+    iceoryx2::port::publisher::Publisher<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
+type PublisherBuilder<'a, K> = iceoryx2::service::port_factory::publisher::PortFactoryPublisher<
+    'a,
+    Ipc,
+    <K as Kind>::Payload,
+    <K as Kind>::UserHeader,
+>;
+type IoxSubscriber<K> =
+    iceoryx2::port::subscriber::Subscriber<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
+type IoxSample<K> = iceoryx2::sample::Sample<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
+
+/// The [`Kind`] of a topic of fixed-size messages `T` (never made: a name for the type system).
+#[derive(Debug)]
+pub struct Fixed<T>(std::marker::PhantomData<T>);
+
+/// The [`Kind`] of a topic of `[f32]` payloads with the header `H` (never made).
+#[derive(Debug)]
+pub struct Slice<H>(std::marker::PhantomData<H>);
+
+impl<T> sealed::Sealed for Fixed<T> {}
+impl<H> sealed::Sealed for Slice<H> {}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Kind for Fixed<T> {
+    type Payload = T;
+    type UserHeader = Wire;
+    type Received = T;
+
+    fn count(header: &Wire) -> u64 {
+        header.count
+    }
+    fn open_or_create(
+        builder: ServiceBuilder<Self>,
+    ) -> Result<Service<Self>, PublishSubscribeOpenOrCreateError> {
+        builder.open_or_create()
+    }
+    fn receive(port: &IoxSubscriber<Self>) -> Result<Option<IoxSample<Self>>, ReceiveError> {
+        port.receive()
+    }
+    fn received(sample: IoxSample<Self>) -> T {
+        *sample.payload()
+    }
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> Kind for Slice<H> {
+    type Payload = [f32];
+    type UserHeader = SliceWire<H>;
+    type Received = SliceSample<H>;
+
+    fn count(header: &SliceWire<H>) -> u64 {
+        header.count
+    }
+    fn open_or_create(
+        builder: ServiceBuilder<Self>,
+    ) -> Result<Service<Self>, PublishSubscribeOpenOrCreateError> {
+        builder.open_or_create()
+    }
+    fn receive(port: &IoxSubscriber<Self>) -> Result<Option<IoxSample<Self>>, ReceiveError> {
+        port.receive()
+    }
+    fn received(sample: IoxSample<Self>) -> SliceSample<H> {
+        SliceSample { sample }
+    }
+}
+
+/// A topic, from [`Bus::topic`] or [`Bus::slice_topic`]; makes its publishers and subscribers.
+pub struct TopicOf<'b, K: Kind> {
+    bus: &'b Bus,
+    full: String,
+    service: Service<K>,
+    events: Events,
+}
+
+/// A fixed-size topic, from [`Bus::topic`].
+pub type Topic<'b, T> = TopicOf<'b, Fixed<T>>;
+
+/// A slice topic, from [`Bus::slice_topic`].
+pub type SliceTopic<'b, H> = TopicOf<'b, Slice<H>>;
+
+impl<K: Kind> TopicOf<'_, K> {
     /// Subscribers connected to this topic now (all processes).
     pub fn subscriber_count(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()
     }
 
-    /// A publisher on this topic.
-    pub fn publisher(&self) -> Result<Publisher<T>, BusError> {
-        let port = self
-            .service
-            .publisher_builder()
+    /// A publisher made by `builder`, as the kind configures it, and its wake-up side.
+    fn publisher_from(&self, builder: PublisherBuilder<'_, K>) -> Result<PublisherOf<K>, BusError> {
+        let port = builder
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|e| open_err(&self.full, "publisher", e))?;
         let notifier = notifier(&self.events, &self.full)?;
-        Ok(Publisher {
+        Ok(PublisherOf {
             port,
             notifier,
             topic: self.full.clone(),
@@ -437,7 +538,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
     }
 
     /// A subscriber on this topic.
-    pub fn subscriber(&self) -> Result<Subscriber<T>, BusError> {
+    pub fn subscriber(&self) -> Result<SubscriberOf<K>, BusError> {
         let port = self
             .service
             .subscriber_builder()
@@ -445,7 +546,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
             .create()
             .map_err(|e| open_err(&self.full, "subscriber", e))?;
         let listener = listener(&self.events, &self.full)?;
-        Ok(Subscriber {
+        Ok(SubscriberOf {
             port,
             listener,
             topic: self.full.clone(),
@@ -455,12 +556,64 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
     }
 }
 
-/// Publishes fixed-size messages `T` and wakes the subscribers.
-pub struct Publisher<T: Debug + ZeroCopySend + Copy + 'static> {
-    port: iceoryx2::port::publisher::Publisher<Ipc, T, Wire>,
+impl<T: Debug + ZeroCopySend + Copy + 'static> Topic<'_, T> {
+    /// A publisher on this topic.
+    pub fn publisher(&self) -> Result<Publisher<T>, BusError> {
+        self.publisher_from(self.service.publisher_builder())
+    }
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
+    /// A publisher for payloads of up to `max_len` values at first; longer ones make it allocate
+    /// a larger shared-memory segment (power-of-two growth).
+    pub fn publisher(&self, max_len: usize) -> Result<SlicePublisher<H>, BusError> {
+        self.publisher_from(
+            self.service
+                .publisher_builder()
+                .initial_max_slice_len(max_len.max(1))
+                .allocation_strategy(AllocationStrategy::PowerOfTwo),
+        )
+    }
+}
+
+/// Publishes on a topic of kind `K` and wakes the subscribers.
+pub struct PublisherOf<K: Kind> {
+    port: IoxPublisher<K>,
     notifier: Notifier<Ipc>,
     topic: String,
     sent: std::cell::Cell<u64>,
+}
+
+/// Publishes fixed-size messages `T` and wakes the subscribers.
+pub type Publisher<T> = PublisherOf<Fixed<T>>;
+
+/// Publishes `[f32]` payloads with a header `H`.
+pub type SlicePublisher<H> = PublisherOf<Slice<H>>;
+
+impl<K: Kind> PublisherOf<K> {
+    /// Full service name of the topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// The counter for the next message's [`Wire`] header; counts that message as sent.
+    fn next_count(&self) -> u64 {
+        let count = self.sent.get();
+        self.sent.set(count + 1);
+        count
+    }
+
+    /// Delivers a written sample and wakes the subscribers. Returns how many it reached.
+    fn deliver(
+        &self,
+        sample: iceoryx2::sample_mut::SampleMut<Ipc, K::Payload, K::UserHeader>,
+    ) -> Result<usize, BusError> {
+        let reached = sample.send().map_err(|e| send_err(&self.topic, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| send_err(&self.topic, e))?;
+        Ok(reached)
+    }
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
@@ -472,22 +625,30 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
             .loan_uninit()
             .map_err(|e| send_err(&self.topic, e))?;
         *sample.user_header_mut() = Wire {
-            count: self.sent.get(),
+            count: self.next_count(),
         };
-        self.sent.set(self.sent.get() + 1);
-        let reached = sample
-            .write_payload(*msg)
-            .send()
-            .map_err(|e| send_err(&self.topic, e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| send_err(&self.topic, e))?;
-        Ok(reached)
+        self.deliver(sample.write_payload(*msg))
     }
+}
 
-    /// Full service name of the topic.
-    pub fn topic(&self) -> &str {
-        &self.topic
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
+    /// Sends `header` with `values`, written straight into shared memory; wakes the subscribers.
+    pub fn send(&self, header: &H, values: &[f32]) -> Result<usize, BusError> {
+        let mut sample = self
+            .port
+            .loan_slice_uninit(values.len())
+            .map_err(|e| match e {
+                iceoryx2::port::LoanError::ExceedsMaxLoanSize => BusError::TooLarge {
+                    topic: self.topic.clone(),
+                    len: values.len(),
+                },
+                e => send_err(&self.topic, e),
+            })?;
+        *sample.user_header_mut() = SliceWire {
+            count: self.next_count(),
+            header: *header,
+        };
+        self.deliver(sample.write_from_slice(values))
     }
 }
 
@@ -505,14 +666,21 @@ fn recv_err(topic: &str, e: impl std::error::Error + Send + Sync + 'static) -> B
     }
 }
 
-/// Receives fixed-size messages `T`.
-pub struct Subscriber<T: Debug + ZeroCopySend + Copy + 'static> {
-    port: iceoryx2::port::subscriber::Subscriber<Ipc, T, Wire>,
+/// Receives on a topic of kind `K`: fixed-size messages ([`Subscriber`]) or `[f32]` payloads with
+/// a header ([`SliceSubscriber`]).
+pub struct SubscriberOf<K: Kind> {
+    port: IoxSubscriber<K>,
     listener: Listener<Ipc>,
     topic: String,
     spin: Duration,
     losses: LossCounter,
 }
+
+/// Receives fixed-size messages `T`.
+pub type Subscriber<T> = SubscriberOf<Fixed<T>>;
+
+/// Receives `[f32]` payloads with a header `H`.
+pub type SliceSubscriber<H> = SubscriberOf<Slice<H>>;
 
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
 /// Spins for `spin` first. `timed_wait` consumes pending notifications, so a stale one (for a
@@ -565,16 +733,16 @@ fn wait_on<R>(
     }
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
-    /// The next message, if one is waiting. Never blocks.
-    pub fn try_recv(&self) -> Result<Option<T>, BusError> {
-        match self.port.receive() {
+impl<K: Kind> SubscriberOf<K> {
+    /// The next message (a [`SliceSample`] on a slice topic), if one is waiting. Never blocks.
+    pub fn try_recv(&self) -> Result<Option<K::Received>, BusError> {
+        match K::receive(&self.port) {
             Ok(Some(sample)) => {
                 self.losses.saw(
                     sample.header().publisher_id().value(),
-                    sample.user_header().count,
+                    K::count(sample.user_header()),
                 );
-                Ok(Some(*sample.payload()))
+                Ok(Some(K::received(sample)))
             }
             Ok(None) => Ok(None),
             Err(e) => Err(recv_err(&self.topic, e)),
@@ -583,7 +751,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
 
     /// The next message, waiting for it (spin, then block) at most `deadline` (`None`: until
     /// shutdown). Errors with [`BusError::Shutdown`] or [`BusError::Timeout`].
-    pub fn recv(&self, deadline: Option<Duration>) -> Result<T, BusError> {
+    pub fn recv(&self, deadline: Option<Duration>) -> Result<K::Received, BusError> {
         wait_on(&self.topic, &self.listener, self.spin, deadline, || {
             self.try_recv()
         })
@@ -611,102 +779,6 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
     /// lost too.
     pub fn count_losses_from_start(&self) {
         self.losses.from_start.set(true);
-    }
-}
-
-/// A slice topic, from [`Bus::slice_topic`].
-pub struct SliceTopic<'b, H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    bus: &'b Bus,
-    full: String,
-    service:
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [f32], SliceWire<H>>,
-    events: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
-}
-
-impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
-    /// Subscribers connected to this topic now (all processes).
-    pub fn subscriber_count(&self) -> usize {
-        self.service.dynamic_config().number_of_subscribers()
-    }
-
-    /// A publisher for payloads of up to `max_len` values at first; longer ones make it allocate
-    /// a larger shared-memory segment (power-of-two growth).
-    pub fn publisher(&self, max_len: usize) -> Result<SlicePublisher<H>, BusError> {
-        let port = self
-            .service
-            .publisher_builder()
-            .initial_max_slice_len(max_len.max(1))
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| open_err(&self.full, "publisher", e))?;
-        let notifier = notifier(&self.events, &self.full)?;
-        Ok(SlicePublisher {
-            port,
-            notifier,
-            topic: self.full.clone(),
-            sent: std::cell::Cell::new(0),
-        })
-    }
-
-    /// A subscriber on this topic.
-    pub fn subscriber(&self) -> Result<SliceSubscriber<H>, BusError> {
-        let port = self
-            .service
-            .subscriber_builder()
-            .buffer_size(self.bus.options.buffer)
-            .create()
-            .map_err(|e| open_err(&self.full, "subscriber", e))?;
-        let listener = listener(&self.events, &self.full)?;
-        Ok(SliceSubscriber {
-            port,
-            listener,
-            topic: self.full.clone(),
-            spin: self.bus.options.spin,
-            losses: LossCounter::default(),
-        })
-    }
-}
-
-/// Publishes `[f32]` payloads with a header `H`.
-pub struct SlicePublisher<H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    port: iceoryx2::port::publisher::Publisher<Ipc, [f32], SliceWire<H>>,
-    notifier: Notifier<Ipc>,
-    topic: String,
-    sent: std::cell::Cell<u64>,
-}
-
-impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SlicePublisher<H> {
-    /// Sends `header` with `values`, written straight into shared memory; wakes the subscribers.
-    pub fn send(&self, header: &H, values: &[f32]) -> Result<usize, BusError> {
-        let mut sample = self
-            .port
-            .loan_slice_uninit(values.len())
-            .map_err(|e| match e {
-                iceoryx2::port::LoanError::ExceedsMaxLoanSize => BusError::TooLarge {
-                    topic: self.topic.clone(),
-                    len: values.len(),
-                },
-                e => send_err(&self.topic, e),
-            })?;
-        *sample.user_header_mut() = SliceWire {
-            count: self.sent.get(),
-            header: *header,
-        };
-        self.sent.set(self.sent.get() + 1);
-        let reached = sample
-            .write_from_slice(values)
-            .send()
-            .map_err(|e| send_err(&self.topic, e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| send_err(&self.topic, e))?;
-        Ok(reached)
-    }
-
-    /// Full service name of the topic.
-    pub fn topic(&self) -> &str {
-        &self.topic
     }
 }
 
@@ -723,62 +795,5 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSample<H> {
     /// The values.
     pub fn values(&self) -> &[f32] {
         self.sample.payload()
-    }
-}
-
-/// Receives `[f32]` payloads with a header `H`.
-pub struct SliceSubscriber<H: Debug + ZeroCopySend + Copy + Default + 'static> {
-    port: iceoryx2::port::subscriber::Subscriber<Ipc, [f32], SliceWire<H>>,
-    listener: Listener<Ipc>,
-    topic: String,
-    spin: Duration,
-    losses: LossCounter,
-}
-
-impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSubscriber<H> {
-    /// The next sample, if one is waiting. Never blocks.
-    pub fn try_recv(&self) -> Result<Option<SliceSample<H>>, BusError> {
-        match self.port.receive() {
-            Ok(Some(sample)) => {
-                self.losses.saw(
-                    sample.header().publisher_id().value(),
-                    sample.user_header().count,
-                );
-                Ok(Some(SliceSample { sample }))
-            }
-            Ok(None) => Ok(None),
-            Err(e) => Err(recv_err(&self.topic, e)),
-        }
-    }
-
-    /// The next sample, waiting for it at most `deadline` (`None`: until shutdown).
-    pub fn recv(&self, deadline: Option<Duration>) -> Result<SliceSample<H>, BusError> {
-        wait_on(&self.topic, &self.listener, self.spin, deadline, || {
-            self.try_recv()
-        })
-    }
-
-    /// The wake-up listener, to attach this subscriber to an iceoryx2 `WaitSet`.
-    pub fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
-    }
-
-    /// Full service name of the topic.
-    pub fn topic(&self) -> &str {
-        &self.topic
-    }
-
-    /// Samples this subscriber lost so far: overwritten in its full buffer before it took them
-    /// (counted from each publisher's first sample it took, or from the publisher's start after
-    /// [`Self::count_losses_from_start`]).
-    pub fn lost(&self) -> u64 {
-        self.losses.lost.get()
-    }
-
-    /// Declares that this subscriber existed before any publisher of its topic sent (a startup
-    /// barrier made sure of it), so samples a publisher sent before the first one taken were
-    /// lost too.
-    pub fn count_losses_from_start(&self) {
-        self.losses.from_start.set(true);
     }
 }
