@@ -27,6 +27,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod chunk;
 mod episodes;
 mod inspect;
 mod json;

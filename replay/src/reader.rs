@@ -21,6 +21,7 @@ use engram_bus::schema::Channel;
 use mcap::records::{op, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
+use crate::chunk::ChunkDecoder;
 use crate::ReplayError;
 
 /// The MCAP magic that starts (and ends) every file.
@@ -148,7 +149,8 @@ pub enum CoreEvent {
 /// The sans-io reader core: see the module docs.
 pub struct ReaderCore {
     outer: LinearReader,
-    inner: LinearReader,
+    /// Reading ends at the first bad chunk, so one decoder serves the whole file.
+    chunk: ChunkDecoder,
     options: ReadOptions,
     /// Offset of the next top-level record.
     offset: u64,
@@ -175,16 +177,9 @@ impl ReaderCore {
                 .with_validate_summary_section_crc(true)
                 .with_record_length_limit(limit),
         );
-        let inner = LinearReader::new_with_options(
-            LinearReaderOptions::default()
-                .with_skip_start_magic(true)
-                .with_skip_end_magic(true)
-                .with_prevalidate_chunk_crcs(true)
-                .with_record_length_limit(options.max_chunk_size),
-        );
         ReaderCore {
             outer,
-            inner,
+            chunk: ChunkDecoder::new(options.max_chunk_size),
             options,
             offset: MAGIC.len() as u64,
             queue: VecDeque::new(),
@@ -327,48 +322,7 @@ impl ReaderCore {
     }
 
     fn read_chunk(&mut self, data: &[u8]) -> Result<(), String> {
-        // The record must be exactly header + compressed data: a length that says more would
-        // make the reader skip the records that follow as "padding" before any CRC noticed.
-        // (parse_record cuts the data to compressed_size, so compute the layout here.)
-        let header = match mcap::parse_record(op::CHUNK, data).map_err(|e| e.to_string())? {
-            Record::Chunk { header, .. } => header,
-            _ => return Err("not a chunk record".into()),
-        };
-        let header_len = 40 + header.compression.len() as u64;
-        if header_len.checked_add(header.compressed_size) != Some(data.len() as u64) {
-            return Err(format!(
-                "chunk record is {} bytes long but its header ({header_len} bytes) says {} bytes of data follow",
-                data.len(),
-                header.compressed_size
-            ));
-        }
-        // One inner reader for all chunks keeps its zstd context from chunk to chunk. It gets the
-        // chunk record whole; when it asks for more, it has read every record of the chunk.
-        let inner = &mut self.inner;
-        let buf = inner.insert(9 + data.len());
-        buf[0] = op::CHUNK;
-        buf[1..9].copy_from_slice(&(data.len() as u64).to_le_bytes());
-        buf[9..].copy_from_slice(data);
-        inner.notify_read(9 + data.len());
-        let mut records = Vec::new();
-        let mut taken = 0u64;
-        loop {
-            match inner.next_event() {
-                None => return Err("chunk reader ended early".into()),
-                Some(Err(e)) => return Err(e.to_string()),
-                Some(Ok(LinearReadEvent::ReadRequest(_))) => break,
-                Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                    taken += 9 + data.len() as u64;
-                    records.push((opcode, data.to_vec()));
-                }
-            }
-        }
-        if taken != header.uncompressed_size {
-            return Err(format!(
-                "chunk records take {taken} bytes but the chunk header says {}",
-                header.uncompressed_size
-            ));
-        }
+        let records = self.chunk.decode(data)?;
         // The whole chunk checked out: now hand out its records.
         for (opcode, data) in records {
             self.handle_record(opcode, &data)?;

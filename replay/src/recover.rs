@@ -14,9 +14,9 @@ use std::io::BufWriter;
 use std::path::Path;
 
 use mcap::records::{op, MessageHeader, Metadata, Record};
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Serialize;
 
+use crate::chunk::{ChunkDecoder, Records, CHUNK_HEADER_FIXED};
 use crate::reader::MAGIC;
 use crate::ReplayError;
 
@@ -24,7 +24,7 @@ use crate::ReplayError;
 pub const RECOVERED_METADATA_NAME: &str = "engram.recovered";
 
 /// Largest uncompressed chunk accepted (as the reader's default).
-const MAX_CHUNK: u64 = 256 << 20;
+const MAX_CHUNK: usize = 256 << 20;
 
 /// A chunk that was not copied.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -126,10 +126,9 @@ struct ChannelDef {
 }
 
 /// Decodes the chunk record at `at` (its opcode byte): `Ok((records, end))` for a whole chunk
-/// whose header, compression and CRC check out, `end` the offset after it.
-/// The records of a chunk: (opcode, body).
-type Records = Vec<(u8, Vec<u8>)>;
-
+/// (see [`ChunkDecoder`]), `end` the offset after it. The chunk's end is found from its header,
+/// not from the record length, so a chunk whose record length alone is damaged is still found
+/// whole.
 fn try_chunk(bytes: &[u8], at: usize) -> Result<(Records, usize), String> {
     let Some(head) = bytes.get(at..at + 9) else {
         return Err("the file ends inside the record header".into());
@@ -139,15 +138,12 @@ fn try_chunk(bytes: &[u8], at: usize) -> Result<(Records, usize), String> {
     }
     let body_start = at + 9;
     let rest = &bytes[body_start..];
-    // The chunk header gives the data length; the record length is checked against it. When only
-    // the record length is damaged the header still finds the chunk's end.
-    if rest.len() < 40 {
+    if rest.len() < CHUNK_HEADER_FIXED {
         return Err("the file ends inside the chunk header".into());
     }
     let compression_len = u32::from_le_bytes(rest[28..32].try_into().expect("4 bytes")) as usize;
-    let header_len = 32usize
+    let header_len = CHUNK_HEADER_FIXED
         .checked_add(compression_len)
-        .and_then(|n| n.checked_add(8))
         .ok_or("chunk header length overflows")?;
     let Some(size_bytes) = rest.get(header_len - 8..header_len) else {
         return Err("the file ends inside the chunk header".into());
@@ -161,56 +157,8 @@ fn try_chunk(bytes: &[u8], at: usize) -> Result<(Records, usize), String> {
                 "the chunk's data ({compressed} bytes) runs past the end of the file: it was cut off"
             )
         })? as usize;
-    let body = &rest[..body_len];
-    let header = match mcap::parse_record(op::CHUNK, body).map_err(|e| e.to_string())? {
-        Record::Chunk { header, .. } => header,
-        _ => return Err("not a chunk record".into()),
-    };
-    if !matches!(header.compression.as_str(), "" | "zstd" | "lz4")
-        || header.message_start_time > header.message_end_time
-    {
-        return Err(format!(
-            "the chunk header is corrupt (compression {:?}, times {}..{})",
-            header.compression, header.message_start_time, header.message_end_time
-        ));
-    }
-    if header.uncompressed_size > MAX_CHUNK {
-        return Err(format!(
-            "the chunk claims {} uncompressed bytes, more than {MAX_CHUNK}",
-            header.uncompressed_size
-        ));
-    }
-    let mut inner = LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_skip_start_magic(true)
-            .with_skip_end_magic(true)
-            .with_prevalidate_chunk_crcs(true)
-            .with_record_length_limit(MAX_CHUNK as usize),
-    );
-    let buf = inner.insert(9 + body.len());
-    buf[0] = op::CHUNK;
-    buf[1..9].copy_from_slice(&(body.len() as u64).to_le_bytes());
-    buf[9..].copy_from_slice(body);
-    inner.notify_read(9 + body.len());
-    let mut records = Vec::new();
-    let mut taken = 0u64;
-    loop {
-        match inner.next_event() {
-            None => break,
-            Some(Err(e)) => return Err(e.to_string()),
-            Some(Ok(LinearReadEvent::ReadRequest(_))) => break,
-            Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                taken += 9 + data.len() as u64;
-                records.push((opcode, data.to_vec()));
-            }
-        }
-    }
-    if taken != header.uncompressed_size {
-        return Err(format!(
-            "the chunk's records take {taken} bytes but its header says {}",
-            header.uncompressed_size
-        ));
-    }
+    // A new decoder each time: this one may follow a bad chunk, or be a scan's guess.
+    let records = ChunkDecoder::new(MAX_CHUNK).decode(&rest[..body_len])?;
     Ok((records, body_start + body_len))
 }
 
