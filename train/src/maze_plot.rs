@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use engram_aravq::plot::{draw_legend, legend_entry};
 use engram_bus::Outcome;
 use engram_sim::{Pose, SimConfig};
 use plotters::coord::Shift;
@@ -199,13 +200,10 @@ fn draw<DB: DrawingBackend>(
                 _ => "timeout",
             };
             let c = color_of(outcome);
-            chart
+            let series = chart
                 .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
-                .map_err(|x| e(&x))?
-                .label(format!("{name} {n}"))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-                });
+                .map_err(|x| e(&x))?;
+            legend_entry(series, format!("{name} {n}"), c);
         }
     }
     // The walls, the lamp on the stem's wall, the start.
@@ -242,14 +240,7 @@ fn draw<DB: DrawingBackend>(
                 label("right goal", (edge + 0.02, top - 0.03)),
             ])
             .map_err(|x| e(&x))?;
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))?;
     Ok(())
@@ -382,10 +373,10 @@ mod tests {
     #[test]
     fn the_plot_file_is_a_png_of_the_mazes_proportions() {
         let sim = SimConfig::default();
-        let file = std::env::temp_dir().join(format!("engram-maze-{}.png", std::process::id()));
+        let dir = tempfile::TempDir::new().unwrap();
+        let file = dir.path().join("maze.png");
         plot_paths(&file, &sim, &[], PathSource::Odometry).unwrap();
         let bytes = std::fs::read(&file).unwrap();
-        std::fs::remove_file(&file).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
         let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
         let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use engram_aravq::plot::{draw_legend, legend_entry};
 use plotters::prelude::*;
 
 use crate::{CurvePoint, TrainError};
@@ -95,20 +96,11 @@ pub fn plot_curves(
             ))
             .map_err(|x| e(&x))?;
         if text {
-            series.label(label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-            });
+            legend_entry(series, label.clone(), color);
         }
     }
     if text {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))?;
     Ok(())
@@ -137,4 +129,36 @@ pub fn curves_csv(curves: &[(String, Vec<CurvePoint>)]) -> String {
         out.push('\n');
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_curves_are_a_png_and_no_curve_is_an_error() {
+        let dir = tempfile::TempDir::new().unwrap();
+        let file = dir.path().join("curve.png");
+        let curve = |slope: f32| -> Vec<CurvePoint> {
+            (0..20)
+                .map(|i| CurvePoint {
+                    iteration: i * 50,
+                    reward: -0.5 + slope * i as f32,
+                    coverage: 1.0,
+                })
+                .collect()
+        };
+        let curves = vec![
+            ("seed 1".to_string(), curve(0.05)),
+            ("seed 2".into(), curve(0.02)),
+        ];
+        plot_curves(&file, &curves, 0.7).unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        let size = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+        assert_eq!((size(16), size(20)), (1000, 600));
+
+        let e = plot_curves(&dir.path().join("none.png"), &[], 0.7).unwrap_err();
+        assert!(e.to_string().contains("no learning curve to plot"), "{e}");
+    }
 }

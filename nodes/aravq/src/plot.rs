@@ -9,6 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::chart::SeriesAnno;
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
 use crate::{AravqError, ModelSet};
@@ -73,6 +75,34 @@ pub fn plot_font() -> Option<&'static Path> {
         })
     })
     .as_deref()
+}
+
+/// Names `series` in its chart's legend, keyed by a short thick line of `color`: the legend
+/// entry of every engram plot (Fig. 5 here, the learning curves and the maze paths of
+/// engram-train).
+pub fn legend_entry<DB: DrawingBackend>(
+    series: &mut SeriesAnno<'_, DB>,
+    name: impl Into<String>,
+    color: RGBColor,
+) {
+    series
+        .label(name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+}
+
+/// Draws the legend of `chart` at `position`: the entries of [`legend_entry`] in a white,
+/// black-bordered box, 14 px text (needs [`plot_font`]).
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(position)
+        .draw()
 }
 
 /// Writes a Fig. 5-style PNG to `path`.
@@ -240,21 +270,12 @@ pub(crate) fn draw(
                     .draw_series(LineSeries::new(seg, style))
                     .map_err(|x| e(&x))?;
                 if text && k == 0 {
-                    series.label(name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
-                    });
+                    legend_entry(series, name.clone(), color);
                 }
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(|x| e(&x))?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|x| e(&x))?;
         }
     }
     root.present().map_err(|x| e(&x))?;
@@ -361,33 +382,29 @@ mod tests {
         (frames, winners, models)
     }
 
-    fn tmp(name: &str) -> PathBuf {
-        std::env::temp_dir().join(format!("engram-aravq-{}-{name}", std::process::id()))
-    }
-
     #[test]
     fn writes_a_valid_png_with_and_without_text() {
         let (frames, winners, models) = sample();
+        let dir = tempfile::TempDir::new().unwrap();
         for text in [false, true] {
             if text && plot_font().is_none() {
                 continue; // No font on this machine: the no-text path is the one that runs.
             }
-            let p = tmp(&format!("fig5-{text}.png"));
+            let p = dir.path().join(format!("fig5-{text}.png"));
             draw(&p, &frames, &winners, &models, &["IR", "camera"], text).unwrap();
             let bytes = std::fs::read(&p).unwrap();
             assert_eq!(check_png(&bytes), SIZE);
-            std::fs::remove_file(&p).unwrap();
         }
-        let p = tmp("fig5-public.png");
+        let p = dir.path().join("fig5-public.png");
         plot_fig5(&p, &frames, &winners, &models, &[]).unwrap();
         assert_eq!(check_png(&std::fs::read(&p).unwrap()), SIZE);
-        std::fs::remove_file(&p).unwrap();
     }
 
     #[test]
     fn inconsistent_inputs_are_errors_naming_the_problem() {
         let (frames, winners, models) = sample();
-        let p = tmp("never.png");
+        let dir = tempfile::TempDir::new().unwrap();
+        let p = dir.path().join("never.png");
         let e = plot_fig5(&p, &frames, &winners[1..], &models, &[]).unwrap_err();
         assert!(e.to_string().contains("120 frames but 119 winners"), "{e}");
         let e = plot_fig5(&p, &frames, &winners, &models, &["a"]).unwrap_err();
