@@ -11,30 +11,14 @@
 //! The first frame, which waits for the bridges to join, is not measured, nor are 200 warm-up
 //! frames. Ends with an episode end that stops both bridges; no shared memory is left.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::time::{Duration, Instant};
 
-use engram_bridge::{BridgeConfig, BridgeOptions};
-use engram_bus::{topics, Bus, ClockMode, EpisodeEvent, SensorHeader};
+use engram_bus::{topics, Bus, EpisodeEvent, SensorHeader};
 
 const WARMUP: usize = 200;
-
-fn bridge(side: &str, peer: &str, endpoint: &str, out: bool, network: &str) -> BridgeConfig {
-    let (topics_out, topics_in) = if out {
-        (vec!["sensors".into(), "episode".into()], vec![])
-    } else {
-        (vec![], vec!["sensors".into(), "episode".into()])
-    };
-    BridgeConfig {
-        listen: if out { vec![endpoint.into()] } else { vec![] },
-        connect: if out { vec![] } else { vec![endpoint.into()] },
-        topics_out,
-        topics_in,
-        network_name: network.into(),
-        side: side.into(),
-        peer: peer.into(),
-        ..Default::default()
-    }
-}
 
 fn percentile(sorted: &[Duration], p: f64) -> f64 {
     let i = ((sorted.len() - 1) as f64 * p).round() as usize;
@@ -46,22 +30,11 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(5_000);
-    let pid = std::process::id();
-    let (a, b) = (format!("hopa{pid}"), format!("hopb{pid}"));
-    let network = format!("hop{pid}");
-    let endpoint = format!("tcp/127.0.0.1:{}", 30_000 + pid % 20_000);
-    let options = |wait: Vec<(String, usize)>| BridgeOptions {
-        clock: ClockMode::Lockstep,
-        episodes: Some(1),
-        peer_timeout: Duration::from_secs(30),
-        wait_for: wait,
-        recorder: false,
-        max_values: 5,
-        follows_peer: false,
-    };
+    let pair = common::Pair::new("hop", 30_000);
+    let (a, b) = (&pair.a, &pair.b);
 
-    let bus_a = Bus::open(&a, "bench-a").unwrap();
-    let bus_b = Bus::open(&b, "bench-b").unwrap();
+    let bus_a = Bus::open(a, "bench-a").unwrap();
+    let bus_b = Bus::open(b, "bench-b").unwrap();
     let sensors = bus_a
         .slice_topic::<SensorHeader>(topics::SENSORS)
         .unwrap()
@@ -83,37 +56,9 @@ fn main() {
         .subscriber()
         .unwrap();
 
-    let threads = [
-        {
-            let (a, cfg, o) = (
-                a.clone(),
-                bridge("a", "b", &endpoint, true, &network),
-                options(vec![]),
-            );
-            std::thread::spawn(move || {
-                let bus = Bus::open(&a, "bridge").unwrap();
-                engram_bridge::run(&bus, &cfg, &o).map(|_| ())
-            })
-        },
-        {
-            let (b, cfg) = (b.clone(), bridge("b", "a", &endpoint, false, &network));
-            let o = options(vec![("sensors".into(), 1)]);
-            std::thread::spawn(move || {
-                let bus = Bus::open(&b, "bridge").unwrap();
-                engram_bridge::run(&bus, &cfg, &o).map(|_| ())
-            })
-        },
-    ];
+    let threads = pair.start(vec![("sensors".into(), 1)]);
     // The publisher waits for A's bridge like a source (it subscribes at once).
-    engram_bus::wait_for_subscribers(&[("sensors".into(), 2)], Duration::from_secs(30), |_| {
-        Some(
-            bus_a
-                .slice_topic::<SensorHeader>(topics::SENSORS)
-                .unwrap()
-                .subscriber_count(),
-        )
-    })
-    .unwrap();
+    common::wait_for_sensors_subscribers(&bus_a, 2);
 
     let values = [0.1f32, 0.2, 0.3, 0.4, 1.0];
     let mut bridged = Vec::with_capacity(frames);
@@ -173,11 +118,5 @@ fn main() {
         );
     }
     drop((sensors, episodes, local, far, bus_a, bus_b));
-    for p in [&a, &b] {
-        let _ = engram_bus::runtime::sweep(p, None);
-        assert!(
-            engram_bus::runtime::pipeline_files(p).is_empty(),
-            "{p} left files"
-        );
-    }
+    pair.assert_nothing_left();
 }

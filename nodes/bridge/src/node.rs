@@ -250,6 +250,22 @@ pub fn run(
 /// Longest wait for Zenoh's session close at exit.
 const CLOSE_WAIT: Duration = Duration::from_millis(500);
 
+/// Subscribes to the peer's `signal` (`<peer token>/<signal>`: `heartbeat`, `done`), calling
+/// `then` on each sample; a signal's content does not matter.
+fn on_peer_signal(
+    session: &zenoh::Session,
+    peer_key: &str,
+    signal: &str,
+    then: impl Fn() + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, BridgeError> {
+    let key = format!("{peer_key}/{signal}");
+    session
+        .declare_subscriber(&key)
+        .callback(move |_| then())
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("subscribing to {key}"), e))
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_session(
     session: &zenoh::Session,
@@ -283,21 +299,13 @@ fn run_session(
 
     // The peer's heartbeat: a link that goes silent (cable out, veth down) is noticed after
     // the lease, whatever Zenoh's own link teardown takes.
-    let beat_key = format!("{peer_key}/heartbeat");
     let hearer = Arc::clone(shared);
-    let _peer_beat = session
-        .declare_subscriber(&beat_key)
-        .callback(move |_| hearer.heard())
-        .wait()
-        .map_err(|e| BridgeError::zenoh(format!("subscribing to {beat_key}"), e))?;
+    let _peer_beat = on_peer_signal(session, &peer_key, "heartbeat", move || hearer.heard())?;
     // The peer's end: put after its last sample on the same session, so it arrives after them.
-    let done_key = format!("{peer_key}/done");
     let finisher = Arc::clone(shared);
-    let _peer_done = session
-        .declare_subscriber(&done_key)
-        .callback(move |_| finisher.peer_done.store(true, Ordering::SeqCst))
-        .wait()
-        .map_err(|e| BridgeError::zenoh(format!("subscribing to {done_key}"), e))?;
+    let _peer_done = on_peer_signal(session, &peer_key, "done", move || {
+        finisher.peer_done.store(true, Ordering::SeqCst)
+    })?;
     let own_beat = format!(
         "{}/heartbeat",
         envelope::liveliness_key(network, &config.side)
