@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use engram_aravq::{Aravq, AravqConfig, ModelSet, Novelty};
+use engram_aravq::{sq_dist, Aravq, AravqConfig, ModelSet, Novelty};
 
 const FRAMES: usize = 4096;
 
@@ -58,32 +58,8 @@ fn config(count: usize, novelty: Novelty) -> AravqConfig {
     }
 }
 
-/// Same kernel as the crate's (sixteen lanes), so the baseline differs only in the mean.
-#[inline]
-fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
-    const LANES: usize = 16;
-    let mut acc = [0.0f32; LANES];
-    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..LANES {
-            let d = x[k] - y[k];
-            acc[k] += d * d;
-        }
-    }
-    let mut tail = 0.0f32;
-    for (x, y) in ra.iter().zip(rb) {
-        let d = x - y;
-        tail += d * d;
-    }
-    let mut s = [0.0f32; 4];
-    for k in 0..4 {
-        s[k] = (acc[k] + acc[k + 4]) + (acc[k + 8] + acc[k + 12]);
-    }
-    ((s[0] + s[2]) + (s[1] + s[3])) + tail
-}
-
-/// The baseline: ARAVQ (mean novelty) recomputing x̄ from the whole buffer every frame.
+/// The baseline: ARAVQ (mean novelty) recomputing x̄ from the whole buffer every frame, with the
+/// crate's distance kernel ([`sq_dist`]), so it differs only in the mean.
 struct Naive {
     n: usize,
     dim: usize,

@@ -68,8 +68,11 @@ pub struct Aravq {
     rejected: u64,
 }
 
+/// The squared Euclidean distance of `a` and `b` (of equal length) as ARAVQ computes it: the
+/// same result on every run and machine (a fixed order of additions), fast enough to be
+/// vectorized. Public so a baseline (the crate's benchmark) measures the same kernel.
 #[inline]
-pub(crate) fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
+pub fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
     debug_assert_eq!(a.len(), b.len());
     // Sixteen independent lanes (four SSE registers) let the compiler vectorize without
     // reassociating floats (same result on every run) and hide the add latency.

@@ -62,7 +62,7 @@ pub mod plot;
 #[cfg(feature = "node")]
 mod stage;
 
-pub use aravq::{Aravq, Step};
+pub use aravq::{sq_dist, Aravq, Step};
 pub use config::{AravqConfig, InputScale, Novelty};
 pub use error::AravqError;
 pub use models::{ModelSet, MODELS_FORMAT, MODELS_VERSION};
