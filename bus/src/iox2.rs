@@ -42,15 +42,13 @@ mod tests {
     #[test]
     fn iceoryx2_reads_the_file_back_as_exactly_the_config_engram_uses() {
         let text = iceoryx2_toml("tmaze").unwrap();
-        let dir = std::env::temp_dir().join(format!("engram-iox2-toml-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("iceoryx2.toml");
+        let dir = tempfile::TempDir::with_prefix("engram-iox2-toml-").unwrap();
+        let file = dir.path().join("iceoryx2.toml");
         std::fs::write(&file, &text).unwrap();
         // iceoryx2's own loader, the one its CLI uses through `Config::global_config`.
         use iceoryx2::prelude::SemanticString;
         let path = iceoryx2::prelude::FilePath::new(file.to_str().unwrap().as_bytes()).unwrap();
         let read = iceoryx2::config::Config::from_file(&path).unwrap();
-        std::fs::remove_dir_all(&dir).unwrap();
         let expected = crate::iceoryx2_config("tmaze").unwrap();
         assert_eq!(read, expected);
         assert_eq!(

@@ -12,7 +12,7 @@
 //!
 //! `cargo bench -p engram-recorder --bench throughput`
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -54,10 +54,6 @@ fn header(seq: u64, floats: usize) -> SensorHeader {
 
 fn bytes_per_message(floats: usize) -> u64 {
     (4 + 24 + 4 * floats) as u64
-}
-
-fn out_path(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("engram-bench-{}-{name}.mcap", std::process::id()))
 }
 
 fn bare_mcap(path: &Path, case: &Case, data: &[Vec<f32>]) -> Duration {
@@ -184,6 +180,8 @@ fn bench(c: &mut Criterion) {
         },
     ];
     let mut run = 0u64;
+    // The sessions written, removed with it at the end (also when a run panics).
+    let dir = tempfile::TempDir::with_prefix("engram-bench-").unwrap();
     for case in &cases {
         let data: Vec<Vec<f32>> = (0..16).map(|s| payload(case.floats, s)).collect();
         let mut group = c.benchmark_group(case.name);
@@ -193,7 +191,7 @@ fn bench(c: &mut Criterion) {
         group.sample_size(10);
         group.warm_up_time(Duration::from_secs(1));
         group.measurement_time(Duration::from_secs(8));
-        let path = out_path(case.name);
+        let path = dir.path().join(format!("{}.mcap", case.name));
         group.bench_function("bare_mcap", |b| {
             b.iter_custom(|iters| (0..iters).map(|_| bare_mcap(&path, case, &data)).sum())
         });
@@ -216,7 +214,6 @@ fn bench(c: &mut Criterion) {
             });
         }
         group.finish();
-        std::fs::remove_file(&path).ok();
     }
 }
 

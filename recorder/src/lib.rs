@@ -17,7 +17,8 @@
 //! use engram_bus::SensorHeader;
 //!
 //! # fn main() -> Result<(), engram_recorder::RecorderError> {
-//! let path = std::env::temp_dir().join(format!("engram-doc-{}.mcap", std::process::id()));
+//! # let dir = tempfile::TempDir::new().unwrap();
+//! let path = dir.path().join("session.mcap");
 //! let mut w = SessionWriter::create(&path, SessionOptions::default())?;
 //! for seq in 0..5 {
 //!     let h = SensorHeader { seq, stamp_ns: seq * 200_000_000, episode: 0, len: 2 };
@@ -25,7 +26,6 @@
 //! }
 //! let summary = w.finish(None)?;
 //! assert_eq!(summary.total_messages(), 5);
-//! # std::fs::remove_file(&path).ok();
 //! # Ok(())
 //! # }
 //! ```

@@ -20,8 +20,12 @@ fn unique(tag: &str) -> String {
     )
 }
 
-fn temp_path(name: &str) -> std::path::PathBuf {
-    std::env::temp_dir().join(format!("{name}.mcap"))
+/// A new temporary directory, removed with the session in it when the test ends (also when it
+/// fails), and the session's path `<dir>/<name>.mcap` in it.
+fn temp_session(name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::TempDir::with_prefix("engram-test-").unwrap();
+    let path = dir.path().join(format!("{name}.mcap"));
+    (dir, path)
 }
 
 /// Starts the recorder in a thread and waits until it is subscribed.
@@ -48,7 +52,7 @@ fn start(
 #[test]
 fn every_published_message_is_in_the_file_in_stamp_order() {
     let pipeline = unique("a");
-    let path = temp_path(&pipeline);
+    let (_dir, path) = temp_session(&pipeline);
     let (stop, handle) = start(RecorderOptions::new(&pipeline, &path));
 
     let bus = Bus::open(&pipeline, "publisher").unwrap();
@@ -202,13 +206,12 @@ fn every_published_message_is_in_the_file_in_stamp_order() {
     for (i, (a, b)) in recorded.iter().zip(&published).enumerate() {
         assert_eq!(a, b, "message {i}");
     }
-    std::fs::remove_file(&path).ok();
 }
 
 #[test]
 fn a_gap_in_a_dense_topic_is_reported_as_missing() {
     let pipeline = unique("b");
-    let path = temp_path(&pipeline);
+    let (_dir, path) = temp_session(&pipeline);
     let mut options = RecorderOptions::new(&pipeline, &path);
     options.channels = vec![Channel::Sensors];
     options.idle_timeout = Some(Duration::from_millis(300));
@@ -232,13 +235,12 @@ fn a_gap_in_a_dense_topic_is_reported_as_missing() {
     assert_eq!(summary.stopped_by, StopReason::Idle);
     let st = &summary.topics["sensors"];
     assert_eq!((st.written, st.gaps, st.missing), (15, 1, 5), "{st:?}");
-    std::fs::remove_file(&path).ok();
 }
 
 #[test]
 fn a_realtime_run_at_1_khz_for_10_s_records_every_message_or_reports_each_drop() {
     let pipeline = unique("c");
-    let path = temp_path(&pipeline);
+    let (_dir, path) = temp_session(&pipeline);
     let (stop, handle) = start(RecorderOptions::new(&pipeline, &path));
     let bus = Bus::open(&pipeline, "publisher").unwrap();
     let sensors = bus
@@ -329,5 +331,4 @@ fn a_realtime_run_at_1_khz_for_10_s_records_every_message_or_reports_each_drop()
     let bytes = std::fs::read(&path).unwrap();
     let n = mcap::MessageStream::new(&bytes).unwrap().count() as u64;
     assert_eq!(n, summary.total_messages());
-    std::fs::remove_file(&path).ok();
 }

@@ -30,7 +30,8 @@ fn recorder_child() {
 
 fn stops_cleanly_on(signal: &str) {
     let pipeline = format!("sig{}{}", signal.to_lowercase(), std::process::id());
-    let path = std::env::temp_dir().join(format!("{pipeline}.mcap"));
+    let dir = tempfile::TempDir::with_prefix("engram-test-").unwrap();
+    let path = dir.path().join(format!("{pipeline}.mcap"));
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "recorder_child",
@@ -89,7 +90,6 @@ fn stops_cleanly_on(signal: &str) {
         .unwrap()
         .expect("a finished file has a summary");
     assert_eq!(summary.stats.unwrap().message_count, 50);
-    std::fs::remove_file(&path).ok();
 }
 
 #[test]

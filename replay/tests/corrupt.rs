@@ -133,13 +133,13 @@ fn every_single_bit_flip_is_detected() {
 
 #[test]
 fn random_bytes_and_non_mcap_files_give_a_clear_error() {
-    let path = common::temp_path("random.mcap");
+    let dir = common::temp_dir();
+    let path = dir.path().join("random.mcap");
     std::fs::write(&path, b"this is not a recording at all, just text\n").unwrap();
     let err = engram_replay::inspect(&path).unwrap_err();
     assert!(err.to_string().contains("is not an MCAP file"), "{err}");
     std::fs::write(&path, b"").unwrap();
     assert!(engram_replay::inspect(&path).is_err());
-    std::fs::remove_file(&path).ok();
 }
 
 fn read_never_panics(bytes: &[u8]) {
@@ -202,8 +202,9 @@ fn fixture_cached() -> (Vec<engram_bus::schema::Message>, Vec<u8>) {
 fn recover_copies_whole_files_unchanged_and_cut_files_up_to_their_last_whole_chunk() {
     let (msgs, bytes) = fixture();
     let chunks = chunk_table(&bytes);
-    let input = common::temp_path("recover-in.mcap");
-    let output = common::temp_path("recover-out.mcap");
+    let dir = common::temp_dir();
+    let input = dir.path().join("recover-in.mcap");
+    let output = dir.path().join("recover-out.mcap");
     // Whole file, a cut in the summary, a cut mid-chunk, a cut right after a chunk.
     let summary_start = mcap::read::footer(&bytes).unwrap().summary_start as usize;
     let mid = chunks[chunks.len() / 2];
@@ -244,6 +245,4 @@ fn recover_copies_whole_files_unchanged_and_cut_files_up_to_their_last_whole_chu
         engram_replay::recover(&input, &input).is_err(),
         "output must differ from input"
     );
-    std::fs::remove_file(&input).ok();
-    std::fs::remove_file(&output).ok();
 }

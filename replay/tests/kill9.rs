@@ -42,7 +42,8 @@ fn kill9_child_writer() {
 
 #[test]
 fn a_killed_recorder_leaves_its_complete_chunks_and_recover_makes_a_whole_file() {
-    let path = common::temp_path("kill9.mcap");
+    let dir = common::temp_dir();
+    let path = dir.path().join("kill9.mcap");
     let mut child = Command::new(std::env::current_exe().unwrap())
         .args([
             "kill9_child_writer",
@@ -118,7 +119,7 @@ fn a_killed_recorder_leaves_its_complete_chunks_and_recover_makes_a_whole_file()
     assert_eq!(inspection.status, "damaged");
     assert_eq!(inspection.messages, read.len() as u64);
 
-    let fixed = common::temp_path("kill9.recovered.mcap");
+    let fixed = dir.path().join("kill9.recovered.mcap");
     let summary = recover(&path, &fixed).unwrap();
     assert_eq!(summary.total_messages(), read.len() as u64);
     assert!(summary.damage.is_some());
@@ -146,6 +147,4 @@ fn a_killed_recorder_leaves_its_complete_chunks_and_recover_makes_a_whole_file()
     } else {
         println!("ENGRAM_PYTHON is not set: skipping the Python check of the recovered file");
     }
-    std::fs::remove_file(&path).ok();
-    std::fs::remove_file(&fixed).ok();
 }

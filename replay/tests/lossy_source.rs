@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{messages, session_bytes, temp_path};
+use common::{messages, session_bytes};
 use engram_bus::schema::Message;
 use engram_bus::{EpisodeKind, Outcome};
 use engram_replay::ReplaySource;
@@ -23,7 +23,8 @@ fn frames_without_odometry_are_left_out_and_an_open_episode_ends_as_aborted() {
         })
         .cloned()
         .collect();
-    let path = temp_path("lossy-source.mcap");
+    let dir = common::temp_dir();
+    let path = dir.path().join("lossy-source.mcap");
     std::fs::write(&path, session_bytes(&kept, 50)).unwrap();
     let mut source = ReplaySource::open(&path, false).unwrap();
     assert_eq!(source.skipped_frames(), 2);
@@ -53,5 +54,4 @@ fn frames_without_odometry_are_left_out_and_an_open_episode_ends_as_aborted() {
     assert_eq!(ends[1].episode, 1);
     assert_eq!(ends[1].outcome(), Some(Outcome::Aborted));
     assert_eq!(ends[1].seq, 38, "on the last frame kept");
-    std::fs::remove_file(&path).ok();
 }

@@ -22,7 +22,8 @@ fn python_readers_decode_every_message_of_a_session() {
         return;
     };
     let msgs = common::messages(3, 30);
-    let path = common::temp_path("python.mcap");
+    let dir = common::temp_dir();
+    let path = dir.path().join("python.mcap");
     std::fs::write(&path, common::session_bytes(&msgs, 50)).unwrap();
     check_with_python(
         &python,
@@ -30,7 +31,6 @@ fn python_readers_decode_every_message_of_a_session() {
         &msgs,
         json!({"engram": {"pipeline": "fixture", "aravq.delta": "0.3", "aravq.epsilon": "0.8"}}),
     );
-    std::fs::remove_file(&path).ok();
 }
 
 #[test]
@@ -40,7 +40,8 @@ fn the_python_checker_notices_a_wrong_value_and_a_missing_message() {
         return;
     };
     let msgs = common::messages(1, 10);
-    let path = common::temp_path("python-wrong.mcap");
+    let dir = common::temp_dir();
+    let path = dir.path().join("python-wrong.mcap");
     std::fs::write(&path, common::session_bytes(&msgs, 50)).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/check_session.py");
     let mut wrong = msgs.clone();
@@ -66,6 +67,4 @@ fn the_python_checker_notices_a_wrong_value_and_a_missing_message() {
         stdout.contains("expected 65 messages, read 66") || stdout.contains("messages, read"),
         "{stdout}"
     );
-    std::fs::remove_file(&path).ok();
-    std::fs::remove_file(&expected_path).ok();
 }

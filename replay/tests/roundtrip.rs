@@ -37,11 +37,12 @@ fn start_recorder(
 #[test]
 fn a_session_replayed_at_max_into_a_recorder_gives_the_same_messages_in_the_same_order() {
     let msgs = common::messages(4, 40);
-    let original = common::temp_path("rt-original.mcap");
+    let dir = common::temp_dir();
+    let original = dir.path().join("rt-original.mcap");
     std::fs::write(&original, common::session_bytes(&msgs, 64)).unwrap();
 
     let p = pipeline("a");
-    let second = common::temp_path("rt-second.mcap");
+    let second = dir.path().join("rt-second.mcap");
     let recorder = start_recorder(&p, &second, Duration::from_millis(500));
     let mut options = ReplayOptions::new(&original, &p);
     options.speed = Speed::Max;
@@ -57,18 +58,17 @@ fn a_session_replayed_at_max_into_a_recorder_gives_the_same_messages_in_the_same
     for (i, (a, b)) in replayed.iter().zip(&msgs).enumerate() {
         assert_eq!(a, b, "message {i}");
     }
-    std::fs::remove_file(&original).ok();
-    std::fs::remove_file(&second).ok();
 }
 
 #[test]
 fn replay_keeps_the_timing_scaled_by_rate_and_publishes_only_the_chosen_topics() {
     // 2 episodes × 10 frames at 5 Hz: 3.8 s of session; at rate 20 that is 0.19 s.
     let msgs = common::messages(2, 10);
-    let file = common::temp_path("rt-rate.mcap");
+    let dir = common::temp_dir();
+    let file = dir.path().join("rt-rate.mcap");
     std::fs::write(&file, common::session_bytes(&msgs, 64)).unwrap();
     let p = pipeline("b");
-    let out = common::temp_path("rt-rate-out.mcap");
+    let out = dir.path().join("rt-rate-out.mcap");
     let recorder = start_recorder(&p, &out, Duration::from_millis(400));
     let mut options = ReplayOptions::new(&file, &p);
     options.speed = Speed::Rate(20.0);
@@ -89,14 +89,13 @@ fn replay_keeps_the_timing_scaled_by_rate_and_publishes_only_the_chosen_topics()
         .cloned()
         .collect();
     assert_eq!(got, want);
-    std::fs::remove_file(&file).ok();
-    std::fs::remove_file(&out).ok();
 }
 
 #[test]
 fn a_looping_replay_shifts_seq_stamp_and_episode_so_they_keep_increasing() {
     let msgs = common::messages(1, 5);
-    let file = common::temp_path("rt-loop.mcap");
+    let dir = common::temp_dir();
+    let file = dir.path().join("rt-loop.mcap");
     std::fs::write(&file, common::session_bytes(&msgs, 64)).unwrap();
     let mut source = ReplaySource::open(&file, true).unwrap();
     assert_eq!(source.len(), 5);
@@ -139,13 +138,13 @@ fn a_looping_replay_shifts_seq_stamp_and_episode_so_they_keep_increasing() {
     let summary = h.join().unwrap().unwrap();
     assert!(summary.passes >= 2, "{summary:?}");
     assert!(summary.interrupted);
-    std::fs::remove_file(&file).ok();
 }
 
 #[test]
 fn inspect_and_episodes_describe_the_session() {
     let msgs = common::messages(3, 30);
-    let file = common::temp_path("rt-inspect.mcap");
+    let dir = common::temp_dir();
+    let file = dir.path().join("rt-inspect.mcap");
     std::fs::write(&file, common::session_bytes(&msgs, 64)).unwrap();
     let ins = inspect(&file).unwrap();
     assert_eq!(ins.status, "complete");
@@ -206,14 +205,14 @@ fn inspect_and_episodes_describe_the_session() {
     }
     assert_eq!(e.steps.last().unwrap().reward, 1.0);
     assert_eq!(e.steps.iter().map(|s| s.reward).sum::<f32>(), 1.0);
-    std::fs::remove_file(&file).ok();
 }
 
 #[test]
 fn strict_readers_refuse_a_damaged_file_and_lenient_ones_read_its_whole_part() {
     let msgs = common::messages(2, 30);
     let bytes = common::session_bytes(&msgs, 20);
-    let file = common::temp_path("rt-cut.mcap");
+    let dir = common::temp_dir();
+    let file = dir.path().join("rt-cut.mcap");
     std::fs::write(&file, &bytes[..bytes.len() / 3]).unwrap();
     let err = read_episodes(&file, true).unwrap_err();
     assert!(err.to_string().contains("is damaged at byte"), "{err}");
@@ -224,6 +223,5 @@ fn strict_readers_refuse_a_damaged_file_and_lenient_ones_read_its_whole_part() {
     options.strict = true;
     options.speed = Speed::Max;
     assert!(run_replay(options).is_err());
-    std::fs::remove_file(&file).ok();
     let _: &[Message] = &msgs;
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{messages, read_bytes, session_bytes, temp_path};
+use common::{messages, read_bytes, session_bytes};
 use engram_bus::schema::Message;
 use engram_replay::{recover, Ending};
 use proptest::prelude::*;
@@ -43,15 +43,14 @@ fn seven_chunks() -> (Vec<Message>, Vec<u8>) {
 }
 
 fn recover_bytes(tag: &str, bytes: &[u8]) -> (engram_replay::RecoverSummary, Vec<Message>) {
-    let input = temp_path(&format!("salvage-{tag}-in.mcap"));
-    let output = temp_path(&format!("salvage-{tag}-out.mcap"));
+    let dir = common::temp_dir();
+    let input = dir.path().join(format!("salvage-{tag}-in.mcap"));
+    let output = dir.path().join(format!("salvage-{tag}-out.mcap"));
     std::fs::write(&input, bytes).unwrap();
     let s = recover(&input, &output).unwrap();
     let copy = std::fs::read(&output).unwrap();
     let (read, ending) = read_bytes(&copy);
     assert_eq!(ending, Some(Ending::Complete), "{tag}: the copy is whole");
-    std::fs::remove_file(&input).ok();
-    std::fs::remove_file(&output).ok();
     (s, read)
 }
 
@@ -147,8 +146,9 @@ proptest! {
             let n = cut.index(bytes.len() - 8) + 8;
             bytes.truncate(n);
         }
-        let input = temp_path("salvage-prop-in.mcap");
-        let output = temp_path("salvage-prop-out.mcap");
+        let dir = common::temp_dir();
+        let input = dir.path().join("salvage-prop-in.mcap");
+        let output = dir.path().join("salvage-prop-out.mcap");
         std::fs::write(&input, &bytes).unwrap();
         let s = recover(&input, &output).unwrap();
         // The copy is whole and holds what the summary says (a mutation that keeps a chunk's

@@ -220,10 +220,6 @@ impl ModelSet {
 mod tests {
     use super::*;
 
-    fn tmp_path(name: &str) -> std::path::PathBuf {
-        std::env::temp_dir().join(format!("engram-aravq-{}-{name}", std::process::id()))
-    }
-
     #[test]
     fn bytes_round_trip_is_exact() {
         let set =
@@ -238,62 +234,45 @@ mod tests {
 
     #[test]
     fn file_round_trip_and_errors_name_the_file() {
-        let p = tmp_path("models.json");
+        let dir = tempfile::TempDir::new().unwrap();
+        let p = dir.path().join("models.json");
         let set = ModelSet::from_flat(2, vec![0.5, 0.25, 1.0, 0.0]).unwrap();
         set.save(&p).unwrap();
         assert_eq!(ModelSet::load(&p).unwrap(), set);
 
-        std::fs::write(
-            &p,
+        // The error of loading `json` from the file.
+        let load_err = |json: &[u8]| {
+            std::fs::write(&p, json).unwrap();
+            ModelSet::load(&p).unwrap_err().to_string()
+        };
+        let e = load_err(
             br#"{"format":"engram-aravq-models","version":1,"dim":2,"vectors":[[1,2],[3]]}"#,
-        )
-        .unwrap();
-        let e = ModelSet::load(&p).unwrap_err().to_string();
+        );
         assert!(e.contains(&p.display().to_string()), "{e}");
         assert!(
             e.contains("model vector 1 has 1 components, expected dim 2"),
             "{e}"
         );
 
-        std::fs::write(
-            &p,
+        let e = load_err(
             br#"{"format":"engram-aravq-models","version":1,"dim":2,"vectors":[[1,null]]}"#,
-        )
-        .unwrap();
-        let e = ModelSet::load(&p).unwrap_err().to_string();
+        );
         assert!(
             e.contains(&p.display().to_string()) && e.contains("null"),
             "{e}"
         );
 
-        std::fs::write(
-            &p,
-            br#"{"format":"engram-aravq-models","version":1,"dim":1,"vectors":[[1e39]]}"#,
-        )
-        .unwrap();
-        let e = ModelSet::load(&p).unwrap_err().to_string();
+        let e =
+            load_err(br#"{"format":"engram-aravq-models","version":1,"dim":1,"vectors":[[1e39]]}"#);
         assert!(e.contains("component 0 is inf"), "{e}");
 
-        std::fs::write(
-            &p,
-            br#"{"format":"other","version":1,"dim":1,"vectors":[]}"#,
-        )
-        .unwrap();
-        let e = ModelSet::load(&p).unwrap_err().to_string();
+        let e = load_err(br#"{"format":"other","version":1,"dim":1,"vectors":[]}"#);
         assert!(e.contains("format is \"other\""), "{e}");
 
-        std::fs::write(
-            &p,
-            br#"{"format":"engram-aravq-models","version":1,"dim":0,"vectors":[]}"#,
-        )
-        .unwrap();
-        assert!(ModelSet::load(&p)
-            .unwrap_err()
-            .to_string()
-            .contains("dim is 0"));
-        std::fs::remove_file(&p).unwrap();
+        let e = load_err(br#"{"format":"engram-aravq-models","version":1,"dim":0,"vectors":[]}"#);
+        assert!(e.contains("dim is 0"), "{e}");
 
-        let missing = tmp_path("missing.json");
+        let missing = dir.path().join("missing.json");
         let e = ModelSet::load(&missing).unwrap_err().to_string();
         assert!(
             e.starts_with("reading ") && e.contains("missing.json"),

@@ -472,10 +472,10 @@ fn model_vectors_survive_a_save_load_cycle_into_a_frozen_pipeline() {
     for f in &frames {
         online.push(a.step(f).unwrap().winner);
     }
-    let path = std::env::temp_dir().join(format!("engram-aravq-rules-{}.json", std::process::id()));
+    let dir = tempfile::TempDir::new().unwrap();
+    let path = dir.path().join("models.json");
     a.models().save(&path).unwrap();
     let loaded = ModelSet::load(&path).unwrap();
-    std::fs::remove_file(&path).unwrap();
     assert_eq!(&loaded, a.models());
     let frozen = AravqConfig {
         adapt: false,

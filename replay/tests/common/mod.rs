@@ -154,9 +154,10 @@ pub fn read_bytes(bytes: &[u8]) -> (Vec<Message>, Option<Ending>) {
     (out, r.ending().cloned())
 }
 
-/// A path in the temp dir unique to this process and `name`.
-pub fn temp_path(name: &str) -> std::path::PathBuf {
-    std::env::temp_dir().join(format!("engram-test-{}-{name}", std::process::id()))
+/// A new temporary directory for a test's files, removed with everything in it when the test
+/// ends, also when it fails.
+pub fn temp_dir() -> tempfile::TempDir {
+    tempfile::TempDir::with_prefix("engram-test-").expect("create a temporary directory")
 }
 
 /// The interpreter to use, if configured.
