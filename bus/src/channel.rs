@@ -1,7 +1,7 @@
 //! Typed iceoryx2 channels: a [`Bus`] per process, [`Publisher`]/[`Subscriber`] for fixed-size
 //! messages and [`SlicePublisher`]/[`SliceSubscriber`] for `[f32]` payloads with a header. Both
 //! kinds are written once: [`TopicOf`], [`PublisherOf`] and [`SubscriberOf`] are generic over
-//! the topic's [`Kind`] ([`Fixed`] or [`Slice`]), and the six names above are aliases of them.
+//! the topic's [`TopicKind`] ([`Fixed`] or [`Slice`]), and the six names above are aliases of them.
 //!
 //! Each topic is two iceoryx2 services of the same name, `engram/<pipeline>/<topic>`: a
 //! publish-subscribe service carrying the samples, and an event service a publisher notifies
@@ -293,7 +293,7 @@ impl Bus {
     }
 
     /// Opens (or creates) the two services of a topic of either kind.
-    fn open_topic<K: Kind>(&self, topic: &str) -> Result<TopicOf<'_, K>, BusError> {
+    fn open_topic<K: TopicKind>(&self, topic: &str) -> Result<TopicOf<'_, K>, BusError> {
         let (full, name) = self.name(topic)?;
         let o = &self.options;
         let builder = self
@@ -403,7 +403,7 @@ mod sealed {
 /// header. The topic, publisher and subscriber types are written once, generic over it
 /// ([`TopicOf`], [`PublisherOf`], [`SubscriberOf`]); [`Topic`], [`Publisher`], [`Subscriber`]
 /// and their `Slice*` twins name the two kinds. Sealed: these two are all the bus carries.
-pub trait Kind: sealed::Sealed + 'static {
+pub trait TopicKind: sealed::Sealed + 'static {
     /// The iceoryx2 payload: the message itself, or `[f32]`.
     type Payload: IceoryxSend + Debug + ?Sized + 'static;
     /// The iceoryx2 user header: [`Wire`], or [`SliceWire`] with the topic's header.
@@ -428,39 +428,46 @@ pub trait Kind: sealed::Sealed + 'static {
 }
 
 type ServiceBuilder<K> = iceoryx2::service::builder::publish_subscribe::Builder<
-    <K as Kind>::Payload,
-    <K as Kind>::UserHeader,
+    <K as TopicKind>::Payload,
+    <K as TopicKind>::UserHeader,
     Ipc,
 >;
 type Service<K> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
     Ipc,
-    <K as Kind>::Payload,
-    <K as Kind>::UserHeader,
+    <K as TopicKind>::Payload,
+    <K as TopicKind>::UserHeader,
 >;
-type IoxPublisher<K> =
-    iceoryx2::port::publisher::Publisher<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
+type IoxPublisher<K> = iceoryx2::port::publisher::Publisher<
+    Ipc,
+    <K as TopicKind>::Payload,
+    <K as TopicKind>::UserHeader,
+>;
 type PublisherBuilder<'a, K> = iceoryx2::service::port_factory::publisher::PortFactoryPublisher<
     'a,
     Ipc,
-    <K as Kind>::Payload,
-    <K as Kind>::UserHeader,
+    <K as TopicKind>::Payload,
+    <K as TopicKind>::UserHeader,
 >;
-type IoxSubscriber<K> =
-    iceoryx2::port::subscriber::Subscriber<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
-type IoxSample<K> = iceoryx2::sample::Sample<Ipc, <K as Kind>::Payload, <K as Kind>::UserHeader>;
+type IoxSubscriber<K> = iceoryx2::port::subscriber::Subscriber<
+    Ipc,
+    <K as TopicKind>::Payload,
+    <K as TopicKind>::UserHeader,
+>;
+type IoxSample<K> =
+    iceoryx2::sample::Sample<Ipc, <K as TopicKind>::Payload, <K as TopicKind>::UserHeader>;
 
-/// The [`Kind`] of a topic of fixed-size messages `T` (never made: a name for the type system).
+/// The [`TopicKind`] of a topic of fixed-size messages `T` (never made: a name for the type system).
 #[derive(Debug)]
 pub struct Fixed<T>(std::marker::PhantomData<T>);
 
-/// The [`Kind`] of a topic of `[f32]` payloads with the header `H` (never made).
+/// The [`TopicKind`] of a topic of `[f32]` payloads with the header `H` (never made).
 #[derive(Debug)]
 pub struct Slice<H>(std::marker::PhantomData<H>);
 
 impl<T> sealed::Sealed for Fixed<T> {}
 impl<H> sealed::Sealed for Slice<H> {}
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Kind for Fixed<T> {
+impl<T: Debug + ZeroCopySend + Copy + 'static> TopicKind for Fixed<T> {
     type Payload = T;
     type UserHeader = Wire;
     type Received = T;
@@ -481,7 +488,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Kind for Fixed<T> {
     }
 }
 
-impl<H: Debug + ZeroCopySend + Copy + Default + 'static> Kind for Slice<H> {
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> TopicKind for Slice<H> {
     type Payload = [f32];
     type UserHeader = SliceWire<H>;
     type Received = SliceSample<H>;
@@ -503,7 +510,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> Kind for Slice<H> {
 }
 
 /// A topic, from [`Bus::topic`] or [`Bus::slice_topic`]; makes its publishers and subscribers.
-pub struct TopicOf<'b, K: Kind> {
+pub struct TopicOf<'b, K: TopicKind> {
     bus: &'b Bus,
     full: String,
     service: Service<K>,
@@ -516,7 +523,7 @@ pub type Topic<'b, T> = TopicOf<'b, Fixed<T>>;
 /// A slice topic, from [`Bus::slice_topic`].
 pub type SliceTopic<'b, H> = TopicOf<'b, Slice<H>>;
 
-impl<K: Kind> TopicOf<'_, K> {
+impl<K: TopicKind> TopicOf<'_, K> {
     /// Subscribers connected to this topic now (all processes).
     pub fn subscriber_count(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()
@@ -577,7 +584,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceTopic<'_, H> {
 }
 
 /// Publishes on a topic of kind `K` and wakes the subscribers.
-pub struct PublisherOf<K: Kind> {
+pub struct PublisherOf<K: TopicKind> {
     port: IoxPublisher<K>,
     notifier: Notifier<Ipc>,
     topic: String,
@@ -590,7 +597,7 @@ pub type Publisher<T> = PublisherOf<Fixed<T>>;
 /// Publishes `[f32]` payloads with a header `H`.
 pub type SlicePublisher<H> = PublisherOf<Slice<H>>;
 
-impl<K: Kind> PublisherOf<K> {
+impl<K: TopicKind> PublisherOf<K> {
     /// Full service name of the topic.
     pub fn topic(&self) -> &str {
         &self.topic
@@ -668,7 +675,7 @@ fn recv_err(topic: &str, e: impl std::error::Error + Send + Sync + 'static) -> B
 
 /// Receives on a topic of kind `K`: fixed-size messages ([`Subscriber`]) or `[f32]` payloads with
 /// a header ([`SliceSubscriber`]).
-pub struct SubscriberOf<K: Kind> {
+pub struct SubscriberOf<K: TopicKind> {
     port: IoxSubscriber<K>,
     listener: Listener<Ipc>,
     topic: String,
@@ -733,7 +740,7 @@ fn wait_on<R>(
     }
 }
 
-impl<K: Kind> SubscriberOf<K> {
+impl<K: TopicKind> SubscriberOf<K> {
     /// The next message (a [`SliceSample`] on a slice topic), if one is waiting. Never blocks.
     pub fn try_recv(&self) -> Result<Option<K::Received>, BusError> {
         match K::receive(&self.port) {

@@ -7,7 +7,7 @@
 //!   [`SliceSubscriber`] for `[f32]` payloads with a header ([`SensorHeader`], [`EventHeader`]).
 //!   Samples are written in place into shared memory; a receive spins briefly, then blocks on an
 //!   iceoryx2 event (no busy polling). Both kinds are one generic code ([`TopicOf`],
-//!   [`PublisherOf`], [`SubscriberOf`] over a [`Kind`]: [`Fixed`] or [`Slice`]).
+//!   [`PublisherOf`], [`SubscriberOf`] over a [`TopicKind`]: [`Fixed`] or [`Slice`]).
 //! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM;
 //!   [`lockstep`]: the recorder's part of the frame protocol.
 //! - [`schema`]: the topic registry (every topic declared once), the CDR codec and the ROS 2
@@ -47,8 +47,8 @@ pub mod topics;
 
 pub use channel::{
     file_prefix, iceoryx2_config, validate_pipeline_name, wait_for_subscribers, Bus, BusOptions,
-    Fixed, Ipc, Kind, Publisher, PublisherOf, Slice, SlicePublisher, SliceSample, SliceSubscriber,
-    SliceTopic, SliceWire, Subscriber, SubscriberOf, Topic, TopicOf, Wire,
+    Fixed, Ipc, Publisher, PublisherOf, Slice, SlicePublisher, SliceSample, SliceSubscriber,
+    SliceTopic, SliceWire, Subscriber, SubscriberOf, Topic, TopicKind, TopicOf, Wire,
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::{BusError, Iceoryx2Error};
