@@ -1,25 +1,12 @@
 //! The paper's Fig. 6 as a PNG: estimated average reward per episode against iterations, one
-//! line per seed, the optimum as a dashed line. Text uses the font `engram_aravq::plot` finds.
+//! line per seed, the optimum as a dashed line. Font, colours and legend are `engram_aravq::plot`'s.
 
 use std::path::Path;
 
-use engram_aravq::plot::{draw_legend, legend_entry};
+use engram_aravq::plot::{draw_legend, legend_entry, PALETTE};
 use plotters::prelude::*;
 
 use crate::{CurvePoint, TrainError};
-
-const COLORS: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
 
 /// Writes the learning curves (`(label, curve)`, e.g. one per seed) to `path` as a PNG.
 pub fn plot_curves(
@@ -88,7 +75,7 @@ pub fn plot_curves(
             .map_err(|x| e(&x))?;
     }
     for (i, (label, curve)) in curves.iter().enumerate() {
-        let color = COLORS[i % COLORS.len()];
+        let color = PALETTE[i % PALETTE.len()];
         let series = chart
             .draw_series(LineSeries::new(
                 curve.iter().map(|p| (p.iteration as f64, p.reward as f64)),

@@ -16,7 +16,8 @@ use plotters::prelude::*;
 use crate::{AravqError, ModelSet};
 
 const SIZE: (u32, u32) = (1200, 760);
-const COLORS: [RGBColor; 8] = [
+/// The series colours of engram's plots: matplotlib's `tab10`, in its order.
+pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -24,7 +25,14 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+];
+/// Fig. 5's component colours: [`PALETTE`] without its grey (the event lines are grey) and
+/// its olive.
+const COLORS: [RGBColor; 8] = [
+    PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3], PALETTE[4], PALETTE[5], PALETTE[6], PALETTE[9],
 ];
 const EVENT_COLOR: RGBColor = RGBColor(150, 150, 150);
 
