@@ -16,7 +16,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use engram_bus::{topics, Bus, EpisodeEvent, SensorHeader};
+use engram_bus::{topics, EpisodeEvent, SensorHeader};
 
 const WARMUP: usize = 200;
 
@@ -31,26 +31,10 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(5_000);
     let pair = common::Pair::new("hop", 30_000);
-    let (a, b) = (&pair.a, &pair.b);
-
-    let bus_a = Bus::open(a, "bench-a").unwrap();
-    let bus_b = Bus::open(b, "bench-b").unwrap();
-    let sensors = bus_a
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let episodes = bus_a
-        .topic::<EpisodeEvent>(topics::EPISODE)
-        .unwrap()
-        .publisher()
-        .unwrap();
-    let local = bus_a
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .subscriber()
-        .unwrap();
-    let far = bus_b
+    let ends = pair.ends("bench");
+    let (sensors, episodes, far) = (&ends.sensors, &ends.episodes, &ends.far);
+    let local = ends
+        .bus_a
         .slice_topic::<SensorHeader>(topics::SENSORS)
         .unwrap()
         .subscriber()
@@ -58,7 +42,7 @@ fn main() {
 
     let threads = pair.start(vec![("sensors".into(), 1)]);
     // The publisher waits for A's bridge like a source (it subscribes at once).
-    common::wait_for_sensors_subscribers(&bus_a, 2);
+    common::wait_for_sensors_subscribers(&ends.bus_a, 2);
 
     let values = [0.1f32, 0.2, 0.3, 0.4, 1.0];
     let mut bridged = Vec::with_capacity(frames);
@@ -117,6 +101,6 @@ fn main() {
             percentile(d, 0.99)
         );
     }
-    drop((sensors, episodes, local, far, bus_a, bus_b));
+    drop((local, ends));
     pair.assert_nothing_left();
 }

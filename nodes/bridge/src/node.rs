@@ -224,17 +224,17 @@ pub fn run(
         refused: Mutex::new(BTreeMap::new()),
         last_heard: Mutex::new(Instant::now()),
     });
-    let result = run_session(
-        &session,
+    let result = run_session(Half {
+        session: &session,
         bus,
         config,
         options,
-        &network,
-        &outs,
-        &ins,
+        network: &network,
+        outs: &outs,
+        ins: &ins,
         join_timeout,
-        &shared,
-    );
+        shared: &shared,
+    });
     shared.stop.store(true, Ordering::SeqCst);
     // A clean close says goodbye to the peer at once; over a dead link it can hang on the
     // link's teardown, so the half waits for it only briefly before it reports and exits.
@@ -266,18 +266,37 @@ fn on_peer_signal(
         .map_err(|e| BridgeError::zenoh(format!("subscribing to {key}"), e))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_session(
-    session: &zenoh::Session,
-    bus: &Bus,
-    config: &BridgeConfig,
-    options: &BridgeOptions,
-    network: &str,
-    outs: &[Channel],
-    ins: &[Channel],
+/// What the steps of a running half share: its Zenoh session and bus, its config and options,
+/// and what [`run`] derived from them.
+#[derive(Clone, Copy)]
+struct Half<'a> {
+    session: &'a zenoh::Session,
+    bus: &'a Bus,
+    config: &'a BridgeConfig,
+    options: &'a BridgeOptions,
+    /// The Zenoh network name.
+    network: &'a str,
+    /// Topics sent to the peer.
+    outs: &'a [Channel],
+    /// Topics received from the peer.
+    ins: &'a [Channel],
+    /// Longest wait for the peer to join.
     join_timeout: Duration,
-    shared: &Arc<Shared>,
-) -> Result<NodeReport, BridgeError> {
+    shared: &'a Arc<Shared>,
+}
+
+fn run_session(half: Half<'_>) -> Result<NodeReport, BridgeError> {
+    let Half {
+        session,
+        bus,
+        config,
+        options,
+        network,
+        ins,
+        join_timeout,
+        shared,
+        ..
+    } = half;
     // 1. The peer's token, then the subscribers of what comes in (queued until step 5).
     let peer_key = envelope::liveliness_key(network, &config.peer);
     let watcher = Arc::clone(shared);
@@ -395,16 +414,7 @@ fn run_session(
     }
 
     // 3. The sending half's ports.
-    let result = send_loop(
-        session,
-        bus,
-        config,
-        options,
-        network,
-        outs,
-        join_timeout,
-        shared,
-    );
+    let result = send_loop(half);
     shared.stop.store(true, Ordering::SeqCst);
     let received = receiver
         .join()
@@ -435,17 +445,18 @@ fn run_session(
 /// Outcome of the sending loop: (samples lost on the local bus, the peer left after the end).
 type Sent = (u64, bool);
 
-#[allow(clippy::too_many_arguments)]
-fn send_loop(
-    session: &zenoh::Session,
-    bus: &Bus,
-    config: &BridgeConfig,
-    options: &BridgeOptions,
-    network: &str,
-    outs: &[Channel],
-    join_timeout: Duration,
-    shared: &Arc<Shared>,
-) -> Result<Sent, BridgeError> {
+fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
+    let Half {
+        session,
+        bus,
+        config,
+        options,
+        network,
+        outs,
+        join_timeout,
+        shared,
+        ..
+    } = half;
     // What this half's nodes publish in answer to what comes in is taken from the start (an
     // answer may follow the peer's first sample at once); what a local source publishes by
     // itself only once the peer is there (below), so the source waits for the peer.

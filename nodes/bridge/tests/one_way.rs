@@ -7,36 +7,21 @@ mod common;
 
 use std::time::Duration;
 
-use engram_bus::{topics, Bus, EpisodeEvent, SensorHeader};
+use engram_bus::{topics, EpisodeEvent, SensorHeader};
 
 #[test]
 fn a_receive_only_half_gets_every_frame_in_order() {
     let pair = common::Pair::new("ow", 40_000);
-    let (a, b) = (&pair.a, &pair.b);
-    let bus_a = Bus::open(a, "test-a").unwrap();
-    let bus_b = Bus::open(b, "test-b").unwrap();
-    let sensors = bus_a
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let episodes = bus_a
-        .topic::<EpisodeEvent>(topics::EPISODE)
-        .unwrap()
-        .publisher()
-        .unwrap();
-    let far = bus_b
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .subscriber()
-        .unwrap();
-    let far_episodes = bus_b
+    let ends = pair.ends("test");
+    let (sensors, episodes, far) = (&ends.sensors, &ends.episodes, &ends.far);
+    let far_episodes = ends
+        .bus_b
         .topic::<EpisodeEvent>(topics::EPISODE)
         .unwrap()
         .subscriber()
         .unwrap();
     let [sender, receiver] = pair.start(vec![("sensors".into(), 1), ("episode".into(), 1)]);
-    common::wait_for_sensors_subscribers(&bus_a, 1);
+    common::wait_for_sensors_subscribers(&ends.bus_a, 1);
     // All at once: they queue in the sending bridge's buffer until the halves have joined.
     for seq in 0..50u64 {
         let h = SensorHeader {
@@ -70,6 +55,6 @@ fn a_receive_only_half_gets_every_frame_in_order() {
     assert_eq!(note(&sent, "sent").as_deref(), Some("51"));
     assert_eq!(note(&got, "received").as_deref(), Some("51"));
     assert_eq!(got.published.iter().map(|t| t.count).sum::<u64>(), 51);
-    drop((sensors, episodes, far, far_episodes, bus_a, bus_b));
+    drop((far_episodes, ends));
     pair.assert_nothing_left();
 }

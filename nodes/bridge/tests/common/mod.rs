@@ -7,7 +7,25 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use engram_bridge::{BridgeConfig, BridgeError, BridgeOptions};
-use engram_bus::{topics, Bus, ClockMode, NodeReport, SensorHeader};
+use engram_bus::{
+    topics, Bus, ClockMode, EpisodeEvent, NodeReport, Publisher, SensorHeader, SlicePublisher,
+    SliceSubscriber,
+};
+
+/// What a test or bench holds of the pair: A's bus with a `sensors` (5 values) and an `episode`
+/// publisher, B's bus with a `sensors` subscriber. Fields drop in order: ports, then buses.
+pub struct Ends {
+    /// `sensors` on A.
+    pub sensors: SlicePublisher<SensorHeader>,
+    /// `episode` on A.
+    pub episodes: Publisher<EpisodeEvent>,
+    /// `sensors` on B: what came across.
+    pub far: SliceSubscriber<SensorHeader>,
+    /// A's bus.
+    pub bus_a: Bus,
+    /// B's bus.
+    pub bus_b: Bus,
+}
 
 /// The names of a pair of pipelines joined by two bridges.
 pub struct Pair {
@@ -29,6 +47,34 @@ impl Pair {
             b: format!("{tag}b{pid}"),
             network: format!("{tag}{pid}"),
             endpoint: format!("tcp/127.0.0.1:{}", base_port + pid % 20_000),
+        }
+    }
+
+    /// Joins both buses as `<node>-a` and `<node>-b` and opens the [`Ends`] ports.
+    pub fn ends(&self, node: &str) -> Ends {
+        let bus_a = Bus::open(&self.a, &format!("{node}-a")).unwrap();
+        let bus_b = Bus::open(&self.b, &format!("{node}-b")).unwrap();
+        let sensors = bus_a
+            .slice_topic::<SensorHeader>(topics::SENSORS)
+            .unwrap()
+            .publisher(5)
+            .unwrap();
+        let episodes = bus_a
+            .topic::<EpisodeEvent>(topics::EPISODE)
+            .unwrap()
+            .publisher()
+            .unwrap();
+        let far = bus_b
+            .slice_topic::<SensorHeader>(topics::SENSORS)
+            .unwrap()
+            .subscriber()
+            .unwrap();
+        Ends {
+            sensors,
+            episodes,
+            far,
+            bus_a,
+            bus_b,
         }
     }
 
