@@ -4,9 +4,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
-use engram_bus::schema::{Channel, Message};
+use engram_bus::schema::{Channel, Message, Topic};
 use engram_bus::{
-    topics, ActionValues, Bus, EpisodeEvent, EventHeader, MotorCommand, Odometry, SensorHeader,
+    topics, ActionValues, Bus, EpisodeEvent, EventHeader, MotorCommand, Odometry, Publisher,
+    SensorHeader, SlicePublisher,
 };
 use engram_recorder::{run_recorder, RecorderOptions, StopReason};
 
@@ -26,6 +27,16 @@ fn temp_session(name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::TempDir::with_prefix("engram-test-").unwrap();
     let path = dir.path().join(format!("{name}.mcap"));
     (dir, path)
+}
+
+/// A publisher of fixed-size messages `T` on `topic`.
+fn publisher<T: Topic>(bus: &Bus, topic: &str) -> Publisher<T> {
+    bus.topic::<T>(topic).unwrap().publisher().unwrap()
+}
+
+/// A publisher of `[f32]` payloads (5 values before it grows) with the header `H` on `topic`.
+fn slice_publisher<H: Topic>(bus: &Bus, topic: &str) -> SlicePublisher<H> {
+    bus.slice_topic::<H>(topic).unwrap().publisher(5).unwrap()
 }
 
 /// Starts the recorder in a thread and waits until it is subscribed.
@@ -56,36 +67,12 @@ fn every_published_message_is_in_the_file_in_stamp_order() {
     let (stop, handle) = start(RecorderOptions::new(&pipeline, &path));
 
     let bus = Bus::open(&pipeline, "publisher").unwrap();
-    let sensors = bus
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let odometry = bus
-        .topic::<Odometry>(topics::ODOMETRY)
-        .unwrap()
-        .publisher()
-        .unwrap();
-    let events = bus
-        .slice_topic::<EventHeader>(topics::EVENTS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let actions = bus
-        .topic::<ActionValues>(topics::ACTIONS)
-        .unwrap()
-        .publisher()
-        .unwrap();
-    let motor = bus
-        .topic::<MotorCommand>(topics::MOTOR)
-        .unwrap()
-        .publisher()
-        .unwrap();
-    let episode = bus
-        .topic::<EpisodeEvent>(topics::EPISODE)
-        .unwrap()
-        .publisher()
-        .unwrap();
+    let sensors = slice_publisher::<SensorHeader>(&bus, topics::SENSORS);
+    let odometry = publisher::<Odometry>(&bus, topics::ODOMETRY);
+    let events = slice_publisher::<EventHeader>(&bus, topics::EVENTS);
+    let actions = publisher::<ActionValues>(&bus, topics::ACTIONS);
+    let motor = publisher::<MotorCommand>(&bus, topics::MOTOR);
+    let episode = publisher::<EpisodeEvent>(&bus, topics::EPISODE);
 
     let n = 200u64;
     let mut published = Vec::new();
@@ -217,11 +204,7 @@ fn a_gap_in_a_dense_topic_is_reported_as_missing() {
     options.idle_timeout = Some(Duration::from_millis(300));
     let (_stop, handle) = start(options);
     let bus = Bus::open(&pipeline, "publisher").unwrap();
-    let sensors = bus
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
+    let sensors = slice_publisher::<SensorHeader>(&bus, topics::SENSORS);
     for seq in (0..10).chain(15..20) {
         let h = SensorHeader {
             seq,
@@ -243,21 +226,9 @@ fn a_realtime_run_at_1_khz_for_10_s_records_every_message_or_reports_each_drop()
     let (_dir, path) = temp_session(&pipeline);
     let (stop, handle) = start(RecorderOptions::new(&pipeline, &path));
     let bus = Bus::open(&pipeline, "publisher").unwrap();
-    let sensors = bus
-        .slice_topic::<SensorHeader>(topics::SENSORS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let events = bus
-        .slice_topic::<EventHeader>(topics::EVENTS)
-        .unwrap()
-        .publisher(5)
-        .unwrap();
-    let motor = bus
-        .topic::<MotorCommand>(topics::MOTOR)
-        .unwrap()
-        .publisher()
-        .unwrap();
+    let sensors = slice_publisher::<SensorHeader>(&bus, topics::SENSORS);
+    let events = slice_publisher::<EventHeader>(&bus, topics::EVENTS);
+    let motor = publisher::<MotorCommand>(&bus, topics::MOTOR);
     let period = Duration::from_millis(1);
     let frames = 10_000u64;
     let start_t = std::time::Instant::now();
