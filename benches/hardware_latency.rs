@@ -94,7 +94,12 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(if quick { 3 } else { 30 });
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let pty = std::env::temp_dir().join(format!("engram-latency-{}", std::process::id()));
+    // Removed when main ends or panics.
+    let dir = tempfile::Builder::new()
+        .prefix("engram-bench-latency-")
+        .tempdir()
+        .unwrap();
+    let pty = dir.path().join("pty");
 
     // 1. The emulator and the hardware pipeline.
     let mut emu = engram()

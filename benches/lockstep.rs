@@ -71,7 +71,12 @@ fn main() {
     } else {
         env_u32("LOCKSTEP_RUNS", 5)
     };
-    let file = std::env::temp_dir().join(format!("engram-bench-{}.mcap", std::process::id()));
+    // Removed when main ends or panics.
+    let dir = tempfile::Builder::new()
+        .prefix("engram-bench-lockstep-")
+        .tempdir()
+        .unwrap();
+    let file = dir.path().join("session.mcap");
     // Without --record; with it, no scene; with it and the scene (the default).
     let cases: [(Option<&Path>, bool, &str); 3] = [
         (None, false, "without --record"),
@@ -117,5 +122,4 @@ fn main() {
         median(&size[2]) / median(&size[1]).max(1.0),
         100.0 * (1.0 - m[2] / m[1])
     );
-    let _ = std::fs::remove_file(&file);
 }

@@ -34,8 +34,8 @@ impl Hosts {
     /// of tests running at once apart.
     fn make(tag: &str, n: u8) -> Hosts {
         // ENGRAM_TEST_LOOPBACK=1 runs the loopback variant where namespaces would work too.
-        let is_root =
-            unsafe { libc::geteuid() } == 0 && std::env::var_os("ENGRAM_TEST_LOOPBACK").is_none();
+        let loopback_asked = std::env::var_os("ENGRAM_TEST_LOOPBACK").is_some();
+        let is_root = unsafe { libc::geteuid() } == 0;
         let ip = |args: &[&str]| {
             Command::new("ip")
                 .args(args)
@@ -53,6 +53,7 @@ impl Hosts {
         let robot_ip = format!("10.231.{n}.1");
         let learner_ip = format!("10.231.{n}.2");
         if is_root
+            && !loopback_asked
             && ip(&["netns", "add", &robot])
             && ip(&["netns", "add", &learner])
             && ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])
@@ -90,9 +91,29 @@ impl Hosts {
         } else {
             let _ = ip(&["netns", "del", &robot]);
             let _ = ip(&["netns", "del", &learner]);
-            println!(
-                "bridge test {tag}: loopback, two pipeline names (no network namespaces here)"
-            );
+            let _ = ip(&["link", "del", &va]);
+            println!("bridge test {tag}: loopback, two pipeline names");
+            if !loopback_asked {
+                // Each test runs on loopback all the same; the two-host variant is what is
+                // skipped (said once per test binary, a failure in each test under
+                // ENGRAM_REQUIRE_ALL=1).
+                static SAID: std::sync::atomic::AtomicBool =
+                    std::sync::atomic::AtomicBool::new(false);
+                let require_all = std::env::var_os(common::REQUIRE_ALL).is_some_and(|v| v == "1");
+                if require_all || !SAID.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                    common::skip(
+                        "tests/bridge.rs: the two halves on two hosts (network namespaces joined \
+                         by a veth pair); the tests ran on loopback",
+                        if is_root {
+                            "`ip netns add` or the veth pair failed"
+                        } else {
+                            "not root"
+                        },
+                        "run as root with iproute2 installed, or set ENGRAM_TEST_LOOPBACK=1 to \
+                         choose loopback",
+                    );
+                }
+            }
             Hosts::Loopback
         }
     }
@@ -1014,7 +1035,11 @@ fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
     let _serial = serial();
     let hosts = Hosts::make("u", 6);
     if !matches!(hosts, Hosts::Namespaces { .. }) {
-        println!("skipped: no link to take down on loopback");
+        common::skip(
+            "tests/bridge.rs: a link down then up within rejoin_ms reforms the pipeline",
+            "no link to take down on loopback",
+            "run as root with `ip netns` (iproute2), without ENGRAM_TEST_LOOPBACK",
+        );
         return;
     }
     let dir = scratch(&unique("bridge-relink"));

@@ -185,11 +185,10 @@ fn ctrl_c_prints_the_summary_of_what_ran_and_exits_130() {
     assert!(frames > 0, "the frames that ran are counted: {summary}");
     assert!(err.contains("interrupted"), "{err}");
     assert!(leftovers(&name).is_empty());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A recorded lockstep session of `episodes` episodes.
-fn session(name: &str, episodes: u32) -> (std::path::PathBuf, std::path::PathBuf) {
+fn session(name: &str, episodes: u32) -> (common::Scratch, std::path::PathBuf) {
     let dir = scratch(name);
     let file = dir.join("s.mcap");
     let out = engram()
@@ -244,7 +243,6 @@ fn inspect_replay_and_recover_exit_3_on_a_damaged_file() {
         code(&["replay", good, "--max", "--pipeline", &name]).0,
         Some(0)
     );
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
 
@@ -294,7 +292,6 @@ fn a_session_cut_mid_episode_replays_to_its_end_and_ends_the_open_episode() {
     assert_eq!(eps.len(), 3, "{s}");
     assert_eq!(eps[2]["outcome"], "aborted", "{}", eps[2]);
     assert!(err.contains("end as aborted"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
 
@@ -344,7 +341,6 @@ fn engram_alone_in_an_empty_directory_runs_the_demo_with_its_built_in_learners()
     let e = &report[0]["evaluation"];
     assert_eq!(e["episodes"], 100, "{text}");
     assert!(e["success_rate"].as_f64().unwrap() >= 0.95, "{text}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -54,10 +54,10 @@ fn run_iox2(iox2: &Path, dir: &Path, args: &[&str]) -> Output {
 #[test]
 fn iceoryx2s_own_cli_lists_and_measures_a_running_pipeline_with_the_generated_config() {
     let Some(iox2) = iox2() else {
-        println!(
-            "no iox2 binary (ENGRAM_IOX2, target/tools/bin/iox2 or PATH): skipping the iceoryx2 \
-             CLI check; install it with `cargo install iceoryx2-cli --version =0.10.0 --locked \
-             --root target/tools`"
+        common::skip(
+            "tests/iox2.rs: iceoryx2's own CLI lists and measures a running pipeline",
+            "no iox2 binary in ENGRAM_IOX2, target/tools/bin or PATH",
+            "cargo install iceoryx2-cli --version =0.10.0 --locked --root target/tools",
         );
         return;
     };
@@ -137,6 +137,4 @@ fn iceoryx2s_own_cli_lists_and_measures_a_running_pipeline_with_the_generated_co
     signal(run.id() as i32, libc::SIGINT);
     wait_exit(&mut run, Duration::from_secs(30));
     assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
-    let _ = std::fs::remove_dir_all(&with);
-    let _ = std::fs::remove_dir_all(&without);
 }

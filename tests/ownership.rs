@@ -154,7 +154,6 @@ fn killing_the_launcher_stops_every_child_within_a_second_and_leaves_nothing() {
     let inspection = inspect(&file);
     assert!(recorded(&inspection, "sensors") > 0, "{inspection}");
     assert_eq!(inspection["status"], "complete", "{inspection}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -263,7 +262,6 @@ fn standalone_echo_record_and_replay_leave_nothing_behind() {
     signal(echo.id() as i32, libc::SIGINT);
     wait_exit(&mut echo, Duration::from_secs(10));
     assert!(leftovers(&name).is_empty(), "{:?}", leftovers(&name));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The unprivileged user the multi-user test runs as (created with `useradd` when missing).
@@ -272,7 +270,11 @@ const SECOND_USER: &str = "engram-ci";
 #[test]
 fn a_second_user_runs_engram_after_root_did() {
     if engram_bus::runtime::uid() != 0 {
-        println!("skipped: this test runs a second user, which needs root (CI runs as root)");
+        common::skip(
+            "tests/ownership.rs: a second user runs engram after root did",
+            "not root: the test runs a second user",
+            "run the tests as root, as CI does",
+        );
         return;
     }
     let exists = std::process::Command::new("id")
@@ -290,7 +292,11 @@ fn a_second_user_runs_engram_after_root_did() {
             .arg(SECOND_USER)
             .status();
         if !made.is_ok_and(|s| s.success()) {
-            println!("skipped: cannot create the user {SECOND_USER} with useradd");
+            common::skip(
+                "tests/ownership.rs: a second user runs engram after root did",
+                &format!("useradd could not create the user {SECOND_USER}"),
+                &format!("create it: useradd --system --no-create-home {SECOND_USER}"),
+            );
             return;
         }
     }
@@ -333,5 +339,4 @@ fn a_second_user_runs_engram_after_root_did() {
         0,
         "the recording was written by {SECOND_USER}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,6 +1,9 @@
 //! The pipeline as real separate processes: `engram run` spawns `engram node …` children joined
 //! by iceoryx2 shared memory. These tests run the built binary.
 
+mod common;
+
+use common::scratch;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -20,13 +23,6 @@ fn unique(tag: &str) -> String {
 fn leftovers(pipeline: &str) -> Vec<PathBuf> {
     // Shared memory and iceoryx2's records of this user's pipeline (engram_bus::runtime).
     engram_bus::runtime::pipeline_files(pipeline)
-}
-
-/// A fresh scratch directory for test `name`.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// (count, digest) of what `node` published on `topic`, from a run's JSON summary.
@@ -73,7 +69,7 @@ fn recording_losses(file: &Path) -> u64 {
 }
 
 /// Runs `episodes` lockstep episodes recorded into a scratch dir: (dir, file, run summary).
-fn recorded_run(name: &str, episodes: u32) -> (PathBuf, PathBuf, serde_json::Value) {
+fn recorded_run(name: &str, episodes: u32) -> (common::Scratch, PathBuf, serde_json::Value) {
     let dir = scratch(name);
     let file = dir.join("session.mcap");
     let n = episodes.to_string();
@@ -295,7 +291,7 @@ fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
 #[test]
 fn a_recorded_lockstep_run_holds_every_published_message() {
     let name = unique("record");
-    let (dir, file, s) = recorded_run(&name, 6);
+    let (_dir, file, s) = recorded_run(&name, 6);
     let out = engram()
         .arg("inspect")
         .arg(&file)
@@ -332,14 +328,13 @@ fn a_recorded_lockstep_run_holds_every_published_message() {
     }
     let episodes = inspection["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 6);
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
 
 #[test]
 fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands() {
     let name = unique("orig");
-    let (dir, file, original) = recorded_run(&name, 4);
+    let (_dir, file, original) = recorded_run(&name, 4);
     let replayed = run_json(
         &unique("replayed"),
         &[
@@ -364,7 +359,6 @@ fn a_replayed_session_as_source_gives_the_same_events_actions_and_motor_commands
         published(&original, "sim", "sensors"),
         published(&replayed, "replay", "sensors")
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -417,14 +411,13 @@ fn a_learner_plugin_drives_the_live_pipeline_and_learns_online() {
     );
     let bytes = std::fs::read(&saved).expect("the learner saved its checkpoint");
     assert!(bytes.starts_with(b"ENGRLSTM"), "an RL-LSTM checkpoint");
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
 
 #[test]
 fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
     let name = unique("events");
-    let (dir, file, _) = recorded_run(&name, 6);
+    let (_dir, file, _) = recorded_run(&name, 6);
     let json = |args: &[&str]| -> serde_json::Value {
         let out = engram()
             .arg("events")
@@ -467,7 +460,6 @@ fn events_of_a_recording_match_the_in_process_view_of_the_same_run() {
         in_process["events_per_episode"]
     );
     assert_eq!(recorded["episodes"], in_process["episodes"]);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -717,7 +709,7 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_an_rl_lstm_learner
 #[test]
 fn the_action_a_live_policy_chose_at_an_event_is_the_best_under_the_executors_mask_there() {
     let name = unique("mask");
-    let (dir, file, _) = recorded_run(&name, 12);
+    let (_dir, file, _) = recorded_run(&name, 12);
     let (messages, _, _) = engram_replay::read_messages(&file).unwrap();
     let motor: std::collections::HashMap<u64, engram_bus::MotorCommand> = messages
         .iter()
@@ -758,6 +750,5 @@ fn the_action_a_live_policy_chose_at_an_event_is_the_best_under_the_executors_ma
         events > 12 * 3 && turns >= 10,
         "{events} events, {turns} turns"
     );
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }

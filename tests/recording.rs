@@ -51,7 +51,6 @@ fn a_recorder_stalled_for_five_seconds_in_lockstep_delays_the_run_and_loses_noth
         assert_eq!(recorded(&inspection, topic), *count, "topic {topic}");
         assert_eq!(inspection["lost"][topic], 0, "topic {topic}");
     }
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }
 
@@ -119,6 +118,5 @@ fn realtime_drops_are_counted_per_topic_written_into_the_file_and_fail_the_run_u
     let (code, err) = lossy_realtime_run(&name, &file, &["--allow-drops"]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("--allow-drops"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(leftovers(&name).is_empty());
 }

@@ -69,7 +69,11 @@ fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_deco
                 String::from_utf8_lossy(&out.stderr)
             );
         }
-        None => println!("ENGRAM_PYTHON is not set: skipping the rosbags / mcap-ros2 check"),
+        None => common::skip(
+            "tests/scene.rs: rosbags and mcap-ros2-support read the scene topics",
+            "ENGRAM_PYTHON is not set",
+            "eval \"$(.ci/python-venv)\"",
+        ),
     }
 }
 

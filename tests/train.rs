@@ -3,6 +3,9 @@
 //! byte-identical bundles, and a clear error (exit code ≠ 0, nothing written) for each kind of
 //! bad input. These tests run the built binary.
 
+mod common;
+
+use common::scratch;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -14,13 +17,6 @@ fn engram() -> Command {
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("engram-train-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn text(out: &Output) -> String {
@@ -36,8 +32,7 @@ fn text(out: &Output) -> String {
 fn session() -> &'static Path {
     static SESSION: OnceLock<PathBuf> = OnceLock::new();
     SESSION.get_or_init(|| {
-        let dir = scratch("session");
-        let file = dir.join("exploration.mcap");
+        let file = common::process_scratch("session").join("exploration.mcap");
         let out = engram()
             .arg("run")
             .arg(root().join("configs/sim-tmaze.toml"))
@@ -208,7 +203,6 @@ fn refused(name: &str, sessions: &[&Path], extra: &[&str], needles: &[&str]) {
     let written: Vec<_> = std::fs::read_dir(&out_dir)
         .map(|d| d.flatten().map(|e| e.path()).collect())
         .unwrap_or_default();
-    let _ = std::fs::remove_dir_all(&out_dir);
     assert!(written.is_empty(), "{name}: left {written:?}");
 }
 

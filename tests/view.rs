@@ -317,7 +317,11 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
             "{seen}"
         );
     } else {
-        println!("ENGRAM_PYTHON is not set: skipping the Python Foxglove client check");
+        common::skip(
+            "tests/view.rs: Python's websockets client decodes the Foxglove stream",
+            "ENGRAM_PYTHON is not set",
+            "eval \"$(.ci/python-venv)\"",
+        );
     }
 
     // The run ends; the view sees its launcher go and ends too, leaving nothing behind.

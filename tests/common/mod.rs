@@ -23,15 +23,123 @@ pub fn leftovers(pipeline: &str) -> Vec<PathBuf> {
     engram_bus::runtime::pipeline_files(pipeline)
 }
 
-/// A fresh scratch directory for test `name`, readable by everyone (a second user's test
-/// writes there too).
-pub fn scratch(name: &str) -> PathBuf {
+/// A scratch directory (`$TMPDIR/engram-test-<name>-XXXXXX`), removed with everything in it
+/// when dropped, also when the test fails: keep it alive for the whole test (`let dir = …`).
+/// Derefs to its path.
+pub struct Scratch(tempfile::TempDir);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.path().as_os_str()
+    }
+}
+
+/// A fresh scratch directory for test `name`, readable and writable by everyone (a second
+/// user's test writes there too).
+pub fn scratch(name: &str) -> Scratch {
     use std::os::unix::fs::PermissionsExt;
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("engram-test-{name}-"))
+        .tempdir()
+        .unwrap();
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o777)).unwrap();
+    Scratch(dir)
+}
+
+/// A scratch directory like [`scratch`]'s that lasts until the test process exits, for a
+/// fixture that several tests share (a `static`, which is never dropped): removed then, by an
+/// `atexit` handler (libtest ends by `exit`, after a failed test too).
+pub fn process_scratch(name: &str) -> PathBuf {
+    static DIRS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    static REGISTER: std::sync::Once = std::sync::Once::new();
+    extern "C" fn remove_dirs() {
+        for d in DIRS.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+    // SAFETY: atexit(3) with a function that takes and returns nothing, as it requires.
+    REGISTER.call_once(|| assert_eq!(unsafe { libc::atexit(remove_dirs) }, 0));
+    let dir = scratch(name).0.keep();
+    DIRS.lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(dir.clone());
     dir
+}
+
+/// The variable that turns every skip into a failure (`.ci/run` sets it).
+pub const REQUIRE_ALL: &str = "ENGRAM_REQUIRE_ALL";
+
+/// Where the skips of the latest `cargo test` run that skipped anything are listed:
+/// `target/skipped-checks.txt`.
+pub fn skipped_checks_file() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("CARGO_TARGET_TMPDIR is <target>/tmp")
+        .join("skipped-checks.txt")
+}
+
+/// Skips check `what`, which cannot run here because `why`; `how` says how to enable it.
+///
+/// Prints the one line `skipped: <what> (<why>; <how>)` straight to stderr (libtest captures
+/// `println!`/`eprintln!` of a passing test, not writes to the handle, so the line shows in
+/// `cargo test`'s output) and appends it to [`skipped_checks_file`], which a new `cargo test`
+/// run (another parent process) starts afresh. With `ENGRAM_REQUIRE_ALL=1` it panics with that
+/// line instead: the test fails. The caller returns (or carries on without the check) after it.
+pub fn skip(what: &str, why: &str, how: &str) {
+    use std::io::Write;
+    let line = format!("skipped: {what} ({why}; {how})");
+    if std::env::var_os(REQUIRE_ALL).is_some_and(|v| v == "1") {
+        panic!("{line} [{REQUIRE_ALL}=1: every check must run]");
+    }
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+    record_skip(&line);
+}
+
+/// Appends `line` to the skipped-checks file, starting it afresh when another `cargo test`
+/// run (parent pid: cargo runs every test binary of one invocation itself) wrote it.
+fn record_skip(line: &str) {
+    use std::io::{Read, Seek, Write};
+    use std::os::fd::AsRawFd;
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let path = skipped_checks_file();
+    let Ok(mut f) = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+    else {
+        return;
+    };
+    // SAFETY: flock(2) on a descriptor this function owns; released when `f` closes.
+    unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+    let header = format!(
+        "# skipped checks of the cargo test run by process {}\n",
+        std::os::unix::process::parent_id()
+    );
+    let mut text = String::new();
+    let _ = f.read_to_string(&mut text);
+    if !text.starts_with(&header) {
+        let _ = f.set_len(0);
+        let _ = f.seek(std::io::SeekFrom::Start(0));
+        let _ = f.write_all(header.as_bytes());
+    }
+    let _ = f.seek(std::io::SeekFrom::End(0));
+    let _ = writeln!(f, "{line}");
 }
 
 /// The command lines of every process, by pid.

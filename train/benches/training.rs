@@ -24,8 +24,18 @@ const LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
 const ITERATIONS: u64 = 200_000;
 const ROUNDS: usize = 9;
 
-fn session() -> PathBuf {
+/// A file removed when dropped, also on a panic. (This crate has no `tempfile`.)
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn session() -> Scratch {
     let path = std::env::temp_dir().join(format!("engram-bench-{}.mcap", std::process::id()));
+    let scratch = Scratch(path.clone());
     let mut w = engram_recorder::SessionWriter::create(&path, Default::default()).unwrap();
     let mut explorer = engram_policy::Explorer::new(Default::default(), 1);
     let config = InProcessConfig {
@@ -70,7 +80,7 @@ fn session() -> PathBuf {
         first = last + 1;
     }
     w.finish(None).unwrap();
-    path
+    scratch
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -108,10 +118,10 @@ fn rate(data: &Dataset, learn: &mut dyn FnMut(bool, &Transition<'_>, &mut [f32])
 }
 
 fn main() {
-    let path = session();
-    let data = Dataset::from_sessions(std::slice::from_ref(&path), &DatasetOptions::default())
+    let session = session();
+    let data = Dataset::from_sessions(std::slice::from_ref(&session.0), &DatasetOptions::default())
         .expect("the bench session reads back");
-    let _ = std::fs::remove_file(&path);
+    drop(session);
     let plugin: LearnerPlugin = engram_plugin::resolve("rl-lstm", &engram_plugin::search_path(&[]))
         .expect("the rl-lstm plugin: run `cargo build --release --workspace` before this bench");
     let spec = data.spec(3, 1);

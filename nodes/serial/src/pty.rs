@@ -135,8 +135,18 @@ mod tests {
     /// buffer, ptys opened at once on several threads could get an empty or another's name.
     #[test]
     fn ptys_opened_on_many_threads_at_once_each_link_their_own_slave() {
-        let dir = std::env::temp_dir().join(format!("engram-pty-threads-{}", std::process::id()));
+        /// Removes the directory when dropped, also when the test fails.
+        struct Scratch(std::path::PathBuf);
+        impl Drop for Scratch {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let dir =
+            std::env::temp_dir().join(format!("engram-test-pty-threads-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
+        let _scratch = Scratch(dir.clone());
         let barrier = std::sync::Arc::new(std::sync::Barrier::new(8));
         let handles: Vec<_> = (0..8)
             .map(|i| {
@@ -162,6 +172,5 @@ mod tests {
         for h in handles {
             h.join().unwrap();
         }
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -53,8 +53,24 @@ impl Drop for Emulator {
     }
 }
 
-fn pty_path(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("engram-{name}-{}", std::process::id()))
+/// A scratch directory, removed with what is in it when dropped, also when the test fails.
+/// (This crate has no `tempfile`; the root tests use `tempfile::TempDir`.)
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Where the emulator links its pty for test `name`: in a scratch directory that the caller
+/// keeps until the end of the test, declared before the emulator so it goes after it.
+fn pty_path(name: &str) -> (Scratch, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("engram-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("pty");
+    (Scratch(dir), path)
 }
 
 fn wait_for(path: &std::path::Path) {
@@ -92,7 +108,7 @@ fn frames(robot: &mut Robot, n: usize) -> Vec<engram_serial::SensorFrame> {
 
 #[test]
 fn over_a_pty_frames_flow_commands_return_and_the_watchdog_stops_the_motors() {
-    let path = pty_path("pty-flow");
+    let (_dir, path) = pty_path("pty-flow");
     let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
     wait_for(&path);
     let endpoint = Endpoint::Serial {
@@ -133,7 +149,7 @@ fn over_a_pty_frames_flow_commands_return_and_the_watchdog_stops_the_motors() {
 
 #[test]
 fn a_port_in_use_by_another_host_is_refused_without_disturbing_it() {
-    let path = pty_path("pty-in-use");
+    let (_dir, path) = pty_path("pty-in-use");
     let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
     wait_for(&path);
     let endpoint = Endpoint::Serial {
@@ -172,7 +188,7 @@ fn a_port_in_use_by_another_host_is_refused_without_disturbing_it() {
 
 #[test]
 fn a_pty_closed_mid_run_is_reported_and_reconnected() {
-    let path = pty_path("pty-lost");
+    let (_dir, path) = pty_path("pty-lost");
     let emu = Emulator::start(Serve::Pty(path.clone()), EmulatorOptions::default());
     wait_for(&path);
     let endpoint = Endpoint::Serial {
