@@ -79,8 +79,8 @@ fn every_unbounded_value_is_refused_with_its_range_naming_the_key() {
 
 #[test]
 fn a_huge_or_endless_config_file_fails_fast_with_a_size_limit() {
+    let dir = scratch(&unique("huge"));
     for path in [Path::new("/dev/zero").to_path_buf(), {
-        let dir = scratch(&unique("huge"));
         let p = dir.join("huge.toml");
         std::fs::write(&p, "# x\n".repeat(600_000)).unwrap();
         p

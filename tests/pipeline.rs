@@ -248,12 +248,12 @@ extern "C" {
     fn kill(pid: i32, sig: i32) -> i32;
 }
 
-fn bad_config(tag: &str, body: &str) -> (PathBuf, String) {
+fn bad_config(tag: &str, body: &str) -> (common::Scratch, PathBuf, String) {
     let name = unique(tag);
     let dir = scratch(&name);
     let path = dir.join("bad.toml");
     std::fs::write(&path, format!("[pipeline]\nname = \"{name}\"\n{body}")).unwrap();
-    (path, name)
+    (dir, path, name)
 }
 
 #[test]
@@ -275,7 +275,7 @@ fn malformed_configs_fail_before_any_process_starts_naming_file_line_and_key() {
         ),
     ];
     for (tag, body, line, key) in cases {
-        let (path, name) = bad_config(tag, body);
+        let (_dir, path, name) = bad_config(tag, body);
         let out = engram().arg("run").arg(&path).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{tag}: accepted");

@@ -9,7 +9,8 @@ use std::process::Command;
 
 use common::*;
 
-fn record(name: &str, extra: &[&str]) -> std::path::PathBuf {
+/// A recorded session, in a scratch directory the caller keeps: (directory, file).
+fn record(name: &str, extra: &[&str]) -> (Scratch, std::path::PathBuf) {
     let dir = scratch(name);
     let file = dir.join("session.mcap");
     let out = engram()
@@ -30,13 +31,13 @@ fn record(name: &str, extra: &[&str]) -> std::path::PathBuf {
         "shared memory left: {:?}",
         leftovers(name)
     );
-    file
+    (dir, file)
 }
 
 #[test]
 fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_decode() {
     let name = unique("scene");
-    let file = record(&name, &[]);
+    let (_dir, file) = record(&name, &[]);
     let i = inspect(&file);
     let frames = recorded(&i, "sensors");
     assert!(frames > 100, "{i}");
@@ -80,7 +81,7 @@ fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_deco
 #[test]
 fn a_replayed_simulated_session_keeps_its_true_pose_and_so_its_scene() {
     let name = unique("scene-replay");
-    let file = record(&name, &[]);
+    let (_dir, file) = record(&name, &[]);
     let again = file.with_file_name("again.mcap");
     let out = engram()
         .arg("run")
