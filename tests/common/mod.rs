@@ -1,6 +1,8 @@
 //! Shared by the workspace tests that run the built `engram` binary.
 #![allow(dead_code)] // each test binary uses a different part
 
+mod skip;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -23,16 +25,64 @@ pub fn leftovers(pipeline: &str) -> Vec<PathBuf> {
     engram_bus::runtime::pipeline_files(pipeline)
 }
 
-/// A fresh scratch directory for test `name`, readable by everyone (a second user's test
-/// writes there too).
-pub fn scratch(name: &str) -> PathBuf {
+/// A scratch directory (`$TMPDIR/engram-test-<name>-XXXXXX`), removed with everything in it
+/// when dropped, also when the test fails: keep it alive for the whole test (`let dir = …`).
+/// Derefs to its path.
+pub struct Scratch(tempfile::TempDir);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.path().as_os_str()
+    }
+}
+
+/// A fresh scratch directory for test `name`, readable and writable by everyone (a second
+/// user's test writes there too).
+pub fn scratch(name: &str) -> Scratch {
     use std::os::unix::fs::PermissionsExt;
-    let dir = std::env::temp_dir().join(format!("engram-test-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("engram-test-{name}-"))
+        .tempdir()
+        .unwrap();
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o777)).unwrap();
+    Scratch(dir)
+}
+
+/// A scratch directory like [`scratch`]'s that lasts until the test process exits, for a
+/// fixture that several tests share (a `static`, which is never dropped): removed then, by an
+/// `atexit` handler (libtest ends by `exit`, after a failed test too).
+pub fn process_scratch(name: &str) -> PathBuf {
+    static DIRS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    static REGISTER: std::sync::Once = std::sync::Once::new();
+    extern "C" fn remove_dirs() {
+        for d in DIRS.lock().unwrap_or_else(|e| e.into_inner()).iter() {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+    // SAFETY: atexit(3) with a function that takes and returns nothing, as it requires.
+    REGISTER.call_once(|| assert_eq!(unsafe { libc::atexit(remove_dirs) }, 0));
+    let dir = scratch(name).0.keep();
+    DIRS.lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(dir.clone());
     dir
 }
+
+#[allow(unused_imports)] // each test binary uses a different part
+pub use skip::{skip, skipped_checks_file, REQUIRE_ALL};
 
 /// The command lines of every process, by pid.
 fn processes() -> Vec<(i32, Vec<String>)> {
