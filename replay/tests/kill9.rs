@@ -5,6 +5,8 @@
 //! set: it writes a session slowly through `SessionWriter` and prints each chunk it completes.
 
 mod common;
+#[path = "../../tests/common/skip.rs"]
+mod skip;
 
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
@@ -145,6 +147,10 @@ fn a_killed_recorder_leaves_its_complete_chunks_and_recover_makes_a_whole_file()
     if let Some(python) = common::python() {
         common::check_with_python(&python, &fixed, &read, serde_json::json!({}));
     } else {
-        println!("ENGRAM_PYTHON is not set: skipping the Python check of the recovered file");
+        skip::skip(
+            "the Python readers' check of a recovered file",
+            "ENGRAM_PYTHON is not set",
+            "eval \"$(.ci/python-venv)\"",
+        );
     }
 }

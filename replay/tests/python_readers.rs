@@ -5,6 +5,8 @@
 //! with `pip install mcap mcap-ros2-support rosbags`); without it the test says so and passes.
 
 mod common;
+#[path = "../../tests/common/skip.rs"]
+mod skip;
 
 use common::{check_with_python, python};
 
@@ -18,7 +20,11 @@ use serde_json::json;
 #[test]
 fn python_readers_decode_every_message_of_a_session() {
     let Some(python) = python() else {
-        println!("ENGRAM_PYTHON is not set: skipping the Python reader check");
+        skip::skip(
+            "the Python MCAP readers' check",
+            "ENGRAM_PYTHON is not set",
+            "eval \"$(.ci/python-venv)\"",
+        );
         return;
     };
     let msgs = common::messages(3, 30);
@@ -36,7 +42,11 @@ fn python_readers_decode_every_message_of_a_session() {
 #[test]
 fn the_python_checker_notices_a_wrong_value_and_a_missing_message() {
     let Some(python) = python() else {
-        println!("ENGRAM_PYTHON is not set: skipping the Python reader check");
+        skip::skip(
+            "the Python MCAP readers' check",
+            "ENGRAM_PYTHON is not set",
+            "eval \"$(.ci/python-venv)\"",
+        );
         return;
     };
     let msgs = common::messages(1, 10);
