@@ -16,6 +16,7 @@
 //! ```
 #![deny(missing_docs)]
 
+use engram_plugin::advantage::max_feasible;
 use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, Transition};
 
 /// Tabular Q-learning on the event category.
@@ -48,16 +49,9 @@ impl TabularQ {
     /// The greedy value over the feasible actions of `category` (all actions if none is).
     fn best(&self, category: usize, feasible: u32) -> f32 {
         let row = &self.q[category * self.n_actions..(category + 1) * self.n_actions];
-        let feasible_values = row
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| feasible & (1 << k) != 0)
-            .map(|(_, v)| *v);
-        let best = feasible_values.fold(f32::NEG_INFINITY, f32::max);
-        if best.is_finite() {
-            best
-        } else {
-            row.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+        match max_feasible(row, feasible) {
+            Some(best) if best.is_finite() => best,
+            _ => row.iter().copied().fold(f32::NEG_INFINITY, f32::max),
         }
     }
 
@@ -135,15 +129,16 @@ impl Learner for TabularQ {
     /// Completes the pending step's update with this observation's greedy value, then, on a
     /// terminal step, completes this step's update too (target = reward). Returns the TD error
     /// of the last update completed.
-    fn learn(&mut self, transition: &Transition<'_>, values: &mut [f32]) -> Result<f32, LearnerError> {
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
         let row = self.row(transition.observation.category)?;
         let category = transition.observation.category as usize;
         let action = transition.action as usize;
         if action >= self.n_actions {
-            return Err(format!(
-                "action {action} is out of range 0..{}",
-                self.n_actions
-            ).into());
+            return Err(format!("action {action} is out of range 0..{}", self.n_actions).into());
         }
         values.copy_from_slice(&self.q[row]);
         let mut td = 0.0;
@@ -189,7 +184,8 @@ impl Learner for TabularQ {
             return Err(format!(
                 "checkpoint does not fit this learner ({} categories x {} actions)",
                 self.n_categories, self.n_actions
-            ).into());
+            )
+            .into());
         }
         self.alpha = f32::from_le_bytes(words[2]);
         self.gamma = f32::from_le_bytes(words[3]);
@@ -223,16 +219,7 @@ mod tests {
     }
 
     fn step(category: u32, action: u32, reward: f32, terminal: bool) -> Transition<'static> {
-        Transition {
-            observation: Observation {
-                category,
-                vector: &[],
-            },
-            feasible: 0b11,
-            action,
-            reward,
-            terminal,
-        }
+        Transition::of_category(category, 0b11, action, reward, terminal)
     }
 
     #[test]
@@ -257,6 +244,7 @@ mod tests {
         assert!(other.load(&bytes[..bytes.len() - 4]).is_err());
         assert!(TabularQ::new(&spec(), "beta = 1")
             .unwrap_err()
+            .to_string()
             .contains("unknown key"));
     }
 }

@@ -38,17 +38,14 @@
 //! ```
 #![deny(missing_docs)]
 
-use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
+use engram_plugin::advantage::{max_feasible, Episode, Params, Traces};
 use engram_plugin::checkpoint::{self, CheckpointError, Format};
-use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, StepError, Transition};
+use engram_plugin::config::{ConfigError, Presets};
+use engram_plugin::{LearnerSpec, Observation, StepError, Transition, TypedLearner};
 use serde::{Deserialize, Serialize};
 
 /// The memoryless checkpoint format ([`engram_plugin::checkpoint`]).
-pub const FORMAT: Format = Format {
-    learner: "memoryless",
-    magic: *b"ENGRMEML",
-    version: 1,
-};
+pub const FORMAT: Format = Format::new("memoryless", *b"ENGRMEML", 1);
 /// First bytes of every memoryless checkpoint.
 pub const MAGIC: [u8; 8] = FORMAT.magic;
 /// Checkpoint format version this build writes and reads.
@@ -57,9 +54,10 @@ pub const VERSION: u32 = FORMAT.version;
 /// Everything that can go wrong creating, driving, saving or loading a [`Memoryless`].
 #[derive(Debug, thiserror::Error)]
 pub enum MemorylessError {
-    /// The configuration text is not valid TOML or has an unknown key / wrong type.
-    #[error("memoryless config: {0}")]
-    ConfigSyntax(String),
+    /// The configuration text is not valid TOML, has an unknown key or a value of the wrong
+    /// type, or names no preset.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     /// A configuration value is outside its allowed range.
     #[error("memoryless config: `{key}` must be {expected}, got {got}")]
     ConfigValue {
@@ -102,6 +100,7 @@ pub enum MemorylessError {
 /// Configuration of a [`Memoryless`] learner. In TOML every key is optional on top of the
 /// preset (`preset = "default"` or `"paper"`); unknown keys are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MemorylessConfig {
     /// Learning rate α. Default 0.05 (a table tolerates far larger steps than a network);
     /// paper preset 1e-4.
@@ -128,16 +127,14 @@ impl Default for MemorylessConfig {
     }
 }
 
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawConfig {
-    preset: Option<String>,
-    alpha: Option<f32>,
-    gamma: Option<f32>,
-    lambda: Option<f32>,
-    kappa: Option<f32>,
-    initial_value: Option<f32>,
-}
+/// The presets TOML `preset = NAME` chooses from; the first is the default.
+const PRESETS: Presets<MemorylessConfig> = Presets {
+    learner: "memoryless",
+    presets: &[
+        ("default", MemorylessConfig::default),
+        ("paper", MemorylessConfig::paper),
+    ],
+};
 
 impl MemorylessConfig {
     /// The paper's parameters: α = 1e-4, γ = 0.95, λ = 0.8, κ = 0.2.
@@ -150,34 +147,7 @@ impl MemorylessConfig {
 
     /// Parses TOML text (empty text gives the defaults) and validates it.
     pub fn from_toml(text: &str) -> Result<Self, MemorylessError> {
-        let raw: RawConfig =
-            toml::from_str(text).map_err(|e| MemorylessError::ConfigSyntax(e.to_string()))?;
-        let mut c = match raw.preset.as_deref() {
-            None | Some("default") => Self::default(),
-            Some("paper") => Self::paper(),
-            Some(other) => {
-                return Err(MemorylessError::ConfigValue {
-                    key: "preset",
-                    expected: "\"default\" or \"paper\"",
-                    got: format!("{other:?}"),
-                })
-            }
-        };
-        if let Some(v) = raw.alpha {
-            c.alpha = v;
-        }
-        if let Some(v) = raw.gamma {
-            c.gamma = v;
-        }
-        if let Some(v) = raw.lambda {
-            c.lambda = v;
-        }
-        if let Some(v) = raw.kappa {
-            c.kappa = v;
-        }
-        if let Some(v) = raw.initial_value {
-            c.initial_value = v;
-        }
+        let c = PRESETS.from_toml(text)?;
         c.validate()?;
         Ok(c)
     }
@@ -227,8 +197,7 @@ pub struct Memoryless {
     table: Vec<f32>,
     /// Eligibility traces, same layout.
     traces: Vec<f32>,
-    pending: Option<PendingUpdate>,
-    terminated: bool,
+    episode: Episode,
 }
 
 impl Memoryless {
@@ -258,8 +227,7 @@ impl Memoryless {
             traces: vec![0.0; n],
             config,
             spec: spec.clone(),
-            pending: None,
-            terminated: false,
+            episode: Episode::default(),
         })
     }
 
@@ -274,84 +242,85 @@ impl Memoryless {
     }
 
     fn row(&self, obs: &Observation<'_>) -> Result<usize, MemorylessError> {
-        if self.terminated {
-            return Err(MemorylessError::Step(StepError::AfterTerminal));
-        }
-        if obs.category as usize >= self.spec.n_categories {
-            return Err(MemorylessError::Step(StepError::Category {
-                got: obs.category,
-                n_categories: self.spec.n_categories,
-            }));
-        }
+        self.episode.check_running()?;
+        self.spec.check_category(obs.category)?;
         Ok(obs.category as usize * self.spec.n_actions)
     }
+}
 
-    fn check_values(&self, values: &[f32]) -> Result<(), MemorylessError> {
-        if values.len() != self.spec.n_actions {
-            return Err(MemorylessError::Step(StepError::ValuesLen {
-                expected: self.spec.n_actions,
-                got: values.len(),
-            }));
-        }
+/// The table and its traces in a step that visits entry `visited` (∂A/∂w is 1 there, 0
+/// elsewhere).
+struct TableStep<'a> {
+    table: &'a mut [f32],
+    traces: &'a mut [f32],
+    visited: usize,
+}
+
+impl Traces for TableStep<'_> {
+    fn apply_update(&mut self, step: f32) {
+        self.table
+            .iter_mut()
+            .zip(self.traces.iter())
+            .for_each(|(w, e)| *w += step * e);
+    }
+
+    fn accumulate_traces(&mut self, decay: f32) {
+        self.traces.iter_mut().for_each(|e| *e *= decay);
+        self.traces[self.visited] += 1.0;
+    }
+}
+
+/// The learner's methods, with [`MemorylessError`]; [`engram_plugin::Learner`] comes from it.
+impl TypedLearner for Memoryless {
+    type Error = MemorylessError;
+
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, MemorylessError> {
+        Self::with_config(spec, MemorylessConfig::from_toml(config)?)
+    }
+
+    fn begin_episode(&mut self) {
+        self.traces.fill(0.0);
+        self.episode.begin();
+    }
+
+    fn action_values(
+        &mut self,
+        observation: &Observation<'_>,
+        _feasible: u32,
+        values: &mut [f32],
+    ) -> Result<(), MemorylessError> {
+        self.spec.check_values(values)?;
+        let row = self.row(observation)?;
+        values.copy_from_slice(&self.table[row..row + self.spec.n_actions]);
+        self.episode.drop_pending();
         Ok(())
     }
 
-    /// [`Learner::learn`] with the crate's error type.
-    pub fn step(
-        &mut self,
-        tr: &Transition<'_>,
-        values: &mut [f32],
-    ) -> Result<f32, MemorylessError> {
-        self.check_values(values)?;
+    fn learn(&mut self, tr: &Transition<'_>, values: &mut [f32]) -> Result<f32, MemorylessError> {
+        self.spec.check_values(values)?;
+        self.spec.check_action(tr.action)?;
         let n = self.spec.n_actions;
-        if tr.action as usize >= n {
-            return Err(MemorylessError::Step(StepError::Action {
-                got: tr.action,
-                n_actions: n,
-            }));
-        }
         let row = self.row(&tr.observation)?;
         let v_t = max_feasible(&self.table[row..row + n], tr.feasible).ok_or(
-            MemorylessError::Step(StepError::NoFeasibleAction {
+            StepError::NoFeasibleAction {
                 mask: tr.feasible,
                 n_actions: n,
-            }),
+            },
         )?;
         values.copy_from_slice(&self.table[row..row + n]);
         let a_t = self.table[row + tr.action as usize];
         let c = &self.config;
-        let mut completed = 0.0;
-        if let Some(p) = self.pending.take() {
-            completed = p.complete(c.gamma, c.kappa, v_t);
-            let step = c.alpha * completed;
-            self.table
-                .iter_mut()
-                .zip(&self.traces)
-                .for_each(|(w, e)| *w += step * e);
-        }
-        let decay = c.gamma * c.lambda;
-        self.traces.iter_mut().for_each(|e| *e *= decay);
-        self.traces[row + tr.action as usize] += 1.0;
-        if tr.terminal {
-            completed = td_error(v_t, a_t, tr.reward, c.gamma, 0.0, c.kappa);
-            let step = c.alpha * completed;
-            self.table
-                .iter_mut()
-                .zip(&self.traces)
-                .for_each(|(w, e)| *w += step * e);
-            self.terminated = true;
-        } else {
-            self.pending = Some(PendingUpdate {
-                v: v_t,
-                a: a_t,
-                reward: tr.reward,
-            });
-        }
-        Ok(completed)
+        let params = Params::new(c.alpha, c.gamma, c.lambda, c.kappa);
+        let mut weights = TableStep {
+            table: &mut self.table,
+            traces: &mut self.traces,
+            visited: row + tr.action as usize,
+        };
+        Ok(self.episode.learn(&mut weights, params, v_t, a_t, tr))
     }
 
     /// Checkpoint bytes: magic, version, then config, shape and table (bincode 2).
-    pub fn to_bytes(&self) -> Result<Vec<u8>, MemorylessError> {
+    fn save(&self) -> Result<Vec<u8>, MemorylessError> {
         let record = Record {
             config: self.config.clone(),
             n_actions: self.spec.n_actions as u64,
@@ -363,7 +332,7 @@ impl Memoryless {
 
     /// Replaces configuration and table with a checkpoint's (same n_actions and
     /// n_categories); resets the episode state.
-    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), MemorylessError> {
+    fn load(&mut self, bytes: &[u8]) -> Result<(), MemorylessError> {
         let rec: Record = checkpoint::decode(&FORMAT, bytes)?;
         rec.config.validate()?;
         for (field, expected, got) in [
@@ -387,53 +356,6 @@ impl Memoryless {
         self.table = rec.table;
         self.begin_episode();
         Ok(())
-    }
-}
-
-impl Learner for Memoryless {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
-        MemorylessConfig::from_toml(config)
-            .and_then(|c| Self::with_config(spec, c))
-            .map_err(Into::into)
-    }
-
-    fn begin_episode(&mut self) {
-        self.traces.fill(0.0);
-        self.pending = None;
-        self.terminated = false;
-    }
-
-    fn action_values(
-        &mut self,
-        observation: &Observation<'_>,
-        _feasible: u32,
-        values: &mut [f32],
-    ) -> Result<(), LearnerError> {
-        let mut run = || -> Result<(), MemorylessError> {
-            self.check_values(values)?;
-            let row = self.row(observation)?;
-            values.copy_from_slice(&self.table[row..row + self.spec.n_actions]);
-            Ok(())
-        };
-        run()?;
-        self.pending = None;
-        Ok(())
-    }
-
-    fn learn(
-        &mut self,
-        transition: &Transition<'_>,
-        values: &mut [f32],
-    ) -> Result<f32, LearnerError> {
-        self.step(transition, values).map_err(Into::into)
-    }
-
-    fn save(&self) -> Result<Vec<u8>, LearnerError> {
-        self.to_bytes().map_err(Into::into)
-    }
-
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
-        self.restore(checkpoint).map_err(Into::into)
     }
 }
 

@@ -9,36 +9,25 @@ fn spec() -> LearnerSpec {
     }
 }
 
-fn tr(
-    category: u32,
-    feasible: u32,
-    action: u32,
-    reward: f32,
-    terminal: bool,
-) -> Transition<'static> {
-    Transition {
-        observation: Observation {
-            category,
-            vector: &[],
-        },
-        feasible,
-        action,
-        reward,
-        terminal,
-    }
+/// A learner with `config` and the table [1, 2, 3, −1, 0, 0], after one episode's step 0
+/// (category 0, both actions feasible, action 0, reward 0.5) and `second`; with its TD error.
+fn two_steps(config: &str, second: Transition<'_>) -> (Memoryless, f32) {
+    let mut l = Memoryless::new(&spec(), config).unwrap();
+    l.table = vec![1.0, 2.0, 3.0, -1.0, 0.0, 0.0];
+    let mut v = [0.0; 2];
+    l.begin_episode();
+    let first = Transition::of_category(0, 0b11, 0, 0.5, false);
+    l.learn(&first, &mut v).unwrap();
+    let td = l.learn(&second, &mut v).unwrap();
+    (l, td)
 }
 
 #[test]
 fn updates_follow_eq_9_to_11_on_a_hand_computed_episode() {
     let (alpha, gamma, lambda, kappa) = (0.5f32, 0.9f32, 0.5f32, 0.25f32);
     let cfg = format!("alpha = {alpha}\ngamma = {gamma}\nlambda = {lambda}\nkappa = {kappa}");
-    let mut l = Memoryless::new(&spec(), &cfg).unwrap();
-    l.table = vec![1.0, 2.0, 3.0, -1.0, 0.0, 0.0];
-    let mut v = [0.0; 2];
-    l.begin_episode();
-    l.learn(&tr(0, 0b11, 0, 0.5, false), &mut v).unwrap();
     // Step 1 completes step 0's update and (terminal) its own.
-    let td = l.learn(&tr(1, 0b10, 1, 1.0, true), &mut v).unwrap();
+    let (l, td) = two_steps(&cfg, Transition::of_category(1, 0b10, 1, 1.0, true));
     // Step 0: E0 = V0 + (r1 + γ V1 − V0)/κ − A0 with V0 = 2, A0 = 1, V1 = −1 (only action 1).
     let v1 = -1.0;
     let e0 = 2.0 + (0.5 + gamma * v1 - 2.0) / kappa - 1.0;
@@ -59,12 +48,8 @@ fn updates_follow_eq_9_to_11_on_a_hand_computed_episode() {
 
 #[test]
 fn kappa_one_gives_q_learnings_error() {
-    let mut l = Memoryless::new(&spec(), "kappa = 1.0\ngamma = 0.9\nalpha = 0.0").unwrap();
-    l.table = vec![1.0, 2.0, 3.0, -1.0, 0.0, 0.0];
-    let mut v = [0.0; 2];
-    l.begin_episode();
-    l.learn(&tr(0, 0b11, 0, 0.5, false), &mut v).unwrap();
-    let td = l.learn(&tr(1, 0b11, 1, 0.0, false), &mut v).unwrap();
+    let config = "kappa = 1.0\ngamma = 0.9\nalpha = 0.0";
+    let (_, td) = two_steps(config, Transition::of_category(1, 0b11, 1, 0.0, false));
     // Q-learning: r + γ max_a Q(s', a) − Q(s, a) = 0.5 + 0.9·3 − 1.
     assert!((td - (0.5 + 0.9 * 3.0 - 1.0)).abs() < 1e-6);
 }
@@ -75,33 +60,38 @@ fn steps_after_terminal_and_bad_inputs_are_named_errors() {
     let mut v = [0.0; 2];
     l.begin_episode();
     let e = l
-        .learn(&tr(5, 0b11, 0, 0.0, false), &mut v)
+        .learn(&Transition::of_category(5, 0b11, 0, 0.0, false), &mut v)
         .unwrap_err()
         .to_string();
     assert!(e.contains("category 5"), "{e}");
     let e = l
-        .learn(&tr(0, 0b11, 2, 0.0, false), &mut v)
+        .learn(&Transition::of_category(0, 0b11, 2, 0.0, false), &mut v)
         .unwrap_err()
         .to_string();
     assert!(e.contains("action 2"), "{e}");
     let e = l
-        .learn(&tr(0, 0b100, 0, 0.0, false), &mut v)
+        .learn(&Transition::of_category(0, 0b100, 0, 0.0, false), &mut v)
         .unwrap_err()
         .to_string();
     assert!(e.contains("no feasible"), "{e}");
     let e = l
-        .learn(&tr(0, 0b11, 0, 0.0, false), &mut [0.0; 3])
+        .learn(
+            &Transition::of_category(0, 0b11, 0, 0.0, false),
+            &mut [0.0; 3],
+        )
         .unwrap_err()
         .to_string();
     assert!(e.contains("expected n_actions 2"), "{e}");
-    l.learn(&tr(0, 0b11, 0, 0.0, true), &mut v).unwrap();
+    l.learn(&Transition::of_category(0, 0b11, 0, 0.0, true), &mut v)
+        .unwrap();
     let e = l
-        .learn(&tr(0, 0b11, 0, 0.0, false), &mut v)
+        .learn(&Transition::of_category(0, 0b11, 0, 0.0, false), &mut v)
         .unwrap_err()
         .to_string();
     assert!(e.contains("begin_episode"), "{e}");
     l.begin_episode();
-    l.learn(&tr(0, 0b11, 0, 0.0, false), &mut v).unwrap();
+    l.learn(&Transition::of_category(0, 0b11, 0, 0.0, false), &mut v)
+        .unwrap();
 }
 
 #[test]
@@ -109,8 +99,10 @@ fn checkpoints_round_trip_and_reject_bad_bytes() {
     let mut l = Memoryless::new(&spec(), "alpha = 0.3").unwrap();
     let mut v = [0.0; 2];
     l.begin_episode();
-    l.learn(&tr(0, 0b11, 0, 1.0, false), &mut v).unwrap();
-    l.learn(&tr(2, 0b11, 1, 1.0, true), &mut v).unwrap();
+    l.learn(&Transition::of_category(0, 0b11, 0, 1.0, false), &mut v)
+        .unwrap();
+    l.learn(&Transition::of_category(2, 0b11, 1, 1.0, true), &mut v)
+        .unwrap();
     let bytes = l.save().unwrap();
     let mut m = Memoryless::new(&spec(), "").unwrap();
     m.load(&bytes).unwrap();

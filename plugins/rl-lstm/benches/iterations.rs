@@ -9,7 +9,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerSpec, Transition};
 use engram_rl_lstm::{Lstm, RlLstm};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -67,16 +67,7 @@ fn iteration(c: &mut Criterion) {
                     learner.begin_episode();
                 }
                 i = (i + 1) % steps.len();
-                let tr = Transition {
-                    observation: Observation {
-                        category,
-                        vector: &[],
-                    },
-                    feasible: 0b111,
-                    action,
-                    reward,
-                    terminal,
-                };
+                let tr = Transition::of_category(category, 0b111, action, reward, terminal);
                 black_box(learner.learn(&tr, &mut values).unwrap())
             })
         });

@@ -7,7 +7,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use engram_plugin::{Learner, LearnerSpec, Observation, Transition};
+use engram_plugin::{Learner, LearnerSpec, Transition};
 use engram_rl_lstm::{Lstm, RlLstm};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -69,16 +69,7 @@ fn main() {
         if i % EPISODE == 0 {
             learner.begin_episode();
         }
-        let tr = Transition {
-            observation: Observation {
-                category,
-                vector: &[],
-            },
-            feasible: 0b111,
-            action,
-            reward,
-            terminal,
-        };
+        let tr = Transition::of_category(category, 0b111, action, reward, terminal);
         black_box(learner.learn(&tr, &mut values).unwrap());
     });
     let fmt = |(wall, cpu): (f64, Option<f64>)| match cpu {

@@ -7,11 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::{RlLstmConfig, RlLstmError};
 
 /// The rl-lstm checkpoint format ([`engram_plugin::checkpoint`]).
-pub const FORMAT: Format = Format {
-    learner: "rl-lstm",
-    magic: *b"ENGRLSTM",
-    version: 1,
-};
+pub const FORMAT: Format = Format::new("rl-lstm", *b"ENGRLSTM", 1);
 /// First bytes of every rl-lstm checkpoint.
 pub const MAGIC: [u8; 8] = FORMAT.magic;
 /// Format version this build writes and reads.

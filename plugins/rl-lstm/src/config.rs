@@ -1,5 +1,6 @@
 //! [`RlLstmConfig`]: learning parameters, network shape and initialisation, read from TOML.
 
+use engram_plugin::config::Presets;
 use serde::{Deserialize, Serialize};
 
 use crate::RlLstmError;
@@ -31,6 +32,7 @@ pub enum Encoding {
 /// rate only: [`RlLstmConfig::paper`] keeps the paper's α = 1e-4; the default uses a larger α
 /// that solves the T-maze benchmark in far fewer iterations (see BENCHMARKS.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RlLstmConfig {
     /// Learning rate α of eq. 10. Default 0.01; paper 1e-4.
     pub alpha: f32,
@@ -80,23 +82,14 @@ impl Default for RlLstmConfig {
     }
 }
 
-/// The TOML form: everything optional, on top of a preset.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawConfig {
-    preset: Option<String>,
-    alpha: Option<f32>,
-    gamma: Option<f32>,
-    lambda: Option<f32>,
-    kappa: Option<f32>,
-    cells: Option<usize>,
-    hidden: Option<usize>,
-    encoding: Option<Encoding>,
-    init_range: Option<f32>,
-    input_gate_bias: Option<f32>,
-    forget_gate_bias: Option<f32>,
-    output_gate_bias: Option<f32>,
-}
+/// The presets TOML `preset = NAME` chooses from; the first is the default.
+const PRESETS: Presets<RlLstmConfig> = Presets {
+    learner: "rl-lstm",
+    presets: &[
+        ("default", RlLstmConfig::default),
+        ("paper", RlLstmConfig::paper),
+    ],
+};
 
 impl RlLstmConfig {
     /// The paper's learning parameters (§III): α = 1e-4, γ = 0.95, λ = 0.8, κ = 0.2, on the
@@ -110,41 +103,12 @@ impl RlLstmConfig {
 
     /// The preset called `name` (`"default"` or `"paper"`), if there is one.
     pub fn preset(name: &str) -> Option<Self> {
-        match name {
-            "default" => Some(Self::default()),
-            "paper" => Some(Self::paper()),
-            _ => None,
-        }
+        PRESETS.get(name)
     }
 
     /// Parses TOML text (empty text gives [`RlLstmConfig::default`]) and validates it.
     pub fn from_toml(text: &str) -> Result<Self, RlLstmError> {
-        let raw: RawConfig =
-            toml::from_str(text).map_err(|e| RlLstmError::ConfigSyntax(e.to_string()))?;
-        let mut c = match raw.preset.as_deref() {
-            None => Self::default(),
-            Some(name) => Self::preset(name).ok_or_else(|| RlLstmError::ConfigValue {
-                key: "preset",
-                expected: "\"default\" or \"paper\"",
-                got: format!("{name:?}"),
-            })?,
-        };
-        macro_rules! take {
-            ($($f:ident),*) => { $( if let Some(v) = raw.$f { c.$f = v; } )* };
-        }
-        take!(
-            alpha,
-            gamma,
-            lambda,
-            kappa,
-            cells,
-            hidden,
-            encoding,
-            init_range,
-            input_gate_bias,
-            forget_gate_bias,
-            output_gate_bias
-        );
+        let c = PRESETS.from_toml(text)?;
         c.validate()?;
         Ok(c)
     }

@@ -3,9 +3,10 @@
 /// Everything that can go wrong creating, driving, saving or loading an [`crate::RlLstm`].
 #[derive(Debug, thiserror::Error)]
 pub enum RlLstmError {
-    /// The configuration text is not valid TOML or has an unknown key / wrong type.
-    #[error("rl-lstm config: {0}")]
-    ConfigSyntax(String),
+    /// The configuration text is not valid TOML, has an unknown key or a value of the wrong
+    /// type, or names no preset.
+    #[error(transparent)]
+    Config(#[from] engram_plugin::config::ConfigError),
     /// A configuration value is outside its allowed range.
     #[error("rl-lstm config: `{key}` must be {expected}, got {got}")]
     ConfigValue {

@@ -1,7 +1,7 @@
 //! [`RlLstm`]: Advantage(λ) learning (eq. 9–11) with the [`Lstm`] as function approximator.
 
-use engram_plugin::advantage::{max_feasible, td_error, PendingUpdate};
-use engram_plugin::{Learner, LearnerError, LearnerSpec, Observation, StepError, Transition};
+use engram_plugin::advantage::{max_feasible, Episode, Params};
+use engram_plugin::{LearnerSpec, Observation, Transition, TypedLearner};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -14,20 +14,24 @@ use crate::{Encoding, RlLstmConfig, RlLstmError};
 ///
 /// Per [`Learner::learn`] call (one iteration): forward pass on the observation, CEC partials,
 /// completion of the previous step's update with V(s_t) = max over the feasible actions
-/// (`w += α E_TD e`), then `e = γλ e + ∂A(s_t, a_t)/∂w`. A terminal step also completes its own
-/// update at once, with V(s_{t+1}) = 0 (target r_{t+1} only), and returns that error (the
-/// previous step's completes first, unreported). After a terminal step the next call must be
-/// [`Learner::begin_episode`]. [`Learner::action_values`] advances the state (activations and
-/// CEC partials) without learning and drops a pending update, so acting and learning do not mix
-/// within one episode: online learning needs the values of o_t before a_t is chosen, which the
-/// trait's `learn` (o_t and a_t together) cannot give without advancing the state twice.
+/// (`w += α E_TD e`), then `e = γλ e + ∂A(s_t, a_t)/∂w` ([`Episode::learn`]). A terminal step
+/// also completes its own update at once, with V(s_{t+1}) = 0 (target r_{t+1} only), and
+/// returns that error (the previous step's completes first, unreported). After a terminal step
+/// the next call must be [`Learner::begin_episode`]. [`Learner::action_values`] advances the
+/// state (activations and CEC partials) without learning and drops a pending update, so acting
+/// and learning do not mix within one episode: online learning needs the values of o_t before
+/// a_t is chosen, which the trait's `learn` (o_t and a_t together) cannot give without
+/// advancing the state twice.
+///
+/// [`Learner::learn`]: engram_plugin::Learner::learn
+/// [`Learner::begin_episode`]: engram_plugin::Learner::begin_episode
+/// [`Learner::action_values`]: engram_plugin::Learner::action_values
 #[derive(Debug, Clone)]
 pub struct RlLstm {
     config: RlLstmConfig,
     spec: LearnerSpec,
     net: Lstm,
-    pending: Option<PendingUpdate>,
-    terminated: bool,
+    episode: Episode,
 }
 
 impl RlLstm {
@@ -85,8 +89,7 @@ impl RlLstm {
             config,
             spec: spec.clone(),
             net,
-            pending: None,
-            terminated: false,
+            episode: Episode::default(),
         })
     }
 
@@ -113,34 +116,15 @@ impl RlLstm {
     /// Resets the per-episode state (activations, CEC states, partials, traces).
     pub fn reset(&mut self) {
         self.net.reset_state();
-        self.pending = None;
-        self.terminated = false;
-    }
-
-    fn check_values(&self, values: &[f32]) -> Result<(), RlLstmError> {
-        if values.len() != self.spec.n_actions {
-            return Err(RlLstmError::Step(StepError::ValuesLen {
-                expected: self.spec.n_actions,
-                got: values.len(),
-            }));
-        }
-        Ok(())
+        self.episode.begin();
     }
 
     /// Encodes `obs` into the input and runs the forward pass and the partials.
     fn advance(&mut self, obs: &Observation<'_>) -> Result<(), RlLstmError> {
-        if self.terminated {
-            return Err(RlLstmError::Step(StepError::AfterTerminal));
-        }
+        self.episode.check_running()?;
         match self.config.encoding {
             Encoding::OneHot => {
-                let n = self.spec.n_categories;
-                if obs.category as usize >= n {
-                    return Err(RlLstmError::Step(StepError::Category {
-                        got: obs.category,
-                        n_categories: n,
-                    }));
-                }
+                self.spec.check_category(obs.category)?;
                 let x = self.net.input_mut();
                 x.fill(0.0);
                 x[obs.category as usize] = 1.0;
@@ -159,69 +143,51 @@ impl RlLstm {
         self.net.update_partials();
         Ok(())
     }
+}
 
-    /// [`Learner::action_values`] with the crate's error type.
-    pub fn values(
+/// The learner's methods, with [`RlLstmError`]; [`engram_plugin::Learner`] comes from it.
+impl TypedLearner for RlLstm {
+    type Error = RlLstmError;
+
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, RlLstmError> {
+        Self::from_toml(spec, config)
+    }
+
+    fn begin_episode(&mut self) {
+        self.reset();
+    }
+
+    fn action_values(
         &mut self,
         observation: &Observation<'_>,
+        _feasible: u32,
         values: &mut [f32],
     ) -> Result<(), RlLstmError> {
-        self.check_values(values)?;
+        self.spec.check_values(values)?;
         self.advance(observation)?;
-        self.pending = None;
+        self.episode.drop_pending();
         values.copy_from_slice(self.net.outputs());
         Ok(())
     }
 
-    /// [`Learner::learn`] with the crate's error type.
-    pub fn step(&mut self, tr: &Transition<'_>, values: &mut [f32]) -> Result<f32, RlLstmError> {
-        self.check_values(values)?;
-        let n = self.spec.n_actions;
-        if tr.action as usize >= n {
-            return Err(RlLstmError::Step(StepError::Action {
-                got: tr.action,
-                n_actions: n,
-            }));
-        }
-        let mask_ok = (0..n).any(|k| tr.feasible & (1 << k) != 0);
-        if !mask_ok {
-            return Err(RlLstmError::Step(StepError::NoFeasibleAction {
-                mask: tr.feasible,
-                n_actions: n,
-            }));
-        }
+    fn learn(&mut self, tr: &Transition<'_>, values: &mut [f32]) -> Result<f32, RlLstmError> {
+        self.spec.check_values(values)?;
+        self.spec.check_action(tr.action)?;
+        self.spec.check_feasible(tr.feasible)?;
         self.advance(&tr.observation)?;
         let c = &self.config;
-        let (alpha, gamma, kappa) = (c.alpha, c.gamma, c.kappa);
-        let decay = c.gamma * c.lambda;
+        let params = Params::new(c.alpha, c.gamma, c.lambda, c.kappa);
         let out = self.net.outputs();
         values.copy_from_slice(out);
         let v_t = max_feasible(out, tr.feasible).expect("mask checked above");
         let a_t = out[tr.action as usize];
         // ∂A(s_t, a_t)/∂w with the weights that produced A(s_t, ·), before they move.
         self.net.prepare_gradient(tr.action as usize);
-        let mut completed = 0.0;
-        if let Some(p) = self.pending.take() {
-            completed = p.complete(gamma, kappa, v_t);
-            self.net.apply_update(alpha * completed);
-        }
-        self.net.accumulate_traces(decay);
-        if tr.terminal {
-            completed = td_error(v_t, a_t, tr.reward, gamma, 0.0, kappa);
-            self.net.apply_update(alpha * completed);
-            self.terminated = true;
-        } else {
-            self.pending = Some(PendingUpdate {
-                v: v_t,
-                a: a_t,
-                reward: tr.reward,
-            });
-        }
-        Ok(completed)
+        Ok(self.episode.learn(&mut self.net, params, v_t, a_t, tr))
     }
 
     /// Checkpoint bytes: magic, version, then config, spec and weights (bincode 2).
-    pub fn to_bytes(&self) -> Result<Vec<u8>, RlLstmError> {
+    fn save(&self) -> Result<Vec<u8>, RlLstmError> {
         checkpoint::encode(&Record {
             config: self.config.clone(),
             spec: SpecRecord {
@@ -237,7 +203,7 @@ impl RlLstm {
     /// Replaces configuration and weights with a checkpoint's. The checkpoint must be for the
     /// same problem shape (n_actions, n_categories, vector_len) as this learner's spec.
     /// Resets the episode state.
-    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), RlLstmError> {
+    fn load(&mut self, bytes: &[u8]) -> Result<(), RlLstmError> {
         let rec = checkpoint::decode(bytes)?;
         rec.config.validate()?;
         for (field, expected, got) in [
@@ -275,69 +241,11 @@ impl RlLstm {
     }
 }
 
-impl Learner for RlLstm {
-    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
-        Self::from_toml(spec, config).map_err(Into::into)
-    }
-
-    fn begin_episode(&mut self) {
-        self.reset();
-    }
-
-    fn action_values(
-        &mut self,
-        observation: &Observation<'_>,
-        _feasible: u32,
-        values: &mut [f32],
-    ) -> Result<(), LearnerError> {
-        self.values(observation, values).map_err(Into::into)
-    }
-
-    fn learn(
-        &mut self,
-        transition: &Transition<'_>,
-        values: &mut [f32],
-    ) -> Result<f32, LearnerError> {
-        self.step(transition, values).map_err(Into::into)
-    }
-
-    fn save(&self) -> Result<Vec<u8>, LearnerError> {
-        self.to_bytes().map_err(Into::into)
-    }
-
-    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
-        self.restore(checkpoint).map_err(Into::into)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::tmaze::TMaze;
     use proptest::prelude::*;
-
-    fn obs(category: u32) -> Observation<'static> {
-        Observation {
-            category,
-            vector: &[],
-        }
-    }
-
-    fn tr(
-        category: u32,
-        feasible: u32,
-        action: u32,
-        reward: f32,
-        terminal: bool,
-    ) -> Transition<'static> {
-        Transition {
-            observation: obs(category),
-            feasible,
-            action,
-            reward,
-            terminal,
-        }
-    }
 
     fn learner(config: &str) -> RlLstm {
         RlLstm::from_toml(&TMaze::spec(3), config).unwrap()
@@ -350,11 +258,17 @@ mod tests {
         let mut l = learner(&cfg);
         l.begin_episode();
         let mut v0 = [0.0; 3];
-        assert_eq!(l.learn(&tr(0, 0b011, 1, 0.7, false), &mut v0).unwrap(), 0.0);
+        assert_eq!(
+            l.learn(&Transition::of_category(0, 0b011, 1, 0.7, false), &mut v0)
+                .unwrap(),
+            0.0
+        );
         let g0 = l.network().gradient(); // ∂A(s_0, a_0)/∂w: the trace after step 0
         let w0 = l.network().weights();
         let mut v1 = [0.0; 3];
-        let td = l.learn(&tr(2, 0b101, 0, 0.0, false), &mut v1).unwrap();
+        let td = l
+            .learn(&Transition::of_category(2, 0b101, 0, 0.0, false), &mut v1)
+            .unwrap();
         let v_s0 = v0[0].max(v0[1]);
         let v_s1 = v1[0].max(v1[2]);
         let want = v_s0 + (0.7 + 0.9 * v_s1 - v_s0) / kappa - v0[1];
@@ -385,15 +299,21 @@ mod tests {
         let mut l = learner("kappa = 0.5\nalpha = 0.0");
         l.begin_episode();
         let mut v = [0.0; 3];
-        l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap();
-        let td = l.learn(&tr(3, 0b110, 2, 4.0, true), &mut v).unwrap();
+        l.learn(&Transition::of_category(0, 0b001, 0, 0.0, false), &mut v)
+            .unwrap();
+        let td = l
+            .learn(&Transition::of_category(3, 0b110, 2, 4.0, true), &mut v)
+            .unwrap();
         let vs = v[1].max(v[2]);
         let want = vs + (4.0 - vs) / 0.5 - v[2];
         assert!((td - want).abs() < 1e-5, "td {td}, want {want}");
-        let e = l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap_err();
+        let e = l
+            .learn(&Transition::of_category(0, 0b001, 0, 0.0, false), &mut v)
+            .unwrap_err();
         assert!(e.to_string().contains("begin_episode"), "{e}");
         l.begin_episode();
-        l.learn(&tr(0, 0b001, 0, 0.0, false), &mut v).unwrap();
+        l.learn(&Transition::of_category(0, 0b001, 0, 0.0, false), &mut v)
+            .unwrap();
     }
 
     #[test]
@@ -403,14 +323,18 @@ mod tests {
         l.begin_episode();
         let mut a = [0.0; 3];
         let mut b = [0.0; 3];
-        l.action_values(&obs(0), 0b1, &mut a).unwrap();
-        l.action_values(&obs(2), 0b1, &mut b).unwrap();
+        l.action_values(&Observation::of_category(0), 0b1, &mut a)
+            .unwrap();
+        l.action_values(&Observation::of_category(2), 0b1, &mut b)
+            .unwrap();
         assert_eq!(l.network().weights(), w);
         // The cue is remembered: the corridor's values depend on what came before.
         l.begin_episode();
         let mut c = [0.0; 3];
-        l.action_values(&obs(1), 0b1, &mut c).unwrap();
-        l.action_values(&obs(2), 0b1, &mut c).unwrap();
+        l.action_values(&Observation::of_category(1), 0b1, &mut c)
+            .unwrap();
+        l.action_values(&Observation::of_category(2), 0b1, &mut c)
+            .unwrap();
         assert_ne!(b, c);
     }
 
@@ -420,17 +344,30 @@ mod tests {
         l.begin_episode();
         let mut v = [0.0; 3];
         let msg = |r: Result<f32, RlLstmError>| r.unwrap_err().to_string();
-        assert!(msg(l.step(&tr(9, 1, 0, 0.0, false), &mut v)).contains("category 9"));
-        assert!(msg(l.step(&tr(0, 1, 3, 0.0, false), &mut v)).contains("action 3"));
-        assert!(msg(l.step(&tr(0, 0b1000, 0, 0.0, false), &mut v)).contains("no feasible"));
-        assert!(msg(l.step(&tr(0, 1, 0, 0.0, false), &mut [0.0; 2])).contains("n_actions 3"));
+        assert!(
+            msg(l.learn(&Transition::of_category(9, 1, 0, 0.0, false), &mut v))
+                .contains("category 9")
+        );
+        assert!(
+            msg(l.learn(&Transition::of_category(0, 1, 3, 0.0, false), &mut v))
+                .contains("action 3")
+        );
+        assert!(
+            msg(l.learn(&Transition::of_category(0, 0b1000, 0, 0.0, false), &mut v))
+                .contains("no feasible")
+        );
+        assert!(
+            msg(l.learn(&Transition::of_category(0, 1, 0, 0.0, false), &mut [0.0; 2]))
+                .contains("n_actions 3")
+        );
         let mut vl = learner("encoding = \"vector\"");
         vl.begin_episode();
-        let e = vl.values(
+        let e = vl.action_values(
             &Observation {
                 category: 0,
                 vector: &[1.0],
             },
+            1,
             &mut v,
         );
         assert!(e.unwrap_err().to_string().contains("expected vector_len 3"));

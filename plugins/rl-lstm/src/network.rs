@@ -429,6 +429,18 @@ impl Lstm {
     }
 }
 
+/// The network's weights in [`engram_plugin::advantage::Episode::learn`]: the update and the
+/// traces of eq. 10–11, with the gradient of the last [`Lstm::prepare_gradient`].
+impl engram_plugin::advantage::Traces for Lstm {
+    fn apply_update(&mut self, step: f32) {
+        Lstm::apply_update(self, step);
+    }
+
+    fn accumulate_traces(&mut self, decay: f32) {
+        Lstm::accumulate_traces(self, decay);
+    }
+}
+
 /// The unit groups, in row order.
 // The library names only the gate groups; the gradient tests walk all of them.
 #[cfg_attr(not(test), allow(dead_code))]

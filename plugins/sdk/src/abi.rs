@@ -131,52 +131,42 @@ impl EngramBuffer {
 
 /// `create(spec, config, config_len, out_handle, out_error)`: a new learner in `*out_handle`.
 pub type CreateFn = unsafe extern "C" fn(
-    spec: *const EngramLearnerSpec,
-    config: *const u8,
-    config_len: usize,
-    out_handle: *mut *mut c_void,
-    out_error: *mut *mut c_char,
+    *const EngramLearnerSpec,
+    *const u8,
+    usize,
+    *mut *mut c_void,
+    *mut *mut c_char,
 ) -> i32;
 /// `destroy(handle)`: frees a learner; the handle is invalid afterwards.
-pub type DestroyFn = unsafe extern "C" fn(handle: *mut c_void);
+pub type DestroyFn = unsafe extern "C" fn(*mut c_void);
 /// `begin_episode(handle, out_error)`: resets the per-episode state.
-pub type BeginEpisodeFn =
-    unsafe extern "C" fn(handle: *mut c_void, out_error: *mut *mut c_char) -> i32;
+pub type BeginEpisodeFn = unsafe extern "C" fn(*mut c_void, *mut *mut c_char) -> i32;
 /// `action_values(handle, observation, feasible, values, n_values, out_error)`.
 pub type ActionValuesFn = unsafe extern "C" fn(
-    handle: *mut c_void,
-    observation: *const EngramObservation,
-    feasible: u32,
-    values: *mut f32,
-    n_values: usize,
-    out_error: *mut *mut c_char,
+    *mut c_void,
+    *const EngramObservation,
+    u32,
+    *mut f32,
+    usize,
+    *mut *mut c_char,
 ) -> i32;
 /// `learn(handle, transition, values, n_values, out_td_error, out_error)`.
 pub type LearnFn = unsafe extern "C" fn(
-    handle: *mut c_void,
-    transition: *const EngramTransition,
-    values: *mut f32,
-    n_values: usize,
-    out_td_error: *mut f32,
-    out_error: *mut *mut c_char,
+    *mut c_void,
+    *const EngramTransition,
+    *mut f32,
+    usize,
+    *mut f32,
+    *mut *mut c_char,
 ) -> i32;
 /// `save(handle, out_buffer, out_error)`: the checkpoint in a plugin-allocated buffer.
-pub type SaveFn = unsafe extern "C" fn(
-    handle: *mut c_void,
-    out_buffer: *mut EngramBuffer,
-    out_error: *mut *mut c_char,
-) -> i32;
+pub type SaveFn = unsafe extern "C" fn(*mut c_void, *mut EngramBuffer, *mut *mut c_char) -> i32;
 /// `load(handle, data, len, out_error)`: restores a checkpoint written by `save`.
-pub type LoadFn = unsafe extern "C" fn(
-    handle: *mut c_void,
-    data: *const u8,
-    len: usize,
-    out_error: *mut *mut c_char,
-) -> i32;
+pub type LoadFn = unsafe extern "C" fn(*mut c_void, *const u8, usize, *mut *mut c_char) -> i32;
 /// `free_error(message)`: frees an error message the plugin stored in an `out_error`.
-pub type FreeErrorFn = unsafe extern "C" fn(message: *mut c_char);
+pub type FreeErrorFn = unsafe extern "C" fn(*mut c_char);
 /// `free_buffer(buffer)`: frees a buffer the plugin returned from `save`.
-pub type FreeBufferFn = unsafe extern "C" fn(buffer: EngramBuffer);
+pub type FreeBufferFn = unsafe extern "C" fn(EngramBuffer);
 
 /// What `engram_plugin_entry` returns: the plugin's description and its functions.
 ///

@@ -29,6 +29,22 @@ pub struct Format {
 impl Format {
     /// Bytes before the record: magic and version.
     pub const HEADER: usize = 8 + 4;
+
+    /// The format of `learner`'s checkpoints: `magic`, then `version`.
+    ///
+    /// ```
+    /// use engram_plugin::checkpoint::Format;
+    ///
+    /// const FORMAT: Format = Format::new("example", *b"EXAMPLE1", 1);
+    /// assert_eq!(FORMAT, Format { learner: "example", magic: *b"EXAMPLE1", version: 1 });
+    /// ```
+    pub const fn new(learner: &'static str, magic: [u8; 8], version: u32) -> Self {
+        Format {
+            learner,
+            magic,
+            version,
+        }
+    }
 }
 
 /// Why checkpoint bytes are not a checkpoint of this format.

@@ -59,20 +59,8 @@ use crate::learner::{error_message, Learner, LearnerSpec, Observation, Transitio
 /// instead, and a thin `cdylib` crate exports it with [`export_vtable!`](crate::export_vtable).
 #[macro_export]
 macro_rules! export_learner {
-    (
-        $learner:ty,
-        name = $name:expr,
-        version = $version:expr,
-        description = $description:expr,
-        max_actions = $max_actions:expr $(,)?
-    ) => {
-        $crate::learner_vtable!(
-            $learner,
-            name = $name,
-            version = $version,
-            description = $description,
-            max_actions = $max_actions,
-        );
+    ($($arguments:tt)*) => {
+        $crate::learner_vtable!($($arguments)*);
         $crate::export_vtable!(engram_learner_vtable);
     };
 }

@@ -13,6 +13,61 @@ pub struct LearnerSpec {
     pub seed: u64,
 }
 
+impl LearnerSpec {
+    /// Checks that `values` has one entry per action ([`StepError::ValuesLen`]).
+    pub fn check_values(&self, values: &[f32]) -> Result<(), StepError> {
+        let (expected, got) = (self.n_actions, values.len());
+        check(got == expected, || StepError::ValuesLen { expected, got })
+    }
+
+    /// Checks that `action` is below `n_actions` ([`StepError::Action`]).
+    pub fn check_action(&self, action: u32) -> Result<(), StepError> {
+        let (got, n_actions) = (action, self.n_actions);
+        check((got as usize) < n_actions, || StepError::Action {
+            got,
+            n_actions,
+        })
+    }
+
+    /// Checks that `feasible` has a bit set below `n_actions` ([`StepError::NoFeasibleAction`]).
+    ///
+    /// ```
+    /// use engram_plugin::{LearnerSpec, StepError};
+    ///
+    /// let spec = LearnerSpec { n_actions: 3, n_categories: 2, vector_len: 0, seed: 0 };
+    /// assert!(spec.check_feasible(0b100).is_ok());
+    /// assert_eq!(
+    ///     spec.check_feasible(0b1000),
+    ///     Err(StepError::NoFeasibleAction { mask: 0b1000, n_actions: 3 }),
+    /// );
+    /// assert_eq!(spec.check_category(2), Err(StepError::Category { got: 2, n_categories: 2 }));
+    /// assert!(spec.check_values(&[0.0; 3]).is_ok() && spec.check_action(3).is_err());
+    /// ```
+    pub fn check_feasible(&self, feasible: u32) -> Result<(), StepError> {
+        let any = (0..self.n_actions.min(32)).any(|k| feasible & (1 << k) != 0);
+        let (mask, n_actions) = (feasible, self.n_actions);
+        check(any, || StepError::NoFeasibleAction { mask, n_actions })
+    }
+
+    /// Checks that `category` is below `n_categories` ([`StepError::Category`]).
+    pub fn check_category(&self, category: u32) -> Result<(), StepError> {
+        let (got, n_categories) = (category, self.n_categories);
+        check((got as usize) < n_categories, || StepError::Category {
+            got,
+            n_categories,
+        })
+    }
+}
+
+/// `Ok` when `ok`, else the error `error` makes.
+fn check(ok: bool, error: impl FnOnce() -> StepError) -> Result<(), StepError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(error())
+    }
+}
+
 /// One observation: an ARAVQ event. Learners choose their encoding (one-hot of `category`, or
 /// `vector`) in their own configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +76,23 @@ pub struct Observation<'a> {
     pub category: u32,
     /// The winning model vector itself, `vector_len` values.
     pub vector: &'a [f32],
+}
+
+impl Observation<'static> {
+    /// An observation of `category` with no model vector: what a learner that reads only the
+    /// category sees (a vector-encoding learner needs the field form with its `vector`).
+    ///
+    /// ```
+    /// use engram_plugin::Observation;
+    ///
+    /// assert_eq!(Observation::of_category(2), Observation { category: 2, vector: &[] });
+    /// ```
+    pub const fn of_category(category: u32) -> Self {
+        Observation {
+            category,
+            vector: &[],
+        }
+    }
 }
 
 /// One step of an episode, as the learner learns from it.
@@ -40,6 +112,35 @@ pub struct Transition<'a> {
     pub reward: f32,
     /// The episode ended after this step.
     pub terminal: bool,
+}
+
+impl Transition<'static> {
+    /// A transition whose observation is [`Observation::of_category`]`(category)`, the other
+    /// fields in their declaration order: the short form of a step for tests, benchmarks and
+    /// learners that read only the category.
+    ///
+    /// ```
+    /// use engram_plugin::{Observation, Transition};
+    ///
+    /// let step = Transition::of_category(1, 0b011, 0, 0.5, false);
+    /// assert_eq!(step.observation, Observation::of_category(1));
+    /// assert_eq!((step.feasible, step.action, step.reward, step.terminal), (0b011, 0, 0.5, false));
+    /// ```
+    pub const fn of_category(
+        category: u32,
+        feasible: u32,
+        action: u32,
+        reward: f32,
+        terminal: bool,
+    ) -> Self {
+        Transition {
+            observation: Observation::of_category(category),
+            feasible,
+            action,
+            reward,
+            terminal,
+        }
+    }
 }
 
 /// A call the learner contract refuses, the same for every learner: the checks a learner makes
@@ -143,6 +244,136 @@ pub trait Learner: Send + 'static {
 
     /// Restores a learner from bytes written by [`Learner::save`] of the same learner.
     fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError>;
+}
+
+/// A [`Learner`] whose methods return the learner's own error type instead of
+/// [`LearnerError`]: implement this one and the SDK implements [`Learner`] for you, boxing
+/// each error (its message and causes cross the ABI as [`error_message`] gives them).
+///
+/// Its methods are [`Learner`]'s, one for one, with [`TypedLearner::Error`] in the `Result`s:
+/// the typed calls serve the learner's own tests and linked callers (`match` on the variants),
+/// and the forwarding impl a learner would otherwise write by hand is gone. Implement either
+/// trait, not both. With both in scope, call through one (`Learner::learn(&mut l, ..)`).
+///
+/// ```
+/// use engram_plugin::{
+///     Learner, LearnerSpec, Observation, StepError, Transition, TypedLearner,
+/// };
+///
+/// /// One value per action, moved halfway to each reward.
+/// pub struct Halfway(Vec<f32>);
+///
+/// impl TypedLearner for Halfway {
+///     type Error = StepError;
+///     fn new(spec: &LearnerSpec, _config: &str) -> Result<Self, StepError> {
+///         Ok(Halfway(vec![0.0; spec.n_actions]))
+///     }
+///     fn begin_episode(&mut self) {}
+///     fn action_values(&mut self, _: &Observation<'_>, _: u32, values: &mut [f32])
+///         -> Result<(), StepError> {
+///         values.copy_from_slice(&self.0);
+///         Ok(())
+///     }
+///     fn learn(&mut self, t: &Transition<'_>, values: &mut [f32]) -> Result<f32, StepError> {
+///         let n_actions = self.0.len();
+///         let w = self.0.get_mut(t.action as usize)
+///             .ok_or(StepError::Action { got: t.action, n_actions })?;
+///         let td = t.reward - *w;
+///         *w += 0.5 * td;
+///         values.copy_from_slice(&self.0);
+///         Ok(td)
+///     }
+///     fn save(&self) -> Result<Vec<u8>, StepError> {
+///         Ok(self.0.iter().flat_map(|v| v.to_le_bytes()).collect())
+///     }
+///     fn load(&mut self, _: &[u8]) -> Result<(), StepError> {
+///         Ok(())
+///     }
+/// }
+///
+/// // `Learner` comes with it: the vtable macros take the type as it is.
+/// engram_plugin::learner_vtable!(
+///     Halfway, name = "halfway", version = "0.1.0", description = "halfway", max_actions = 4,
+/// );
+///
+/// let spec = LearnerSpec { n_actions: 2, n_categories: 1, vector_len: 0, seed: 0 };
+/// let mut l = <Halfway as Learner>::new(&spec, "").unwrap();
+/// let mut values = [0.0; 2];
+/// let step = Transition::of_category(0, 0b11, 1, 2.0, true);
+/// assert_eq!(Learner::learn(&mut l, &step, &mut values).unwrap(), 2.0);
+/// // The typed call keeps the error's type; through `Learner` it is boxed, same message.
+/// let bad = Transition::of_category(0, 0b11, 5, 0.0, true);
+/// let typed = TypedLearner::learn(&mut l, &bad, &mut values).unwrap_err();
+/// assert_eq!(typed, StepError::Action { got: 5, n_actions: 2 });
+/// let boxed = Learner::learn(&mut l, &bad, &mut values).unwrap_err();
+/// assert_eq!(boxed.to_string(), typed.to_string());
+/// # let _ = engram_learner_vtable();
+/// ```
+pub trait TypedLearner: Send + Sized + 'static {
+    /// The learner's error: its own `thiserror` enum, for example.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// [`Learner::new`].
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, Self::Error>;
+
+    /// [`Learner::begin_episode`].
+    fn begin_episode(&mut self);
+
+    /// [`Learner::action_values`].
+    fn action_values(
+        &mut self,
+        observation: &Observation<'_>,
+        feasible: u32,
+        values: &mut [f32],
+    ) -> Result<(), Self::Error>;
+
+    /// [`Learner::learn`].
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, Self::Error>;
+
+    /// [`Learner::save`].
+    fn save(&self) -> Result<Vec<u8>, Self::Error>;
+
+    /// [`Learner::load`].
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), Self::Error>;
+}
+
+impl<T: TypedLearner> Learner for T {
+    fn new(spec: &LearnerSpec, config: &str) -> Result<Self, LearnerError> {
+        <T as TypedLearner>::new(spec, config).map_err(Into::into)
+    }
+
+    fn begin_episode(&mut self) {
+        <T as TypedLearner>::begin_episode(self);
+    }
+
+    fn action_values(
+        &mut self,
+        observation: &Observation<'_>,
+        feasible: u32,
+        values: &mut [f32],
+    ) -> Result<(), LearnerError> {
+        <T as TypedLearner>::action_values(self, observation, feasible, values).map_err(Into::into)
+    }
+
+    fn learn(
+        &mut self,
+        transition: &Transition<'_>,
+        values: &mut [f32],
+    ) -> Result<f32, LearnerError> {
+        <T as TypedLearner>::learn(self, transition, values).map_err(Into::into)
+    }
+
+    fn save(&self) -> Result<Vec<u8>, LearnerError> {
+        <T as TypedLearner>::save(self).map_err(Into::into)
+    }
+
+    fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
+        <T as TypedLearner>::load(self, checkpoint).map_err(Into::into)
+    }
 }
 
 #[cfg(test)]

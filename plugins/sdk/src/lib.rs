@@ -9,7 +9,8 @@
 //! # Key types
 //!
 //! - [`Learner`] with [`LearnerSpec`], [`Observation`], [`Transition`]: what an author
-//!   implements, in safe Rust. [`export_learner!`] turns it into a plugin.
+//!   implements, in safe Rust. [`export_learner!`] turns it into a plugin. A learner with its
+//!   own error type implements [`TypedLearner`] instead and gets [`Learner`] from it.
 //! - [`LearnerPlugin`]: a loaded, checked plugin ([`LearnerPlugin::load`], [`resolve`] by name
 //!   or path, [`discover`] over a [`search_path`]); [`PluginInfo`] is its description.
 //! - [`LoadedLearner`]: a learner living in a plugin, with the [`Learner`] operations returning
@@ -17,8 +18,8 @@
 //! - [`abi`]: the `#[repr(C)]` types and constants, mirrored by the C header
 //!   `plugins/sdk/include/engram_plugin.h` for C/C++ authors.
 //! - For learner authors: [`advantage`] (Advantage(λ)'s TD error and pending update) and, with
-//!   the `checkpoint` feature, `checkpoint` (magic + version + bincode framing) — what the
-//!   built-in learners share.
+//!   the `checkpoint` feature, `checkpoint` (magic + version + bincode framing), with the
+//!   `config` feature, `config` (TOML over named presets) — what the built-in learners share.
 //!
 //! # The contract
 //!
@@ -139,7 +140,9 @@
 //!    - `save`/`load`: everything needed to continue, as bytes in your format.
 //!
 //!    Return `Err(message)` for anything the user can fix (the host shows it with the learner's
-//!    name and the call); a panic is caught too, but poisons the learner. Then invoke, once:
+//!    name and the call); a panic is caught too, but poisons the learner. A learner with its own
+//!    error enum implements [`TypedLearner`] instead (the same methods with `Self::Error`) and
+//!    gets [`Learner`] from it. Then invoke, once:
 //!    `engram_plugin::export_learner!(MyLearner, name = "my-learner", version = "0.1.0",
 //!    description = "...", max_actions = 32);`.
 //! 2. **Build.** `cargo build --release` (for the example:
@@ -177,6 +180,15 @@
 //! A C or C++ learner includes `plugins/sdk/include/engram_plugin.h`, fills an
 //! `EngramPluginVTable` and exports the two functions; `plugins/sdk/tests/c/c_plugin.c` is a
 //! complete one.
+//!
+//! # Versions
+//!
+//! Two numbers, each checked by CI. The crate version follows semantic versioning for the Rust
+//! API (0.y.z: a breaking change bumps y, an addition bumps z; `CHANGELOG.md` says what each
+//! changed): `.ci/run` runs `cargo semver-checks` against the last release, whose commit is in
+//! `plugins/sdk/SEMVER_BASELINE`. The C ABI has its own [`abi::ABI_VERSION`], which the header
+//! states as `ENGRAM_PLUGIN_ABI_VERSION` (a test compares the two) and which the host checks
+//! before anything else.
 #![deny(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
@@ -184,6 +196,8 @@ pub mod abi;
 pub mod advantage;
 #[cfg(feature = "checkpoint")]
 pub mod checkpoint;
+#[cfg(feature = "config")]
+pub mod config;
 mod error;
 pub mod export;
 mod learner;
@@ -192,6 +206,7 @@ mod loader;
 pub use error::PluginError;
 pub use learner::{
     error_message, Learner, LearnerError, LearnerSpec, Observation, StepError, Transition,
+    TypedLearner,
 };
 pub use loader::{
     builtins, discover, register_builtin, resolve, search_path, search_path_from, Discovery,
