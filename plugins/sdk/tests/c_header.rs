@@ -3,6 +3,8 @@
 //! constant it sees equals the Rust side's.
 
 mod common;
+#[path = "../../../tests/common/skip.rs"]
+mod skip;
 
 use std::mem::{offset_of, size_of};
 use std::path::{Path, PathBuf};
@@ -180,7 +182,11 @@ fn the_header_compiles_as_cpp() {
         .into_iter()
         .find(|c| Command::new(c).arg("--version").output().is_ok())
     else {
-        eprintln!("no C++ compiler found; skipping the C++ check of the header");
+        skip::skip(
+            "the C++ check of the plugin header",
+            "no C++ compiler (c++, g++, clang++)",
+            "apt-get install g++",
+        );
         return;
     };
     let sdk = Path::new(env!("CARGO_MANIFEST_DIR"));
