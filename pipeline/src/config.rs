@@ -315,8 +315,17 @@ impl PipelineConfig {
             key: String::new(),
             message,
         };
-        let file = std::fs::File::open(path)
-            .map_err(|e| fail(format!("cannot read the config file: {e}")))?;
+        let file = std::fs::File::open(path).map_err(|e| {
+            let names: Vec<&str> = BUILTIN_CONFIGS.iter().map(|(n, _)| *n).collect();
+            fail(match e.kind() {
+                std::io::ErrorKind::NotFound => format!(
+                    "no such config file, and no built-in config of that name (the built-in \
+                     configs: {})",
+                    names.join(", ")
+                ),
+                _ => format!("cannot read the config file: {e}"),
+            })
+        })?;
         // Read at most one byte past the limit: an endless or huge file fails fast.
         let mut bytes = Vec::new();
         std::io::Read::read_to_end(
@@ -777,6 +786,13 @@ mod tests {
         let c =
             PipelineConfig::parse("t", "", &["pipeline.seed=9223372036854775807".into()]).unwrap();
         assert_eq!(c.pipeline.seed, i64::MAX as u64);
+    }
+
+    #[test]
+    fn a_config_that_is_neither_a_file_nor_a_built_in_lists_the_built_ins() {
+        let e = PipelineConfig::load(Path::new("sim-tmaz"), &[]).unwrap_err();
+        assert_eq!(e.origin, "sim-tmaz");
+        assert!(e.message.contains("sim-tmaze, hardware-serial"), "{e}");
     }
 
     #[test]

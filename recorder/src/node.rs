@@ -234,6 +234,10 @@ struct Reorder {
     count: u64,
     pool: Vec<Vec<u8>>,
     pool_bytes: usize,
+    /// When the latest drain of every port began. A message read in an earlier drain is
+    /// written only after this one: a message another port took before it was published may
+    /// have been still unread in that drain (its port was read first) but is read by now.
+    pass_start: Option<Instant>,
 }
 
 impl Reorder {
@@ -246,7 +250,13 @@ impl Reorder {
             count: 0,
             pool: Vec::new(),
             pool_bytes: 0,
+            pass_start: None,
         }
+    }
+
+    /// A drain of every port begins at `now` (the arrival time of what it reads).
+    fn begin_pass(&mut self, now: Instant) {
+        self.pass_start = Some(now);
     }
 
     fn buffer(&mut self) -> Vec<u8> {
@@ -285,7 +295,8 @@ impl Reorder {
         let now = Instant::now();
         let mut upto = None;
         while let Some(&(arrived, key)) = self.arrivals.front() {
-            if !all && now.duration_since(arrived) < self.window {
+            let read_in_latest_pass = self.pass_start.is_none_or(|p| arrived >= p);
+            if !all && (now.duration_since(arrived) < self.window || read_in_latest_pass) {
                 break;
             }
             self.arrivals.pop_front();
@@ -393,6 +404,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
      -> Result<bool, RecorderError> {
         let mut got = false;
         let now = Instant::now();
+        reorder.begin_pass(now);
         for port in &ports {
             let ch = port.channel();
             loop {
@@ -650,10 +662,18 @@ mod tests {
         ] {
             r.push(stamp, rank, ch, vec![stamp as u8, rank], t);
         }
+        r.begin_pass(t);
         r.emit(&mut w, &mut stats, false).unwrap();
         assert_eq!(w.total_messages(), 0, "nothing is due yet");
         assert!(r.next_due().unwrap() <= Duration::from_millis(30));
         std::thread::sleep(Duration::from_millis(35));
+        r.emit(&mut w, &mut stats, false).unwrap();
+        assert_eq!(
+            w.total_messages(),
+            0,
+            "due, but read in the latest drain: a port read before may still hold older ones"
+        );
+        r.begin_pass(Instant::now());
         r.emit(&mut w, &mut stats, false).unwrap();
         assert_eq!(w.total_messages(), 4);
         let bytes = w.into_inner().unwrap().into_inner();
