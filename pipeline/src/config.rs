@@ -355,11 +355,25 @@ impl PipelineConfig {
             .and_then(|m| m.get("config").cloned())
             .unwrap_or_default();
         let origin = format!("{} (its recorded config)", path.display());
-        Ok(Self::parse(&origin, &text, overrides)?)
+        // Resolved by the engram that recorded it: a frame period an older one left beside
+        // another sim.rate_hz is taken from the rate, not refused.
+        Ok(Self::parse_as(&origin, &text, overrides, false)?)
     }
 
     /// As [`PipelineConfig::load`], from text; `origin` names it in errors.
     pub fn parse(origin: &str, text: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        Self::parse_as(origin, text, overrides, true)
+    }
+
+    /// [`PipelineConfig::parse`]; `strict`: a written `executor.frame_period` that is not the
+    /// simulator's (1 / `sim.rate_hz`) is refused (a user's config) rather than replaced (a
+    /// recorded one).
+    fn parse_as(
+        origin: &str,
+        text: &str,
+        overrides: &[String],
+        strict: bool,
+    ) -> Result<Self, ConfigError> {
         let mut config: PipelineConfig =
             toml::from_str(text).map_err(|e| from_toml_error(origin, text, e))?;
         let mut overridden = Vec::new();
@@ -373,6 +387,37 @@ impl PipelineConfig {
                 err.origin = format!("--set {}", err.key);
                 err
             })?;
+        }
+        // The simulator's frame period is 1 / sim.rate_hz, in either clock: the executor's turn
+        // controller takes it from the source, as from a robot's announced rate. A different
+        // value written by hand is refused, not replaced silently.
+        if config.source.kind == SourceKind::Sim && config.sim.rate_hz > 0.0 {
+            let period = 1.0 / config.sim.rate_hz;
+            let key = "executor.frame_period".to_string();
+            let by_set = overridden.contains(&key);
+            let written = by_set || line_of_key(text, &key).is_some();
+            if strict && written && (config.executor.frame_period - period).abs() > 1e-9 * period {
+                let message = format!(
+                    "with the simulator as the source the frame period is 1 / sim.rate_hz = \
+                     {period} s, got {}: leave it unset",
+                    config.executor.frame_period
+                );
+                return Err(ConfigError {
+                    origin: if by_set {
+                        format!("--set {key}")
+                    } else {
+                        origin.to_string()
+                    },
+                    line: if by_set {
+                        None
+                    } else {
+                        line_of_key(text, &key)
+                    },
+                    key,
+                    message,
+                });
+            }
+            config.executor.frame_period = period;
         }
         // ARAVQ's weights by sensor name, where the names are known: the simulator's, or a
         // layout given in the config. A robot's come with its hello, a replayed session's with
@@ -786,6 +831,53 @@ mod tests {
         let c =
             PipelineConfig::parse("t", "", &["pipeline.seed=9223372036854775807".into()]).unwrap();
         assert_eq!(c.pipeline.seed, i64::MAX as u64);
+    }
+
+    #[test]
+    fn the_simulators_frame_period_follows_its_rate_and_a_different_one_is_refused() {
+        let c = PipelineConfig::parse("t", "[sim]\nrate_hz = 50.0\n", &[]).unwrap();
+        assert_eq!(c.executor.frame_period, 0.02);
+        let sets = ["sim.rate_hz=25".into()];
+        assert_eq!(
+            PipelineConfig::parse("t", "", &sets)
+                .unwrap()
+                .executor
+                .frame_period,
+            0.04
+        );
+        // The default: 5 Hz, 0.2 s, as before.
+        assert_eq!(
+            PipelineConfig::parse("t", "", &[])
+                .unwrap()
+                .executor
+                .frame_period,
+            0.2
+        );
+        // Written and equal is fine; written and different is named with its line.
+        let ok = "[sim]\nrate_hz = 10.0\n[executor]\nframe_period = 0.1\n";
+        assert!(PipelineConfig::parse("t", ok, &[]).is_ok());
+        let bad = "[sim]\nrate_hz = 10.0\n[executor]\nframe_period = 0.2\n";
+        let e = PipelineConfig::parse("t", bad, &[]).unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("executor.frame_period", Some(4)),
+            "{e}"
+        );
+        let sets = ["executor.frame_period=0.5".into()];
+        let e = PipelineConfig::parse("t", "", &sets).unwrap_err();
+        assert_eq!(e.origin, "--set executor.frame_period", "{e}");
+        // A recorded config of an older engram is taken from the rate.
+        let c = PipelineConfig::parse_as("s", bad, &[], false).unwrap();
+        assert_eq!(c.executor.frame_period, 0.1);
+        // What the launcher writes for every node reads back.
+        let c = PipelineConfig::parse("t", "[sim]\nrate_hz = 50.0\n", &[]).unwrap();
+        let back = PipelineConfig::parse("resolved", &toml::to_string(&c).unwrap(), &[]).unwrap();
+        assert_eq!(back, c);
+        // A robot's comes with its hello.
+        let robot = "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"tcp\"\n\
+                     address = \"h:1\"\n[executor]\nframe_period = 0.5\n";
+        let c = PipelineConfig::parse("t", robot, &[]).unwrap();
+        assert_eq!(c.executor.frame_period, 0.5);
     }
 
     #[test]
