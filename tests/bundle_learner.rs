@@ -7,11 +7,12 @@
 //! temporary directories that are neither on the search path nor left behind.
 
 mod common;
+// The loader's fixture plugins, built as engram-plugin's own tests build them.
+#[path = "../plugins/sdk/tests/common/mod.rs"]
+mod sdk;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::OnceLock;
-use std::time::{Duration, Instant};
 
 use common::stdout_and_stderr;
 use tempfile::TempDir;
@@ -21,60 +22,6 @@ fn engram() -> Command {
     let mut c = common::engram();
     c.env_remove("ENGRAM_PLUGIN_PATH");
     c
-}
-
-/// Builds the fixture plugins (their own workspace) into `<target>/test-plugins/<profile>`, as
-/// engram-plugin's tests do, once per test binary; returns that directory.
-fn fixtures() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let profile = Path::new(env!("CARGO_BIN_EXE_engram")).parent().unwrap();
-        let target = profile.parent().unwrap().join("test-plugins");
-        let name = profile.file_name().unwrap().to_str().unwrap().to_owned();
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut cargo = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
-        cargo
-            .args(["build", "--quiet", "--workspace", "--manifest-path"])
-            .arg(root.join("plugins/test-plugins/Cargo.toml"))
-            .arg("--target-dir")
-            .arg(&target);
-        match name.as_str() {
-            "debug" => {}
-            "release" => {
-                cargo.arg("--release");
-            }
-            other => {
-                cargo.args(["--profile", other]);
-            }
-        }
-        let mut child = cargo.spawn().unwrap();
-        let start = Instant::now();
-        while child.try_wait().unwrap().is_none() {
-            if start.elapsed() > Duration::from_secs(900) {
-                let _ = child.kill();
-                panic!("building the fixture plugins took over 15 minutes");
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        assert!(
-            child.wait().unwrap().success(),
-            "building the fixtures failed"
-        );
-        target.join(name)
-    })
-}
-
-/// The fixture plugin `test-plugin-<name>`'s library.
-fn fixture(name: &str) -> PathBuf {
-    let file = format!(
-        "{}test_plugin_{}{}",
-        std::env::consts::DLL_PREFIX,
-        name.replace('-', "_"),
-        std::env::consts::DLL_SUFFIX
-    );
-    let path = fixtures().join(file);
-    assert!(path.is_file(), "fixture {} was not built", path.display());
-    path
 }
 
 /// The file name the constant fixture is trained from.
@@ -151,7 +98,7 @@ fn a_bundle_loads_its_recorded_learner_file_and_refuses_it_once_it_holds_another
     let lib = tmp.path().join("lib");
     std::fs::create_dir(&lib).unwrap();
     let so = lib.join(plugin_file());
-    std::fs::copy(fixture("constant"), &so).unwrap();
+    std::fs::copy(sdk::fixture("constant"), &so).unwrap();
     let bundle = train(&session(tmp.path(), "bl-a"), &so, tmp.path());
     let so_text = so.display().to_string();
 
@@ -209,7 +156,7 @@ fn a_bundle_loads_its_recorded_learner_file_and_refuses_it_once_it_holds_another
     assert_eq!(stderr(&out).matches(&loaded).count(), 1, "{}", stderr(&out));
 
     // Another learner in the recorded file: refused, naming both.
-    std::fs::copy(fixture("panicky"), &so).unwrap();
+    std::fs::copy(sdk::fixture("panicky"), &so).unwrap();
     refused(
         "another learner",
         &eval(&bundle, &[]),
@@ -220,7 +167,7 @@ fn a_bundle_loads_its_recorded_learner_file_and_refuses_it_once_it_holds_another
         ],
     );
     // The same name in another version: refused, naming both versions.
-    std::fs::copy(fixture("constant"), &so).unwrap();
+    std::fs::copy(sdk::fixture("constant"), &so).unwrap();
     let mut newer = engram_train::Bundle::load(&bundle).unwrap();
     newer.manifest.learner.version = "9.9.9".into();
     let newer_path = tmp.path().join("newer.bundle");
@@ -235,7 +182,7 @@ fn a_bundle_loads_its_recorded_learner_file_and_refuses_it_once_it_holds_another
         ],
     );
     // A plugin file of another ABI there: not used, with the loader's reason.
-    std::fs::copy(fixture("wrong-abi"), &so).unwrap();
+    std::fs::copy(sdk::fixture("wrong-abi"), &so).unwrap();
     refused(
         "another ABI",
         &eval(&bundle, &[]),
@@ -283,7 +230,7 @@ fn a_bundle_loads_its_recorded_learner_file_and_refuses_it_once_it_holds_another
     let elsewhere = tmp.path().join("elsewhere");
     std::fs::create_dir(&elsewhere).unwrap();
     let moved = elsewhere.join(plugin_file());
-    std::fs::copy(fixture("constant"), &moved).unwrap();
+    std::fs::copy(sdk::fixture("constant"), &moved).unwrap();
     let out = eval(&bundle, &["--plugin-path", elsewhere.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stdout_and_stderr(&out));
     let line = format!(
@@ -304,10 +251,10 @@ fn the_search_path_comes_before_the_recorded_file_and_a_built_in_says_so() {
     std::fs::create_dir(&lib).unwrap();
     std::fs::create_dir(&path_dir).unwrap();
     let so = lib.join(plugin_file());
-    std::fs::copy(fixture("constant"), &so).unwrap();
+    std::fs::copy(sdk::fixture("constant"), &so).unwrap();
     let bundle = train(&session, &so, tmp.path());
-    std::fs::copy(fixture("constant"), path_dir.join(plugin_file())).unwrap();
-    std::fs::copy(fixture("panicky"), &so).unwrap();
+    std::fs::copy(sdk::fixture("constant"), path_dir.join(plugin_file())).unwrap();
+    std::fs::copy(sdk::fixture("panicky"), &so).unwrap();
     let out = eval(&bundle, &["--plugin-path", path_dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stdout_and_stderr(&out));
     assert!(

@@ -96,7 +96,12 @@ pub fn cargo() -> Command {
 pub fn fixtures() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../test-plugins/Cargo.toml");
+        // Found from this file, so the root tests can include it too (`#[path]`).
+        let manifest = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .ancestors()
+            .map(|d| d.join("plugins/test-plugins/Cargo.toml"))
+            .find(|m| m.is_file())
+            .expect("plugins/test-plugins/Cargo.toml above the crate");
         let target = target_dir().join("test-plugins");
         let mut command = cargo();
         command
