@@ -296,7 +296,7 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
     let trainer = Trainer::new(
         plugin,
         demo.args.learner_config.clone(),
-        engram_executor::N_BEHAVIORS,
+        data.task.behaviors().len(),
     );
     say(format!(
         "3. offline {} training by experience replay of the {} recorded episodes ({} iterations)",
@@ -389,10 +389,11 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
 /// does not know the lamp, a robot's), seen through the frozen model vectors.
 fn fig5(session: &Path, data: &Dataset, png: &Path) -> Result<()> {
     let s = engram_replay::read_session(session)?;
-    let episodes = engram_replay::episodes_from_messages(&s.messages);
+    let episodes = engram_replay::episodes_from_messages(&s.messages, data.task.behaviors());
+    // The cue's first bit set: the T-maze's lamp on.
     let Some(e) = episodes
         .iter()
-        .find(|e| e.cue == Some(true) && e.is_complete())
+        .find(|e| e.cue.is_some_and(|c| c & 1 == 1) && e.is_complete())
         .or_else(|| episodes.iter().find(|e| e.is_complete()))
     else {
         return Ok(());

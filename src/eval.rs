@@ -180,7 +180,7 @@ pub fn run_with_config(
         (live(&config, quiet, None)?, "live")
     };
     Ok(EvalResult {
-        evaluation: Evaluation::of(&per_episode),
+        evaluation: Evaluation::of(&per_episode).named_by(config.task_impl()?.as_ref()),
         per_episode,
         seed,
         mode,
@@ -225,7 +225,7 @@ fn live(
         .iter()
         .map(|l| EpisodeOutcome {
             episode: l.episode,
-            light: l.light,
+            cue: l.cue,
             outcome: outcome_of(l.outcome),
             reward: l.reward,
             frames: l.frames,
@@ -249,6 +249,7 @@ fn in_process(
     let mut policy = bundle.policy(learner, &config.learner);
     let run = engram_train::in_process::run(
         &engram_train::in_process::InProcessConfig {
+            task: config.task_impl()?,
             sim: config.sim.clone(),
             aravq: bundle.manifest.aravq.clone(),
             models: Some(bundle.models()?),
@@ -268,7 +269,7 @@ fn in_process(
         .iter()
         .map(|e| EpisodeOutcome {
             episode: e.index,
-            light: Some(e.light),
+            cue: (e.cue != u32::MAX).then_some(e.cue),
             outcome: e.outcome,
             reward: e.reward,
             frames: e.frames,

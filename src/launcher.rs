@@ -18,9 +18,13 @@ use engram_pipeline::PipelineConfig;
 pub struct EpisodeLine {
     /// Episode number.
     pub episode: u32,
-    /// Lamp on; `None` when the host cannot know it (a robot's episode, ended by a person).
-    pub light: Option<bool>,
-    /// Goal reached: "right", "left", "none", or "unknown" on a robot.
+    /// The episode's cue code (the task's); `None` when the host cannot know it (a robot's
+    /// episode, ended by a person).
+    pub cue: Option<u32>,
+    /// The cue in the task's words (`lamp on`), `?` when not known.
+    pub cue_name: String,
+    /// Goal reached, in the task's words ("right", "left" in the T-maze), "none" (a timeout), or
+    /// "unknown" (on a robot, or a task that cannot tell).
     pub goal: String,
     /// How it ended (serialized as `correct`, `wrong`, `timeout`, `aborted`).
     pub outcome: Outcome,
@@ -245,32 +249,22 @@ pub(crate) fn stop_with_launcher(cmd: &mut Command) {
     }
 }
 
-fn line_for(msg: &EpisodeEvent) -> EpisodeLine {
+fn line_for(msg: &EpisodeEvent, task: &dyn engram_task::Task) -> EpisodeLine {
     let outcome = msg.outcome().unwrap_or(Outcome::None);
-    let light = msg.cue == 1;
-    let goal = match outcome {
-        // A robot's cue is not known to the host: which goal a person rewarded is not either.
-        _ if msg.cue > 1 => "unknown",
-        Outcome::Correct => {
-            if light {
-                "right"
-            } else {
-                "left"
-            }
-        }
-        Outcome::Wrong => {
-            if light {
-                "left"
-            } else {
-                "right"
-            }
-        }
-        _ => "none",
+    // A robot's cue is not known to the host: which goal a person rewarded is not either.
+    let cue = (msg.cue != u32::MAX).then_some(msg.cue);
+    let goal = match (outcome, cue) {
+        (Outcome::Correct | Outcome::Wrong, Some(c)) => task
+            .goal_name(c, outcome == Outcome::Correct)
+            .unwrap_or_else(|| "unknown".into()),
+        (Outcome::Correct | Outcome::Wrong, None) => "unknown".into(),
+        _ => "none".into(),
     };
     EpisodeLine {
         episode: msg.episode,
-        light: (msg.cue <= 1).then_some(light),
-        goal: goal.to_string(),
+        cue,
+        cue_name: cue.map_or_else(|| "?".into(), |c| task.cue_name(c)),
+        goal,
         outcome,
         reward: msg.reward,
         frames: msg.frames,
@@ -361,6 +355,7 @@ fn supervise(
     lock: &PipelineLock,
 ) -> Result<RunSummary> {
     let pipeline = pipeline.to_string();
+    let task = config.task_impl()?;
     // A robot announces its sensor layout first: every node reads it from the config.
     let resolved;
     let config = if config.source.kind.is_hardware() {
@@ -483,7 +478,7 @@ fn supervise(
                 frames: round_frames.saturating_sub(counted) as u32,
                 ..open
             };
-            print_line(options, &aborted, &mut lines);
+            print_line(options, task.as_ref(), &aborted, &mut lines);
         }
         progress.next_episode = round
             .last_episode
@@ -540,22 +535,18 @@ fn round_frames(round: &Round, source: &str) -> u64 {
 }
 
 /// Prints (unless quiet) and keeps the line of an episode's end.
-fn print_line(options: &RunOptions, msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>) {
+fn print_line(
+    options: &RunOptions,
+    task: &dyn engram_task::Task,
+    msg: &EpisodeEvent,
+    lines: &mut Vec<EpisodeLine>,
+) {
     if msg.kind() == Some(EpisodeKind::End) {
-        let l = line_for(msg);
+        let l = line_for(msg, task);
         if !options.quiet {
             println!(
-                "episode {:>3}  light {:<3}  goal {:<5}  {:<7}  reward {:+.2}  frames {}",
-                l.episode,
-                match l.light {
-                    Some(true) => "on",
-                    Some(false) => "off",
-                    None => "?",
-                },
-                l.goal,
-                l.outcome,
-                l.reward,
-                l.frames
+                "episode {:>3}  {:<8}  goal {:<5}  {:<7}  reward {:+.2}  frames {}",
+                l.episode, l.cue_name, l.goal, l.outcome, l.reward, l.frames
             );
         }
         lines.push(l);
@@ -652,6 +643,7 @@ fn run_round(
     let mut failure: Option<String> = None;
     let mut peer_lost = false;
     let mut interrupted = false;
+    let task = config.task_impl()?;
     let mut saw = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
         match msg.kind() {
             Some(EpisodeKind::Start) => open = Some(*msg),
@@ -659,7 +651,7 @@ fn run_round(
             _ => {}
         }
         last_episode = Some(last_episode.map_or(msg.episode, |e| e.max(msg.episode)));
-        print_line(options, msg, lines);
+        print_line(options, task.as_ref(), msg, lines);
     };
     'supervise: loop {
         match episode_sub.recv(Some(Duration::from_millis(50))) {

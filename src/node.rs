@@ -97,6 +97,9 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
              the robot for its hello) or set source.layout",
         )
     };
+    let task = config.task_impl()?;
+    // The layout the task's controller steers with (a robot's, once its hello was folded in).
+    let layout = config.sensor_names().unwrap_or_default();
     let result: NodeReport = match kind {
         NodeKind::Sim => {
             let options = engram_sim::node::SourceOptions {
@@ -134,12 +137,25 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
             None => engram_aravq::node::run(&bus, &config.aravq, &config.extractor, sensor_len()?)?,
         },
         NodeKind::Executor => {
-            engram_executor::node::run(&bus, &config.executor, clock, peer_timeout)?
+            let controller = task.controller(&layout, &config.executor)?;
+            engram_executor::node::run(&bus, controller, clock, peer_timeout)?
         }
         NodeKind::Explore => {
-            let mut explorer =
-                engram_policy::Explorer::new(config.explore.clone(), config.pipeline.seed);
-            engram_policy::node::run(&bus, &mut explorer, &config.executor, clock, peer_timeout)?
+            let mut explorer = engram_policy::Explorer::new(
+                config.explore.clone(),
+                config.pipeline.seed,
+                task.behaviors().clone(),
+                task.explore_plan(),
+            );
+            let feasibility = task.feasibility(&layout, &config.executor)?;
+            engram_policy::node::run(
+                &bus,
+                &mut explorer,
+                feasibility,
+                task.behaviors(),
+                clock,
+                peer_timeout,
+            )?
         }
         NodeKind::Policy if config.learner.bundle.is_some() => {
             let (bundle, path) = policy_bundle(config)?.expect("a bundle is configured");
@@ -150,7 +166,15 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
             eprintln!("engram: {found}");
             let learner = bundle.learner(&found.plugin, &path)?;
             let mut policy = bundle.policy(learner, lc);
-            engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
+            let feasibility = task.feasibility(&layout, &config.executor)?;
+            engram_policy::node::run(
+                &bus,
+                &mut policy,
+                feasibility,
+                task.behaviors(),
+                clock,
+                peer_timeout,
+            )?
         }
         NodeKind::Policy => {
             let lc = &config.learner;
@@ -161,7 +185,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 None => lc.categories,
             };
             let spec = engram_plugin::LearnerSpec {
-                n_actions: engram_executor::N_BEHAVIORS,
+                n_actions: task.behaviors().len(),
                 n_categories: categories.max(1),
                 vector_len: sensor_len()?,
                 seed: config.pipeline.seed,
@@ -173,7 +197,15 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 learner.load(&bytes)?;
             }
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
-            engram_policy::node::run(&bus, &mut policy, &config.executor, clock, peer_timeout)?
+            let feasibility = task.feasibility(&layout, &config.executor)?;
+            engram_policy::node::run(
+                &bus,
+                &mut policy,
+                feasibility,
+                task.behaviors(),
+                clock,
+                peer_timeout,
+            )?
         }
         NodeKind::Replay => {
             let options = engram_replay::node::ReplayNodeOptions {

@@ -36,8 +36,8 @@ pub struct FrameTrace {
 pub struct EpisodeTrace {
     /// Episode number.
     pub episode: u32,
-    /// Lamp on.
-    pub light: bool,
+    /// The episode's cue code (the task's), when known.
+    pub cue: Option<u32>,
     /// How it ended (`None`: the recording stops before its end, or it was aborted).
     pub end: Option<EpisodeEnd>,
     /// Frames.
@@ -69,7 +69,13 @@ fn end_of(outcome: Option<Outcome>) -> Option<EpisodeEnd> {
 
 /// Runs `episodes` episodes of the configured pipeline with the exploration policy.
 pub fn explore(config: &PipelineConfig, episodes: u32) -> Result<Trace> {
-    let mut explorer = Explorer::new(config.explore.clone(), config.pipeline.seed);
+    let task = config.task_impl()?;
+    let mut explorer = Explorer::new(
+        config.explore.clone(),
+        config.pipeline.seed,
+        task.behaviors().clone(),
+        task.explore_plan(),
+    );
     simulate(config, episodes, None, &mut explorer)
 }
 
@@ -87,6 +93,7 @@ fn simulate(
         (None, None) => None,
     };
     let setup = InProcessConfig {
+        task: config.task_impl()?,
         sim: config.sim.clone(),
         aravq: config.aravq.clone(),
         models,
@@ -115,7 +122,7 @@ fn simulate(
         .iter()
         .map(|e| EpisodeTrace {
             episode: e.index,
-            light: e.light,
+            cue: (e.cue != u32::MAX).then_some(e.cue),
             end: end_of(Some(e.outcome)),
             frames: e.frames,
             events: e.events,
@@ -134,8 +141,10 @@ fn simulate(
 pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result<Trace> {
     // One read of the file: the episodes, and what the executor did at each frame (behavior
     // after fallback, feasibility), if recorded.
-    let (messages, _, _) = engram_replay::read_messages(path)?;
-    let episodes = engram_replay::episodes_from_messages(&messages);
+    let data = engram_replay::read_session(path)?;
+    let task = data.task()?;
+    let messages = data.messages;
+    let episodes = engram_replay::episodes_from_messages(&messages, task.behaviors());
     let motor: std::collections::HashMap<u64, engram_bus::MotorCommand> = messages
         .iter()
         .filter_map(|m| match m {
@@ -170,7 +179,7 @@ pub fn from_recording(path: &std::path::Path, config: &PipelineConfig) -> Result
         }
         traces.push(EpisodeTrace {
             episode: e.index,
-            light: e.cue.unwrap_or(false),
+            cue: e.cue,
             end: end_of(e.outcome),
             frames: e.frames.len() as u32,
             events,

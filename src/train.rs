@@ -57,11 +57,12 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 64)]
     pub augment_pool: usize,
     /// The learning curve's estimator, which also chooses the network kept: first-turn (the
-    /// network's first turn, judged by the recorded episodes that made the same turn) or
-    /// consistency (weighted importance sampling over whole episodes). Neither reads the
-    /// cue, the goal or the true pose (docs/selection.md).
-    #[arg(long, default_value = "first-turn", value_parser = ["first-turn", "consistency"])]
-    pub estimator: String,
+    /// network's first switch, judged by the recorded episodes that made the same one) or
+    /// consistency (weighted importance sampling over whole episodes); default: the one the
+    /// sessions' task asks for. Neither reads the cue, the goal or the true pose
+    /// (docs/selection.md).
+    #[arg(long, value_parser = ["first-turn", "consistency"])]
+    pub estimator: Option<String>,
     /// Choose only among the actions the data took in each situation (batch-constrained).
     #[arg(long)]
     pub constrain: bool,
@@ -99,12 +100,14 @@ impl TrainArgs {
     }
 
     /// The estimator asked for.
-    fn estimator(&self) -> engram_train::Estimator {
-        if self.estimator == "consistency" {
-            engram_train::Estimator::Consistency
-        } else {
-            engram_train::Estimator::FirstTurn
-        }
+    fn estimator(&self) -> Option<engram_train::Estimator> {
+        self.estimator.as_deref().map(|e| {
+            if e == "consistency" {
+                engram_train::Estimator::Consistency
+            } else {
+                engram_train::Estimator::FirstTurn
+            }
+        })
     }
 
     /// The learner's settings: `--learner-config`'s text with every `--set learner.KEY=VALUE`.
@@ -220,18 +223,12 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     }
     let data = Dataset::from_sessions(&args.sessions, &options)?;
     let plugin = resolve_learner(&args.learner, &args.plugin_path)?;
-    let trainer = Trainer::new(
-        plugin,
-        args.learner_settings()?,
-        engram_executor::N_BEHAVIORS,
-    );
+    let n_actions = data.task.behaviors().len();
+    let trainer = Trainer::new(plugin, args.learner_settings()?, n_actions);
     // Refuse a bad config (unknown key, bad value) before any thread starts.
     trainer
         .plugin()
-        .create(
-            &data.spec(engram_executor::N_BEHAVIORS, args.seed),
-            trainer.config(),
-        )
+        .create(&data.spec(n_actions, args.seed), trainer.config())
         .with_context(|| format!("learner `{}`", trainer.plugin().info().name))?;
     if args.seeds == 0 {
         anyhow::bail!("--seeds 0: train at least one seed");
@@ -258,7 +255,7 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
             augmentation: args.augmentation(),
             estimator: args.estimator(),
             constrain: args.constrain,
-            new_turns: true,
+            new_switches: true,
         };
         let report = trainer
             .train(&data, &options, &mut |p| {

@@ -682,7 +682,7 @@ fn demo_robot_emulator_runs_the_robot_workflow_end_to_end_and_learns() {
     let episodes = i["episodes"].as_array().unwrap();
     assert_eq!(episodes.len(), 12, "{i}");
     assert!(episodes.iter().all(|e| e["cue"].is_null()), "{i}");
-    assert_eq!(e["light_on"]["episodes"], 0);
+    assert_eq!(e["by_cue"].as_array().map(Vec::len), Some(0));
     assert!(i["metadata"]["engram"]["config"]
         .as_str()
         .unwrap()

@@ -113,8 +113,8 @@ fn twenty_lockstep_episodes_reach_both_goals_with_the_lamp_on_and_off() {
             "no episode reached {goal}"
         );
     }
-    for light in [true, false] {
-        assert!(episodes.iter().any(|e| e["light"] == light));
+    for cue in [1, 0] {
+        assert!(episodes.iter().any(|e| e["cue"] == cue));
     }
     // Every process did its part: the executor answered every frame the simulator sent.
     let count = |node: &str, topic: &str| {
@@ -517,6 +517,7 @@ fn in_process_config(episodes: u32) -> engram_train::in_process::InProcessConfig
     let mut aravq: engram_aravq::AravqConfig = section("aravq").try_into().unwrap();
     aravq.apply_weights(&engram_sim::SENSOR_NAMES).unwrap();
     engram_train::in_process::InProcessConfig {
+        task: engram_task::builtin("tmaze").unwrap(),
         sim: section("sim").try_into().unwrap(),
         aravq,
         models: None,
@@ -534,27 +535,27 @@ fn assert_same_session(
     local: &engram_train::in_process::InProcessRun,
     policy_node: &str,
 ) {
-    let live_episodes: Vec<(u64, bool, String, f64, u64)> = live["episodes"]
+    let live_episodes: Vec<(u64, u64, String, f64, u64)> = live["episodes"]
         .as_array()
         .unwrap()
         .iter()
         .map(|e| {
             (
                 e["episode"].as_u64().unwrap(),
-                e["light"].as_bool().unwrap(),
+                e["cue"].as_u64().unwrap(),
                 e["outcome"].as_str().unwrap().to_string(),
                 e["reward"].as_f64().unwrap(),
                 e["frames"].as_u64().unwrap(),
             )
         })
         .collect();
-    let local_episodes: Vec<(u64, bool, String, f64, u64)> = local
+    let local_episodes: Vec<(u64, u64, String, f64, u64)> = local
         .episodes
         .iter()
         .map(|e| {
             (
                 e.index as u64,
-                e.light,
+                e.cue as u64,
                 e.outcome.name().to_string(),
                 e.reward as f64,
                 e.frames as u64,
@@ -610,6 +611,8 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_the_random_explore
             mode: engram_policy::ExploreMode::Random,
         },
         seed,
+        engram_task::corridor::behavior_set(),
+        engram_task::builtin("tmaze").unwrap().explore_plan(),
     );
     let local =
         engram_train::in_process::run(&in_process_config(episodes), &mut explorer, &mut |_| {})
@@ -671,7 +674,7 @@ fn the_in_process_runner_gives_the_live_lockstep_session_with_an_rl_lstm_learner
     };
     let plugin = engram_plugin::resolve(&learner_config.name, &[deps]).unwrap();
     let spec = engram_plugin::LearnerSpec {
-        n_actions: engram_executor::N_BEHAVIORS,
+        n_actions: engram_task::corridor::N_BEHAVIORS,
         n_categories: learner_config.categories,
         vector_len: engram_sim::SENSOR_LEN,
         seed: setup.seed,

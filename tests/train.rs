@@ -339,7 +339,7 @@ fn in_process_and_live_evaluation_of_one_bundle_give_the_same_episodes() {
         assert!(live.get(key).is_some(), "no `{key}` in {live}");
     }
     assert_eq!(live["episodes"], 60);
-    let per = |v: &serde_json::Value| -> Vec<(u64, bool, String, u64)> {
+    let per = |v: &serde_json::Value| -> Vec<(u64, u64, String, u64)> {
         v["per_episode"]
             .as_array()
             .unwrap()
@@ -347,7 +347,7 @@ fn in_process_and_live_evaluation_of_one_bundle_give_the_same_episodes() {
             .map(|e| {
                 (
                     e["episode"].as_u64().unwrap(),
-                    e["light"].as_bool().unwrap(),
+                    e["cue"].as_u64().unwrap(),
                     e["outcome"].as_str().unwrap().to_string(),
                     e["frames"].as_u64().unwrap(),
                 )

@@ -249,7 +249,8 @@ pub struct EpisodeEvent {
     pub kind: u32,
     /// [`Outcome`] as `u32` (`End` only).
     pub outcome: u32,
-    /// 1 when the cue (lamp) was on in this episode, else 0; `u32::MAX` when unknown.
+    /// The episode's cue code, the task's (for the simulator's worlds: the bitmask of the cue
+    /// lamps on, so 1 or 0 in the T-maze); `u32::MAX` when unknown (a robot's episode).
     pub cue: u32,
     /// Reward given at this message (`End`, `Reward`), else 0.
     pub reward: f32,

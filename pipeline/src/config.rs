@@ -8,9 +8,9 @@ use serde::{Deserialize, Serialize};
 use engram_aravq::node::ExtractorOptions;
 use engram_aravq::AravqConfig;
 use engram_bus::ClockMode;
-use engram_executor::ExecutorConfig;
 use engram_policy::{ExploreConfig, LearnerConfig};
 use engram_sim::SimConfig;
+use engram_task::ExecutorConfig;
 
 use crate::overrides::{from_toml_error, line_of_key, MAX_TOML_INTEGER};
 use crate::{ConfigError, PipelineError};
@@ -195,9 +195,13 @@ impl Default for PolicySection {
 }
 
 /// The whole pipeline configuration.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
+    /// `task`: the task the pipeline runs (a built-in task's name, [`engram_task::BUILTIN_TASKS`]):
+    /// its behaviors, feasibility and cue. Default `tmaze`.
+    #[serde(default = "default_task")]
+    pub task: String,
     /// `[pipeline]`.
     pub pipeline: PipelineSection,
     /// `[bus]`.
@@ -222,6 +226,30 @@ pub struct PipelineConfig {
     pub learner: LearnerConfig,
     /// `[bridge]`: the topics that cross to the other half of a split pipeline.
     pub bridge: engram_bridge::BridgeConfig,
+}
+
+fn default_task() -> String {
+    engram_task::DEFAULT_TASK.to_string()
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            task: default_task(),
+            pipeline: Default::default(),
+            bus: Default::default(),
+            source: Default::default(),
+            sim: Default::default(),
+            replay: Default::default(),
+            aravq: Default::default(),
+            extractor: Default::default(),
+            executor: Default::default(),
+            policy: Default::default(),
+            explore: Default::default(),
+            learner: Default::default(),
+            bridge: Default::default(),
+        }
+    }
 }
 
 /// Most episodes a run can be asked for (0 runs until stopped).
@@ -553,14 +581,23 @@ impl PipelineConfig {
             } => (format!("aravq.{field}"), format!("{reason} (got {value})")),
             other => ("aravq".to_string(), other.to_string()),
         })?;
+        self.task_impl()
+            .map_err(|e| ("task".to_string(), e.to_string()))?;
         self.executor.validate().map_err(|e| match e {
-            engram_executor::ExecutorError::InvalidConfig { key, reason } => {
+            engram_task::TaskError::InvalidConfig { key, reason } => {
                 (format!("executor.{key}"), reason)
             }
             other => ("executor".to_string(), other.to_string()),
         })?;
         crate::topology::validate_nodes(self)?;
         Ok(())
+    }
+
+    /// The task the pipeline runs (`task`).
+    pub fn task_impl(
+        &self,
+    ) -> Result<std::sync::Arc<dyn engram_task::Task>, engram_task::TaskError> {
+        engram_task::builtin(&self.task)
     }
 
     /// The sensors' names: the simulator's, or a layout in the config (a robot's announced one,

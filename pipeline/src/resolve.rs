@@ -97,10 +97,15 @@ pub fn apply_layout(config: &PipelineConfig, hello: Hello) -> Result<PipelineCon
 /// What the scene of a session or a live view is drawn from: the simulator's maze and robot, or,
 /// for a robot (a session with a robot's layout), its odometry alone (its world is not known).
 pub fn scene_geometry(config: &PipelineConfig) -> engram_scene::SceneGeometry {
-    match config.source.layout {
+    let geometry = match config.source.layout {
         Some(_) => engram_scene::SceneGeometry::robot(config.sim.robot.radius),
         None => engram_scene::SceneGeometry::simulated(&config.sim),
-    }
+    };
+    let names = config
+        .task_impl()
+        .map(|t| t.behaviors().names())
+        .unwrap_or_default();
+    geometry.with_behaviors(names)
 }
 
 /// Recorder options for `config`: every topic, the pipeline's bus options, the config text and
@@ -132,6 +137,8 @@ pub fn recorder_options(
     ] {
         metadata.aravq.insert(k.to_string(), v);
     }
+    // The task, so `train` knows it without the config file's text (which `--set` changes miss).
+    metadata.extra.insert("task".into(), config.task.clone());
     if let Some(h) = &config.source.layout {
         // The robot's layout, readable without parsing the config.
         let join = |f: &dyn Fn(&engram_serial::SensorSpec) -> String| {

@@ -18,6 +18,7 @@ use engram_bus::schema::Message;
 use engram_bus::{
     ActionValues, EpisodeEvent, EpisodeKind, EventHeader, MotorCommand, Outcome, SensorHeader,
 };
+use engram_task::{BehaviorSet, Task};
 use serde::Serialize;
 
 use crate::reader::{Ending, Item, SessionReader};
@@ -91,8 +92,9 @@ pub struct Episode {
     pub reward: f32,
     /// Every reward given in it, in order (the `End` reward last).
     pub rewards: Vec<Reward>,
-    /// Whether the cue (lamp) was on, when known.
-    pub cue: Option<bool>,
+    /// The episode's cue code (the task's: for the simulator's worlds the bitmask of cue lamps
+    /// on), when known.
+    pub cue: Option<u32>,
     /// The decision points, in order, cut by the events recorded online.
     pub steps: Vec<Step>,
     /// The raw sensor frames, in order.
@@ -136,12 +138,14 @@ pub struct EventAt {
 /// to the frame before event k+1 (the last to the episode's last frame). Feasibility is the
 /// motor mask at the event's frame, the action the behavior on the step's last frame (module
 /// docs), rewards land on the last step at or before their frame, and the last step is terminal
-/// when the episode is complete. Frames without a motor command count as forward with nothing
-/// feasible; callers that train check [`Episode::has_motor`] first.
+/// when the episode is complete. An event in the middle of a behavior that `behaviors` says
+/// completes once begun is not [`Step::decided`]. Frames without a motor command count as the
+/// default behavior with nothing feasible; callers that train check [`Episode::has_motor`] first.
 pub fn build_steps(
     episode: &Episode,
     events: &[EventAt],
     chosen: &BTreeMap<u64, u32>,
+    behaviors: &BehaviorSet,
 ) -> Vec<Step> {
     let frames = &episode.frames;
     let mut steps: Vec<Step> = events
@@ -153,7 +157,7 @@ pub fn build_steps(
                 .get(k + 1)
                 .map_or(frames.len(), |next| next.frame.min(frames.len()));
             let end = end.max(e.frame + 1);
-            let behavior = |i: usize| frames[i].behavior.unwrap_or(0);
+            let behavior = |i: usize| frames[i].behavior.unwrap_or(behaviors.default);
             let action = behavior(end - 1);
             // Where the final behavior began: walk back from the step's last frame.
             let mut began = end - 1;
@@ -161,8 +165,9 @@ pub fn build_steps(
                 began -= 1;
             }
             let started = behavior(e.frame);
-            // Behavior 0 is forward; a turn (1, 2) once begun completes (engram-executor).
-            let mid_turn = e.frame > 0 && started != 0 && behavior(e.frame - 1) == started;
+            // A behavior that commits, once begun, completes: the event changed nothing.
+            let mid_turn =
+                e.frame > 0 && behaviors.commits(started) && behavior(e.frame - 1) == started;
             let seq = frames[e.frame].seq;
             Step {
                 seq,
@@ -203,8 +208,12 @@ struct Gather {
     actions: BTreeMap<u64, ActionValues>,
 }
 
-/// Builds the episodes from decoded messages (any order; grouped by their `episode` field).
-pub fn episodes_from_messages<'a>(messages: impl IntoIterator<Item = &'a Message>) -> Vec<Episode> {
+/// Builds the episodes from decoded messages (any order; grouped by their `episode` field), their
+/// steps cut for a task with `behaviors`.
+pub fn episodes_from_messages<'a>(
+    messages: impl IntoIterator<Item = &'a Message>,
+    behaviors: &BehaviorSet,
+) -> Vec<Episode> {
     let mut by_episode: BTreeMap<u32, Gather> = BTreeMap::new();
     for m in messages {
         let g = by_episode.entry(m.episode()).or_default();
@@ -250,11 +259,11 @@ pub fn episodes_from_messages<'a>(messages: impl IntoIterator<Item = &'a Message
                 })
                 .collect();
             rewards.sort_by_key(|r| r.seq);
-            let cue = g.starts.first().or(end.as_ref()).and_then(|e| match e.cue {
-                0 => Some(false),
-                1 => Some(true),
-                _ => None,
-            });
+            let cue = g
+                .starts
+                .first()
+                .or(end.as_ref())
+                .and_then(|e| (e.cue != u32::MAX).then_some(e.cue));
             let frames: Vec<Frame> = g
                 .frames
                 .into_iter()
@@ -293,7 +302,7 @@ pub fn episodes_from_messages<'a>(messages: impl IntoIterator<Item = &'a Message
                 steps: Vec::new(),
                 frames,
             };
-            episode.steps = build_steps(&episode, &events, &chosen);
+            episode.steps = build_steps(&episode, &events, &chosen, behaviors);
             episode
         })
         .collect()
@@ -313,6 +322,33 @@ pub struct SessionData {
     pub ending: Ending,
     /// Messages on engram channels that did not decode.
     pub undecodable: u64,
+}
+
+impl SessionData {
+    /// The name of the task the session ran: its metadata's `task`, else the recorded config's
+    /// top-level `task` key, else the default task (sessions recorded before tasks had names).
+    pub fn task_name(&self) -> String {
+        task_name_of(&self.metadata)
+    }
+
+    /// The task the session ran ([`SessionData::task_name`]), built in.
+    pub fn task(&self) -> Result<std::sync::Arc<dyn Task>, ReplayError> {
+        Ok(engram_task::builtin(&self.task_name())?)
+    }
+}
+
+/// The task a session's metadata records ([`SessionData::task_name`]).
+pub fn task_name_of(metadata: &BTreeMap<String, BTreeMap<String, String>>) -> String {
+    {
+        let meta = metadata.get("engram");
+        if let Some(t) = meta.and_then(|m| m.get("task")) {
+            return t.clone();
+        }
+        meta.and_then(|m| m.get("config"))
+            .and_then(|c| c.parse::<toml::Table>().ok())
+            .and_then(|t| t.get("task").and_then(|v| v.as_str()).map(str::to_string))
+            .unwrap_or_else(|| engram_task::DEFAULT_TASK.to_string())
+    }
 }
 
 /// Reads a session file: its messages, metadata and channels (see [`SessionData`]).
@@ -360,10 +396,13 @@ pub fn read_messages(path: &Path) -> Result<(Vec<Message>, Ending, u64), ReplayE
     Ok((s.messages, s.ending, s.undecodable))
 }
 
-/// The episodes of a session file. A damaged file gives the episodes of its whole part (the last
-/// one incomplete, see [`Episode::is_complete`]) unless `strict`, which refuses it.
+/// The episodes of a session file, their steps cut for the task the session names
+/// ([`SessionData::task`]). A damaged file gives the episodes of its whole part (the last one
+/// incomplete, see [`Episode::is_complete`]) unless `strict`, which refuses it.
 pub fn read_episodes(path: &Path, strict: bool) -> Result<Vec<Episode>, ReplayError> {
-    let (messages, ending, _) = read_messages(path)?;
+    let data = read_session(path)?;
+    let task = data.task()?;
+    let (messages, ending) = (data.messages, data.ending);
     if strict {
         if let Ending::Damaged {
             offset,
@@ -379,7 +418,7 @@ pub fn read_episodes(path: &Path, strict: bool) -> Result<Vec<Episode>, ReplayEr
             });
         }
     }
-    Ok(episodes_from_messages(&messages))
+    Ok(episodes_from_messages(&messages, task.behaviors()))
 }
 
 #[cfg(test)]
@@ -454,11 +493,11 @@ mod tests {
         for seq in 0..4 {
             msgs.push(sensors(seq, 0));
         }
-        let eps = episodes_from_messages(&msgs);
+        let eps = episodes_from_messages(&msgs, &engram_task::corridor::behavior_set());
         assert_eq!(eps.len(), 1);
         let e = &eps[0];
         assert_eq!(e.outcome, Some(Outcome::Correct));
-        assert_eq!(e.cue, Some(true));
+        assert_eq!(e.cue, Some(1));
         assert!(e.has_motor());
         assert_eq!(e.steps.len(), 2);
         assert_eq!(
@@ -487,7 +526,7 @@ mod tests {
         msgs.push(event(4, 1, 1));
         msgs.push(ep(2, 0, 2, 0.25)); // a person's reward at frame 2
         msgs.push(ep(5, 0, 1, 1.0));
-        let e = &episodes_from_messages(&msgs)[0];
+        let e = &episodes_from_messages(&msgs, &engram_task::corridor::behavior_set())[0];
         assert_eq!(e.steps.len(), 2);
         assert_eq!((e.steps[0].reward, e.steps[1].reward), (0.25, 1.0));
         assert_eq!(e.reward, 1.25);
@@ -497,7 +536,7 @@ mod tests {
     fn an_episode_without_end_is_incomplete() {
         let msgs = vec![ep(0, 0, 0, 0.0), event(0, 0, 1)];
         let msgs = [msgs, vec![sensors(0, 0)]].concat();
-        let eps = episodes_from_messages(&msgs);
+        let eps = episodes_from_messages(&msgs, &engram_task::corridor::behavior_set());
         assert_eq!(eps.len(), 1);
         assert!(!eps[0].is_complete());
         assert!(!eps[0].has_motor());

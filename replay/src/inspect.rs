@@ -7,7 +7,7 @@ use std::path::Path;
 use engram_bus::schema::Message;
 use serde::Serialize;
 
-use crate::episodes::episodes_from_messages;
+use crate::episodes::{episodes_from_messages, task_name_of};
 use crate::reader::{Ending, Item, SessionReader};
 use crate::ReplayError;
 
@@ -35,8 +35,10 @@ pub struct EpisodeSummary {
     pub outcome: Option<String>,
     /// Total reward.
     pub reward: f32,
-    /// Cue (lamp on), when known.
-    pub cue: Option<bool>,
+    /// The episode's cue code (the task's), when known.
+    pub cue: Option<u32>,
+    /// The cue in the task's words (`lamp on`), when the task and the cue are known.
+    pub cue_name: Option<String>,
     /// Sensor frames.
     pub frames: usize,
     /// ARAVQ events (decision points).
@@ -77,6 +79,8 @@ pub struct Inspection {
     pub duration_s: f64,
     /// Metadata records by name (the `config` text included).
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// The task the session ran (its metadata's, else the default task).
+    pub task: String,
     /// Episodes in order.
     pub episodes: Vec<EpisodeSummary>,
     /// Mean ARAVQ events per episode that ended.
@@ -111,6 +115,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
         time_range_ns: None,
         duration_s: 0.0,
         metadata: BTreeMap::new(),
+        task: String::new(),
         episodes: Vec::new(),
         events_per_episode: 0.0,
         model_vectors: ModelVectors::default(),
@@ -198,7 +203,17 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
             }
         }
     }
-    let episodes = episodes_from_messages(&decoded);
+    out.task = task_name_of(&out.metadata);
+    let task = engram_task::builtin(&out.task).ok();
+    // A task this build does not know: its steps are still cut at every event.
+    let behaviors = task.as_ref().map_or_else(
+        || engram_task::BehaviorSet {
+            behaviors: Vec::new(),
+            default: 0,
+        },
+        |t| t.behaviors().clone(),
+    );
+    let episodes = episodes_from_messages(&decoded, &behaviors);
     out.episodes = episodes
         .iter()
         .map(|e| EpisodeSummary {
@@ -206,6 +221,10 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
             outcome: e.outcome.map(|o| o.name().to_string()),
             reward: e.reward,
             cue: e.cue,
+            cue_name: match (&task, e.cue) {
+                (Some(t), Some(c)) => Some(t.cue_name(c)),
+                _ => None,
+            },
             frames: frames.get(&e.index).copied().unwrap_or(0),
             events: e.steps.len(),
         })
@@ -269,8 +288,9 @@ impl Inspection {
             let get = |k: &str| m.get(k).map(String::as_str).unwrap_or("?");
             let _ = writeln!(
                 s,
-                "  pipeline {}, engram {}",
+                "  pipeline {}, task {}, engram {}",
                 get("pipeline"),
+                self.task,
                 get("engram_version")
             );
             let aravq: Vec<String> = m
@@ -316,14 +336,14 @@ impl Inspection {
                 self.events_per_episode
             );
             for e in &self.episodes {
-                let cue = match e.cue {
-                    Some(true) => "on",
-                    Some(false) => "off",
-                    None => "?",
+                let cue = match (&e.cue_name, e.cue) {
+                    (Some(n), _) => n.clone(),
+                    (None, Some(c)) => format!("cue {c}"),
+                    (None, None) => "cue ?".to_string(),
                 };
                 let _ = writeln!(
                     s,
-                    "  {:>4}  {:<8} reward {:>5.2}  cue {:<3} {:>5} frames {:>3} events",
+                    "  {:>4}  {:<8} reward {:>5.2}  {:<9} {:>5} frames {:>3} events",
                     e.episode,
                     e.outcome.as_deref().unwrap_or("(open)"),
                     e.reward,

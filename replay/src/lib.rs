@@ -68,6 +68,9 @@ pub enum ReplayError {
         /// Its first bytes.
         got: Vec<u8>,
     },
+    /// The session names a task this build does not know.
+    #[error(transparent)]
+    Task(#[from] engram_task::TaskError),
     /// The file is damaged (for callers that need all of it).
     #[error("{path} is damaged at byte {offset}: {error}{}", if *truncated { " (run `engram recover` to save its whole part)" } else { "" })]
     Damaged {

@@ -189,7 +189,7 @@ fn inspect_and_episodes_describe_the_session() {
     let episodes = read_episodes(&file, true).unwrap();
     assert_eq!(episodes.len(), 3);
     let e = &episodes[1];
-    assert_eq!(e.cue, Some(true));
+    assert_eq!(e.cue, Some(1));
     assert_eq!(e.frames.len(), 30);
     assert_eq!(e.steps.len(), 6);
     for (k, s) in e.steps.iter().enumerate() {

@@ -182,8 +182,8 @@ pub struct SceneGeometry {
     pub light_index: Option<usize>,
     /// The nominal start pose: odometry (reset at each episode start) is placed there.
     pub start: Pose2,
-    /// Names of the behaviors, by action index.
-    pub behaviors: Vec<&'static str>,
+    /// Names of the behaviors, by action index (the task's, [`SceneGeometry::with_behaviors`]).
+    pub behaviors: Vec<String>,
     /// Where `base_link` comes from.
     pub pose_from: PoseFrom,
 }
@@ -225,7 +225,7 @@ impl SceneGeometry {
                 0.0,
                 std::f64::consts::FRAC_PI_2,
             ),
-            behaviors: behavior_names(),
+            behaviors: Vec::new(),
             pose_from: PoseFrom::TruePose,
         }
     }
@@ -238,17 +238,18 @@ impl SceneGeometry {
             ir: Vec::new(),
             light_index: None,
             start: Pose2::default(),
-            behaviors: behavior_names(),
+            behaviors: Vec::new(),
             pose_from: PoseFrom::Odometry,
         }
     }
 }
 
-fn behavior_names() -> Vec<&'static str> {
-    engram_executor::Behavior::ALL
-        .iter()
-        .map(|b| b.name())
-        .collect()
+impl SceneGeometry {
+    /// The same geometry, the behaviors named `names` by action index (the task's).
+    pub fn with_behaviors(mut self, names: Vec<String>) -> Self {
+        self.behaviors = names;
+        self
+    }
 }
 
 /// One scene message: its channel, its stamp (ns, the frame's) and its CDR bytes.
@@ -579,8 +580,7 @@ impl Scene {
             .geometry
             .behaviors
             .get(m.behavior as usize)
-            .copied()
-            .unwrap_or("?");
+            .map_or("?", String::as_str);
         let event = match self.event {
             Some((w, n, true)) => format!("event {w} of {n} (new)"),
             Some((w, n, false)) => format!("event {w} of {n}"),

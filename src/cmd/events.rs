@@ -48,8 +48,16 @@ impl EventsArgs {
             Some(path) => trace::from_recording(path, &cfg)?,
             None => trace::explore(&cfg, self.episodes)?,
         };
+        let task = cfg.task_impl()?;
+        // The plot's channel labels: the source's sensor names (a session's recorded layout).
+        let names = cfg.sensor_names().unwrap_or_else(|| {
+            let n = s.frames.first().map_or(0, |f| f.sensors.len());
+            (0..n).map(|i| format!("value{i}")).collect()
+        });
         events(
             s,
+            task.as_ref(),
+            &names,
             &cfg.aravq.scale,
             self.plot.clone(),
             self.json,
@@ -66,6 +74,8 @@ fn end_name(end: Option<engram_sim::EpisodeEnd>) -> String {
 
 fn events(
     s: trace::Trace,
+    task: &dyn engram_task::Task,
+    names: &[String],
     scale: &engram_aravq::InputScale,
     plot: Option<PathBuf>,
     json: bool,
@@ -92,7 +102,8 @@ fn events(
         let first = s
             .episodes
             .iter()
-            .find(|e| e.light)
+            // The cue's first bit set (the T-maze's lamp on), else the first episode.
+            .find(|e| e.cue.is_some_and(|c| c & 1 == 1))
             .map(|e| e.episode)
             .unwrap_or(0);
         let frames: Vec<&trace::FrameTrace> =
@@ -104,7 +115,7 @@ fn events(
             &demo::scaled(scale, &raw),
             &winners,
             models,
-            &["IR1", "IR2", "IR3", "IR4", "light"],
+            &names.iter().map(String::as_str).collect::<Vec<_>>(),
         )?;
     }
     if json {
@@ -112,7 +123,7 @@ fn events(
         let eps: Vec<serde_json::Value> = s
             .episodes
             .iter()
-            .map(|e| serde_json::json!({"episode": e.episode, "light": e.light, "end": end_name(e.end), "frames": e.frames, "events": e.events}))
+            .map(|e| serde_json::json!({"episode": e.episode, "cue": e.cue, "end": end_name(e.end), "frames": e.frames, "events": e.events}))
             .collect();
         println!(
             "{}",
@@ -130,9 +141,9 @@ fn events(
     );
     for e in &s.episodes {
         println!(
-            "  episode {:>3}  light {:<3}  {:<8}  frames {:>4}  events {}",
+            "  episode {:>3}  {:<9}  {:<8}  frames {:>4}  events {}",
             e.episode,
-            if e.light { "on" } else { "off" },
+            e.cue.map_or_else(|| "cue ?".into(), |c| task.cue_name(c)),
             end_name(e.end),
             e.frames,
             e.events

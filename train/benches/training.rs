@@ -37,8 +37,15 @@ fn session() -> Scratch {
     let path = std::env::temp_dir().join(format!("engram-bench-{}.mcap", std::process::id()));
     let scratch = Scratch(path.clone());
     let mut w = engram_recorder::SessionWriter::create(&path, Default::default()).unwrap();
-    let mut explorer = engram_policy::Explorer::new(Default::default(), 1);
+    let task = engram_task::builtin("tmaze").expect("the T-maze is built in");
+    let mut explorer = engram_policy::Explorer::new(
+        Default::default(),
+        1,
+        task.behaviors().clone(),
+        task.explore_plan(),
+    );
     let config = InProcessConfig {
+        task,
         sim: Default::default(),
         aravq: Default::default(),
         models: None,
@@ -71,7 +78,7 @@ fn session() -> Scratch {
                 episode: e.index,
                 kind,
                 outcome,
-                cue: e.light as u32,
+                cue: e.cue,
                 reward,
                 frames: e.frames,
             }))

@@ -119,7 +119,7 @@ impl Augmentation {
         rng: &mut ChaCha8Rng,
     ) -> Recorded {
         let frames = &episode.frames;
-        let channels = layout.ir_channels();
+        let channels = layout.range_channels();
         // To [0, 1] by the layout's range and back.
         let unit = |k: usize, v: f32| {
             let (lo, hi) = layout.range(k);
@@ -146,7 +146,7 @@ impl Augmentation {
         } else {
             0.0
         };
-        if let Some(l) = layout.light_channel() {
+        if let Some(l) = layout.cue_channel() {
             let gain = if self.light_gain > 0.0 {
                 rng.random_range(1.0 - self.light_gain..1.0 + self.light_gain)
             } else {
@@ -173,7 +173,7 @@ impl Augmentation {
                 let window = &mut column[..n];
                 window.sort_unstable_by(f32::total_cmp);
                 let mut m = unit(k, window[n / 2]);
-                let Role::Ir { side, rear } = layout.role(k) else {
+                let Role::Range { side, rear } = layout.role(k) else {
                     continue;
                 };
                 if let (true, true, true, Some(side)) = (geometry, m > 0.02, far > near, side) {
@@ -274,7 +274,7 @@ mod tests {
             outcome: Some(engram_bus::Outcome::Correct),
             reward: 1.0,
             rewards: vec![],
-            cue: Some(true),
+            cue: Some(1),
             steps: vec![],
             frames: (0..n as u64)
                 .map(|seq| Frame {
@@ -339,6 +339,7 @@ mod tests {
                     max: if *n == "light" { 4.0 } else { 1.0 },
                 })
                 .collect(),
+            roles: Vec::new(),
         };
         let mut e = episode(100);
         for f in &mut e.frames {

@@ -40,8 +40,11 @@ use crate::TrainError;
 
 /// The file's first bytes.
 pub const BUNDLE_MAGIC: &[u8; 8] = b"ENGRAMPB";
-/// The bundle format version this crate writes and reads.
-pub const BUNDLE_VERSION: u32 = 1;
+/// The bundle format version this crate writes. Version 2 (engram 0.1, the task boundary) added
+/// the manifest's `task` and renamed `new_turns_at` to `new_switches_at`.
+pub const BUNDLE_VERSION: u32 = 2;
+/// The oldest bundle format version this crate reads: a version-1 bundle is the T-maze's.
+pub const OLDEST_BUNDLE_VERSION: u32 = 1;
 /// Largest bundle read (a checkpoint of the built-in learners is a few KiB).
 pub const MAX_BUNDLE_BYTES: u64 = 256 << 20;
 
@@ -295,12 +298,21 @@ pub struct BundleManifest {
     /// The actions the data took per situation, when the policy is to choose among these only
     /// (`engram train --constrain`); `None`: unconstrained.
     pub support: Option<engram_policy::Support>,
-    /// After how many earlier turns a new turn may start (the data's; `None`: anywhere).
-    pub new_turns_at: Option<Vec<u32>>,
+    /// After how many earlier switches a new switch may start (the data's; `None`: anywhere).
+    /// Version 1 called it `new_turns_at`.
+    #[serde(alias = "new_turns_at")]
+    pub new_switches_at: Option<Vec<u32>>,
+    /// The task the policy was trained for (`tmaze` in a version-1 bundle).
+    #[serde(default = "default_task")]
+    pub task: String,
     /// How training went.
     pub training: TrainingSummary,
     /// The engram version that wrote it.
     pub engram_version: String,
+}
+
+fn default_task() -> String {
+    engram_task::DEFAULT_TASK.to_string()
 }
 
 /// A trained policy: manifest and checkpoint.
@@ -374,9 +386,9 @@ impl Bundle {
         }
         let u32_at = |at: usize| u32::from_le_bytes(body[at..at + 4].try_into().expect("4 bytes"));
         let version = u32_at(8);
-        if version != BUNDLE_VERSION {
+        if !(OLDEST_BUNDLE_VERSION..=BUNDLE_VERSION).contains(&version) {
             return Err(bad(format!(
-                "format version {version}, this engram reads version {BUNDLE_VERSION}"
+                "format version {version}, this engram reads versions {OLDEST_BUNDLE_VERSION}–{BUNDLE_VERSION}"
             )));
         }
         let m = u32_at(12) as usize;
@@ -463,8 +475,10 @@ impl Bundle {
         if let Some(s) = &self.manifest.support {
             policy = policy.with_support(s.clone());
         }
-        if let Some(at) = &self.manifest.new_turns_at {
-            policy = policy.with_new_turns_at(at.clone());
+        if let Some(at) = &self.manifest.new_switches_at {
+            let default =
+                engram_task::builtin(&self.manifest.task).map_or(0, |t| t.behaviors().default);
+            policy = policy.with_new_switches_at(at.clone(), default);
         }
         policy
     }
@@ -684,7 +698,8 @@ mod tests {
                 model_dim: 2,
                 models: vec![vec![0.1, 0.2], vec![0.7, 0.9]],
                 support: Some(engram_policy::Support::default()),
-                new_turns_at: Some(vec![0]),
+                new_switches_at: Some(vec![0]),
+                task: "tmaze".into(),
                 sessions: vec![SessionSource {
                     name: "s.mcap".into(),
                     sha256: "00".repeat(32),

@@ -16,8 +16,10 @@ use engram_aravq::{AravqConfig, ModelSet};
 use engram_bus::Outcome;
 use engram_policy::Support;
 use engram_replay::{EventAt, Step};
+use engram_task::{BehaviorSet, Task};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use std::sync::Arc;
 
 use crate::TrainError;
 
@@ -87,22 +89,25 @@ pub struct Dataset {
     /// Which actions the robot took in which situation (the greedy policy's constraint, see
     /// [`Support`]).
     pub support: Support,
-    /// After how many earlier turns of an episode the recorded robot started a turn (the
-    /// balanced explorer: only after 0), see `engram_policy::LearnerPolicy::with_new_turns_at`.
-    pub new_turns_at: Vec<u32>,
+    /// After how many earlier switches of an episode the recorded robot started a switch (the
+    /// T-maze's balanced explorer: only after 0), see
+    /// `engram_policy::LearnerPolicy::with_new_switches_at`.
+    pub new_switches_at: Vec<u32>,
+    /// The task the sessions ran (they all name the same one).
+    pub task: Arc<dyn Task>,
 }
 
-/// After how many earlier turns the recorded robot started a turn, over `recorded` (behavior 0
-/// is forward; a change of the running behavior to a turn starts one).
-pub fn new_turns_at(recorded: &[engram_replay::Episode]) -> Vec<u32> {
+/// After how many earlier switches the recorded robot started a switch, over `recorded`: a
+/// change of the running behavior to one other than the task's default (`behaviors`) starts one.
+pub fn new_switches_at(recorded: &[engram_replay::Episode], behaviors: &BehaviorSet) -> Vec<u32> {
     let mut at = std::collections::BTreeSet::new();
     for e in recorded {
-        let (mut running, mut turns) = (0u32, 0u32);
+        let (mut running, mut switches) = (behaviors.default, 0u32);
         for f in &e.frames {
-            let b = f.behavior.unwrap_or(0);
-            if b != 0 && b != running {
-                at.insert(turns);
-                turns += 1;
+            let b = f.behavior.unwrap_or(behaviors.default);
+            if behaviors.is_switch(running, b) {
+                at.insert(switches);
+                switches += 1;
             }
             running = b;
         }
@@ -135,6 +140,7 @@ struct Loaded {
     sha256: String,
     episodes: Vec<engram_replay::Episode>,
     config_text: Option<String>,
+    task: Arc<dyn Task>,
 }
 
 fn load(path: &Path) -> Result<Loaded, TrainError> {
@@ -172,11 +178,13 @@ fn load(path: &Path) -> Result<Loaded, TrainError> {
         .and_then(|m| m.get("config"))
         .filter(|c| !c.trim().is_empty())
         .cloned();
+    let task = data.task().map_err(session)?;
     Ok(Loaded {
         path: path.to_owned(),
         sha256,
-        episodes: engram_replay::episodes_from_messages(&data.messages),
+        episodes: engram_replay::episodes_from_messages(&data.messages, task.behaviors()),
         config_text,
+        task,
     })
 }
 
@@ -262,6 +270,7 @@ fn steps_with(
     extractor: &mut ExtractorStage,
     models: &ModelSet,
     episode: &engram_replay::Episode,
+    behaviors: &BehaviorSet,
 ) -> Vec<Step> {
     extractor.begin_episode();
     let mut events = Vec::new();
@@ -274,7 +283,7 @@ fn steps_with(
             });
         }
     }
-    engram_replay::build_steps(episode, &events, &BTreeMap::new())
+    engram_replay::build_steps(episode, &events, &BTreeMap::new(), behaviors)
 }
 
 impl Dataset {
@@ -293,7 +302,7 @@ impl Dataset {
         for _ in 0..copies {
             for (e, r) in self.episodes.iter().zip(&self.recorded) {
                 let copy = augmentation.perturb(r, &self.layout, rng);
-                let steps = steps_with(&mut extractor, &self.models, &copy);
+                let steps = steps_with(&mut extractor, &self.models, &copy, self.task.behaviors());
                 if !steps.is_empty() {
                     out.push(Episode { steps, ..e.clone() });
                 }
@@ -350,7 +359,19 @@ impl Dataset {
                 detail: "no sensor frames at all".into(),
             });
         };
-        let layout = layout_of(&loaded, dim)?;
+        let task = loaded[0].task.clone();
+        if let Some(other) = loaded.iter().find(|l| l.task.name() != task.name()) {
+            return Err(TrainError::SessionConfig {
+                path: other.path.clone(),
+                reason: format!(
+                    "it ran task `{}`, and {} ran `{}`: one dataset is one task",
+                    other.task.name(),
+                    loaded[0].path.display(),
+                    task.name()
+                ),
+            });
+        }
+        let layout = layout_of(&loaded, dim)?.with_roles_of(task.as_ref());
         let aravq = match &options.aravq {
             Some(c) => c.clone(),
             None => match &loaded[0].config_text {
@@ -417,7 +438,7 @@ impl Dataset {
                     source.skipped += 1;
                     continue;
                 }
-                let steps = steps_with(&mut extractor, &models, e);
+                let steps = steps_with(&mut extractor, &models, e, task.behaviors());
                 if steps.is_empty() {
                     source.skipped += 1;
                     continue;
@@ -461,7 +482,8 @@ impl Dataset {
             sensor_len: dim,
             layout,
             support: support_of(&episodes),
-            new_turns_at: new_turns_at(&recorded),
+            new_switches_at: new_switches_at(&recorded, task.behaviors()),
+            task,
             episodes,
             recorded,
             sessions,

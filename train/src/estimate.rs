@@ -58,20 +58,35 @@ use serde::Serialize;
 
 use crate::{Dataset, Episode, TrainError};
 
-/// Which estimator the learning curve uses (module docs).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+/// Which estimator the learning curve uses (module docs). The task says which its episodes
+/// call for ([`engram_task::Task::estimator`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Estimator {
-    /// The first turn decides; judged by the recorded episodes that made the same turn.
-    #[default]
+    /// The first switch (a behavior other than the task's default) decides; judged by the
+    /// recorded episodes that made the same first switch.
     FirstTurn,
     /// Weighted importance sampling over the episodes consistent with the network.
     Consistency,
 }
 
-/// The first non-forward action the recorded robot executed in `episode` (`None`: it never
-/// turned).
-pub fn recorded_first_turn(episode: &Episode) -> Option<u32> {
-    episode.steps.iter().map(|s| s.action).find(|a| *a != 0)
+impl Estimator {
+    /// The estimator a task asks for.
+    pub fn of(task: &dyn engram_task::Task) -> Self {
+        match task.estimator() {
+            engram_task::EstimatorKind::FirstSwitch => Estimator::FirstTurn,
+            engram_task::EstimatorKind::Consistency => Estimator::Consistency,
+        }
+    }
+}
+
+/// The first action other than the task's `default` the recorded robot executed in `episode`
+/// (`None`: it never switched).
+pub fn recorded_first_turn(episode: &Episode, default: u32) -> Option<u32> {
+    episode
+        .steps
+        .iter()
+        .map(|s| s.action)
+        .find(|a| *a != default)
 }
 
 /// The first-turn estimate of one episode: the reward of the network's first turn, or `None`
@@ -80,6 +95,7 @@ fn first_turn(
     learner: &mut LoadedLearner,
     episode: &Episode,
     support: Option<&Support>,
+    default: u32,
     values: &mut [f32],
 ) -> Result<Option<u32>, TrainError> {
     learner.begin_episode()?;
@@ -97,27 +113,33 @@ fn first_turn(
         if !step.decided {
             continue;
         }
-        let choice = greedy_feasible(values, step.feasible).unwrap_or(0);
-        if choice != 0 {
+        let choice = greedy_feasible(values, step.feasible).unwrap_or(default);
+        if choice != default {
             return Ok(Some(choice));
         }
-        if step.action != 0 {
-            // Forward at the event, then the stall fallback turned: the better turn by these
-            // values, among those feasible when it fired.
-            let turns = step.action_feasible & !1;
-            return Ok(greedy_feasible(values, if turns == 0 { !1 } else { turns }));
+        if step.action != default {
+            // The default at the event, then the stall fallback switched: the better switch by
+            // these values, among those feasible when it fired.
+            let others = !(1u32 << default);
+            let switches = step.action_feasible & others;
+            return Ok(greedy_feasible(
+                values,
+                if switches == 0 { others } else { switches },
+            ));
         }
     }
     Ok(None)
 }
 
-/// Estimates `learner` on `episodes` with `estimator` (module docs); `support`, when given,
-/// constrains the network's choices as it will live.
+/// Estimates `learner` on `episodes` of a task whose default behavior is `default` with
+/// `estimator` (module docs); `support`, when given, constrains the network's choices as it
+/// will live.
 pub fn estimate_on(
     learner: &mut LoadedLearner,
     episodes: &[Episode],
     support: Option<&Support>,
     estimator: Estimator,
+    default: u32,
 ) -> Result<Estimate, TrainError> {
     match estimator {
         Estimator::Consistency => {
@@ -127,9 +149,9 @@ pub fn estimate_on(
             let mut values = vec![0.0f32; learner.spec().n_actions];
             let mut judged = Vec::with_capacity(episodes.len());
             for e in episodes {
-                // Only episodes in which the robot turned say where a turn leads.
-                if let Some(recorded) = recorded_first_turn(e) {
-                    let chosen = first_turn(learner, e, support, &mut values)?;
+                // Only episodes in which the robot switched say where a switch leads.
+                if let Some(recorded) = recorded_first_turn(e, default) {
+                    let chosen = first_turn(learner, e, support, default, &mut values)?;
                     judged.push((recorded, chosen, e.reward));
                 }
             }
@@ -238,11 +260,18 @@ fn weight(support: &Support, previous: Option<u32>, step: &Step) -> f64 {
     w
 }
 
-/// Estimates `learner`'s average reward on `data` with the default estimator, unconstrained
+/// Estimates `learner`'s average reward on `data` with its task's estimator, unconstrained
 /// (module docs). Runs the learner's `action_values` (no learning), resetting it at each
 /// episode.
 pub fn estimate(learner: &mut LoadedLearner, data: &Dataset) -> Result<Estimate, TrainError> {
-    estimate_on(learner, &data.episodes, None, Estimator::default())
+    let task = data.task.as_ref();
+    estimate_on(
+        learner,
+        &data.episodes,
+        None,
+        Estimator::of(task),
+        task.behaviors().default,
+    )
 }
 
 /// The consistency estimate (module docs).

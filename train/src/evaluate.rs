@@ -1,5 +1,5 @@
-//! [`Evaluation`]: what a policy did over many episodes — correct / wrong / timeout, by lamp
-//! state, mean reward, events per episode, and the success rate with its 95 % Wilson interval.
+//! [`Evaluation`]: what a policy did over many episodes — correct / wrong / timeout, by cue
+//! state (named by the task), mean reward, events per episode, and the success rate with its 95 % Wilson interval.
 //!
 //! The episodes come from the live multi-process pipeline (`engram eval`, the default) or from
 //! [`crate::in_process`], which runs the same per-frame stage code in one process.
@@ -12,8 +12,9 @@ use serde::Serialize;
 pub struct EpisodeOutcome {
     /// Episode number.
     pub episode: u32,
-    /// Lamp on; `None` when the host cannot know (a robot: only the person saw the lamp).
-    pub light: Option<bool>,
+    /// The episode's cue code (the task's); `None` when the host cannot know (a robot: only the
+    /// person saw the cue).
+    pub cue: Option<u32>,
     /// How it ended.
     #[serde(serialize_with = "ser_outcome")]
     pub outcome: Outcome,
@@ -72,10 +73,20 @@ pub struct Evaluation {
     pub mean_reward: f64,
     /// Mean ARAVQ events per episode (when known).
     pub events_per_episode: Option<f64>,
-    /// Episodes with the lamp on (of those whose lamp is known).
-    pub light_on: Counts,
-    /// Episodes with the lamp off (of those whose lamp is known).
-    pub light_off: Counts,
+    /// The episodes by cue state, in cue-code order (of those whose cue is known).
+    pub by_cue: Vec<CueCounts>,
+}
+
+/// The episodes of one cue state.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct CueCounts {
+    /// The cue code.
+    pub cue: u32,
+    /// The cue in the task's words (`lamp on`); `cue N` until [`Evaluation::named_by`].
+    pub name: String,
+    /// Their counts.
+    #[serde(flatten)]
+    pub counts: Counts,
 }
 
 /// The 95 % Wilson score interval of `k` successes in `n` trials.
@@ -97,15 +108,13 @@ impl Evaluation {
     /// Summarises `episodes`.
     pub fn of(episodes: &[EpisodeOutcome]) -> Self {
         let mut all = Counts::default();
-        let (mut on, mut off) = (Counts::default(), Counts::default());
+        let mut by_cue: std::collections::BTreeMap<u32, Counts> = Default::default();
         let mut reward = 0.0f64;
         let mut events = (0u64, 0u32);
         for e in episodes {
             all.add(e.outcome);
-            match e.light {
-                Some(true) => on.add(e.outcome),
-                Some(false) => off.add(e.outcome),
-                None => {}
+            if let Some(c) = e.cue {
+                by_cue.entry(c).or_default().add(e.outcome);
             }
             reward += e.reward as f64;
             if let Some(n) = e.events {
@@ -123,25 +132,42 @@ impl Evaluation {
             success_interval: wilson_interval(all.correct, n),
             mean_reward: reward / n.max(1) as f64,
             events_per_episode: (events.1 > 0).then(|| events.0 as f64 / events.1 as f64),
-            light_on: on,
-            light_off: off,
+            by_cue: by_cue
+                .into_iter()
+                .map(|(cue, counts)| CueCounts {
+                    cue,
+                    name: format!("cue {cue}"),
+                    counts,
+                })
+                .collect(),
         }
     }
 
+    /// The same, each cue state named in `task`'s words.
+    pub fn named_by(mut self, task: &dyn engram_task::Task) -> Self {
+        for c in &mut self.by_cue {
+            c.name = task.cue_name(c.cue);
+        }
+        self
+    }
+
     /// One line for people: `986/1000 correct (98.6 %, 95 % CI 97.7–99.2 %), 9 wrong, 5 timeout`,
-    /// then the lamp's split where the lamp is known, and the mean reward.
+    /// then the split by cue state where the cue is known, and the mean reward.
     pub fn line(&self) -> String {
-        let lamp = if self.light_on.episodes + self.light_off.episodes > 0 {
-            format!(
-                "; lamp on {}/{}, off {}/{}",
-                self.light_on.correct,
-                self.light_on.episodes,
-                self.light_off.correct,
-                self.light_off.episodes
-            )
-        } else {
-            String::new()
-        };
+        let lamp: String = self
+            .by_cue
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                format!(
+                    "{}{} {}/{}",
+                    if i == 0 { "; " } else { ", " },
+                    c.name,
+                    c.counts.correct,
+                    c.counts.episodes
+                )
+            })
+            .collect();
         format!(
             "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout{lamp}; mean reward {:+.3}",
             self.correct,
@@ -173,31 +199,39 @@ mod tests {
     }
 
     #[test]
-    fn an_evaluation_counts_by_outcome_and_lamp() {
-        let e = |light, outcome, reward| EpisodeOutcome {
+    fn an_evaluation_counts_by_outcome_and_cue() {
+        let e = |cue, outcome, reward| EpisodeOutcome {
             episode: 0,
-            light,
+            cue,
             outcome,
             reward,
             frames: 100,
             events: Some(10),
         };
         let s = Evaluation::of(&[
-            e(Some(true), Outcome::Correct, 1.0),
-            e(Some(false), Outcome::Wrong, -0.5),
-            e(Some(false), Outcome::Timeout, 0.0),
-            e(Some(false), Outcome::Correct, 1.0),
-        ]);
+            e(Some(1), Outcome::Correct, 1.0),
+            e(Some(0), Outcome::Wrong, -0.5),
+            e(Some(0), Outcome::Timeout, 0.0),
+            e(Some(0), Outcome::Correct, 1.0),
+        ])
+        .named_by(&engram_task::corridor::CorridorTask::tmaze());
         assert_eq!((s.episodes, s.correct, s.wrong, s.timeout), (4, 2, 1, 1));
-        assert_eq!(s.light_on.correct, 1);
-        assert_eq!(s.light_off.episodes, 3);
+        assert_eq!(
+            (s.by_cue[1].name.as_str(), s.by_cue[1].counts.correct),
+            ("lamp on", 1)
+        );
+        assert_eq!(s.by_cue[0].counts.episodes, 3);
         assert!((s.mean_reward - 0.375).abs() < 1e-9);
         assert_eq!(s.events_per_episode, Some(10.0));
         assert!(s.line().starts_with("2/4 correct (50.0 %"));
-        assert!(s.line().contains("lamp on 1/1"));
+        assert!(
+            s.line().contains("lamp off 1/3, lamp on 1/1"),
+            "{}",
+            s.line()
+        );
         // A robot's episodes: the lamp is not known, and the line does not pretend.
         let robot = Evaluation::of(&[e(None, Outcome::Correct, 1.0)]);
-        assert_eq!(robot.light_off.episodes, 0);
+        assert!(robot.by_cue.is_empty());
         assert!(!robot.line().contains("lamp"), "{}", robot.line());
     }
 }

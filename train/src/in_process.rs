@@ -21,16 +21,18 @@ use engram_bus::{
     ActionValues, EventHeader, MotorCommand, NodeReport, Odometry, Outcome, SensorHeader,
 };
 use engram_executor::node::ExecutorStage;
-use engram_executor::{ExecutorConfig, Feasibility};
 use engram_policy::node::{Policy, PolicyError, PolicyStage};
 use engram_sim::node::SourceStage;
-use engram_sim::{Pose, SimConfig, SENSOR_LEN};
+use engram_sim::{Pose, SimConfig, SENSOR_NAMES};
+use engram_task::{ExecutorConfig, Task};
 
 use crate::TrainError;
 
 /// What an in-process run simulates: the sections of a pipeline config that its stages use.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct InProcessConfig {
+    /// The task (`task`): its behaviors, feasibility and cue.
+    pub task: std::sync::Arc<dyn Task>,
     /// The simulated world (`[sim]`).
     pub sim: SimConfig,
     /// ARAVQ's parameters (`[aravq]`).
@@ -72,8 +74,8 @@ pub struct FrameRecord<'a> {
 pub struct EpisodeResult {
     /// Episode number.
     pub index: u32,
-    /// The lamp was on (goal right).
-    pub light: bool,
+    /// The episode's cue code (the task's; `u32::MAX` when unknown).
+    pub cue: u32,
     /// How it ended.
     pub outcome: Outcome,
     /// The reward at its end.
@@ -116,14 +118,19 @@ pub fn run(
         .sim
         .validate()
         .map_err(|e| TrainError::Config(e.to_string()))?;
-    config
-        .executor
-        .validate()
-        .map_err(|e| TrainError::Config(e.to_string()))?;
+    let layout: Vec<String> = SENSOR_NAMES.iter().map(|n| n.to_string()).collect();
+    let task = &config.task;
+    let config_error = |e: engram_task::TaskError| TrainError::Config(e.to_string());
+    let feasibility = task
+        .feasibility(&layout, &config.executor)
+        .map_err(config_error)?;
+    let controller = task
+        .controller(&layout, &config.executor)
+        .map_err(config_error)?;
     let mut source = SourceStage::new(&config.sim, config.seed, Some(config.episodes));
-    let mut extractor = ExtractorStage::new(&config.aravq, config.models.clone(), SENSOR_LEN)?;
-    let mut policy = PolicyStage::new(policy, Feasibility::new(&config.executor));
-    let mut executor = ExecutorStage::new(&config.executor);
+    let mut extractor = ExtractorStage::new(&config.aravq, config.models.clone(), layout.len())?;
+    let mut policy = PolicyStage::new(policy, feasibility, task.behaviors());
+    let mut executor = ExecutorStage::new(controller);
     let mut episodes = Vec::new();
     while let Some(start) = source.begin_episode() {
         policy.episode_message(&start).map_err(policy_error)?;
@@ -154,7 +161,7 @@ pub fn run(
                 policy.episode_message(&end).map_err(policy_error)?;
                 episodes.push(EpisodeResult {
                     index: end.episode,
-                    light: end.cue == 1,
+                    cue: end.cue,
                     outcome: end.outcome().unwrap_or(Outcome::None),
                     reward: end.reward,
                     frames: end.frames,
@@ -181,6 +188,7 @@ mod tests {
 
     fn config(episodes: u32) -> InProcessConfig {
         InProcessConfig {
+            task: engram_task::builtin("tmaze").unwrap(),
             sim: SimConfig::default(),
             aravq: AravqConfig::default(),
             models: None,
@@ -191,7 +199,13 @@ mod tests {
     }
 
     fn explorer(mode: ExploreMode) -> Explorer {
-        Explorer::new(ExploreConfig { mode }, 1)
+        let t = engram_task::builtin("tmaze").unwrap();
+        Explorer::new(
+            ExploreConfig { mode },
+            1,
+            t.behaviors().clone(),
+            t.explore_plan(),
+        )
     }
 
     #[test]
@@ -207,13 +221,13 @@ mod tests {
         for e in &run.episodes {
             // Right, right, left, left, … against the alternating lamp (on = goal right).
             let right = (e.index / 2) % 2 == 0;
-            let expected = if right == e.light {
+            let expected = if right == (e.cue == 1) {
                 (Outcome::Correct, 1.0)
             } else {
                 (Outcome::Wrong, -0.5)
             };
             assert_eq!((e.outcome, e.reward), expected, "{e:?}");
-            assert_eq!(e.light, e.index % 2 == 0);
+            assert_eq!(e.cue == 1, e.index % 2 == 0);
             assert!(e.events >= 3, "{e:?}");
         }
         assert!(run.models.len() >= 4, "{} model vectors", run.models.len());
@@ -226,7 +240,7 @@ mod tests {
         let run = run(&config(3), &mut explorer(ExploreMode::Random), &mut |f| {
             let seq = f.sensors.seq;
             assert_eq!((f.odometry.seq, f.event.seq, f.motor.seq), (seq, seq, seq));
-            assert_eq!(f.values.len(), SENSOR_LEN);
+            assert_eq!(f.values.len(), SENSOR_NAMES.len());
             assert_eq!(f.vector.len(), f.event.len as usize);
             assert_eq!(f.actions.is_some(), f.event.is_event == 1);
             assert_eq!(f.motor.decision == 1, f.actions.is_some());

@@ -1,8 +1,9 @@
 //! [`SensorLayout`]: the names and ranges of a session's sensor values, as the session recorded
 //! them — a robot's announced layout (its hello, in the recorded config's `source.layout`), or
-//! the simulator's for a simulator session. The augmentation reads which channels are IR
-//! distances, which side they look at and which one is the light from here, never from T-maze
-//! index constants: on a 9-value robot whose light comes last, the light is channel 8.
+//! the simulator's for a simulator session — with each channel's role as the task gives it
+//! ([`engram_task::Task::sensor_role`]). The augmentation reads which channels are noisy range
+//! readings, which side they look at and which one is the cue from here, never from channel
+//! numbers: on a 9-value robot whose light comes last, the cue is channel 8.
 
 use serde::Serialize;
 
@@ -17,37 +18,17 @@ pub struct SensorChannel {
     pub max: f32,
 }
 
-/// Which wall an IR distance sensor looks at, by its name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Side {
-    /// The name says `left`.
-    Left,
-    /// The name says `right`.
-    Right,
-}
-
-/// What the augmentation does with a channel, read from its name (module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    /// An IR distance sensor (name starting `ir`): fresh noise; on a side wall, the pose and
-    /// width perturbation through the IR model. `rear` says it sits behind the axle.
-    Ir {
-        /// The wall it looks at, when its name says.
-        side: Option<Side>,
-        /// Behind the axle (`rear` or `back` in its name).
-        rear: bool,
-    },
-    /// The light sensor (name starting `light`).
-    Light,
-    /// Anything else: kept as recorded.
-    Other,
-}
+pub use engram_task::{SensorRole as Role, Side};
 
 /// The sensor layout of a dataset's sessions.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SensorLayout {
     /// The channels, in frame order.
     pub sensors: Vec<SensorChannel>,
+    /// Each channel's role, as the task gives it ([`SensorLayout::with_roles_of`]); empty: by
+    /// the corridor tasks' naming ([`Role::by_name`]).
+    #[serde(skip)]
+    pub roles: Vec<Role>,
 }
 
 impl SensorLayout {
@@ -70,6 +51,7 @@ impl SensorLayout {
                     max: 1.0,
                 })
                 .collect(),
+            roles: Vec::new(),
         }
     }
 
@@ -91,7 +73,10 @@ impl SensorLayout {
             .clone()
             .try_into()
             .map_err(|e: toml::de::Error| format!("source.layout.sensors: {}", e.message()))?;
-        Ok(Some(Self { sensors }))
+        Ok(Some(Self {
+            sensors,
+            roles: Vec::new(),
+        }))
     }
 
     /// Values per frame.
@@ -104,41 +89,35 @@ impl SensorLayout {
         self.sensors.is_empty()
     }
 
-    /// The role of channel `k` (module docs).
+    /// The layout with each channel's role as `task` gives it.
+    pub fn with_roles_of(mut self, task: &dyn engram_task::Task) -> Self {
+        self.roles = self
+            .sensors
+            .iter()
+            .map(|c| task.sensor_role(&c.name))
+            .collect();
+        self
+    }
+
+    /// The role of channel `k`: the task's, else by its name.
     pub fn role(&self, k: usize) -> Role {
-        let Some(c) = self.sensors.get(k) else {
-            return Role::Other;
-        };
-        let name = c.name.to_ascii_lowercase();
-        if name.starts_with("ir") {
-            let side = if name.contains("left") {
-                Some(Side::Left)
-            } else if name.contains("right") {
-                Some(Side::Right)
-            } else {
-                None
-            };
-            Role::Ir {
-                side,
-                rear: name.contains("rear") || name.contains("back"),
-            }
-        } else if name.starts_with("light") {
-            Role::Light
-        } else {
-            Role::Other
+        match (self.roles.get(k), self.sensors.get(k)) {
+            (Some(r), _) => *r,
+            (None, Some(c)) => Role::by_name(&c.name),
+            (None, None) => Role::Other,
         }
     }
 
-    /// The IR channels.
-    pub fn ir_channels(&self) -> Vec<usize> {
+    /// The noisy range channels.
+    pub fn range_channels(&self) -> Vec<usize> {
         (0..self.len())
-            .filter(|&k| matches!(self.role(k), Role::Ir { .. }))
+            .filter(|&k| matches!(self.role(k), Role::Range { .. }))
             .collect()
     }
 
-    /// The light channel (the first one named `light…`).
-    pub fn light_channel(&self) -> Option<usize> {
-        (0..self.len()).find(|&k| self.role(k) == Role::Light)
+    /// The cue channel (the first one whose role is the cue).
+    pub fn cue_channel(&self) -> Option<usize> {
+        (0..self.len()).find(|&k| self.role(k) == Role::Cue)
     }
 
     /// Channel `k`'s range, (0, 1) when it has no sound one.
@@ -157,18 +136,18 @@ mod tests {
     #[test]
     fn the_simulators_layout_has_four_side_ir_sensors_and_the_light_last() {
         let l = SensorLayout::simulator();
-        assert_eq!(l.ir_channels(), vec![0, 1, 2, 3]);
-        assert_eq!(l.light_channel(), Some(4));
+        assert_eq!(l.range_channels(), vec![0, 1, 2, 3]);
+        assert_eq!(l.cue_channel(), Some(4));
         assert_eq!(
             l.role(1),
-            Role::Ir {
+            Role::Range {
                 side: Some(Side::Left),
                 rear: true
             }
         );
         assert_eq!(
             l.role(2),
-            Role::Ir {
+            Role::Range {
                 side: Some(Side::Right),
                 rear: false
             }
@@ -190,11 +169,11 @@ sensors = [
 ]
 "#;
         let l = SensorLayout::of_config(text).unwrap().unwrap();
-        assert_eq!(l.light_channel(), Some(3));
-        assert_eq!(l.ir_channels(), vec![0, 1, 2]);
+        assert_eq!(l.cue_channel(), Some(3));
+        assert_eq!(l.range_channels(), vec![0, 1, 2]);
         assert_eq!(
             l.role(1),
-            Role::Ir {
+            Role::Range {
                 side: None,
                 rear: false
             }
@@ -205,6 +184,6 @@ sensors = [
             None
         );
         assert!(SensorLayout::of_config("[source.layout]\nsensors = 3").is_err());
-        assert_eq!(SensorLayout::unnamed(3).light_channel(), None);
+        assert_eq!(SensorLayout::unnamed(3).cue_channel(), None);
     }
 }

@@ -48,7 +48,7 @@ pub use augment::Augmentation;
 pub use bundle::{
     Bundle, BundleManifest, FoundLearner, LearnerIdentity, LearnerOrigin, LearnerSource,
 };
-pub use dataset::{new_turns_at, support_of, Dataset, DatasetOptions, Episode, SessionSource};
+pub use dataset::{new_switches_at, support_of, Dataset, DatasetOptions, Episode, SessionSource};
 pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
@@ -74,7 +74,8 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: 
             models: data.models.iter().map(<[f32]>::to_vec).collect(),
             sessions: data.sessions.clone(),
             support: report.constrained.then(|| data.support.clone()),
-            new_turns_at: report.new_turns.then(|| data.new_turns_at.clone()),
+            new_switches_at: report.new_switches.then(|| data.new_switches_at.clone()),
+            task: data.task.name().to_string(),
             training: bundle::TrainingSummary {
                 iterations: report.iterations,
                 solved_at: report.solved_at,

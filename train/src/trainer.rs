@@ -40,15 +40,16 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Perturbed copies of the recorded episodes for training and the estimate. Default: off.
     pub augmentation: Augmentation,
-    /// The estimator of the curve. Default [`Estimator::FirstTurn`].
-    pub estimator: Estimator,
+    /// The estimator of the curve. Default `None`: the one the dataset's task asks for
+    /// ([`Estimator::of`]).
+    pub estimator: Option<Estimator>,
     /// Choose only among the actions the data took in each situation ([`Support`]), in the
     /// estimate and, through the bundle, live. Default false: measured to hurt on the T-maze
     /// once the executor carries a repeated turn on (docs/paper-result-notes.md §2.7).
     pub constrain: bool,
     /// Start a new turn only after as many earlier turns as the data did (the bundle carries
     /// it to the live policy). Default true.
-    pub new_turns: bool,
+    pub new_switches: bool,
 }
 
 impl Default for TrainOptions {
@@ -59,9 +60,9 @@ impl Default for TrainOptions {
             keep_best: true,
             seed: 1,
             augmentation: Augmentation::default(),
-            estimator: Estimator::default(),
+            estimator: None,
             constrain: false,
-            new_turns: true,
+            new_switches: true,
         }
     }
 }
@@ -121,7 +122,7 @@ pub struct TrainReport {
     /// Whether the network was judged with the support constraint (the bundle then carries it).
     pub constrained: bool,
     /// Whether the policy starts new turns only where the data did.
-    pub new_turns: bool,
+    pub new_switches: bool,
 }
 
 /// Trains learners of one plugin with one configuration.
@@ -195,13 +196,17 @@ impl Trainer {
         let a = &options.augmentation;
         judged.extend(data.augmented(a, a.estimate_copies, &mut rng(options.seed, 1)));
         let support: Option<&Support> = options.constrain.then_some(&data.support);
+        let estimator = options
+            .estimator
+            .unwrap_or_else(|| Estimator::of(data.task.as_ref()));
+        let default = data.task.behaviors().default;
         let mut assess = |learner: &mut engram_plugin::LoadedLearner,
                           done: u64,
                           curve: &mut Vec<CurvePoint>|
          -> Result<(), TrainError> {
             let checkpoint = learner.save()?;
             judge.load(&checkpoint)?;
-            let e = estimate_on(&mut judge, &judged, support, options.estimator)?;
+            let e = estimate_on(&mut judge, &judged, support, estimator, default)?;
             curve.push(CurvePoint {
                 iteration: done,
                 reward: e.reward,
@@ -289,7 +294,7 @@ impl Trainer {
             seconds: started.elapsed().as_secs_f64(),
             iterations_per_second: done as f64 / learning.as_secs_f64().max(1e-9),
             constrained: options.constrain,
-            new_turns: options.new_turns,
+            new_switches: options.new_switches,
         })
     }
 }

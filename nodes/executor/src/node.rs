@@ -13,7 +13,8 @@ use engram_bus::{
 };
 
 pub use crate::stage::ExecutorStage;
-use crate::{ExecutorConfig, ExecutorError};
+use crate::ExecutorError;
+use engram_task::Controller;
 
 /// The topics the executor node subscribes to (a source waits for these subscribers).
 pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
@@ -23,10 +24,11 @@ pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
     engram_bus::schema::Channel::Actions,
 ];
 
-/// Runs the executor on `bus` until shutdown. `peer_timeout` bounds each lockstep wait.
+/// Runs the task's behaviors through `controller` on `bus` until shutdown. `peer_timeout`
+/// bounds each lockstep wait.
 pub fn run(
     bus: &Bus,
-    config: &ExecutorConfig,
+    controller: Box<dyn Controller>,
     clock: ClockMode,
     peer_timeout: Duration,
 ) -> Result<NodeReport, ExecutorError> {
@@ -39,7 +41,7 @@ pub fn run(
         .subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.subscriber()?;
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.publisher()?;
-    let mut stage = ExecutorStage::new(config);
+    let mut stage = ExecutorStage::new(controller);
     let mut pose = Odometry::default();
     let deadline = Some(peer_timeout);
     loop {

@@ -4,14 +4,14 @@
 
 use engram_bus::{topics, ActionValues, MotorCommand, NodeReport, Odometry, SensorHeader};
 
-use crate::{Executor, ExecutorConfig};
+use engram_task::{Controller, OdometryPose};
 
 /// The executor's per-frame work: [`ExecutorStage::observe`] a frame's sensors and odometry,
 /// then [`ExecutorStage::command`] with the policy's answer when the frame is an event. Counts
 /// every `motor` message it makes into its report.
 #[derive(Debug, Clone)]
 pub struct ExecutorStage {
-    executor: Executor,
+    executor: Box<dyn Controller>,
     /// Episode of the frames seen; `u32::MAX` before the first.
     episode: u32,
     /// The frame being answered.
@@ -21,10 +21,10 @@ pub struct ExecutorStage {
 }
 
 impl ExecutorStage {
-    /// A stage running the behaviors with `config`.
-    pub fn new(config: &ExecutorConfig) -> Self {
+    /// A stage running the task's behaviors through `controller`.
+    pub fn new(controller: Box<dyn Controller>) -> Self {
         Self {
-            executor: Executor::new(config.clone()),
+            executor: controller,
             episode: u32::MAX,
             frame: SensorHeader::default(),
             decisions: 0,
@@ -40,8 +40,12 @@ impl ExecutorStage {
             self.episode = sensors.episode;
         }
         self.frame = *sensors;
-        self.executor
-            .observe(values, odometry.x, odometry.y, odometry.theta);
+        let pose = OdometryPose {
+            x: odometry.x,
+            y: odometry.y,
+            theta: odometry.theta,
+        };
+        self.executor.observe(values, pose);
     }
 
     /// The `motor` answer to the frame observed last. `actions` is the policy's answer when the
@@ -60,7 +64,7 @@ impl ExecutorStage {
             seq: self.frame.seq,
             stamp_ns: self.frame.stamp_ns,
             episode: self.episode,
-            behavior: c.behavior.index() as u32,
+            behavior: c.behavior,
             feasible_mask: c.feasible,
             decision: decision as u32,
             left: c.left as f32,
@@ -70,9 +74,9 @@ impl ExecutorStage {
         msg
     }
 
-    /// The executor, for its feasibility and the behavior running.
-    pub fn executor(&self) -> &Executor {
-        &self.executor
+    /// The controller, for its feasibility and the behavior running.
+    pub fn controller(&self) -> &dyn Controller {
+        self.executor.as_ref()
     }
 
     /// The report: the `motor` messages made and the decisions taken.
@@ -86,7 +90,11 @@ impl ExecutorStage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Behavior;
+    use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
+
+    fn stage() -> ExecutorStage {
+        ExecutorStage::new(Box::new(Executor::new(ExecutorConfig::default())))
+    }
 
     fn sensors(seq: u64, episode: u32) -> SensorHeader {
         SensorHeader {
@@ -112,7 +120,7 @@ mod tests {
 
     #[test]
     fn a_frame_is_answered_with_its_seq_episode_and_feasibility() {
-        let mut stage = ExecutorStage::new(&ExecutorConfig::default());
+        let mut stage = stage();
         stage.observe(&sensors(7, 2), &[0.5; 5], &Odometry::default());
         let m = stage.command(None);
         assert_eq!((m.seq, m.stamp_ns, m.episode), (7, 1_400_000_000, 2));
@@ -126,7 +134,7 @@ mod tests {
 
     #[test]
     fn actions_at_an_event_start_the_best_feasible_behavior_as_a_decision() {
-        let mut stage = ExecutorStage::new(&ExecutorConfig::default());
+        let mut stage = stage();
         for seq in 0..3 {
             stage.observe(&sensors(seq, 0), &JUNCTION, &Odometry::default());
         }
@@ -139,7 +147,7 @@ mod tests {
 
     #[test]
     fn actions_of_another_episode_are_ignored() {
-        let mut stage = ExecutorStage::new(&ExecutorConfig::default());
+        let mut stage = stage();
         stage.observe(&sensors(0, 1), &JUNCTION, &Odometry::default());
         let m = stage.command(Some(&actions(0, 0, [0.0, 1.0, 0.0])));
         assert_eq!(m.decision, 0);
@@ -148,21 +156,21 @@ mod tests {
 
     #[test]
     fn a_new_episode_resets_the_behaviors_and_the_filter() {
-        let mut stage = ExecutorStage::new(&ExecutorConfig::default());
+        let mut stage = stage();
         for seq in 0..3 {
             stage.observe(&sensors(seq, 0), &JUNCTION, &Odometry::default());
         }
         stage.command(Some(&actions(2, 0, [0.0, 1.0, 0.0])));
-        assert_eq!(stage.executor().behavior(), Behavior::TurnLeft);
+        assert_eq!(stage.controller().behavior(), Behavior::TurnLeft as u32);
         stage.observe(&sensors(3, 1), &JUNCTION, &Odometry::default());
-        assert_eq!(stage.executor().behavior(), Behavior::Forward);
+        assert_eq!(stage.controller().behavior(), Behavior::Forward as u32);
         // One open frame after the reset: the median of one frame, so the junction shows at once.
-        assert_eq!(stage.executor().feasible(), 0b110);
+        assert_eq!(stage.controller().feasible(), 0b110);
     }
 
     #[test]
     fn the_report_counts_every_motor_message() {
-        let mut stage = ExecutorStage::new(&ExecutorConfig::default());
+        let mut stage = stage();
         let mut expected = NodeReport::new("executor");
         for seq in 0..4 {
             stage.observe(&sensors(seq, 0), &[0.5; 5], &Odometry::default());

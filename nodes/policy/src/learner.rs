@@ -70,7 +70,8 @@ pub struct LearnerPolicy {
     support: Option<Support>,
     previous: Option<u32>,
     constrained: u64,
-    new_turns_at: Option<Vec<u32>>,
+    /// (switch counts at which the data starts a new switch, the task's default action).
+    new_switches_at: Option<(Vec<u32>, u32)>,
 }
 
 impl LearnerPolicy {
@@ -88,17 +89,18 @@ impl LearnerPolicy {
             support: None,
             previous: None,
             constrained: 0,
-            new_turns_at: None,
+            new_switches_at: None,
         }
     }
 
-    /// Starts a new turn only after as many earlier turns as the training data started one
-    /// after (`at`; the T-maze's exploration: `[0]`, one turn per episode). At any other event
-    /// only forward and the running behavior keep their values, every other action loses 1000
-    /// (order kept, so the executor's fallbacks still follow the values) — offline RL's
-    /// unsupported actions: the data never shows what a second turn leads to.
-    pub fn with_new_turns_at(mut self, at: Vec<u32>) -> Self {
-        self.new_turns_at = Some(at);
+    /// Starts a new switch (a change to a behavior other than the task's `default`) only after
+    /// as many earlier switches as the training data started one after (`at`; the T-maze's
+    /// exploration: `[0]`, one turn per episode). At any other event only the default and the
+    /// running behavior keep their values, every other action loses 1000 (order kept, so the
+    /// executor's fallbacks still follow the values) — offline RL's unsupported actions: the
+    /// data never shows what a switch there leads to.
+    pub fn with_new_switches_at(mut self, at: Vec<u32>, default: u32) -> Self {
+        self.new_switches_at = Some((at, default));
         self
     }
 
@@ -126,15 +128,21 @@ pub fn best_feasible(values: &[f32], feasible: u32) -> u32 {
     }
 }
 
-/// The new-turn constraint (see [`LearnerPolicy::with_new_turns_at`]): after `turns` earlier
-/// turns, unless the data starts a new turn there, every action but forward (0) and the running
-/// behavior loses 1000.
-pub fn constrain_new_turns(values: &mut [f32], at: &[u32], running: u32, turns: u32) {
-    if at.contains(&turns) {
+/// The new-switch constraint (see [`LearnerPolicy::with_new_switches_at`]): after `switches`
+/// earlier switches, unless the data starts a new switch there, every action but `default` and
+/// the running behavior loses 1000.
+pub fn constrain_new_switches(
+    values: &mut [f32],
+    at: &[u32],
+    default: u32,
+    running: u32,
+    switches: u32,
+) {
+    if at.contains(&switches) {
         return;
     }
     for (k, v) in values.iter_mut().enumerate() {
-        if k != 0 && k as u32 != running {
+        if k as u32 != default && k as u32 != running {
             *v -= 1000.0;
         }
     }
@@ -159,8 +167,8 @@ impl Policy for LearnerPolicy {
             self.constrained += (best_feasible(values, ctx.feasible) != before) as u64;
         }
         self.previous = Some(obs.category);
-        if let Some(at) = &self.new_turns_at {
-            constrain_new_turns(values, at, ctx.running, ctx.turns);
+        if let Some((at, default)) = &self.new_switches_at {
+            constrain_new_switches(values, at, *default, ctx.running, ctx.switches);
         }
         let action = best_feasible(values, ctx.feasible);
         self.decisions += 1;
@@ -229,18 +237,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn new_turns_only_where_the_data_starts_them() {
+    fn new_switches_only_where_the_data_starts_them() {
         let mut v = [0.1, 0.9, 0.5];
-        constrain_new_turns(&mut v, &[0], 0, 0);
+        constrain_new_switches(&mut v, &[0], 0, 0, 0);
         assert_eq!(v, [0.1, 0.9, 0.5], "the first turn is free");
-        constrain_new_turns(&mut v, &[0], 1, 1);
+        constrain_new_switches(&mut v, &[0], 0, 1, 1);
         assert_eq!(
             best_feasible(&v, 0b111),
             1,
             "the running left turn carries on"
         );
         let mut w = [0.1, 0.9, 0.5];
-        constrain_new_turns(&mut w, &[0], 0, 1);
+        constrain_new_switches(&mut w, &[0], 0, 0, 1);
         assert_eq!(
             best_feasible(&w, 0b111),
             0,

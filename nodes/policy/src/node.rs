@@ -7,8 +7,8 @@ use engram_bus::{
     topics, ActionValues, Bus, BusError, ClockMode, EpisodeEvent, EventHeader, MotorCommand,
     NodeReport, SensorHeader,
 };
-use engram_executor::{ExecutorConfig, Feasibility};
 use engram_plugin::PluginError;
+use engram_task::{BehaviorSet, FeasibilityFilter};
 
 pub use crate::stage::PolicyStage;
 
@@ -21,14 +21,14 @@ pub struct EventContext<'a> {
     pub vector: &'a [f32],
     /// Feasibility mask at the event's own frame: bit k set when behavior k can run there. It is
     /// the mask the executor decides with at that frame (and publishes on `motor` with the same
-    /// seq), computed by [`PolicyStage`] from the same `sensors` frames with the executor's
-    /// [`Feasibility`].
+    /// seq), computed by [`PolicyStage`] from the same `sensors` frames with the task's
+    /// [`FeasibilityFilter`].
     pub feasible: u32,
     /// The behavior the executor ran on the frame before the event (its newest `motor`).
     pub running: u32,
-    /// Turns the executor started in this episode before the event (from its `motor`
-    /// commands: the running behavior changed to a turn).
-    pub turns: u32,
+    /// Switches the executor started in this episode before the event (from its `motor`
+    /// commands: the running behavior changed to one other than the task's default).
+    pub switches: u32,
 }
 
 /// A policy hosted by the node loop.
@@ -66,7 +66,7 @@ pub enum PolicyError {
 }
 
 /// The topics the policy node subscribes to (a source waits for these subscribers): the
-/// feasibility mask comes from `sensors`, the turns started from `motor`.
+/// feasibility mask comes from `sensors`, the switches started from `motor`.
 pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
     engram_bus::schema::Channel::Sensors,
     engram_bus::schema::Channel::Events,
@@ -75,12 +75,13 @@ pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
 ];
 
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
-/// answer with the same seq. `executor` is the pipeline's executor config (the feasibility
-/// filter); in lockstep the loop waits for the event's `sensors` frame at most `peer_timeout`.
+/// answer with the same seq. `feasibility` is the task's filter (built from the pipeline's
+/// executor config) and `behaviors` its behavior set; in lockstep the loop waits for the event's `sensors` frame at most `peer_timeout`.
 pub fn run(
     bus: &Bus,
     policy: &mut dyn Policy,
-    executor: &ExecutorConfig,
+    feasibility: Box<dyn FeasibilityFilter>,
+    behaviors: &BehaviorSet,
     clock: ClockMode,
     peer_timeout: Duration,
 ) -> Result<NodeReport, PolicyError> {
@@ -93,7 +94,7 @@ pub fn run(
     let episodes = bus.topic::<EpisodeEvent>(topics::EPISODE)?.subscriber()?;
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.publisher()?;
-    let mut stage = PolicyStage::new(policy, Feasibility::new(executor));
+    let mut stage = PolicyStage::new(policy, feasibility, behaviors);
     'frames: loop {
         let sample = match events.recv(None) {
             Ok(s) => s,
@@ -136,12 +137,13 @@ pub fn run(
 impl Policy for crate::Explorer {
     fn begin_episode(&mut self, _episode: u32) {}
     fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
-        let v = crate::Explorer::values(self, ctx.event.episode);
-        values[..3].copy_from_slice(&v);
+        let v = crate::Explorer::values(self, ctx.event.episode, ctx.switches);
+        let n = values.len().min(v.len());
+        values[..n].copy_from_slice(&v[..n]);
         Ok(crate::best_feasible(&v, ctx.feasible))
     }
     fn n_actions(&self) -> usize {
-        3
+        crate::Explorer::n_actions(self)
     }
     fn name(&self) -> &str {
         "explore"

@@ -8,7 +8,7 @@ use engram_bus::{
     topics, ActionValues, EpisodeEvent, EventHeader, MotorCommand, NodeReport, SensorHeader,
     MAX_ACTIONS,
 };
-use engram_executor::Feasibility;
+use engram_task::{BehaviorSet, FeasibilityFilter};
 
 use crate::node::{EventContext, Policy, PolicyError};
 
@@ -20,7 +20,7 @@ const MASK_HISTORY: usize = 64;
 /// A hosted [`Policy`] with the node's bookkeeping: episode messages go to the policy (rewards,
 /// online learning), a new episode resets it, and each ARAVQ event is answered with the action
 /// values and the chosen action. The feasibility mask given to the policy at an event is the
-/// executor's mask at the event's own frame: the stage runs the executor's [`Feasibility`] over
+/// executor's mask at the event's own frame: the stage runs the task's [`FeasibilityFilter`] over
 /// the same `sensors` frames and remembers the mask per frame. Counts every `actions` message it
 /// makes into its report.
 pub struct PolicyStage<'p> {
@@ -28,12 +28,14 @@ pub struct PolicyStage<'p> {
     n_actions: usize,
     /// Episode of the events seen; `u32::MAX` before the first.
     episode: u32,
-    feasibility: Feasibility,
+    feasibility: Box<dyn FeasibilityFilter>,
+    /// The task's default behavior: a change to any other is a switch.
+    default: u32,
     /// Episode of the sensor frames seen; `u32::MAX` before the first.
     sensor_episode: u32,
     /// (episode, seq, mask) of the newest frames, oldest first.
     masks: VecDeque<(u32, u64, u32)>,
-    /// (episode, running behavior, turns started) from the executor's `motor` commands.
+    /// (episode, running behavior, switches started) from the executor's `motor` commands.
     motor: (u32, u32, u32),
     report: NodeReport,
 }
@@ -49,10 +51,14 @@ impl std::fmt::Debug for PolicyStage<'_> {
 }
 
 impl<'p> PolicyStage<'p> {
-    /// A stage hosting `policy`, computing feasibility with `feasibility` (built from the
-    /// pipeline's executor config, so it is the executor's own filter). Its report is named
-    /// after [`Policy::name`].
-    pub fn new(policy: &'p mut dyn Policy, feasibility: Feasibility) -> Self {
+    /// A stage hosting `policy` of a task with `behaviors`, computing feasibility with
+    /// `feasibility` (the task's filter built from the pipeline's executor config, so it is the
+    /// executor's own). Its report is named after [`Policy::name`].
+    pub fn new(
+        policy: &'p mut dyn Policy,
+        feasibility: Box<dyn FeasibilityFilter>,
+        behaviors: &BehaviorSet,
+    ) -> Self {
         let n_actions = policy.n_actions().min(MAX_ACTIONS);
         let report = NodeReport::new(policy.name());
         Self {
@@ -60,6 +66,7 @@ impl<'p> PolicyStage<'p> {
             n_actions,
             episode: u32::MAX,
             feasibility,
+            default: behaviors.default,
             sensor_episode: u32::MAX,
             masks: VecDeque::with_capacity(MASK_HISTORY),
             motor: (u32::MAX, 0, 0),
@@ -87,17 +94,17 @@ impl<'p> PolicyStage<'p> {
             .push_back((header.episode, header.seq, self.feasibility.mask()));
     }
 
-    /// Takes the executor's `motor` command of a frame: the behavior running and the turns
+    /// Takes the executor's `motor` command of a frame: the behavior running and the switches
     /// started so far this episode, which the policy sees at the next event
-    /// ([`EventContext::running`], [`EventContext::turns`]).
+    /// ([`EventContext::running`], [`EventContext::switches`]).
     pub fn motor(&mut self, m: &MotorCommand) {
-        let (episode, running, turns) = &mut self.motor;
+        let (episode, running, switches) = &mut self.motor;
         if m.episode != *episode {
-            (*episode, *running, *turns) = (m.episode, 0, 0);
+            (*episode, *running, *switches) = (m.episode, self.default, 0);
         }
-        // Behavior 0 is forward; a change to a turn is a turn started.
-        if m.behavior != 0 && m.behavior != *running {
-            *turns += 1;
+        // A change to a behavior other than the default is a switch started.
+        if m.behavior != self.default && m.behavior != *running {
+            *switches += 1;
         }
         *running = m.behavior;
     }
@@ -135,14 +142,14 @@ impl<'p> PolicyStage<'p> {
             return Ok(None);
         }
         let mut values = [0.0f32; MAX_ACTIONS];
-        let (motor_episode, running, turns) = self.motor;
+        let (motor_episode, running, switches) = self.motor;
         let fresh = motor_episode != event.episode;
         let ctx = EventContext {
             event,
             vector,
             feasible: self.feasible_at(event.episode, event.seq),
-            running: if fresh { 0 } else { running },
-            turns: if fresh { 0 } else { turns },
+            running: if fresh { self.default } else { running },
+            switches: if fresh { 0 } else { switches },
         };
         let action = self
             .policy
@@ -173,8 +180,8 @@ impl<'p> PolicyStage<'p> {
 mod tests {
     use super::*;
     use engram_bus::EpisodeKind;
-    use engram_executor::{Executor, ExecutorConfig};
     use engram_plugin::PluginError;
+    use engram_task::corridor::{self, Executor, ExecutorConfig, Feasibility};
 
     /// A policy that records what it was given.
     #[derive(Default)]
@@ -228,8 +235,8 @@ mod tests {
         }
     }
 
-    fn feasibility() -> Feasibility {
-        Feasibility::new(&ExecutorConfig::default())
+    fn feasibility() -> Box<dyn FeasibilityFilter> {
+        Box::new(Feasibility::new(&ExecutorConfig::default()))
     }
 
     /// IR frames from a corridor into a junction, with spikes the median filter must see alike.
@@ -246,7 +253,7 @@ mod tests {
     #[test]
     fn the_mask_at_each_event_is_the_executors_mask_at_that_frame() {
         let mut probe = Probe::default();
-        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let mut stage = PolicyStage::new(&mut probe, feasibility(), &corridor::behavior_set());
         let mut executor = Executor::new(ExecutorConfig::default());
         let mut expected = Vec::new();
         for (seq, v) in frames().iter().enumerate() {
@@ -273,7 +280,7 @@ mod tests {
     #[test]
     fn an_earlier_frames_mask_is_remembered_for_a_late_event() {
         let mut probe = Probe::default();
-        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let mut stage = PolicyStage::new(&mut probe, feasibility(), &corridor::behavior_set());
         let all = frames();
         for (seq, v) in all.iter().enumerate() {
             stage.sensors(&sensors(seq as u64, 0), v);
@@ -291,7 +298,7 @@ mod tests {
     #[test]
     fn a_frame_not_yet_seen_is_waited_for_and_a_new_episode_empties_the_filter() {
         let mut probe = Probe::default();
-        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let mut stage = PolicyStage::new(&mut probe, feasibility(), &corridor::behavior_set());
         assert!(!stage.has_frame(0));
         assert_eq!(
             stage.feasible_at(0, 0),
@@ -316,7 +323,7 @@ mod tests {
     #[test]
     fn only_events_with_a_winner_are_answered_with_their_seq() {
         let mut probe = Probe::default();
-        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let mut stage = PolicyStage::new(&mut probe, feasibility(), &corridor::behavior_set());
         stage.sensors(&sensors(5, 0), &[0.5; 5]);
         assert!(stage.event(&event(5, 0, false), &[]).unwrap().is_none());
         let mut no_winner = event(5, 0, true);
@@ -338,7 +345,7 @@ mod tests {
     #[test]
     fn episode_messages_reach_the_policy_and_a_new_episode_resets_it() {
         let mut probe = Probe::default();
-        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let mut stage = PolicyStage::new(&mut probe, feasibility(), &corridor::behavior_set());
         stage.event(&event(0, 0, false), &[]).unwrap();
         stage.event(&event(1, 0, false), &[]).unwrap();
         let end = EpisodeEvent {

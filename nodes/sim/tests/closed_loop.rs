@@ -2,8 +2,8 @@
 //! Decisions happen where the feasibility mask changes (a stand-in for ARAVQ's events that needs
 //! no learning), so this checks geometry, sensors and behaviors together.
 
-use engram_executor::{Behavior, Executor, ExecutorConfig};
 use engram_sim::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
 
 fn drive(world: &mut World, turn: Behavior, episode: u32) -> (EpisodeEnd, u32) {
     let mut ex = Executor::new(ExecutorConfig::default());

@@ -1,10 +1,11 @@
-//! [`Feasibility`]: which behaviors can run, from the median-filtered IR readings.
+//! [`Feasibility`]: which corridor behaviors can run, from the median-filtered IR readings.
 //!
 //! Its own type so that everyone who needs the mask at a frame computes it the same way: the
 //! executor decides with it, and the policy stage feeds an instance of it the same sensor frames
 //! so the mask a learner sees (and learns with) at an event is the executor's mask at that frame.
 
-use crate::{Behavior, ExecutorConfig};
+use super::{Behavior, ExecutorConfig};
+use crate::FeasibilityFilter;
 
 /// The median filter over the last IR frames and the feasibility mask it gives. Pure: fed one
 /// frame at a time with [`Feasibility::observe`], emptied at each episode start with
@@ -13,16 +14,26 @@ use crate::{Behavior, ExecutorConfig};
 pub struct Feasibility {
     open_threshold: f32,
     filter_frames: usize,
+    /// Frame indices of the left-front, left-rear, right-front and right-rear IR readings.
+    channels: [usize; 4],
     history: Vec<[f32; 4]>,
     filtered: [f32; 4],
 }
 
 impl Feasibility {
-    /// A filter with `config`'s `open_threshold` and `filter_frames`, as at an episode start.
+    /// A filter with `config`'s `open_threshold` and `filter_frames`, as at an episode start,
+    /// reading the IR values at frame indices 0–3 (the simulator's layout).
     pub fn new(config: &ExecutorConfig) -> Self {
+        Self::with_channels(config, [0, 1, 2, 3])
+    }
+
+    /// As [`Feasibility::new`], reading the left-front, left-rear, right-front and right-rear IR
+    /// values at frame indices `channels` ([`super::ir_channels`] finds them by name).
+    pub fn with_channels(config: &ExecutorConfig, channels: [usize; 4]) -> Self {
         let mut f = Self {
             open_threshold: config.open_threshold,
             filter_frames: config.filter_frames,
+            channels,
             history: Vec::with_capacity(config.filter_frames + 1),
             filtered: [0.0; 4],
         };
@@ -37,11 +48,16 @@ impl Feasibility {
         self.filtered = [0.5; 4];
     }
 
-    /// Takes a frame's IR readings (the first 4 sensor values; a non-finite one reads as 0).
-    pub fn observe(&mut self, ir: &[f32]) {
+    /// Takes a frame's sensor values (its IR readings at the filter's channels; a missing or
+    /// non-finite one reads as 0).
+    pub fn observe(&mut self, frame: &[f32]) {
         let mut r = [0.0f32; 4];
-        for (i, v) in ir.iter().take(4).enumerate() {
-            r[i] = if v.is_finite() { *v } else { 0.0 };
+        for (i, &k) in self.channels.iter().enumerate() {
+            r[i] = frame
+                .get(k)
+                .copied()
+                .filter(|v| v.is_finite())
+                .unwrap_or(0.0);
         }
         self.history.push(r);
         if self.history.len() > self.filter_frames {
@@ -91,6 +107,18 @@ impl Feasibility {
             mask |= 1 << Behavior::TurnRight.index();
         }
         mask
+    }
+}
+
+impl FeasibilityFilter for Feasibility {
+    fn reset(&mut self) {
+        Feasibility::reset(self)
+    }
+    fn observe(&mut self, sensors: &[f32]) {
+        Feasibility::observe(self, sensors)
+    }
+    fn mask(&self) -> u32 {
+        Feasibility::mask(self)
     }
 }
 

@@ -1,8 +1,10 @@
-//! The three hand-coded behaviors, their feasibility, and the wheel commands they give.
+//! The corridor robot's three hand-coded behaviors (paper §V), their feasibility, and the wheel
+//! commands they give.
 
 use serde::{Deserialize, Serialize};
 
-use crate::{ExecutorError, Feasibility};
+use super::Feasibility;
+use crate::{Controller, OdometryPose, TaskError, WheelCommand};
 
 /// A behavior the policy can choose. The index is the action number on the bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -98,8 +100,8 @@ impl Default for ExecutorConfig {
 
 impl ExecutorConfig {
     /// Checks ranges; returns the bad key (below `executor`) and why.
-    pub fn validate(&self) -> Result<(), ExecutorError> {
-        let bad = |key: &str, reason: String| ExecutorError::InvalidConfig {
+    pub fn validate(&self) -> Result<(), TaskError> {
+        let bad = |key: &str, reason: String| TaskError::InvalidConfig {
             key: key.to_string(),
             reason,
         };
@@ -210,10 +212,17 @@ fn snap(theta: f64) -> f64 {
 }
 
 impl Executor {
-    /// An executor with `config`; starts each episode driving forward.
+    /// An executor with `config`, reading the IR values at frame indices 0–3; starts each
+    /// episode driving forward.
     pub fn new(config: ExecutorConfig) -> Self {
+        Self::with_channels(config, [0, 1, 2, 3])
+    }
+
+    /// As [`Executor::new`], reading the left-front, left-rear, right-front and right-rear IR
+    /// values at frame indices `channels`.
+    pub fn with_channels(config: ExecutorConfig, channels: [usize; 4]) -> Self {
         let mut e = Self {
-            feasibility: Feasibility::new(&config),
+            feasibility: Feasibility::with_channels(&config, channels),
             config,
             theta: 0.0,
             position: (0.0, 0.0),
@@ -241,9 +250,10 @@ impl Executor {
         self.stalled = 0;
     }
 
-    /// Takes this frame's IR readings (the first 4 sensor values) and odometry pose.
-    pub fn observe(&mut self, ir: &[f32], x: f64, y: f64, theta: f64) {
-        self.feasibility.observe(ir);
+    /// Takes this frame's sensor values (the IR readings at the executor's channels) and
+    /// odometry pose.
+    pub fn observe(&mut self, frame: &[f32], x: f64, y: f64, theta: f64) {
+        self.feasibility.observe(frame);
         self.theta = theta;
         self.position = (x, y);
         let (lo, ro) = (self.left_open(), self.right_open());
@@ -435,6 +445,36 @@ impl Executor {
     }
 }
 
+impl Controller for Executor {
+    fn begin_episode(&mut self) {
+        Executor::begin_episode(self)
+    }
+    fn observe(&mut self, sensors: &[f32], pose: OdometryPose) {
+        Executor::observe(self, sensors, pose.x, pose.y, pose.theta)
+    }
+    fn decide(&mut self, values: &[f32]) -> u32 {
+        Executor::decide(self, values).index() as u32
+    }
+    fn command(&mut self) -> WheelCommand {
+        let c = Executor::command(self);
+        WheelCommand {
+            left: c.left,
+            right: c.right,
+            behavior: c.behavior.index() as u32,
+            feasible: c.feasible,
+        }
+    }
+    fn feasible(&self) -> u32 {
+        Executor::feasible(self)
+    }
+    fn behavior(&self) -> u32 {
+        Executor::behavior(self).index() as u32
+    }
+    fn boxed_clone(&self) -> Box<dyn Controller> {
+        Box::new(self.clone())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -477,7 +517,7 @@ mod tests {
         ];
         for (key, c) in cases {
             match c.validate() {
-                Err(ExecutorError::InvalidConfig { key: k, .. }) => assert_eq!(k, key),
+                Err(TaskError::InvalidConfig { key: k, .. }) => assert_eq!(k, key),
                 other => panic!("{key}: {other:?}"),
             }
         }
