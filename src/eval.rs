@@ -93,10 +93,15 @@ fn outcome_of(outcome: Outcome) -> Outcome {
 pub fn run(args: &EvalArgs) -> Result<EvalResult> {
     let bundle = Bundle::load(&args.policy)?;
     let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
+    // With no config, the bundle's own task (a `--set task=…` still wins).
+    let mut set = args.set.clone();
+    if args.config.is_none() {
+        set.insert(0, format!("task={:?}", bundle.manifest.task));
+    }
     let mut config = PipelineConfig::load_or_builtin(
         args.config.as_deref(),
         engram_pipeline::DEFAULT_CONFIG,
-        &args.set,
+        &set,
     )?;
     if !args.set.iter().any(|s| s.starts_with("pipeline.name=")) {
         // Its own bus: an evaluation never meets a pipeline the user runs.
@@ -144,6 +149,7 @@ pub fn run_with_config(
     config.pipeline.episodes = episodes;
     // The learner is checked here, before any process starts (the line saying which file it
     // is comes from whoever hosts it: `in_process` or the policy node).
+    bundle.check_task(config.task_impl()?.as_ref(), policy)?;
     let search = engram_plugin::search_path(&config.learner.plugin_path);
     drop(bundle.resolve_learner(&search, policy)?);
     if let Some(file) = plot {

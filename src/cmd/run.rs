@@ -67,7 +67,9 @@ impl RunArgs {
         if let Some(bundle) = &self.policy {
             // Its learner is found before any process starts (the policy node says which).
             let search = engram_plugin::search_path(&cfg.learner.plugin_path);
-            engram_train::Bundle::load(bundle)?.find_learner(&search, bundle)?;
+            let b = engram_train::Bundle::load(bundle)?;
+            b.check_task(cfg.task_impl()?.as_ref(), bundle)?;
+            b.find_learner(&search, bundle)?;
         }
         let summary = launcher::run(
             &cfg,

@@ -459,6 +459,23 @@ impl Bundle {
         ModelSet::from_vectors(self.manifest.model_dim, &self.manifest.models)
     }
 
+    /// Checks that the bundle's learner can drive `task`: its action count is the task's number
+    /// of behaviors (a bundle of another task with as many behaviors is the user's choice).
+    pub fn check_task(&self, task: &dyn engram_task::Task, path: &Path) -> Result<(), TrainError> {
+        let behaviors = task.behaviors();
+        if self.manifest.spec.n_actions != behaviors.len() {
+            return Err(TrainError::BundleTask {
+                path: path.to_path_buf(),
+                bundle_task: self.manifest.task.clone(),
+                bundle_actions: self.manifest.spec.n_actions,
+                task: task.name().to_string(),
+                task_behaviors: behaviors.len(),
+                names: behaviors.names().join(", "),
+            });
+        }
+        Ok(())
+    }
+
     /// The learner spec it was trained with.
     pub fn spec(&self) -> LearnerSpec {
         LearnerSpec::from(&self.manifest.spec)

@@ -97,6 +97,22 @@ pub enum TrainError {
         /// What was found instead.
         found: String,
     },
+    /// A bundle's learner chooses among another number of actions than the task has behaviors.
+    #[error("policy bundle {path} was trained for task `{bundle_task}` with {bundle_actions} actions, but task `{task}` has {task_behaviors} behaviors ({names})")]
+    BundleTask {
+        /// The bundle.
+        path: PathBuf,
+        /// The task the bundle records.
+        bundle_task: String,
+        /// Its learner's action count.
+        bundle_actions: usize,
+        /// The pipeline's task.
+        task: String,
+        /// That task's behavior count.
+        task_behaviors: usize,
+        /// Their names.
+        names: String,
+    },
     /// Reading or writing a file failed.
     #[error("cannot {what} {path}: {source}")]
     Io {

@@ -154,7 +154,7 @@ impl Evaluation {
     /// One line for people: `986/1000 correct (98.6 %, 95 % CI 97.7–99.2 %), 9 wrong, 5 timeout`,
     /// then the split by cue state where the cue is known, and the mean reward.
     pub fn line(&self) -> String {
-        let lamp: String = self
+        let cues: String = self
             .by_cue
             .iter()
             .enumerate()
@@ -169,7 +169,7 @@ impl Evaluation {
             })
             .collect();
         format!(
-            "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout{lamp}; mean reward {:+.3}",
+            "{}/{} correct ({:.1} %, 95 % CI {:.1}–{:.1} %), {} wrong, {} timeout{cues}; mean reward {:+.3}",
             self.correct,
             self.episodes,
             100.0 * self.success_rate,
