@@ -530,6 +530,10 @@ impl PipelineConfig {
         }
         self.sim.validate().map_err(|e| match e {
             engram_sim::SimError::InvalidConfig { key, reason } => (format!("sim.{key}"), reason),
+            // The world file's own file, line and key are in the message.
+            engram_sim::SimError::World(e) if self.sim.world.is_some() => {
+                ("sim.world".to_string(), e.to_string())
+            }
             other => ("sim".to_string(), other.to_string()),
         })?;
         if self.source.kind.is_hardware() {
@@ -661,6 +665,41 @@ mod tests {
 
     fn err(text: &str) -> ConfigError {
         PipelineConfig::parse("test.toml", text, &[]).unwrap_err()
+    }
+
+    #[test]
+    fn a_malformed_world_is_refused_at_load_naming_both_files() {
+        let dir = tempfile_dir();
+        let world = dir.join("open.toml");
+        let text = engram_sim::engram_world::builtin_text("tmaze")
+            .unwrap()
+            .replace("[[goal]]\nname = \"right\"\ncorridor = \"bar\"\nend = \"to\"\ndepth = 0.3",
+                     "[[goal]]\nname = \"right\"\nbox = [[5.0, 5.0], [6.0, 6.0]]");
+        std::fs::write(&world, &text).unwrap();
+        let config = format!("[pipeline]\nseed = 1\n\n[sim]\nworld = \"{}\"\n", world.display());
+        let e = PipelineConfig::parse("c.toml", &config, &[]).unwrap_err();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!((e.origin.as_str(), e.line, e.key.as_str()), ("c.toml", Some(5), "sim.world"));
+        let goal_line = text.lines().position(|l| l == "name = \"right\"").unwrap();
+        assert!(
+            e.message.contains(&format!("{}:{goal_line}: key `goal[1]`", world.display()))
+                && e.message.contains("cannot be reached"),
+            "{e}"
+        );
+        // A shipped world by name, with the width varied from the command line.
+        let c = PipelineConfig::parse(
+            "t",
+            "",
+            &["sim.world=double-tmaze".into(), "sim.world_width=0.625".into()],
+        )
+        .unwrap();
+        assert_eq!(c.sim.world().unwrap().width, 0.625);
+    }
+
+    fn tempfile_dir() -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("engram-pipeline-world-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
     }
 
     #[test]

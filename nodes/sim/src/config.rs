@@ -1,4 +1,5 @@
-//! The simulator's configuration: every dimension, rate and noise figure of the T-maze world.
+//! The simulator's configuration: every rate and noise figure of the robot, and the world it
+//! runs in — a world file (`world`), or the built-in T-maze generated from `maze`.
 
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +55,89 @@ impl MazeConfig {
     /// the left goal zone, `goal_depth` deep at each arm's end.
     pub fn goal_edge(&self) -> f64 {
         self.arm_length + self.corridor_width / 2.0 - self.goal_depth
+    }
+
+    /// This maze as a world (not yet validated): the outline's edges as walls, goals `left`
+    /// (0) and `right` (1), the lamp on for the right goal and seen from the stem, the start
+    /// and the episode's rules from `robot` and `episode`. The numbers are the ones the
+    /// simulator computed from `MazeConfig` before worlds were data, so the sensor readings
+    /// are the same to the bit.
+    pub fn world(&self, robot: &RobotConfig, episode: &EpisodeConfig) -> engram_world::World {
+        use engram_world::{Aabb, Goal, Lamp, LampRule, Schedule, Segment, Start, View};
+        let outline = self.outline();
+        let walls = (0..outline.len())
+            .map(|i| Segment {
+                a: outline[i],
+                b: outline[(i + 1) % outline.len()],
+            })
+            .collect();
+        let (w, l) = (self.corridor_width, self.stem_length);
+        let (edge, half) = (self.goal_edge(), self.arm_length + w / 2.0);
+        let goals = vec![
+            Goal {
+                name: "left".into(),
+                zone: Aabb {
+                    min: (-half, l),
+                    max: (-edge, l + w),
+                },
+            },
+            Goal {
+                name: "right".into(),
+                zone: Aabb {
+                    min: (edge, l),
+                    max: (half, l + w),
+                },
+            },
+        ];
+        let schedule = match episode.light {
+            LightSchedule::Alternate => Schedule::Cycle(vec![1, 0]),
+            LightSchedule::Random => Schedule::Random(vec![1, 0]),
+            LightSchedule::On => Schedule::Cycle(vec![1]),
+            LightSchedule::Off => Schedule::Cycle(vec![0]),
+        };
+        engram_world::World {
+            name: "tmaze".into(),
+            origin: "(sim.maze)".into(),
+            width: w,
+            corridors: vec![
+                engram_world::Corridor {
+                    name: "stem".into(),
+                    from: (0.0, w / 2.0),
+                    to: (0.0, l + w / 2.0),
+                },
+                engram_world::Corridor {
+                    name: "bar".into(),
+                    from: (-self.arm_length, l + w / 2.0),
+                    to: (self.arm_length, l + w / 2.0),
+                },
+            ],
+            walls,
+            start: Start {
+                position: (0.0, robot.start_position),
+                heading: std::f64::consts::FRAC_PI_2,
+                offset: robot.start_offset,
+                heading_offset: robot.start_heading_offset,
+            },
+            goals,
+            schedule,
+            lamps: vec![Lamp {
+                name: "cue".into(),
+                position: (0.0, self.lamp_position),
+                axis: (0.0, 1.0),
+                offset: w / 2.0,
+                view: View {
+                    origin: (0.0, 0.0),
+                    axis: (0.0, 1.0),
+                    until: l,
+                    half_width: w / 2.0,
+                },
+                rule: LampRule::Goal(vec![1]),
+                side: -1.0,
+            }],
+            reward_correct: episode.reward_correct,
+            reward_wrong: episode.reward_wrong,
+            timeout_frames: episode.timeout_frames,
+        }
     }
 }
 
@@ -197,7 +281,25 @@ pub struct SimConfig {
     pub rate_hz: f64,
     /// Physics integration rate; a multiple of `rate_hz` is best. Default 50.0 Hz.
     pub physics_hz: f64,
-    /// Maze geometry.
+    /// The world: a shipped world's name (`tmaze`, `double-tmaze`, `distractor`,
+    /// `long-corridor`; `engram_world::BUILTIN_WORLDS`) or the path of a world file
+    /// (`docs/worlds.md`). Unset: the T-maze generated from `maze`, `robot.start_*` and
+    /// `episode` (configs and sessions from before worlds were data). Default unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world: Option<String>,
+    /// Corridor width over the world's (or `maze.corridor_width`), m: the robustness checks
+    /// vary it. Default unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world_width: Option<f64>,
+    /// Start distance from the start corridor's end wall over the world's (or
+    /// `robot.start_position`), m. Default unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world_start_distance: Option<f64>,
+    /// Start heading noise, uniform ± rad, over the world's (or
+    /// `robot.start_heading_offset`). Default unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world_heading_offset: Option<f64>,
+    /// Maze geometry of the built-in T-maze (only without `world`).
     pub maze: MazeConfig,
     /// Robot body and drive.
     pub robot: RobotConfig,
@@ -212,6 +314,10 @@ impl Default for SimConfig {
         Self {
             rate_hz: 5.0,
             physics_hz: 50.0,
+            world: None,
+            world_width: None,
+            world_start_distance: None,
+            world_heading_offset: None,
             maze: MazeConfig::default(),
             robot: RobotConfig::default(),
             sensors: SensorConfig::default(),
@@ -231,6 +337,10 @@ pub enum SimError {
         /// What is wrong with it.
         reason: String,
     },
+    /// The world (its file, or the T-maze `maze` generates) cannot be used: the world file's
+    /// line and key.
+    #[error("invalid world: {0}")]
+    World(#[from] engram_world::WorldError),
     /// A bus operation of the source node failed (also: the pipeline did not come up).
     #[cfg(feature = "node")]
     #[error(transparent)]
@@ -302,7 +412,49 @@ impl SimConfig {
                 ),
             ));
         }
-        let m = &self.maze;
+        let mut m = self.maze.clone();
+        if self.world.is_none() {
+            m.corridor_width = self.world_width.unwrap_or(m.corridor_width);
+        }
+        let m = &m;
+        let mut r = self.robot.clone();
+        if self.world.is_none() {
+            r.start_position = self.world_start_distance.unwrap_or(r.start_position);
+            r.start_heading_offset = self.world_heading_offset.unwrap_or(r.start_heading_offset);
+        }
+        let r = &r;
+        if self.world.is_some() {
+            // A world file gives its own geometry, start, rewards and timeout: a value written
+            // for the built-in maze beside it would be silently ignored, so it is refused.
+            let (d, dr) = (MazeConfig::default(), RobotConfig::default());
+            let refused = [
+                ("maze", *m != d),
+                ("episode", self.episode != EpisodeConfig::default()),
+                ("robot.start_position", r.start_position != dr.start_position),
+                ("robot.start_offset", r.start_offset != dr.start_offset),
+                (
+                    "robot.start_heading_offset",
+                    r.start_heading_offset != dr.start_heading_offset,
+                ),
+            ];
+            if let Some((key, _)) = refused.iter().find(|(_, set)| *set) {
+                return Err(err(
+                    key,
+                    "applies to the built-in maze only; with `world` set, the world file gives \
+                     it (or use world_width, world_start_distance, world_heading_offset)"
+                        .into(),
+                ));
+            }
+        }
+        for (key, v) in [
+            ("world_width", self.world_width),
+            ("world_start_distance", self.world_start_distance),
+            ("world_heading_offset", self.world_heading_offset),
+        ] {
+            if let Some(v) = v {
+                non_negative(key, v, MAX_LENGTH)?;
+            }
+        }
         positive("maze.stem_length", m.stem_length, MAX_LENGTH)?;
         positive("maze.corridor_width", m.corridor_width, MAX_LENGTH)?;
         positive("maze.arm_length", m.arm_length, MAX_LENGTH)?;
@@ -325,7 +477,6 @@ impl SimConfig {
                 ),
             ));
         }
-        let r = &self.robot;
         positive("robot.radius", r.radius, 10.0)?;
         if 2.0 * r.radius >= m.corridor_width {
             return Err(err(
@@ -393,7 +544,44 @@ impl SimConfig {
                 format!("must be 1..={MAX_TIMEOUT_FRAMES}, got {}", e.timeout_frames),
             ));
         }
+        self.world()?;
         Ok(())
+    }
+
+    /// The world this config runs: the world file or shipped world `world` with the
+    /// `world_*` overrides, else the T-maze generated from `maze`, `robot.start_*` and
+    /// `episode` — validated for the robot's radius either way.
+    pub fn world(&self) -> Result<engram_world::World, SimError> {
+        let radius = self.robot.radius;
+        match &self.world {
+            Some(name) => {
+                let overrides = engram_world::Overrides {
+                    width: self.world_width,
+                    start_distance: self.world_start_distance,
+                    heading_offset: self.world_heading_offset,
+                };
+                Ok(engram_world::load(name, &overrides, radius)?)
+            }
+            None => {
+                let mut maze = self.maze.clone();
+                let mut robot = self.robot.clone();
+                maze.corridor_width = self.world_width.unwrap_or(maze.corridor_width);
+                robot.start_position = self.world_start_distance.unwrap_or(robot.start_position);
+                robot.start_heading_offset =
+                    self.world_heading_offset.unwrap_or(robot.start_heading_offset);
+                let world = maze.world(&robot, &self.episode);
+                let loc = engram_world::validate::Locations {
+                    file: "(sim.maze)".into(),
+                    walls: vec![("maze".into(), None); world.walls.len()],
+                    start: ("robot.start_position".into(), None),
+                    goals: vec![("maze.goal_depth".into(), None); world.goals.len()],
+                };
+                engram_world::validate::check(&world, radius, &loc).map_err(|(key, _, reason)| {
+                    SimError::InvalidConfig { key, reason }
+                })?;
+                Ok(world)
+            }
+        }
     }
 }
 
@@ -456,6 +644,66 @@ mod tests {
                 other => panic!("{key}: {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn every_shipped_world_is_a_valid_config() {
+        for (name, _) in engram_world::BUILTIN_WORLDS {
+            let c = SimConfig {
+                world: Some(name.to_string()),
+                ..Default::default()
+            };
+            c.validate().unwrap();
+            assert_eq!(c.world().unwrap().name, *name);
+        }
+    }
+
+    #[test]
+    fn maze_keys_beside_a_world_are_refused_naming_the_key() {
+        let mut c = SimConfig {
+            world: Some("distractor".into()),
+            ..Default::default()
+        };
+        c.episode.timeout_frames = 9;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("`episode`") && e.contains("world file"), "{e}");
+        c.episode = EpisodeConfig::default();
+        c.robot.start_position = 0.5;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("robot.start_position"), "{e}");
+        c.robot.start_position = RobotConfig::default().start_position;
+        c.world_start_distance = Some(0.5);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn a_bad_world_file_is_refused_naming_its_file_line_and_key() {
+        let dir = std::env::temp_dir().join(format!("engram-sim-world-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("w.toml");
+        let text = engram_world::builtin_text("tmaze")
+            .unwrap()
+            .replace("distance = 0.3", "distance = 0.02");
+        std::fs::write(&path, &text).unwrap();
+        let c = SimConfig {
+            world: Some(path.display().to_string()),
+            ..Default::default()
+        };
+        let e = c.validate().unwrap_err();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let line = text.lines().position(|l| l == "[start]").unwrap() + 1;
+        let want = format!("{}:{line}: key `start`", path.display());
+        assert!(e.to_string().contains(&want), "{e}");
+    }
+
+    #[test]
+    fn a_start_near_the_start_wall_of_the_legacy_maze_is_refused() {
+        let c = SimConfig {
+            world_start_distance: Some(0.05),
+            ..Default::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("robot.start_position"), "{e}");
     }
 
     #[test]

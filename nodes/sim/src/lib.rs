@@ -28,6 +28,9 @@ pub mod node;
 mod stage;
 mod world;
 
+/// The world description the simulator runs ([`SimConfig::world`]).
+pub use engram_world;
+
 pub use config::{
     EpisodeConfig, LightSchedule, MazeConfig, RobotConfig, SensorConfig, SimConfig, SimError,
 };

@@ -115,7 +115,7 @@ impl SourceStage {
             return None;
         }
         self.world.begin_episode(self.episode);
-        self.cue = self.world.light_on() as u32;
+        self.cue = self.world.cue();
         let msg = EpisodeEvent {
             seq: self.seq,
             stamp_ns: self.seq * self.frame_ns,

@@ -1,9 +1,12 @@
-//! The T-maze world: geometry, differential-drive kinematics, collisions, sensors, episodes.
+//! The simulated robot in a world ([`engram_world::World`]): differential-drive kinematics,
+//! collisions, sensors, episodes. The world gives the walls, the start, the goal and lamps of
+//! each episode, and the light model; the robot model (4 IR, 1 light sensor, their noise) is
+//! this crate's.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{LightSchedule, SimConfig};
+use crate::config::{SimConfig, SimError};
 
 /// Number of sensor values per frame: 4 IR proximities and the light reading.
 pub const SENSOR_LEN: usize = 5;
@@ -60,60 +63,81 @@ pub struct StepResult {
     pub end: Option<(EpisodeEnd, f32)>,
     /// The robot touched a wall during this step (it stays where the contact happened).
     pub collided: bool,
+    /// The goal reached (its index in the world's goals), when the step ended at one.
+    pub goal: Option<usize>,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct Segment {
-    a: (f64, f64),
-    b: (f64, f64),
+/// The world's draws come from the simulator's one seeded generator, in the simulator's order.
+struct Rng<'a>(&'a mut ChaCha8Rng);
+
+impl engram_world::Draw for Rng<'_> {
+    fn coin(&mut self) -> bool {
+        self.0.random_bool(0.5)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        self.0.random_range(0..n)
+    }
 }
 
-/// The simulated T-maze with its robot. Pure: no bus, no clock; time advances by
+/// The simulated world with its robot. Pure: no bus, no clock; time advances by
 /// [`World::step`], randomness comes from the seed.
 #[derive(Debug, Clone)]
 pub struct World {
     config: SimConfig,
-    walls: Vec<Segment>,
-    polygon: Vec<(f64, f64)>,
+    layout: engram_world::World,
+    draw: engram_world::EpisodeDraw,
     rng: ChaCha8Rng,
     pose: Pose,
     odometry: OdometryEstimate,
     episode: u32,
     frame_in_episode: u32,
-    light_on: bool,
     collisions: u64,
     /// Per IR sensor: frames left of a reflection burst and the value it reads meanwhile.
     bursts: [(u32, f64); 4],
 }
 
 impl World {
-    /// A world from a validated config and a seed; call [`World::begin_episode`] first.
+    /// A world from a validated config ([`SimConfig::validate`]) and a seed; call
+    /// [`World::begin_episode`] first.
+    ///
+    /// # Panics
+    /// When `config`'s world cannot be loaded — a world file that was not validated, or that
+    /// changed since. [`World::try_new`] gives the error instead.
     pub fn new(config: SimConfig, seed: u64) -> Self {
-        let polygon = config.maze.outline();
-        let walls = (0..polygon.len())
-            .map(|i| Segment {
-                a: polygon[i],
-                b: polygon[(i + 1) % polygon.len()],
-            })
-            .collect();
+        Self::try_new(config, seed).unwrap_or_else(|e| panic!("{e} (validate the config first)"))
+    }
+
+    /// A world from `config` and a seed, or why `config`'s world cannot be used.
+    pub fn try_new(config: SimConfig, seed: u64) -> Result<Self, SimError> {
+        let layout = config.world()?;
+        Ok(Self::with_layout(config, layout, seed))
+    }
+
+    /// The robot of `config` in `layout` (taken as it is: validate it first), with `seed`.
+    pub fn with_layout(config: SimConfig, layout: engram_world::World, seed: u64) -> Self {
+        let s = &layout.start;
         let start = Pose {
-            x: 0.0,
-            y: config.robot.start_position,
-            theta: std::f64::consts::FRAC_PI_2,
+            x: s.position.0,
+            y: s.position.1,
+            theta: s.heading,
         };
         Self {
             config,
-            walls,
-            polygon,
+            layout,
+            draw: engram_world::EpisodeDraw { goal: 0, lamps: 1 },
             rng: ChaCha8Rng::seed_from_u64(seed),
             pose: start,
             odometry: OdometryEstimate::default(),
             episode: 0,
             frame_in_episode: 0,
-            light_on: true,
             collisions: 0,
             bursts: [(0, 0.0); 4],
         }
+    }
+
+    /// The world: walls, goals, lamps.
+    pub fn layout(&self) -> &engram_world::World {
+        &self.layout
     }
 
     /// The configuration.
@@ -121,10 +145,12 @@ impl World {
         &self.config
     }
 
-    /// Puts the robot at the start (with its random offset), resets odometry, sets the lamp.
+    /// Puts the robot at the start (with its random offset), resets odometry, draws the goal
+    /// and the lamps.
     pub fn begin_episode(&mut self, episode: u32) {
-        let r = &self.config.robot;
-        let (o, ho) = (r.start_offset, r.start_heading_offset);
+        let s = &self.layout.start;
+        let (o, ho) = (s.offset, s.heading_offset);
+        let (sx, sy, heading) = (s.position.0, s.position.1, s.heading);
         let dx = if o > 0.0 {
             self.rng.random_range(-o..=o)
         } else {
@@ -141,20 +167,15 @@ impl World {
             0.0
         };
         self.pose = Pose {
-            x: dx,
-            y: r.start_position + dy,
-            theta: std::f64::consts::FRAC_PI_2 + dt,
+            x: sx + dx,
+            y: sy + dy,
+            theta: heading + dt,
         };
         self.odometry = OdometryEstimate::default();
         self.bursts = [(0, 0.0); 4];
         self.episode = episode;
         self.frame_in_episode = 0;
-        self.light_on = match self.config.episode.light {
-            LightSchedule::Alternate => episode % 2 == 0,
-            LightSchedule::Random => self.rng.random_bool(0.5),
-            LightSchedule::On => true,
-            LightSchedule::Off => false,
-        };
+        self.draw = self.layout.begin(episode, &mut Rng(&mut self.rng));
     }
 
     /// The current episode number.
@@ -167,9 +188,19 @@ impl World {
         self.frame_in_episode
     }
 
-    /// Whether the lamp is on (goal right) in this episode.
+    /// Whether lamp 0 is on in this episode (in the T-maze: the goal is right).
     pub fn light_on(&self) -> bool {
-        self.light_on
+        self.draw.lamps & 1 != 0
+    }
+
+    /// This episode's cue code: bit k set when lamp k is on (the bus's `EpisodeEvent.cue`).
+    pub fn cue(&self) -> u32 {
+        self.draw.lamps
+    }
+
+    /// This episode's goal (its index in the world's goals).
+    pub fn goal(&self) -> usize {
+        self.draw.goal
     }
 
     /// The true pose.
@@ -245,15 +276,12 @@ impl World {
 
     fn light_reading(&mut self) -> f64 {
         let s = &self.config.sensors;
-        let m = &self.config.maze;
-        let mut v = s.light_ambient;
-        // The lamp hangs on the stem's wall; it is out of sight from the bar.
-        if self.light_on && self.pose.y < m.stem_length {
-            let d =
-                ((self.pose.y - m.lamp_position).powi(2) + (m.corridor_width / 2.0).powi(2)).sqrt();
-            let k = d / s.light_falloff;
-            v += (1.0 - s.light_ambient) / (1.0 + k * k);
-        }
+        let v = self.layout.light(
+            self.draw.lamps,
+            (self.pose.x, self.pose.y),
+            s.light_ambient,
+            s.light_falloff,
+        );
         let sigma = s.light_noise;
         (v + sigma * self.gaussian()).clamp(0.0, 1.0)
     }
@@ -271,46 +299,12 @@ impl World {
     }
 
     fn ray_distance(&self, o: (f64, f64), d: (f64, f64)) -> f64 {
-        let mut best = f64::INFINITY;
-        for w in &self.walls {
-            let e = (w.b.0 - w.a.0, w.b.1 - w.a.1);
-            let denom = d.0 * e.1 - d.1 * e.0;
-            if denom.abs() < 1e-12 {
-                continue;
-            }
-            let q = (w.a.0 - o.0, w.a.1 - o.1);
-            let t = (q.0 * e.1 - q.1 * e.0) / denom;
-            let u = (q.0 * d.1 - q.1 * d.0) / denom;
-            if t >= 0.0 && (0.0..=1.0).contains(&u) && t < best {
-                best = t;
-            }
-        }
-        best
-    }
-
-    fn inside(&self, x: f64, y: f64) -> bool {
-        // Even-odd rule over the maze polygon.
-        let mut inside = false;
-        let n = self.polygon.len();
-        for i in 0..n {
-            let (xi, yi) = self.polygon[i];
-            let (xj, yj) = self.polygon[(i + n - 1) % n];
-            if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
-                inside = !inside;
-            }
-        }
-        inside
+        self.layout.ray_distance(o, d)
     }
 
     /// True when the robot's body at (x, y) is inside the maze and touches no wall.
     pub fn fits(&self, x: f64, y: f64) -> bool {
-        if !self.inside(x, y) {
-            return false;
-        }
-        let r = self.config.robot.radius;
-        self.walls
-            .iter()
-            .all(|w| point_segment_distance((x, y), w) >= r)
+        self.layout.fits(self.config.robot.radius, x, y)
     }
 
     /// Advances one sensor frame with wheel speeds `left`, `right` (m/s), then checks goals and
@@ -363,38 +357,29 @@ impl World {
         if collided {
             self.collisions += 1;
         }
+        let (end, goal) = self.check_end();
         StepResult {
-            end: self.check_end(),
+            end,
             collided,
+            goal,
         }
     }
 
-    fn check_end(&self) -> Option<(EpisodeEnd, f32)> {
-        let m = &self.config.maze;
-        let e = &self.config.episode;
-        let edge = m.goal_edge();
-        let p = self.pose;
-        if p.y > m.stem_length && p.x.abs() > edge {
-            let right = p.x > 0.0;
-            return Some(if right == self.light_on {
-                (EpisodeEnd::Correct, e.reward_correct)
+    fn check_end(&self) -> (Option<(EpisodeEnd, f32)>, Option<usize>) {
+        let w = &self.layout;
+        if let Some(g) = w.goal_at((self.pose.x, self.pose.y)) {
+            let end = if g == self.draw.goal {
+                (EpisodeEnd::Correct, w.reward_correct)
             } else {
-                (EpisodeEnd::Wrong, e.reward_wrong)
-            });
+                (EpisodeEnd::Wrong, w.reward_wrong)
+            };
+            return (Some(end), Some(g));
         }
-        if self.frame_in_episode >= e.timeout_frames {
-            return Some((EpisodeEnd::Timeout, 0.0));
+        if self.frame_in_episode >= w.timeout_frames {
+            return (Some((EpisodeEnd::Timeout, 0.0)), None);
         }
-        None
+        (None, None)
     }
-}
-
-fn point_segment_distance(p: (f64, f64), s: &Segment) -> f64 {
-    let e = (s.b.0 - s.a.0, s.b.1 - s.a.1);
-    let len2 = e.0 * e.0 + e.1 * e.1;
-    let t = (((p.0 - s.a.0) * e.0 + (p.1 - s.a.1) * e.1) / len2).clamp(0.0, 1.0);
-    let c = (s.a.0 + t * e.0, s.a.1 + t * e.1);
-    ((p.0 - c.0).powi(2) + (p.1 - c.1).powi(2)).sqrt()
 }
 
 #[cfg(test)]

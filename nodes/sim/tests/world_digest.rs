@@ -5,7 +5,7 @@
 //! `GOLDEN` was captured from main at 95c6eb2 (before `engram-world`), with this same test.
 
 use engram_executor::{Behavior, Executor, ExecutorConfig};
-use engram_sim::{SimConfig, World, SENSOR_LEN};
+use engram_sim::{LightSchedule, SimConfig, World, SENSOR_LEN};
 
 /// FNV-1a over 64-bit words: stable across Rust releases, unlike `DefaultHasher`.
 struct Digest(u64);
@@ -29,7 +29,10 @@ impl Digest {
 /// change of the feasibility mask, odd ones left, every third goes straight on (a timeout or a
 /// wall), so both goals, both lamps and the timeout are all in the digest.
 pub fn digest(config: &SimConfig, seed: u64, episodes: u32) -> (u64, [u32; 3]) {
-    let mut world = World::new(config.clone(), seed);
+    digest_of(World::new(config.clone(), seed), episodes)
+}
+
+fn digest_of(mut world: World, episodes: u32) -> (u64, [u32; 3]) {
     let mut d = Digest::new();
     let mut counts = [0u32; 3];
     let mut frame = [0.0f32; SENSOR_LEN];
@@ -75,19 +78,65 @@ pub fn digest(config: &SimConfig, seed: u64, episodes: u32) -> (u64, [u32; 3]) {
     (d.0, counts)
 }
 
-/// (seed, episodes, digest) of the built-in maze at main 95c6eb2, default config.
-const GOLDEN: &[(u64, u32, u64)] = &[];
+/// (seed, corridor width, random lamp, digest) of the built-in maze at main 95c6eb2, default
+/// config otherwise, 12 episodes.
+const GOLDEN: &[(u64, f64, bool, u64)] = &[
+    (1, 0.5, false, 0x922c_f14b_c59a_bfc3),
+    (7, 0.5, false, 0x9c12_e685_ebb4_e230),
+    (1, 0.625, true, 0x0984_6830_15cf_80a5),
+    (7, 0.625, true, 0xc633_c14c_ba68_bf07),
+];
+
+fn legacy(width: f64, random: bool) -> SimConfig {
+    let mut cfg = SimConfig::default();
+    cfg.maze.corridor_width = width;
+    if random {
+        cfg.episode.light = LightSchedule::Random;
+    }
+    cfg
+}
 
 #[test]
-fn print_digests() {
-    for seed in [1u64, 7] {
-        let (d, c) = digest(&SimConfig::default(), seed, 12);
-        eprintln!("seed {seed}: {d:#018x} {c:?}");
-        let mut cfg = SimConfig::default();
-        cfg.episode.light = engram_sim::LightSchedule::Random;
-        cfg.maze.corridor_width = 0.625;
-        let (d, c) = digest(&cfg, seed, 12);
-        eprintln!("seed {seed} random wide: {d:#018x} {c:?}");
+fn the_maze_from_sim_maze_keys_gives_the_digests_of_main() {
+    for &(seed, width, random, want) in GOLDEN {
+        let (got, counts) = digest(&legacy(width, random), seed, 12);
+        assert_eq!(got, want, "seed {seed} width {width} random {random}: {counts:?}");
+        assert!(counts[0] > 0 && counts[1] > 0, "both goals reached: {counts:?}");
     }
-    let _ = GOLDEN;
+}
+
+#[test]
+fn the_tmaze_world_file_gives_the_same_digests_as_the_built_in_maze() {
+    for &(seed, width, random, want) in GOLDEN.iter().filter(|g| g.1 == 0.5) {
+        let mut cfg = SimConfig::default();
+        cfg.world = Some("tmaze".into());
+        let world = if random {
+            let text = engram_world::builtin_text("tmaze")
+                .unwrap()
+                .replace("schedule = \"alternate\"", "schedule = \"random\"");
+            let layout = engram_world::parse("t", &text, &Default::default(), 0.1).unwrap();
+            World::with_layout(cfg.clone(), layout, seed)
+        } else {
+            World::new(cfg.clone(), seed)
+        };
+        let (got, _) = digest_of(world, 12);
+        assert_eq!(got, want, "seed {seed} width {width} random {random}");
+    }
+    // The random schedule too: the file's `random` draws as `episode.light = "random"` did.
+    for seed in [1u64, 7] {
+        let text = engram_world::builtin_text("tmaze")
+            .unwrap()
+            .replace("schedule = \"alternate\"", "schedule = \"random\"");
+        let layout = engram_world::parse("t", &text, &Default::default(), 0.1).unwrap();
+        let file = digest_of(World::with_layout(SimConfig::default(), layout, seed), 12);
+        assert_eq!(file, digest(&legacy(0.5, true), seed, 12), "seed {seed}");
+    }
+}
+
+#[test]
+fn a_width_set_over_the_legacy_maze_is_the_maze_of_that_width() {
+    let mut cfg = SimConfig::default();
+    cfg.world_width = Some(0.625);
+    cfg.episode.light = LightSchedule::Random;
+    assert_eq!(digest(&cfg, 1, 12).0, GOLDEN[2].3);
 }
