@@ -15,8 +15,9 @@
 //! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, IR beams, light |
 //! | `/scene/status` | `visualization_msgs/msg/MarkerArray` | each `motor` command: the current event and behavior as text |
 //!
-//! Frames: `map` is the maze frame of the simulator (m; x = 0 the stem's centre line, y = 0 the
-//! start wall); `base_link` the robot (x forward, y left). No bus, no file: pure.
+//! Frames: `map` is the world's frame (m; in the T-maze x = 0 is the stem's centre line, y = 0
+//! the start wall); `base_link` the robot (x forward, y left). The walls, goals and lamps drawn
+//! are the world's ([`engram_world::World`]), any world. No bus, no file: pure.
 //!
 //! ```
 //! use engram_bus::schema::Message;
@@ -115,23 +116,6 @@ impl SceneTopic {
     }
 }
 
-/// The maze, as the simulator builds it (m, in the `map` frame).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Maze {
-    /// The floor outline, a closed polygon: its edges are the walls.
-    pub outline: Vec<(f64, f64)>,
-    /// In the bar (y > `stem_length`), |x| beyond this is a goal zone.
-    pub goal_edge: f64,
-    /// Length of the stem.
-    pub stem_length: f64,
-    /// Width of the corridors.
-    pub corridor_width: f64,
-    /// Half the bar's length (the arm beyond the stem plus half a corridor).
-    pub half_bar: f64,
-    /// The lamp's distance from the start wall.
-    pub lamp_position: f64,
-}
-
 /// One IR sensor: where it sits on the robot and how its reading maps to a distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IrBeam {
@@ -172,8 +156,9 @@ pub enum PoseFrom {
 /// What a scene is drawn from: the world, the robot and its behaviors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneGeometry {
-    /// The maze, when it is known (the simulator's).
-    pub maze: Option<Maze>,
+    /// The world (walls, goals, lamps, in the `map` frame), when it is known (the
+    /// simulator's).
+    pub world: Option<engram_world::World>,
     /// The robot's body radius, m.
     pub robot_radius: f64,
     /// Its IR sensors.
@@ -189,9 +174,10 @@ pub struct SceneGeometry {
 }
 
 impl SceneGeometry {
-    /// The simulated T-maze and robot of `config`.
+    /// The simulated world and robot of `config` (no world drawn when `config`'s world does
+    /// not load: the config was not validated).
     pub fn simulated(config: &engram_sim::SimConfig) -> Self {
-        let m = &config.maze;
+        let world = config.world().ok();
         let s = &config.sensors;
         let (f, l) = (s.ir_forward_offset, s.ir_side_offset);
         // The simulator's mounts, in its order of the sensor values.
@@ -207,24 +193,16 @@ impl SceneGeometry {
                 max_range: s.ir_max_range,
             })
             .collect();
+        let start = world
+            .as_ref()
+            .map(|w| Pose2::new(w.start.position.0, w.start.position.1, 0.0, w.start.heading))
+            .unwrap_or_default();
         SceneGeometry {
-            maze: Some(Maze {
-                outline: m.outline(),
-                goal_edge: m.goal_edge(),
-                stem_length: m.stem_length,
-                corridor_width: m.corridor_width,
-                half_bar: m.arm_length + m.corridor_width / 2.0,
-                lamp_position: m.lamp_position,
-            }),
+            world,
             robot_radius: config.robot.radius,
             ir,
             light_index: Some(engram_sim::SENSOR_LEN - 1),
-            start: Pose2::new(
-                0.0,
-                config.robot.start_position,
-                0.0,
-                std::f64::consts::FRAC_PI_2,
-            ),
+            start,
             behaviors: behavior_names(),
             pose_from: PoseFrom::TruePose,
         }
@@ -233,7 +211,7 @@ impl SceneGeometry {
     /// A robot whose world is unknown: its odometry from the origin, its body, what it does.
     pub fn robot(radius: f64) -> Self {
         SceneGeometry {
-            maze: None,
+            world: None,
             robot_radius: radius,
             ir: Vec::new(),
             light_index: None,
@@ -389,7 +367,7 @@ impl Scene {
     fn start(&mut self, e: &EpisodeEvent) {
         self.episode = Some(e.episode);
         self.event = None;
-        let Some(maze) = self.geometry.maze.clone() else {
+        let Some(world) = self.geometry.world.clone() else {
             return;
         };
         let header = Header {
@@ -397,9 +375,8 @@ impl Scene {
             frame_id: MAP,
         };
         self.markers.clear();
-        let n = maze.outline.len();
-        for i in 0..n {
-            let (a, b) = (maze.outline[i], maze.outline[(i + 1) % n]);
+        for (i, w) in world.walls.iter().enumerate() {
+            let (a, b) = (w.a, w.b);
             let (dx, dy) = (b.0 - a.0, b.1 - a.1);
             let mid = Pose2::new((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0, 0.075, dy.atan2(dx));
             let mut wall = Marker::new(header, "walls", i as i32, Shape::Cube, mid);
@@ -407,42 +384,62 @@ impl Scene {
             wall.color = WALL;
             self.markers.push(wall);
         }
-        // cue 1: lamp on, the right goal; 0: off, the left; anything else: unknown.
-        let lamp_on = match e.cue {
-            1 => Some(true),
-            0 => Some(false),
-            _ => None,
-        };
-        let w = maze.corridor_width;
-        let depth = maze.half_bar - maze.goal_edge;
-        for (id, sign) in [(0, -1.0), (1, 1.0)] {
-            let centre = sign * (maze.goal_edge + depth / 2.0);
-            let pose = Pose2::new(centre, maze.stem_length + w / 2.0, 0.005, 0.0);
-            let mut goal = Marker::new(header, "goals", id, Shape::Cube, pose);
-            goal.scale = Point::new(depth, w, 0.01);
-            goal.color = match lamp_on {
-                Some(on) if on == (sign > 0.0) => RIGHT_GOAL,
+        // The cue code is the bitmask of lamps on; a code naming lamps the world lacks (a
+        // scene that joined mid-episode: u32::MAX) is unknown.
+        let n = world.lamps.len() as u32;
+        let known = n < 32 && e.cue < (1u32 << n);
+        let goal = if known { world.goal_of_cue(e.cue) } else { None };
+        for (id, g) in world.goals.iter().enumerate() {
+            let (c, z) = (g.zone.centre(), g.zone);
+            let pose = Pose2::new(c.0, c.1, 0.005, 0.0);
+            let mut marker = Marker::new(header, "goals", id as i32, Shape::Cube, pose);
+            marker.scale = Point::new(z.max.0 - z.min.0, z.max.1 - z.min.1, 0.01);
+            marker.color = match goal {
+                Some(want) if want == id => RIGHT_GOAL,
                 Some(_) => WRONG_GOAL,
                 None => UNKNOWN_GOAL,
             };
-            self.markers.push(goal);
+            self.markers.push(marker);
         }
-        // The lamp hangs on the stem's wall (the simulator measures its light from x = ±w/2).
-        let lamp_pose = Pose2::new(w / 2.0 + 0.03, maze.lamp_position, 0.2, 0.0);
-        let mut lamp = Marker::new(header, "lamp", 0, Shape::Sphere, lamp_pose);
-        lamp.scale = Point::new(0.08, 0.08, 0.08);
-        lamp.color = match lamp_on {
-            Some(true) => Color::rgba(1.0, 0.9, 0.2, 1.0),
-            _ => Color::rgba(0.25, 0.25, 0.25, 1.0),
-        };
-        self.markers.push(lamp);
-        let label_pose = Pose2::new(0.0, maze.stem_length + w + 0.25, 0.3, 0.0);
+        // Each lamp hangs `offset` to its side of the corridor's axis (where the simulator
+        // measures its light from), a little into the wall.
+        for (k, l) in world.lamps.iter().enumerate() {
+            let left = (-l.axis.1, l.axis.0);
+            let out = l.side * (l.offset + 0.03);
+            let at = (l.position.0 + out * left.0, l.position.1 + out * left.1);
+            let mut lamp = Marker::new(header, "lamp", k as i32, Shape::Sphere, Pose2::new(at.0, at.1, 0.2, 0.0));
+            lamp.scale = Point::new(0.08, 0.08, 0.08);
+            lamp.color = if known && e.cue & (1 << k) != 0 {
+                Color::rgba(1.0, 0.9, 0.2, 1.0)
+            } else {
+                Color::rgba(0.25, 0.25, 0.25, 1.0)
+            };
+            self.markers.push(lamp);
+        }
+        let b = world.bounds();
+        let label_pose = Pose2::new((b.min.0 + b.max.0) / 2.0, b.max.1 + 0.25, 0.3, 0.0);
         let mut label = Marker::new(header, "label", 0, Shape::Text, label_pose);
         label.scale = Point::new(0.0, 0.0, 0.12);
-        label.text = match lamp_on {
-            Some(true) => format!("episode {}: lamp on, goal right", e.episode),
-            Some(false) => format!("episode {}: lamp off, goal left", e.episode),
-            None => format!("episode {}", e.episode),
+        let state = |k: usize| if e.cue & (1 << k) != 0 { "on" } else { "off" };
+        label.text = match (known, goal) {
+            (true, goal) => {
+                let lamps = match world.lamps.len() {
+                    1 => format!("lamp {}", state(0)),
+                    _ => format!(
+                        "lamps {}",
+                        world
+                            .lamps
+                            .iter()
+                            .enumerate()
+                            .map(|(k, l)| format!("{} {}", l.name, state(k)))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                };
+                let goal = goal.map(|g| format!(", goal {}", world.goals[g].name));
+                format!("episode {}: {lamps}{}", e.episode, goal.unwrap_or_default())
+            }
+            (false, _) => format!("episode {}", e.episode),
         };
         self.markers.push(label);
         self.marker_array(SceneTopic::Maze, e.stamp_ns);

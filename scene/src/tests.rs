@@ -314,3 +314,27 @@ proptest! {
         prop_assert_eq!(out.len(), 1);
     }
 }
+
+#[test]
+fn any_world_is_drawn_from_its_data_with_the_cues_goal_marked() {
+    let config = engram_sim::SimConfig {
+        world: Some("double-tmaze".into()),
+        ..Default::default()
+    };
+    let world = config.world().unwrap();
+    let mut scene = Scene::new(SceneGeometry::simulated(&config));
+    // Cue 0b10: the second lamp on, the goal `left-right` (index 2).
+    let msg = scene.observe(&start(0, 0, 0b10))[0].data.clone();
+    let text = |s: &str| msg.windows(s.len()).any(|w| w == s.as_bytes());
+    assert!(
+        text("lamps first-turn off, second-turn on, goal left-right"),
+        "the label names the lamps and the goal"
+    );
+    for ns in ["walls", "goals", "lamp"] {
+        assert!(text(ns), "{ns}");
+    }
+    assert_eq!(world.goal_of_cue(0b10), Some(2));
+    // A code with bits of lamps the world lacks is unknown: no goal named.
+    let msg = scene.observe(&start(1, 1, 0b100))[0].data.clone();
+    assert!(!msg.windows(5).any(|w| w == b"goal "), "unknown cue");
+}

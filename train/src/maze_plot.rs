@@ -1,8 +1,9 @@
 //! The maze from above with the paths of evaluated episodes, coloured by outcome: correct
 //! (green), wrong (red), timeout (orange). `engram eval --plot F.png` draws it.
 //!
-//! The walls are [`MazeConfig::outline`], the goal zones [`MazeConfig::goal_edge`] — the
-//! geometry the simulator itself uses. A path is either the robot's true pose
+//! The walls, goal zones, lamps and start are the simulator's world ([`SimConfig::world`]:
+//! any world file, or the built-in T-maze) — the geometry the simulator itself uses. A path is
+//! either the robot's true pose
 //! ([`PathSource::TruePose`], in-process evaluation) or its wheel odometry placed at the nominal
 //! start pose ([`PathSource::Odometry`], live evaluation: the bus carries the odometry estimate,
 //! reset at each episode start, not the true pose; the random start offset and the encoder drift
@@ -12,6 +13,7 @@ use std::path::Path;
 
 use engram_aravq::plot::{draw_legend, legend_entry};
 use engram_bus::Outcome;
+use engram_sim::engram_world::World;
 use engram_sim::{Pose, SimConfig};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -24,8 +26,10 @@ const WRONG: RGBColor = RGBColor(214, 39, 40);
 const TIMEOUT: RGBColor = RGBColor(255, 127, 14);
 const GOAL_FILL: RGBColor = RGBColor(225, 235, 250);
 const LAMP: RGBColor = RGBColor(240, 200, 0);
-/// Pixels per metre of the maze.
+/// Pixels per metre of a small world.
 const SCALE: f64 = 260.0;
+/// Longest side of the drawn world, pixels: a larger world is drawn at a smaller scale.
+const MAX_SIDE: f64 = 1600.0;
 /// Floor shown around the maze, m.
 const BORDER: f64 = 0.1;
 
@@ -81,13 +85,22 @@ impl EpisodePath {
     }
 }
 
-/// The nominal start pose of `sim`: the stem's centre line, `robot.start_position` up the
-/// stem, facing up it (the simulator adds its random start offset to this).
+/// The nominal start pose of `sim`'s world: where and facing which way the simulator puts the
+/// robot before its random start offset (the T-maze: the stem's centre line,
+/// `robot.start_position` up the stem, facing up it). The T-maze's when the world does not load
+/// (an unvalidated config).
 pub fn nominal_start(sim: &SimConfig) -> Pose {
-    Pose {
-        x: 0.0,
-        y: sim.robot.start_position,
-        theta: std::f64::consts::FRAC_PI_2,
+    match sim.world() {
+        Ok(w) => Pose {
+            x: w.start.position.0,
+            y: w.start.position.1,
+            theta: w.start.heading,
+        },
+        Err(_) => Pose {
+            x: 0.0,
+            y: sim.robot.start_position,
+            theta: std::f64::consts::FRAC_PI_2,
+        },
     }
 }
 
@@ -99,46 +112,58 @@ fn color_of(outcome: Outcome) -> RGBColor {
     }
 }
 
-/// The picture's size in pixels for `sim`'s maze.
-fn size_of(sim: &SimConfig, text: bool) -> (u32, u32) {
-    let m = &sim.maze;
-    let w = 2.0 * (m.arm_length + m.corridor_width / 2.0) + 2.0 * BORDER;
-    let h = m.stem_length + m.corridor_width + 2.0 * BORDER;
-    let extra = if text { 48 } else { 0 };
+/// The floor drawn: the walls' bounds with a border, m.
+fn frame_of(world: &World) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let b = world.bounds();
     (
-        (w * SCALE).round() as u32 + 32,
-        (h * SCALE).round() as u32 + 32 + extra,
+        b.min.0 - BORDER..b.max.0 + BORDER,
+        b.min.1 - BORDER..b.max.1 + BORDER,
     )
 }
 
-/// Writes the maze of `sim` from above with `paths` to `file` as a PNG.
+/// Pixels per metre for `world`.
+fn scale_of(world: &World) -> f64 {
+    let (xr, yr) = frame_of(world);
+    SCALE.min(MAX_SIDE / (xr.end - xr.start).max(yr.end - yr.start))
+}
+
+/// The picture's size in pixels for `world`.
+fn size_of(world: &World, text: bool) -> (u32, u32) {
+    let (xr, yr) = frame_of(world);
+    let scale = scale_of(world);
+    let extra = if text { 48 } else { 0 };
+    (
+        ((xr.end - xr.start) * scale).round() as u32 + 32,
+        ((yr.end - yr.start) * scale).round() as u32 + 32 + extra,
+    )
+}
+
+/// Writes the world of `sim` from above with `paths` to `file` as a PNG.
 pub fn plot_paths(
     file: &Path,
     sim: &SimConfig,
     paths: &[EpisodePath],
     source: PathSource,
 ) -> Result<(), TrainError> {
-    let text = engram_aravq::plot::plot_font().is_some();
-    let root = BitMapBackend::new(file, size_of(sim, text)).into_drawing_area();
-    draw(&root, sim, paths, source, text).map_err(|reason| TrainError::Plot {
+    let fail = |reason: String| TrainError::Plot {
         path: file.to_owned(),
         reason,
-    })
+    };
+    let world = sim.world().map_err(|e| fail(e.to_string()))?;
+    let text = engram_aravq::plot::plot_font().is_some();
+    let root = BitMapBackend::new(file, size_of(&world, text)).into_drawing_area();
+    draw(&root, &world, paths, source, text).map_err(fail)
 }
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    sim: &SimConfig,
+    world: &World,
     paths: &[EpisodePath],
     source: PathSource,
     text: bool,
 ) -> Result<(), String> {
     let e = |x: &dyn std::fmt::Display| x.to_string();
-    let m = &sim.maze;
-    let half = m.arm_length + m.corridor_width / 2.0;
-    let top = m.stem_length + m.corridor_width;
-    let xr = -half - BORDER..half + BORDER;
-    let yr = -BORDER..top + BORDER;
+    let (xr, yr) = frame_of(world);
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let count = |o: Outcome| {
         paths
@@ -163,11 +188,10 @@ fn draw<DB: DrawingBackend>(
         .build_cartesian_2d(xr.clone(), yr.clone())
         .map_err(|x| e(&x))?;
     // Goal zones under everything.
-    let edge = m.goal_edge();
-    for (x0, x1) in [(edge, half), (-half, -edge)] {
+    for g in &world.goals {
         chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(x0, m.stem_length), (x1, top)],
+                [g.zone.min, g.zone.max],
                 GOAL_FILL.filled(),
             )))
             .map_err(|x| e(&x))?;
@@ -206,40 +230,49 @@ fn draw<DB: DrawingBackend>(
             legend_entry(series, format!("{name} {n}"), c);
         }
     }
-    // The walls, the lamp on the stem's wall, the start.
-    let mut outline = m.outline();
-    outline.push(outline[0]);
+    // The walls, the lamps where they hang (beside the corridor's axis), the start.
     chart
-        .draw_series(std::iter::once(PathElement::new(
-            outline,
-            BLACK.stroke_width(3),
-        )))
+        .draw_series(
+            world
+                .walls
+                .iter()
+                .map(|w| PathElement::new(vec![w.a, w.b], BLACK.stroke_width(3))),
+        )
         .map_err(|x| e(&x))?;
-    let lamp = (m.corridor_width / 2.0, m.lamp_position);
+    let lamps: Vec<((f64, f64), &str)> = world
+        .lamps
+        .iter()
+        .map(|l| {
+            let out = l.side * l.offset;
+            let at = (
+                l.position.0 - out * l.axis.1,
+                l.position.1 + out * l.axis.0,
+            );
+            (at, l.name.as_str())
+        })
+        .collect();
+    for (at, _) in &lamps {
+        chart
+            .draw_series([
+                Circle::new(*at, 7, LAMP.filled()),
+                Circle::new(*at, 7, BLACK.stroke_width(1)),
+            ])
+            .map_err(|x| e(&x))?;
+    }
+    let start = world.start.position;
     chart
-        .draw_series([
-            Circle::new(lamp, 7, LAMP.filled()),
-            Circle::new(lamp, 7, BLACK.stroke_width(1)),
-        ])
-        .map_err(|x| e(&x))?;
-    let start = nominal_start(sim);
-    chart
-        .draw_series(std::iter::once(Cross::new(
-            (start.x, start.y),
-            6,
-            BLACK.stroke_width(2),
-        )))
+        .draw_series(std::iter::once(Cross::new(start, 6, BLACK.stroke_width(2))))
         .map_err(|x| e(&x))?;
     if text {
         let label = |s: &str, at: (f64, f64)| Text::new(s.to_string(), at, ("sans-serif", 14));
-        chart
-            .draw_series([
-                label("lamp", (lamp.0 + 0.04, lamp.1)),
-                label("start", (start.x + 0.04, start.y)),
-                label("left goal", (-half + 0.02, top - 0.03)),
-                label("right goal", (edge + 0.02, top - 0.03)),
-            ])
-            .map_err(|x| e(&x))?;
+        let mut labels = vec![label("start", (start.0 + 0.04, start.1))];
+        for (at, name) in &lamps {
+            labels.push(label(&format!("lamp {name}"), (at.0 + 0.04, at.1)));
+        }
+        for g in &world.goals {
+            labels.push(label(&format!("goal {}", g.name), (g.zone.min.0 + 0.02, g.zone.max.1 - 0.03)));
+        }
+        chart.draw_series(labels).map_err(|x| e(&x))?;
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))?;
@@ -261,11 +294,12 @@ mod tests {
 
     /// Renders into memory: (RGB pixels, width, height).
     fn render(sim: &SimConfig, paths: &[EpisodePath]) -> (Vec<u8>, u32, u32) {
-        let (w, h) = size_of(sim, false);
+        let world = sim.world().unwrap();
+        let (w, h) = size_of(&world, false);
         let mut buf = vec![0u8; (w * h * 3) as usize];
         {
             let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-            draw(&root, sim, paths, PathSource::TruePose, false).unwrap();
+            draw(&root, &world, paths, PathSource::TruePose, false).unwrap();
         }
         (buf, w, h)
     }
@@ -315,13 +349,8 @@ mod tests {
         assert!(pixels_like(&buf, TIMEOUT) > 20);
         // The walls: black pixels, at least the outline's length.
         let perimeter: f64 = {
-            let o = sim.maze.outline();
-            (0..o.len())
-                .map(|i| {
-                    let (a, b) = (o[i], o[(i + 1) % o.len()]);
-                    ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
-                })
-                .sum()
+            let w = sim.world().unwrap();
+            w.walls.iter().map(|s| s.length()).sum::<f64>()
         };
         let black = buf.chunks(3).filter(|p| p.iter().all(|&v| v < 40)).count();
         assert!(
@@ -380,14 +409,33 @@ mod tests {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
         let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
         let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+        let world = sim.world().unwrap();
         assert_eq!(
             (w, h),
-            size_of(&sim, engram_aravq::plot::plot_font().is_some())
+            size_of(&world, engram_aravq::plot::plot_font().is_some())
         );
         // A taller maze makes a taller picture.
         let mut tall = sim.clone();
         tall.maze.stem_length = 5.0;
-        assert!(size_of(&tall, false).1 > size_of(&sim, false).1 + 500);
+        let tall = tall.world().unwrap();
+        assert!(size_of(&tall, false).1 > size_of(&world, false).1 + 500);
+    }
+
+    #[test]
+    fn any_world_is_drawn_within_the_largest_side() {
+        for (name, _) in engram_sim::engram_world::BUILTIN_WORLDS {
+            let sim = SimConfig {
+                world: Some(name.to_string()),
+                ..Default::default()
+            };
+            let world = sim.world().unwrap();
+            let (w, h) = size_of(&world, false);
+            assert!(w.max(h) as f64 <= MAX_SIDE + 32.0, "{name}: {w}×{h}");
+            let dir = tempfile::TempDir::new().unwrap();
+            let file = dir.path().join("w.png");
+            plot_paths(&file, &sim, &[], PathSource::TruePose).unwrap();
+            assert!(std::fs::metadata(&file).unwrap().len() > 100, "{name}");
+        }
     }
 
     #[test]

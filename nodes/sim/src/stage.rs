@@ -39,6 +39,10 @@ pub struct SourceStage {
     cue: u32,
     /// Correct, wrong, timeout.
     results: (u32, u32, u32),
+    /// Episodes ended at each of the world's goals.
+    reached: Vec<u32>,
+    /// The goal the last ended episode reached.
+    last_goal: Option<usize>,
     report: NodeReport,
 }
 
@@ -53,8 +57,11 @@ fn outcome(end: EpisodeEnd) -> Outcome {
 impl SourceStage {
     /// A world from `config` and `seed` that runs `episodes` episodes (`None`: without end).
     pub fn new(config: &SimConfig, seed: u64, episodes: Option<u32>) -> Self {
+        let world = World::new(config.clone(), seed);
         Self {
-            world: World::new(config.clone(), seed),
+            reached: vec![0; world.layout().goals.len()],
+            last_goal: None,
+            world,
             frame_ns: (1e9 / config.rate_hz) as u64,
             limit: episodes,
             first: 0,
@@ -181,6 +188,10 @@ impl SourceStage {
         let stamp_ns = self.seq * self.frame_ns;
         self.seq += 1;
         let (end, reward) = step.end?;
+        self.last_goal = step.goal;
+        if let Some(g) = step.goal {
+            self.reached[g] += 1;
+        }
         match end {
             EpisodeEnd::Correct => self.results.0 += 1,
             EpisodeEnd::Wrong => self.results.1 += 1,
@@ -201,13 +212,30 @@ impl SourceStage {
         Some(msg)
     }
 
-    /// The report: messages made, episodes begun or done, results, collisions.
+    /// The goal (index into the world's goals) the last ended episode reached; `None` before
+    /// any ended, or when it timed out.
+    pub fn last_goal(&self) -> Option<usize> {
+        self.last_goal
+    }
+
+    /// The report: messages made, episodes begun or done, results, episodes per goal
+    /// (`goals`: `name count` for each goal), collisions.
     pub fn finish(self) -> NodeReport {
+        let goals = self
+            .world
+            .layout()
+            .goals
+            .iter()
+            .zip(&self.reached)
+            .map(|(g, n)| format!("{} {n}", g.name))
+            .collect::<Vec<_>>()
+            .join(", ");
         let mut report = self.report;
         report.note("episodes", self.episode - self.first);
         report.note("correct", self.results.0);
         report.note("wrong", self.results.1);
         report.note("timeout", self.results.2);
+        report.note("goals", goals);
         report.note("collisions", self.world.collisions());
         report
     }

@@ -415,8 +415,10 @@ mod tests {
             y: 2.75,
             theta: 0.0,
         });
-        let end = w.step(0.0, 0.0).end;
-        assert_eq!(end, Some((EpisodeEnd::Correct, 1.0)));
+        let step = w.step(0.0, 0.0);
+        assert_eq!(step.end, Some((EpisodeEnd::Correct, 1.0)));
+        assert_eq!(step.goal, Some(1));
+        assert_eq!(w.layout().goals[1].name, "right");
         w.begin_episode(1); // lamp off → right is wrong
         w.set_pose(Pose {
             x: 1.0,
@@ -424,6 +426,27 @@ mod tests {
             theta: 0.0,
         });
         assert_eq!(w.step(0.0, 0.0).end, Some((EpisodeEnd::Wrong, -0.5)));
+    }
+
+    #[test]
+    fn each_goal_of_the_double_tmaze_ends_the_episode_naming_it() {
+        let cfg = SimConfig {
+            world: Some("double-tmaze".into()),
+            ..Default::default()
+        };
+        let mut w = World::new(cfg, 1);
+        for episode in 0..4 {
+            w.begin_episode(episode);
+            assert_eq!((w.goal(), w.cue()), (episode as usize, episode));
+            for g in 0..4 {
+                let c = w.layout().goals[g].zone.centre();
+                w.set_pose(Pose { x: c.0, y: c.1, theta: 0.0 });
+                let step = w.step(0.0, 0.0);
+                assert_eq!(step.goal, Some(g));
+                let want = if g == episode as usize { EpisodeEnd::Correct } else { EpisodeEnd::Wrong };
+                assert_eq!(step.end.unwrap().0, want);
+            }
+        }
     }
 
     #[test]

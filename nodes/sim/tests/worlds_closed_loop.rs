@@ -1,0 +1,123 @@
+//! Every shipped world driven by the real behaviors, in-process: a robot that turns as told at
+//! each junction reaches the goal of those turns, and the long corridor's alcoves never look
+//! like an opening to turn into. Decisions happen where the feasibility mask changes, as in
+//! `closed_loop.rs` (a stand-in for ARAVQ's events that needs no learning).
+
+use engram_executor::{Behavior, Executor, ExecutorConfig};
+use engram_sim::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+
+struct Run {
+    end: EpisodeEnd,
+    goal: Option<usize>,
+    frames: u32,
+    /// Frames at which a side opened (left or right feasible) while going forward.
+    openings: Vec<(u32, f64)>,
+    /// The frame the first turn began.
+    first_turn: Option<u32>,
+}
+
+fn drive(world: &mut World, turns: &[Behavior], episode: u32) -> Run {
+    let mut ex = Executor::new(ExecutorConfig::default());
+    world.begin_episode(episode);
+    let mut frame = [0.0f32; SENSOR_LEN];
+    let (mut last_mask, mut last_behavior, mut taken) = (0, Behavior::Forward, 0usize);
+    let mut openings = Vec::new();
+    let mut first_turn = None;
+    loop {
+        world.sense(&mut frame);
+        let o = world.odometry();
+        ex.observe(&frame[..4], o.x, o.y, o.theta);
+        let mask = ex.feasible();
+        if mask != last_mask {
+            if mask & 0b110 != 0 && last_behavior == Behavior::Forward {
+                openings.push((world.frames_in_episode(), world.pose().y));
+            }
+            let turn = turns[taken.min(turns.len() - 1)];
+            let mut values = [1.0, 0.0, 0.0];
+            values[turn.index()] = 0.5;
+            ex.decide(&values);
+            last_mask = mask;
+        }
+        let c = ex.command();
+        if c.behavior != Behavior::Forward && last_behavior == Behavior::Forward {
+            taken += 1;
+            first_turn = first_turn.or(Some(world.frames_in_episode()));
+        }
+        last_behavior = c.behavior;
+        let step = world.step(c.left, c.right);
+        if let Some((end, _)) = step.end {
+            return Run {
+                end,
+                goal: step.goal,
+                frames: world.frames_in_episode(),
+                openings,
+                first_turn,
+            };
+        }
+    }
+}
+
+fn world(name: &str) -> World {
+    let config = SimConfig {
+        world: Some(name.into()),
+        ..Default::default()
+    };
+    config.validate().unwrap();
+    World::new(config, 5)
+}
+
+fn goal_named(w: &World, name: &str) -> usize {
+    w.layout().goals.iter().position(|g| g.name == name).unwrap()
+}
+
+#[test]
+fn in_the_double_tmaze_two_turns_reach_each_of_the_four_goals() {
+    use Behavior::{TurnLeft as L, TurnRight as R};
+    let mut w = world("double-tmaze");
+    for (episode, (turns, goal)) in [
+        ([L, L], "left-left"),
+        ([R, L], "right-left"),
+        ([L, R], "left-right"),
+        ([R, R], "right-right"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let r = drive(&mut w, &turns, episode as u32);
+        assert_eq!(r.goal, Some(goal_named(&w, goal)), "{goal}: {} frames, {:?}", r.frames, r.end);
+        // The schedule cycles through the goals in file order: episode i's goal is goal i.
+        assert_eq!(r.end, EpisodeEnd::Correct, "{goal}");
+    }
+}
+
+#[test]
+fn in_the_distractor_world_the_first_turn_decides() {
+    let mut w = world("distractor");
+    for episode in 0..4u32 {
+        let turn = if episode % 2 == 0 { Behavior::TurnRight } else { Behavior::TurnLeft };
+        let r = drive(&mut w, &[turn], episode);
+        assert_eq!(r.end, EpisodeEnd::Correct, "episode {episode}: {} frames", r.frames);
+    }
+}
+
+#[test]
+fn the_long_corridor_holds_over_a_thousand_frames_between_cue_and_junction_and_no_false_opening() {
+    let mut w = world("long-corridor");
+    let lamp_y = w.layout().lamps[0].position.1;
+    for episode in 0..2u32 {
+        let turn = if episode % 2 == 0 { Behavior::TurnRight } else { Behavior::TurnLeft };
+        let r = drive(&mut w, &[turn], episode);
+        assert_eq!(r.end, EpisodeEnd::Correct, "episode {episode}: {} frames", r.frames);
+        let turned = r.first_turn.unwrap();
+        // At 0.15 m/s and 5 Hz the robot passes the lamp within its first ~25 frames.
+        let frames_after_cue = turned - (lamp_y / 0.03) as u32;
+        eprintln!(
+            "long-corridor episode {episode}: first turn at frame {turned}, ~{frames_after_cue} \
+             frames after the cue, ended at {} ({:?}); side openings seen going forward: {:?}",
+            r.frames, r.end, r.openings
+        );
+        assert!(frames_after_cue >= 1000, "{frames_after_cue}");
+        // The only opening the forward robot sees is the junction's (the stem ends at 37 m).
+        assert!(r.openings.iter().all(|(_, y)| *y > 36.0), "{:?}", r.openings);
+    }
+}
