@@ -673,16 +673,25 @@ mod tests {
         let world = dir.join("open.toml");
         let text = engram_sim::engram_world::builtin_text("tmaze")
             .unwrap()
-            .replace("[[goal]]\nname = \"right\"\ncorridor = \"bar\"\nend = \"to\"\ndepth = 0.3",
-                     "[[goal]]\nname = \"right\"\nbox = [[5.0, 5.0], [6.0, 6.0]]");
+            .replace(
+                "[[goal]]\nname = \"right\"\ncorridor = \"bar\"\nend = \"to\"\ndepth = 0.3",
+                "[[goal]]\nname = \"right\"\nbox = [[5.0, 5.0], [6.0, 6.0]]",
+            );
         std::fs::write(&world, &text).unwrap();
-        let config = format!("[pipeline]\nseed = 1\n\n[sim]\nworld = \"{}\"\n", world.display());
+        let config = format!(
+            "[pipeline]\nseed = 1\n\n[sim]\nworld = \"{}\"\n",
+            world.display()
+        );
         let e = PipelineConfig::parse("c.toml", &config, &[]).unwrap_err();
         std::fs::remove_dir_all(&dir).unwrap();
-        assert_eq!((e.origin.as_str(), e.line, e.key.as_str()), ("c.toml", Some(5), "sim.world"));
+        assert_eq!(
+            (e.origin.as_str(), e.line, e.key.as_str()),
+            ("c.toml", Some(5), "sim.world")
+        );
         let goal_line = text.lines().position(|l| l == "name = \"right\"").unwrap();
         assert!(
-            e.message.contains(&format!("{}:{goal_line}: key `goal[1]`", world.display()))
+            e.message
+                .contains(&format!("{}:{goal_line}: key `goal[1]`", world.display()))
                 && e.message.contains("cannot be reached"),
             "{e}"
         );
@@ -690,7 +699,10 @@ mod tests {
         let c = PipelineConfig::parse(
             "t",
             "",
-            &["sim.world=double-tmaze".into(), "sim.world_width=0.625".into()],
+            &[
+                "sim.world=double-tmaze".into(),
+                "sim.world_width=0.625".into(),
+            ],
         )
         .unwrap();
         assert_eq!(c.sim.world().unwrap().width, 0.625);

@@ -388,7 +388,11 @@ impl Scene {
         // scene that joined mid-episode: u32::MAX) is unknown.
         let n = world.lamps.len() as u32;
         let known = n < 32 && e.cue < (1u32 << n);
-        let goal = if known { world.goal_of_cue(e.cue) } else { None };
+        let goal = if known {
+            world.goal_of_cue(e.cue)
+        } else {
+            None
+        };
         for (id, g) in world.goals.iter().enumerate() {
             let (c, z) = (g.zone.centre(), g.zone);
             let pose = Pose2::new(c.0, c.1, 0.005, 0.0);
@@ -407,7 +411,13 @@ impl Scene {
             let left = (-l.axis.1, l.axis.0);
             let out = l.side * (l.offset + 0.03);
             let at = (l.position.0 + out * left.0, l.position.1 + out * left.1);
-            let mut lamp = Marker::new(header, "lamp", k as i32, Shape::Sphere, Pose2::new(at.0, at.1, 0.2, 0.0));
+            let mut lamp = Marker::new(
+                header,
+                "lamp",
+                k as i32,
+                Shape::Sphere,
+                Pose2::new(at.0, at.1, 0.2, 0.0),
+            );
             lamp.scale = Point::new(0.08, 0.08, 0.08);
             lamp.color = if known && e.cue & (1 << k) != 0 {
                 Color::rgba(1.0, 0.9, 0.2, 1.0)

@@ -244,10 +244,7 @@ fn draw<DB: DrawingBackend>(
         .iter()
         .map(|l| {
             let out = l.side * l.offset;
-            let at = (
-                l.position.0 - out * l.axis.1,
-                l.position.1 + out * l.axis.0,
-            );
+            let at = (l.position.0 - out * l.axis.1, l.position.1 + out * l.axis.0);
             (at, l.name.as_str())
         })
         .collect();
@@ -270,7 +267,10 @@ fn draw<DB: DrawingBackend>(
             labels.push(label(&format!("lamp {name}"), (at.0 + 0.04, at.1)));
         }
         for g in &world.goals {
-            labels.push(label(&format!("goal {}", g.name), (g.zone.min.0 + 0.02, g.zone.max.1 - 0.03)));
+            labels.push(label(
+                &format!("goal {}", g.name),
+                (g.zone.min.0 + 0.02, g.zone.max.1 - 0.03),
+            ));
         }
         chart.draw_series(labels).map_err(|x| e(&x))?;
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight).map_err(|x| e(&x))?;

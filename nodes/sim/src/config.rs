@@ -430,7 +430,10 @@ impl SimConfig {
             let refused = [
                 ("maze", *m != d),
                 ("episode", self.episode != EpisodeConfig::default()),
-                ("robot.start_position", r.start_position != dr.start_position),
+                (
+                    "robot.start_position",
+                    r.start_position != dr.start_position,
+                ),
                 ("robot.start_offset", r.start_offset != dr.start_offset),
                 (
                     "robot.start_heading_offset",
@@ -567,8 +570,9 @@ impl SimConfig {
                 let mut robot = self.robot.clone();
                 maze.corridor_width = self.world_width.unwrap_or(maze.corridor_width);
                 robot.start_position = self.world_start_distance.unwrap_or(robot.start_position);
-                robot.start_heading_offset =
-                    self.world_heading_offset.unwrap_or(robot.start_heading_offset);
+                robot.start_heading_offset = self
+                    .world_heading_offset
+                    .unwrap_or(robot.start_heading_offset);
                 let world = maze.world(&robot, &self.episode);
                 let loc = engram_world::validate::Locations {
                     file: "(sim.maze)".into(),
@@ -576,9 +580,8 @@ impl SimConfig {
                     start: ("robot.start_position".into(), None),
                     goals: vec![("maze.goal_depth".into(), None); world.goals.len()],
                 };
-                engram_world::validate::check(&world, radius, &loc).map_err(|(key, _, reason)| {
-                    SimError::InvalidConfig { key, reason }
-                })?;
+                engram_world::validate::check(&world, radius, &loc)
+                    .map_err(|(key, _, reason)| SimError::InvalidConfig { key, reason })?;
                 Ok(world)
             }
         }

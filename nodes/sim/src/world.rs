@@ -440,10 +440,18 @@ mod tests {
             assert_eq!((w.goal(), w.cue()), (episode as usize, episode));
             for g in 0..4 {
                 let c = w.layout().goals[g].zone.centre();
-                w.set_pose(Pose { x: c.0, y: c.1, theta: 0.0 });
+                w.set_pose(Pose {
+                    x: c.0,
+                    y: c.1,
+                    theta: 0.0,
+                });
                 let step = w.step(0.0, 0.0);
                 assert_eq!(step.goal, Some(g));
-                let want = if g == episode as usize { EpisodeEnd::Correct } else { EpisodeEnd::Wrong };
+                let want = if g == episode as usize {
+                    EpisodeEnd::Correct
+                } else {
+                    EpisodeEnd::Wrong
+                };
                 assert_eq!(step.end.unwrap().0, want);
             }
         }

@@ -100,8 +100,14 @@ fn legacy(width: f64, random: bool) -> SimConfig {
 fn the_maze_from_sim_maze_keys_gives_the_digests_of_main() {
     for &(seed, width, random, want) in GOLDEN {
         let (got, counts) = digest(&legacy(width, random), seed, 12);
-        assert_eq!(got, want, "seed {seed} width {width} random {random}: {counts:?}");
-        assert!(counts[0] > 0 && counts[1] > 0, "both goals reached: {counts:?}");
+        assert_eq!(
+            got, want,
+            "seed {seed} width {width} random {random}: {counts:?}"
+        );
+        assert!(
+            counts[0] > 0 && counts[1] > 0,
+            "both goals reached: {counts:?}"
+        );
     }
 }
 

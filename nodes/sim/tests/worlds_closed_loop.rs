@@ -67,7 +67,11 @@ fn world(name: &str) -> World {
 }
 
 fn goal_named(w: &World, name: &str) -> usize {
-    w.layout().goals.iter().position(|g| g.name == name).unwrap()
+    w.layout()
+        .goals
+        .iter()
+        .position(|g| g.name == name)
+        .unwrap()
 }
 
 #[test]
@@ -84,7 +88,13 @@ fn in_the_double_tmaze_two_turns_reach_each_of_the_four_goals() {
     .enumerate()
     {
         let r = drive(&mut w, &turns, episode as u32);
-        assert_eq!(r.goal, Some(goal_named(&w, goal)), "{goal}: {} frames, {:?}", r.frames, r.end);
+        assert_eq!(
+            r.goal,
+            Some(goal_named(&w, goal)),
+            "{goal}: {} frames, {:?}",
+            r.frames,
+            r.end
+        );
         // The schedule cycles through the goals in file order: episode i's goal is goal i.
         assert_eq!(r.end, EpisodeEnd::Correct, "{goal}");
     }
@@ -94,9 +104,18 @@ fn in_the_double_tmaze_two_turns_reach_each_of_the_four_goals() {
 fn in_the_distractor_world_the_first_turn_decides() {
     let mut w = world("distractor");
     for episode in 0..4u32 {
-        let turn = if episode % 2 == 0 { Behavior::TurnRight } else { Behavior::TurnLeft };
+        let turn = if episode % 2 == 0 {
+            Behavior::TurnRight
+        } else {
+            Behavior::TurnLeft
+        };
         let r = drive(&mut w, &[turn], episode);
-        assert_eq!(r.end, EpisodeEnd::Correct, "episode {episode}: {} frames", r.frames);
+        assert_eq!(
+            r.end,
+            EpisodeEnd::Correct,
+            "episode {episode}: {} frames",
+            r.frames
+        );
     }
 }
 
@@ -105,9 +124,18 @@ fn the_long_corridor_holds_over_a_thousand_frames_between_cue_and_junction_and_n
     let mut w = world("long-corridor");
     let lamp_y = w.layout().lamps[0].position.1;
     for episode in 0..2u32 {
-        let turn = if episode % 2 == 0 { Behavior::TurnRight } else { Behavior::TurnLeft };
+        let turn = if episode % 2 == 0 {
+            Behavior::TurnRight
+        } else {
+            Behavior::TurnLeft
+        };
         let r = drive(&mut w, &[turn], episode);
-        assert_eq!(r.end, EpisodeEnd::Correct, "episode {episode}: {} frames", r.frames);
+        assert_eq!(
+            r.end,
+            EpisodeEnd::Correct,
+            "episode {episode}: {} frames",
+            r.frames
+        );
         let turned = r.first_turn.unwrap();
         // At 0.15 m/s and 5 Hz the robot passes the lamp within its first ~25 frames.
         let frames_after_cue = turned - (lamp_y / 0.03) as u32;
@@ -118,6 +146,10 @@ fn the_long_corridor_holds_over_a_thousand_frames_between_cue_and_junction_and_n
         );
         assert!(frames_after_cue >= 1000, "{frames_after_cue}");
         // The only opening the forward robot sees is the junction's (the stem ends at 37 m).
-        assert!(r.openings.iter().all(|(_, y)| *y > 36.0), "{:?}", r.openings);
+        assert!(
+            r.openings.iter().all(|(_, y)| *y > 36.0),
+            "{:?}",
+            r.openings
+        );
     }
 }

@@ -128,19 +128,26 @@ pub fn union_walls(rects: &[Aabb]) -> Vec<Segment> {
     for i in 0..nx {
         for j in 0..ny {
             let c = ((xs[i] + xs[i + 1]) / 2.0, (ys[j] + ys[j + 1]) / 2.0);
-            floor[i * ny + j] = rects.iter().any(|r| {
-                c.0 > r.min.0 && c.0 < r.max.0 && c.1 > r.min.1 && c.1 < r.max.1
-            });
+            floor[i * ny + j] = rects
+                .iter()
+                .any(|r| c.0 > r.min.0 && c.0 < r.max.0 && c.1 > r.min.1 && c.1 < r.max.1);
         }
     }
     let cell = |i: isize, j: isize| {
-        i >= 0 && j >= 0 && (i as usize) < nx && (j as usize) < ny && floor[i as usize * ny + j as usize]
+        i >= 0
+            && j >= 0
+            && (i as usize) < nx
+            && (j as usize) < ny
+            && floor[i as usize * ny + j as usize]
     };
     // Pieces as index pairs into the grid's vertices, oriented with the floor on the left.
     let mut pieces: Vec<((usize, usize), (usize, usize))> = Vec::new();
     for i in 0..=nx {
         for j in 0..ny {
-            let (left, right) = (cell(i as isize - 1, j as isize), cell(i as isize, j as isize));
+            let (left, right) = (
+                cell(i as isize - 1, j as isize),
+                cell(i as isize, j as isize),
+            );
             if left && !right {
                 pieces.push(((i, j), (i, j + 1)));
             } else if right && !left {
@@ -150,7 +157,10 @@ pub fn union_walls(rects: &[Aabb]) -> Vec<Segment> {
     }
     for j in 0..=ny {
         for i in 0..nx {
-            let (below, above) = (cell(i as isize, j as isize - 1), cell(i as isize, j as isize));
+            let (below, above) = (
+                cell(i as isize, j as isize - 1),
+                cell(i as isize, j as isize),
+            );
             if above && !below {
                 pieces.push(((i, j), (i + 1, j)));
             } else if below && !above {
@@ -183,7 +193,9 @@ pub fn union_walls(rects: &[Aabb]) -> Vec<Segment> {
             .iter()
             .position(|p| p.1 == a && dir(*p) == dir(pieces[k]))
     };
-    let mut order: Vec<usize> = (0..pieces.len()).filter(|k| continues(*k).is_none()).collect();
+    let mut order: Vec<usize> = (0..pieces.len())
+        .filter(|k| continues(*k).is_none())
+        .collect();
     // A loop with no corner cannot occur in a bounded union; still, take what is left.
     order.extend(0..pieces.len());
     for k in order {
@@ -244,9 +256,9 @@ mod tests {
         let w = union_walls(&rects);
         for s in &w {
             let mid = ((s.a.0 + s.b.0) / 2.0, (s.a.1 + s.b.1) / 2.0);
-            let strictly_in = rects.iter().any(|r| {
-                mid.0 > r.min.0 && mid.0 < r.max.0 && mid.1 > r.min.1 && mid.1 < r.max.1
-            });
+            let strictly_in = rects
+                .iter()
+                .any(|r| mid.0 > r.min.0 && mid.0 < r.max.0 && mid.1 > r.min.1 && mid.1 < r.max.1);
             assert!(!strictly_in, "{s:?}");
         }
         assert!(inside(&w, 2.5, 1.5) && inside(&w, 0.5, 0.5) && !inside(&w, 2.5, 0.25));

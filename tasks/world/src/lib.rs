@@ -43,16 +43,20 @@ use std::path::Path;
 pub use error::WorldError;
 pub use geometry::{Aabb, Point, Segment};
 pub use spec::{parse, Overrides, MAX_LAMPS, MAX_WORLD_BYTES};
-pub use world::{
-    Corridor, Draw, EpisodeDraw, Goal, Lamp, LampRule, Schedule, Start, View, World,
-};
+pub use world::{Corridor, Draw, EpisodeDraw, Goal, Lamp, LampRule, Schedule, Start, View, World};
 
 /// The shipped worlds: (name, TOML text).
 pub const BUILTIN_WORLDS: &[(&str, &str)] = &[
     ("tmaze", include_str!("../../worlds/tmaze.toml")),
-    ("double-tmaze", include_str!("../../worlds/double-tmaze.toml")),
+    (
+        "double-tmaze",
+        include_str!("../../worlds/double-tmaze.toml"),
+    ),
     ("distractor", include_str!("../../worlds/distractor.toml")),
-    ("long-corridor", include_str!("../../worlds/long-corridor.toml")),
+    (
+        "long-corridor",
+        include_str!("../../worlds/long-corridor.toml"),
+    ),
 ];
 
 /// The text of the shipped world `name`.
@@ -69,7 +73,10 @@ pub fn builtin(name: &str, overrides: &Overrides, radius: f64) -> Result<World, 
         file: name.to_string(),
         line: None,
         key: String::new(),
-        message: format!("no built-in world of that name (the built-in worlds: {})", names()),
+        message: format!(
+            "no built-in world of that name (the built-in worlds: {})",
+            names()
+        ),
     })?;
     parse(&format!("(built-in {name})"), text, overrides, radius)
 }

@@ -205,7 +205,10 @@ struct Axis {
 impl Axis {
     /// The point `s` along the axis from the `from` end wall, `lat` to the left of it.
     fn at(&self, s: f64, lat: f64) -> Point {
-        let e = (self.from.0 - self.h * self.u.0, self.from.1 - self.h * self.u.1);
+        let e = (
+            self.from.0 - self.h * self.u.0,
+            self.from.1 - self.h * self.u.1,
+        );
         (
             e.0 + s * self.u.0 - lat * self.u.1,
             e.1 + s * self.u.1 + lat * self.u.0,
@@ -283,7 +286,10 @@ pub fn parse(
         return Err(fail(
             head_line,
             "world.timeout_frames",
-            format!("must be 1..={MAX_TIMEOUT_FRAMES}, got {}", head.timeout_frames),
+            format!(
+                "must be 1..={MAX_TIMEOUT_FRAMES}, got {}",
+                head.timeout_frames
+            ),
         ));
     }
     for (k, v) in [
@@ -305,18 +311,30 @@ pub fn parse(
         let (line, c) = (ln(c.span()), c.get_ref());
         let key = format!("corridor[{i}]");
         if axes.iter().any(|(n, _)| *n == c.name) {
-            return Err(fail(line, &format!("{key}.name"), format!("a second corridor named `{}`", c.name)));
+            return Err(fail(
+                line,
+                &format!("{key}.name"),
+                format!("a second corridor named `{}`", c.name),
+            ));
         }
         let (from, to) = ((c.from[0], c.from[1]), (c.to[0], c.to[1]));
         if ![from.0, from.1, to.0, to.1].into_iter().all(finite) {
-            return Err(fail(line, &key, format!("coordinates must be numbers within ±{MAX_EXTENT} m")));
+            return Err(fail(
+                line,
+                &key,
+                format!("coordinates must be numbers within ±{MAX_EXTENT} m"),
+            ));
         }
         let (dx, dy) = (to.0 - from.0, to.1 - from.1);
         let u = match (dx == 0.0, dy == 0.0) {
             (true, false) => (0.0, dy.signum()),
             (false, true) => (dx.signum(), 0.0),
             (true, true) => {
-                return Err(fail(line, &format!("{key}.to"), "a corridor needs a length: `to` equals `from`".into()))
+                return Err(fail(
+                    line,
+                    &format!("{key}.to"),
+                    "a corridor needs a length: `to` equals `from`".into(),
+                ))
             }
             (false, false) => {
                 return Err(fail(
@@ -331,18 +349,33 @@ pub fn parse(
         axes.push((c.name.clone(), Axis { from, to, u, h }));
     }
     let corridor = |line: Option<usize>, key: &str, name: &str| {
-        axes.iter().find(|(n, _)| n == name).map(|(_, a)| *a).ok_or_else(|| {
-            let names: Vec<&str> = axes.iter().map(|(n, _)| n.as_str()).collect();
-            fail(line, key, format!("no corridor named `{name}` (the corridors: {})", names.join(", ")))
-        })
+        axes.iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, a)| *a)
+            .ok_or_else(|| {
+                let names: Vec<&str> = axes.iter().map(|(n, _)| n.as_str()).collect();
+                fail(
+                    line,
+                    key,
+                    format!(
+                        "no corridor named `{name}` (the corridors: {})",
+                        names.join(", ")
+                    ),
+                )
+            })
     };
     let mut rects: Vec<Aabb> = axes.iter().map(|(_, a)| a.rect()).collect();
     for (i, a) in spec.alcove.iter().enumerate() {
         let (line, a) = (ln(a.span()), a.get_ref());
         let key = format!("alcove[{i}]");
         let ax = corridor(line, &format!("{key}.corridor"), &a.corridor)?;
-        if !(finite(a.at) && a.length > 0.0 && finite(a.length) && a.depth > 0.0 && finite(a.depth)) {
-            return Err(fail(line, &key, "`at` must be a number, `length` and `depth` positive".into()));
+        if !(finite(a.at) && a.length > 0.0 && finite(a.length) && a.depth > 0.0 && finite(a.depth))
+        {
+            return Err(fail(
+                line,
+                &key,
+                "`at` must be a number, `length` and `depth` positive".into(),
+            ));
         }
         if a.at < 0.0 || a.at + a.length > ax.length() {
             return Err(fail(
@@ -361,10 +394,17 @@ pub fn parse(
             Side::Left => h + a.depth,
             Side::Right => -(h + a.depth),
         };
-        rects.push(Aabb::spanning(ax.at(a.at, 0.0), ax.at(a.at + a.length, lat)));
+        rects.push(Aabb::spanning(
+            ax.at(a.at, 0.0),
+            ax.at(a.at + a.length, lat),
+        ));
     }
     let mut walls = union_walls(&rects);
-    let corridor_line = spec.corridor.first().map(|c| ln(c.span())).unwrap_or(head_line);
+    let corridor_line = spec
+        .corridor
+        .first()
+        .map(|c| ln(c.span()))
+        .unwrap_or(head_line);
     let mut wall_locs: Vec<(String, Option<usize>)> =
         vec![("corridor".into(), corridor_line); walls.len()];
     for (i, w) in spec.wall.iter().enumerate() {
@@ -384,20 +424,31 @@ pub fn parse(
         ("start.heading_offset", heading_offset, std::f64::consts::PI),
     ] {
         if !(v.is_finite() && (0.0..=hi).contains(&v)) {
-            return Err(fail(start_line, k, format!("must be a number in [0, {hi}], got {v}")));
+            return Err(fail(
+                start_line,
+                k,
+                format!("must be a number in [0, {hi}], got {v}"),
+            ));
         }
     }
     let start = match (&st.corridor, st.position) {
         (Some(name), None) => {
             let ax = corridor(start_line, "start.corridor", name)?;
             let d = overrides.start_distance.or(st.distance).ok_or_else(|| {
-                fail(start_line, "start.distance", "a start in a corridor needs its distance from the corridor's end wall".into())
+                fail(
+                    start_line,
+                    "start.distance",
+                    "a start in a corridor needs its distance from the corridor's end wall".into(),
+                )
             })?;
             if !(finite(d) && d >= 0.0 && d <= ax.length()) {
                 return Err(fail(
                     start_line,
                     "start.distance",
-                    format!("must lie along the corridor (0 to {} m), got {d}", ax.length()),
+                    format!(
+                        "must lie along the corridor (0 to {} m), got {d}",
+                        ax.length()
+                    ),
                 ));
             }
             Start {
@@ -428,14 +479,28 @@ pub fn parse(
         let (line, g) = (ln(g.span()), g.get_ref());
         let key = format!("goal[{i}]");
         if goals.iter().any(|x: &Goal| x.name == g.name) {
-            return Err(fail(line, &format!("{key}.name"), format!("a second goal named `{}`", g.name)));
+            return Err(fail(
+                line,
+                &format!("{key}.name"),
+                format!("a second goal named `{}`", g.name),
+            ));
         }
         let zone = match (&g.corridor, g.zone) {
             (Some(name), None) => {
                 let ax = corridor(line, &format!("{key}.corridor"), name)?;
-                let depth = g.depth.ok_or_else(|| fail(line, &format!("{key}.depth"), "a goal at a corridor's end needs its depth".into()))?;
+                let depth = g.depth.ok_or_else(|| {
+                    fail(
+                        line,
+                        &format!("{key}.depth"),
+                        "a goal at a corridor's end needs its depth".into(),
+                    )
+                })?;
                 if !(depth > 0.0 && depth <= ax.length()) {
-                    return Err(fail(line, &format!("{key}.depth"), format!("must be in (0, {}], got {depth}", ax.length())));
+                    return Err(fail(
+                        line,
+                        &format!("{key}.depth"),
+                        format!("must be in (0, {}], got {depth}", ax.length()),
+                    ));
                 }
                 let (wall, inward) = match g.end.unwrap_or(End::To) {
                     End::To => (ax.at(ax.length(), 0.0), (-ax.u.0, -ax.u.1)),
@@ -444,14 +509,15 @@ pub fn parse(
                 // The end wall's point minus the depth: the simulator's `arm + w/2 − depth`.
                 let inner = (wall.0 + depth * inward.0, wall.1 + depth * inward.1);
                 let n = (-ax.u.1 * h, ax.u.0 * h);
-                Aabb::spanning(
-                    (wall.0 - n.0, wall.1 - n.1),
-                    (inner.0 + n.0, inner.1 + n.1),
-                )
+                Aabb::spanning((wall.0 - n.0, wall.1 - n.1), (inner.0 + n.0, inner.1 + n.1))
             }
             (None, Some(b)) => Aabb::spanning((b[0][0], b[0][1]), (b[1][0], b[1][1])),
             _ => {
-                return Err(fail(line, &key, "give either `corridor` (with `end` and `depth`), or `box`".into()))
+                return Err(fail(
+                    line,
+                    &key,
+                    "give either `corridor` (with `end` and `depth`), or `box`".into(),
+                ))
             }
         };
         goals.push(Goal {
@@ -461,12 +527,20 @@ pub fn parse(
         goal_locs.push((key, line));
     }
     if goals.is_empty() {
-        return Err(fail(None, "goal", "a world needs at least one [[goal]]".into()));
+        return Err(fail(
+            None,
+            "goal",
+            "a world needs at least one [[goal]]".into(),
+        ));
     }
     let goal_index = |line: Option<usize>, key: &str, name: &str| {
         goals.iter().position(|g| g.name == name).ok_or_else(|| {
             let names: Vec<&str> = goals.iter().map(|g| g.name.as_str()).collect();
-            fail(line, key, format!("no goal named `{name}` (the goals: {})", names.join(", ")))
+            fail(
+                line,
+                key,
+                format!("no goal named `{name}` (the goals: {})", names.join(", ")),
+            )
         })
     };
     let schedule = match &spec.goals {
@@ -492,7 +566,14 @@ pub fn parse(
     };
     // Lamps.
     if spec.lamp.len() > MAX_LAMPS {
-        return Err(fail(None, "lamp", format!("at most {MAX_LAMPS} lamps (one bit each of the cue code), got {}", spec.lamp.len())));
+        return Err(fail(
+            None,
+            "lamp",
+            format!(
+                "at most {MAX_LAMPS} lamps (one bit each of the cue code), got {}",
+                spec.lamp.len()
+            ),
+        ));
     }
     let mut lamps = Vec::new();
     for (i, l) in spec.lamp.iter().enumerate() {
@@ -500,15 +581,31 @@ pub fn parse(
         let key = format!("lamp[{i}]");
         let ax = corridor(line, &format!("{key}.corridor"), &l.corridor)?;
         if !(finite(l.at) && (0.0..=ax.length()).contains(&l.at)) {
-            return Err(fail(line, &format!("{key}.at"), format!("must lie along the corridor (0 to {} m), got {}", ax.length(), l.at)));
+            return Err(fail(
+                line,
+                &format!("{key}.at"),
+                format!(
+                    "must lie along the corridor (0 to {} m), got {}",
+                    ax.length(),
+                    l.at
+                ),
+            ));
         }
         let until = l.seen_until.unwrap_or(ax.length());
         if !(until > 0.0 && finite(until)) {
-            return Err(fail(line, &format!("{key}.seen_until"), format!("must be a positive distance, got {until}")));
+            return Err(fail(
+                line,
+                &format!("{key}.seen_until"),
+                format!("must be a positive distance, got {until}"),
+            ));
         }
         let offset = l.offset.unwrap_or(width / 2.0);
         if !(offset >= 0.0 && finite(offset)) {
-            return Err(fail(line, &format!("{key}.offset"), format!("must be a distance ≥ 0, got {offset}")));
+            return Err(fail(
+                line,
+                &format!("{key}.offset"),
+                format!("must be a distance ≥ 0, got {offset}"),
+            ));
         }
         let rule = match l.rule {
             RuleSpec::On => LampRule::On,
@@ -523,7 +620,11 @@ pub fn parse(
             ),
         };
         if !matches!(l.rule, RuleSpec::Goal) && !l.on_for.is_empty() {
-            return Err(fail(line, &format!("{key}.on_for"), "only a lamp with rule = \"goal\" has `on_for`".into()));
+            return Err(fail(
+                line,
+                &format!("{key}.on_for"),
+                "only a lamp with rule = \"goal\" has `on_for`".into(),
+            ));
         }
         lamps.push(Lamp {
             name: l.name.clone(),

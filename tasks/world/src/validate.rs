@@ -51,7 +51,10 @@ pub fn check(world: &World, radius: f64, loc: &Locations) -> Result<(), Problem>
         return Err((
             String::new(),
             None,
-            format!("a world needs closed walls, got {} wall(s)", world.walls.len()),
+            format!(
+                "a world needs closed walls, got {} wall(s)",
+                world.walls.len()
+            ),
         ));
     }
     for (i, w) in world.walls.iter().enumerate() {
@@ -59,7 +62,11 @@ pub fn check(world: &World, radius: f64, loc: &Locations) -> Result<(), Problem>
         if !finite || w.length() <= EPS {
             return Err(at(
                 &wall_loc(i),
-                format!("wall from {} to {} has no length", fmt_point(w.a), fmt_point(w.b)),
+                format!(
+                    "wall from {} to {} has no length",
+                    fmt_point(w.a),
+                    fmt_point(w.b)
+                ),
             ));
         }
     }
@@ -126,7 +133,10 @@ pub fn check(world: &World, radius: f64, loc: &Locations) -> Result<(), Problem>
     for (g, goal) in world.goals.iter().enumerate() {
         let z = goal.zone;
         if !(z.max.0 > z.min.0 && z.max.1 > z.min.1) {
-            return Err(at(&loc.goals[g], format!("goal `{}` has an empty zone", goal.name)));
+            return Err(at(
+                &loc.goals[g],
+                format!("goal `{}` has an empty zone", goal.name),
+            ));
         }
     }
     let reached = reachable(world, radius);
@@ -188,7 +198,12 @@ pub fn reachable(world: &World, radius: f64) -> Vec<(f64, f64)> {
     let (w, h) = (b.max.0 - b.min.0, b.max.1 - b.min.1);
     let cell = FINEST_CELL.max((w * h / MAX_CELLS).sqrt());
     let (nx, ny) = ((w / cell).ceil() as i64 + 1, (h / cell).ceil() as i64 + 1);
-    let centre = |i: i64, j: i64| (b.min.0 + (i as f64 + 0.5) * cell, b.min.1 + (j as f64 + 0.5) * cell);
+    let centre = |i: i64, j: i64| {
+        (
+            b.min.0 + (i as f64 + 0.5) * cell,
+            b.min.1 + (j as f64 + 0.5) * cell,
+        )
+    };
     let fits = |i: i64, j: i64| {
         (0..nx).contains(&i) && (0..ny).contains(&j) && {
             let c = centre(i, j);
@@ -203,7 +218,17 @@ pub fn reachable(world: &World, radius: f64) -> Vec<(f64, f64)> {
     let mut seen: HashMap<(i64, i64), bool> = HashMap::new();
     let mut queue = VecDeque::new();
     // The start cell's centre may sit a little closer to a wall than the start itself.
-    for (di, dj) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
+    for (di, dj) in [
+        (0, 0),
+        (-1, 0),
+        (1, 0),
+        (0, -1),
+        (0, 1),
+        (-1, -1),
+        (1, 1),
+        (-1, 1),
+        (1, -1),
+    ] {
         let (i, j) = (si + di, sj + dj);
         if fits(i, j) {
             seen.insert((i, j), true);

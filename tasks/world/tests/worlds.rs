@@ -48,7 +48,11 @@ fn a_width_override_keeps_the_stem_and_arm_lengths() {
     };
     let w = builtin("tmaze", &o, RADIUS).unwrap();
     let b = w.bounds();
-    assert_eq!(b.max.0 - b.min.0, 2.0 * 1.0 + 0.625, "2 arms of 1 m + the stem");
+    assert_eq!(
+        b.max.0 - b.min.0,
+        2.0 * 1.0 + 0.625,
+        "2 arms of 1 m + the stem"
+    );
     let junction = w.goals[1].zone.min.1;
     assert!((junction - b.min.1 - 2.5).abs() < 1e-12, "a 2.5 m stem");
     // The start stays 0.3 m from the start wall.
@@ -85,7 +89,10 @@ fn overlapping_walls_are_refused_naming_both() {
                 [[wall]]\nfrom = [0.0, 1.0]\nto = [0.0, 0.0]\n\
                 [[wall]]\nfrom = [0.2, 0.0]\nto = [0.7, 0.0]\n";
     let e = refuse(text);
-    assert!(e.message.contains("overlaps") && e.message.contains("wall[4]"), "{e}");
+    assert!(
+        e.message.contains("overlaps") && e.message.contains("wall[4]"),
+        "{e}"
+    );
     assert_eq!(e.key, "wall[0]");
     assert_eq!(e.line, Some(line_starting(text, "[[wall]]")));
 }
@@ -97,8 +104,12 @@ fn a_start_in_or_near_a_wall_is_refused_naming_the_start() {
     assert_eq!(e.key, "start", "{e}");
     assert_eq!(e.line, Some(line_starting(&text, "[start]")));
     assert!(e.message.contains("radius"), "{e}");
-    let outside = tmaze_text().replace("distance = 0.3", "distance = 0.3\nheading = 0.0")
-        .replace("corridor = \"stem\"\ndistance", "corridor = \"stem\"\ndistance");
+    let outside = tmaze_text()
+        .replace("distance = 0.3", "distance = 0.3\nheading = 0.0")
+        .replace(
+            "corridor = \"stem\"\ndistance",
+            "corridor = \"stem\"\ndistance",
+        );
     parse("ok.toml", &outside, &Overrides::default(), RADIUS).unwrap();
 }
 
@@ -116,7 +127,10 @@ fn an_unreachable_goal_is_refused_naming_the_goal() {
     let e = refuse(&text);
     assert_eq!(e.key, "goal[1]", "{e}");
     assert!(e.message.contains("cannot be reached"), "{e}");
-    assert_eq!(e.line, Some(text.lines().position(|l| l == "name = \"right\"").unwrap()));
+    assert_eq!(
+        e.line,
+        Some(text.lines().position(|l| l == "name = \"right\"").unwrap())
+    );
 }
 
 #[test]
@@ -137,7 +151,10 @@ fn unknown_keys_and_names_are_refused_with_their_line() {
     let text = tmaze_text().replace("on_for = [\"right\"]", "on_for = [\"rihgt\"]");
     let e = refuse(&text);
     assert_eq!(e.key, "lamp[0].on_for", "{e}");
-    assert!(e.message.contains("rihgt") && e.message.contains("left, right"), "{e}");
+    assert!(
+        e.message.contains("rihgt") && e.message.contains("left, right"),
+        "{e}"
+    );
     let text = tmaze_text().replace("to = [1.0, 2.75]", "to = [1.0, 2.8]");
     let e = refuse(&text);
     assert_eq!(e.key, "corridor[1].to", "{e}");
@@ -171,7 +188,14 @@ fn the_cue_code_is_the_lamps_on_and_names_the_goal() {
     }
     let x = builtin("distractor", &Overrides::default(), RADIUS).unwrap();
     let draw = x.begin(1, &mut Coins(vec![true]));
-    assert_eq!((x.goals[draw.goal].name.as_str(), draw.lamps), ("left", 0b10));
-    assert_eq!(x.goal_of_cue(0b10), Some(0), "the distractor's bit is ignored");
+    assert_eq!(
+        (x.goals[draw.goal].name.as_str(), draw.lamps),
+        ("left", 0b10)
+    );
+    assert_eq!(
+        x.goal_of_cue(0b10),
+        Some(0),
+        "the distractor's bit is ignored"
+    );
     assert_eq!(x.goal_of_cue(0b11), Some(1));
 }
