@@ -97,6 +97,7 @@ impl MazeConfig {
         };
         engram_world::World {
             name: "tmaze".into(),
+            description: "the T-maze of sim.maze".into(),
             origin: "(sim.maze)".into(),
             width: w,
             corridors: vec![
@@ -575,7 +576,6 @@ impl SimConfig {
                     .unwrap_or(robot.start_heading_offset);
                 let world = maze.world(&robot, &self.episode);
                 let loc = engram_world::validate::Locations {
-                    file: "(sim.maze)".into(),
                     walls: vec![("maze".into(), None); world.walls.len()],
                     start: ("robot.start_position".into(), None),
                     goals: vec![("maze.goal_depth".into(), None); world.goals.len()],

@@ -643,6 +643,7 @@ pub fn parse(
     }
     let world = World {
         name: head.name.clone(),
+        description: head.description.clone(),
         origin: file.to_string(),
         width,
         corridors: axes
@@ -662,9 +663,7 @@ pub fn parse(
         reward_wrong: head.reward_wrong,
         timeout_frames: head.timeout_frames,
     };
-    let _ = &head.description;
     let locations = Locations {
-        file: file.to_string(),
         walls: wall_locs,
         start: ("start".into(), start_line),
         goals: goal_locs,

@@ -18,8 +18,6 @@ pub const EPS: f64 = 1e-9;
 /// Where a world's parts were written: the key and line a problem with each is reported at.
 #[derive(Debug, Clone, Default)]
 pub struct Locations {
-    /// The file, for messages.
-    pub file: String,
     /// Per wall (same order as [`World::walls`]): its key and line.
     pub walls: Vec<(String, Option<usize>)>,
     /// The start's.

@@ -124,6 +124,8 @@ pub struct Corridor {
 pub struct World {
     /// Its name.
     pub name: String,
+    /// What it is, in a line (empty when the file gives none).
+    pub description: String,
     /// Where it came from (a path, `(built-in NAME)`), for messages.
     pub origin: String,
     /// Corridor width, m (0 for a world of raw walls only).
