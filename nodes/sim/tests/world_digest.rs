@@ -113,20 +113,13 @@ fn the_maze_from_sim_maze_keys_gives_the_digests_of_main() {
 
 #[test]
 fn the_tmaze_world_file_gives_the_same_digests_as_the_built_in_maze() {
-    for &(seed, width, random, want) in GOLDEN.iter().filter(|g| g.1 == 0.5) {
-        let mut cfg = SimConfig::default();
-        cfg.world = Some("tmaze".into());
-        let world = if random {
-            let text = engram_world::builtin_text("tmaze")
-                .unwrap()
-                .replace("schedule = \"alternate\"", "schedule = \"random\"");
-            let layout = engram_world::parse("t", &text, &Default::default(), 0.1).unwrap();
-            World::with_layout(cfg.clone(), layout, seed)
-        } else {
-            World::new(cfg.clone(), seed)
+    for &(seed, _, _, want) in GOLDEN.iter().filter(|g| g.1 == 0.5 && !g.2) {
+        let cfg = SimConfig {
+            world: Some("tmaze".into()),
+            ..Default::default()
         };
-        let (got, _) = digest_of(world, 12);
-        assert_eq!(got, want, "seed {seed} width {width} random {random}");
+        let (got, _) = digest_of(World::new(cfg, seed), 12);
+        assert_eq!(got, want, "seed {seed}");
     }
     // The random schedule too: the file's `random` draws as `episode.light = "random"` did.
     for seed in [1u64, 7] {
@@ -141,8 +134,13 @@ fn the_tmaze_world_file_gives_the_same_digests_as_the_built_in_maze() {
 
 #[test]
 fn a_width_set_over_the_legacy_maze_is_the_maze_of_that_width() {
-    let mut cfg = SimConfig::default();
-    cfg.world_width = Some(0.625);
-    cfg.episode.light = LightSchedule::Random;
+    let cfg = SimConfig {
+        world_width: Some(0.625),
+        episode: engram_sim::EpisodeConfig {
+            light: LightSchedule::Random,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     assert_eq!(digest(&cfg, 1, 12).0, GOLDEN[2].3);
 }

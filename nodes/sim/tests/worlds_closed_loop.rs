@@ -153,3 +153,35 @@ fn the_long_corridor_holds_over_a_thousand_frames_between_cue_and_junction_and_n
         );
     }
 }
+
+#[test]
+fn every_world_is_driven_through_at_a_quarter_narrower_and_wider_corridors() {
+    for name in ["tmaze", "distractor", "long-corridor"] {
+        for width in [0.375, 0.625] {
+            let config = SimConfig {
+                world: Some(name.into()),
+                world_width: Some(width),
+                ..Default::default()
+            };
+            config.validate().unwrap();
+            let mut w = World::new(config, 5);
+            for episode in 0..2u32 {
+                let turn = if episode % 2 == 0 {
+                    Behavior::TurnRight
+                } else {
+                    Behavior::TurnLeft
+                };
+                let r = drive(&mut w, &[turn], episode);
+                let p = w.pose();
+                assert_eq!(
+                    r.end,
+                    EpisodeEnd::Correct,
+                    "{name} at {width} m, episode {episode}: {} frames, ended at ({:.2}, {:.2})",
+                    r.frames,
+                    p.x,
+                    p.y
+                );
+            }
+        }
+    }
+}

@@ -271,7 +271,9 @@ pub fn parse(
         "world.width"
     };
     let finite = |v: f64| v.is_finite() && v.abs() <= MAX_EXTENT;
-    if !spec.corridor.is_empty() && !(finite(width) && width > 2.0 * radius) {
+    // Written so a NaN width fails too.
+    let wide_enough = finite(width) && width > 2.0 * radius;
+    if !spec.corridor.is_empty() && !wide_enough {
         return Err(fail(
             head_line,
             width_key,

@@ -104,13 +104,13 @@ fn a_start_in_or_near_a_wall_is_refused_naming_the_start() {
     assert_eq!(e.key, "start", "{e}");
     assert_eq!(e.line, Some(line_starting(&text, "[start]")));
     assert!(e.message.contains("radius"), "{e}");
-    let outside = tmaze_text()
-        .replace("distance = 0.3", "distance = 0.3\nheading = 0.0")
-        .replace(
-            "corridor = \"stem\"\ndistance",
-            "corridor = \"stem\"\ndistance",
-        );
-    parse("ok.toml", &outside, &Overrides::default(), RADIUS).unwrap();
+    let outside = tmaze_text().replace(
+        "corridor = \"stem\"\ndistance = 0.3",
+        "position = [5.0, 5.0]",
+    );
+    let e = refuse(&outside);
+    assert_eq!(e.key, "start", "{e}");
+    assert!(e.message.contains("outside the walls"), "{e}");
 }
 
 #[test]
