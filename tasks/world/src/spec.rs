@@ -85,6 +85,8 @@ struct CorridorSpec {
 enum Side {
     Left,
     Right,
+    /// Alcoves only: a recess in both side walls (a wider stretch of corridor).
+    Both,
 }
 
 #[derive(Debug, Deserialize)]
@@ -392,14 +394,18 @@ pub fn parse(
             ));
         }
         // From the corridor's axis out through its side wall: the union never leaves a sliver.
-        let lat = match a.side {
-            Side::Left => h + a.depth,
-            Side::Right => -(h + a.depth),
+        let out = h + a.depth;
+        let lats: &[f64] = match a.side {
+            Side::Left => &[out],
+            Side::Right => &[-out],
+            Side::Both => &[out, -out],
         };
-        rects.push(Aabb::spanning(
-            ax.at(a.at, 0.0),
-            ax.at(a.at + a.length, lat),
-        ));
+        for lat in lats {
+            rects.push(Aabb::spanning(
+                ax.at(a.at, 0.0),
+                ax.at(a.at + a.length, *lat),
+            ));
+        }
     }
     let mut walls = union_walls(&rects);
     let corridor_line = spec
@@ -640,7 +646,17 @@ pub fn parse(
                 half_width: h,
             },
             rule,
-            side: if l.side == Side::Left { 1.0 } else { -1.0 },
+            side: match l.side {
+                Side::Left => 1.0,
+                Side::Right => -1.0,
+                Side::Both => {
+                    return Err(fail(
+                        line,
+                        &format!("{key}.side"),
+                        "a lamp hangs on one side: \"left\" or \"right\"".into(),
+                    ))
+                }
+            },
         });
     }
     let world = World {
