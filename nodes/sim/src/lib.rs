@@ -1,10 +1,12 @@
-//! engram-sim: the T-maze of the paper as a simulated world, and the source node that puts it
-//! on the bus.
+//! engram-sim: a simulated robot in any world — the paper's T-maze by default — and the source
+//! node that puts it on the bus.
 //!
-//! - [`World`] — a differential-drive robot in a T-maze: kinematics at the physics rate, wall
-//!   collisions, 4 side-looking noisy IR sensors and a light sensor at the frame rate, wheel
-//!   odometry, the lamp (on = goal right), goals, rewards and the timeout. Pure and seeded.
-//! - [`SimConfig`] — every dimension, rate and noise figure, with the defaults documented.
+//! - [`World`] — a differential-drive robot in an [`engram_world::World`] (walls, start, cue
+//!   lamps, goals, rewards, timeout: a world file, or the T-maze generated from
+//!   [`MazeConfig`]): kinematics at the physics rate, wall collisions, 4 side-looking noisy IR
+//!   sensors and a light sensor at the frame rate, wheel odometry. Pure and seeded.
+//! - [`SimConfig`] — every rate and noise figure, and the world (`world`, or `maze`), with the
+//!   defaults documented; [`SimConfig::world`] resolves and validates it.
 //! - `node` (feature `node`): [`node::SourceStage`], the source's work per episode and frame
 //!   from and to bus messages, and [`node::run`], the source node loop around it.
 //!

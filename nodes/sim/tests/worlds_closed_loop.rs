@@ -39,6 +39,18 @@ fn drive(world: &mut World, turns: &[Behavior], episode: u32) -> Run {
             last_mask = mask;
         }
         let c = ex.command();
+        if std::env::var("TRACE").is_ok() && world.frames_in_episode() % 5 == 0 {
+            let p = world.pose();
+            eprintln!(
+                "{:4} ({:.2},{:.2},{:.2}) ir {:.2?} mask {mask:03b} {:?}",
+                world.frames_in_episode(),
+                p.x,
+                p.y,
+                p.theta,
+                &frame[..4],
+                c.behavior
+            );
+        }
         if c.behavior != Behavior::Forward && last_behavior == Behavior::Forward {
             taken += 1;
             first_turn = first_turn.or(Some(world.frames_in_episode()));
