@@ -31,9 +31,14 @@ pub struct DemoArgs {
     /// Run this many seeds (seed, seed+1, …) on every core and print one table.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Exploration episodes (paper: 12).
-    #[arg(long, default_value_t = 12)]
-    pub episodes: u32,
+    /// The task to solve (`tmaze`, `double-tmaze`, `distractor`, `long-corridor`); default the
+    /// config's (`tmaze`).
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Exploration episodes; default: 3 for every (cue state, path) pair the explorer drives,
+    /// which is the paper's 12 in the T-maze.
+    #[arg(long)]
+    pub episodes: Option<u32>,
     /// Offline training iterations (one iteration = one event step).
     #[arg(long, default_value_t = 1_600_000)]
     pub iterations: u64,
@@ -79,7 +84,17 @@ impl DemoArgs {
         } else {
             engram_pipeline::DEFAULT_CONFIG
         };
-        let config = PipelineConfig::load_or_builtin(self.config.as_deref(), builtin, &self.set)?;
+        let mut set = self.set.clone();
+        if let Some(t) = &self.task {
+            set.insert(0, format!("task={t:?}"));
+        }
+        let config = PipelineConfig::load_or_builtin(self.config.as_deref(), builtin, &set)?;
+        let mut args = self.clone();
+        if args.episodes.is_none() {
+            let plan = config.task_impl()?.explore_plan();
+            let paths = (plan.choices.len().max(1) as u32).pow(plan.decisions);
+            args.episodes = Some(3 * plan.cue_period * paths);
+        }
         if self.robot_emulator && !config.source.kind.is_hardware() {
             anyhow::bail!(
                 "--robot-emulator runs a robot's pipeline: the config needs source.kind = \
@@ -88,7 +103,7 @@ impl DemoArgs {
         }
         engram_serial::emulator::IrLayout::with_ir_sensors(self.ir_sensors)?;
         let demo = Demo {
-            args: self.clone(),
+            args,
             config,
             robot: self
                 .robot_emulator
@@ -235,7 +250,7 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
     // 1. Exploration, live.
     let mut cfg = demo.config.clone();
     cfg.pipeline.seed = seed;
-    cfg.pipeline.episodes = demo.args.episodes;
+    cfg.pipeline.episodes = demo.args.episodes.unwrap_or(12);
     cfg.pipeline.name = format!("demo{}s{seed}", std::process::id());
     let session = dir.join("exploration.mcap");
     let robot = match &demo.robot {
@@ -244,14 +259,15 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
                 "1. online exploration on the robot: `engram robot-emulator` ({} IR + light) on a \
                  pty, {} episodes, each node its own process; a scripted person ends each \
                  episode at the goal the robot reaches",
-                r.ir_sensors, demo.args.episodes
+                r.ir_sensors,
+                demo.args.episodes.unwrap_or(12)
             ));
             Some(RobotRun::new(demo, r, &dir, seed)?)
         }
         None => {
             say(format!(
                 "1. online exploration: {} episodes, each node its own process",
-                demo.args.episodes
+                demo.args.episodes.unwrap_or(12)
             ));
             None
         }
@@ -447,7 +463,7 @@ pub fn run(demo: &Demo) -> Result<Vec<SeedResult>> {
             seeds.len(),
             seeds[0],
             seeds[seeds.len() - 1],
-            demo.args.episodes,
+            demo.args.episodes.unwrap_or(12),
             demo.args.iterations,
             demo.args.eval_episodes
         );

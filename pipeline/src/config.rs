@@ -447,6 +447,15 @@ impl PipelineConfig {
             }
             config.executor.frame_period = period;
         }
+        // The simulator runs the task's world unless the config names one (the T-maze's is the
+        // legacy `[sim.maze]`, which generates the same world).
+        if config.sim.world.is_none() {
+            if let Ok(task) = config.task_impl() {
+                if task.world() != engram_task::DEFAULT_TASK {
+                    config.sim.world = Some(task.world().to_string());
+                }
+            }
+        }
         // ARAVQ's weights by sensor name, where the names are known: the simulator's, or a
         // layout given in the config. A robot's come with its hello, a replayed session's with
         // the session (`engram run` folds them in then).

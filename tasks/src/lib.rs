@@ -42,14 +42,14 @@ pub use task::{EstimatorKind, ExplorePlan, Task};
 /// The task a config that names none runs: the paper's T-maze.
 pub const DEFAULT_TASK: &str = "tmaze";
 
-/// The built-in tasks' names.
-pub const BUILTIN_TASKS: &[&str] = &["tmaze"];
+/// The built-in tasks' names: the memory-task suite of the corridor robot.
+pub const BUILTIN_TASKS: &[&str] = corridor::SUITE_TASKS;
 
 /// The built-in task named `name`.
 pub fn builtin(name: &str) -> Result<Arc<dyn Task>, TaskError> {
-    match name {
-        "tmaze" => Ok(Arc::new(corridor::CorridorTask::tmaze())),
-        _ => Err(TaskError::UnknownTask {
+    match corridor::CorridorTask::suite(name) {
+        Some(t) => Ok(Arc::new(t)),
+        None => Err(TaskError::UnknownTask {
             name: name.to_string(),
             known: BUILTIN_TASKS.join(", "),
         }),

@@ -218,17 +218,13 @@ mod tests {
         assert_eq!((s.episodes, s.correct, s.wrong, s.timeout), (4, 2, 1, 1));
         assert_eq!(
             (s.by_cue[1].name.as_str(), s.by_cue[1].counts.correct),
-            ("lamp on", 1)
+            ("cue on", 1)
         );
         assert_eq!(s.by_cue[0].counts.episodes, 3);
         assert!((s.mean_reward - 0.375).abs() < 1e-9);
         assert_eq!(s.events_per_episode, Some(10.0));
         assert!(s.line().starts_with("2/4 correct (50.0 %"));
-        assert!(
-            s.line().contains("lamp off 1/3, lamp on 1/1"),
-            "{}",
-            s.line()
-        );
+        assert!(s.line().contains("cue off 1/3, cue on 1/1"), "{}", s.line());
         // A robot's episodes: the lamp is not known, and the line does not pretend.
         let robot = Evaluation::of(&[e(None, Outcome::Correct, 1.0)]);
         assert!(robot.by_cue.is_empty());

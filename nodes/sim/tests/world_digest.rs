@@ -4,8 +4,8 @@
 //!
 //! `GOLDEN` was captured from main at 95c6eb2 (before `engram-world`), with this same test.
 
-use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
 use engram_sim::{LightSchedule, SimConfig, World, SENSOR_LEN};
+use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
 
 /// FNV-1a over 64-bit words: stable across Rust releases, unlike `DefaultHasher`.
 struct Digest(u64);

@@ -3,8 +3,8 @@
 //! like an opening to turn into. Decisions happen where the feasibility mask changes, as in
 //! `closed_loop.rs` (a stand-in for ARAVQ's events that needs no learning).
 
-use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
 use engram_sim::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+use engram_task::corridor::{Behavior, Executor, ExecutorConfig};
 
 struct Run {
     end: EpisodeEnd,

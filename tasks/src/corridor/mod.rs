@@ -53,7 +53,8 @@ pub fn behavior_set() -> BehaviorSet {
 }
 
 /// A task of the corridor robot in one world: the T-maze and the suite's tasks differ only in
-/// their world, how many decisions an episode takes and how the cue reads.
+/// their world (its goals, lamps and their names), how many decisions an episode takes and the
+/// estimator that suits that.
 #[derive(Debug, Clone)]
 pub struct CorridorTask {
     name: &'static str,
@@ -62,24 +63,89 @@ pub struct CorridorTask {
     behaviors: BehaviorSet,
     estimator: EstimatorKind,
     decisions: u32,
-    cue_period: u32,
-    /// Names of the cue lamps, bit k of the cue code being lamp k.
-    lamps: &'static [&'static str],
+    /// The world's goal and lamp names, read from its file on first use.
+    names: std::sync::Arc<std::sync::OnceLock<WorldNames>>,
 }
+
+/// What of a world names a cue and a goal.
+#[derive(Debug, Clone, Default)]
+struct WorldNames {
+    /// Goal names, by index, and the goal each cue code makes correct.
+    goals: Vec<String>,
+    /// Lamp names, bit k of the cue code being lamp k.
+    lamps: Vec<String>,
+    /// The world, for [`engram_world::World::goal_of_cue`].
+    world: Option<engram_world::World>,
+}
+
+/// The suite's tasks: (name, world, decisions per episode, one line).
+const SUITE: &[(&str, &str, u32, &str)] = &[
+    (
+        "tmaze",
+        "tmaze",
+        1,
+        "the paper's T-maze: a lamp in the stem says which arm holds the goal",
+    ),
+    (
+        "double-tmaze",
+        "double-tmaze",
+        2,
+        "two lamps, two junctions, four goals: keep 2 bits over two decisions",
+    ),
+    (
+        "distractor",
+        "distractor",
+        1,
+        "the T-maze with a second, random lamp after the cue: learn which one matters",
+    ),
+    (
+        "long-corridor",
+        "long-corridor",
+        1,
+        "the cue, then a 37 m corridor of landmarks: memory over more than 20 events",
+    ),
+];
+
+/// The names of the suite's tasks.
+pub const SUITE_TASKS: &[&str] = &["tmaze", "double-tmaze", "distractor", "long-corridor"];
 
 impl CorridorTask {
     /// The paper's T-maze: a lamp in the stem, on = goal right; one decision at the junction.
     pub fn tmaze() -> Self {
-        Self {
-            name: "tmaze",
-            summary: "the paper's T-maze: a lamp in the stem says which arm holds the goal",
-            world: "tmaze",
+        Self::suite("tmaze").expect("the T-maze is in the suite")
+    }
+
+    /// The suite's task `name` ([`SUITE_TASKS`]).
+    pub fn suite(name: &str) -> Option<Self> {
+        let &(name, world, decisions, summary) = SUITE.iter().find(|t| t.0 == name)?;
+        Some(Self {
+            name,
+            summary,
+            world,
             behaviors: behavior_set(),
-            estimator: EstimatorKind::FirstSwitch,
-            decisions: 1,
-            cue_period: 2,
-            lamps: &["lamp"],
-        }
+            // One decision decides the episode: its first switch; more need whole episodes.
+            estimator: if decisions == 1 {
+                EstimatorKind::FirstSwitch
+            } else {
+                EstimatorKind::Consistency
+            },
+            decisions,
+            names: Default::default(),
+        })
+    }
+
+    fn names(&self) -> &WorldNames {
+        self.names.get_or_init(|| {
+            let radius = 0.1;
+            match engram_world::builtin(self.world, &Default::default(), radius) {
+                Ok(w) => WorldNames {
+                    goals: w.goals.iter().map(|g| g.name.clone()).collect(),
+                    lamps: w.lamps.iter().map(|l| l.name.clone()).collect(),
+                    world: Some(w),
+                },
+                Err(_) => WorldNames::default(),
+            }
+        })
     }
 }
 
@@ -132,19 +198,17 @@ impl Task for CorridorTask {
                 Behavior::TurnLeft.index() as u32,
             ],
             decisions: self.decisions,
-            cue_period: self.cue_period,
+            // The goal schedule alternates over the goals: every path meets each goal's cue.
+            cue_period: self.names().goals.len().max(1) as u32,
         }
     }
 
     fn cue_name(&self, cue: u32) -> String {
-        if self.lamps.len() == 1 {
-            return format!(
-                "{} {}",
-                self.lamps[0],
-                if cue & 1 == 1 { "on" } else { "off" }
-            );
+        let lamps = &self.names().lamps;
+        if lamps.len() == 1 {
+            return format!("{} {}", lamps[0], if cue & 1 == 1 { "on" } else { "off" });
         }
-        self.lamps
+        lamps
             .iter()
             .enumerate()
             .map(|(k, l)| format!("{l} {}", if cue >> k & 1 == 1 { "on" } else { "off" }))
@@ -153,12 +217,14 @@ impl Task for CorridorTask {
     }
 
     fn goal_name(&self, cue: u32, correct: bool) -> Option<String> {
-        // The T-maze: lamp on = goal right.
-        if self.name != "tmaze" {
-            return None;
+        let names = self.names();
+        let goal = names.world.as_ref()?.goal_of_cue(cue)?;
+        match (correct, names.goals.len()) {
+            (true, _) => names.goals.get(goal).cloned(),
+            // A wrong end of two goals is the other one; of more, the host cannot tell which.
+            (false, 2) => names.goals.get(1 - goal.min(1)).cloned(),
+            (false, _) => None,
         }
-        let right = (cue & 1 == 1) == correct;
-        Some(if right { "right" } else { "left" }.to_string())
     }
 
     fn world(&self) -> &str {
@@ -169,6 +235,21 @@ impl Task for CorridorTask {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_suite_task_names_its_goals_and_covers_them() {
+        for name in SUITE_TASKS {
+            let t = CorridorTask::suite(name).unwrap();
+            let plan = t.explore_plan();
+            assert!(plan.cue_period >= 2, "{name}: {plan:?}");
+            assert!(t.goal_name(0, true).is_some(), "{name}");
+        }
+        let d = CorridorTask::suite("double-tmaze").unwrap();
+        assert_eq!(d.explore_plan().decisions, 2);
+        assert_eq!(d.explore_plan().cue_period, 4);
+        assert_eq!(d.estimator(), EstimatorKind::Consistency);
+        assert_eq!(d.goal_name(3, true).as_deref(), Some("right-right"));
+    }
 
     fn names(n: &[&str]) -> Vec<String> {
         n.iter().map(|s| s.to_string()).collect()
@@ -217,8 +298,12 @@ mod tests {
     #[test]
     fn the_tmaze_names_its_cue_and_its_behaviors() {
         let t = CorridorTask::tmaze();
-        assert_eq!(t.cue_name(1), "lamp on");
-        assert_eq!(t.cue_name(0), "lamp off");
+        assert_eq!(t.cue_name(1), "cue on");
+        assert_eq!(t.cue_name(0), "cue off");
+        assert_eq!(t.goal_name(1, true).as_deref(), Some("right"));
+        assert_eq!(t.goal_name(1, false).as_deref(), Some("left"));
+        assert_eq!(t.goal_name(0, true).as_deref(), Some("left"));
+        assert_eq!(t.explore_plan().cue_period, 2);
         assert_eq!(
             t.behaviors().names(),
             ["forward", "turn-left", "turn-right"]
