@@ -730,3 +730,116 @@ fn a_robot_demo_killed_with_sigkill_leaves_no_emulator_no_pty_and_no_nodes() {
         .collect();
     assert!(ptys.is_empty(), "{ptys:?}");
 }
+
+/// Pipeline 1 runs on the emulator; the emulator is killed (pipeline 1 reconnects with
+/// backoff) and started again. Pipeline 2 is started `reps` times while the robot is gone and
+/// `reps` times once it is back, racing pipeline 1's reconnect, two threads spinning
+/// meanwhile: it is refused every time naming the port and pipeline 1, and pipeline 1 gets
+/// its robot back and finishes its episode.
+fn second_pipeline_refused_while_the_first_reconnects(
+    kind: &str,
+    serve: &[&str],
+    set: &str,
+    ready: &dyn Fn(),
+    reps: usize,
+) {
+    let dir = scratch(&format!("hw-race-{kind}"));
+    let first = unique(&format!("hw-race-{kind}-a"));
+    let mut robot = Robot::start_watched(serve, &[], None);
+    ready();
+    let file = dir.join("session.mcap");
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config(kind))
+        .args(["--set", &format!("pipeline.name={first}"), "--set", set])
+        .args(["--episodes", "1", "--json", "--record"])
+        .arg(&file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    common::wait_for_a_chunk(&file);
+    robot.child.kill().unwrap();
+    robot.child.wait().unwrap();
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let load: Vec<_> = (0..2)
+        .map(|_| {
+            let s = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !s.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let second = unique(&format!("hw-race-{kind}-b"));
+    let try_second = |when: &str| {
+        let out = engram()
+            .arg("run")
+            .arg(hardware_config(kind))
+            .args(["--set", &format!("pipeline.name={second}"), "--set", set])
+            .args(["--episodes", "1"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{when}: {err}");
+        assert!(
+            err.contains("in use by pid") && err.contains(&format!("pipeline {first}")),
+            "{when}: {err}"
+        );
+        assert!(common::leftovers(&second).is_empty(), "{when}");
+    };
+    for rep in 0..reps {
+        try_second(&format!("robot gone, try {rep}"));
+    }
+    let robot = Robot::start(serve, &[], &first);
+    for rep in 0..reps {
+        try_second(&format!("robot back, try {rep}"));
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for l in load {
+        l.join().unwrap();
+    }
+    let status = wait_exit(&mut run, Duration::from_secs(120));
+    let (stdout, stderr) = common::output_of(&mut run);
+    robot.stop();
+    assert!(status.success(), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(note(&summary, "robot", "connects"), 2, "{stderr}");
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn a_second_pipeline_is_refused_while_the_first_reconnects_over_a_pty() {
+    let dir = scratch("hw-race-pty-link");
+    let pty = dir.join("robot");
+    let p = pty.clone();
+    second_pipeline_refused_while_the_first_reconnects(
+        "serial",
+        &["--pty", pty.to_str().unwrap()],
+        &format!("source.port={}", pty.display()),
+        &move || wait_for_link(&p),
+        6,
+    );
+}
+
+#[test]
+fn a_second_pipeline_is_refused_while_the_first_reconnects_over_tcp() {
+    let addr = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().to_string()
+    };
+    let a = addr.clone();
+    second_pipeline_refused_while_the_first_reconnects(
+        "tcp",
+        &["--tcp", &addr],
+        &format!("source.address={addr}"),
+        &move || {
+            wait_for(Duration::from_secs(10), "the emulator listens", || {
+                std::net::TcpStream::connect(&a).is_ok()
+            })
+        },
+        6,
+    );
+}

@@ -19,6 +19,28 @@ pub enum SerialError {
         /// The OS's words.
         reason: String,
     },
+    /// Another owner (a pipeline, a probe) holds the robot: one pipeline per robot, also while
+    /// it reconnects ([`crate::PortLock`]).
+    #[error(
+        "the robot on {endpoint} is in use by {holder} (is a pipeline already running on this \
+         robot? lock file {lock})"
+    )]
+    InUse {
+        /// The serial port or TCP address.
+        endpoint: String,
+        /// What the holder wrote in the lock file: `pid <pid> <owner>`.
+        holder: String,
+        /// The lock file.
+        lock: String,
+    },
+    /// The lock file of a robot could not be made.
+    #[error("cannot take the robot's lock file {path}: {reason}")]
+    Lock {
+        /// The lock file.
+        path: String,
+        /// The OS's words.
+        reason: String,
+    },
     /// No hello came within the timeout after a connect.
     #[error(
         "no hello from the robot on {endpoint} within {timeout_ms} ms{hint}",

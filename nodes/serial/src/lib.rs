@@ -6,6 +6,7 @@
 //!   versions are skipped and counted ([`DecodeCounters`]). No byte stream panics it.
 //! - [`Link`] / [`Endpoint`] — the byte pipe (the `serialport` crate, or TCP); [`Robot`] — the
 //!   host side over it: hello, frames, commands, reconnect with backoff, layout check.
+//! - [`PortLock`] — one pipeline per robot: an flock held across reconnects.
 //! - [`node`] (feature `node`) — the source node on the bus; [`emulator`] (feature
 //!   `emulator`) — the T-maze simulator behind the protocol on a pty or TCP port.
 //!
@@ -30,6 +31,7 @@ pub mod cobs;
 pub mod decoder;
 mod error;
 pub mod link;
+pub mod lock;
 pub mod protocol;
 pub mod robot;
 
@@ -43,6 +45,7 @@ pub mod pty;
 pub use decoder::{DecodeCounters, Decoder};
 pub use error::SerialError;
 pub use link::{Endpoint, Link};
+pub use lock::PortLock;
 pub use protocol::{
     Hello, Message, MotorCommand, SensorFrame, SensorSpec, WireOdometry, MAX_SENSORS,
     PROTOCOL_VERSION,

@@ -59,6 +59,9 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         options.robot.clone(),
         options.layout.clone(),
     );
+    // Before the first open, for the node's life: no other pipeline takes the robot, not even
+    // while this one reconnects.
+    robot.claim(&format!("pipeline {}", bus.pipeline()))?;
     // The publisher's slice length: the expected layout's, else the largest a robot can have.
     let dim = options
         .layout

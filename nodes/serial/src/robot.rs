@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::decoder::{DecodeCounters, Decoder};
 use crate::link::{Endpoint, Link, ReadOutcome};
+use crate::lock::PortLock;
 use crate::protocol::{Hello, Message, MotorCommand, SensorFrame};
 use crate::SerialError;
 
@@ -89,6 +90,9 @@ pub struct Robot {
     last_byte: Instant,
     counters: LinkCounters,
     events: Vec<LinkEvent>,
+    /// The claim on the port, from the first connect (or [`Robot::claim`]) to the drop: held
+    /// across reconnects, so no other pipeline takes the robot meanwhile.
+    lock: Option<PortLock>,
 }
 
 impl Robot {
@@ -109,13 +113,27 @@ impl Robot {
             last_byte: now,
             counters: LinkCounters::default(),
             events: Vec::new(),
+            lock: None,
         }
+    }
+
+    /// Claims the robot for `owner` (e.g. `pipeline tmaze`) until this `Robot` is dropped
+    /// ([`PortLock`]); a robot another owner holds is [`SerialError::InUse`]. Without a claim,
+    /// the first connect claims it for `pid <pid>`, and a robot in use is then a failed
+    /// attempt, retried: a source node claims first, so a second pipeline is refused at once.
+    pub fn claim(&mut self, owner: &str) -> Result<(), SerialError> {
+        if self.lock.is_none() {
+            self.lock = Some(PortLock::acquire(&self.endpoint, owner)?);
+        }
+        Ok(())
     }
 
     /// Connects once and returns the hello, or the reason it failed (for `engram run`, which
     /// asks the robot for its layout before it starts the pipeline).
     pub fn probe(endpoint: &Endpoint, options: &RobotOptions) -> Result<Hello, SerialError> {
         let mut r = Robot::new(endpoint.clone(), options.clone(), None);
+        // A pipeline that holds the robot, even mid-reconnect, keeps it.
+        r.claim("engram asking for the robot's layout")?;
         r.connect()?;
         if let Some(mut link) = r.link.take() {
             let _ = link.write_all(&Message::Stop.to_wire());
@@ -149,6 +167,7 @@ impl Robot {
     }
 
     fn connect(&mut self) -> Result<(), SerialError> {
+        self.claim(&format!("pid {}", std::process::id()))?;
         let mut link = Link::open(&self.endpoint, self.options.hello_timeout)?;
         self.decoder.reset();
         self.pending.clear();

@@ -385,3 +385,87 @@ fn a_robot_that_comes_back_with_another_layout_has_its_frames_skipped() {
         .any(|e| matches!(e, LinkEvent::LayoutChanged(m) if m.contains("7 sensors"))));
     t.join().unwrap();
 }
+
+/// The first host holds the robot while a driver thread keeps it reading (and reconnecting);
+/// the emulator is stopped and started again `reps` times, and at each restart a second host
+/// tries the port twice: while the robot is gone and at once when it is back (racing the
+/// first host's reconnect). Two threads spin meanwhile: the race runs under load.
+fn race_while_reconnecting(serve: Serve, endpoint: Endpoint, wait: impl Fn(), reps: u64) {
+    use std::sync::atomic::AtomicU64;
+    let mut emu = Emulator::start(serve.clone(), EmulatorOptions::default());
+    wait();
+    let mut first = Robot::new(endpoint.clone(), quick(), None);
+    first.claim("pipeline first").unwrap();
+    frames(&mut first, 3);
+    let stop = Arc::new(AtomicBool::new(false));
+    let connects = Arc::new(AtomicU64::new(1));
+    let (s, c) = (stop.clone(), connects.clone());
+    let driver = std::thread::spawn(move || {
+        while !s.load(Ordering::Relaxed) {
+            first.next_frame(Duration::from_millis(20));
+            c.store(first.counters().0.connects, Ordering::Relaxed);
+        }
+        first
+    });
+    let load: Vec<_> = (0..2)
+        .map(|_| {
+            let s = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !s.load(Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let refused = |when: &str| {
+        let e = Robot::probe(&endpoint, &quick())
+            .expect_err("the second host must be refused")
+            .to_string();
+        assert!(
+            e.contains("in use by pid") && e.contains("pipeline first"),
+            "{when}: {e}"
+        );
+    };
+    for rep in 0..reps {
+        emu.finish();
+        refused(&format!("rep {rep}, robot gone"));
+        emu = Emulator::start(serve.clone(), EmulatorOptions::default());
+        refused(&format!("rep {rep}, robot back"));
+        let t = Instant::now();
+        while connects.load(Ordering::Relaxed) < rep + 2 {
+            assert!(t.elapsed() < Duration::from_secs(10), "rep {rep}: no reconnect");
+            refused(&format!("rep {rep}, first reconnecting"));
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let first = driver.join().unwrap();
+    for l in load {
+        l.join().unwrap();
+    }
+    let (link, _) = first.counters();
+    assert_eq!(link.connects, reps + 1, "{link:?}");
+    // The first host still has the robot; once it lets go, the port is free.
+    drop(first);
+    Robot::probe(&endpoint, &quick()).unwrap();
+    emu.finish();
+}
+
+#[test]
+fn a_second_host_is_refused_while_the_first_reconnects_over_a_pty_every_time() {
+    let (_dir, path) = pty_path("pty-race");
+    let endpoint = Endpoint::Serial {
+        port: path.clone(),
+        baud: 115_200,
+    };
+    race_while_reconnecting(Serve::Pty(path.clone()), endpoint, || wait_for(&path), 30);
+}
+
+#[test]
+fn a_second_host_is_refused_while_the_first_reconnects_over_tcp_every_time() {
+    let addr = free_port();
+    let endpoint = Endpoint::Tcp {
+        address: addr.clone(),
+    };
+    race_while_reconnecting(Serve::Tcp(addr), endpoint, || (), 30);
+}
