@@ -305,16 +305,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunSummary> 
 }
 
 /// Where a half that rejoined its peer goes on: the episodes done so far and where the source
-/// resumes.
-#[derive(Debug, Clone, Copy, Default)]
-struct Progress {
-    /// Episodes ended (not counting the aborted ones).
-    completed: u32,
-    /// The next episode's number (aborted ones keep theirs).
-    next_episode: u32,
-    /// The next frame's seq.
-    next_seq: u64,
-}
+/// resumes; also what a half hands a fresh run of its peer (`engram_bridge::handover`).
+use engram_bridge::Progress;
 
 /// What one round (one start of the half's nodes) gave.
 struct Round {
@@ -330,6 +322,8 @@ struct Round {
     peer_lost: bool,
     interrupted: bool,
     removed: usize,
+    /// The progress a surviving peer handed this fresh half (its source started from it).
+    handed: Option<Progress>,
 }
 
 /// `session.mcap` → `session.1.mcap` (the first of `.1`, `.2`, … that does not exist): where a
@@ -448,6 +442,11 @@ fn supervise(
         } else {
             format!("pipeline.{rejoins}.toml")
         }))?;
+        // A fresh start of the source's half asks a surviving peer how far the episodes got;
+        // after a rejoin every half offers its own count to a peer that starts afresh.
+        let handover = (rejoins == 0 && source_here && rejoin_ms > 0)
+            .then(|| dir.join("handover.txt"));
+        let offer = (rejoins > 0).then_some(progress);
         let round = run_round(
             &round_config,
             &config_path,
@@ -459,7 +458,11 @@ fn supervise(
             &kinds,
             source,
             progress,
+            (handover.as_deref(), offer),
         )?;
+        if let Some(h) = round.handed {
+            progress = h;
+        }
         removed += round.removed;
         seconds += round.seconds;
         let round_frames = round_frames(&round, source);
@@ -576,6 +579,7 @@ fn run_round(
     kinds: &[NodeKind],
     source: &str,
     progress: Progress,
+    (handover, offer): (Option<&std::path::Path>, Option<Progress>),
 ) -> Result<Round> {
     let exe = std::env::current_exe().context("finding the engram executable")?;
     for kind in kinds {
@@ -593,12 +597,41 @@ fn run_round(
     };
 
     let mut children = Vec::new();
+    let mut failure: Option<String> = None;
+    let mut interrupted = false;
+    let mut handed = None;
+    let mut progress = progress;
+    let mut config_path = config_path.to_path_buf();
     for kind in kinds {
+        if *kind == topology::source_kind(config) {
+            if let Some(file) = handover {
+                // The source starts where a surviving peer's count stopped: ask its bridge.
+                match await_handover(file, &mut children, config, pipeline)? {
+                    Handover::Got(h) => {
+                        handed = h;
+                        if let Some(h) = h {
+                            progress = h;
+                            let mut c = config.clone();
+                            c.pipeline.episodes -= h.completed.min(c.pipeline.episodes);
+                            config_path = c.write(&dir.join("pipeline.handover.toml"))?;
+                        }
+                    }
+                    Handover::Failed(f) => {
+                        failure = Some(f);
+                        break;
+                    }
+                    Handover::Interrupted => {
+                        interrupted = true;
+                        break;
+                    }
+                }
+            }
+        }
         let mut cmd = Command::new(&exe);
         cmd.arg("node")
             .arg(kind.name())
             .arg("--config")
-            .arg(config_path)
+            .arg(&config_path)
             .arg("--report")
             .arg(dir.join(format!("{kind}.json")))
             .arg("--launched");
@@ -608,11 +641,20 @@ fn run_round(
                 cmd.arg("--output").arg(out);
             }
         }
-        if *kind == NodeKind::Sim && (progress.next_episode, progress.next_seq) != (0, 0) {
+        let resumable = matches!(kind, NodeKind::Sim | NodeKind::Robot);
+        if resumable && (progress.next_episode, progress.next_seq) != (0, 0) {
             cmd.arg("--first-episode")
                 .arg(progress.next_episode.to_string())
                 .arg("--first-seq")
                 .arg(progress.next_seq.to_string());
+        }
+        if *kind == NodeKind::Bridge {
+            if let Some(p) = offer {
+                cmd.arg("--offer").arg(p.encode());
+            }
+            if let Some(f) = handover {
+                cmd.arg("--handover").arg(f);
+            }
         }
         stop_with_launcher(&mut cmd);
         let child = cmd
@@ -649,9 +691,7 @@ fn run_round(
     let mut lines = Vec::new();
     let mut open: Option<EpisodeEvent> = None;
     let mut last_episode: Option<u32> = None;
-    let mut failure: Option<String> = None;
     let mut peer_lost = false;
-    let mut interrupted = false;
     let mut saw = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
         match msg.kind() {
             Some(EpisodeKind::Start) => open = Some(*msg),
@@ -661,7 +701,7 @@ fn run_round(
         last_episode = Some(last_episode.map_or(msg.episode, |e| e.max(msg.episode)));
         print_line(options, msg, lines);
     };
-    'supervise: loop {
+    'supervise: while failure.is_none() && !interrupted {
         match episode_sub.recv(Some(Duration::from_millis(50))) {
             Ok(msg) => {
                 start.get_or_insert_with(Instant::now);
@@ -770,7 +810,70 @@ fn run_round(
         peer_lost,
         interrupted,
         removed,
+        handed,
     })
+}
+
+/// What the bridge of a fresh source half said about its peer's progress.
+enum Handover {
+    /// The peer's progress (`None`: it had none, a fresh start of both).
+    Got(Option<Progress>),
+    /// A node died meanwhile (the bridge found no peer, …).
+    Failed(String),
+    /// Ctrl-C.
+    Interrupted,
+}
+
+/// Waits until the bridge wrote `file` (it does once it joined its peer), watching the nodes
+/// started so far and Ctrl-C.
+fn await_handover(
+    file: &std::path::Path,
+    children: &mut [Running],
+    config: &PipelineConfig,
+    pipeline: &str,
+) -> Result<Handover> {
+    let _ = std::fs::remove_file(file);
+    loop {
+        match engram_bridge::handover::read_file(file) {
+            Ok(Some(h)) => {
+                let n = config.pipeline.episodes;
+                if let Some(p) = h {
+                    eprintln!(
+                        "engram: {pipeline}: the peer's half ended {} of {} episodes before this                          half started; the source goes on with episode {}",
+                        p.completed,
+                        match n {
+                            0 => "unlimited".to_string(),
+                            n => n.to_string(),
+                        },
+                        p.next_episode
+                    );
+                    if n > 0 && p.completed >= n {
+                        return Ok(Handover::Failed(format!(
+                            "the peer's half handed over {} ended episodes of the {n} this run                              was to end: nothing is left to run",
+                            p.completed
+                        )));
+                    }
+                }
+                return Ok(Handover::Got(h));
+            }
+            Ok(None) => {}
+            Err(e) => bail!("reading the peer's progress: {e}"),
+        }
+        if shutdown::requested() {
+            return Ok(Handover::Interrupted);
+        }
+        for c in children.iter_mut() {
+            if let Some(status) = c.child.try_wait()? {
+                return Ok(Handover::Failed(format!(
+                    "node {} (pid {}) died with {} before the peer joined",
+                    c.kind,
+                    c.child.id(),
+                    describe(status)
+                )));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 #[cfg(test)]

@@ -36,6 +36,18 @@ pub struct NodeArgs {
     /// The simulator's first frame seq (`engram run` resumes a rejoined half so).
     #[arg(long, default_value_t = 0)]
     pub first_seq: u64,
+    /// The bridge hands a fresh peer this progress (`completed=C next_episode=E next_seq=S`;
+    /// `engram run` gives it after a rejoin).
+    #[arg(long, value_parser = parse_progress)]
+    pub offer: Option<engram_bridge::Progress>,
+    /// The bridge writes the peer's progress here once joined (`engram run` starts the source
+    /// from it).
+    #[arg(long)]
+    pub handover: Option<PathBuf>,
+}
+
+fn parse_progress(text: &str) -> Result<engram_bridge::Progress, String> {
+    engram_bridge::Progress::parse(text)?.ok_or_else(|| "`none` is no progress to offer".into())
 }
 
 impl NodeArgs {
@@ -119,6 +131,8 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 recorder: recording,
                 max_values: config.sensor_len().unwrap_or(engram_sim::SENSOR_LEN),
                 follows_peer: !pipeline_kinds(config, recording).contains(&source_kind(config)),
+                offer: args.offer,
+                handover: args.handover.clone(),
             };
             engram_bridge::run(&bus, &config.bridge, &options)?
         }
@@ -203,6 +217,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 wait_for: expected_subscribers(config, recording, launched),
                 peer_timeout,
                 motor_wait: Duration::from_millis(s.motor_wait_ms),
+                resume,
             };
             engram_serial::node::run(&bus, &options)?
         }

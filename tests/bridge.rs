@@ -1120,7 +1120,7 @@ fn a_link_down_then_up_within_rejoin_ms_reforms_the_pipeline() {
 }
 
 #[test]
-fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
+fn a_killed_robot_half_restarted_resumes_the_episodes_the_learner_half_hands_over() {
     let _serial = serial();
     let hosts = Hosts::make("k", 7);
     let dir = scratch(&unique("bridge-rejoin-robot"));
@@ -1157,8 +1157,8 @@ fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
         Duration::from_secs(15),
     );
     drop(robot);
-    // A new run of the robot's half knows nothing of the first: it runs its episodes from 0,
-    // the learner's half follows it to its end.
+    // A new run of the robot's half: the learner's half hands it the episodes' progress, so it
+    // runs only the episodes still missing, numbered on from the one the kill cut short.
     let robot = start(
         &hosts,
         "robot",
@@ -1173,14 +1173,21 @@ fn a_killed_robot_half_restarted_rejoins_and_the_learner_follows_it() {
     assert!(ls.success(), "learner half: {lerr}");
     let r: serde_json::Value = serde_json::from_str(&rout).unwrap();
     let l: serde_json::Value = serde_json::from_str(&lout).unwrap();
-    let ran = episode_list(&r);
-    assert_eq!(ran.len(), n, "{ran:?}");
     assert_eq!(l["rejoins"], 1, "{lerr}");
+    // N ended episodes over the restart, each number once, in order (no second episode 0).
+    // (The kill cuts one episode short, or none if it fell between an end and a start.)
+    let aborted = check_rejoined_episodes(&l, n);
     let seen = episode_list(&l);
-    assert_eq!(
-        seen[seen.len() - n..].to_vec(),
-        ran,
-        "the learner saw the new run whole"
+    let ran = episode_list(&r);
+    let first = seen.len() - ran.len();
+    let before = first - aborted;
+    assert!(before >= 3, "killed after 3 episodes: {seen:?}");
+    assert_eq!(ran.len(), n - before, "only the missing ones: {ran:?}");
+    assert_eq!(ran[0].0, first as u64, "numbered on: {ran:?}");
+    assert_eq!(seen[first..].to_vec(), ran, "the learner saw the new run whole");
+    assert!(
+        rerr.contains(&format!("ended {before} of {n} episodes")),
+        "{rerr}"
     );
     assert_eq!(l["recording"]["lost"], 0, "{}", l["recording"]);
     assert!(lerr.contains("recording to"), "{lerr}");

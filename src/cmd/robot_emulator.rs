@@ -40,6 +40,10 @@ pub struct RobotEmulatorArgs {
     /// a frame of another protocol version and one with another sensor count.
     #[arg(long, value_name = "N")]
     pub faults_every: Option<u32>,
+    /// For testing a host: on each episode reset send N frames of the episode before, then the
+    /// acknowledgement (a host must not count them in the new episode).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub stale_frames: u32,
 }
 
 impl RobotEmulatorArgs {
@@ -63,6 +67,7 @@ impl RobotEmulatorArgs {
             self.faults_every,
         )?;
         options.lockstep = self.lockstep;
+        options.stale_frames = self.stale_frames;
         emulate(&config, &at, options)?;
         Ok(crate::exit::OK)
     }
@@ -90,6 +95,7 @@ pub fn emulator_options(
         speed,
         lockstep: false,
         faults_every,
+        stale_frames: 0,
     })
 }
 

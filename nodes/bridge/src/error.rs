@@ -37,6 +37,14 @@ pub enum BridgeError {
         /// How long the bridge waited.
         waited_ms: u64,
     },
+    /// The peer's progress could not be taken over (a bad answer, the file not written).
+    #[error("bridge: handing the episodes' progress over via {path}: {reason}")]
+    Handover {
+        /// The file or key expression.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
     /// The peer bridge went away during the run.
     #[error(
         "bridge: peer `{peer}` lost ({how}) after {forwarded} messages sent and {received} \

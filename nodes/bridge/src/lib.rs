@@ -9,7 +9,8 @@
 //! - Lockstep holds across the link: the bridge republishes in publication order and joins the
 //!   startup barrier of its half; a lost peer (its Zenoh liveliness token gone, or nothing heard
 //!   for the link lease) stops the half within the lease, and with `rejoin_ms` its nodes start
-//!   again and wait for the peer to come back ([`node`]).
+//!   again and wait for the peer to come back ([`node`]); a fresh run of a half that died gets
+//!   the survivor's episode count ([`handover`]).
 //! - [`registry`] is the only module that knows engram's topics, types and ports.
 //!
 //! ```
@@ -30,9 +31,11 @@
 mod config;
 pub mod envelope;
 mod error;
+pub mod handover;
 pub mod node;
 pub mod registry;
 
 pub use config::{BridgeConfig, Mode};
 pub use error::BridgeError;
+pub use handover::Progress;
 pub use node::{run, BridgeOptions};

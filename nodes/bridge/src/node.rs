@@ -58,8 +58,9 @@
 //! aborted and keeps its number, the simulator resumes with the next number and frame seq
 //! (`engram_sim::SourceStage::resume`) and runs the episodes still missing, so `episodes = N`
 //! means N ended episodes over all rejoins; the other half follows until the source's half
-//! says `done`. The count lives in the source's half: a new run of that half, after it died
-//! itself, starts from episode 0 and the other half follows it. A recorder started again, or a
+//! says `done`. When the source's half itself died, the other half keeps the count and hands it
+//! over ([`crate::handover`]): a new run of the source's half asks for it once joined, before
+//! its source starts, and runs the episodes still missing, numbered on. A recorder started again, or a
 //! rejoining half's recorder given an existing file, writes the next free name (`s.mcap`, then
 //! `s.1.mcap`, …; the run says which). The nodes of the half are new processes: ARAVQ's model vectors and
 //! an online learner's state start afresh. Measured (`cargo test --test bridge -- a_killed
@@ -83,6 +84,7 @@ use zenoh::sample::{Locality, SampleKind};
 use zenoh::Wait;
 
 use crate::envelope::{self, Attachment};
+use crate::handover::{self, Progress};
 use crate::registry::{self, Channel, Message};
 use crate::{BridgeConfig, BridgeError};
 use engram_bus::{AnyPublisher, AnySubscriber};
@@ -107,6 +109,12 @@ pub struct BridgeOptions {
     /// This half has no source: its run also ends when the peer's half says its episodes are
     /// done (a half that joined late, or after a rejoin, does not know how many remain).
     pub follows_peer: bool,
+    /// What this half hands a fresh peer: its episodes' [`Progress`] (after a rejoin), or
+    /// `None` (a fresh half knows nothing). Answered on `…/bridge/<side>/progress`.
+    pub offer: Option<Progress>,
+    /// Once joined, ask the peer for its progress and write the answer here before subscribing
+    /// to the local source's topics ([`crate::handover`]); `engram run` starts the source after.
+    pub handover: Option<std::path::PathBuf>,
 }
 
 /// Warnings per kind of refusal: the first few, then one per this many.
@@ -247,6 +255,33 @@ pub fn run(
     result
 }
 
+/// Asks the peer (`peer_key`, joined) for its [`Progress`]: a few tries, since its queryable
+/// may reach this session just after its token. No answer at all is `None`, said once.
+fn fetch_progress(
+    session: &zenoh::Session,
+    peer_key: &str,
+) -> Result<Option<Progress>, BridgeError> {
+    let key = format!("{peer_key}/progress");
+    for _ in 0..10 {
+        let replies = session
+            .get(&key)
+            .timeout(Duration::from_millis(300))
+            .wait()
+            .map_err(|e| BridgeError::zenoh(format!("asking {key}"), e))?;
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                let text = String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned();
+                return Progress::parse(&text).map_err(|reason| BridgeError::Handover {
+                    path: key.clone(),
+                    reason,
+                });
+            }
+        }
+    }
+    eprintln!("engram bridge: the peer answered no progress query on {key}; starting afresh");
+    Ok(None)
+}
+
 /// Longest wait for Zenoh's session close at exit.
 const CLOSE_WAIT: Duration = Duration::from_millis(500);
 
@@ -325,6 +360,17 @@ fn run_session(half: Half<'_>) -> Result<NodeReport, BridgeError> {
     let _peer_done = on_peer_signal(session, &peer_key, "done", move || {
         finisher.peer_done.store(true, Ordering::SeqCst)
     })?;
+    // What this half hands a fresh peer: declared before the token, so a peer that sees the
+    // token can ask.
+    let offer = options.offer.map_or_else(|| "none".to_string(), |p| p.encode());
+    let progress_key = format!("{}/progress", envelope::liveliness_key(network, &config.side));
+    let _progress = session
+        .declare_queryable(&progress_key)
+        .callback(move |query| {
+            let _ = query.reply(query.key_expr().clone(), offer.clone()).wait();
+        })
+        .wait()
+        .map_err(|e| BridgeError::zenoh(format!("declaring {progress_key}"), e))?;
     let own_beat = format!(
         "{}/heartbeat",
         envelope::liveliness_key(network, &config.side)
@@ -523,6 +569,22 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
                 });
             }
             std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    if let Some(path) = &options.handover {
+        // Before the source's topics: the source is started once this file is there.
+        let peer_key = envelope::liveliness_key(network, &config.peer);
+        let got = fetch_progress(session, &peer_key)?;
+        handover::write_file(path, got).map_err(|e| BridgeError::Handover {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        if let Some(p) = got {
+            eprintln!(
+                "engram bridge: the peer `{}` handed over its progress: {} episodes ended, the \
+                 next is episode {} at frame {}",
+                config.peer, p.completed, p.next_episode, p.next_seq
+            );
         }
     }
     for &ch in outs.iter().filter(|&&ch| registry::from_source(ch)) {

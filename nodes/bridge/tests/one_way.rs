@@ -58,3 +58,39 @@ fn a_receive_only_half_gets_every_frame_in_order() {
     drop((far_episodes, ends));
     pair.assert_nothing_left();
 }
+
+#[test]
+fn a_fresh_half_gets_the_survivors_progress_before_its_source_is_subscribed() {
+    let pair = common::Pair::new("ho", 41_000);
+    let ends = pair.ends("test");
+    let dir = std::env::temp_dir().join(format!("engram-ho-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("handover");
+    let offered = engram_bridge::Progress {
+        completed: 3,
+        next_episode: 4,
+        next_seq: 1234,
+    };
+    let [sender, receiver] = pair.start_handing_over(
+        vec![("sensors".into(), 1), ("episode".into(), 1)],
+        Some(offered),
+        Some(file.clone()),
+    );
+    // The sending bridge subscribes to its source's `sensors` only after it wrote the file: a
+    // source that waits for its subscribers finds the handover there.
+    common::wait_for_sensors_subscribers(&ends.bus_a, 1);
+    assert_eq!(
+        engram_bridge::handover::read_file(&file),
+        Ok(Some(Some(offered)))
+    );
+    let end = EpisodeEvent {
+        kind: 1,
+        ..Default::default()
+    };
+    ends.episodes.send(&end).unwrap();
+    sender.join().unwrap().unwrap();
+    receiver.join().unwrap().unwrap();
+    drop(ends);
+    let _ = std::fs::remove_dir_all(&dir);
+    pair.assert_nothing_left();
+}

@@ -1,4 +1,4 @@
-/* engram robot side, wire protocol version 1. See engram_robot.h and PROTOCOL.md. */
+/* engram robot side, wire protocol version 2. See engram_robot.h and PROTOCOL.md. */
 #include "engram_robot.h"
 
 #include <string.h>
@@ -149,6 +149,27 @@ size_t engram_encode_episode(uint8_t *out, size_t cap, uint32_t episode) {
     p[1] = ENGRAM_EPISODE;
     put_u32(p + 2, episode);
     return finish(p, 6, out, cap);
+}
+
+size_t engram_encode_episode_ack(uint8_t *out, size_t cap, uint32_t episode) {
+    uint8_t p[2 + 4 + 4];
+    p[0] = ENGRAM_PROTOCOL_VERSION;
+    p[1] = ENGRAM_EPISODE_ACK;
+    put_u32(p + 2, episode);
+    return finish(p, 6, out, cap);
+}
+
+void engram_episodes_init(engram_episodes *e) {
+    memset(e, 0, sizeof *e);
+}
+
+int engram_episode_request(engram_episodes *e, uint32_t episode) {
+    if (e->begun && e->episode == episode) {
+        return 0;
+    }
+    e->episode = episode;
+    e->begun = 1;
+    return 1;
 }
 
 void engram_decoder_init(engram_decoder *d) {

@@ -1,4 +1,4 @@
-/* engram robot side, wire protocol version 1 (nodes/serial/PROTOCOL.md).
+/* engram robot side, wire protocol version 2 (nodes/serial/PROTOCOL.md).
  *
  * Plain C99, no allocation, no hardware dependency: a microcontroller feeds received bytes to
  * engram_decoder_push(), sends what engram_encode_*() wrote, and drives its motors with what
@@ -10,7 +10,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define ENGRAM_PROTOCOL_VERSION 1
+#define ENGRAM_PROTOCOL_VERSION 2
 #define ENGRAM_MAX_SENSORS 64
 #define ENGRAM_MAX_NAME_LEN 32
 
@@ -21,7 +21,8 @@ enum {
     ENGRAM_SENSORS = 0x03,
     ENGRAM_MOTOR = 0x04,
     ENGRAM_STOP = 0x05,
-    ENGRAM_EPISODE = 0x06
+    ENGRAM_EPISODE = 0x06,
+    ENGRAM_EPISODE_ACK = 0x07 /* robot -> host, version 2 */
 };
 
 /* The longest message a robot receives (motor: 2 + 13 + 4 bytes) COBS-encoded, with room. */
@@ -86,6 +87,23 @@ size_t engram_encode_sensors(uint8_t *out, size_t cap, uint32_t seq, uint64_t st
 size_t engram_encode_motor(uint8_t *out, size_t cap, const engram_motor *m);
 size_t engram_encode_simple(uint8_t *out, size_t cap, uint8_t type); /* CONNECT or STOP */
 size_t engram_encode_episode(uint8_t *out, size_t cap, uint32_t episode);
+/* The robot's answer to ENGRAM_EPISODE: it stands at the start of `episode`. Send it after the
+ * reset (odometry zeroed) and before any frame of the new episode; the host counts no frame
+ * before it in the new episode. A request for the episode already begun (the host repeats it
+ * every 250 ms until acknowledged) is acknowledged again without a reset:
+ * engram_episode_request() says which. */
+size_t engram_encode_episode_ack(uint8_t *out, size_t cap, uint32_t episode);
+
+/* The robot's episode state for acknowledging resets. */
+typedef struct {
+    uint32_t episode; /* the episode running */
+    int begun;        /* a reset was taken (episode 0 before the first needs none) */
+} engram_episodes;
+
+void engram_episodes_init(engram_episodes *e);
+/* The host asked for `episode`: returns 1 when the robot must reset (a new episode), 0 when it
+ * is a repeat of the one running (only acknowledge again). Either way, then send the ack. */
+int engram_episode_request(engram_episodes *e, uint32_t episode);
 
 void engram_watchdog_init(engram_watchdog *w, uint32_t timeout_ms);
 /* A motor command arrived at now_ms. */

@@ -63,6 +63,48 @@ int main(void) {
         CHECK(d.skipped == 4);
     }
 
+    {
+        /* The acknowledgement: version 2, type 7, the episode little-endian, CRC; COBS. */
+        const uint8_t payload[6] = {ENGRAM_PROTOCOL_VERSION, ENGRAM_EPISODE_ACK, 42, 0, 0, 0};
+        uint8_t want[16];
+        uint8_t p[10];
+        uint32_t crc = engram_crc32(payload, 6);
+        size_t wn;
+        memcpy(p, payload, 6);
+        p[6] = (uint8_t)crc;
+        p[7] = (uint8_t)(crc >> 8);
+        p[8] = (uint8_t)(crc >> 16);
+        p[9] = (uint8_t)(crc >> 24);
+        wn = engram_cobs_frame(p, 10, want, sizeof want);
+        n = engram_encode_episode_ack(buf, sizeof buf, 42);
+        CHECK(ENGRAM_PROTOCOL_VERSION == 2);
+        CHECK(n == wn && n > 0 && memcmp(buf, want, n) == 0);
+        CHECK(engram_encode_episode_ack(buf, 4, 42) == 0);
+    }
+    {
+        /* Resets: a new episode resets, a repeated request only acknowledges again. */
+        engram_episodes e;
+        engram_episodes_init(&e);
+        CHECK(engram_episode_request(&e, 1) == 1 && e.episode == 1);
+        CHECK(engram_episode_request(&e, 1) == 0);
+        CHECK(engram_episode_request(&e, 2) == 1 && e.episode == 2);
+        engram_episodes_init(&e);
+        CHECK(engram_episode_request(&e, 0) == 1); /* the first request always resets */
+    }
+    {
+        /* A version-1 host message is skipped. */
+        engram_decoder d1;
+        uint8_t old[6] = {1, ENGRAM_STOP, 0, 0, 0, 0};
+        uint32_t crc = engram_crc32(old, 2);
+        old[2] = (uint8_t)crc;
+        old[3] = (uint8_t)(crc >> 8);
+        old[4] = (uint8_t)(crc >> 16);
+        old[5] = (uint8_t)(crc >> 24);
+        engram_decoder_init(&d1);
+        n = engram_cobs_frame(old, 6, buf, sizeof buf);
+        CHECK(feed(&d1, buf, n, &m) == 0 && d1.skipped == 1);
+    }
+
     engram_watchdog_init(&w, 500);
     engram_watchdog_speeds(&w, 0, &l, &r);
     CHECK(l == 0.0f && r == 0.0f);

@@ -3,7 +3,9 @@
  *   connect   -> hello: 5 sensors "a".."e", ranges [i, i + 1], 5 Hz
  *   motor     -> a sensor frame: seq = command seq + 1, values = {left, right, behavior,
  *                messages decoded, skipped frames}, odometry = {left, right, 0, 0, 0}
- *   episode   -> a sensor frame with seq = episode, all values = episode
+ *   episode   -> a reset when it is a new episode (engram_episode_request), then the
+ *                acknowledgement, then a sensor frame with seq = episode, values = episode and
+ *                values[4] = 1 when it reset, 0 for a repeated request
  *   stop      -> a sensor frame with seq 0xFFFFFFFF, values zero
  * At end of input: one last frame, seq 0xFFFFFFFE, values = {messages, skipped, 0, 0, 0}. */
 #include "engram_robot.h"
@@ -20,10 +22,12 @@ int main(void) {
         {"a", 0.0f, 1.0f}, {"b", 1.0f, 2.0f}, {"c", 2.0f, 3.0f}, {"d", 3.0f, 4.0f}, {"e", 4.0f, 5.0f}};
     uint8_t out[512];
     engram_decoder d;
+    engram_episodes episodes;
     engram_msg m;
     int c;
     size_t n;
     engram_decoder_init(&d);
+    engram_episodes_init(&episodes);
     while ((c = getchar()) != EOF) {
         float v[5] = {0, 0, 0, 0, 0}, odo[5] = {0, 0, 0, 0, 0};
         uint32_t seq = 0;
@@ -45,10 +49,15 @@ int main(void) {
             odo[0] = m.motor.left;
             odo[1] = m.motor.right;
             break;
-        case ENGRAM_EPISODE:
+        case ENGRAM_EPISODE: {
+            int reset = engram_episode_request(&episodes, m.episode);
+            n = engram_encode_episode_ack(out, sizeof out, m.episode);
+            send(out, n);
             seq = m.episode;
-            v[0] = v[1] = v[2] = v[3] = v[4] = (float)m.episode;
+            v[0] = v[1] = v[2] = v[3] = (float)m.episode;
+            v[4] = (float)reset;
             break;
+        }
         case ENGRAM_STOP:
             seq = 0xFFFFFFFFu;
             break;

@@ -225,6 +225,7 @@ mod tests {
             Just(Message::Connect),
             Just(Message::Stop),
             any::<u32>().prop_map(|episode| Message::Episode { episode }),
+            any::<u32>().prop_map(|episode| Message::EpisodeAck { episode }),
             (any::<u32>(), any::<u8>(), f, f).prop_map(|(seq, behavior, left, right)| {
                 Message::Motor(MotorCommand {
                     seq,

@@ -8,8 +8,10 @@
 //!
 //! Episodes: the first frame begins episode 0. A robot does not know when an episode ends — a
 //! person does: an `End` on `episode` (from `engram reward --end-episode`) ends it; the node
-//! then tells the robot (`episode` wire message: the robot was put back at the start) and the
-//! next frame begins the next episode. After the configured episodes the node stops the motors
+//! then tells the robot (`episode` wire message: the robot was put back at the start, sent again
+//! until the robot's `episode_ack`) and the first frame after the acknowledgement begins the
+//! next episode: frames before it are the episode before's, counted (`before_ack`) and never
+//! published. After the configured episodes the node stops the motors
 //! and exits. Link losses, reconnects and every skipped frame are counted into the report.
 
 use std::time::{Duration, Instant};
@@ -43,6 +45,10 @@ pub struct SourceOptions {
     pub peer_timeout: Duration,
     /// Longest wait for the executor's answer to a frame before reading the next.
     pub motor_wait: Duration,
+    /// The first episode's number and the first frame's seq: where a run resumes (`engram run`
+    /// after a rejoin or a peer's handover); (0, 0) for a fresh one. A first episode > 0 is
+    /// sent to the robot (and acknowledged) before the first frame is taken.
+    pub resume: (u32, u64),
 }
 
 /// The topics the robot source subscribes to: the executor's wheel commands and episode
@@ -82,16 +88,22 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
 
     let mut report = NodeReport::new("robot");
     let t0 = Instant::now();
-    let mut seq: u64 = 0;
+    let mut seq: u64 = options.resume.1;
     let mut book = Episodes::new(options.episodes);
+    book.episode = options.resume.0;
+    if book.episode > 0 {
+        robot.begin_episode(book.episode);
+    }
     let mut unanswered = 0u64;
+    // Frames already read when an end came: the episode before's (with `before_ack`).
+    let mut stale = 0u64;
     // Ends and rewards from a person (or anyone) on `episode`; false once the episodes are done.
     let take_episode_messages =
         |book: &mut Episodes, robot: &mut Robot| -> Result<bool, SerialError> {
             while let Some(e) = episode_in.try_recv()? {
                 if let Some(next) = book.take(&e) {
-                    // The person carried the robot back to the start.
-                    robot.send(&Message::Episode { episode: next });
+                    // The person carried the robot back to the start; the robot acknowledges.
+                    robot.begin_episode(next);
                 }
             }
             Ok(!book.done())
@@ -108,6 +120,11 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         // Again: an end that came while the frame was awaited must not get another frame.
         if !take_episode_messages(&mut book, &mut robot)? {
             break;
+        }
+        if robot.resetting() {
+            // Sent before the reset it just asked for: never the new episode's.
+            stale += 1;
+            continue;
         }
         let episode = book.episode;
         let stamp_ns = t0.elapsed().as_nanos() as u64;
@@ -180,6 +197,8 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         ("layout_changes", link.layout_changes),
         ("layout_mismatch", link.layout_mismatch),
         ("before_hello", link.before_hello),
+        ("before_ack", link.before_ack + stale),
+        ("acks", link.acks),
         ("garbage_bytes", decode.garbage_bytes),
         ("bad_crc", decode.bad_crc),
         ("bad_cobs", decode.bad_cobs),

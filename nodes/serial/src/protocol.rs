@@ -9,8 +9,12 @@
 
 use crate::cobs;
 
-/// The protocol version this crate speaks (byte 0 of every payload).
-pub const PROTOCOL_VERSION: u8 = 1;
+/// The protocol version this crate speaks (byte 0 of every payload). 2: the robot acknowledges
+/// an episode reset (`episode_ack`); PROTOCOL.md "Versions" has what changed and how to migrate.
+pub const PROTOCOL_VERSION: u8 = 2;
+/// The version before: the host sends its connect in this version too, so a robot that still
+/// speaks it answers and is refused by name instead of staying silent.
+pub const PREVIOUS_VERSION: u8 = 1;
 /// Most sensor values a robot can announce.
 pub const MAX_SENSORS: usize = 64;
 /// Longest sensor name, bytes (UTF-8).
@@ -38,6 +42,8 @@ pub mod code {
     pub const STOP: u8 = 0x05;
     /// Host → robot: a new episode begins (the robot was put back at the start).
     pub const EPISODE: u8 = 0x06;
+    /// Robot → host: the reset to an episode is done; every later frame is of that episode.
+    pub const EPISODE_ACK: u8 = 0x07;
 }
 
 /// One sensor the robot announces: its name and the range of its values.
@@ -160,6 +166,12 @@ pub enum Message {
         /// The episode that begins, counting from 0.
         episode: u32,
     },
+    /// Robot → host: it stands at the start of episode `episode`; every frame after this
+    /// message belongs to it (version 2).
+    EpisodeAck {
+        /// The episode acknowledged (the one the host's [`Message::Episode`] named).
+        episode: u32,
+    },
 }
 
 /// Why a received frame was skipped.
@@ -228,6 +240,10 @@ impl Message {
                 p.push(code::EPISODE);
                 p.extend_from_slice(&episode.to_le_bytes());
             }
+            Message::EpisodeAck { episode } => {
+                p.push(code::EPISODE_ACK);
+                p.extend_from_slice(&episode.to_le_bytes());
+            }
         }
         let crc = crc32fast::hash(&p);
         p.extend_from_slice(&crc.to_le_bytes());
@@ -238,6 +254,19 @@ impl Message {
     pub fn encode(&self, out: &mut Vec<u8>) {
         cobs::encode(&self.payload(), out);
         out.push(0);
+    }
+
+    /// A connect in protocol version [`PREVIOUS_VERSION`], as it goes on the wire: an old
+    /// robot answers it with its hello, which the host counts and names (`wrong_version`); a
+    /// robot of this version skips it.
+    pub fn previous_version_connect() -> Vec<u8> {
+        let mut p = vec![PREVIOUS_VERSION, code::CONNECT];
+        let crc = crc32fast::hash(&p);
+        p.extend_from_slice(&crc.to_le_bytes());
+        let mut out = Vec::new();
+        cobs::encode(&p, &mut out);
+        out.push(0);
+        out
     }
 
     /// The message as it goes on the wire.
@@ -265,6 +294,7 @@ impl Message {
             code::CONNECT => Message::Connect,
             code::STOP => Message::Stop,
             code::EPISODE => Message::Episode { episode: r.u32()? },
+            code::EPISODE_ACK => Message::EpisodeAck { episode: r.u32()? },
             code::MOTOR => Message::Motor(MotorCommand {
                 seq: r.u32()?,
                 behavior: r.u8()?,
@@ -374,7 +404,7 @@ pub(crate) mod tests {
             right: -0.5,
         });
         let p = m.payload();
-        assert_eq!(&p[..7], &[1, 0x04, 7, 0, 0, 0, 2]);
+        assert_eq!(&p[..7], &[PROTOCOL_VERSION, 0x04, 7, 0, 0, 0, 2]);
         assert_eq!(&p[7..11], &0.5f32.to_le_bytes());
         assert_eq!(p.len(), 2 + 13 + 4);
         assert_eq!(Message::from_payload(&p), Ok(m));
@@ -386,10 +416,10 @@ pub(crate) mod tests {
         assert_eq!(Message::from_payload(&p[..5]), Err(FrameFault::Short));
         p[1] ^= 0x40;
         assert_eq!(Message::from_payload(&p), Err(FrameFault::Crc));
-        let mut v2 = vec![2, code::CONNECT];
-        v2.extend_from_slice(&crc32fast::hash(&v2).to_le_bytes());
-        assert_eq!(Message::from_payload(&v2), Err(FrameFault::Version(2)));
-        let mut unk = vec![1, 0x7f];
+        let mut v9 = vec![9, code::CONNECT];
+        v9.extend_from_slice(&crc32fast::hash(&v9).to_le_bytes());
+        assert_eq!(Message::from_payload(&v9), Err(FrameFault::Version(9)));
+        let mut unk = vec![PROTOCOL_VERSION, 0x7f];
         unk.extend_from_slice(&crc32fast::hash(&unk).to_le_bytes());
         assert_eq!(
             Message::from_payload(&unk),
@@ -409,6 +439,27 @@ pub(crate) mod tests {
         );
         bad.sensors[0].max = 2.0;
         assert!(Message::from_payload(&Message::Hello(bad).payload()).is_ok());
+    }
+
+    #[test]
+    fn an_episode_ack_has_the_documented_layout() {
+        let m = Message::EpisodeAck { episode: 0x0102_0304 };
+        let p = m.payload();
+        assert_eq!(&p[..6], &[2, 0x07, 4, 3, 2, 1]);
+        assert_eq!(p.len(), 2 + 4 + 4);
+        assert_eq!(Message::from_payload(&p), Ok(m));
+    }
+
+    #[test]
+    fn the_previous_versions_connect_is_skipped_as_another_version() {
+        let mut d = crate::Decoder::new();
+        let mut out = Vec::new();
+        d.push(&Message::previous_version_connect(), &mut out);
+        assert!(out.is_empty());
+        assert_eq!(
+            (d.counters().wrong_version, d.counters().last_wrong_version),
+            (1, PREVIOUS_VERSION)
+        );
     }
 
     #[test]

@@ -57,8 +57,14 @@ pub struct LinkCounters {
     pub layout_changes: u64,
     /// Frames that came before the hello of their connection (left over from before).
     pub before_hello: u64,
-    /// Messages a robot must not send (connect, motor, stop, episode).
+    /// Messages a robot must not send (connect, motor, stop, episode), and acknowledgements
+    /// of an episode not asked for.
     pub unexpected: u64,
+    /// Frames that came between an episode reset's request and its acknowledgement: of the
+    /// episode before, never passed on as the new one's.
+    pub before_ack: u64,
+    /// Episode resets acknowledged.
+    pub acks: u64,
 }
 
 /// A link event the caller may want to say out loud.
@@ -93,7 +99,12 @@ pub struct Robot {
     /// The claim on the port, from the first connect (or [`Robot::claim`]) to the drop: held
     /// across reconnects, so no other pipeline takes the robot meanwhile.
     lock: Option<PortLock>,
+    /// The episode reset asked for and not yet acknowledged, and when it was last sent.
+    reset: Option<(u32, Option<Instant>)>,
 }
+
+/// How often an unacknowledged episode reset is sent again (as the connect is).
+const RESEND: Duration = Duration::from_millis(250);
 
 impl Robot {
     /// A robot at `endpoint`, not yet connected. With `expected` set, a hello with another
@@ -114,6 +125,7 @@ impl Robot {
             counters: LinkCounters::default(),
             events: Vec::new(),
             lock: None,
+            reset: None,
         }
     }
 
@@ -177,8 +189,10 @@ impl Robot {
         let mut buf = [0u8; 4096];
         let mut msgs = Vec::new();
         loop {
-            if last_connect.is_none_or(|t| t.elapsed() >= Duration::from_millis(250)) {
+            if last_connect.is_none_or(|t| t.elapsed() >= RESEND) {
                 link.write_all(&Message::Connect.to_wire())?;
+                // An old robot answers this one with its hello: refused by name, not silence.
+                link.write_all(&Message::previous_version_connect())?;
                 last_connect = Some(Instant::now());
             }
             let left = self.options.hello_timeout.saturating_sub(start.elapsed());
@@ -212,6 +226,10 @@ impl Robot {
                 self.last_byte = Instant::now();
                 self.counters.connects += 1;
                 self.backoff = self.options.backoff_min;
+                // A reset the lost link may have swallowed goes out again at once.
+                if let Some((_, sent)) = &mut self.reset {
+                    *sent = None;
+                }
                 return Ok(());
             }
         }
@@ -257,6 +275,14 @@ impl Robot {
         loop {
             while let Some(m) = self.pending.pop_front() {
                 match m {
+                    // Sent before the robot took the reset: the episode before's.
+                    Message::Sensors(_) if self.reset.is_some() => self.counters.before_ack += 1,
+                    Message::EpisodeAck { episode }
+                        if self.reset.is_some_and(|(e, _)| e == episode) =>
+                    {
+                        self.reset = None;
+                        self.counters.acks += 1;
+                    }
                     Message::Sensors(f)
                         if self.layout_ok
                             && self
@@ -294,8 +320,20 @@ impl Robot {
                     }
                 }
             }
+            if let Some((episode, sent)) = self.reset {
+                if sent.is_none_or(|t| t.elapsed() >= RESEND) {
+                    self.reset = Some((episode, Some(Instant::now())));
+                    if !self.send(&Message::Episode { episode }) {
+                        continue;
+                    }
+                }
+            }
             let link = self.link.as_mut().expect("connected");
-            match link.read(&mut buf, deadline - now) {
+            let wait = match self.reset {
+                Some(_) => (deadline - now).min(RESEND),
+                None => deadline - now,
+            };
+            match link.read(&mut buf, wait) {
                 Ok(ReadOutcome::Data(n)) => {
                     self.last_byte = Instant::now();
                     self.decoder.push(&buf[..n], &mut msgs);
@@ -325,6 +363,19 @@ impl Robot {
                 false
             }
         }
+    }
+
+    /// Asks the robot to begin `episode` (it was put back at the start): the request goes out
+    /// now and every 250 ms until the robot acknowledges it, also across a reconnect; until
+    /// then [`Robot::next_frame`] passes no frame (they are the episode before's: counted as
+    /// [`LinkCounters::before_ack`]).
+    pub fn begin_episode(&mut self, episode: u32) {
+        self.reset = Some((episode, None));
+    }
+
+    /// An episode reset is asked for and not yet acknowledged.
+    pub fn resetting(&self) -> bool {
+        self.reset.is_some()
     }
 
     /// Sends wheel speeds answering robot frame `seq`.

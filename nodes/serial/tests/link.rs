@@ -143,7 +143,9 @@ fn over_a_pty_frames_flow_commands_return_and_the_watchdog_stops_the_motors() {
     assert!(report.commands >= 20, "{report:?}");
     assert_eq!(report.watchdog_stops, 1, "{report:?}");
     assert!(report.latency_samples >= 19, "{report:?}");
-    assert_eq!(report.decode.skipped(), 0);
+    // Only the version-1 connects the host sends beside its own (to name an old robot).
+    assert_eq!(report.decode.skipped(), report.decode.wrong_version);
+    assert_eq!(report.decode.last_wrong_version, 1);
     assert!(!path.exists(), "the emulator removes its link");
 }
 
@@ -333,30 +335,129 @@ fn garbage_bad_crcs_short_frames_other_versions_and_a_changed_sensor_count_are_c
 }
 
 #[test]
-fn a_robot_of_another_protocol_version_is_named_in_the_error() {
-    let mut v2 = Message::Hello(hello(5)).payload();
-    v2[0] = 2;
-    let n = v2.len();
-    let crc = crc32fast::hash(&v2[..n - 4]);
-    v2[n - 4..].copy_from_slice(&crc.to_le_bytes());
+fn a_robot_of_the_previous_protocol_version_is_refused_naming_both_versions() {
+    // A version-1 robot: it decodes only version-1 frames, and answers a connect with its hello.
+    let mut v1 = Message::Hello(hello(5)).payload();
+    v1[0] = engram_serial::protocol::PREVIOUS_VERSION;
+    let n = v1.len();
+    let crc = crc32fast::hash(&v1[..n - 4]);
+    v1[n - 4..].copy_from_slice(&crc.to_le_bytes());
     let mut wire = Vec::new();
-    engram_serial::cobs::encode(&v2, &mut wire);
+    engram_serial::cobs::encode(&v1, &mut wire);
     wire.push(0);
     let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = l.local_addr().unwrap().to_string();
     let t = std::thread::spawn(move || {
         let (mut s, _) = l.accept().unwrap();
-        let mut b = [0u8; 64];
+        s.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+        let mut d = engram_serial::Decoder::new();
+        let mut b = [0u8; 256];
+        let mut out = Vec::new();
+        let mut answered = 0;
         let deadline = Instant::now() + Duration::from_millis(900);
         while Instant::now() < deadline {
-            if s.read(&mut b).unwrap_or(0) > 0 {
+            let n = s.read(&mut b).unwrap_or(0);
+            d.push(&b[..n], &mut out);
+            // Every version-1 frame is "another version" to this crate's decoder.
+            let v1_connects = d.counters().wrong_version;
+            while answered < v1_connects {
                 let _ = s.write_all(&wire);
+                answered += 1;
             }
         }
+        answered
     });
     let e = Robot::probe(&Endpoint::Tcp { address: addr }, &quick()).unwrap_err();
-    assert!(e.to_string().contains("protocol version 2"), "{e}");
-    t.join().unwrap();
+    assert!(
+        e.to_string().contains("protocol version 1; engram speaks version 2"),
+        "{e}"
+    );
+    assert!(t.join().unwrap() >= 1, "the host sent a version-1 connect");
+}
+
+/// A robot made by hand on TCP that sends `stale` frames of episode 0 (values 0) after it got
+/// an episode reset, then the acknowledgement, then frames of episode 1 (values 1). It ignores
+/// the first reset request (lost on the way): the host must ask again.
+fn stale_robot(stale: u32) -> (String, JoinHandle<u32>) {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap().to_string();
+    let t = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
+        let mut d = engram_serial::Decoder::new();
+        let mut b = [0u8; 256];
+        let mut msgs = Vec::new();
+        let (mut episode, mut seq, mut requests) = (0u32, 0u32, 0u32);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            let n = s.read(&mut b).unwrap_or(0);
+            if n == 0 && msgs.is_empty() && seq > 0 {
+                // Streams as a robot does, 50 Hz.
+                let mut f = frame(seq, 5);
+                if let Message::Sensors(f) = &mut f {
+                    f.values = vec![episode as f32; 5];
+                }
+                if s.write_all(&f.to_wire()).is_err() {
+                    break;
+                }
+                seq += 1;
+                continue;
+            }
+            d.push(&b[..n], &mut msgs);
+            for m in msgs.drain(..) {
+                match m {
+                    Message::Connect => {
+                        s.write_all(&Message::Hello(hello(5)).to_wire()).unwrap();
+                        seq = seq.max(1);
+                    }
+                    Message::Episode { episode: e } => {
+                        requests += 1;
+                        if requests == 1 {
+                            continue; // lost
+                        }
+                        if e != episode {
+                            for _ in 0..stale {
+                                let mut f = frame(seq, 5);
+                                if let Message::Sensors(f) = &mut f {
+                                    f.values = vec![episode as f32; 5];
+                                }
+                                s.write_all(&f.to_wire()).unwrap();
+                                seq += 1;
+                            }
+                            episode = e;
+                        }
+                        s.write_all(&Message::EpisodeAck { episode: e }.to_wire())
+                            .unwrap();
+                    }
+                    _ => {}
+                }
+            }
+        }
+        requests
+    });
+    (addr, t)
+}
+
+#[test]
+fn frames_between_an_episode_reset_and_its_acknowledgement_are_never_the_new_episodes() {
+    let (addr, t) = stale_robot(4);
+    let mut robot = Robot::new(Endpoint::Tcp { address: addr }, quick(), None);
+    for f in frames(&mut robot, 3) {
+        assert_eq!(f.values, [0.0; 5]);
+    }
+    robot.begin_episode(1);
+    assert!(robot.resetting());
+    let after = frames(&mut robot, 20);
+    assert!(!robot.resetting());
+    for f in &after {
+        assert_eq!(f.values, [1.0; 5], "a frame of episode 0 passed: {f:?}");
+    }
+    let (link, _) = robot.counters();
+    assert_eq!(link.acks, 1, "{link:?}");
+    // The 4 stale frames, and the frames it streamed while the first request was lost.
+    assert!(link.before_ack >= 4, "{link:?}");
+    drop(robot);
+    assert!(t.join().unwrap() >= 2, "the lost request was sent again");
 }
 
 #[test]

@@ -47,14 +47,16 @@ fn rust_and_c_understand_each_other_both_ways() {
         bad[4] = 1;
     }
     input.extend_from_slice(&bad);
-    // A message of another version.
+    // A message of the previous version.
     let mut v2 = Message::Stop.payload();
-    v2[0] = 2;
+    v2[0] = engram_serial::protocol::PREVIOUS_VERSION;
     let n = v2.len();
     let crc = crc32fast_hash(&v2[..n - 4]);
     v2[n - 4..].copy_from_slice(&crc.to_le_bytes());
     engram_serial::cobs::encode(&v2, &mut input);
     input.push(0);
+    Message::Episode { episode: 3 }.encode(&mut input);
+    // Repeated (the host's ack never came): acknowledged again, no second reset.
     Message::Episode { episode: 3 }.encode(&mut input);
     Message::Stop.encode(&mut input);
 
@@ -79,8 +81,19 @@ fn rust_and_c_understand_each_other_both_ways() {
     assert_eq!(names, ["a", "b", "c", "d", "e"]);
     assert_eq!((h.sensors[2].min, h.sensors[2].max), (2.0, 3.0));
 
+    let acks: Vec<usize> = msgs
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| **m == Message::EpisodeAck { episode: 3 })
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(acks.len(), 2, "{msgs:?}");
+    for i in acks {
+        // Each ack comes before the frame that answers its request.
+        assert!(matches!(&msgs[i + 1], Message::Sensors(f) if f.seq == 3), "{msgs:?}");
+    }
     let f = frames(&msgs);
-    assert_eq!(f.len(), 3 + 1 + 1 + 1, "{f:?}");
+    assert_eq!(f.len(), 3 + 2 + 1 + 1, "{f:?}");
     for (i, fr) in f[..3].iter().enumerate() {
         assert_eq!(fr.seq, 11 + i as u32);
         assert_eq!(fr.stamp_us, 1000 * fr.seq as u64);
@@ -89,11 +102,12 @@ fn rust_and_c_understand_each_other_both_ways() {
         assert_eq!(fr.values[2], i as f32);
         assert_eq!(fr.odometry.x, fr.values[0]);
     }
-    assert_eq!((f[3].seq, f[3].values[0]), (3, 3.0), "episode");
-    assert_eq!(f[4].seq, u32::MAX, "stop");
-    // Garbage, the damaged command and the version-2 stop: three skipped; 6 decoded.
-    assert_eq!(f[5].seq, u32::MAX - 1);
-    assert_eq!((f[5].values[0], f[5].values[1]), (6.0, 3.0));
+    assert_eq!((f[3].seq, f[3].values[0], f[3].values[4]), (3, 3.0, 1.0), "reset");
+    assert_eq!((f[4].seq, f[4].values[4]), (3, 0.0), "a repeat: no reset");
+    assert_eq!(f[5].seq, u32::MAX, "stop");
+    // Garbage, the damaged command and the version-1 stop: three skipped; 7 decoded.
+    assert_eq!(f[6].seq, u32::MAX - 1);
+    assert_eq!((f[6].values[0], f[6].values[1]), (7.0, 3.0));
 }
 
 fn crc32fast_hash(b: &[u8]) -> u32 {

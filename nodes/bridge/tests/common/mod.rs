@@ -109,6 +109,17 @@ impl Pair {
         &self,
         receiver_waits_for: Vec<(String, usize)>,
     ) -> [JoinHandle<Result<NodeReport, BridgeError>>; 2] {
+        self.start_handing_over(receiver_waits_for, None, None)
+    }
+
+    /// [`Pair::start`], B's bridge offering `b_offers` and A's writing what B offered to
+    /// `a_handover` ([`engram_bridge::handover`]).
+    pub fn start_handing_over(
+        &self,
+        receiver_waits_for: Vec<(String, usize)>,
+        b_offers: Option<engram_bridge::Progress>,
+        a_handover: Option<std::path::PathBuf>,
+    ) -> [JoinHandle<Result<NodeReport, BridgeError>>; 2] {
         let options = |wait_for: Vec<(String, usize)>| BridgeOptions {
             clock: ClockMode::Lockstep,
             episodes: Some(1),
@@ -117,6 +128,8 @@ impl Pair {
             recorder: false,
             max_values: 5,
             follows_peer: false,
+            offer: None,
+            handover: None,
         };
         let spawn = |pipeline: &str, config: BridgeConfig, options: BridgeOptions| {
             let pipeline = pipeline.to_string();
@@ -125,11 +138,21 @@ impl Pair {
             })
         };
         [
-            spawn(&self.a, self.half("a", "b", true), options(vec![])),
+            spawn(
+                &self.a,
+                self.half("a", "b", true),
+                BridgeOptions {
+                    handover: a_handover,
+                    ..options(vec![])
+                },
+            ),
             spawn(
                 &self.b,
                 self.half("b", "a", false),
-                options(receiver_waits_for),
+                BridgeOptions {
+                    offer: b_offers,
+                    ..options(receiver_waits_for)
+                },
             ),
         ]
     }

@@ -4,7 +4,7 @@ use crate::protocol::{Message, SensorFrame};
 
 /// One of each fault a host must count and skip, built from `frame`: 23 bytes of line noise,
 /// `frame` with a bad CRC, a short frame (a motor-command header cut after 3 bytes), `frame` in
-/// protocol version 2, and `frame` with one value less (the sensor count changed).
+/// the next protocol version (one this crate does not speak), and `frame` with one value less (the sensor count changed).
 pub fn fault_burst(frame: &SensorFrame) -> Vec<u8> {
     let mut out = b"\xff\xfe line noise \x01\x02\x03\x04".to_vec();
     out.push(0);

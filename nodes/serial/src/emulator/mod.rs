@@ -12,7 +12,8 @@
 //!   on its output, `goal episode=E outcome=correct|wrong|timeout reward=R frames=F` — what a
 //!   person watching would see. It never ends an episode by itself: the episode ends when the
 //!   host sends an `episode` message (after `engram reward … --end-episode`), which stands for
-//!   the person carrying the robot back to the start.
+//!   the person carrying the robot back to the start; the robot answers `episode_ack`, after
+//!   which every frame is the new episode's (a repeated request is acknowledged again).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -84,9 +85,13 @@ pub struct EmulatorOptions {
     /// wait. Default false.
     pub lockstep: bool,
     /// For testing a host: after every this many frames, send one of each fault — line
-    /// noise, a frame with a bad CRC, a short frame, a frame of protocol version 2 and a frame
+    /// noise, a frame with a bad CRC, a short frame, a frame of a later protocol version and a frame
     /// with another sensor count ([`fault_burst`]). Default: never.
     pub faults_every: Option<u32>,
+    /// For testing a host: on each episode reset, first send this many frames of the episode
+    /// before (as a robot whose frames were already on their way), then the acknowledgement.
+    /// Default 0.
+    pub stale_frames: u32,
 }
 
 impl Default for EmulatorOptions {
@@ -98,6 +103,7 @@ impl Default for EmulatorOptions {
             speed: 1.0,
             lockstep: false,
             faults_every: None,
+            stale_frames: 0,
         }
     }
 }
@@ -175,6 +181,9 @@ pub struct EmulatedRobot {
     unanswered: Option<u32>,
     latencies: Vec<f64>,
     report: EmulatorReport,
+    /// The episode of the last reset the host asked for (a repeat is acknowledged again, the
+    /// robot not moved).
+    reset_to: Option<u32>,
 }
 
 impl EmulatedRobot {
@@ -196,6 +205,7 @@ impl EmulatedRobot {
             unanswered: None,
             latencies: Vec::new(),
             report: EmulatorReport::default(),
+            reset_to: None,
         }
     }
 
@@ -274,14 +284,27 @@ impl EmulatedRobot {
                 }
             }
             Message::Stop => self.speeds = (0.0, 0.0),
+            // The host sends it again until acknowledged: a repeat only gets the ack again.
+            Message::Episode { episode } if self.reset_to == Some(episode) => {
+                return vec![Message::EpisodeAck { episode }];
+            }
             Message::Episode { episode } => {
+                let mut out = Vec::new();
+                for _ in 0..self.options.stale_frames {
+                    let (frame, _) = self.tick(now);
+                    out.push(Message::Sensors(frame));
+                }
                 self.world.begin_episode(episode);
                 self.waiting = false;
                 self.speeds = (0.0, 0.0);
                 self.report.episodes_begun += 1;
+                self.reset_to = Some(episode);
+                // Every frame after this one is the new episode's.
+                out.push(Message::EpisodeAck { episode });
+                return out;
             }
             // A robot ignores what only robots send.
-            Message::Hello(_) | Message::Sensors(_) => {}
+            Message::Hello(_) | Message::Sensors(_) | Message::EpisodeAck { .. } => {}
         }
         Vec::new()
     }
@@ -478,7 +501,16 @@ mod tests {
         for _ in 0..50 {
             assert!(r.tick(now).1.is_none(), "waits, never ends another episode");
         }
-        r.handle(Message::Episode { episode: 1 }, now);
+        assert_eq!(
+            r.handle(Message::Episode { episode: 1 }, now),
+            vec![Message::EpisodeAck { episode: 1 }]
+        );
+        assert_eq!(
+            r.handle(Message::Episode { episode: 1 }, now),
+            vec![Message::EpisodeAck { episode: 1 }],
+            "a repeat is acknowledged again"
+        );
+        assert_eq!(r.report(DecodeCounters::default()).episodes_begun, 1);
         let mut again = None;
         for _ in 0..30 {
             if let (_, Some(g)) = r.tick(now) {
@@ -487,5 +519,38 @@ mod tests {
             }
         }
         assert_eq!(again.map(|g| g.episode), Some(1));
+    }
+
+    #[test]
+    fn stale_frames_go_before_the_ack_and_are_the_episode_befores() {
+        let o = EmulatorOptions {
+            stale_frames: 3,
+            ..Default::default()
+        };
+        let mut r = EmulatedRobot::new(fast(), o);
+        let now = Instant::now();
+        r.handle(
+            Message::Motor(MotorCommand {
+                seq: 0,
+                behavior: 0,
+                left: 0.2,
+                right: 0.2,
+            }),
+            now,
+        );
+        for _ in 0..10 {
+            r.tick(now);
+        }
+        let out = r.handle(Message::Episode { episode: 1 }, now);
+        assert_eq!(out.len(), 4, "{out:?}");
+        for m in &out[..3] {
+            let Message::Sensors(f) = m else {
+                panic!("{m:?}")
+            };
+            assert!(f.odometry.x > 0.01, "moved in episode 0: {:?}", f.odometry);
+        }
+        assert_eq!(out[3], Message::EpisodeAck { episode: 1 });
+        let (f, _) = r.tick(now);
+        assert!(f.odometry.x.abs() < 1e-6, "at the start: {:?}", f.odometry);
     }
 }
