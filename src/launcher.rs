@@ -444,8 +444,8 @@ fn supervise(
         }))?;
         // A fresh start of the source's half asks a surviving peer how far the episodes got;
         // after a rejoin every half offers its own count to a peer that starts afresh.
-        let handover = (rejoins == 0 && source_here && rejoin_ms > 0)
-            .then(|| dir.join("handover.txt"));
+        let handover =
+            (rejoins == 0 && source_here && rejoin_ms > 0).then(|| dir.join("handover.txt"));
         let offer = (rejoins > 0).then_some(progress);
         let round = run_round(
             &round_config,

@@ -1184,7 +1184,11 @@ fn a_killed_robot_half_restarted_resumes_the_episodes_the_learner_half_hands_ove
     assert!(before >= 3, "killed after 3 episodes: {seen:?}");
     assert_eq!(ran.len(), n - before, "only the missing ones: {ran:?}");
     assert_eq!(ran[0].0, first as u64, "numbered on: {ran:?}");
-    assert_eq!(seen[first..].to_vec(), ran, "the learner saw the new run whole");
+    assert_eq!(
+        seen[first..].to_vec(),
+        ran,
+        "the learner saw the new run whole"
+    );
     assert!(
         rerr.contains(&format!("ended {before} of {n} episodes")),
         "{rerr}"

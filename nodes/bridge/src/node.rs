@@ -362,8 +362,13 @@ fn run_session(half: Half<'_>) -> Result<NodeReport, BridgeError> {
     })?;
     // What this half hands a fresh peer: declared before the token, so a peer that sees the
     // token can ask.
-    let offer = options.offer.map_or_else(|| "none".to_string(), |p| p.encode());
-    let progress_key = format!("{}/progress", envelope::liveliness_key(network, &config.side));
+    let offer = options
+        .offer
+        .map_or_else(|| "none".to_string(), |p| p.encode());
+    let progress_key = format!(
+        "{}/progress",
+        envelope::liveliness_key(network, &config.side)
+    );
     let _progress = session
         .declare_queryable(&progress_key)
         .callback(move |query| {

@@ -71,8 +71,9 @@ fn a_fresh_half_gets_the_survivors_progress_before_its_source_is_subscribed() {
         next_episode: 4,
         next_seq: 1234,
     };
+    // B's nodes: the `far` sensors subscriber of `ends`.
     let [sender, receiver] = pair.start_handing_over(
-        vec![("sensors".into(), 1), ("episode".into(), 1)],
+        vec![("sensors".into(), 1)],
         Some(offered),
         Some(file.clone()),
     );

@@ -210,10 +210,15 @@ mod tests {
 
     #[test]
     fn a_second_claim_is_refused_naming_the_port_and_the_holder_until_the_first_lets_go() {
-        let at = serial(&format!("/nonexistent/engram-lock-test-{}", std::process::id()));
+        let at = serial(&format!(
+            "/nonexistent/engram-lock-test-{}",
+            std::process::id()
+        ));
         let first = PortLock::acquire(&at, "pipeline one").unwrap();
         // flock excludes two descriptors of one process too: the refusal is the kernel's.
-        let e = PortLock::acquire(&at, "pipeline two").unwrap_err().to_string();
+        let e = PortLock::acquire(&at, "pipeline two")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("/nonexistent/engram-lock-test"), "{e}");
         assert!(
             e.contains(&format!("pid {} pipeline one", std::process::id())),

@@ -443,7 +443,9 @@ pub(crate) mod tests {
 
     #[test]
     fn an_episode_ack_has_the_documented_layout() {
-        let m = Message::EpisodeAck { episode: 0x0102_0304 };
+        let m = Message::EpisodeAck {
+            episode: 0x0102_0304,
+        };
         let p = m.payload();
         assert_eq!(&p[..6], &[2, 0x07, 4, 3, 2, 1]);
         assert_eq!(p.len(), 2 + 4 + 4);

@@ -369,7 +369,8 @@ fn a_robot_of_the_previous_protocol_version_is_refused_naming_both_versions() {
     });
     let e = Robot::probe(&Endpoint::Tcp { address: addr }, &quick()).unwrap_err();
     assert!(
-        e.to_string().contains("protocol version 1; engram speaks version 2"),
+        e.to_string()
+            .contains("protocol version 1; engram speaks version 2"),
         "{e}"
     );
     assert!(t.join().unwrap() >= 1, "the host sent a version-1 connect");
@@ -535,7 +536,10 @@ fn race_while_reconnecting(serve: Serve, endpoint: Endpoint, wait: impl Fn(), re
         refused(&format!("rep {rep}, robot back"));
         let t = Instant::now();
         while connects.load(Ordering::Relaxed) < rep + 2 {
-            assert!(t.elapsed() < Duration::from_secs(10), "rep {rep}: no reconnect");
+            assert!(
+                t.elapsed() < Duration::from_secs(10),
+                "rep {rep}: no reconnect"
+            );
             refused(&format!("rep {rep}, first reconnecting"));
         }
     }

@@ -90,7 +90,10 @@ fn rust_and_c_understand_each_other_both_ways() {
     assert_eq!(acks.len(), 2, "{msgs:?}");
     for i in acks {
         // Each ack comes before the frame that answers its request.
-        assert!(matches!(&msgs[i + 1], Message::Sensors(f) if f.seq == 3), "{msgs:?}");
+        assert!(
+            matches!(&msgs[i + 1], Message::Sensors(f) if f.seq == 3),
+            "{msgs:?}"
+        );
     }
     let f = frames(&msgs);
     assert_eq!(f.len(), 3 + 2 + 1 + 1, "{f:?}");
@@ -102,7 +105,11 @@ fn rust_and_c_understand_each_other_both_ways() {
         assert_eq!(fr.values[2], i as f32);
         assert_eq!(fr.odometry.x, fr.values[0]);
     }
-    assert_eq!((f[3].seq, f[3].values[0], f[3].values[4]), (3, 3.0, 1.0), "reset");
+    assert_eq!(
+        (f[3].seq, f[3].values[0], f[3].values[4]),
+        (3, 3.0, 1.0),
+        "reset"
+    );
     assert_eq!((f[4].seq, f[4].values[4]), (3, 0.0), "a repeat: no reset");
     assert_eq!(f[5].seq, u32::MAX, "stop");
     // Garbage, the damaged command and the version-1 stop: three skipped; 7 decoded.
