@@ -95,6 +95,7 @@ pub struct BridgeOptions {
     /// The pipeline's clock.
     pub clock: ClockMode,
     /// Episodes of the run (`None`: until stopped); the bridge stops after the last one ends.
+    /// After a [`BridgeOptions::handover`] the peer's ended episodes count among them.
     pub episodes: Option<u32>,
     /// Longest wait for a local peer (subscribers at start, the recorder's acknowledgements).
     pub peer_timeout: Duration,
@@ -585,6 +586,10 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
             reason: e.to_string(),
         })?;
         if let Some(p) = got {
+            // The run's episodes count from the peer's: this half runs only the missing ones.
+            shared
+                .episodes_ended
+                .fetch_add(p.completed, Ordering::SeqCst);
             eprintln!(
                 "engram bridge: the peer `{}` handed over its progress: {} episodes ended, the \
                  next is episode {} at frame {}",
