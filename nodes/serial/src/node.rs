@@ -122,8 +122,10 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             break;
         }
         if robot.resetting() {
-            // Sent before the reset it just asked for: never the new episode's.
+            // Sent before the reset it just asked for: never the new episode's. Answered with
+            // the motors off (a robot that waits for each answer goes on at once).
             stale += 1;
+            robot.command(crate::protocol::MotorCommand::off(frame.seq));
             continue;
         }
         let episode = book.episode;

@@ -148,6 +148,21 @@ pub struct MotorCommand {
     pub right: f32,
 }
 
+impl MotorCommand {
+    /// Behavior byte of a command that runs no behavior (motors off).
+    pub const NO_BEHAVIOR: u8 = u8::MAX;
+
+    /// Motors off, answering frame `seq` (a frame the host does not pass on).
+    pub fn off(seq: u32) -> Self {
+        Self {
+            seq,
+            behavior: Self::NO_BEHAVIOR,
+            left: 0.0,
+            right: 0.0,
+        }
+    }
+}
+
 /// A message of the protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {

@@ -275,8 +275,12 @@ impl Robot {
         loop {
             while let Some(m) = self.pending.pop_front() {
                 match m {
-                    // Sent before the robot took the reset: the episode before's.
-                    Message::Sensors(_) if self.reset.is_some() => self.counters.before_ack += 1,
+                    // Sent before the robot took the reset: the episode before's. Answered with
+                    // the motors off, so a robot that waits for each answer goes on at once.
+                    Message::Sensors(f) if self.reset.is_some() => {
+                        self.counters.before_ack += 1;
+                        self.command(MotorCommand::off(f.seq));
+                    }
                     Message::EpisodeAck { episode }
                         if self.reset.is_some_and(|(e, _)| e == episode) =>
                     {
