@@ -66,9 +66,11 @@ fn a_fresh_half_gets_the_survivors_progress_before_its_source_is_subscribed() {
     let dir = std::env::temp_dir().join(format!("engram-ho-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("handover");
+    // No episode ended yet, the first one aborted: the pair's run of 1 episode still has it to
+    // run (ended ones would count among the sending half's, ending its run at once).
     let offered = engram_bridge::Progress {
-        completed: 3,
-        next_episode: 4,
+        completed: 0,
+        next_episode: 1,
         next_seq: 1234,
     };
     // B's nodes: the `far` sensors subscriber of `ends`.
