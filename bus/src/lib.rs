@@ -9,7 +9,8 @@
 //!   iceoryx2 event (no busy polling). Both kinds are one generic code ([`TopicOf`],
 //!   [`PublisherOf`], [`SubscriberOf`] over a [`TopicKind`]: [`Fixed`] or [`Slice`]).
 //! - [`ClockMode`]: lockstep (deterministic) or realtime; [`shutdown`]: Ctrl-C / SIGTERM;
-//!   [`lockstep`]: the recorder's part of the frame protocol.
+//!   [`lockstep`]: the recorder's part of the frame protocol; [`guard`]: the one rule for
+//!   sensor values a sensor cannot have (NaN, ±inf, out of range), applied by every source.
 //! - [`schema`]: the topic registry (every topic declared once), the CDR codec and the ROS 2
 //!   message definitions of recordings; [`AnySubscriber`] / [`AnyPublisher`] for a topic chosen
 //!   at run time.
@@ -35,6 +36,7 @@
 pub mod channel;
 pub mod clock;
 mod error;
+pub mod guard;
 pub mod iox2;
 pub mod lockstep;
 pub mod messages;

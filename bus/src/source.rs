@@ -1,7 +1,9 @@
 //! What every source node (the simulator, a replayed session, a robot) opens and does around its
 //! frames: the publishers of a frame, the startup barrier, the lockstep wait for the executor's
 //! answer and the recorder's acknowledgement. The source's own work (a world, a file, a link)
-//! stays in its crate; the bus side is written once, here.
+//! stays in its crate; the bus side is written once, here — including the sensor guard: every
+//! frame goes out through [`SourcePorts::send_sensors`], which applies the one rule for values a
+//! sensor cannot have ([`crate::guard`]) and tells the recorder the counts.
 //!
 //! ```no_run
 //! # fn main() -> Result<(), engram_bus::BusError> {
@@ -13,7 +15,7 @@
 //! let mut ports = SourcePorts::open(&bus, &SourceSpec { dim: 5, ..Default::default() })?;
 //! ports.wait_for_peers(&[("sensors".into(), 1)], Duration::from_secs(10))?;
 //! let header = SensorHeader { seq: 0, stamp_ns: 0, episode: 0, len: 5 };
-//! ports.sensors.send(&header, &[0.0; 5])?;
+//! ports.send_sensors(&header, &[0.0; 5])?;
 //! let answer = ports.await_motor(0, Duration::from_secs(10))?;
 //! ports.await_recorder(0, Duration::from_secs(10))?;
 //! # let _ = answer;
@@ -22,6 +24,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::guard::{FaultTally, SensorGuard, SensorRange};
 use crate::schema::Channel;
 use crate::{
     topics, Bus, BusError, EpisodeEvent, MotorCommand, Odometry, Publisher, RecorderGate,
@@ -56,7 +59,7 @@ impl Default for SourceSpec {
 /// A source's ports on the bus.
 pub struct SourcePorts<'b> {
     bus: &'b Bus,
-    /// `sensors`.
+    /// `sensors`. Send through [`SourcePorts::send_sensors`], which guards the values.
     pub sensors: SlicePublisher<SensorHeader>,
     /// `odometry`.
     pub odometry: Publisher<Odometry>,
@@ -69,6 +72,11 @@ pub struct SourcePorts<'b> {
     motor: Subscriber<MotorCommand>,
     gate: Option<RecorderGate>,
     true_pose_counted: bool,
+    guard: SensorGuard,
+    faults: Publisher<FaultTally>,
+    /// `held_frames` of the last tally published.
+    tallied: Option<u64>,
+    guarded: Vec<f32>,
 }
 
 impl<'b> SourcePorts<'b> {
@@ -93,7 +101,59 @@ impl<'b> SourcePorts<'b> {
                 .then(|| RecorderGate::open(bus))
                 .transpose()?,
             true_pose_counted: spec.true_pose,
+            guard: SensorGuard::finite_only(),
+            faults: bus
+                .topic::<FaultTally>(topics::SENSOR_FAULTS)?
+                .publisher()?,
+            tallied: None,
+            guarded: Vec::with_capacity(spec.dim),
         })
+    }
+
+    /// Sets the channels' announced ranges for the guard (a robot's hello, the simulator's
+    /// `[0, 1]`, a recorded robot's layout); until then it refuses non-finite values only.
+    pub fn set_ranges(&mut self, ranges: Vec<SensorRange>) {
+        self.guard.set_ranges(ranges);
+    }
+
+    /// The guard and its counts (note them into the source's report with
+    /// [`SensorGuard::note`]).
+    pub fn guard(&self) -> &SensorGuard {
+        &self.guard
+    }
+
+    /// Publishes frame `header` on `sensors` with `values` guarded ([`crate::guard`]: a value a
+    /// sensor cannot have is replaced by its channel's last good one and counted); returns the
+    /// values as published (count those into the report). After the first frame and after
+    /// every frame with a held value, the cumulative counts go to `sensor_faults`.
+    pub fn send_sensors(
+        &mut self,
+        header: &SensorHeader,
+        values: &[f32],
+    ) -> Result<&[f32], BusError> {
+        self.guarded.clear();
+        self.guarded.extend_from_slice(values);
+        self.guard.apply(&mut self.guarded);
+        self.sensors.send(header, &self.guarded)?;
+        publish_tally(&self.faults, &mut self.tallied, &self.guard)?;
+        Ok(&self.guarded)
+    }
+
+    /// Publishes frame `header` on `sensors` with `values` that the source's own `guard`
+    /// already passed (the simulator guards inside its stage, so the in-process runner is
+    /// guarded too), and the guard's counts as [`SourcePorts::send_sensors`] does.
+    pub fn send_guarded(
+        &mut self,
+        header: &SensorHeader,
+        values: &[f32],
+        guard: &SensorGuard,
+    ) -> Result<(), BusError> {
+        debug_assert!(
+            values.iter().all(|v| v.is_finite()),
+            "unguarded: {values:?}"
+        );
+        self.sensors.send(header, values)?;
+        publish_tally(&self.faults, &mut self.tallied, guard)
     }
 
     /// Startup barrier: returns once every `(topic, wanted)` has that many subscribers, so no
@@ -145,4 +205,17 @@ impl<'b> SourcePorts<'b> {
             None => Ok(()),
         }
     }
+}
+
+/// Sends `guard`'s tally when it changed since the last one sent (or none was).
+fn publish_tally(
+    publisher: &Publisher<FaultTally>,
+    tallied: &mut Option<u64>,
+    guard: &SensorGuard,
+) -> Result<(), BusError> {
+    if *tallied != Some(guard.held_frames()) {
+        publisher.send(&guard.tally())?;
+        *tallied = Some(guard.held_frames());
+    }
+    Ok(())
 }

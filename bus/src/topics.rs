@@ -26,6 +26,11 @@ pub const TRUE_POSE: &str = Channel::TruePose.name();
 /// of the frame protocol; not itself recorded).
 pub const RECORDED: &str = "recorded";
 
+/// `sensor_faults`: [`crate::guard::FaultTally`], source → recorder: the source's cumulative
+/// counts of the sensor values its guard held (not itself recorded: the recorder writes the
+/// newest into the recording's metadata).
+pub const SENSOR_FAULTS: &str = "sensor_faults";
+
 /// Every data topic of a pipeline, in flow order (the names of [`Channel::ALL`]).
 pub const ALL: [&str; Channel::ALL.len()] = {
     let mut names = [""; Channel::ALL.len()];

@@ -129,6 +129,13 @@ pub struct SensorConfig {
     pub light_falloff: f64,
     /// Gaussian noise σ on the light reading. Default 0.03.
     pub light_noise: f64,
+    /// Fault injection: probability per frame that the frame is corrupted the way a glitching
+    /// driver or a loose connector corrupts one — every value becomes NaN, +inf, −inf or a value
+    /// far outside `[0, 1]` (each value's kind drawn at random). The source's sensor guard
+    /// (`engram_bus::guard`) then holds each channel's last good value, so this measures what
+    /// that rule costs a policy. Drawn from its own random stream: 0 leaves the session
+    /// unchanged. Default 0.
+    pub fault_probability: f64,
 }
 
 impl Default for SensorConfig {
@@ -146,6 +153,7 @@ impl Default for SensorConfig {
             light_ambient: 0.05,
             light_falloff: 0.35,
             light_noise: 0.03,
+            fault_probability: 0.0,
         }
     }
 }
@@ -384,6 +392,7 @@ impl SimConfig {
         non_negative("sensors.light_ambient", s.light_ambient, 1000.0)?;
         positive("sensors.light_falloff", s.light_falloff, MAX_LENGTH)?;
         non_negative("sensors.light_noise", s.light_noise, 1000.0)?;
+        probability("sensors.fault_probability", s.fault_probability)?;
         let e = &self.episode;
         reward("episode.reward_correct", e.reward_correct)?;
         reward("episode.reward_wrong", e.reward_wrong)?;

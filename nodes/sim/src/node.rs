@@ -67,7 +67,7 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
             if let Some(p) = &ports.true_pose {
                 p.send(&frame.true_pose)?;
             }
-            ports.sensors.send(&frame.header, &frame.values)?;
+            ports.send_guarded(&frame.header, &frame.values, stage.guard())?;
 
             let (seq, episode) = (frame.header.seq, frame.header.episode);
             let command = match options.clock {

@@ -1,13 +1,61 @@
 //! [`SourceStage`]: the simulator source's per-frame work, from bus messages to bus messages,
 //! with no transport in it. The live source node and the in-process runner both drive this
-//! type, so the world they simulate cannot differ.
+//! type, so the world they simulate cannot differ. It also injects the sensor faults of
+//! `sensors.fault_probability` and guards every frame with the bus's one rule
+//! ([`engram_bus::guard`]), so the in-process runner and the live node are guarded alike.
 
+use engram_bus::guard::{SensorGuard, SensorRange};
 use engram_bus::{
     topics, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry, Outcome, SensorHeader,
     TruePose,
 };
 
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
 use crate::{EpisodeEnd, SimConfig, World, SENSOR_LEN};
+
+/// The simulator's announced ranges: every IR proximity and the light reading lie in `[0, 1]`
+/// (the world clamps them there).
+pub fn sensor_ranges() -> Vec<SensorRange> {
+    vec![SensorRange::new(0.0, 1.0); SENSOR_LEN]
+}
+
+/// `sensors.fault_probability`: corrupts whole frames, each value NaN, ±inf or far out of
+/// range. Its own random stream, so the world's draws do not change with it.
+#[derive(Debug, Clone)]
+struct FaultInjector {
+    probability: f64,
+    rng: ChaCha8Rng,
+    frames: u64,
+}
+
+impl FaultInjector {
+    fn new(probability: f64, seed: u64) -> Option<Self> {
+        (probability > 0.0).then(|| Self {
+            probability,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5e45_0f4a_u64.rotate_left(32)),
+            frames: 0,
+        })
+    }
+
+    fn corrupt(&mut self, values: &mut [f32]) {
+        if !self.rng.random_bool(self.probability) {
+            return;
+        }
+        self.frames += 1;
+        for v in values {
+            *v = match self.rng.random_range(0..4u32) {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => f32::NEG_INFINITY,
+                // Beyond the 10 % margin of [0, 1] on either side.
+                _ if self.rng.random_bool(0.5) => self.rng.random_range(1.5..100.0),
+                _ => -self.rng.random_range(0.5..100.0),
+            };
+        }
+    }
+}
 
 /// One sensed frame, as the source publishes it: `odometry`, `true_pose`, then `sensors`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +88,8 @@ pub struct SourceStage {
     /// Correct, wrong, timeout.
     results: (u32, u32, u32),
     report: NodeReport,
+    faults: Option<FaultInjector>,
+    guard: SensorGuard,
 }
 
 fn outcome(end: EpisodeEnd) -> Outcome {
@@ -63,6 +113,8 @@ impl SourceStage {
             cue: 0,
             results: (0, 0, 0),
             report: NodeReport::new("sim"),
+            faults: FaultInjector::new(config.sensors.fault_probability, seed),
+            guard: SensorGuard::new(sensor_ranges()),
         }
     }
 
@@ -130,11 +182,20 @@ impl SourceStage {
         Some(msg)
     }
 
-    /// Reads the sensors and odometry of the current frame.
+    /// The sensor guard every frame passed, with its counts.
+    pub fn guard(&self) -> &SensorGuard {
+        &self.guard
+    }
+
+    /// Reads the sensors and odometry of the current frame (sensor values guarded).
     pub fn sense(&mut self) -> SourceFrame {
         let stamp_ns = self.seq * self.frame_ns;
         let mut values = [0.0f32; SENSOR_LEN];
         self.world.sense(&mut values);
+        if let Some(f) = self.faults.as_mut() {
+            f.corrupt(&mut values);
+        }
+        self.guard.apply(&mut values);
         let o = self.world.odometry();
         let odometry = Odometry {
             seq: self.seq,
@@ -209,6 +270,11 @@ impl SourceStage {
         report.note("wrong", self.results.1);
         report.note("timeout", self.results.2);
         report.note("collisions", self.world.collisions());
+        if let Some(f) = &self.faults {
+            report.note("corrupted_frames", f.frames);
+        }
+        let names = crate::SENSOR_NAMES.map(String::from);
+        self.guard.note(&mut report, &names);
         report
     }
 }
@@ -324,6 +390,57 @@ mod tests {
             (frames, stage.finish().published)
         };
         assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn injected_faults_are_held_counted_and_leave_the_world_unchanged() {
+        let mut faulty = short();
+        faulty.sensors.fault_probability = 0.3;
+        faulty.episode.timeout_frames = 200;
+        let mut clean = faulty.clone();
+        clean.sensors.fault_probability = 0.0;
+        let (mut a, mut b) = (
+            SourceStage::new(&faulty, 5, None),
+            SourceStage::new(&clean, 5, None),
+        );
+        a.begin_episode();
+        b.begin_episode();
+        // Before a good value: the midpoint of [0, 1].
+        let (mut corrupted, mut last) = (0, [0.5f32; SENSOR_LEN]);
+        for _ in 0..200 {
+            let (fa, fb) = (a.sense(), b.sense());
+            assert!(
+                fa.values.iter().all(|v| (0.0..=1.0).contains(v)),
+                "{:?}",
+                fa.values
+            );
+            if fa.values != fb.values {
+                // A corrupted frame: every value is the last good one.
+                assert_eq!(fa.values, last);
+                corrupted += 1;
+            }
+            last = fa.values;
+            // The same world: the poses do not depend on the faults.
+            assert_eq!(fa.true_pose, fb.true_pose);
+            if a.step(&forward()).is_some() {
+                break;
+            }
+            b.step(&forward());
+        }
+        let held = a.guard().held_frames();
+        assert!(
+            held >= corrupted && held > 20,
+            "held {held}, corrupted {corrupted}"
+        );
+        assert_eq!(a.guard().held_values(), held * SENSOR_LEN as u64);
+        assert_eq!(b.guard().held_frames(), 0);
+        let report = a.finish();
+        assert!(report
+            .notes
+            .contains(&("corrupted_frames".into(), held.to_string())));
+        assert!(report
+            .notes
+            .contains(&("held_frames".into(), held.to_string())));
     }
 
     #[test]
