@@ -178,6 +178,8 @@ impl RobotRun {
         let mut sets = sets.to_vec();
         sets.push(format!("pipeline.name={name}"));
         sets.push(format!("source.port={:?}", self.pty.display().to_string()));
+        // The lockstep emulator's frames come faster than it announces (robot_demo::robot_config).
+        sets.push("source.fast_frames=\"pass\"".into());
         self.with_robot(eval_seed, &name, || {
             crate::eval::run_with_config(
                 &demo.config,

@@ -190,6 +190,13 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 recorder: recording,
                 // The session's own length when it was recorded on a robot.
                 dim: config.sensor_len().unwrap_or(engram_sim::SENSOR_LEN),
+                ranges: match &config.source.layout {
+                    Some(h) => h.ranges(),
+                    None => engram_sim::node::sensor_ranges(),
+                },
+                names: config
+                    .sensor_names()
+                    .unwrap_or_else(|| engram_sim::SENSOR_NAMES.map(String::from).to_vec()),
             };
             engram_replay::node::run(&bus, &options)?
         }
@@ -203,6 +210,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 wait_for: expected_subscribers(config, recording, launched),
                 peer_timeout,
                 motor_wait: Duration::from_millis(s.motor_wait_ms),
+                fast_frames: s.fast_frames,
             };
             engram_serial::node::run(&bus, &options)?
         }

@@ -298,6 +298,9 @@ pub fn robot_config(
     c.pipeline.name = name.to_string();
     c.pipeline.seed = seed;
     c.pipeline.episodes = episodes;
+    // The emulator runs in lockstep at --speed 20 and announces its robot-time rate: its
+    // frames come faster than announced by design (still counted in the robot's report).
+    c.source.fast_frames = engram_serial::FastFrames::Pass;
     c
 }
 

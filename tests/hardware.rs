@@ -13,6 +13,10 @@ use std::time::Duration;
 
 use common::{engram, inspect, scratch, signal, unique, wait_exit, wait_for};
 
+/// The emulator here runs 20× faster than real time (`--speed 20`) but announces its
+/// robot-time rate: the host passes frames faster than announced (it still counts them).
+const FAST_EMULATOR: [&str; 2] = ["--set", "source.fast_frames=pass"];
+
 fn hardware_config(kind: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/hardware-{kind}.toml"))
 }
@@ -116,6 +120,7 @@ fn run_json(config: &Path, pipeline: &str, extra: &[&str]) -> (i32, serde_json::
     let out = engram()
         .arg("run")
         .arg(config)
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={pipeline}"), "--json"])
         .args(extra)
         .output()
@@ -331,6 +336,7 @@ fn the_robot_unplugged_mid_run_is_reported_and_reconnected_with_backoff() {
     let mut run = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={pipeline}")])
         .args(["--set", &format!("source.port={}", pty.display())])
         .args(["--episodes", "2", "--json", "--record"])
@@ -428,6 +434,7 @@ fn no_robot_at_the_port_is_a_clear_error_before_any_node_starts() {
     let out = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={pipeline}")])
         .args(["--set", "source.port=/nonexistent/ttyACM7"])
         .output()
@@ -488,6 +495,7 @@ fn a_person_at_the_terminal_of_engram_run_ends_an_episode_with_a_key() {
     let mut run = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={pipeline}")])
         .args(["--set", &format!("source.port={}", pty.display())])
         .args(["--episodes", "1"])
@@ -541,6 +549,7 @@ fn a_robot_that_hangs_is_declared_lost_after_its_silence_and_taken_back_when_it_
     let mut run = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={pipeline}")])
         .args(["--set", &format!("source.port={}", pty.display())])
         .args(["--set", "source.silence_timeout_ms=500"])
@@ -593,6 +602,7 @@ fn a_second_pipeline_on_a_robot_in_use_is_refused_naming_the_port() {
     let mut run = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={first}")])
         .args(["--set", &format!("source.port={}", pty.display())])
         .args(["--episodes", "1", "--record"])
@@ -606,6 +616,7 @@ fn a_second_pipeline_on_a_robot_in_use_is_refused_naming_the_port() {
     let out = engram()
         .arg("run")
         .arg(hardware_config("serial"))
+        .args(FAST_EMULATOR)
         .args(["--set", &format!("pipeline.name={second}")])
         .args(["--set", &format!("source.port={}", pty.display())])
         .output()

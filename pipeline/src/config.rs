@@ -147,6 +147,10 @@ pub struct SourceSection {
     pub silence_timeout_ms: u64,
     /// Longest wait for the executor's answer to a frame, 1..=10000 ms. Default 100.
     pub motor_wait_ms: u64,
+    /// Frames faster than the rate the robot's hello announces: `drop` (the pipeline keeps to
+    /// the announced rate) or `pass` (an emulator running faster than real time, `--speed` or
+    /// `--lockstep`); counted and warned about either way (engram_serial::rate). Default drop.
+    pub fast_frames: engram_serial::FastFrames,
     /// The robot's announced layout. `engram run` writes it from the robot's hello into the
     /// config every node reads; leave it unset.
     pub layout: Option<engram_serial::Hello>,
@@ -163,6 +167,7 @@ impl Default for SourceSection {
             reconnect_max_ms: 2000,
             silence_timeout_ms: 2000,
             motor_wait_ms: 100,
+            fast_frames: engram_serial::FastFrames::Drop,
             layout: None,
         }
     }

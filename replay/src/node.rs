@@ -33,6 +33,11 @@ pub struct ReplayNodeOptions {
     pub recorder: bool,
     /// Values per frame the session holds (the publisher grows for longer frames).
     pub dim: usize,
+    /// The channels' announced ranges the session was recorded with (a robot's layout, the
+    /// simulator's `[0, 1]`): the sensor guard holds values outside them, as it did live.
+    pub ranges: Vec<engram_bus::guard::SensorRange>,
+    /// The channels' names, for the guard's counts in the report.
+    pub names: Vec<String>,
 }
 
 /// What a replay node's errors are.
@@ -96,6 +101,9 @@ pub fn run(bus: &Bus, options: &ReplayNodeOptions) -> Result<NodeReport, ReplayN
         recorder_gate: options.recorder && lockstep,
     };
     let mut ports = SourcePorts::open(bus, &spec)?;
+    // A session recorded before the guard, or by another tool, may hold values a sensor cannot
+    // have: they are held as a live source holds them.
+    ports.set_ranges(options.ranges.clone());
     ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
 
     let t0 = Instant::now();
@@ -130,14 +138,14 @@ pub fn run(bus: &Bus, options: &ReplayNodeOptions) -> Result<NodeReport, ReplayN
             publisher.send(p)?;
             report.count(topics::TRUE_POSE, p, &[]);
         }
-        ports.sensors.send(&h, &frame.values)?;
-        report.count(topics::SENSORS, &h, &frame.values);
+        let values = ports.send_sensors(&h, &frame.values)?;
+        report.count(topics::SENSORS, &h, values);
         if lockstep {
             let answered = ports
                 .await_motor(h.seq, options.peer_timeout)
                 .and_then(|_| ports.await_recorder(h.seq, options.peer_timeout));
             match answered {
-                Err(BusError::Shutdown) => return Ok(report),
+                Err(BusError::Shutdown) => break,
                 r => r?,
             }
         }
@@ -146,5 +154,6 @@ pub fn run(bus: &Bus, options: &ReplayNodeOptions) -> Result<NodeReport, ReplayN
             report.count(topics::EPISODE, e, &[]);
         }
     }
+    ports.guard().note(&mut report, &options.names);
     Ok(report)
 }

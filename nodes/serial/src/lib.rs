@@ -5,7 +5,9 @@
 //! - [`Decoder`] — sans-io: bytes in, messages out; garbage, bad CRCs, short frames, other
 //!   versions are skipped and counted ([`DecodeCounters`]). No byte stream panics it.
 //! - [`Link`] / [`Endpoint`] — the byte pipe (the `serialport` crate, or TCP); [`Robot`] — the
-//!   host side over it: hello, frames, commands, reconnect with backoff, layout check.
+//!   host side over it: hello, frames, commands, reconnect with backoff, layout check;
+//!   [`RateWatch`] — holds it to its announced frame rate and counts fast, late and missing
+//!   frames.
 //! - [`node`] (feature `node`) — the source node on the bus; [`emulator`] (feature
 //!   `emulator`) — the T-maze simulator behind the protocol on a pty or TCP port.
 //!
@@ -31,6 +33,7 @@ pub mod decoder;
 mod error;
 pub mod link;
 pub mod protocol;
+pub mod rate;
 pub mod robot;
 
 #[cfg(feature = "emulator")]
@@ -47,4 +50,5 @@ pub use protocol::{
     Hello, Message, MotorCommand, SensorFrame, SensorSpec, WireOdometry, MAX_SENSORS,
     PROTOCOL_VERSION,
 };
+pub use rate::{FastFrames, RateCounters, RateWatch};
 pub use robot::{LinkCounters, LinkEvent, Robot, RobotOptions};

@@ -11,6 +11,14 @@
 //! then tells the robot (`episode` wire message: the robot was put back at the start) and the
 //! next frame begins the next episode. After the configured episodes the node stops the motors
 //! and exits. Link losses, reconnects and every skipped frame are counted into the report.
+//!
+//! Frames a robot cannot mean are not passed on as they are:
+//! - **rate** ([`crate::rate`]): frames faster than the hello's `rate_hz` are counted
+//!   (`fast_frames`), warned about once, and dropped unless `fast_frames = pass`; late frames
+//!   and gaps of silence are counted (`late_frames`, `gaps`, `longest_gap_ms`);
+//! - **values** ([`engram_bus::guard`], in [`SourcePorts::send_sensors`]): NaN, ±inf and values
+//!   beyond the announced `[min, max]` by more than 10 % hold the channel's last good value,
+//!   counted per channel (`faults.<sensor>.<kind>`, `held_frames`, `held_values`).
 
 use std::time::{Duration, Instant};
 
@@ -22,6 +30,7 @@ use engram_bus::{
 
 use crate::link::Endpoint;
 use crate::protocol::{Hello, Message};
+use crate::rate::{FastFrames, RateWatch, Verdict};
 use crate::robot::{LinkEvent, Robot, RobotOptions};
 use crate::SerialError;
 
@@ -43,6 +52,9 @@ pub struct SourceOptions {
     pub peer_timeout: Duration,
     /// Longest wait for the executor's answer to a frame before reading the next.
     pub motor_wait: Duration,
+    /// Frames faster than the announced rate: dropped (default) or passed on; counted either
+    /// way ([`crate::rate`]).
+    pub fast_frames: FastFrames,
 }
 
 /// The topics the robot source subscribes to: the executor's wheel commands and episode
@@ -73,9 +85,23 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         // Realtime: the robot paces the pipeline; the recorder never gates it.
         recorder_gate: false,
     };
-    let ports = SourcePorts::open(bus, &spec)?;
-    let episode_in = ports.episode_in.as_ref().expect("opened with episode_in");
+    let mut ports = SourcePorts::open(bus, &spec)?;
+    let episode_in = ports
+        .episode_in
+        .take()
+        .expect("opened with episode_in");
     ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
+    // The values' check needs the announced ranges, the rate's the announced rate: from the
+    // layout the pipeline was started with, else the first hello.
+    let mut names: Vec<String> = Vec::new();
+    if let Some(h) = &options.layout {
+        ports.set_ranges(h.ranges());
+        names = h.sensors.iter().map(|s| s.name.clone()).collect();
+    }
+    let mut rate = RateWatch::new(
+        options.layout.as_ref().map_or(0.0, |h| h.rate_hz),
+        options.fast_frames,
+    );
 
     let mut report = NodeReport::new("robot");
     let t0 = Instant::now();
@@ -99,9 +125,35 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         }
         let frame = robot.next_frame(Duration::from_millis(100));
         for ev in robot.take_events() {
+            if let LinkEvent::Connected(h) = &ev {
+                // A new connection: the rate check starts afresh at the rate it announces.
+                rate.set_rate(h.rate_hz);
+                if names.is_empty() {
+                    if let Some(layout) = robot.layout() {
+                        ports.set_ranges(layout.ranges());
+                        names = layout.sensors.iter().map(|s| s.name.clone()).collect();
+                    }
+                }
+            }
             say(&robot, &ev);
         }
         let Some(frame) = frame else { continue };
+        let verdict = rate.frame(Instant::now());
+        if rate.take_warning() {
+            let what = match rate.mode() {
+                FastFrames::Drop => "frames beyond it are dropped",
+                FastFrames::Pass => "they are passed on (fast_frames = \"pass\")",
+            };
+            tracing::warn!(
+                "robot on {}: frames come faster than its announced {:.3} Hz; {what} and \
+                 counted as fast_frames in the report",
+                robot.endpoint(),
+                1.0 / rate.period().as_secs_f64()
+            );
+        }
+        if verdict == Verdict::Drop {
+            continue;
+        }
         // Again: an end that came while the frame was awaited must not get another frame.
         if !take_episode_messages(&mut book, &mut robot)? {
             break;
@@ -144,8 +196,8 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             episode,
             len: frame.values.len() as u32,
         };
-        ports.sensors.send(&header, &frame.values)?;
-        report.count(topics::SENSORS, &header, &frame.values);
+        let values = ports.send_sensors(&header, &frame.values)?;
+        report.count(topics::SENSORS, &header, values);
 
         // The executor's answer to this frame, as soon as it comes.
         match ports.await_motor(seq, options.motor_wait) {
@@ -188,6 +240,17 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
     ] {
         report.note(k, v);
     }
+    let r = rate.counters();
+    for (k, v) in [
+        ("fast_frames", r.fast_frames),
+        ("dropped_fast", r.dropped_fast),
+        ("late_frames", r.late_frames),
+        ("gaps", r.gaps),
+        ("longest_gap_ms", r.longest_gap_ms),
+    ] {
+        report.note(k, v);
+    }
+    ports.guard().note(&mut report, &names);
     Ok(report)
 }
 

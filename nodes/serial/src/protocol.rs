@@ -65,6 +65,14 @@ impl Hello {
     pub fn len(&self) -> usize {
         self.sensors.len()
     }
+    /// The announced ranges, for the source's sensor guard ([`engram_bus::guard`]).
+    #[cfg(feature = "node")]
+    pub fn ranges(&self) -> Vec<engram_bus::guard::SensorRange> {
+        self.sensors
+            .iter()
+            .map(|s| engram_bus::guard::SensorRange::new(s.min, s.max))
+            .collect()
+    }
     /// True when no sensor is announced (never for a valid hello).
     pub fn is_empty(&self) -> bool {
         self.sensors.is_empty()

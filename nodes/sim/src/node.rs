@@ -10,7 +10,7 @@ use std::time::Duration;
 use engram_bus::source::{SourcePorts, SourceSpec};
 use engram_bus::{shutdown, Bus, BusError, ClockMode, MotorCommand, NodeReport, Ticker};
 
-pub use crate::stage::{SourceFrame, SourceStage};
+pub use crate::stage::{sensor_ranges, SourceFrame, SourceStage};
 use crate::{SimConfig, SimError, SENSOR_LEN};
 
 /// How the source node runs.
