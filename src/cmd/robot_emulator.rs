@@ -40,6 +40,11 @@ pub struct RobotEmulatorArgs {
     /// a frame of another protocol version and one with another sensor count.
     #[arg(long, value_name = "N")]
     pub faults_every: Option<u32>,
+    /// For testing a host: over and over, frames of NaN, +inf, −inf and out-of-range values,
+    /// a burst of 2,000 frames back to back, 5 periods of silence (engram_serial's
+    /// emulator::hostile); prints `hostile cycle=N` after each cycle.
+    #[arg(long, conflicts_with = "lockstep")]
+    pub hostile: bool,
 }
 
 impl RobotEmulatorArgs {
@@ -63,6 +68,7 @@ impl RobotEmulatorArgs {
             self.faults_every,
         )?;
         options.lockstep = self.lockstep;
+        options.hostile = self.hostile;
         emulate(&config, &at, options)?;
         Ok(crate::exit::OK)
     }
@@ -90,6 +96,7 @@ pub fn emulator_options(
         speed,
         lockstep: false,
         faults_every,
+        hostile: false,
     })
 }
 

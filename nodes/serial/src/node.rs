@@ -86,10 +86,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         recorder_gate: false,
     };
     let mut ports = SourcePorts::open(bus, &spec)?;
-    let episode_in = ports
-        .episode_in
-        .take()
-        .expect("opened with episode_in");
+    let episode_in = ports.episode_in.take().expect("opened with episode_in");
     ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
     // The values' check needs the announced ranges, the rate's the announced rate: from the
     // layout the pipeline was started with, else the first hello.

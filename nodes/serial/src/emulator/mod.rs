@@ -27,9 +27,11 @@ use crate::protocol::{Hello, Message, SensorFrame, SensorSpec, WireOdometry};
 use crate::SerialError;
 
 mod faults;
+pub mod hostile;
 mod serve;
 
 pub use faults::fault_burst;
+pub use hostile::{Hostile, HostileReport};
 pub use serve::{serve, Serve};
 
 /// The emulated robot's sensor layout.
@@ -87,6 +89,10 @@ pub struct EmulatorOptions {
     /// noise, a frame with a bad CRC, a short frame, a frame of protocol version 2 and a frame
     /// with another sensor count ([`fault_burst`]). Default: never.
     pub faults_every: Option<u32>,
+    /// For testing a host: the hostile cycle of [`hostile`] — frames of NaN, ±inf and
+    /// out-of-range values, a burst at thousands of times the announced rate, a silence —
+    /// over and over. Realtime only (not with `lockstep`). Default false.
+    pub hostile: bool,
 }
 
 impl Default for EmulatorOptions {
@@ -98,6 +104,7 @@ impl Default for EmulatorOptions {
             speed: 1.0,
             lockstep: false,
             faults_every: None,
+            hostile: false,
         }
     }
 }
@@ -155,6 +162,9 @@ pub struct EmulatorReport {
     pub latency_p99_us: Option<f64>,
     /// Frames whose command came back.
     pub latency_samples: usize,
+    /// What the hostile cycle sent ([`EmulatorOptions::hostile`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hostile: Option<HostileReport>,
 }
 
 /// The robot's logic, without I/O: messages and clock ticks in, messages out.

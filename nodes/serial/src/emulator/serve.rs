@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use engram_sim::SimConfig;
 
+use super::hostile::{After, Hostile};
 use super::{fault_burst, EmulatedRobot, EmulatorOptions, EmulatorReport};
 use crate::decoder::Decoder;
 use crate::protocol::Message;
@@ -186,7 +187,16 @@ pub fn serve(
         }
     };
     let _ = out.flush();
+    if options.hostile && options.lockstep {
+        return Err(SerialError::InvalidConfig {
+            key: "--hostile".into(),
+            reason: "the hostile cycle keeps the clock's time (bursts, silences): not with \
+                     --lockstep"
+                .into(),
+        });
+    }
     let mut robot = EmulatedRobot::new(config, options);
+    let mut hostile = robot.options.hostile.then(|| Hostile::new(robot.hello()));
     let mut decoder = Decoder::new();
     let mut msgs = Vec::new();
     let mut buf = [0u8; 4096];
@@ -211,8 +221,19 @@ pub fn serve(
                 let _ = writeln!(out, "{g}");
                 let _ = out.flush();
             }
+            let mut silence = None;
             if robot.streaming() {
+                let mut frame = frame;
                 let seq = frame.seq;
+                let mut after = After::Nothing;
+                if let Some(h) = hostile.as_mut() {
+                    let (a, ended) = h.frame(&mut frame);
+                    after = a;
+                    if ended {
+                        let _ = writeln!(out, "hostile cycle={}", h.report.cycles);
+                        let _ = out.flush();
+                    }
+                }
                 let faults = robot
                     .options
                     .faults_every
@@ -220,11 +241,33 @@ pub fn serve(
                 if faults {
                     port.write(&fault_burst(&frame));
                 }
-                if port.write(&Message::Sensors(frame).to_wire()) {
+                let wire = Message::Sensors(frame).to_wire();
+                let went = port.write(&wire);
+                if went {
                     last_sent = Instant::now();
                     robot.sent(seq, last_sent);
                 } else {
                     robot.report.frames_dropped += 1;
+                }
+                if let Some(h) = hostile.as_mut() {
+                    h.sent(went);
+                    match after {
+                        After::Nothing => {}
+                        After::Burst(n) => {
+                            // As fast as the link takes them; a second at most (a pty whose
+                            // reader stalls makes each write wait).
+                            let t = Instant::now();
+                            let mut k = 0;
+                            while k < n && t.elapsed() < Duration::from_secs(1) {
+                                if !port.write(&wire) {
+                                    break;
+                                }
+                                k += 1;
+                            }
+                            h.burst_done(k, t.elapsed());
+                        }
+                        After::Silence(d) => silence = Some(d),
+                    }
                 }
             }
             next += period;
@@ -232,6 +275,9 @@ pub fn serve(
             // missed frames instead of bursting.
             if next < now {
                 next = now + period;
+            }
+            if let Some(d) = silence {
+                next = Instant::now() + d;
             }
             continue;
         }
@@ -256,5 +302,7 @@ pub fn serve(
             }
         }
     }
-    Ok(robot.report(*decoder.counters()))
+    let mut report = robot.report(*decoder.counters());
+    report.hostile = hostile.map(|h| h.report);
+    Ok(report)
 }
