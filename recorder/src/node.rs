@@ -366,6 +366,17 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         }
     }
 
+    // The source's sensor-guard counts (cumulative: the newest is the whole story).
+    let faults = bus
+        .topic::<engram_bus::guard::FaultTally>(engram_bus::topics::SENSOR_FAULTS)?
+        .subscriber()?;
+    let mut tally: Option<engram_bus::guard::FaultTally> = None;
+    let take_tally = |tally: &mut Option<engram_bus::guard::FaultTally>| {
+        while let Ok(Some(t)) = faults.try_recv() {
+            *tally = Some(t);
+        }
+    };
+
     let mut session = options.session.clone();
     session.channels = channels.clone();
     if session.metadata.pipeline.is_empty() {
@@ -504,6 +515,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         }
         reorder.emit(&mut writer, &mut stats, false)?;
         writer.tick()?;
+        take_tally(&mut tally);
 
         if stop_at.is_none() {
             let reason = if shutdown::requested() {
@@ -579,6 +591,10 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         stats.entry(port.channel()).or_default().lost = port.lost();
     }
     let mut recording = BTreeMap::new();
+    take_tally(&mut tally);
+    if let Some(t) = &tally {
+        recording.extend(t.to_entries());
+    }
     recording.insert("stopped_by".to_string(), format!("{stopped_by:?}"));
     recording.insert(
         "lost".to_string(),

@@ -52,6 +52,30 @@ pub struct ModelVectors {
     pub vectors: BTreeMap<i32, Vec<f32>>,
 }
 
+/// Sensor values a sensor cannot have ([`engram_bus::guard`]): what the source's guard held
+/// while recording (from the recorder's metadata), and non-finite values in the file itself
+/// (a file written before the guard, or by another tool).
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct SensorFaults {
+    /// The guard's counts were recorded (`sensor_faults.*` in `engram.recording`).
+    pub recorded: bool,
+    /// Frames the source's guard looked at.
+    pub frames: u64,
+    /// Frames in which it held at least one value.
+    pub held_frames: u64,
+    /// Per channel (index, as in the frames), the values it held, by kind.
+    pub held: BTreeMap<usize, engram_bus::guard::ChannelFaults>,
+    /// Per topic (`sensors`, `events`), non-finite values in the file's messages.
+    pub non_finite_in_file: BTreeMap<String, u64>,
+}
+
+impl SensorFaults {
+    /// All values the guard held.
+    pub fn held_values(&self) -> u64 {
+        self.held.values().map(|c| c.total()).sum()
+    }
+}
+
 /// What [`inspect`] found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Inspection {
@@ -86,6 +110,8 @@ pub struct Inspection {
     /// Messages the recorder counted as lost on the bus, by topic (from its metadata record
     /// `engram.recording`; empty when the file has none). Topics with no loss are listed with 0.
     pub lost: BTreeMap<String, u64>,
+    /// Sensor values a sensor cannot have: held by the source's guard, or in the file.
+    pub sensor_faults: SensorFaults,
 }
 
 impl Inspection {
@@ -115,6 +141,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
         events_per_episode: 0.0,
         model_vectors: ModelVectors::default(),
         lost: BTreeMap::new(),
+        sensor_faults: SensorFaults::default(),
     };
     let mut index: BTreeMap<u16, usize> = BTreeMap::new();
     let mut decoded = Vec::new();
@@ -160,6 +187,20 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
                                         .insert(header.winner, model_vector.clone());
                                 }
                             }
+                            let floats = match &msg {
+                                Message::Sensors { values, .. } => Some(values),
+                                Message::Events { model_vector, .. } => Some(model_vector),
+                                _ => None,
+                            };
+                            if let Some(v) = floats {
+                                let bad = v.iter().filter(|x| !x.is_finite()).count() as u64;
+                                if bad > 0 {
+                                    *out.sensor_faults
+                                        .non_finite_in_file
+                                        .entry(ch.name().to_string())
+                                        .or_default() += bad;
+                                }
+                            }
                             // Raw sensor frames are counted and kept without their values (the
                             // summary needs none; the steps need the frames' seqs).
                             if let Message::Sensors { header, .. } = &msg {
@@ -197,6 +238,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
                 out.lost.insert(topic.to_string(), n);
             }
         }
+        out.sensor_faults.read_metadata(rec);
     }
     let episodes = episodes_from_messages(&decoded);
     out.episodes = episodes
@@ -220,6 +262,35 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
             ended.iter().map(|e| e.events as f64).sum::<f64>() / ended.len() as f64;
     }
     Ok(out)
+}
+
+impl SensorFaults {
+    /// Takes the `sensor_faults.*` entries of the recorder's metadata record.
+    fn read_metadata(&mut self, rec: &BTreeMap<String, String>) {
+        for (k, v) in rec {
+            let Some(key) = k.strip_prefix("sensor_faults.") else {
+                continue;
+            };
+            let Ok(n) = v.parse::<u64>() else { continue };
+            self.recorded = true;
+            match key.split_once('.') {
+                None if key == "frames" => self.frames = n,
+                None if key == "held_frames" => self.held_frames = n,
+                None => {}
+                Some((i, kind)) => {
+                    let Ok(i) = i.parse::<usize>() else { continue };
+                    let c = self.held.entry(i).or_default();
+                    match kind {
+                        "nan" => c.nan = n,
+                        "pos_inf" => c.pos_inf = n,
+                        "neg_inf" => c.neg_inf = n,
+                        "out_of_range" => c.out_of_range = n,
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
 }
 
 impl Inspection {
@@ -264,6 +335,41 @@ impl Inspection {
             );
         } else if !self.lost.is_empty() {
             let _ = writeln!(s, "  recorded without loss (the recorder counted none)");
+        }
+        let f = &self.sensor_faults;
+        if f.recorded && f.held_values() > 0 {
+            let per: Vec<String> = f
+                .held
+                .iter()
+                .filter(|(_, c)| c.total() > 0)
+                .map(|(i, c)| {
+                    let kinds: Vec<String> = c
+                        .kinds()
+                        .iter()
+                        .filter(|(_, n)| *n > 0)
+                        .map(|(k, n)| format!("{k} {n}"))
+                        .collect();
+                    format!("channel {i}: {}", kinds.join(", "))
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "  sensor values held: {} values in {} of {} frames — a sensor cannot have them \
+                 (NaN, ±inf, >10% out of range); each held its channel's last good value ({})",
+                f.held_values(),
+                f.held_frames,
+                f.frames,
+                per.join("; ")
+            );
+        } else if f.recorded {
+            let _ = writeln!(
+                s,
+                "  sensor values: all {} frames as the source read them (none held)",
+                f.frames
+            );
+        }
+        for (topic, n) in &f.non_finite_in_file {
+            let _ = writeln!(s, "  NON-FINITE values in the file: {topic} {n}");
         }
         if let Some(m) = self.metadata.get("engram") {
             let get = |k: &str| m.get(k).map(String::as_str).unwrap_or("?");

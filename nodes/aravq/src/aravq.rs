@@ -66,6 +66,8 @@ pub struct Aravq {
     mean: Vec<f32>,
     winner: Option<usize>,
     rejected: u64,
+    /// Frames whose x̄ was novel and stable enough to allocate, refused at the cap.
+    refused: u64,
 }
 
 /// The squared Euclidean distance of `a` and `b` (of equal length) as ARAVQ computes it: the
@@ -154,6 +156,7 @@ impl Aravq {
             mean: vec![0.0; dim],
             winner: None,
             rejected: 0,
+            refused: 0,
             config,
         }
     }
@@ -262,7 +265,15 @@ impl Aravq {
         // vector (for set novelty too, by the triangle inequality), so it becomes the winner.
         let (eps, delta) = (self.config.epsilon, self.config.delta);
         let room = self.config.max_models == 0 || self.models.len() < self.config.max_models;
-        let allocated = self.config.adapt && room && d_x <= eps.min(d_m - delta);
+        // Defence in depth: the input was checked finite, and x̄ of finite frames is finite;
+        // a model vector must never hold anything else whatever reaches this line.
+        let novel = self.config.adapt
+            && d_x <= eps.min(d_m - delta)
+            && self.mean.iter().all(|x| x.is_finite());
+        let allocated = novel && room;
+        // At the cap a novel x̄ is refused (counted): no new vector; the nearest one wins and
+        // adapts under the usual ε/2 gate.
+        self.refused += (novel && !room) as u64;
         if allocated {
             self.models.push(&self.mean);
         }
@@ -283,9 +294,13 @@ impl Aravq {
                 if self.config.adapt && !allocated && d2.sqrt() < eps / 2.0 {
                     let beta = f64::from(self.config.beta);
                     for (m, &x) in self.models.get_mut(w).iter_mut().zip(&self.mean) {
-                        // In f64 so m stays between its old value and x̄ (finite).
+                        // In f64 so m stays between its old value and x̄ (finite); a
+                        // non-finite result (it cannot come from finite inputs) is not taken.
                         let mf = f64::from(*m);
-                        *m = (mf + beta * (f64::from(x) - mf)) as f32;
+                        let moved = (mf + beta * (f64::from(x) - mf)) as f32;
+                        if moved.is_finite() {
+                            *m = moved;
+                        }
                     }
                 }
             }
@@ -333,6 +348,12 @@ impl Aravq {
     /// Number of model vectors.
     pub fn model_count(&self) -> usize {
         self.models.len()
+    }
+
+    /// Frames whose x̄ would have been allocated (novel and stable) but the set was at
+    /// `max_models`: they were matched to the nearest model vector instead.
+    pub fn refused(&self) -> u64 {
+        self.refused
     }
 
     /// Frames rejected so far (wrong length, NaN or infinite).
@@ -455,6 +476,31 @@ mod tests {
             a.step(&[x]).unwrap();
         }
         assert_eq!(a.model_count(), 2);
+        assert_eq!(a.refused(), 2, "3 and 4 were novel: refused, counted");
+    }
+
+    #[test]
+    fn at_the_default_cap_the_set_stops_growing_and_the_nearest_vector_adapts() {
+        // An endless adapting run of ever-new inputs: without a cap, one vector per step.
+        let config = AravqConfig {
+            beta: 0.5,
+            ..cfg(1)
+        };
+        assert_eq!(config.max_models, crate::config::DEFAULT_MAX_MODELS);
+        let mut a = Aravq::new(config, 1).unwrap();
+        for i in 0..1000 {
+            a.step(&[i as f32]).unwrap();
+        }
+        assert_eq!(a.model_count(), crate::config::DEFAULT_MAX_MODELS);
+        assert_eq!(a.refused(), 1000 - crate::config::DEFAULT_MAX_MODELS as u64);
+        // At the cap an input near the last vector wins it and moves it (β = .5).
+        let last = a.model_count() - 1;
+        let before = a.models().get(last).unwrap()[0];
+        let s = a.step(&[before + 0.2]).unwrap();
+        assert_eq!((s.winner, s.allocated), (Some(last), false));
+        let after = a.models().get(last).unwrap()[0];
+        assert!((after - (before + 0.1)).abs() < 1e-5, "{before} -> {after}");
+        assert_eq!(a.model_count(), crate::config::DEFAULT_MAX_MODELS);
     }
 
     #[test]

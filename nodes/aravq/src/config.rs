@@ -82,7 +82,10 @@ pub struct AravqConfig {
     /// false freezes the model vectors: no allocation and no adaptation, winners and events
     /// only (for a pipeline started from a saved set). Default true.
     pub adapt: bool,
-    /// Largest number of model vectors to allocate; 0 means no cap. Default 0.
+    /// Largest number of model vectors to allocate; 0 means no cap. At the cap a novel x̄ is
+    /// refused (counted as `refused_novel` in the extractor's report): no vector is added, the
+    /// nearest one wins and adapts as usual. Default [`DEFAULT_MAX_MODELS`] (64), so an endless
+    /// adapting run holds a bounded set.
     pub max_models: usize,
 }
 
@@ -97,10 +100,15 @@ impl Default for AravqConfig {
             scale: InputScale::default(),
             weights: BTreeMap::new(),
             adapt: true,
-            max_models: 0,
+            max_models: DEFAULT_MAX_MODELS,
         }
     }
 }
+
+/// The default cap on model vectors: 8× the paper's 8 (the T-maze demo finds 5–10), so no
+/// run that learns hits it, while an endless adapting run on a drifting or broken sensor keeps
+/// a bounded set — 64 × dim floats, and a winner search of 64 distances per frame.
+pub const DEFAULT_MAX_MODELS: usize = 64;
 
 /// Largest δ and ε accepted.
 pub const MAX_DISTANCE: f32 = 1e6;
@@ -345,7 +353,7 @@ mod tests {
             (0.3, 0.8, 10, 0.001)
         );
         assert_eq!(c.novelty, Novelty::Mean);
-        assert!(c.adapt && c.max_models == 0 && c.scale.is_identity());
+        assert!(c.adapt && c.max_models == DEFAULT_MAX_MODELS && c.scale.is_identity());
         c.validate(5).unwrap();
     }
 

@@ -63,6 +63,6 @@ pub mod plot;
 mod stage;
 
 pub use aravq::{sq_dist, Aravq, Step};
-pub use config::{AravqConfig, InputScale, Novelty};
+pub use config::{AravqConfig, InputScale, Novelty, DEFAULT_MAX_MODELS};
 pub use error::AravqError;
 pub use models::{ModelSet, MODELS_FORMAT, MODELS_VERSION};

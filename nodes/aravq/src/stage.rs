@@ -116,6 +116,7 @@ impl ExtractorStage {
         report.rejected = self.aravq.rejected();
         report.note("model_vectors", self.aravq.model_count());
         report.note("events", self.events);
+        report.note("refused_novel", self.aravq.refused());
         (report, self.aravq.into_models())
     }
 }
@@ -230,5 +231,73 @@ mod tests {
         }
         assert_eq!(last.unwrap().winner, 1);
         assert_eq!(stage.finish().1, models, "frozen: unchanged");
+    }
+
+    mod hostile_sources {
+        use super::*;
+        use engram_bus::guard::{SensorGuard, SensorRange};
+        use proptest::prelude::*;
+
+        fn all_finite(stage: &ExtractorStage) -> bool {
+            stage
+                .aravq()
+                .models()
+                .iter()
+                .all(|m| m.iter().all(|x| x.is_finite()))
+        }
+
+        fn frames() -> impl Strategy<Value = Vec<Vec<u32>>> {
+            // Half the frames near the sensors' range, half any bit pattern at all (NaN, ±inf,
+            // subnormals, ±3e38), so both allocation and garbage are exercised.
+            let value = prop_oneof![
+                (0u32..1000).prop_map(|k| (k as f32 / 1000.0).to_bits()),
+                any::<u32>(),
+            ];
+            prop::collection::vec(prop::collection::vec(value, 3), 1..120)
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(200))]
+
+            /// A source's guard then ARAVQ: whatever bits the source sent, every `events`
+            /// message and every model vector is finite, and every frame is answered.
+            #[test]
+            fn any_bit_patterns_through_the_guard_leave_events_and_model_vectors_finite(
+                frames in frames(), small_buffer in any::<bool>()
+            ) {
+                let config = AravqConfig {
+                    buffer_len: if small_buffer { 1 } else { 3 },
+                    ..AravqConfig::default()
+                };
+                let mut stage = ExtractorStage::new(&config, None, 3).unwrap();
+                let mut guard = SensorGuard::new(vec![SensorRange::new(0.0, 1.0); 3]);
+                for (seq, bits) in frames.iter().enumerate() {
+                    let mut v: Vec<f32> = bits.iter().map(|b| f32::from_bits(*b)).collect();
+                    guard.apply(&mut v);
+                    prop_assert!(v.iter().all(|x| x.is_finite()));
+                    let (h, vector) = stage.step(&header(seq as u64, 0), &v);
+                    prop_assert_eq!(h.seq, seq as u64);
+                    prop_assert!(vector.iter().all(|x| x.is_finite()));
+                    prop_assert!(all_finite(&stage));
+                }
+                let (report, models) = stage.finish();
+                prop_assert_eq!(report.rejected, 0, "the guard let nothing bad through");
+                prop_assert!(models.iter().all(|m| m.iter().all(|x| x.is_finite())));
+            }
+
+            /// Defence in depth: fed the raw bits with no guard, ARAVQ rejects the non-finite
+            /// frames and its model vectors and messages stay finite all the same.
+            #[test]
+            fn any_bit_patterns_fed_directly_never_reach_a_model_vector(frames in frames()) {
+                let config = AravqConfig { buffer_len: 2, ..AravqConfig::default() };
+                let mut stage = ExtractorStage::new(&config, None, 3).unwrap();
+                for (seq, bits) in frames.iter().enumerate() {
+                    let v: Vec<f32> = bits.iter().map(|b| f32::from_bits(*b)).collect();
+                    let (_, vector) = stage.step(&header(seq as u64, 0), &v);
+                    prop_assert!(vector.iter().all(|x| x.is_finite()));
+                    prop_assert!(all_finite(&stage));
+                }
+            }
+        }
     }
 }
