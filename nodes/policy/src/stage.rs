@@ -35,6 +35,10 @@ pub struct PolicyStage<'p> {
     masks: VecDeque<(u32, u64, u32)>,
     /// (episode, running behavior, turns started) from the executor's `motor` commands.
     motor: (u32, u32, u32),
+    /// Inputs with a non-finite number that were cleaned before the policy saw them.
+    non_finite: u64,
+    /// Scratch for a cleaned model vector.
+    clean: Vec<f32>,
     report: NodeReport,
 }
 
@@ -63,13 +67,25 @@ impl<'p> PolicyStage<'p> {
             sensor_episode: u32::MAX,
             masks: VecDeque::with_capacity(MASK_HISTORY),
             motor: (u32::MAX, 0, 0),
+            non_finite: 0,
+            clean: Vec::new(),
             report,
         }
     }
 
-    /// An `episode` message (start, end, reward): online learners learn here.
+    /// An `episode` message (start, end, reward): online learners learn here. A non-finite
+    /// reward (anyone may publish on `episode`) reaches the policy as 0 and is counted
+    /// (`non_finite_inputs`): a learner never sees a non-finite number.
     pub fn episode_message(&mut self, msg: &EpisodeEvent) -> Result<(), PolicyError> {
-        self.policy.reward(msg).map_err(PolicyError::Learner)
+        if msg.reward.is_finite() {
+            return self.policy.reward(msg).map_err(PolicyError::Learner);
+        }
+        self.non_finite += 1;
+        let clean = EpisodeEvent {
+            reward: 0.0,
+            ..*msg
+        };
+        self.policy.reward(&clean).map_err(PolicyError::Learner)
     }
 
     /// A `sensors` frame: updates the feasibility filter exactly as the executor does (emptied
@@ -137,6 +153,18 @@ impl<'p> PolicyStage<'p> {
         let mut values = [0.0f32; MAX_ACTIONS];
         let (motor_episode, running, turns) = self.motor;
         let fresh = motor_episode != event.episode;
+        // Defence in depth: ARAVQ's model vectors are finite; should a non-finite number come
+        // all the same, the policy sees 0 in its place (counted) — and still answers, so
+        // nobody waits for this event.
+        let vector = if vector.iter().all(|x| x.is_finite()) {
+            vector
+        } else {
+            self.non_finite += 1;
+            self.clean.clear();
+            self.clean
+                .extend(vector.iter().map(|&x| if x.is_finite() { x } else { 0.0 }));
+            &self.clean
+        };
         let ctx = EventContext {
             event,
             vector,
@@ -164,6 +192,7 @@ impl<'p> PolicyStage<'p> {
     /// The report: the `actions` messages made and the policy's notes (it may save itself here).
     pub fn finish(self) -> NodeReport {
         let mut report = self.report;
+        report.note("non_finite_inputs", self.non_finite);
         self.policy.finish(&mut report);
         report
     }
@@ -179,6 +208,7 @@ mod tests {
     /// A policy that records what it was given.
     #[derive(Default)]
     struct Probe {
+        vectors: Vec<Vec<f32>>,
         masks: Vec<u32>,
         begun: Vec<u32>,
         rewards: Vec<f32>,
@@ -191,6 +221,7 @@ mod tests {
         }
         fn act(&mut self, ctx: &EventContext<'_>, values: &mut [f32]) -> Result<u32, PluginError> {
             self.masks.push(ctx.feasible);
+            self.vectors.push(ctx.vector.to_vec());
             values.copy_from_slice(&[1.0, 0.5, 0.25]);
             Ok(crate::best_feasible(values, ctx.feasible))
         }
@@ -351,5 +382,28 @@ mod tests {
         drop(stage);
         assert_eq!(probe.begun, vec![0, 1]);
         assert_eq!(probe.rewards, vec![1.0]);
+    }
+
+    #[test]
+    fn a_non_finite_vector_or_reward_never_reaches_the_policy() {
+        let mut probe = Probe::default();
+        let mut stage = PolicyStage::new(&mut probe, feasibility());
+        let answer = stage
+            .event(&event(0, 0, true), &[0.5, f32::NAN, f32::INFINITY])
+            .unwrap();
+        assert!(answer.is_some(), "still answered");
+        stage
+            .episode_message(&EpisodeEvent {
+                kind: EpisodeKind::Reward as u32,
+                reward: f32::NAN,
+                ..Default::default()
+            })
+            .unwrap();
+        let report = stage.finish();
+        assert!(report
+            .notes
+            .contains(&("non_finite_inputs".into(), "2".into())));
+        assert_eq!(probe.vectors, vec![vec![0.5, 0.0, 0.0]]);
+        assert_eq!(probe.rewards, vec![0.0]);
     }
 }
