@@ -539,6 +539,19 @@ fn round_frames(round: &Round, source: &str) -> u64 {
         .unwrap_or_else(|| round.lines.iter().map(|l| l.frames as u64).sum())
 }
 
+/// The frames of the episode `end` ends. A source's own end counts them; an end a person gave
+/// (`engram reward --end-episode`) cannot know them and carries 0: then they are the frames
+/// from the episode's start to the frame the person saw (`end.seq`), seqs being consecutive
+/// within a source's session.
+fn frames_of_end(start: Option<&EpisodeEvent>, end: &EpisodeEvent) -> u32 {
+    match start {
+        Some(s) if end.frames == 0 && s.episode == end.episode && end.seq >= s.seq => {
+            (end.seq - s.seq + 1).min(u32::MAX as u64) as u32
+        }
+        _ => end.frames,
+    }
+}
+
 /// Prints (unless quiet) and keeps the line of an episode's end.
 fn print_line(options: &RunOptions, msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>) {
     if msg.kind() == Some(EpisodeKind::End) {
@@ -653,13 +666,17 @@ fn run_round(
     let mut peer_lost = false;
     let mut interrupted = false;
     let mut saw = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
+        let mut msg = *msg;
         match msg.kind() {
-            Some(EpisodeKind::Start) => open = Some(*msg),
-            Some(EpisodeKind::End) => open = None,
+            Some(EpisodeKind::Start) => open = Some(msg),
+            Some(EpisodeKind::End) => {
+                msg.frames = frames_of_end(open.as_ref(), &msg);
+                open = None;
+            }
             _ => {}
         }
         last_episode = Some(last_episode.map_or(msg.episode, |e| e.max(msg.episode)));
-        print_line(options, msg, lines);
+        print_line(options, &msg, lines);
     };
     'supervise: loop {
         match episode_sub.recv(Some(Duration::from_millis(50))) {
@@ -787,5 +804,36 @@ mod tests {
         assert_eq!(next_recording(&first), dir.join("session.2.mcap"));
         assert_eq!(next_recording(&dir.join("log")), dir.join("log.1"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_persons_end_counts_the_frames_from_the_start_to_the_frame_seen() {
+        let start = EpisodeEvent {
+            seq: 100,
+            episode: 3,
+            kind: EpisodeKind::Start as u32,
+            ..Default::default()
+        };
+        // `engram reward --end-episode` at frame 141: 42 frames, not 0.
+        let person = EpisodeEvent {
+            seq: 141,
+            episode: 3,
+            kind: EpisodeKind::End as u32,
+            frames: 0,
+            ..Default::default()
+        };
+        assert_eq!(frames_of_end(Some(&start), &person), 42);
+        // A source's own count stands; so does 0 without the start or of another episode.
+        let counted = EpisodeEvent {
+            frames: 7,
+            ..person
+        };
+        assert_eq!(frames_of_end(Some(&start), &counted), 7);
+        assert_eq!(frames_of_end(None, &person), 0);
+        let other = EpisodeEvent {
+            episode: 4,
+            ..person
+        };
+        assert_eq!(frames_of_end(Some(&start), &other), 0);
     }
 }

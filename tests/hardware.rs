@@ -24,6 +24,8 @@ fn hardware_config(kind: &str) -> PathBuf {
 /// What the emulator said: goal lines, and its report at the end.
 #[derive(Default)]
 struct Seen {
+    /// `hostile cycle=N` lines (`--hostile`).
+    hostile_cycles: u64,
     goals: Vec<String>,
     rewards_given: Vec<String>,
     report: Option<serde_json::Value>,
@@ -44,10 +46,16 @@ impl Robot {
 
     /// `pipeline: None`: nobody watches (nobody gives rewards).
     fn start_watched(serve: &[&str], extra: &[&str], pipeline: Option<&str>) -> Robot {
+        // 20× real time unless the test says otherwise.
+        let speed: &[&str] = if extra.contains(&"--speed") {
+            &[]
+        } else {
+            &["--speed", "20"]
+        };
         let mut child = engram()
             .arg("robot-emulator")
             .args(serve)
-            .args(["--speed", "20"])
+            .args(speed)
             .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -61,6 +69,8 @@ impl Robot {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
                 if let Some(json) = line.strip_prefix("report ") {
                     s.lock().unwrap().report = serde_json::from_str(json).ok();
+                } else if let Some(n) = line.strip_prefix("hostile cycle=") {
+                    s.lock().unwrap().hostile_cycles = n.trim().parse().unwrap_or(0);
                 } else if line.starts_with("goal ") && pipeline.is_some() {
                     let pipeline = pipeline.as_deref().unwrap();
                     let field = |k: &str| {
@@ -101,6 +111,10 @@ impl Robot {
     }
 
     /// Stops the emulator (Ctrl-C) and returns what it said.
+    fn hostile_cycles(&self) -> u64 {
+        self.seen.lock().unwrap().hostile_cycles
+    }
+
     fn stop(mut self) -> Seen {
         signal(self.child.id() as i32, libc::SIGINT);
         wait_exit(&mut self.child, Duration::from_secs(10));
@@ -400,6 +414,242 @@ fn line_noise_damaged_frames_other_versions_and_a_changed_sensor_count_are_count
     }
     assert!(note(&summary, "robot", "garbage_bytes") > 0);
     assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+}
+
+/// Resident memory of the `engram node robot` child of the launcher `run`, kB.
+fn robot_node_rss_kb(run: u32) -> Option<u64> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // Field 4, after the `(comm)` that may hold spaces.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1)?.parse::<u32>().ok());
+        if ppid != Some(run) {
+            continue;
+        }
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        if args.len() > 2 && args[1] == b"node" && args[2] == b"robot" {
+            let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+            return status
+                .lines()
+                .find_map(|l| l.strip_prefix("VmRSS:"))
+                .and_then(|v| v.split_whitespace().next()?.parse().ok());
+        }
+    }
+    None
+}
+
+/// A hostile robot (`robot-emulator --hostile`, at real time: it announces 5 Hz) on `serve`,
+/// the pipeline of `config` with `link` (where the robot is) recording, for 3 hostile cycles:
+/// each has frames of NaN, +inf, −inf and out-of-range values, a burst of 2,000 frames back to
+/// back, and 5 periods of silence. Then a person ends the episode.
+fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
+    let dir = scratch(&format!("hw-hostile-{kind}"));
+    let pipeline = unique(&format!("hw-hostile-{kind}"));
+    let robot = Robot::start_watched(serve, &["--hostile", "--speed", "1"], None);
+    if kind == "serial" {
+        wait_for_link(Path::new(serve[1]));
+    } else {
+        wait_for(Duration::from_secs(10), "the emulator listens", || {
+            std::net::TcpStream::connect(serve[1]).is_ok()
+        });
+    }
+    let file = dir.join("session.mcap");
+    let mut run = engram()
+        .arg("run")
+        .arg(hardware_config(kind))
+        .args(["--set", &format!("pipeline.name={pipeline}")])
+        .args(["--set", link])
+        .args(["--episodes", "1", "--json", "--record"])
+        .arg(&file)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    const CYCLES: u64 = 3;
+    wait_for(Duration::from_secs(30), "the first hostile cycle", || {
+        robot.hostile_cycles() >= 1
+    });
+    let rss_first = robot_node_rss_kb(run.id()).expect("the robot node runs");
+    wait_for(Duration::from_secs(40), "three hostile cycles", || {
+        robot.hostile_cycles() >= CYCLES
+    });
+    let rss_last = robot_node_rss_kb(run.id()).expect("the robot node still runs");
+    // The next cycle's bad frames come 2 s after its line: end the episode now.
+    let out = engram()
+        .args(["reward", "0", "--end-episode", "--outcome", "aborted"])
+        .args(["--pipeline", &pipeline])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let status = wait_exit(&mut run, Duration::from_secs(30));
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let seen = robot.stop();
+    assert!(status.success(), "the run kept going to its end: {stderr}");
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = seen.report.expect("the emulator's report");
+    let sent = &report["hostile"];
+    let count = |k: &str| sent[k].as_u64().unwrap();
+    assert_eq!(count("cycles"), CYCLES, "{sent}");
+    let note_or_0 = |key: &str| {
+        summary["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == "robot")
+            .and_then(|n| {
+                n["notes"]
+                    .as_array()?
+                    .iter()
+                    .find(|kv| kv[0] == key)
+                    .and_then(|kv| kv[1].as_str()?.parse::<u64>().ok())
+            })
+            .unwrap_or(0)
+    };
+
+    // Values: every bad value of every channel counted by kind and held.
+    let layout = [
+        "ir_left_front",
+        "ir_left_rear",
+        "ir_right_front",
+        "ir_right_rear",
+        "light",
+    ];
+    for name in layout {
+        for (kind, frames) in [
+            ("nan", "nan_frames"),
+            ("pos_inf", "pos_inf_frames"),
+            ("neg_inf", "neg_inf_frames"),
+            ("out_of_range", "out_of_range_frames"),
+        ] {
+            assert_eq!(count(frames), CYCLES, "{sent}");
+            assert_eq!(
+                note_or_0(&format!("faults.{name}.{kind}")),
+                CYCLES,
+                "{name} {kind}: {summary}"
+            );
+        }
+    }
+    assert_eq!(note(&summary, "robot", "held_frames"), 4 * CYCLES);
+    assert_eq!(note(&summary, "robot", "held_values"), 4 * 5 * CYCLES);
+
+    // Rate: each burst but the few frames the bucket holds is dropped; every frame that came
+    // was published or dropped; each silence is one gap.
+    let dropped = note(&summary, "robot", "dropped_fast");
+    assert_eq!(note(&summary, "robot", "fast_frames"), dropped);
+    let bursts = count("burst_frames");
+    assert!(
+        dropped <= bursts && dropped + 5 * CYCLES >= bursts,
+        "dropped {dropped} of {bursts} burst frames: {summary}"
+    );
+    let published = summary["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == "robot")
+        .and_then(|n| {
+            n["published"]
+                .as_array()?
+                .iter()
+                .find(|t| t["topic"] == "sensors")?["count"]
+                .as_u64()
+        })
+        .unwrap();
+    assert_eq!(note(&summary, "robot", "frames"), published + dropped);
+    assert_eq!(note(&summary, "robot", "gaps"), CYCLES, "{summary}");
+    let longest = note(&summary, "robot", "longest_gap_ms");
+    assert!((1000..2000).contains(&longest), "{longest} ms");
+    assert_eq!(
+        note(&summary, "robot", "disconnects"),
+        0,
+        "the silence is no link loss"
+    );
+    assert_eq!(
+        stderr.matches("faster than its announced").count(),
+        1,
+        "warned once: {stderr}"
+    );
+
+    // Nothing non-finite reached ARAVQ, the events, the policy or the file.
+    assert_eq!(
+        summary["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == "aravq")
+            .unwrap()["rejected"],
+        0,
+        "{summary}"
+    );
+    let policy_inputs: Vec<u64> = summary["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|n| {
+            n["notes"]
+                .as_array()?
+                .iter()
+                .find(|kv| kv[0] == "non_finite_inputs")
+                .and_then(|kv| kv[1].as_str()?.parse().ok())
+        })
+        .collect();
+    assert_eq!(policy_inputs, [0], "{summary}");
+    let i = inspect(&file);
+    let f = &i["sensor_faults"];
+    assert_eq!(f["non_finite_in_file"], serde_json::json!({}), "{f}");
+    assert_eq!(f["recorded"], true, "{f}");
+    assert_eq!(f["held_frames"], 4 * CYCLES, "{f}");
+    for ch in 0..5 {
+        assert_eq!(f["held"][ch.to_string()]["nan"], CYCLES, "{f}");
+        assert_eq!(f["held"][ch.to_string()]["out_of_range"], CYCLES, "{f}");
+    }
+    assert_eq!(summary["episodes"].as_array().unwrap().len(), 1);
+
+    // Flat memory over the cycles: 2 of them, 4,000 burst frames between the looks.
+    assert!(
+        rss_last <= rss_first + 2048,
+        "the robot node grew from {rss_first} kB to {rss_last} kB"
+    );
+    eprintln!(
+        "hostile {kind}: {bursts} burst frames at up to {:.0} frames/s ({}× the announced 5 Hz), \
+         {dropped} dropped; RSS {rss_first} → {rss_last} kB",
+        sent["burst_rate_hz"].as_f64().unwrap(),
+        (sent["burst_rate_hz"].as_f64().unwrap() / 5.0) as u64
+    );
+    if kind == "tcp" {
+        assert!(
+            sent["burst_rate_hz"].as_f64().unwrap() >= 4000.0 * 5.0,
+            "the burst reached 4,000× the announced rate: {sent}"
+        );
+    }
+}
+
+#[test]
+fn a_hostile_robot_over_tcp_is_counted_exactly_and_the_run_keeps_going() {
+    let addr = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().to_string()
+    };
+    hostile_robot_holds("tcp", &["--tcp", &addr], &format!("source.address={addr}"));
+}
+
+#[test]
+fn a_hostile_robot_over_a_pty_is_counted_exactly_and_the_run_keeps_going() {
+    let dir = scratch("hw-hostile-pty");
+    let pty = dir.join("robot");
+    let path = pty.to_str().unwrap().to_string();
+    hostile_robot_holds("serial", &["--pty", &path], &format!("source.port={path}"));
 }
 
 #[test]
