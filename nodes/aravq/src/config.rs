@@ -105,7 +105,7 @@ impl Default for AravqConfig {
     }
 }
 
-/// The default cap on model vectors: 8× the paper's 8 (the T-maze demo finds 5–10), so no
+/// The default cap on model vectors: 8× the paper's 8 (its T-maze set), so no
 /// run that learns hits it, while an endless adapting run on a drifting or broken sensor keeps
 /// a bounded set — 64 × dim floats, and a winner search of 64 distances per frame.
 pub const DEFAULT_MAX_MODELS: usize = 64;
