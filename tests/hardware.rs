@@ -452,7 +452,12 @@ fn robot_node_rss_kb(run: u32) -> Option<u64> {
 fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
     let dir = scratch(&format!("hw-hostile-{kind}"));
     let pipeline = unique(&format!("hw-hostile-{kind}"));
-    let robot = Robot::start_watched(serve, &["--hostile", "--speed", "1"], None);
+    const CYCLES: u64 = 3;
+    let robot = Robot::start_watched(
+        serve,
+        &["--hostile", "--hostile-cycles", "3", "--speed", "1"],
+        None,
+    );
     if kind == "serial" {
         wait_for_link(Path::new(serve[1]));
     } else {
@@ -472,7 +477,6 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    const CYCLES: u64 = 3;
     wait_for(Duration::from_secs(30), "the first hostile cycle", || {
         robot.hostile_cycles() >= 1
     });
@@ -481,7 +485,7 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
         robot.hostile_cycles() >= CYCLES
     });
     let rss_last = robot_node_rss_kb(run.id()).expect("the robot node still runs");
-    // The next cycle's bad frames come 2 s after its line: end the episode now.
+    // Then only plain frames: a person ends the episode.
     let out = engram()
         .args(["reward", "0", "--end-episode", "--outcome", "aborted"])
         .args(["--pipeline", &pipeline])
@@ -518,7 +522,8 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
             .unwrap_or(0)
     };
 
-    // Values: every bad value of every channel counted by kind and held.
+    // Values: every bad value of every channel counted by kind and held, exactly as sent (the
+    // emulator's cycles count from the pipeline's connect: all of them reached it).
     let layout = [
         "ir_left_front",
         "ir_left_rear",
@@ -536,7 +541,7 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
             assert_eq!(count(frames), CYCLES, "{sent}");
             assert_eq!(
                 note_or_0(&format!("faults.{name}.{kind}")),
-                CYCLES,
+                count(frames),
                 "{name} {kind}: {summary}"
             );
         }
@@ -567,6 +572,7 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
         })
         .unwrap();
     assert_eq!(note(&summary, "robot", "frames"), published + dropped);
+    assert_eq!(count("silences"), CYCLES, "{sent}");
     assert_eq!(note(&summary, "robot", "gaps"), CYCLES, "{summary}");
     let longest = note(&summary, "robot", "longest_gap_ms");
     assert!((1000..2000).contains(&longest), "{longest} ms");

@@ -45,6 +45,9 @@ pub struct RobotEmulatorArgs {
     /// emulator::hostile); prints `hostile cycle=N` after each cycle.
     #[arg(long, conflicts_with = "lockstep")]
     pub hostile: bool,
+    /// With --hostile: this many cycles (counted from the host's connect), then plain frames.
+    #[arg(long, value_name = "N", requires = "hostile")]
+    pub hostile_cycles: Option<u64>,
 }
 
 impl RobotEmulatorArgs {
@@ -69,6 +72,7 @@ impl RobotEmulatorArgs {
         )?;
         options.lockstep = self.lockstep;
         options.hostile = self.hostile;
+        options.hostile_cycles = self.hostile_cycles;
         emulate(&config, &at, options)?;
         Ok(crate::exit::OK)
     }
@@ -97,6 +101,7 @@ pub fn emulator_options(
         lockstep: false,
         faults_every,
         hostile: false,
+        hostile_cycles: None,
     })
 }
 

@@ -12,8 +12,11 @@
 //! | 15 | the frame, then [`SILENCE_PERIODS`] announced periods of silence (robot time, not `--speed`'s) |
 //!
 //! and prints `hostile cycle=N` when cycle N is over (at the first frame after its silence).
-//! Every frame it does send is counted in [`HostileReport`], so a test can hold a host's
-//! counts against it.
+//! After `max_cycles` cycles (if set) it sends only the frames as sensed. The cycle and its
+//! counts start afresh at each host's connect, so they are what the host connected now saw
+//! (the frames of an earlier connection left in a pty's buffer reach a new host before its
+//! hello, and a host skips those). Every frame it does send is counted in [`HostileReport`],
+//! so a test can hold a host's counts against it.
 
 use std::time::Duration;
 
@@ -64,6 +67,7 @@ pub enum After {
 #[derive(Debug, Clone)]
 pub struct Hostile {
     hello: Hello,
+    max_cycles: Option<u64>,
     at: u32,
     silence: Duration,
     /// A silence is being kept: the next frame ends the cycle.
@@ -82,11 +86,12 @@ enum Kind {
 }
 
 impl Hostile {
-    /// The cycle for a robot announcing `hello`.
-    pub fn new(hello: Hello) -> Self {
+    /// The cycle for a robot announcing `hello`, `max_cycles` times (`None`: without end).
+    pub fn new(hello: Hello, max_cycles: Option<u64>) -> Self {
         let silence = Duration::from_secs_f64(SILENCE_PERIODS as f64 / hello.rate_hz as f64);
         Self {
             hello,
+            max_cycles,
             at: 0,
             silence,
             in_silence: false,
@@ -94,7 +99,21 @@ impl Hostile {
         }
     }
 
+    /// A host connected: the cycle and the counts start afresh.
+    pub fn restart(&mut self) {
+        self.at = 0;
+        self.in_silence = false;
+        self.report = HostileReport::default();
+    }
+
+    fn over(&self) -> bool {
+        self.max_cycles.is_some_and(|n| self.report.cycles >= n)
+    }
+
     fn kind(&self) -> Option<Kind> {
+        if self.over() {
+            return None;
+        }
         match self.at {
             10 => Some(Kind::Nan),
             11 => Some(Kind::PosInf),
@@ -122,6 +141,7 @@ impl Hostile {
             }
         }
         let after = match self.at {
+            _ if self.over() => After::Nothing,
             14 => After::Burst(BURST_FRAMES),
             15 => After::Silence(self.silence),
             _ => After::Nothing,
@@ -140,9 +160,10 @@ impl Hostile {
                 None => {}
             }
         }
-        if self.at == 15 {
+        if self.at == 15 && !self.over() {
             self.in_silence = true;
-            self.report.silences += 1;
+            // A silence after a frame nobody got is none the host could see.
+            self.report.silences += went_out as u64;
         }
         self.at = (self.at + 1) % CYCLE_FRAMES;
     }
@@ -177,10 +198,11 @@ mod tests {
                 },
             ],
         };
-        let mut h = Hostile::new(hello);
+        let mut h = Hostile::new(hello, Some(2));
         let mut afters = Vec::new();
         let mut cycles_seen = 0;
-        for _ in 0..CYCLE_FRAMES * 2 + 1 {
+        // Two cycles, then only sensed frames.
+        for _ in 0..CYCLE_FRAMES * 4 {
             let mut f = SensorFrame {
                 seq: 0,
                 stamp_us: 0,
@@ -214,7 +236,9 @@ mod tests {
         assert_eq!(afters[15], After::Silence(Duration::from_secs(1)));
         assert_eq!(
             afters.iter().filter(|a| **a == After::Nothing).count(),
-            (CYCLE_FRAMES as usize - 2) * 2 + 1
+            CYCLE_FRAMES as usize * 4 - 4
         );
+        h.restart();
+        assert_eq!(h.report, HostileReport::default());
     }
 }

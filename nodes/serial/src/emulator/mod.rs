@@ -93,6 +93,8 @@ pub struct EmulatorOptions {
     /// out-of-range values, a burst at thousands of times the announced rate, a silence —
     /// over and over. Realtime only (not with `lockstep`). Default false.
     pub hostile: bool,
+    /// With `hostile`: this many cycles, then only frames as sensed. Default: without end.
+    pub hostile_cycles: Option<u64>,
 }
 
 impl Default for EmulatorOptions {
@@ -105,6 +107,7 @@ impl Default for EmulatorOptions {
             lockstep: false,
             faults_every: None,
             hostile: false,
+            hostile_cycles: None,
         }
     }
 }

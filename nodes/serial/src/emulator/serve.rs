@@ -196,7 +196,10 @@ pub fn serve(
         });
     }
     let mut robot = EmulatedRobot::new(config, options);
-    let mut hostile = robot.options.hostile.then(|| Hostile::new(robot.hello()));
+    let mut hostile = robot
+        .options
+        .hostile
+        .then(|| Hostile::new(robot.hello(), robot.options.hostile_cycles));
     let mut decoder = Decoder::new();
     let mut msgs = Vec::new();
     let mut buf = [0u8; 4096];
@@ -297,8 +300,14 @@ pub fn serve(
         decoder.push(&buf[..n], &mut msgs);
         let now = Instant::now();
         for m in msgs.drain(..) {
+            let connects = robot.report.connects;
             for answer in robot.handle(m, now) {
                 port.write(&answer.to_wire());
+            }
+            if robot.report.connects != connects {
+                if let Some(h) = hostile.as_mut() {
+                    h.restart();
+                }
             }
         }
     }
