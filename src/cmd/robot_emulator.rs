@@ -44,6 +44,14 @@ pub struct RobotEmulatorArgs {
     /// acknowledgement (a host must not count them in the new episode).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub stale_frames: u32,
+    /// For testing a host: over and over, frames of NaN, +inf, −inf and out-of-range values,
+    /// a burst of 2,000 frames back to back, 5 periods of silence (engram_serial's
+    /// emulator::hostile); prints `hostile cycle=N` after each cycle.
+    #[arg(long, conflicts_with = "lockstep")]
+    pub hostile: bool,
+    /// With --hostile: this many cycles (counted from the host's connect), then plain frames.
+    #[arg(long, value_name = "N", requires = "hostile")]
+    pub hostile_cycles: Option<u64>,
 }
 
 impl RobotEmulatorArgs {
@@ -68,6 +76,8 @@ impl RobotEmulatorArgs {
         )?;
         options.lockstep = self.lockstep;
         options.stale_frames = self.stale_frames;
+        options.hostile = self.hostile;
+        options.hostile_cycles = self.hostile_cycles;
         emulate(&config, &at, options)?;
         Ok(crate::exit::OK)
     }
@@ -96,6 +106,8 @@ pub fn emulator_options(
         lockstep: false,
         faults_every,
         stale_frames: 0,
+        hostile: false,
+        hostile_cycles: None,
     })
 }
 

@@ -10,7 +10,7 @@ use std::time::Duration;
 use engram_bus::source::{SourcePorts, SourceSpec};
 use engram_bus::{shutdown, Bus, BusError, ClockMode, MotorCommand, NodeReport, Ticker};
 
-pub use crate::stage::{SourceFrame, SourceStage};
+pub use crate::stage::{sensor_ranges, SourceFrame, SourceStage};
 use crate::{SimConfig, SimError, SENSOR_LEN};
 
 /// How the source node runs.
@@ -67,7 +67,7 @@ pub fn run(bus: &Bus, config: &SimConfig, options: &SourceOptions) -> Result<Nod
             if let Some(p) = &ports.true_pose {
                 p.send(&frame.true_pose)?;
             }
-            ports.sensors.send(&frame.header, &frame.values)?;
+            ports.send_guarded(&frame.header, &frame.values, stage.guard())?;
 
             let (seq, episode) = (frame.header.seq, frame.header.episode);
             let command = match options.clock {

@@ -28,9 +28,11 @@ use crate::protocol::{Hello, Message, SensorFrame, SensorSpec, WireOdometry};
 use crate::SerialError;
 
 mod faults;
+pub mod hostile;
 mod serve;
 
 pub use faults::fault_burst;
+pub use hostile::{Hostile, HostileReport};
 pub use serve::{serve, Serve};
 
 /// The emulated robot's sensor layout.
@@ -92,6 +94,12 @@ pub struct EmulatorOptions {
     /// before (as a robot whose frames were already on their way), then the acknowledgement.
     /// Default 0.
     pub stale_frames: u32,
+    /// For testing a host: the hostile cycle of [`hostile`] — frames of NaN, ±inf and
+    /// out-of-range values, a burst at thousands of times the announced rate, a silence —
+    /// over and over. Realtime only (not with `lockstep`). Default false.
+    pub hostile: bool,
+    /// With `hostile`: this many cycles, then only frames as sensed. Default: without end.
+    pub hostile_cycles: Option<u64>,
 }
 
 impl Default for EmulatorOptions {
@@ -104,6 +112,8 @@ impl Default for EmulatorOptions {
             lockstep: false,
             faults_every: None,
             stale_frames: 0,
+            hostile: false,
+            hostile_cycles: None,
         }
     }
 }
@@ -161,6 +171,9 @@ pub struct EmulatorReport {
     pub latency_p99_us: Option<f64>,
     /// Frames whose command came back.
     pub latency_samples: usize,
+    /// What the hostile cycle sent ([`EmulatorOptions::hostile`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hostile: Option<HostileReport>,
 }
 
 /// The robot's logic, without I/O: messages and clock ticks in, messages out.
