@@ -127,6 +127,8 @@ fn killing_the_launcher_stops_every_child_within_a_second_and_leaves_nothing() {
     let kinds = ["sim", "aravq", "executor", "explore", "recorder"];
     wait_up(&name, &kinds);
     // Frames flow: the recorder closed a chunk (it flushes every 500 ms).
+    // Two chunks: under load the first can close before the first `sensors` frame is in.
+    wait_for_a_chunk(&file);
     wait_for_a_chunk(&file);
     let children = pids_of(&name, None);
     assert_eq!(children.len(), kinds.len(), "{children:?}");
