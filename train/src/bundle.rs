@@ -769,6 +769,38 @@ mod tests {
     }
 
     #[test]
+    fn a_format_1_bundle_loads_as_the_t_mazes_with_its_new_turns_as_switches() {
+        let b = bundle();
+        let mut manifest: serde_json::Value = serde_json::to_value(&b.manifest).unwrap();
+        let m = manifest.as_object_mut().unwrap();
+        m.remove("task");
+        let at = m.remove("new_switches_at").unwrap();
+        m.insert("new_turns_at".into(), at);
+        let manifest = serde_json::to_vec_pretty(&manifest).unwrap();
+        let mut old = Vec::new();
+        old.extend_from_slice(BUNDLE_MAGIC);
+        old.extend_from_slice(&1u32.to_le_bytes());
+        old.extend_from_slice(&(manifest.len() as u32).to_le_bytes());
+        old.extend_from_slice(&manifest);
+        old.extend_from_slice(&(b.checkpoint.len() as u64).to_le_bytes());
+        old.extend_from_slice(&b.checkpoint);
+        let crc = crc32fast::hash(&old);
+        old.extend_from_slice(&crc.to_le_bytes());
+        let read = Bundle::from_bytes(&old, Path::new("old")).unwrap();
+        assert_eq!(read.manifest.task, "tmaze");
+        assert_eq!(read.manifest.new_switches_at, b.manifest.new_switches_at);
+        // A version from the future is refused, naming the versions this engram reads.
+        old[8..12].copy_from_slice(&9u32.to_le_bytes());
+        let body = old.len() - 4;
+        let crc = crc32fast::hash(&old[..body]);
+        old[body..].copy_from_slice(&crc.to_le_bytes());
+        let e = Bundle::from_bytes(&old, Path::new("new"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("format version 9"), "{e}");
+    }
+
+    #[test]
     fn the_origin_is_in_the_manifest_and_a_bundle_without_it_still_loads() {
         let mut b = bundle();
         let text = String::from_utf8(b.to_bytes())
@@ -785,7 +817,10 @@ mod tests {
         b.manifest.learner.origin = None;
         let old = b.to_bytes();
         assert!(!String::from_utf8_lossy(&old).contains("origin"));
-        assert_eq!(u32::from_le_bytes(old[8..12].try_into().unwrap()), 1);
+        assert_eq!(
+            u32::from_le_bytes(old[8..12].try_into().unwrap()),
+            BUNDLE_VERSION
+        );
         assert_eq!(Bundle::from_bytes(&old, Path::new("b")).unwrap(), b);
         // An engram of before reads the new key's learner (LearnerIdentity allows unknown keys).
         #[derive(Deserialize)]
