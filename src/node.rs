@@ -112,6 +112,18 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
     let task = config.task_impl()?;
     // The layout the task's controller steers with (a robot's, once its hello was folded in).
     let layout = config.sensor_names().unwrap_or_default();
+    // Every policy slot's node: the policy over the task's feasibility filter and behaviors.
+    let run_policy = |policy: &mut dyn engram_policy::node::Policy| -> Result<NodeReport> {
+        let feasibility = task.feasibility(&layout, &config.executor)?;
+        Ok(engram_policy::node::run(
+            &bus,
+            policy,
+            feasibility,
+            task.behaviors(),
+            clock,
+            peer_timeout,
+        )?)
+    };
     let result: NodeReport = match kind {
         NodeKind::Sim => {
             let options = engram_sim::node::SourceOptions {
@@ -161,15 +173,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 task.behaviors().clone(),
                 task.explore_plan(),
             );
-            let feasibility = task.feasibility(&layout, &config.executor)?;
-            engram_policy::node::run(
-                &bus,
-                &mut explorer,
-                feasibility,
-                task.behaviors(),
-                clock,
-                peer_timeout,
-            )?
+            run_policy(&mut explorer)?
         }
         NodeKind::Policy if config.learner.bundle.is_some() => {
             let (bundle, path) = policy_bundle(config)?.expect("a bundle is configured");
@@ -180,15 +184,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
             eprintln!("engram: {found}");
             let learner = bundle.learner(&found.plugin, &path)?;
             let mut policy = bundle.policy(learner, lc);
-            let feasibility = task.feasibility(&layout, &config.executor)?;
-            engram_policy::node::run(
-                &bus,
-                &mut policy,
-                feasibility,
-                task.behaviors(),
-                clock,
-                peer_timeout,
-            )?
+            run_policy(&mut policy)?
         }
         NodeKind::Policy => {
             let lc = &config.learner;
@@ -211,15 +207,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 learner.load(&bytes)?;
             }
             let mut policy = engram_policy::LearnerPolicy::new(learner, lc);
-            let feasibility = task.feasibility(&layout, &config.executor)?;
-            engram_policy::node::run(
-                &bus,
-                &mut policy,
-                feasibility,
-                task.behaviors(),
-                clock,
-                peer_timeout,
-            )?
+            run_policy(&mut policy)?
         }
         NodeKind::Replay => {
             let options = engram_replay::node::ReplayNodeOptions {

@@ -203,20 +203,8 @@ pub struct Estimate {
 }
 
 /// The executor's choice: the feasible action with the highest value (ties: lowest index;
-/// non-finite values lose); `None` when no action is feasible.
-pub fn greedy_feasible(values: &[f32], mask: u32) -> Option<u32> {
-    let mut best: Option<(usize, f32)> = None;
-    for (i, v) in values.iter().enumerate().take(32) {
-        if mask & (1 << i) == 0 {
-            continue;
-        }
-        let v = if v.is_finite() { *v } else { f32::NEG_INFINITY };
-        if best.is_none_or(|(_, b)| v > b) {
-            best = Some((i, v));
-        }
-    }
-    best.map(|(i, _)| i as u32)
-}
+/// non-finite values lose); `None` when no action is feasible. The task boundary's one rule.
+pub use engram_task::best_feasible as greedy_feasible;
 
 /// Whether the network's (constrained) values at `step` give what the robot did there
 /// (module docs).

@@ -298,17 +298,8 @@ impl Executor {
     /// The behavior to run for action values `values` given feasibility `mask`: the feasible one
     /// with the highest value (ties: lowest index); `None` when nothing is feasible.
     pub fn best_feasible(values: &[f32], mask: u32) -> Option<Behavior> {
-        let mut best: Option<(usize, f32)> = None;
-        for (i, v) in values.iter().take(N_BEHAVIORS).enumerate() {
-            if mask & (1 << i) == 0 {
-                continue;
-            }
-            let v = if v.is_finite() { *v } else { f32::NEG_INFINITY };
-            if best.is_none_or(|(_, b)| v > b) {
-                best = Some((i, v));
-            }
-        }
-        best.and_then(|(i, _)| Behavior::from_index(i))
+        let values = values.get(..N_BEHAVIORS).unwrap_or(values);
+        crate::best_feasible(values, mask).and_then(|i| Behavior::from_index(i as usize))
     }
 
     /// At an event: chooses the best feasible behavior by `values` and starts it (a running
