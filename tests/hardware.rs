@@ -1012,7 +1012,9 @@ fn second_pipeline_refused_while_the_first_reconnects(
 ) {
     let dir = scratch(&format!("hw-race-{kind}"));
     let first = unique(&format!("hw-race-{kind}-a"));
-    let mut robot = Robot::start_watched(serve, &[], None);
+    // 5× real time, not 20×: the episode (~25 s real) must outlast the first chunk under
+    // load, or pipeline 1 is done before its robot is killed (CI, 2026-12-20: 1 connect).
+    let mut robot = Robot::start_watched(serve, &["--speed", "5"], None);
     ready();
     let file = dir.join("session.mcap");
     let mut run = engram()
@@ -1026,6 +1028,10 @@ fn second_pipeline_refused_while_the_first_reconnects(
         .spawn()
         .unwrap();
     common::wait_for_a_chunk(&file);
+    assert!(
+        run.try_wait().unwrap().is_none(),
+        "pipeline 1 ended its episode before its robot was killed: the test proves nothing"
+    );
     robot.child.kill().unwrap();
     robot.child.wait().unwrap();
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));

@@ -14,7 +14,11 @@
 //! resolves to when it exists (`/dev/serial/by-id/…` and `/dev/ttyUSB0` are one robot; a
 //! pty's link and its `/dev/pts/N` too); a TCP robot by `host:port` as given and by every
 //! address it resolves to. Every key is locked: two owners that share any key exclude each
-//! other.
+//! other. The name as given is held for the owner's whole life; a resolved key only while the
+//! name resolves to it: before each reconnect the owner [refreshes](PortLock::refresh) its
+//! keys, letting go of a device its link no longer names. A `/dev/pts/N` or `/dev/ttyUSB0` is
+//! reused by the next pty or adapter plugged in, which is another robot; a pipeline waiting for
+//! its unplugged robot must not keep that one from its own pipeline.
 //!
 //! **A killed owner**: the kernel drops an flock with its last descriptor, so the lock of a
 //! `kill -9`ed pipeline is free at once; its file, left behind, is taken over (the pid in it is
@@ -30,16 +34,41 @@ use crate::{Endpoint, SerialError};
 /// An exclusive claim on a robot's port or address, held until dropped (or the process dies).
 #[derive(Debug)]
 pub struct PortLock {
-    files: Vec<(PathBuf, File)>,
+    owner: String,
+    /// (key, lock file, its locked descriptor), sorted by key.
+    files: Vec<(String, PathBuf, File)>,
 }
 
 impl PortLock {
     /// Claims `endpoint` for `owner` (e.g. `pipeline tmaze-robot`), or fails with
     /// [`SerialError::InUse`] naming the port and who holds it.
     pub fn acquire(endpoint: &Endpoint, owner: &str) -> Result<PortLock, SerialError> {
+        let mut lock = PortLock {
+            owner: owner.to_string(),
+            files: Vec::new(),
+        };
+        // On a refusal, ours so far are released by the drop of `lock`.
+        lock.refresh(endpoint)?;
+        Ok(lock)
+    }
+
+    /// Brings the claim up to the names `endpoint` goes by now (module docs): keys it no
+    /// longer resolves to are let go, new ones taken. A new key another owner holds is
+    /// [`SerialError::InUse`]; the claim is then as it was, less the keys let go.
+    pub fn refresh(&mut self, endpoint: &Endpoint) -> Result<(), SerialError> {
+        let now = keys(endpoint);
+        self.files.retain(|(key, path, _)| {
+            let keep = now.contains(key);
+            if !keep {
+                let _ = std::fs::remove_file(path);
+            }
+            keep
+        });
         let dir = lock_dir();
-        let mut files = Vec::new();
-        for key in keys(endpoint) {
+        for key in now {
+            if self.files.iter().any(|(k, ..)| *k == key) {
+                continue;
+            }
             let path = dir.join(file_name(&key));
             match locked(&path).map_err(|reason| SerialError::Lock {
                 path: path.display().to_string(),
@@ -49,13 +78,11 @@ impl PortLock {
                     // Who holds it, for the message a second owner gets.
                     let _ = file.set_len(0);
                     let _ = file.rewind();
-                    let _ = write!(file, "pid {} {owner}", std::process::id());
+                    let _ = write!(file, "pid {} {}", std::process::id(), self.owner);
                     let _ = file.flush();
-                    files.push((path, file));
+                    self.files.push((key, path, file));
                 }
                 Err(file) => {
-                    // Ours so far are released by the drop of `files`.
-                    drop(PortLock { files });
                     return Err(SerialError::InUse {
                         endpoint: endpoint.to_string(),
                         holder: holder(file),
@@ -64,12 +91,12 @@ impl PortLock {
                 }
             }
         }
-        Ok(PortLock { files })
+        Ok(())
     }
 
     /// The lock files held.
     pub fn paths(&self) -> impl Iterator<Item = &Path> {
-        self.files.iter().map(|(p, _)| p.as_path())
+        self.files.iter().map(|(_, p, _)| p.as_path())
     }
 }
 
@@ -77,7 +104,7 @@ impl Drop for PortLock {
     fn drop(&mut self) {
         // Removed while still held: whoever opened it meanwhile finds it gone once it has the
         // lock and opens the path again (`locked`), so no lock files of idle robots stay.
-        for (path, _) in &self.files {
+        for (_, path, _) in &self.files {
             let _ = std::fs::remove_file(path);
         }
     }
@@ -241,6 +268,36 @@ mod tests {
         std::os::unix::fs::symlink(&dev, &link).unwrap();
         let _a = PortLock::acquire(&serial(link.to_str().unwrap()), "a").unwrap();
         assert!(PortLock::acquire(&serial(dev.to_str().unwrap()), "b").is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The CI failure of 2026-12-20: a pipeline waiting for its unplugged emulator kept the
+    /// `/dev/pts/N` that the next emulator got, and that emulator's pipeline was refused.
+    #[test]
+    fn a_device_the_link_no_longer_names_is_let_go_at_the_refresh() {
+        let dir = std::env::temp_dir().join(format!("engram-lock-reuse-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let dev = dir.join("pts0");
+        std::fs::write(&dev, b"").unwrap();
+        let mine = dir.join("mine");
+        std::os::unix::fs::symlink(&dev, &mine).unwrap();
+        let mut a = PortLock::acquire(&serial(mine.to_str().unwrap()), "a").unwrap();
+        // My robot unplugged: its link dangles; pts0 goes to another robot with its own link.
+        std::fs::remove_file(&mine).unwrap();
+        let theirs = dir.join("theirs");
+        std::os::unix::fs::symlink(&dev, &theirs).unwrap();
+        assert!(PortLock::acquire(&serial(theirs.to_str().unwrap()), "b").is_err());
+        a.refresh(&serial(mine.to_str().unwrap())).unwrap();
+        let b = PortLock::acquire(&serial(theirs.to_str().unwrap()), "b").unwrap();
+        // My name stays mine while I wait; and my robot back on the taken device is refused.
+        assert!(PortLock::acquire(&serial(mine.to_str().unwrap()), "c").is_err());
+        std::os::unix::fs::symlink(&dev, &mine).unwrap();
+        let e = a.refresh(&serial(mine.to_str().unwrap())).unwrap_err();
+        assert!(e.to_string().contains("pid"), "{e}");
+        drop(b);
+        a.refresh(&serial(mine.to_str().unwrap())).unwrap();
+        assert_eq!(a.paths().count(), 2);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

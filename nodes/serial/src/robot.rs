@@ -180,6 +180,10 @@ impl Robot {
 
     fn connect(&mut self) -> Result<(), SerialError> {
         self.claim(&format!("pid {}", std::process::id()))?;
+        if let Some(lock) = &mut self.lock {
+            // The device the port named before may be another robot's by now.
+            lock.refresh(&self.endpoint)?;
+        }
         let mut link = Link::open(&self.endpoint, self.options.hello_timeout)?;
         self.decoder.reset();
         self.pending.clear();
