@@ -550,6 +550,43 @@ fn frames_of_end(start: Option<&EpisodeEvent>, end: &EpisodeEvent) -> u32 {
     }
 }
 
+/// `episode` messages in the order of their episodes and frames, a start before an end at
+/// its frame. A person's end and the source's start come from two publishers, and a
+/// subscriber does not order two publishers' messages: a launcher slow to read (CI,
+/// 2026-12-20) took episode 3's end before its start and printed `frames 0`.
+fn in_frame_order(batch: &mut [EpisodeEvent]) {
+    batch.sort_by_key(|m| (m.episode, m.seq, m.kind() == Some(EpisodeKind::End)));
+}
+
+/// The episode ends a run prints: each once, with its frames.
+#[derive(Debug, Default)]
+struct EndBook {
+    /// The start of the running episode.
+    open: Option<EpisodeEvent>,
+    /// The last episode ended.
+    ended: Option<u32>,
+}
+
+impl EndBook {
+    /// `msg` as it is to be shown (an end with its frames, [`frames_of_end`]), or `None` for
+    /// an end of an episode already ended: a person's end sent again because it saw no frame
+    /// of the next episode in time is one end.
+    fn take(&mut self, msg: &EpisodeEvent) -> Option<EpisodeEvent> {
+        let mut msg = *msg;
+        match msg.kind() {
+            Some(EpisodeKind::Start) => self.open = Some(msg),
+            Some(EpisodeKind::End) if self.ended.is_some_and(|e| e >= msg.episode) => return None,
+            Some(EpisodeKind::End) => {
+                msg.frames = frames_of_end(self.open.as_ref(), &msg);
+                self.open = None;
+                self.ended = Some(msg.episode);
+            }
+            _ => {}
+        }
+        Some(msg)
+    }
+}
+
 /// Prints (unless quiet) and keeps the line of an episode's end.
 fn print_line(
     options: &RunOptions,
@@ -693,31 +730,31 @@ fn run_round(
     // Timing starts at the first frame (the first episode start), not at process spawn.
     let mut start: Option<Instant> = None;
     let mut lines = Vec::new();
-    let mut open: Option<EpisodeEvent> = None;
+    let mut book = EndBook::default();
     let mut last_episode: Option<u32> = None;
     let mut peer_lost = false;
     let task = config.task_impl()?;
     let mut saw = |msg: &EpisodeEvent, lines: &mut Vec<EpisodeLine>| {
-        let mut msg = *msg;
-        match msg.kind() {
-            Some(EpisodeKind::Start) => open = Some(msg),
-            Some(EpisodeKind::End) => {
-                msg.frames = frames_of_end(open.as_ref(), &msg);
-                open = None;
-            }
-            _ => {}
-        }
+        let Some(msg) = book.take(msg) else { return };
         last_episode = Some(last_episode.map_or(msg.episode, |e| e.max(msg.episode)));
         print_line(options, task.as_ref(), &msg, lines);
     };
     'supervise: while failure.is_none() && !interrupted {
         match episode_sub.recv(Some(Duration::from_millis(50))) {
-            Ok(msg) => {
+            Ok(first) => {
                 start.get_or_insert_with(Instant::now);
-                if let Some(p) = person.as_mut() {
-                    p.saw(&msg);
+                // All that is queued, in order ([`in_frame_order`]).
+                let mut batch = vec![first];
+                while let Some(m) = episode_sub.try_recv()? {
+                    batch.push(m);
                 }
-                saw(&msg, &mut lines)
+                in_frame_order(&mut batch);
+                for msg in &batch {
+                    if let Some(p) = person.as_mut() {
+                        p.saw(msg);
+                    }
+                    saw(msg, &mut lines)
+                }
             }
             Err(engram_bus::BusError::Timeout { .. }) => {}
             Err(engram_bus::BusError::Shutdown) => {
@@ -811,7 +848,7 @@ fn run_round(
     }
     Ok(Round {
         lines,
-        open,
+        open: book.open,
         last_episode,
         seconds,
         nodes,
@@ -899,6 +936,39 @@ mod tests {
         assert_eq!(next_recording(&first), dir.join("session.2.mcap"));
         assert_eq!(next_recording(&dir.join("log")), dir.join("log.1"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ends_taken_out_of_order_or_twice_are_shown_once_with_their_frames() {
+        let ev = |episode, seq, kind: EpisodeKind| EpisodeEvent {
+            seq,
+            episode,
+            kind: kind as u32,
+            ..Default::default()
+        };
+        // Queued as two publishers may hand them over: the person's end of episode 3 and
+        // again of 2 before the source's start of 3.
+        let mut batch = vec![
+            ev(3, 141, EpisodeKind::End),
+            ev(2, 99, EpisodeKind::End),
+            ev(3, 100, EpisodeKind::Start),
+        ];
+        let mut book = EndBook {
+            ended: Some(2),
+            ..Default::default()
+        };
+        in_frame_order(&mut batch);
+        let shown: Vec<_> = batch
+            .iter()
+            .filter_map(|m| book.take(m))
+            .filter(|m| m.kind() == Some(EpisodeKind::End))
+            .map(|m| (m.episode, m.frames))
+            .collect();
+        assert_eq!(shown, [(3, 42)]);
+        // An end at the start's own frame still comes after it.
+        let mut one = vec![ev(4, 7, EpisodeKind::End), ev(4, 7, EpisodeKind::Start)];
+        in_frame_order(&mut one);
+        assert_eq!(one[0].kind(), Some(EpisodeKind::Start));
     }
 
     #[test]

@@ -938,6 +938,13 @@ fn demo_robot_emulator_runs_the_robot_workflow_end_to_end_and_learns() {
     let text = common::stdout_and_stderr(&o);
     assert!(o.status.success(), "{text}");
     assert!(text.contains("scripted person"), "{text}");
+    // Every episode the person ended, once, with its frames (CI, 2026-12-20: `frames 0`).
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("episode ") && l.contains(" frames "))
+        .collect();
+    assert!(lines.len() >= 12, "{text}");
+    assert!(lines.iter().all(|l| !l.ends_with(" frames 0")), "{text}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let e = &report[0]["evaluation"];
