@@ -36,7 +36,8 @@ pub struct DemoArgs {
     #[arg(long)]
     pub task: Option<String>,
     /// Exploration episodes; default: 3 for every (cue state, path) pair the explorer drives,
-    /// which is the paper's 12 in the T-maze.
+    /// which is the paper's 12 in the T-maze, 4× for each lamp on at random (48 in the
+    /// distractor task).
     #[arg(long)]
     pub episodes: Option<u32>,
     /// Offline training iterations (one iteration = one event step).
@@ -91,9 +92,7 @@ impl DemoArgs {
         let config = PipelineConfig::load_or_builtin(self.config.as_deref(), builtin, &set)?;
         let mut args = self.clone();
         if args.episodes.is_none() {
-            let plan = config.task_impl()?.explore_plan();
-            let paths = (plan.choices.len().max(1) as u32).pow(plan.decisions);
-            args.episodes = Some(3 * plan.cue_period * paths);
+            args.episodes = Some(config.task_impl()?.explore_plan().episodes());
         }
         if self.robot_emulator && !config.source.kind.is_hardware() {
             anyhow::bail!(

@@ -57,11 +57,11 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 64)]
     pub augment_pool: usize,
     /// The learning curve's estimator, which also chooses the network kept: first-turn (the
-    /// network's first switch, judged by the recorded episodes that made the same one) or
-    /// consistency (weighted importance sampling over whole episodes); default: the one the
-    /// sessions' task asks for. Neither reads the cue, the goal or the true pose
-    /// (docs/selection.md).
-    #[arg(long, value_parser = ["first-turn", "consistency"])]
+    /// network's first switch, judged by the recorded episodes that made the same one),
+    /// switches:N (its first N switches, likewise) or consistency (weighted importance
+    /// sampling over whole episodes); default: the one the sessions' task asks for. None reads
+    /// the cue, the goal or the true pose (docs/selection.md).
+    #[arg(long, value_parser = parse_estimator)]
     pub estimator: Option<String>,
     /// Choose only among the actions the data took in each situation (batch-constrained).
     #[arg(long)]
@@ -99,14 +99,14 @@ impl TrainArgs {
         }
     }
 
-    /// The estimator asked for.
+    /// The estimator asked for (checked by [`parse_estimator`]).
     fn estimator(&self) -> Option<engram_train::Estimator> {
-        self.estimator.as_deref().map(|e| {
-            if e == "consistency" {
-                engram_train::Estimator::Consistency
-            } else {
-                engram_train::Estimator::FirstTurn
-            }
+        self.estimator.as_deref().map(|e| match e {
+            "consistency" => engram_train::Estimator::Consistency,
+            "first-turn" => engram_train::Estimator::FirstTurn,
+            n => engram_train::Estimator::Switches(
+                n.trim_start_matches("switches:").parse().unwrap_or(1),
+            ),
         })
     }
 
@@ -374,5 +374,18 @@ pub fn print(data: &Dataset, runs: &[SeedRun]) {
             r.estimated_reward,
             r.bundle.display()
         );
+    }
+}
+
+/// `--estimator`: `first-turn`, `consistency` or `switches:N` (N ≥ 1).
+fn parse_estimator(text: &str) -> Result<String, String> {
+    match text {
+        "first-turn" | "consistency" => Ok(text.to_string()),
+        _ => match text.strip_prefix("switches:").map(str::parse::<u32>) {
+            Some(Ok(n)) if n >= 1 => Ok(text.to_string()),
+            _ => Err(format!(
+                "`{text}` is not an estimator: first-turn, switches:N (N ≥ 1) or consistency"
+            )),
+        },
     }
 }

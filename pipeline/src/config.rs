@@ -203,7 +203,8 @@ impl Default for PolicySection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
-    /// `task`: the task the pipeline runs (a built-in task's name, [`engram_task::BUILTIN_TASKS`]):
+    /// `task`: the task the pipeline runs (a built-in task's name, [`engram_task::BUILTIN_TASKS`],
+    /// or a task file's path, [`engram_task::file`]):
     /// its behaviors, feasibility and cue. Default `tmaze`.
     #[serde(default = "default_task")]
     pub task: String,
@@ -452,6 +453,13 @@ impl PipelineConfig {
             }
             config.executor.frame_period = period;
         }
+        // A task file's path as every node, the recording and the bundle will hold it: absolute
+        // (relative to the current directory, as `sim.world`'s).
+        if engram_task::file::is_task_file(&config.task) {
+            if let Ok(p) = std::path::absolute(&config.task) {
+                config.task = p.to_string_lossy().into_owned();
+            }
+        }
         // The simulator runs the task's world unless the config names one (the T-maze's is the
         // legacy `[sim.maze]`, which generates the same world).
         if config.sim.world.is_none() {
@@ -615,7 +623,7 @@ impl PipelineConfig {
     pub fn task_impl(
         &self,
     ) -> Result<std::sync::Arc<dyn engram_task::Task>, engram_task::TaskError> {
-        engram_task::builtin(&self.task)
+        engram_task::resolve(&self.task)
     }
 
     /// The sensors' names: the simulator's, or a layout in the config (a robot's announced one,

@@ -333,7 +333,7 @@ impl SessionData {
 
     /// The task the session ran ([`SessionData::task_name`]), built in.
     pub fn task(&self) -> Result<std::sync::Arc<dyn Task>, ReplayError> {
-        Ok(engram_task::builtin(&self.task_name())?)
+        Ok(engram_task::resolve(&self.task_name())?)
     }
 }
 

@@ -246,7 +246,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
         out.sensor_faults.read_metadata(rec);
     }
     out.task = task_name_of(&out.metadata);
-    let task = engram_task::builtin(&out.task).ok();
+    let task = engram_task::resolve(&out.task).ok();
     // A task this build does not know: its steps are still cut at every event.
     let behaviors = task.as_ref().map_or_else(
         || engram_task::BehaviorSet {

@@ -29,4 +29,17 @@ pub enum TaskError {
         /// The layout's names, comma-separated.
         layout: String,
     },
+    /// A task file that cannot be read or is malformed: the file, the line (when known), the
+    /// key and what is wrong.
+    #[error("{file}{}: `{key}`: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+    File {
+        /// The task file.
+        file: String,
+        /// The line of the key, 1-based.
+        line: Option<usize>,
+        /// The key, e.g. `task.world`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }

@@ -8,7 +8,8 @@
 //! - [`Task`], [`BehaviorSet`], [`SensorRole`], [`Controller`], [`FeasibilityFilter`].
 //! - [`corridor`]: the paper's corridor robot (forward, turn-left, turn-right over four side IR
 //!   sensors) and the tasks built on it.
-//! - [`builtin`] / [`BUILTIN_TASKS`]: the tasks by name.
+//! - [`builtin`] / [`BUILTIN_TASKS`]: the tasks by name; [`resolve`]: a name or a task file
+//!   ([`file`]: a task described as data, outside engram's crates).
 //!
 //! ```
 //! use engram_task::{builtin, ExecutorConfig, OdometryPose};
@@ -27,6 +28,7 @@ mod behaviors;
 mod controller;
 pub mod corridor;
 mod error;
+pub mod file;
 mod roles;
 mod task;
 
@@ -36,6 +38,7 @@ pub use behaviors::{best_feasible, BehaviorSet, BehaviorSpec};
 pub use controller::{Controller, FeasibilityFilter, OdometryPose, WheelCommand};
 pub use corridor::ExecutorConfig;
 pub use error::TaskError;
+pub use file::{load_file, resolve};
 pub use roles::{SensorRole, Side};
 pub use task::{EstimatorKind, ExplorePlan, Task};
 

@@ -10,6 +10,9 @@ use crate::{BehaviorSet, Controller, ExecutorConfig, FeasibilityFilter, SensorRo
 pub enum EstimatorKind {
     /// The episode's first switch decides it (one decisive choice per episode: the T-maze).
     FirstSwitch,
+    /// The episode's first `n` switches decide it (`n` decisive choices in sequence: the double
+    /// T-maze's two junctions).
+    Switches(u32),
     /// Weighted importance sampling over the episodes consistent with the network (any number
     /// of decisions per episode).
     Consistency,
@@ -28,6 +31,24 @@ pub struct ExplorePlan {
     /// Episodes after which the cue states repeat (the world's cue schedule), so the balanced
     /// schedule changes path only after each cue state was seen on the same path.
     pub cue_period: u32,
+    /// Lamps no schedule fixes (on at random, like the distractor's): the explorer cannot pair
+    /// their states with the paths, so [`ExplorePlan::episodes`] grows 4× for each.
+    pub random_cues: u32,
+}
+
+impl ExplorePlan {
+    /// The paths to a goal: `choicesⁿ`, n = `decisions`.
+    pub fn paths(&self) -> u32 {
+        (self.choices.len().max(1) as u32).pow(self.decisions)
+    }
+
+    /// The default number of exploration episodes: 3 for every (scheduled cue state, path)
+    /// pair (the paper's 12 in the T-maze), 4× for each random lamp — 12 per pair and random
+    /// state on average, so that every combination reaches its goal in the data (with 2× a
+    /// pair went missing in 1 of 16 runs: docs/tasks-results.md).
+    pub fn episodes(&self) -> u32 {
+        3 * self.cue_period.max(1) * self.paths() * 4u32.pow(self.random_cues)
+    }
 }
 
 /// A task: a world, a robot's sensor roles and a behavior set, and how episodes are judged.

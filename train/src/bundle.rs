@@ -494,7 +494,7 @@ impl Bundle {
         }
         if let Some(at) = &self.manifest.new_switches_at {
             let default =
-                engram_task::builtin(&self.manifest.task).map_or(0, |t| t.behaviors().default);
+                engram_task::resolve(&self.manifest.task).map_or(0, |t| t.behaviors().default);
             policy = policy.with_new_switches_at(at.clone(), default);
         }
         policy

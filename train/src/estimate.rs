@@ -63,8 +63,11 @@ use crate::{Dataset, Episode, TrainError};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Estimator {
     /// The first switch (a behavior other than the task's default) decides; judged by the
-    /// recorded episodes that made the same first switch.
+    /// recorded episodes that made the same first switch. [`Estimator::Switches`] of 1.
     FirstTurn,
+    /// The first `n` switches decide (an episode of `n` decisions); judged by the recorded
+    /// episodes that made the same `n` switches in the same order.
+    Switches(u32),
     /// Weighted importance sampling over the episodes consistent with the network.
     Consistency,
 }
@@ -74,9 +77,78 @@ impl Estimator {
     pub fn of(task: &dyn engram_task::Task) -> Self {
         match task.estimator() {
             engram_task::EstimatorKind::FirstSwitch => Estimator::FirstTurn,
+            engram_task::EstimatorKind::Switches(n) => Estimator::Switches(n),
             engram_task::EstimatorKind::Consistency => Estimator::Consistency,
         }
     }
+}
+
+/// The first `n` switches the recorded robot made in `episode`: the actions other than the
+/// task's `default` it executed, a run of steps with one such action being one switch.
+pub fn recorded_switches(episode: &Episode, default: u32, n: usize) -> Vec<u32> {
+    let mut switches = Vec::with_capacity(n);
+    let mut previous = default;
+    for a in episode.steps.iter().map(|s| s.action) {
+        if switches.len() == n {
+            break;
+        }
+        if a != default && a != previous {
+            switches.push(a);
+        }
+        previous = a;
+    }
+    switches
+}
+
+/// Whether the network, reading `episode`'s events, makes the `recorded` switches in order:
+/// at each decided event it takes the best feasible action, as the executor does; a switch it
+/// still prefers at the next decided event is the same switch (the turn under way).
+fn makes_switches(
+    learner: &mut LoadedLearner,
+    episode: &Episode,
+    support: Option<&Support>,
+    default: u32,
+    recorded: &[u32],
+    values: &mut [f32],
+) -> Result<bool, TrainError> {
+    learner.begin_episode()?;
+    let mut previous = None;
+    let mut made = 0;
+    let mut last_choice = default;
+    for step in &episode.steps {
+        let observation = Observation {
+            category: step.category,
+            vector: &step.vector,
+        };
+        learner.action_values(&observation, step.feasible, values)?;
+        if let Some(s) = support {
+            s.constrain(previous, step.category, values);
+        }
+        previous = Some(step.category);
+        if !step.decided {
+            continue;
+        }
+        let mut choice = greedy_feasible(values, step.feasible).unwrap_or(default);
+        if choice == default && step.action != default {
+            // The default at the event, then the stall fallback switched: the better switch by
+            // these values, among those feasible when it fired.
+            let others = !(1u32 << default);
+            let switches = step.action_feasible & others;
+            choice = greedy_feasible(values, if switches == 0 { others } else { switches })
+                .unwrap_or(default);
+        }
+        if choice != default && choice != last_choice {
+            if choice != recorded[made] {
+                return Ok(false);
+            }
+            made += 1;
+            if made == recorded.len() {
+                return Ok(true);
+            }
+        }
+        last_choice = choice;
+    }
+    Ok(false)
 }
 
 /// The first action other than the task's `default` the recorded robot executed in `episode`
@@ -157,6 +229,51 @@ pub fn estimate_on(
             }
             Ok(matched_turns(&judged))
         }
+        Estimator::Switches(n) => {
+            let n = n.max(1) as usize;
+            let mut values = vec![0.0f32; learner.spec().n_actions];
+            let mut judged = Vec::with_capacity(episodes.len());
+            for e in episodes {
+                // Only episodes that made all n switches say where the n lead.
+                let recorded = recorded_switches(e, default, n);
+                if recorded.len() == n {
+                    let made =
+                        makes_switches(learner, e, support, default, &recorded, &mut values)?;
+                    judged.push((recorded, made, e.reward));
+                }
+            }
+            Ok(matched_switches(&judged))
+        }
+    }
+}
+
+/// The n-switch estimate of (recorded switches, whether the network made them, reward) per
+/// judged episode: weighted importance sampling over the episodes whose switches the network
+/// makes, each weighing 1/π̂ of its recorded sequence (the explorer's share of it: 1/4 each
+/// for two balanced binary decisions). For one switch it is [`matched_turns`].
+pub fn matched_switches(judged: &[(Vec<u32>, bool, f32)]) -> Estimate {
+    let mut share = std::collections::BTreeMap::<&[u32], f64>::new();
+    for (recorded, _, _) in judged {
+        *share.entry(recorded.as_slice()).or_default() += 1.0;
+    }
+    let n = judged.len().max(1) as f64;
+    let (mut weighted, mut weights, mut matched) = (0.0f64, 0.0f64, 0u32);
+    for (recorded, made, reward) in judged {
+        if *made {
+            let w = n / share[recorded.as_slice()];
+            weighted += w * f64::from(*reward);
+            weights += w;
+            matched += 1;
+        }
+    }
+    Estimate {
+        reward: if matched == 0 {
+            0.0
+        } else {
+            (weighted / weights) as f32
+        },
+        coverage: (weights / n) as f32,
+        consistent: matched,
     }
 }
 
@@ -399,6 +516,56 @@ mod tests {
         ]);
         assert!((skewed.reward - 0.25).abs() < 1e-6, "{skewed:?}");
         assert!((skewed.coverage - 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_recorded_switches_are_the_runs_of_non_default_actions_in_order() {
+        let episode = |actions: &[u32]| Episode {
+            session: 0,
+            index: 0,
+            outcome: engram_bus::Outcome::Correct,
+            reward: 1.0,
+            steps: actions.iter().map(|a| step(0b111, *a, *a, 0b111)).collect(),
+        };
+        // Forward, a right turn over two events, forward, a left turn.
+        let e = episode(&[0, 0, 2, 2, 0, 1, 0]);
+        assert_eq!(recorded_switches(&e, 0, 2), [2, 1]);
+        assert_eq!(recorded_switches(&e, 0, 1), [2]);
+        // The same turn again after forward is a second switch.
+        assert_eq!(recorded_switches(&episode(&[2, 0, 2]), 0, 3), [2, 2]);
+        assert!(recorded_switches(&episode(&[0, 0]), 0, 2).is_empty());
+    }
+
+    #[test]
+    fn two_decisions_weigh_each_recorded_sequence_by_its_share() {
+        // Balanced over four paths (first, second switch), cue states making one correct each.
+        let paths = [vec![1, 1], vec![1, 2], vec![2, 1], vec![2, 2]];
+        let mut judged = Vec::new();
+        for correct in 0..4 {
+            for (k, p) in paths.iter().enumerate() {
+                let reward = if k == correct { 1.0 } else { -0.5 };
+                // A network that knows both bits makes the correct path, whatever the cue.
+                judged.push((p.clone(), k == correct, reward));
+            }
+        }
+        let perfect = matched_switches(&judged);
+        assert_eq!((perfect.reward, perfect.coverage), (1.0, 1.0));
+        // One that always takes the first path: a chance policy's (1 − 3 × 0.5) / 4.
+        let fixed: Vec<_> = judged
+            .iter()
+            .map(|(p, _, r)| (p.clone(), *p == paths[0], *r))
+            .collect();
+        let e = matched_switches(&fixed);
+        assert!((e.reward - (-0.125)).abs() < 1e-6, "{e:?}");
+        assert_eq!(e.coverage, 1.0);
+        // The one-switch case is the first-turn estimate.
+        let one = [
+            (vec![1], true, 1.0),
+            (vec![2], false, -0.5),
+            (vec![1], false, -0.5),
+        ];
+        let turns = [(1, Some(1), 1.0), (2, None, -0.5), (1, Some(2), -0.5)];
+        assert_eq!(matched_switches(&one), matched_turns(&turns));
     }
 
     #[test]

@@ -53,7 +53,8 @@ pub use engram_policy::Support;
 pub use engram_replay::Step;
 pub use error::TrainError;
 pub use estimate::{
-    estimate, estimate_on, matched_turns, recorded_first_turn, Estimate, Estimator,
+    estimate, estimate_on, matched_switches, matched_turns, recorded_first_turn, recorded_switches,
+    Estimate, Estimator,
 };
 pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
 pub use layout::{Role, SensorChannel, SensorLayout, Side};

@@ -159,6 +159,7 @@ mod tests {
             choices: vec![RIGHT, LEFT],
             decisions: 2,
             cue_period: 4,
+            random_cues: 0,
         };
         let t = engram_task::corridor::CorridorTask::tmaze();
         let e = Explorer::new(ExploreConfig::default(), 0, t.behaviors().clone(), plan);

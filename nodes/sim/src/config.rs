@@ -129,6 +129,7 @@ impl MazeConfig {
                 view: View {
                     origin: (0.0, 0.0),
                     axis: (0.0, 1.0),
+                    from: 0.0,
                     until: l,
                     half_width: w / 2.0,
                 },

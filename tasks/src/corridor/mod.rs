@@ -57,9 +57,10 @@ pub fn behavior_set() -> BehaviorSet {
 /// estimator that suits that.
 #[derive(Debug, Clone)]
 pub struct CorridorTask {
-    name: &'static str,
-    summary: &'static str,
-    world: &'static str,
+    name: String,
+    summary: String,
+    /// A built-in world's name or a world file's absolute path (what `sim.world` takes).
+    world: String,
     behaviors: BehaviorSet,
     estimator: EstimatorKind,
     decisions: u32,
@@ -118,26 +119,34 @@ impl CorridorTask {
     /// The suite's task `name` ([`SUITE_TASKS`]).
     pub fn suite(name: &str) -> Option<Self> {
         let &(name, world, decisions, summary) = SUITE.iter().find(|t| t.0 == name)?;
-        Some(Self {
-            name,
-            summary,
-            world,
+        Some(Self::new(name, summary, world, decisions))
+    }
+
+    /// A task of the corridor robot named `name` in `world` (a built-in world's name or a world
+    /// file's path) whose episodes take `decisions` switches to reach a goal: what a task file
+    /// ([`crate::load_file`]) describes.
+    pub fn new(name: &str, summary: &str, world: &str, decisions: u32) -> Self {
+        let decisions = decisions.max(1);
+        Self {
+            name: name.to_string(),
+            summary: summary.to_string(),
+            world: world.to_string(),
             behaviors: behavior_set(),
-            // One decision decides the episode: its first switch; more need whole episodes.
+            // The episode's decisions decide it: its first switch, or its first n.
             estimator: if decisions == 1 {
                 EstimatorKind::FirstSwitch
             } else {
-                EstimatorKind::Consistency
+                EstimatorKind::Switches(decisions)
             },
             decisions,
             names: Default::default(),
-        })
+        }
     }
 
     fn names(&self) -> &WorldNames {
         self.names.get_or_init(|| {
             let radius = 0.1;
-            match engram_world::builtin(self.world, &Default::default(), radius) {
+            match engram_world::load(&self.world, &Default::default(), radius) {
                 Ok(w) => WorldNames {
                     goals: w.goals.iter().map(|g| g.name.clone()).collect(),
                     lamps: w.lamps.iter().map(|l| l.name.clone()).collect(),
@@ -151,11 +160,11 @@ impl CorridorTask {
 
 impl Task for CorridorTask {
     fn name(&self) -> &str {
-        self.name
+        &self.name
     }
 
     fn summary(&self) -> &str {
-        self.summary
+        &self.summary
     }
 
     fn behaviors(&self) -> &BehaviorSet {
@@ -200,6 +209,12 @@ impl Task for CorridorTask {
             decisions: self.decisions,
             // The goal schedule alternates over the goals: every path meets each goal's cue.
             cue_period: self.names().goals.len().max(1) as u32,
+            random_cues: self.names().world.as_ref().map_or(0, |w| {
+                w.lamps
+                    .iter()
+                    .filter(|l| l.rule == engram_world::LampRule::Random)
+                    .count() as u32
+            }),
         }
     }
 
@@ -228,7 +243,7 @@ impl Task for CorridorTask {
     }
 
     fn world(&self) -> &str {
-        self.world
+        &self.world
     }
 }
 
@@ -247,7 +262,7 @@ mod tests {
         let d = CorridorTask::suite("double-tmaze").unwrap();
         assert_eq!(d.explore_plan().decisions, 2);
         assert_eq!(d.explore_plan().cue_period, 4);
-        assert_eq!(d.estimator(), EstimatorKind::Consistency);
+        assert_eq!(d.estimator(), EstimatorKind::Switches(2));
         assert_eq!(d.goal_name(3, true).as_deref(), Some("right-right"));
     }
 

@@ -176,6 +176,8 @@ struct LampSpec {
     corridor: String,
     at: f64,
     #[serde(default)]
+    seen_from: Option<f64>,
+    #[serde(default)]
     seen_until: Option<f64>,
     #[serde(default)]
     offset: Option<f64>,
@@ -607,6 +609,14 @@ pub fn parse(
                 format!("must be a positive distance, got {until}"),
             ));
         }
+        let from = l.seen_from.unwrap_or(0.0);
+        if !(finite(from) && from >= 0.0 && from < until) {
+            return Err(fail(
+                line,
+                &format!("{key}.seen_from"),
+                format!("must be a distance from 0 up to seen_until ({until} m), got {from}"),
+            ));
+        }
         let offset = l.offset.unwrap_or(width / 2.0);
         if !(offset >= 0.0 && finite(offset)) {
             return Err(fail(
@@ -642,6 +652,7 @@ pub fn parse(
             view: View {
                 origin: ax.end_wall(),
                 axis: ax.u,
+                from,
                 until,
                 half_width: h,
             },

@@ -62,7 +62,7 @@ pub enum LampRule {
 }
 
 /// A cue lamp and its light model. A light sensor at point `p` sees the lamp while `p` is in
-/// the lamp's view (along the view's axis within `[0, until)` of its origin, and within
+/// the lamp's view (along the view's axis within `[from, until)` of its origin, and within
 /// `half_width` of the axis); it then reads `ambient + (1 − ambient) / (1 + (d / falloff)²)`
 /// with `d = sqrt(((p − position) · axis)² + offset²)`: the distance to a lamp `offset` to the
 /// side of the corridor's axis, measured along the axis. Lamps on together add up.
@@ -91,7 +91,9 @@ pub struct View {
     pub origin: Point,
     /// Unit direction of the band.
     pub axis: Point,
-    /// The band's length: seen while the distance along the axis is in `[0, until)`.
+    /// Where the band begins along the axis, m (0: at the origin).
+    pub from: f64,
+    /// Where it ends: seen while the distance along the axis is in `[from, until)`.
     pub until: f64,
     /// Half the band's width.
     pub half_width: f64,
@@ -103,7 +105,7 @@ impl View {
         let q = (p.0 - self.origin.0, p.1 - self.origin.1);
         let along = q.0 * self.axis.0 + q.1 * self.axis.1;
         let across = q.0 * -self.axis.1 + q.1 * self.axis.0;
-        (0.0..self.until).contains(&along) && across.abs() <= self.half_width
+        (self.from..self.until).contains(&along) && across.abs() <= self.half_width
     }
 }
 
