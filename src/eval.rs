@@ -93,10 +93,13 @@ fn outcome_of(outcome: Outcome) -> Outcome {
 pub fn run(args: &EvalArgs) -> Result<EvalResult> {
     let bundle = Bundle::load(&args.policy)?;
     let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
-    // With no config, the bundle's own task (a `--set task=…` still wins).
+    // With no config, the bundle's own task and world (a `--set` still wins).
     let mut set = args.set.clone();
     if args.config.is_none() {
         set.insert(0, format!("task={:?}", bundle.manifest.task));
+        if let Some(world) = &bundle.manifest.world {
+            set.insert(1, format!("sim.world={world:?}"));
+        }
     }
     let mut config = PipelineConfig::load_or_builtin(
         args.config.as_deref(),

@@ -460,6 +460,14 @@ impl PipelineConfig {
                 config.task = p.to_string_lossy().into_owned();
             }
         }
+        // A world file's path too, so that sessions and bundles record where it is.
+        if let Some(w) = &config.sim.world {
+            if engram_sim::engram_world::builtin_text(w).is_none() {
+                if let Ok(p) = std::path::absolute(w) {
+                    config.sim.world = Some(p.to_string_lossy().into_owned());
+                }
+            }
+        }
         // The simulator runs the task's world unless the config names one (the T-maze's is the
         // legacy `[sim.maze]`, which generates the same world).
         if config.sim.world.is_none() {

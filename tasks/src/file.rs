@@ -151,7 +151,8 @@ pub fn load_file(path: &Path) -> Result<CorridorTask, TaskError> {
             format!("the world does not load: {e}"),
         )
     })?;
-    Ok(CorridorTask::new(name, &t.summary, &world, decisions))
+    let spec = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    Ok(CorridorTask::new(name, &t.summary, &world, decisions).with_spec(&spec.to_string_lossy()))
 }
 
 #[cfg(test)]
@@ -181,6 +182,8 @@ mod tests {
         .unwrap();
         let t = resolve(f.to_str().unwrap()).unwrap();
         assert_eq!(t.name(), "mine");
+        assert_eq!(t.spec(), f.to_str().unwrap());
+        assert_eq!(resolve(t.spec()).unwrap().name(), "mine");
         assert_eq!(t.world(), d.join("world.toml").to_str().unwrap());
         assert_eq!(
             t.behaviors().names(),

@@ -53,8 +53,13 @@ impl ExplorePlan {
 
 /// A task: a world, a robot's sensor roles and a behavior set, and how episodes are judged.
 pub trait Task: Send + Sync + std::fmt::Debug {
-    /// Its name, as configs, sessions and bundles write it (`tmaze`).
+    /// Its name, as logs and reports write it (`tmaze`).
     fn name(&self) -> &str;
+    /// What gets this task back from [`crate::resolve`], as configs, sessions and bundles hold
+    /// it: a built-in task's name, or a task file's absolute path.
+    fn spec(&self) -> &str {
+        self.name()
+    }
     /// One line: what the task tests.
     fn summary(&self) -> &str;
     /// The behaviors, by action index.

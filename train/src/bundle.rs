@@ -41,7 +41,8 @@ use crate::TrainError;
 /// The file's first bytes.
 pub const BUNDLE_MAGIC: &[u8; 8] = b"ENGRAMPB";
 /// The bundle format version this crate writes. Version 2 (engram 0.1, the task boundary) added
-/// the manifest's `task` and renamed `new_turns_at` to `new_switches_at`.
+/// the manifest's `task` (and `world`, when the sessions named one) and renamed `new_turns_at`
+/// to `new_switches_at`.
 pub const BUNDLE_VERSION: u32 = 2;
 /// The oldest bundle format version this crate reads: a version-1 bundle is the T-maze's.
 pub const OLDEST_BUNDLE_VERSION: u32 = 1;
@@ -305,6 +306,10 @@ pub struct BundleManifest {
     /// The task the policy was trained for (`tmaze` in a version-1 bundle).
     #[serde(default = "default_task")]
     pub task: String,
+    /// The world its sessions ran when their config named one (`sim.world`); `None`: the
+    /// task's own. `eval` without a config runs it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<String>,
     /// How training went.
     pub training: TrainingSummary,
     /// The engram version that wrote it.
@@ -717,6 +722,7 @@ mod tests {
                 support: Some(engram_policy::Support::default()),
                 new_switches_at: Some(vec![0]),
                 task: "tmaze".into(),
+                world: Some("/home/me/worlds/narrow.toml".into()),
                 sessions: vec![SessionSource {
                     name: "s.mcap".into(),
                     sha256: "00".repeat(32),

@@ -95,6 +95,9 @@ pub struct Dataset {
     pub new_switches_at: Vec<u32>,
     /// The task the sessions ran (they all name the same one).
     pub task: Arc<dyn Task>,
+    /// The world the first session's simulator ran when its config named one (`sim.world`);
+    /// `None`: the task's own (or a robot's).
+    pub world: Option<String>,
 }
 
 /// After how many earlier switches the recorded robot started a switch, over `recorded`: a
@@ -192,6 +195,13 @@ fn load(path: &Path) -> Result<Loaded, TrainError> {
 mod engram_recorder_metadata {
     /// The metadata record describing a session (`engram_recorder::METADATA_NAME`).
     pub const NAME: &str = "engram";
+}
+
+/// The `sim.world` of a recorded pipeline config, if it names one.
+fn world_of(config_text: &str) -> Option<String> {
+    let table: toml::Table = config_text.parse().ok()?;
+    let world = table.get("sim")?.get("world")?.as_str()?;
+    Some(world.to_string())
 }
 
 /// The `[aravq]` section of a recorded pipeline config, if it has one.
@@ -360,7 +370,7 @@ impl Dataset {
             });
         };
         let task = loaded[0].task.clone();
-        if let Some(other) = loaded.iter().find(|l| l.task.name() != task.name()) {
+        if let Some(other) = loaded.iter().find(|l| l.task.spec() != task.spec()) {
             return Err(TrainError::SessionConfig {
                 path: other.path.clone(),
                 reason: format!(
@@ -476,6 +486,7 @@ impl Dataset {
                 reward: first,
             });
         }
+        let world = loaded[0].config_text.as_deref().and_then(world_of);
         Ok(Dataset {
             aravq: frozen,
             models,
@@ -484,6 +495,7 @@ impl Dataset {
             support: support_of(&episodes),
             new_switches_at: new_switches_at(&recorded, task.behaviors()),
             task,
+            world,
             episodes,
             recorded,
             sessions,

@@ -76,7 +76,8 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: 
             sessions: data.sessions.clone(),
             support: report.constrained.then(|| data.support.clone()),
             new_switches_at: report.new_switches.then(|| data.new_switches_at.clone()),
-            task: data.task.name().to_string(),
+            task: data.task.spec().to_string(),
+            world: data.world.clone(),
             training: bundle::TrainingSummary {
                 iterations: report.iterations,
                 solved_at: report.solved_at,

@@ -58,6 +58,8 @@ pub fn behavior_set() -> BehaviorSet {
 #[derive(Debug, Clone)]
 pub struct CorridorTask {
     name: String,
+    /// Its name, or its task file's path ([`Task::spec`]).
+    spec: String,
     summary: String,
     /// A built-in world's name or a world file's absolute path (what `sim.world` takes).
     world: String,
@@ -116,6 +118,12 @@ impl CorridorTask {
         Self::suite("tmaze").expect("the T-maze is in the suite")
     }
 
+    /// The same task as `spec` gives it back ([`Task::spec`]: a task file's path).
+    pub fn with_spec(mut self, spec: &str) -> Self {
+        self.spec = spec.to_string();
+        self
+    }
+
     /// The suite's task `name` ([`SUITE_TASKS`]).
     pub fn suite(name: &str) -> Option<Self> {
         let &(name, world, decisions, summary) = SUITE.iter().find(|t| t.0 == name)?;
@@ -129,6 +137,7 @@ impl CorridorTask {
         let decisions = decisions.max(1);
         Self {
             name: name.to_string(),
+            spec: name.to_string(),
             summary: summary.to_string(),
             world: world.to_string(),
             behaviors: behavior_set(),
@@ -161,6 +170,10 @@ impl CorridorTask {
 impl Task for CorridorTask {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn spec(&self) -> &str {
+        &self.spec
     }
 
     fn summary(&self) -> &str {
