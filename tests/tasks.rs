@@ -83,3 +83,72 @@ fn a_malformed_task_file_is_refused_before_any_process_starts() {
     assert!(text.contains("missing-world.toml"), "what: {text}");
     assert!(common::leftovers(&name).is_empty(), "no process started");
 }
+
+/// The double T-maze's four cue states give four kinds of event sequence before the first
+/// junction: with both lamps lighting the stem's end, "first on" and "both on" gave the same
+/// events, and no learner could have told them apart (docs/tasks-results.md).
+#[test]
+fn every_cue_state_of_the_double_tmaze_has_its_own_events_before_the_first_decision() {
+    let o = engram()
+        .args([
+            "events",
+            "--set",
+            "task=double-tmaze",
+            "--episodes",
+            "16",
+            "--verbose",
+        ])
+        .output()
+        .unwrap();
+    let text = common::stdout_and_stderr(&o);
+    assert!(o.status.success(), "{text}");
+    let mut cue_of = std::collections::BTreeMap::new();
+    let mut seq: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    let mut decided = std::collections::BTreeSet::new();
+    for line in text.lines() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words.as_slice() {
+            // `episode E frame F winner Some(W) behavior B mask M sensors [...]`
+            ["episode", e, "frame", _, "winner", w, "behavior", b, ..] => {
+                let e: u32 = e.parse().unwrap();
+                let Some(w) = w.strip_prefix("Some(").and_then(|w| w.strip_suffix(')')) else {
+                    continue;
+                };
+                if *b != "0" {
+                    decided.insert(e);
+                }
+                if !decided.contains(&e) {
+                    let s = seq.entry(e).or_default();
+                    let w: u32 = w.parse().unwrap();
+                    if s.last() != Some(&w) {
+                        s.push(w);
+                    }
+                }
+            }
+            // `episode E <cue name> <outcome> frames F events N`
+            ["episode", e, rest @ ..] if line.contains(" events ") => {
+                let name = rest
+                    .iter()
+                    .take_while(|w| !["correct", "wrong", "timeout"].contains(w))
+                    .copied()
+                    .collect::<Vec<_>>()
+                    .join(" ");
+                cue_of.insert(e.parse::<u32>().unwrap(), name);
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(cue_of.len(), 16, "{text}");
+    let mut owner: std::collections::BTreeMap<&Vec<u32>, &String> = Default::default();
+    for (e, s) in &seq {
+        let cue = &cue_of[e];
+        if let Some(other) = owner.insert(s, cue) {
+            assert_eq!(
+                other, cue,
+                "{s:?} before the first junction in `{other}` and `{cue}`"
+            );
+        }
+    }
+    let cues: std::collections::BTreeSet<_> = owner.values().collect();
+    assert_eq!(cues.len(), 4, "{text}");
+}
