@@ -9,6 +9,8 @@
 //! - [`corridor`]: the paper's corridor robot (forward, turn-left, turn-right over four side IR
 //!   sensors) and the tasks built on it.
 //! - [`builtin`] / [`BUILTIN_TASKS`]: the tasks by name.
+//! - [`TaskC`] ([`Task::export_c`]): a task's controller as C99, for the policy that
+//!   `engram export --c` writes for a robot's microcontroller.
 //!
 //! ```
 //! use engram_task::{builtin, ExecutorConfig, OdometryPose};
@@ -27,6 +29,7 @@ mod behaviors;
 mod controller;
 pub mod corridor;
 mod error;
+pub mod export_c;
 mod roles;
 mod task;
 
@@ -36,6 +39,7 @@ pub use behaviors::{best_feasible, BehaviorSet, BehaviorSpec};
 pub use controller::{Controller, FeasibilityFilter, OdometryPose, WheelCommand};
 pub use corridor::ExecutorConfig;
 pub use error::TaskError;
+pub use export_c::TaskC;
 pub use roles::{SensorRole, Side};
 pub use task::{EstimatorKind, ExplorePlan, Task};
 

@@ -2,7 +2,9 @@
 //! replay, train, the policy host, view) ask a `Task` for sensor roles, behaviors and outcomes
 //! and never name sensors, behaviors, lamps or turns themselves.
 
-use crate::{BehaviorSet, Controller, ExecutorConfig, FeasibilityFilter, SensorRole, TaskError};
+use crate::{
+    BehaviorSet, Controller, ExecutorConfig, FeasibilityFilter, SensorRole, TaskC, TaskError,
+};
 
 /// Which measure of the learning curve selects the network (the estimators live in
 /// `engram-train`; the task says which one its episodes call for).
@@ -70,4 +72,14 @@ pub trait Task: Send + Sync + std::fmt::Debug {
     }
     /// The built-in world the simulator runs for this task (a name `sim.world` takes).
     fn world(&self) -> &str;
+    /// The controller of [`Task::controller`] (same layout, same config) as C99 ([`TaskC`]),
+    /// for a policy exported to a microcontroller. Optional: the default, `None`, says this
+    /// task's behaviors cannot be exported.
+    fn export_c(
+        &self,
+        _sensors: &[String],
+        _config: &ExecutorConfig,
+    ) -> Option<Result<TaskC, TaskError>> {
+        None
+    }
 }

@@ -239,6 +239,11 @@ impl TypedLearner for RlLstm {
         *self = fresh;
         Ok(())
     }
+    /// The forward pass and the weights as C99, bit for bit the values of
+    /// [`TypedLearner::action_values`] (see `export_c.rs`).
+    fn export_c(&self) -> Option<Result<engram_plugin::CExport, RlLstmError>> {
+        Some(Ok(crate::export_c::export(&self.net, self.config.encoding)))
+    }
 }
 
 #[cfg(test)]

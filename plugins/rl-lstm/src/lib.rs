@@ -7,6 +7,8 @@
 //! - [`RlLstmConfig`] its configuration (TOML, presets `"default"` and `"paper"`).
 //! - [`Lstm`] the network itself, public so each phase of an iteration can be measured.
 //! - [`tmaze`] the discrete T-maze of Bakker 2002, a benchmark for any learner.
+//! - Its acting half exports to C99 (`engram export --c`, [`engram_plugin::Learner::export_c`]):
+//!   the same forward pass, bit for bit, with no allocation and no `<math.h>`.
 //!
 //! # Example
 //!
@@ -43,6 +45,7 @@
 mod checkpoint;
 mod config;
 mod error;
+mod export_c;
 mod learner;
 mod network;
 pub mod tmaze;

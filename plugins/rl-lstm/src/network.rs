@@ -52,24 +52,34 @@ fn sigmoid(x: f32) -> f32 {
 /// `f32::exp`); inputs outside are clamped, which sigmoids do not notice.
 #[inline]
 fn exp(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    // 1.5 · 2^23: adding it rounds to an integer held in the low mantissa bits.
-    const ROUND: f32 = 12_582_912.0;
-    let x = x.clamp(-87.0, 88.0);
-    let big = x * LOG2E + ROUND;
-    let n = big - ROUND;
-    let r = (x - n * LN2_HI) - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.666_666_6e-1
-                    + r * (4.166_579_6e-2 + r * (8.333_452e-3 + r * 1.398_2e-3)))));
+    let x = x.clamp(EXP_CLAMP.0, EXP_CLAMP.1);
+    let big = x * EXP_LOG2E + EXP_ROUND;
+    let n = big - EXP_ROUND;
+    let r = (x - n * EXP_LN2_HI) - n * EXP_LN2_LO;
+    let [c1, c2, c3, c4, c5, c6] = EXP_POLY;
+    let p = 1.0 + r * (c1 + r * (c2 + r * (c3 + r * (c4 + r * (c5 + r * c6)))));
     // 2^n from the integer in `big`'s mantissa.
     let scale = f32::from_bits(((big.to_bits() as i32 - 0x4B40_0000 + 127) << 23) as u32);
     p * scale
 }
+
+// The constants of [`exp`], shared with the C export (`export_c.rs`), which must compute the
+// same bits.
+pub(crate) const EXP_CLAMP: (f32, f32) = (-87.0, 88.0);
+pub(crate) const EXP_LOG2E: f32 = std::f32::consts::LOG2_E;
+pub(crate) const EXP_LN2_HI: f32 = 0.693_359_4;
+pub(crate) const EXP_LN2_LO: f32 = -2.121_944_4e-4;
+/// 1.5 · 2^23: adding it rounds to an integer held in the low mantissa bits.
+pub(crate) const EXP_ROUND: f32 = 12_582_912.0;
+/// e^r ≈ 1 + r(c1 + r(c2 + …)).
+pub(crate) const EXP_POLY: [f32; 6] = [
+    1.0,
+    0.5,
+    1.666_666_6e-1,
+    4.166_579_6e-2,
+    8.333_452e-3,
+    1.398_2e-3,
+];
 
 /// In place: every value becomes its logistic sigmoid.
 #[inline]
@@ -207,6 +217,16 @@ impl Lstm {
     /// Length of the source vector each unit sees: `n_in + cells + hidden + 1`.
     pub fn source_len(&self) -> usize {
         self.src_len
+    }
+
+    /// The weights with each row padded to [`Lstm::stride`] (what [`Lstm::forward`] reads).
+    pub(crate) fn padded_weights(&self) -> &[f32] {
+        &self.w
+    }
+
+    /// Padded row length: `source_len()` rounded up to a multiple of 8 lanes.
+    pub(crate) fn stride(&self) -> usize {
+        self.stride
     }
 
     /// Index of the bias column in every row.

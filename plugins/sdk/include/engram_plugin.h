@@ -47,6 +47,8 @@ extern "C" {
 #define ENGRAM_ERR_INVALID_ARGUMENT 3
 /* The learner failed in an earlier call and refuses further work; destroy it. */
 #define ENGRAM_ERR_POISONED 4
+/* The learner does not offer this optional operation (export_c). */
+#define ENGRAM_ERR_UNSUPPORTED 5
 
 /* The problem a learner is created for. */
 typedef struct EngramLearnerSpec {
@@ -78,6 +80,15 @@ typedef struct EngramBuffer {
     uint8_t *data; /* NULL when len is 0 */
     size_t len;
 } EngramBuffer;
+
+/* A learner's C export: the weights header part, the source part, the <math.h> functions
+ * the source calls (one per line) and where it may differ from the learner (one per line). */
+typedef struct EngramCExport {
+    EngramBuffer header;
+    EngramBuffer source;
+    EngramBuffer libm;
+    EngramBuffer notes;
+} EngramCExport;
 
 /* The plugin's description and functions. Append-only. */
 typedef struct EngramPluginVTable {
@@ -112,8 +123,13 @@ typedef struct EngramPluginVTable {
     int32_t (*load)(void *handle, const uint8_t *data, size_t len, char **out_error);
     /* Frees a message stored in an out_error; NULL is ignored. */
     void (*free_error)(char *message);
-    /* Frees a buffer returned by save. */
+    /* Frees a buffer returned by save or export_c. */
     void (*free_buffer)(EngramBuffer buffer);
+
+    /* Optional (SDK 0.3; NULL: none, and a host reads it only when struct_size covers it):
+     * the learner's acting half as C99 for a microcontroller, four UTF-8 buffers freed by
+     * free_buffer (the contract: engram_plugin::CExport). ENGRAM_ERR_UNSUPPORTED: none. */
+    int32_t (*export_c)(void *handle, EngramCExport *out_export, char **out_error);
 } EngramPluginVTable;
 
 /* The two exports every plugin defines. */

@@ -25,6 +25,15 @@
 //!     40     8  create           fn pointers, see EngramPluginVTable
 //!    ...   ...  ...              (9 function pointers)
 //!    112        end of version 1; later versions only append fields
+//!    112     8  export_c         optional (SDK 0.3): null, or the acting half as C99
+//!    120        end of the vtable as this SDK builds it
+//! ```
+//!
+//! A host reads `export_c` only when `struct_size` covers it (a plugin built before it has
+//! `struct_size` 112) and it is non-null; either way it answers "this learner cannot be
+//! exported", as it does for [`ENGRAM_ERR_UNSUPPORTED`].
+//!
+//! ```text
 //! ```
 //!
 //! The vtable only grows by appending: a host reads `struct_size` and only uses the fields that
@@ -66,6 +75,8 @@ pub const ENGRAM_ERR_PANIC: i32 = 2;
 pub const ENGRAM_ERR_INVALID_ARGUMENT: i32 = 3;
 /// The learner panicked in an earlier call and refuses further work; destroy it.
 pub const ENGRAM_ERR_POISONED: i32 = 4;
+/// The learner does not offer this optional operation (`export_c`).
+pub const ENGRAM_ERR_UNSUPPORTED: i32 = 5;
 
 /// The problem a learner is created for (C side of [`crate::LearnerSpec`]).
 #[repr(C)]
@@ -165,8 +176,38 @@ pub type SaveFn = unsafe extern "C" fn(*mut c_void, *mut EngramBuffer, *mut *mut
 pub type LoadFn = unsafe extern "C" fn(*mut c_void, *const u8, usize, *mut *mut c_char) -> i32;
 /// `free_error(message)`: frees an error message the plugin stored in an `out_error`.
 pub type FreeErrorFn = unsafe extern "C" fn(*mut c_char);
-/// `free_buffer(buffer)`: frees a buffer the plugin returned from `save`.
+/// `free_buffer(buffer)`: frees a buffer the plugin returned from `save` or `export_c`.
 pub type FreeBufferFn = unsafe extern "C" fn(EngramBuffer);
+
+/// The four parts of a learner's C export (C side of [`crate::CExport`]), each UTF-8 text in a
+/// plugin-allocated buffer freed with `free_buffer`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct EngramCExport {
+    /// The weights header part: `#define`s and `static const` arrays.
+    pub header: EngramBuffer,
+    /// The source part: `engram_learner_reset`, `engram_learner_values` and helpers.
+    pub source: EngramBuffer,
+    /// The `<math.h>` functions the source calls, one per line (empty: none).
+    pub libm: EngramBuffer,
+    /// Where the C may differ from the Rust values, one line each (empty: bit for bit).
+    pub notes: EngramBuffer,
+}
+
+impl EngramCExport {
+    /// All four buffers empty.
+    pub const EMPTY: EngramCExport = EngramCExport {
+        header: EngramBuffer::EMPTY,
+        source: EngramBuffer::EMPTY,
+        libm: EngramBuffer::EMPTY,
+        notes: EngramBuffer::EMPTY,
+    };
+}
+
+/// `export_c(handle, out_export, out_error)`: the learner's acting half as C99 in four
+/// plugin-allocated buffers ([`EngramCExport`]); [`ENGRAM_ERR_UNSUPPORTED`] when it has none.
+pub type ExportCFn =
+    unsafe extern "C" fn(*mut c_void, *mut EngramCExport, *mut *mut c_char) -> i32;
 
 /// What `engram_plugin_entry` returns: the plugin's description and its functions.
 ///
@@ -206,6 +247,8 @@ pub struct EngramPluginVTable {
     pub free_error: Option<FreeErrorFn>,
     /// See [`FreeBufferFn`].
     pub free_buffer: Option<FreeBufferFn>,
+    /// Optional (SDK 0.3; null: none): see [`ExportCFn`]. Read only when `struct_size` covers it.
+    pub export_c: Option<ExportCFn>,
 }
 
 // SAFETY: the vtable is immutable and its pointers point at static, immutable data (strings
@@ -226,9 +269,16 @@ const _: () =
 const _: () = assert!(size_of::<EngramBuffer>() == 2 * PTR);
 const _: () = assert!(offset_of!(EngramPluginVTable, name) == 16);
 const _: () = assert!(offset_of!(EngramPluginVTable, create) == 16 + 3 * PTR);
-const _: () = assert!(size_of::<EngramPluginVTable>() == 16 + 12 * PTR);
+const _: () = assert!(size_of::<EngramPluginVTable>() == 16 + 13 * PTR);
+const _: () = assert!(offset_of!(EngramPluginVTable, export_c) == 16 + 12 * PTR);
+const _: () = assert!(size_of::<EngramCExport>() == 4 * size_of::<EngramBuffer>());
 // `Option<fn>` must stay pointer-sized (the null-pointer optimisation the header relies on).
 const _: () = assert!(size_of::<Option<CreateFn>>() == PTR);
 
-/// Size of the version-1 vtable: the least `struct_size` this host accepts.
-pub const VTABLE_V1_SIZE: usize = size_of::<EngramPluginVTable>();
+/// Size of the version-1 vtable: the least `struct_size` this host accepts (a plugin built
+/// before `export_c` was appended).
+pub const VTABLE_V1_SIZE: usize = offset_of!(EngramPluginVTable, export_c);
+
+/// The vtable up to and including `export_c`: a plugin whose `struct_size` is at least this
+/// may have an exporter.
+pub const VTABLE_EXPORT_C_SIZE: usize = offset_of!(EngramPluginVTable, export_c) + PTR;

@@ -13,9 +13,9 @@ use std::ffi::{c_char, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::abi::{
-    EngramBuffer, EngramLearnerSpec, EngramObservation, EngramPluginVTable, EngramTransition,
-    ABI_VERSION, ENGRAM_ERR_INVALID_ARGUMENT, ENGRAM_ERR_LEARNER, ENGRAM_ERR_PANIC,
-    ENGRAM_ERR_POISONED, ENGRAM_OK, MAX_ACTIONS,
+    EngramBuffer, EngramCExport, EngramLearnerSpec, EngramObservation, EngramPluginVTable,
+    EngramTransition, ABI_VERSION, ENGRAM_ERR_INVALID_ARGUMENT, ENGRAM_ERR_LEARNER,
+    ENGRAM_ERR_PANIC, ENGRAM_ERR_POISONED, ENGRAM_ERR_UNSUPPORTED, ENGRAM_OK, MAX_ACTIONS,
 };
 use crate::learner::{error_message, Learner, LearnerSpec, Observation, Transition};
 
@@ -153,6 +153,7 @@ pub const fn vtable<T: Learner, const MAX: u32>(
         load: Some(load::<T>),
         free_error: Some(free_error),
         free_buffer: Some(free_buffer),
+        export_c: Some(export_c::<T>),
     }
 }
 
@@ -526,6 +527,53 @@ pub unsafe extern "C" fn load<T: Learner>(
     }
 }
 
+/// A string as a plugin-allocated buffer (freed with [`free_buffer`]).
+fn text_buffer(text: String) -> EngramBuffer {
+    let bytes: Box<[u8]> = text.into_bytes().into_boxed_slice();
+    let len = bytes.len();
+    if len == 0 {
+        return EngramBuffer::EMPTY;
+    }
+    EngramBuffer {
+        data: Box::into_raw(bytes).cast::<u8>(),
+        len,
+    }
+}
+
+/// `export_c`: the learner's acting half as C99 ([`Learner::export_c`]) in four buffers to be
+/// freed with [`free_buffer`]; [`ENGRAM_ERR_UNSUPPORTED`] when the learner has none.
+///
+/// # Safety
+/// As [`begin_episode`]; `out_export` is null or writable.
+pub unsafe extern "C" fn export_c<T: Learner>(
+    handle: *mut c_void,
+    out_export: *mut EngramCExport,
+    out_error: *mut *mut c_char,
+) -> i32 {
+    // SAFETY: forwarded caller guarantees.
+    unsafe {
+        with_instance::<T>(handle, out_error, "export_c", |i| {
+            if out_export.is_null() {
+                return Err(invalid("export_c: null out_export"));
+            }
+            let Some(result) = i.learner.export_c() else {
+                return Err((
+                    ENGRAM_ERR_UNSUPPORTED,
+                    "this learner has no C exporter".to_owned(),
+                ));
+            };
+            let c = result.map_err(|e| (ENGRAM_ERR_LEARNER, error_message(&*e)))?;
+            *out_export = EngramCExport {
+                header: text_buffer(c.header),
+                source: text_buffer(c.source),
+                libm: text_buffer(c.libm.join("\n")),
+                notes: text_buffer(c.notes.join("\n")),
+            };
+            Ok(())
+        })
+    }
+}
+
 /// `free_error`: frees a message this plugin stored in an `out_error`.
 ///
 /// # Safety
@@ -537,7 +585,7 @@ pub unsafe extern "C" fn free_error(message: *mut c_char) {
     }
 }
 
-/// `free_buffer`: frees a buffer this plugin returned from `save`.
+/// `free_buffer`: frees a buffer this plugin returned from `save` or `export_c`.
 ///
 /// # Safety
 /// `buffer` is [`EngramBuffer::EMPTY`] or a buffer this plugin's `save` returned, not yet freed.

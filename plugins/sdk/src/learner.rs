@@ -205,6 +205,46 @@ pub fn error_message(error: &(dyn std::error::Error + 'static)) -> String {
     text
 }
 
+/// A learner's acting half as C99, from [`Learner::export_c`]: what `engram export --c` puts
+/// beside the frozen ARAVQ and the task's behaviors so the policy runs on a microcontroller.
+///
+/// The exporter writes both parts into the generated files after defining
+/// `ENGRAM_N_ACTIONS`, `ENGRAM_N_CATEGORIES` and `ENGRAM_VECTOR_LEN` and including
+/// `<stdint.h>` and `<string.h>` (for `memcpy`):
+///
+/// - `header` goes into the weights header: `#define`s for the sizes and the weights as
+///   `static const` arrays. Every name starts with `ENGRAM_LEARNER_` or `engram_learner_`.
+/// - `source` goes into the policy's one translation unit and defines exactly these two
+///   functions (more `static` helpers and `static` state, with the same prefixes, are fine):
+///
+/// ```c
+/// /* Episode start: forget the recurrent state. */
+/// static void engram_learner_reset(void);
+/// /* One ARAVQ event: advance the state by the observation (`category` and the winning
+///  * model vector, ENGRAM_VECTOR_LEN floats) and write ENGRAM_N_ACTIONS action values —
+///  * what `action_values` writes for the same call sequence. */
+/// static void engram_learner_values(uint32_t category, const float *vector,
+///                                   uint32_t feasible, float *values);
+/// ```
+///
+/// The rules: C99, no allocation, no I/O, no global state but `static` variables, and no
+/// function of `<math.h>` unless `libm` names it (the exporter states the union in the
+/// generated header and links `-lm` only then). The C should give the Rust values exactly
+/// (the same operations in the same order, in `float`); what it cannot keep exact it says in
+/// `notes`, which the exporter copies into the header's comment.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct CExport {
+    /// `#define`s and `static const` weight arrays.
+    pub header: String,
+    /// `engram_learner_reset`, `engram_learner_values` and their helpers.
+    pub source: String,
+    /// The `<math.h>` functions `source` calls (e.g. `expf`); empty: none.
+    pub libm: Vec<String>,
+    /// Where the C may differ from the Rust values (summation order, approximations), one
+    /// line each; empty: bit for bit.
+    pub notes: Vec<String>,
+}
+
 /// A learner: a recurrent (or memoryless) action-value function that learns from transitions.
 ///
 /// Calls within an episode are ordered: [`Learner::begin_episode`], then for every event either
@@ -244,6 +284,13 @@ pub trait Learner: Send + 'static {
 
     /// Restores a learner from bytes written by [`Learner::save`] of the same learner.
     fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError>;
+
+    /// The learner's acting half as C99 ([`CExport`]: its weights as `const` arrays and its
+    /// forward pass), for running the policy on a microcontroller (`engram export --c`).
+    /// Optional: the default, `None`, says this learner cannot be exported.
+    fn export_c(&self) -> Option<Result<CExport, LearnerError>> {
+        None
+    }
 }
 
 /// A [`Learner`] whose methods return the learner's own error type instead of
@@ -339,6 +386,12 @@ pub trait TypedLearner: Send + Sized + 'static {
 
     /// [`Learner::load`].
     fn load(&mut self, checkpoint: &[u8]) -> Result<(), Self::Error>;
+
+    /// As [`Learner::export_c`]: the acting half as C99, or `None` (the default) when this
+    /// learner cannot be exported.
+    fn export_c(&self) -> Option<Result<CExport, Self::Error>> {
+        None
+    }
 }
 
 impl<T: TypedLearner> Learner for T {
@@ -373,6 +426,10 @@ impl<T: TypedLearner> Learner for T {
 
     fn load(&mut self, checkpoint: &[u8]) -> Result<(), LearnerError> {
         <T as TypedLearner>::load(self, checkpoint).map_err(Into::into)
+    }
+
+    fn export_c(&self) -> Option<Result<CExport, LearnerError>> {
+        <T as TypedLearner>::export_c(self).map(|r| r.map_err(Into::into))
     }
 }
 

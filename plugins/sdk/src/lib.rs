@@ -27,7 +27,8 @@
 //! [`abi::ABI_VERSION`] with an error naming both versions; then `engram_plugin_entry()` gives
 //! an append-only vtable: the description (name, version, description, `max_actions`) and the
 //! functions `create`, `destroy`, `begin_episode`, `action_values`, `learn`, `save`, `load`,
-//! `free_error`, `free_buffer`. Every function returns 0 or an error code with a message.
+//! `free_error`, `free_buffer`, and — optional, appended in SDK 0.3 — `export_c` (the acting
+//! half as C99 for a microcontroller, [`CExport`]; `engram export --c`). Every function returns 0 or an error code with a message.
 //! Panics are caught at every export (a learner that panicked refuses further calls); memory is
 //! freed on the side that allocated it (checkpoint bytes and messages go back to the plugin);
 //! libraries are never unloaded. See [`abi`] for the layout.
@@ -205,8 +206,8 @@ mod loader;
 
 pub use error::PluginError;
 pub use learner::{
-    error_message, Learner, LearnerError, LearnerSpec, Observation, StepError, Transition,
-    TypedLearner,
+    error_message, CExport, Learner, LearnerError, LearnerSpec, Observation, StepError,
+    Transition, TypedLearner,
 };
 pub use loader::{
     builtins, discover, register_builtin, resolve, search_path, search_path_from, Discovery,

@@ -91,6 +91,8 @@ struct Functions {
     load: crate::abi::LoadFn,
     free_error: crate::abi::FreeErrorFn,
     free_buffer: crate::abi::FreeBufferFn,
+    /// Optional: `None` when the vtable is too short for it or it is null.
+    export_c: Option<crate::abi::ExportCFn>,
 }
 
 /// A loaded, checked learner plugin: its description and the means to create learners.
@@ -246,6 +248,11 @@ impl LearnerPlugin {
             load: function!(load),
             free_error: function!(free_error),
             free_buffer: function!(free_buffer),
+            export_c: if struct_size >= crate::abi::VTABLE_EXPORT_C_SIZE {
+                vt.export_c
+            } else {
+                None
+            },
         };
         Ok(LearnerPlugin {
             info: Arc::new(PluginInfo {
@@ -494,6 +501,57 @@ impl LoadedLearner {
             unsafe { (self.plugin.functions.free_buffer)(buffer) };
         }
         checked.map(|()| bytes)
+    }
+
+    /// The learner's acting half as C99 (see [`crate::Learner::export_c`]); `Ok(None)` when the
+    /// learner cannot be exported (no `export_c` in its vtable, or it says it has none).
+    pub fn export_c(&mut self) -> Result<Option<crate::CExport>, PluginError> {
+        let Some(export) = self.plugin.functions.export_c else {
+            return Ok(None);
+        };
+        let mut out = crate::abi::EngramCExport::EMPTY;
+        let mut error = std::ptr::null_mut();
+        // SAFETY: live handle, exclusive by `&mut self`; `out` and `error` are writable.
+        let code = unsafe { export(self.handle, &mut out, &mut error) };
+        let free = self.plugin.functions.free_buffer;
+        let mut take = |b: EngramBuffer| -> Result<String, PluginError> {
+            let bytes = if b.data.is_null() || b.len == 0 {
+                Vec::new()
+            } else {
+                // SAFETY: the plugin's buffer of `len` bytes, valid until freed below.
+                unsafe { std::slice::from_raw_parts(b.data, b.len) }.to_vec()
+            };
+            if !b.data.is_null() {
+                // SAFETY: freed once, by the plugin that allocated it.
+                unsafe { free(b) };
+            }
+            String::from_utf8(bytes).map_err(|e| PluginError::Call {
+                learner: self.plugin.info.name.clone(),
+                op: "export_c",
+                code: crate::abi::ENGRAM_ERR_INVALID_ARGUMENT,
+                message: format!("the C it returned is not UTF-8: {e}"),
+            })
+        };
+        let parts = [out.header, out.source, out.libm, out.notes].map(&mut take);
+        if code == crate::abi::ENGRAM_ERR_UNSUPPORTED {
+            if !error.is_null() {
+                // SAFETY: this plugin's message, freed once.
+                unsafe { (self.plugin.functions.free_error)(error) };
+            }
+            return Ok(None);
+        }
+        // SAFETY: `error` is null or this plugin's message.
+        unsafe { self.plugin.check(code, error, "export_c") }?;
+        let [header, source, libm, notes] = parts;
+        let lines = |t: String| -> Vec<String> {
+            t.lines().filter(|l| !l.trim().is_empty()).map(str::to_owned).collect()
+        };
+        Ok(Some(crate::CExport {
+            header: header?,
+            source: source?,
+            libm: lines(libm?),
+            notes: lines(notes?),
+        }))
     }
 
     /// Restores a checkpoint written by [`LoadedLearner::save`] of the same learner.

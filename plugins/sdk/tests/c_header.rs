@@ -97,6 +97,10 @@ fn the_header_layout_matches_the_rust_abi() {
         offset_of!(EngramPluginVTable, load),
         offset_of!(EngramPluginVTable, free_error),
         offset_of!(EngramPluginVTable, free_buffer),
+        offset_of!(EngramPluginVTable, export_c),
+        size_of::<EngramCExport>(),
+        offset_of!(EngramCExport, source),
+        offset_of!(EngramCExport, notes),
         ABI_VERSION as usize,
         MAX_ACTIONS as usize,
         ENGRAM_OK as usize,
@@ -104,6 +108,7 @@ fn the_header_layout_matches_the_rust_abi() {
         ENGRAM_ERR_PANIC as usize,
         ENGRAM_ERR_INVALID_ARGUMENT as usize,
         ENGRAM_ERR_POISONED as usize,
+        ENGRAM_ERR_UNSUPPORTED as usize,
     ];
     assert_eq!(&c[..n], &rust[..], "C header (left) vs Rust ABI (right)");
 }
@@ -124,6 +129,8 @@ fn a_plugin_written_in_c_loads_and_learns_through_the_rust_host() {
     };
     let mut learner = plugin.create(&spec, "").expect("create");
     learner.begin_episode().expect("begin_episode");
+    // A C plugin of the first vtable layout has no exporter: the host says so, no error.
+    assert_eq!(learner.export_c().expect("export_c"), None);
     let vector = [1.0];
     let observation = Observation {
         category: 0,

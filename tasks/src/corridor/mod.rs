@@ -3,6 +3,7 @@
 //! suite). Everything here is task code: the generic layers see it only through [`Task`].
 
 mod behavior;
+mod export_c;
 mod feasibility;
 
 pub use behavior::{Behavior, Command, Executor, ExecutorConfig, N_BEHAVIORS};
@@ -229,6 +230,18 @@ impl Task for CorridorTask {
 
     fn world(&self) -> &str {
         self.world
+    }
+
+    fn export_c(
+        &self,
+        sensors: &[String],
+        config: &ExecutorConfig,
+    ) -> Option<Result<crate::TaskC, TaskError>> {
+        Some(
+            config
+                .validate()
+                .map(|()| export_c::export(config, ir_channels(sensors))),
+        )
     }
 }
 

@@ -187,8 +187,11 @@ size_t engram_test_layout(size_t *out, size_t capacity) {
         O(EngramPluginVTable, action_values), O(EngramPluginVTable, learn),
         O(EngramPluginVTable, save), O(EngramPluginVTable, load),
         O(EngramPluginVTable, free_error), O(EngramPluginVTable, free_buffer),
+        O(EngramPluginVTable, export_c), S(EngramCExport), O(EngramCExport, source),
+        O(EngramCExport, notes),
         ENGRAM_PLUGIN_ABI_VERSION, ENGRAM_MAX_ACTIONS, ENGRAM_OK, ENGRAM_ERR_LEARNER,
         ENGRAM_ERR_PANIC, ENGRAM_ERR_INVALID_ARGUMENT, ENGRAM_ERR_POISONED,
+        ENGRAM_ERR_UNSUPPORTED,
     };
     size_t n = sizeof(layout) / sizeof(layout[0]);
     for (size_t i = 0; i < n && i < capacity; i++) out[i] = layout[i];
