@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use engram_aravq::node::ExtractorStage;
 use engram_aravq::{AravqConfig, ModelSet};
 use engram_bus::guard::{SensorGuard, SensorRange};
-use engram_bus::{MotorCommand, Odometry, SensorHeader};
+use engram_bus::{ActionValues, MotorCommand, Odometry, SensorHeader};
 use engram_executor::node::ExecutorStage;
 use engram_export::{export_bundle, ExportError, ExportOptions, FILES};
 use engram_plugin::{LearnerPlugin, LearnerSpec};
@@ -127,13 +127,18 @@ struct Frame {
     episode: u32,
     values: Vec<f32>,
     pose: [f64; 3],
-    /// behavior feasible decision action winner held left right, as the C harness prints.
+    /// behavior feasible decision action winner held left right values…, as the C harness
+    /// prints.
     rust: String,
 }
 
-fn line(m: &MotorCommand, action: u32, winner: i32, held: usize) -> String {
+fn line(m: &MotorCommand, actions: Option<&ActionValues>, winner: i32, held: usize) -> String {
+    let action = actions.map_or(0, |a| a.action);
+    let values: String = (0..3)
+        .map(|k| format!(" {:08x}", actions.map_or(0, |a| a.values[k].to_bits())))
+        .collect();
     format!(
-        "{} {} {} {} {} {} {:08x} {:08x}",
+        "{} {} {} {} {} {} {:08x} {:08x}{values}",
         m.behavior,
         m.feasible_mask,
         m.decision,
@@ -166,12 +171,7 @@ fn record(b: &Bundle, episodes: u32, seed: u64) -> Vec<Frame> {
             episode: f.sensors.episode,
             values: f.values.to_vec(),
             pose: [f.odometry.x, f.odometry.y, f.odometry.theta],
-            rust: line(
-                f.motor,
-                f.actions.map_or(0, |a| a.action),
-                f.event.winner,
-                0,
-            ),
+            rust: line(f.motor, f.actions, f.event.winner, 0),
         })
     })
     .unwrap();
@@ -216,7 +216,7 @@ fn replay(b: &Bundle, frames: &mut [Frame]) {
         executor.observe(&header, &values, &odometry);
         let motor = executor.command(actions.as_ref());
         stage.motor(&motor);
-        f.rust = line(&motor, actions.map_or(0, |a| a.action), event.winner, held);
+        f.rust = line(&motor, actions.as_ref(), event.winner, held);
     }
 }
 
@@ -334,6 +334,16 @@ fn the_exported_c_chooses_what_the_rust_pipeline_chose_on_recorded_episodes() {
         "{same_decisions}/{decisions} decisions and {same}/{n} frames (every field) equal; first differences: {diffs:#?}"
     );
     assert!(decisions > 300, "{decisions} decisions in 100 episodes");
+    // Decisions with a choice: more than one behavior feasible.
+    let choices = frames
+        .iter()
+        .filter(|f| {
+            let r: Vec<&str> = f.rust.split(' ').collect();
+            r[2] == "1" && r[1].parse::<u32>().unwrap().count_ones() > 1
+        })
+        .count();
+    eprintln!("{choices} decisions with a choice");
+    assert!(choices >= 50, "{choices} decisions with a choice");
     let turns = frames
         .iter()
         .filter(|f| f.rust.starts_with('1') || f.rust.starts_with('2'))

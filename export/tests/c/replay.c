@@ -2,8 +2,9 @@
  *
  * stdin, one line each:  `r` (an episode starts)  or  `f x y theta v0 v1 ... v(N-1)`  (a frame:
  * its odometry, then its ENGRAM_N_SENSORS sensor values; `nan`, `inf` allowed).
- * stdout, one line per frame: behavior feasible decision action winner held left right, the
- * wheel speeds as the hex bits of their float (so the comparison is exact). */
+ * stdout, one line per frame: behavior feasible decision action winner held left right, then
+ * the ENGRAM_N_ACTIONS values (0 unless a decision), every float as the hex bits (so the
+ * comparison is exact). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,9 +45,11 @@ int main(void) {
         }
         engram_policy_pose(pose[0], pose[1], pose[2]);
         engram_policy_step(sensors, &m);
-        printf("%u %u %u %u %d %u %08x %08x\n", (unsigned)m.behavior, (unsigned)m.feasible,
+        printf("%u %u %u %u %d %u %08x %08x", (unsigned)m.behavior, (unsigned)m.feasible,
                (unsigned)m.decision, (unsigned)m.action, (int)m.winner, (unsigned)m.held,
                bits(m.left), bits(m.right));
+        for (i = 0; i < ENGRAM_N_ACTIONS; i++) printf(" %08x", bits(m.values[i]));
+        printf("\n");
     }
     return 0;
 }
