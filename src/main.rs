@@ -56,6 +56,9 @@ enum Cmd {
     Recover(cmd::session::RecoverArgs),
     /// List the learner plugins found, with their origin, version and ABI.
     Plugins(cmd::plugins::PluginsArgs),
+    /// Export a policy bundle as C99 for the robot's microcontroller (`--c DIR`): frozen ARAVQ,
+    /// the learner's forward pass and the task's behaviors; no allocation, no I/O.
+    Export(cmd::export::ExportArgs),
     /// Run one process of a pipeline (the launcher does this for you).
     Node(node::NodeArgs),
     /// ARAVQ's view of a session: model vectors, events per episode, a Fig. 5-style PNG. Of a
@@ -107,6 +110,7 @@ fn main() -> ExitCode {
         Cmd::Inspect(a) => a.run(),
         Cmd::Recover(a) => a.run(),
         Cmd::Plugins(a) => a.run(),
+        Cmd::Export(a) => a.run(),
         Cmd::Node(a) => a.run(),
         Cmd::Events(a) => a.run(),
         Cmd::Reward(a) => a.run(),

@@ -10,7 +10,7 @@
 //!
 //! - `engram_policy.h`: the API — `engram_policy_reset()` at each episode start,
 //!   `engram_policy_pose(x, y, theta)` with the frame's odometry, then
-//!   `engram_policy_step(const float *sensors, engram_motor *out)` — and the sizes as
+//!   `engram_policy_step(const float *sensors, engram_policy_motor *out)` — and the sizes as
 //!   `#define`s;
 //! - `engram_policy_weights.h`: every table as `static const` (model vectors, scale, support,
 //!   the learner's weights, the task's constants);
@@ -24,6 +24,8 @@
 //! - [`export_bundle`]: a bundle file to a [`CPolicy`]; [`CPolicy::write`] puts it in a
 //!   directory.
 //! - [`ExportOptions`] / [`SensorLayout`]: the robot's sensors and the executor's tuning.
+//! - [`SharedPolicy`]: the exported C built as a shared library, run on the emulated robot's
+//!   side with no host ([`engram_serial::emulator::run_onboard`]).
 //! - [`ExportError`]: the crate's one error type.
 //!
 //! ```no_run
@@ -39,6 +41,7 @@
 #![deny(missing_docs)]
 
 mod render;
+mod shared;
 
 use std::path::{Path, PathBuf};
 
@@ -47,6 +50,7 @@ use engram_task::ExecutorConfig;
 use engram_train::Bundle;
 
 pub use render::render;
+pub use shared::SharedPolicy;
 
 /// What went wrong exporting a policy. Nothing is written when any of these happens.
 #[derive(Debug, thiserror::Error)]
@@ -100,6 +104,14 @@ pub enum ExportError {
         /// The bundle.
         path: PathBuf,
         /// What does not fit.
+        reason: String,
+    },
+    /// A shared library of an exported policy could not be loaded.
+    #[error("policy library {path}: {reason}")]
+    Library {
+        /// The library.
+        path: PathBuf,
+        /// Why.
         reason: String,
     },
     /// A file could not be written.

@@ -158,8 +158,9 @@ typedef struct engram_pose {{
     double theta;
 }} engram_pose;
 
-/* What the policy does this frame. */
-typedef struct engram_motor {{
+/* What the policy does this frame (not robot-c's `engram_motor`, the wire message: a
+ * firmware includes both headers). */
+typedef struct engram_policy_motor {{
     float left;        /* left wheel speed, m/s */
     float right;       /* right wheel speed, m/s */
     uint32_t behavior; /* the behavior running (action index) */
@@ -169,7 +170,13 @@ typedef struct engram_motor {{
     uint32_t action;   /* at a decision: the policy's choice (best feasible by `values`) */
     float values[ENGRAM_N_ACTIONS]; /* at a decision: the values the behaviors decided with */
     uint32_t held;     /* sensor values replaced by the sensor rule this frame */
-}} engram_motor;
+}} engram_policy_motor;
+
+/* ENGRAM_N_SENSORS and sizeof(engram_policy_motor), for a host that loads the policy as a
+ * shared library (`engram robot-emulator --onboard`); the motor's first three fields (left,
+ * right, behavior) keep their places in every export. */
+extern const uint32_t engram_policy_n_sensors;
+extern const uint32_t engram_policy_motor_size;
 
 /* Starts an episode: empties ARAVQ's buffer, the learner's memory and the behaviors' state.
  * The sensor rule's last good values are kept (the host's source keeps them too). */
@@ -180,7 +187,7 @@ void engram_policy_pose(double x, double y, double theta);
 
 /* One sensor frame (ENGRAM_N_SENSORS values, in the layout the policy was exported for):
  * fills *out with the wheel command. */
-void engram_policy_step(const float *sensors, engram_motor *out);
+void engram_policy_step(const float *sensors, engram_policy_motor *out);
 
 #endif
 "#,
@@ -527,6 +534,9 @@ static uint32_t engram_host_best(const float *values, uint32_t feasible) {
     return engram_host_best(values, 0xFFFFFFFFu);
 }
 
+const uint32_t engram_policy_n_sensors = ENGRAM_N_SENSORS;
+const uint32_t engram_policy_motor_size = (uint32_t)sizeof(engram_policy_motor);
+
 void engram_policy_reset(void) {
     engram_aravq_reset();
     engram_learner_reset();
@@ -545,7 +555,7 @@ void engram_policy_pose(double x, double y, double theta) {
     engram_pose_now.theta = theta;
 }
 
-void engram_policy_step(const float *sensors, engram_motor *out) {
+void engram_policy_step(const float *sensors, engram_policy_motor *out) {
     float frame[ENGRAM_N_SENSORS];
     float values[ENGRAM_N_ACTIONS];
     uint32_t i, feasible;

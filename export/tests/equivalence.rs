@@ -419,3 +419,98 @@ fn a_corrupt_bundle_is_refused_naming_it() {
         assert!(!dir.path().join(f).exists());
     }
 }
+
+/// Builds the exported C in `dir` as a shared library; `None` (skipped) without `cc`.
+fn shared_library(dir: &Path) -> Option<PathBuf> {
+    compile(dir)?;
+    let lib = dir.join("libengram_policy.so");
+    let out = Command::new("cc")
+        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC"])
+        .arg(dir.join("engram_policy.c"))
+        .arg("-lm")
+        .arg("-o")
+        .arg(&lib)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    Some(lib)
+}
+
+#[test]
+fn the_emulated_robot_drives_its_episodes_with_the_exported_policy_and_no_host() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bundle("rl-lstm", "init_range = 1.0");
+    let c_dir = export(&b, dir.path());
+    let Some(lib) = shared_library(&c_dir) else { return };
+    // SAFETY: the library was just built from the export.
+    let mut policy = unsafe { engram_export::SharedPolicy::load(&lib) }.unwrap();
+    assert_eq!(policy.n_sensors(), 5);
+    let episodes = 60;
+    let seed = 5;
+    let options = engram_serial::emulator::EmulatorOptions {
+        seed,
+        ..Default::default()
+    };
+    let mut lines = Vec::new();
+    let onboard = engram_serial::emulator::run_onboard(
+        Default::default(),
+        options,
+        &mut policy,
+        episodes,
+        &mut lines,
+        &|| false,
+    )
+    .unwrap();
+    let text = String::from_utf8(lines).unwrap();
+    assert_eq!(text.lines().count(), episodes as usize, "{text}");
+    assert_eq!(onboard.episodes, episodes);
+    assert_eq!(onboard.correct + onboard.wrong + onboard.timeout, episodes);
+    // The same bundle driven from the host (the lockstep pipeline in process), same world seed.
+    let frames = record(&b, episodes, seed);
+    let host_frames = frames.len() as u64;
+    let t = task();
+    let learner = b.learner(&builtin("rl-lstm"), Path::new("b")).unwrap();
+    let mut p = b.policy(learner, &LearnerConfig::default());
+    let run = in_process::run(
+        &InProcessConfig {
+            task: t,
+            sim: Default::default(),
+            aravq: b.manifest.aravq.clone(),
+            models: Some(b.models().unwrap()),
+            executor: ExecutorConfig::default(),
+            seed,
+            episodes,
+        },
+        &mut p,
+        &mut |_| {},
+    )
+    .unwrap();
+    let host_correct = run
+        .episodes
+        .iter()
+        .filter(|e| e.outcome == engram_bus::Outcome::Correct)
+        .count() as u32;
+    let same_outcome = run
+        .episodes
+        .iter()
+        .zip(&onboard.goals)
+        .filter(|(h, r)| {
+            matches!(
+                (h.outcome, r.outcome),
+                (engram_bus::Outcome::Correct, engram_sim::EpisodeEnd::Correct)
+                    | (engram_bus::Outcome::Wrong, engram_sim::EpisodeEnd::Wrong)
+                    | (engram_bus::Outcome::Timeout, engram_sim::EpisodeEnd::Timeout)
+            )
+        })
+        .count();
+    eprintln!(
+        "onboard: {} correct, {} wrong, {} timeouts of {episodes} ({} frames); host: {host_correct} correct ({host_frames} frames); {same_outcome} episodes with the same outcome",
+        onboard.correct, onboard.wrong, onboard.timeout, onboard.frames
+    );
+    // Odometry reaches the robot's policy as f32 (the wire's) instead of the host's f64: a
+    // turn may begin a frame apart, rarely. The outcomes agree nearly everywhere.
+    assert!(
+        same_outcome as f64 >= 0.9 * episodes as f64,
+        "{same_outcome}/{episodes} same outcomes"
+    );
+}

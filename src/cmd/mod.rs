@@ -6,6 +6,7 @@ pub mod bus;
 pub mod config;
 pub mod echo;
 pub mod events;
+pub mod export;
 pub mod plugins;
 pub mod reward;
 pub mod robot_emulator;

@@ -3,7 +3,7 @@
 //!
 //! The exporter writes `header` into the weights header and `source` into the policy's one
 //! translation unit, after including `<stdint.h>`, `<string.h>` and `engram_policy.h` (which
-//! defines `ENGRAM_N_SENSORS`, `ENGRAM_N_ACTIONS`, `engram_pose` and `engram_motor`). The source
+//! defines `ENGRAM_N_SENSORS`, `ENGRAM_N_ACTIONS`, `engram_pose` and `engram_policy_motor`). The source
 //! defines exactly these functions (and any `static` helpers and state it needs, every name
 //! starting with `engram_task_` or `ENGRAM_TASK_`):
 //!
@@ -17,7 +17,7 @@
 //! /* At an event, with ENGRAM_N_ACTIONS values: Controller::decide; the behavior running. */
 //! static uint32_t engram_task_decide(const float *values);
 //! /* This frame's wheel command: Controller::command (left, right, behavior, feasible). */
-//! static void engram_task_command(engram_motor *out);
+//! static void engram_task_command(engram_policy_motor *out);
 //! ```
 //!
 //! Rules as for a learner's export: C99, no allocation, no I/O, state in `static` variables,

@@ -23,7 +23,7 @@ int main(void) {
         char *p = line, *end;
         float sensors[ENGRAM_N_SENSORS];
         double pose[3];
-        engram_motor m;
+        engram_policy_motor m;
         int i;
         if (line[0] == 'r') {
             engram_policy_reset();

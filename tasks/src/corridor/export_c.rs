@@ -275,7 +275,7 @@ static void engram_task_drive(double heading, double *v, double *w) {
     *w = engram_task_clamp(*w, -@TURN_RATE@ / 2.0, @TURN_RATE@ / 2.0);
 }
 
-static void engram_task_command(engram_motor *out) {
+static void engram_task_command(engram_policy_motor *out) {
     double v, w, err, half;
     uint32_t feasible, b;
     if (engram_task_phase == ENGRAM_TASK_APPROACHING) {

@@ -14,6 +14,9 @@
 //!   host sends an `episode` message (after `engram reward … --end-episode`), which stands for
 //!   the person carrying the robot back to the start; the robot answers `episode_ack`, after
 //!   which every frame is the new episode's (a repeated request is acknowledged again).
+//!
+//! [`run_onboard`] is the other way to run it: the policy on the robot ([`OnboardPolicy`], e.g.
+//! a policy exported to C) and no host at all.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -29,10 +32,12 @@ use crate::SerialError;
 
 mod faults;
 pub mod hostile;
+mod onboard;
 mod serve;
 
 pub use faults::fault_burst;
 pub use hostile::{Hostile, HostileReport};
+pub use onboard::{run_onboard, OnboardPolicy, OnboardReport};
 pub use serve::{serve, Serve};
 
 /// The emulated robot's sensor layout.
