@@ -137,19 +137,13 @@ pub struct SensorLayout {
 }
 
 impl SensorLayout {
-    /// The simulator's and the emulator's layout: four side IR proximities and the light, every
-    /// channel in `[0, 1]`.
+    /// The simulator's and the emulator's layout (`engram_sim::SENSOR_NAMES`), every channel
+    /// in `[0, 1]` as the simulator announces them.
     pub fn simulator() -> Self {
-        let names = [
-            "ir_left_front",
-            "ir_left_rear",
-            "ir_right_front",
-            "ir_right_rear",
-            "light",
-        ];
+        let names: Vec<String> = engram_sim::SENSOR_NAMES.iter().map(|s| s.to_string()).collect();
         Self {
-            names: names.iter().map(|s| s.to_string()).collect(),
             ranges: vec![SensorRange::new(0.0, 1.0); names.len()],
+            names,
         }
     }
 }

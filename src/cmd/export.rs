@@ -25,7 +25,7 @@ pub struct ExportArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// The robot's sensor channels in frame order, `NAME:MIN:MAX` each (its hello's); default:
-    /// the simulator's and the emulator's (four side IR and the light, all in [0, 1]).
+    /// the simulator's and the emulator's, all in [0, 1].
     #[arg(long = "sensor", value_name = "NAME:MIN:MAX")]
     pub sensors: Vec<String>,
     /// Extra directories to search for the bundle's learner plugin.
