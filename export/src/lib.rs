@@ -83,7 +83,9 @@ pub enum ExportError {
         source: engram_plugin::PluginError,
     },
     /// The task has no C exporter.
-    #[error("task `{task}` cannot be exported to C: its behaviors have no `export_c` (bundle {path})")]
+    #[error(
+        "task `{task}` cannot be exported to C: its behaviors have no `export_c` (bundle {path})"
+    )]
     NoTaskExporter {
         /// The task.
         task: String,
@@ -140,7 +142,10 @@ impl SensorLayout {
     /// The simulator's and the emulator's layout (`engram_sim::SENSOR_NAMES`), every channel
     /// in `[0, 1]` as the simulator announces them.
     pub fn simulator() -> Self {
-        let names: Vec<String> = engram_sim::SENSOR_NAMES.iter().map(|s| s.to_string()).collect();
+        let names: Vec<String> = engram_sim::SENSOR_NAMES
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         Self {
             ranges: vec![SensorRange::new(0.0, 1.0); names.len()],
             names,
@@ -201,7 +206,10 @@ impl CPolicy {
             source,
         })?;
         let mut written = Vec::new();
-        for (name, text) in FILES.iter().zip([&self.header, &self.weights, &self.source]) {
+        for (name, text) in FILES
+            .iter()
+            .zip([&self.header, &self.weights, &self.source])
+        {
             let path = dir.join(name);
             std::fs::write(&path, text).map_err(|source| ExportError::Io {
                 what: "write",
@@ -218,11 +226,10 @@ impl CPolicy {
 /// search path), asks the learner and the task for their C and renders the whole policy.
 pub fn export_bundle(path: &Path, options: &ExportOptions) -> Result<CPolicy, ExportError> {
     let bundle = Bundle::load(path)?;
-    let task =
-        engram_task::builtin(&bundle.manifest.task).map_err(|source| ExportError::Task {
-            path: path.to_path_buf(),
-            source,
-        })?;
+    let task = engram_task::builtin(&bundle.manifest.task).map_err(|source| ExportError::Task {
+        path: path.to_path_buf(),
+        source,
+    })?;
     bundle.check_task(task.as_ref(), path)?;
     let search = engram_plugin::search_path(&options.plugin_path);
     let mut learner = bundle.resolve_learner(&search, path)?;

@@ -74,7 +74,9 @@ pub fn render(
         .map_err(|e| shape(format!("its model vectors: {e}")))?;
     let n_models = models.len();
     if n_models == 0 {
-        return Err(shape("it has no model vector: ARAVQ would never give an event".into()));
+        return Err(shape(
+            "it has no model vector: ARAVQ would never give an event".into(),
+        ));
     }
     let mut aravq = m.aravq.clone();
     // As the pipeline does before any node starts: weights by sensor name fold into the scale.
@@ -113,7 +115,10 @@ pub fn render(
     }
     notes.extend(learner.notes.iter().map(|n| format!("learner: {n}")));
     if task_c.notes.is_empty() {
-        notes.push(format!("task {}: bit for bit (its exporter says so)", task.name()));
+        notes.push(format!(
+            "task {}: bit for bit (its exporter says so)",
+            task.name()
+        ));
     }
     notes.extend(task_c.notes.iter().map(|n| format!("task: {n}")));
     notes.push(
@@ -208,7 +213,10 @@ void engram_policy_step(const float *sensors, engram_policy_motor *out);
     for n in &notes {
         let _ = writeln!(w, " *  - {n}");
     }
-    let _ = writeln!(w, " */\n#ifndef ENGRAM_POLICY_WEIGHTS_H\n#define ENGRAM_POLICY_WEIGHTS_H\n");
+    let _ = writeln!(
+        w,
+        " */\n#ifndef ENGRAM_POLICY_WEIGHTS_H\n#define ENGRAM_POLICY_WEIGHTS_H\n"
+    );
     let _ = writeln!(w, "/* Sensor rule (bus/src/guard.rs): announced ranges, margin {RANGE_MARGIN} of the width. */");
     let _ = writeln!(w, "/* Channels: {}. */", layout.names.join(", "));
     let usable = |r: &engram_bus::guard::SensorRange| {
@@ -235,7 +243,10 @@ void engram_policy_step(const float *sensors, engram_policy_motor *out);
         floats(layout.ranges.iter().map(|r| r.max))
     );
     let _ = writeln!(w, "#define ENGRAM_RANGE_MARGIN {}", c_float(RANGE_MARGIN));
-    let _ = writeln!(w, "/* Rust's f32::MIN: the value of an unsupported action. */");
+    let _ = writeln!(
+        w,
+        "/* Rust's f32::MIN: the value of an unsupported action. */"
+    );
     let _ = writeln!(w, "#define ENGRAM_F32_MIN {}", c_float(f32::MIN));
     // ARAVQ.
     let _ = writeln!(

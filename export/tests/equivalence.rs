@@ -21,9 +21,7 @@ use engram_plugin::{LearnerPlugin, LearnerSpec};
 use engram_policy::node::PolicyStage;
 use engram_policy::{ExploreConfig, ExploreMode, Explorer, LearnerConfig, Support};
 use engram_task::{ExecutorConfig, Task};
-use engram_train::bundle::{
-    BundleManifest, BundleSpec, LearnerIdentity, TrainingSummary,
-};
+use engram_train::bundle::{BundleManifest, BundleSpec, LearnerIdentity, TrainingSummary};
 use engram_train::in_process::{self, InProcessConfig};
 use engram_train::Bundle;
 
@@ -154,7 +152,9 @@ fn line(m: &MotorCommand, actions: Option<&ActionValues>, winner: i32, held: usi
 /// message), every frame recorded with the pipeline's answer.
 fn record(b: &Bundle, episodes: u32, seed: u64) -> Vec<Frame> {
     let t = task();
-    let learner = b.learner(&builtin(&b.manifest.learner.name), Path::new("b")).unwrap();
+    let learner = b
+        .learner(&builtin(&b.manifest.learner.name), Path::new("b"))
+        .unwrap();
     let mut policy = b.policy(learner, &LearnerConfig::default());
     let config = InProcessConfig {
         task: t,
@@ -182,8 +182,13 @@ fn record(b: &Bundle, episodes: u32, seed: u64) -> Vec<Frame> {
 /// first (`SensorGuard`, the simulator's `[0, 1]` ranges), then ARAVQ, policy and executor.
 fn replay(b: &Bundle, frames: &mut [Frame]) {
     let t = task();
-    let layout: Vec<String> = engram_sim::SENSOR_NAMES.iter().map(|s| s.to_string()).collect();
-    let learner = b.learner(&builtin(&b.manifest.learner.name), Path::new("b")).unwrap();
+    let layout: Vec<String> = engram_sim::SENSOR_NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let learner = b
+        .learner(&builtin(&b.manifest.learner.name), Path::new("b"))
+        .unwrap();
     let mut policy = b.policy(learner, &LearnerConfig::default());
     let mut guard = SensorGuard::new(vec![SensorRange::new(0.0, 1.0); layout.len()]);
     let mut extractor =
@@ -233,7 +238,14 @@ fn compile(dir: &Path) -> Option<PathBuf> {
     let exe = dir.join("replay");
     let harness = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c/replay.c");
     let out = Command::new("cc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .args([
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+        ])
         .arg("-I")
         .arg(dir)
         .arg(dir.join("engram_policy.c"))
@@ -260,7 +272,10 @@ fn run_c(exe: &Path, frames: &[Frame]) -> Vec<String> {
             input.push_str("r\n");
             episode = Some(f.episode);
         }
-        input.push_str(&format!("f {:e} {:e} {:e}", f.pose[0], f.pose[1], f.pose[2]));
+        input.push_str(&format!(
+            "f {:e} {:e} {:e}",
+            f.pose[0], f.pose[1], f.pose[2]
+        ));
         for v in &f.values {
             input.push_str(&format!(" {v:e}"));
         }
@@ -287,7 +302,11 @@ fn export(b: &Bundle, dir: &Path) -> PathBuf {
     let path = dir.join("policy.bundle");
     b.save(&path).unwrap();
     let policy = export_bundle(&path, &ExportOptions::default()).unwrap();
-    assert!(policy.libm.contains(&"sqrtf".to_string()), "{:?}", policy.libm);
+    assert!(
+        policy.libm.contains(&"sqrtf".to_string()),
+        "{:?}",
+        policy.libm
+    );
     let out = dir.join("c");
     policy.write(&out).unwrap();
     out
@@ -309,7 +328,10 @@ fn compare(frames: &[Frame], c: &[String]) -> (usize, usize, usize, usize, Vec<S
         if f.rust == *c {
             same += 1;
         } else if diffs.len() < 5 {
-            diffs.push(format!("frame {i} (episode {}): rust {} / c {c}", f.episode, f.rust));
+            diffs.push(format!(
+                "frame {i} (episode {}): rust {} / c {c}",
+                f.episode, f.rust
+            ));
         }
     }
     (decisions, same_decisions, frames.len(), same, diffs)
@@ -353,7 +375,10 @@ fn the_exported_c_chooses_what_the_rust_pipeline_chose_on_recorded_episodes() {
         same_decisions as f64 >= 0.999 * decisions as f64,
         "{same_decisions}/{decisions} decisions equal: {diffs:#?}"
     );
-    assert!(same as f64 >= 0.999 * n as f64, "{same}/{n} frames: {diffs:#?}");
+    assert!(
+        same as f64 >= 0.999 * n as f64,
+        "{same}/{n} frames: {diffs:#?}"
+    );
 }
 
 #[test]
@@ -383,7 +408,10 @@ fn nan_and_out_of_range_sensor_values_follow_the_hosts_rule_in_the_c() {
     assert!(held > 50, "{held} values held");
     let c = run_c(&exe, &frames);
     let (_, _, n, same, diffs) = compare(&frames, &c);
-    assert_eq!(same, n, "every frame equal, the held counts too: {diffs:#?}");
+    assert_eq!(
+        same, n,
+        "every frame equal, the held counts too: {diffs:#?}"
+    );
 }
 
 #[test]
@@ -425,14 +453,20 @@ fn shared_library(dir: &Path) -> Option<PathBuf> {
     compile(dir)?;
     let lib = dir.join("libengram_policy.so");
     let out = Command::new("cc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC"])
+        .args([
+            "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
+        ])
         .arg(dir.join("engram_policy.c"))
         .arg("-lm")
         .arg("-o")
         .arg(&lib)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     Some(lib)
 }
 
@@ -441,7 +475,9 @@ fn the_emulated_robot_drives_its_episodes_with_the_exported_policy_and_no_host()
     let dir = tempfile::tempdir().unwrap();
     let b = bundle("rl-lstm", "init_range = 1.0");
     let c_dir = export(&b, dir.path());
-    let Some(lib) = shared_library(&c_dir) else { return };
+    let Some(lib) = shared_library(&c_dir) else {
+        return;
+    };
     // SAFETY: the library was just built from the export.
     let mut policy = unsafe { engram_export::SharedPolicy::load(&lib) }.unwrap();
     assert_eq!(policy.n_sensors(), 5);
@@ -497,9 +533,14 @@ fn the_emulated_robot_drives_its_episodes_with_the_exported_policy_and_no_host()
         .filter(|(h, r)| {
             matches!(
                 (h.outcome, r.outcome),
-                (engram_bus::Outcome::Correct, engram_sim::EpisodeEnd::Correct)
-                    | (engram_bus::Outcome::Wrong, engram_sim::EpisodeEnd::Wrong)
-                    | (engram_bus::Outcome::Timeout, engram_sim::EpisodeEnd::Timeout)
+                (
+                    engram_bus::Outcome::Correct,
+                    engram_sim::EpisodeEnd::Correct
+                ) | (engram_bus::Outcome::Wrong, engram_sim::EpisodeEnd::Wrong)
+                    | (
+                        engram_bus::Outcome::Timeout,
+                        engram_sim::EpisodeEnd::Timeout
+                    )
             )
         })
         .count();

@@ -66,7 +66,14 @@ mod tests {
 
     #[test]
     fn literals_parse_back_to_the_same_bits() {
-        for x in [0.0f64, 0.15, 1.5707963267948966, -1e-300, 6.283185307179586, 0.03] {
+        for x in [
+            0.0f64,
+            0.15,
+            1.5707963267948966,
+            -1e-300,
+            6.283185307179586,
+            0.03,
+        ] {
             let lit = c_double(x);
             assert_eq!(lit.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{lit}");
         }

@@ -17,7 +17,12 @@ pub(crate) fn c_float(x: f32) -> String {
         return "(0.0f / 0.0f)".into();
     }
     if x.is_infinite() {
-        return if x > 0.0 { "(1.0f / 0.0f)" } else { "(-1.0f / 0.0f)" }.into();
+        return if x > 0.0 {
+            "(1.0f / 0.0f)"
+        } else {
+            "(-1.0f / 0.0f)"
+        }
+        .into();
     }
     let s = format!("{x:e}");
     // `{:e}` gives `1e0`, `-2.5e-3`: valid C with a trailing `f` once it has a point.

@@ -206,8 +206,7 @@ impl EngramCExport {
 
 /// `export_c(handle, out_export, out_error)`: the learner's acting half as C99 in four
 /// plugin-allocated buffers ([`EngramCExport`]); [`ENGRAM_ERR_UNSUPPORTED`] when it has none.
-pub type ExportCFn =
-    unsafe extern "C" fn(*mut c_void, *mut EngramCExport, *mut *mut c_char) -> i32;
+pub type ExportCFn = unsafe extern "C" fn(*mut c_void, *mut EngramCExport, *mut *mut c_char) -> i32;
 
 /// What `engram_plugin_entry` returns: the plugin's description and its functions.
 ///

@@ -206,8 +206,8 @@ mod loader;
 
 pub use error::PluginError;
 pub use learner::{
-    error_message, CExport, Learner, LearnerError, LearnerSpec, Observation, StepError,
-    Transition, TypedLearner,
+    error_message, CExport, Learner, LearnerError, LearnerSpec, Observation, StepError, Transition,
+    TypedLearner,
 };
 pub use loader::{
     builtins, discover, register_builtin, resolve, search_path, search_path_from, Discovery,

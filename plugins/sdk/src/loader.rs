@@ -544,7 +544,10 @@ impl LoadedLearner {
         unsafe { self.plugin.check(code, error, "export_c") }?;
         let [header, source, libm, notes] = parts;
         let lines = |t: String| -> Vec<String> {
-            t.lines().filter(|l| !l.trim().is_empty()).map(str::to_owned).collect()
+            t.lines()
+                .filter(|l| !l.trim().is_empty())
+                .map(str::to_owned)
+                .collect()
         };
         Ok(Some(crate::CExport {
             header: header?,

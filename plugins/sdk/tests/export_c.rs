@@ -47,16 +47,10 @@ impl<const EXPORTS: bool> Learner for Constant<EXPORTS> {
     }
 }
 
-static WITH: EngramPluginVTable = engram_plugin::export::vtable::<Constant<true>, 4>(
-    c"with",
-    c"0.1.0",
-    c"has a C exporter",
-);
-static WITHOUT: EngramPluginVTable = engram_plugin::export::vtable::<Constant<false>, 4>(
-    c"without",
-    c"0.1.0",
-    c"has none",
-);
+static WITH: EngramPluginVTable =
+    engram_plugin::export::vtable::<Constant<true>, 4>(c"with", c"0.1.0", c"has a C exporter");
+static WITHOUT: EngramPluginVTable =
+    engram_plugin::export::vtable::<Constant<false>, 4>(c"without", c"0.1.0", c"has none");
 
 fn spec() -> LearnerSpec {
     LearnerSpec {
@@ -92,7 +86,10 @@ fn a_learner_without_one_answers_none() {
 
 #[test]
 fn a_vtable_of_the_first_layout_is_never_asked_for_the_entry_it_does_not_have() {
-    assert_eq!(VTABLE_V1_SIZE + std::mem::size_of::<usize>(), VTABLE_EXPORT_C_SIZE);
+    assert_eq!(
+        VTABLE_V1_SIZE + std::mem::size_of::<usize>(),
+        VTABLE_EXPORT_C_SIZE
+    );
     // As a plugin built before SDK 0.3 reports itself: `struct_size` ends before `export_c`
     // (whatever bytes lie there are not read).
     static OLD: EngramPluginVTable = {
