@@ -24,7 +24,10 @@ fn bundle(dir: &Path, learner: &str) -> PathBuf {
             .arg(common::config())
             .args(["--episodes", "2", "--json", "--record"])
             .arg(&session)
-            .args(["--set", &format!("pipeline.name={}", common::unique("cexport"))])
+            .args([
+                "--set",
+                &format!("pipeline.name={}", common::unique("cexport")),
+            ])
             .output()
             .unwrap();
         assert!(out.status.success(), "{}", stdout_and_stderr(&out));
@@ -59,11 +62,21 @@ fn export_writes_c_that_builds_and_refuses_a_learner_without_an_exporter() {
     assert_eq!(j["files"].as_array().unwrap().len(), 3, "{j}");
     assert!(j["libm"].to_string().contains("sqrtf"), "{j}");
     let header = std::fs::read_to_string(c_dir.join("engram_policy.h")).unwrap();
-    assert!(header.contains("void engram_policy_step(const float *sensors, engram_policy_motor *out);"));
+    assert!(
+        header.contains("void engram_policy_step(const float *sensors, engram_policy_motor *out);")
+    );
     assert!(header.contains("#define ENGRAM_N_SENSORS 5"));
     if Command::new("cc").arg("--version").output().is_ok() {
         let o = Command::new("cc")
-            .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c"])
+            .args([
+                "-std=c99",
+                "-O2",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-pedantic",
+                "-c",
+            ])
             .arg(c_dir.join("engram_policy.c"))
             .arg("-o")
             .arg(dir.path().join("engram_policy.o"))

@@ -69,9 +69,9 @@ mod tests {
         for x in [
             0.0f64,
             0.15,
-            1.5707963267948966,
+            std::f64::consts::FRAC_PI_2,
             -1e-300,
-            6.283185307179586,
+            std::f64::consts::TAU,
             0.03,
         ] {
             let lit = c_double(x);
