@@ -10,6 +10,8 @@
 //!   sensors) and the tasks built on it.
 //! - [`builtin`] / [`BUILTIN_TASKS`]: the tasks by name; [`resolve`]: a name or a task file
 //!   ([`file`]: a task described as data, outside engram's crates).
+//! - [`TaskC`] ([`Task::export_c`]): a task's controller as C99, for the policy that
+//!   `engram export --c` writes for a robot's microcontroller.
 //!
 //! ```
 //! use engram_task::{builtin, ExecutorConfig, OdometryPose};
@@ -28,6 +30,7 @@ mod behaviors;
 mod controller;
 pub mod corridor;
 mod error;
+pub mod export_c;
 pub mod file;
 mod roles;
 mod task;
@@ -38,6 +41,7 @@ pub use behaviors::{best_feasible, BehaviorSet, BehaviorSpec};
 pub use controller::{Controller, FeasibilityFilter, OdometryPose, WheelCommand};
 pub use corridor::ExecutorConfig;
 pub use error::TaskError;
+pub use export_c::TaskC;
 pub use file::{load_file, resolve};
 pub use roles::{SensorRole, Side};
 pub use task::{EstimatorKind, ExplorePlan, Task};
