@@ -37,8 +37,8 @@ pub mod reader;
 mod recover;
 
 pub use episodes::{
-    build_steps, episodes_from_messages, read_episodes, read_messages, read_session, Episode,
-    EventAt, Frame, Reward, SessionData, Step,
+    build_steps, episodes_from_messages, read_episodes, read_messages, read_session, task_name_of,
+    Episode, EventAt, Frame, Reward, SessionData, Step,
 };
 pub use inspect::{inspect, ChannelSummary, EpisodeSummary, Inspection, ModelVectors};
 pub use json::message_to_json;
