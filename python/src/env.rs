@@ -206,10 +206,7 @@ impl Stages {
         self.frames += 1;
         let end = self.source.step(&motor);
         if let Some(end) = &end {
-            self.host
-                .stage
-                .episode_message(end)
-                .map_err(policy_error)?;
+            self.host.stage.episode_message(end).map_err(policy_error)?;
         }
         Ok(end)
     }
@@ -293,11 +290,16 @@ impl Pipeline {
         let behavior = run.behavior;
         match stop {
             Stop::Decision => {
-                let p = run.pending.take().expect("a decision leaves its frame pending");
+                let p = run
+                    .pending
+                    .take()
+                    .expect("a decision leaves its frame pending");
                 let (seq, mask, ev) = (p.frame.header.seq, p.mask, p.event.is_event != 0);
                 let (obs, cat) = self.observation(py, &p);
                 self.running()?.pending = Some(p);
-                Ok((obs, cat, 0.0, false, false, mask, behavior, None, None, ev, seq))
+                Ok((
+                    obs, cat, 0.0, false, false, mask, behavior, None, None, ev, seq,
+                ))
             }
             Stop::End(end) => {
                 let outcome = end.outcome().unwrap_or(Outcome::None);
@@ -349,30 +351,32 @@ impl Pipeline {
         let task_impl = engram_task::builtin(task).map_err(PyEngramError::from)?;
         let mut sets = vec![format!("task={task:?}")];
         sets.extend(overrides);
-        let config = engram_pipeline::PipelineConfig::builtin(engram_pipeline::DEFAULT_CONFIG, &sets)
-            .map_err(PyEngramError::from)?;
-        config
-            .sim
-            .validate()
-            .map_err(|e| PyEngramError::Invalid {
-                what: "sim",
-                got: e.to_string(),
-                expected: "a valid world".into(),
-            })?;
+        let config =
+            engram_pipeline::PipelineConfig::builtin(engram_pipeline::DEFAULT_CONFIG, &sets)
+                .map_err(PyEngramError::from)?;
+        config.sim.validate().map_err(|e| PyEngramError::Invalid {
+            what: "sim",
+            got: e.to_string(),
+            expected: "a valid world".into(),
+        })?;
         let mut aravq = config.aravq.clone();
         let models = match models {
             None => None,
             Some(m) => {
                 let shape = m.shape().to_vec();
-                let flat = m.as_slice().map(<[f32]>::to_vec).unwrap_or_else(|_| {
-                    m.as_array().iter().copied().collect()
-                });
+                let flat = m
+                    .as_slice()
+                    .map(<[f32]>::to_vec)
+                    .unwrap_or_else(|_| m.as_array().iter().copied().collect());
                 let set = ModelSet::from_flat(shape[1], flat).map_err(PyEngramError::from)?;
                 if set.dim() != SENSOR_NAMES.len() {
                     return Err(PyEngramError::Invalid {
                         what: "models",
                         got: format!("vectors of {} values", set.dim()),
-                        expected: format!("{} values (the simulator's sensor frame)", SENSOR_NAMES.len()),
+                        expected: format!(
+                            "{} values (the simulator's sensor frame)",
+                            SENSOR_NAMES.len()
+                        ),
                     }
                     .into());
                 }
@@ -488,7 +492,10 @@ impl Pipeline {
             return Err(PyEngramError::Invalid {
                 what: "action",
                 got: action.to_string(),
-                expected: format!("a behavior index in 0..{n} ({})", self.behaviors().join(", ")),
+                expected: format!(
+                    "a behavior index in 0..{n} ({})",
+                    self.behaviors().join(", ")
+                ),
             }
             .into());
         }

@@ -51,7 +51,10 @@ pyo3::create_exception!(
 fn _engram(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("EngramError", py.get_type::<EngramError>())?;
-    m.add("DamagedSessionWarning", py.get_type::<DamagedSessionWarning>())?;
+    m.add(
+        "DamagedSessionWarning",
+        py.get_type::<DamagedSessionWarning>(),
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add(
         "BUILTIN_TASKS",

@@ -116,8 +116,8 @@ impl Messages {
                     .ending()
                     .cloned()
                     .unwrap_or(engram_replay::Ending::Complete);
-                if let (_, Some(d), _) = crate::session::status_of(&ending) {
-                    crate::session::warn_damage(py, &self.path, &d)?;
+                if let (_, Some(d), offset) = crate::session::status_of(&ending) {
+                    crate::session::warn_damage(py, &self.path, &d, offset)?;
                 }
                 return Ok(None);
             };
@@ -146,9 +146,7 @@ impl Messages {
     /// `complete`, `summary damaged` or `damaged`; `None` until the iterator is exhausted.
     #[getter]
     fn status(&self) -> Option<&'static str> {
-        self.reader
-            .ending()
-            .map(|e| crate::session::status_of(e).0)
+        self.reader.ending().map(|e| crate::session::status_of(e).0)
     }
 
     /// What is wrong with the file, once the iterator is exhausted.

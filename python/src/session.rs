@@ -221,8 +221,10 @@ impl Extras {
                     header,
                     model_vector,
                 } => {
-                    x.events
-                        .insert((header.episode, header.seq), (*header, model_vector.clone()));
+                    x.events.insert(
+                        (header.episode, header.seq),
+                        (*header, model_vector.clone()),
+                    );
                 }
                 _ => {}
             }
@@ -302,7 +304,10 @@ fn episode_of(
                 .map(|f| f.behavior.map_or(-1, |b| b as i32))
                 .collect(),
         ),
-        feasible: array(py, e.frames.iter().map(|f| f.feasible.unwrap_or(0)).collect()),
+        feasible: array(
+            py,
+            e.frames.iter().map(|f| f.feasible.unwrap_or(0)).collect(),
+        ),
     };
     let events = Events {
         winner: array(py, winner),
@@ -367,35 +372,27 @@ fn read(path: &Path) -> Result<Read, PyEngramError> {
     Ok(out)
 }
 
-/// `engram inspect`'s status and damage line for `ending`.
+/// `engram inspect`'s status and damage (its exact words) for `ending`, and the offset of a
+/// damaged data section.
 pub(crate) fn status_of(ending: &Ending) -> (&'static str, Option<String>, Option<u64>) {
     match ending {
         Ending::Complete => ("complete", None, None),
-        Ending::SummaryDamaged { error } => (
-            "summary damaged",
-            Some(format!("summary section: {error}")),
-            None,
-        ),
-        Ending::Damaged {
-            offset,
-            error,
-            truncated,
-        } => (
-            "damaged",
-            Some(format!(
-                "at byte {offset}: {error}{}",
-                if *truncated { " (the file is cut off)" } else { "" }
-            )),
-            Some(*offset),
-        ),
+        Ending::SummaryDamaged { error } => ("summary damaged", Some(error.clone()), None),
+        Ending::Damaged { offset, error, .. } => ("damaged", Some(error.clone()), Some(*offset)),
     }
 }
 
 /// Warns (`engram.DamagedSessionWarning`) that `path` is damaged, as `engram inspect` says it.
-pub(crate) fn warn_damage(py: Python<'_>, path: &str, damage: &str) -> PyResult<()> {
+pub(crate) fn warn_damage(
+    py: Python<'_>,
+    path: &str,
+    damage: &str,
+    offset: Option<u64>,
+) -> PyResult<()> {
     let category = py.get_type::<crate::DamagedSessionWarning>();
+    let at = offset.map_or(String::new(), |o| format!(" at byte {o}"));
     let text = format!(
-        "{path} is damaged {damage}; every whole chunk before it was read (`engram recover` writes a whole copy)"
+        "{path} is damaged{at}: {damage}; every whole chunk before it was read (`engram recover` writes a whole copy)"
     );
     let text = std::ffi::CString::new(text).unwrap_or_default();
     PyErr::warn(py, &category, &text, 1)
@@ -427,12 +424,17 @@ fn read_session(py: Python<'_>, path: PathBuf) -> PyResult<Session> {
     }
     let (status, damage, damage_offset) = status_of(&data.ending);
     if let Some(d) = &damage {
-        warn_damage(py, &label, d)?;
+        warn_damage(py, &label, d, damage_offset)?;
     }
     Ok(Session {
         path: label,
         task: task.name().to_string(),
-        behaviors: task.behaviors().names().iter().map(|s| s.to_string()).collect(),
+        behaviors: task
+            .behaviors()
+            .names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         status: status.to_string(),
         damage,
         damage_offset,
@@ -451,10 +453,8 @@ fn read_session(py: Python<'_>, path: PathBuf) -> PyResult<Session> {
 #[pyo3(signature = (paths))]
 fn read_dataset(py: Python<'_>, paths: Vec<PathBuf>) -> PyResult<Dataset> {
     let (data, sessions) = py.detach(|| -> Result<_, PyEngramError> {
-        let data = engram_train::Dataset::from_sessions(
-            &paths,
-            &engram_train::DatasetOptions::default(),
-        )?;
+        let data =
+            engram_train::Dataset::from_sessions(&paths, &engram_train::DatasetOptions::default())?;
         // The recorded frames of each episode, with their odometry and `events` entries.
         let mut sessions = Vec::new();
         for p in &paths {
