@@ -106,6 +106,7 @@ fn bundle(learner: &str, config: &str) -> Bundle {
             support: Some(support),
             new_switches_at: Some(vec![0]),
             task: "tmaze".into(),
+            world: None,
             training: TrainingSummary {
                 iterations: 0,
                 solved_at: None,
