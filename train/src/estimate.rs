@@ -100,21 +100,20 @@ pub fn recorded_switches(episode: &Episode, default: u32, n: usize) -> Vec<u32> 
     switches
 }
 
-/// Whether the network, reading `episode`'s events, makes the `recorded` switches in order:
-/// at each decided event it takes the best feasible action, as the executor does; a switch it
-/// still prefers at the next decided event is the same switch (the turn under way).
-fn makes_switches(
+/// Runs the network over `episode`'s events and hands `visit` its choice at each decided
+/// event, as the executor makes it: the best feasible action; when the recorded robot took the
+/// default there and the stall fallback then switched, the better switch by these values among
+/// those feasible when it fired. Stops at the first `Some` from `visit`.
+fn decided_choices<R>(
     learner: &mut LoadedLearner,
     episode: &Episode,
     support: Option<&Support>,
     default: u32,
-    recorded: &[u32],
     values: &mut [f32],
-) -> Result<bool, TrainError> {
+    mut visit: impl FnMut(u32) -> Option<R>,
+) -> Result<Option<R>, TrainError> {
     learner.begin_episode()?;
     let mut previous = None;
-    let mut made = 0;
-    let mut last_choice = default;
     for step in &episode.steps {
         let observation = Observation {
             category: step.category,
@@ -130,25 +129,44 @@ fn makes_switches(
         }
         let mut choice = greedy_feasible(values, step.feasible).unwrap_or(default);
         if choice == default && step.action != default {
-            // The default at the event, then the stall fallback switched: the better switch by
-            // these values, among those feasible when it fired.
             let others = !(1u32 << default);
             let switches = step.action_feasible & others;
             choice = greedy_feasible(values, if switches == 0 { others } else { switches })
                 .unwrap_or(default);
         }
-        if choice != default && choice != last_choice {
+        if let Some(r) = visit(choice) {
+            return Ok(Some(r));
+        }
+    }
+    Ok(None)
+}
+
+/// Whether the network, reading `episode`'s events, makes the `recorded` switches in order
+/// ([`decided_choices`]); a switch it still prefers at the next decided event is the same
+/// switch (the turn under way).
+fn makes_switches(
+    learner: &mut LoadedLearner,
+    episode: &Episode,
+    support: Option<&Support>,
+    default: u32,
+    recorded: &[u32],
+    values: &mut [f32],
+) -> Result<bool, TrainError> {
+    let (mut made, mut last) = (0, default);
+    let verdict = decided_choices(learner, episode, support, default, values, |choice| {
+        if choice != default && choice != last {
             if choice != recorded[made] {
-                return Ok(false);
+                return Some(false);
             }
             made += 1;
             if made == recorded.len() {
-                return Ok(true);
+                return Some(true);
             }
         }
-        last_choice = choice;
-    }
-    Ok(false)
+        last = choice;
+        None
+    })?;
+    Ok(verdict.unwrap_or(false))
 }
 
 /// The first action other than the task's `default` the recorded robot executed in `episode`
@@ -161,8 +179,8 @@ pub fn recorded_first_turn(episode: &Episode, default: u32) -> Option<u32> {
         .find(|a| *a != default)
 }
 
-/// The first-turn estimate of one episode: the reward of the network's first turn, or `None`
-/// when it never turns.
+/// The network's first turn in one episode ([`decided_choices`]), or `None` when it never
+/// turns.
 fn first_turn(
     learner: &mut LoadedLearner,
     episode: &Episode,
@@ -170,37 +188,9 @@ fn first_turn(
     default: u32,
     values: &mut [f32],
 ) -> Result<Option<u32>, TrainError> {
-    learner.begin_episode()?;
-    let mut previous = None;
-    for step in &episode.steps {
-        let observation = Observation {
-            category: step.category,
-            vector: &step.vector,
-        };
-        learner.action_values(&observation, step.feasible, values)?;
-        if let Some(s) = support {
-            s.constrain(previous, step.category, values);
-        }
-        previous = Some(step.category);
-        if !step.decided {
-            continue;
-        }
-        let choice = greedy_feasible(values, step.feasible).unwrap_or(default);
-        if choice != default {
-            return Ok(Some(choice));
-        }
-        if step.action != default {
-            // The default at the event, then the stall fallback switched: the better switch by
-            // these values, among those feasible when it fired.
-            let others = !(1u32 << default);
-            let switches = step.action_feasible & others;
-            return Ok(greedy_feasible(
-                values,
-                if switches == 0 { others } else { switches },
-            ));
-        }
-    }
-    Ok(None)
+    decided_choices(learner, episode, support, default, values, |choice| {
+        (choice != default).then_some(choice)
+    })
 }
 
 /// Estimates `learner` on `episodes` of a task whose default behavior is `default` with
