@@ -271,30 +271,11 @@ pub fn matched_switches(judged: &[(Vec<u32>, bool, f32)]) -> Estimate {
 /// judged episode (module docs): weighted importance sampling over the episodes whose turns
 /// match, each weighing 1/π̂ of its recorded turn.
 pub fn matched_turns(judged: &[(u32, Option<u32>, f32)]) -> Estimate {
-    let mut share = std::collections::BTreeMap::<u32, f64>::new();
-    for (recorded, _, _) in judged {
-        *share.entry(*recorded).or_default() += 1.0;
-    }
-    let n = judged.len().max(1) as f64;
-    let (mut weighted, mut weights, mut matched) = (0.0f64, 0.0f64, 0u32);
-    for (recorded, chosen, reward) in judged {
-        if *chosen == Some(*recorded) {
-            // 1/π̂, π̂ = share / n.
-            let w = n / share[recorded];
-            weighted += w * f64::from(*reward);
-            weights += w;
-            matched += 1;
-        }
-    }
-    Estimate {
-        reward: if matched == 0 {
-            0.0
-        } else {
-            (weighted / weights) as f32
-        },
-        coverage: (weights / n) as f32,
-        consistent: matched,
-    }
+    let as_switches: Vec<_> = judged
+        .iter()
+        .map(|(recorded, chosen, reward)| (vec![*recorded], *chosen == Some(*recorded), *reward))
+        .collect();
+    matched_switches(&as_switches)
 }
 
 /// The estimate of one network on one dataset.
