@@ -360,7 +360,10 @@ fn the_robot_unplugged_mid_run_is_reported_and_reconnected_with_backoff() {
         .spawn()
         .unwrap();
     common::wait_for_a_chunk(&file);
-    // Unplugged: the robot's end of the pty is gone at once (its link stays, dangling).
+    // Unplugged, as udev does it: the link goes, then the device. A link left dangling would
+    // name the next test's emulator once it gets the freed `/dev/pts/N` (CI, 2026-12-24: this
+    // pipeline connected to that robot and counted 2 disconnects).
+    std::fs::remove_file(&pty).unwrap();
     first.child.kill().unwrap();
     first.child.wait().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
@@ -1039,6 +1042,10 @@ fn second_pipeline_refused_while_the_first_reconnects(
         run.try_wait().unwrap().is_none(),
         "pipeline 1 ended its episode before its robot was killed: the test proves nothing"
     );
+    // Unplugged as udev does it, link first (see the unplug test).
+    if let ["--pty", link, ..] = serve {
+        std::fs::remove_file(link).unwrap();
+    }
     robot.child.kill().unwrap();
     robot.child.wait().unwrap();
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));

@@ -15,10 +15,13 @@
 //! pty's link and its `/dev/pts/N` too); a TCP robot by `host:port` as given and by every
 //! address it resolves to. Every key is locked: two owners that share any key exclude each
 //! other. The name as given is held for the owner's whole life; a resolved key only while the
-//! name resolves to it: before each reconnect the owner [refreshes](PortLock::refresh) its
-//! keys, letting go of a device its link no longer names. A `/dev/pts/N` or `/dev/ttyUSB0` is
-//! reused by the next pty or adapter plugged in, which is another robot; a pipeline waiting for
-//! its unplugged robot must not keep that one from its own pipeline.
+//! owner is connected through it: a lost link [lets go](PortLock::let_go_of_devices) of the
+//! devices, and each connect [refreshes](PortLock::refresh) the keys to what the name resolves
+//! to then. A `/dev/pts/N` or `/dev/ttyUSB0` is reused by the next pty or adapter plugged in,
+//! which is another robot; a pipeline waiting for its unplugged robot must not keep that one
+//! from its own pipeline. The price: while the first pipeline reconnects, a second one that
+//! names the *device* rather than the first one's name is not kept out by the lock (the
+//! serial port's own flock still refuses it while the first is connected).
 //!
 //! **A killed owner**: the kernel drops an flock with its last descriptor, so the lock of a
 //! `kill -9`ed pipeline is free at once; its file, left behind, is taken over (the pid in it is
@@ -35,6 +38,8 @@ use crate::{Endpoint, SerialError};
 #[derive(Debug)]
 pub struct PortLock {
     owner: String,
+    /// The key of the name as given, held for life.
+    given: Option<String>,
     /// (key, lock file, its locked descriptor), sorted by key.
     files: Vec<(String, PathBuf, File)>,
 }
@@ -45,6 +50,7 @@ impl PortLock {
     pub fn acquire(endpoint: &Endpoint, owner: &str) -> Result<PortLock, SerialError> {
         let mut lock = PortLock {
             owner: owner.to_string(),
+            given: None,
             files: Vec::new(),
         };
         // On a refusal, ours so far are released by the drop of `lock`.
@@ -57,6 +63,7 @@ impl PortLock {
     /// [`SerialError::InUse`]; the claim is then as it was, less the keys let go.
     pub fn refresh(&mut self, endpoint: &Endpoint) -> Result<(), SerialError> {
         let now = keys(endpoint);
+        self.given = Some(given_key(endpoint));
         self.files.retain(|(key, path, _)| {
             let keep = now.contains(key);
             if !keep {
@@ -92,6 +99,19 @@ impl PortLock {
             }
         }
         Ok(())
+    }
+
+    /// Lets go of every key but the name as given: the link is lost, and the device it went
+    /// through may be the next robot's by the time it comes back (module docs).
+    pub fn let_go_of_devices(&mut self) {
+        let given = self.given.as_deref();
+        self.files.retain(|(key, path, _)| {
+            let keep = Some(key.as_str()) == given;
+            if !keep {
+                let _ = std::fs::remove_file(path);
+            }
+            keep
+        });
     }
 
     /// The lock files held.
@@ -131,20 +151,28 @@ pub fn lock_dir() -> PathBuf {
     PathBuf::from("/tmp")
 }
 
-/// The names the robot at `endpoint` goes by (module docs), without duplicates.
-fn keys(endpoint: &Endpoint) -> Vec<String> {
-    let mut keys = Vec::new();
+/// The key of the name `endpoint` is given by.
+fn given_key(endpoint: &Endpoint) -> String {
     match endpoint {
         Endpoint::Serial { port, .. } => {
             let given = std::path::absolute(port).unwrap_or_else(|_| port.clone());
-            keys.push(format!("serial:{}", given.display()));
+            format!("serial:{}", given.display())
+        }
+        Endpoint::Tcp { address } => format!("tcp:{}", address.to_ascii_lowercase()),
+    }
+}
+
+/// The names the robot at `endpoint` goes by (module docs), without duplicates.
+fn keys(endpoint: &Endpoint) -> Vec<String> {
+    let mut keys = vec![given_key(endpoint)];
+    match endpoint {
+        Endpoint::Serial { port, .. } => {
             if let Ok(real) = std::fs::canonicalize(port) {
                 keys.push(format!("serial:{}", real.display()));
             }
         }
         Endpoint::Tcp { address } => {
             use std::net::ToSocketAddrs;
-            keys.push(format!("tcp:{}", address.to_ascii_lowercase()));
             if let Ok(addrs) = address.to_socket_addrs() {
                 keys.extend(addrs.map(|a| format!("tcp:{a}")));
             }
@@ -295,6 +323,32 @@ mod tests {
         std::os::unix::fs::symlink(&dev, &mine).unwrap();
         let e = a.refresh(&serial(mine.to_str().unwrap())).unwrap_err();
         assert!(e.to_string().contains("pid"), "{e}");
+        drop(b);
+        a.refresh(&serial(mine.to_str().unwrap())).unwrap();
+        assert_eq!(a.paths().count(), 2);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The CI failure of 2026-12-24: the killed emulator's link still named `/dev/pts/N` when
+    /// the next test's emulator got that device, and the waiting pipeline kept it until its next
+    /// attempt. A lost link lets go of the device at once; the name stays held.
+    #[test]
+    fn a_lost_link_lets_go_of_the_device_and_keeps_the_name() {
+        let dir = std::env::temp_dir().join(format!("engram-lock-lost-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let dev = dir.join("pts0");
+        std::fs::write(&dev, b"").unwrap();
+        let mine = dir.join("mine");
+        std::os::unix::fs::symlink(&dev, &mine).unwrap();
+        let mut a = PortLock::acquire(&serial(mine.to_str().unwrap()), "a").unwrap();
+        assert!(PortLock::acquire(&serial(dev.to_str().unwrap()), "b").is_err());
+        a.let_go_of_devices();
+        assert_eq!(a.paths().count(), 1);
+        let b = PortLock::acquire(&serial(dev.to_str().unwrap()), "b").unwrap();
+        assert!(PortLock::acquire(&serial(mine.to_str().unwrap()), "c").is_err());
+        // Back while b has the device: refused, and tried again once b lets go.
+        assert!(a.refresh(&serial(mine.to_str().unwrap())).is_err());
         drop(b);
         a.refresh(&serial(mine.to_str().unwrap())).unwrap();
         assert_eq!(a.paths().count(), 2);

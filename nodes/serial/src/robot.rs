@@ -264,6 +264,9 @@ impl Robot {
 
     fn lose(&mut self, reason: String) {
         if self.link.take().is_some() {
+            if let Some(lock) = &mut self.lock {
+                lock.let_go_of_devices();
+            }
             self.counters.disconnects += 1;
             self.events.push(LinkEvent::Lost(reason));
         }
