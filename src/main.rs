@@ -91,6 +91,9 @@ enum Cmd {
     /// Print the messages of a topic until Ctrl-C, as `ros2 topic echo` does: YAML `field: value`
     /// lines with the ROS 2 field names and `---` after each message, or one JSON object per line.
     Echo(cmd::echo::EchoArgs),
+    /// This machine's headline speeds, each beside its baseline from the same run: bus hop,
+    /// lockstep frames/s, recording cost, learner iterations/s, ARAVQ frames/s.
+    Bench(cmd::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -121,6 +124,7 @@ fn main() -> ExitCode {
         Cmd::Iox2Config(a) => a.run(),
         Cmd::View(a) => a.run(),
         Cmd::Echo(a) => a.run(),
+        Cmd::Bench(a) => a.run(),
     };
     match result {
         Ok(code) => ExitCode::from(code),

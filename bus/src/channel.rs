@@ -45,6 +45,12 @@ pub struct BusOptions {
     /// measured: with four processes on two cores a spinning receiver steals the core the
     /// sender needs (lockstep 14,000 frames/s at 0 µs, 6,800 at 20 µs; BENCHMARKS.md).
     pub spin: Duration,
+    /// How long a receive then keeps looking, giving up the core between looks
+    /// (`sched_yield`), before it blocks. Default: 0. A waiter that yields stays runnable, so
+    /// the sender never pays a wake-up and no core halts between two hops of a frame, yet a
+    /// runnable peer gets the core at once (unlike [`BusOptions::spin`]); the pipeline turns
+    /// it on in lockstep (BENCHMARKS.md, "Where a lockstep frame's time goes").
+    pub yield_for: Duration,
 }
 
 impl Default for BusOptions {
@@ -54,6 +60,7 @@ impl Default for BusOptions {
             max_subscribers: 16,
             max_publishers: 4,
             spin: Duration::ZERO,
+            yield_for: Duration::ZERO,
         }
     }
 }
@@ -558,6 +565,8 @@ impl<K: TopicKind> TopicOf<'_, K> {
             listener,
             topic: self.full.clone(),
             spin: self.bus.options.spin,
+            yield_for: self.bus.options.yield_for,
+            yielding: YieldState::default(),
             losses: LossCounter::default(),
         })
     }
@@ -680,6 +689,8 @@ pub struct SubscriberOf<K: TopicKind> {
     listener: Listener<Ipc>,
     topic: String,
     spin: Duration,
+    yield_for: Duration,
+    yielding: YieldState,
     losses: LossCounter,
 }
 
@@ -689,15 +700,43 @@ pub type Subscriber<T> = SubscriberOf<Fixed<T>>;
 /// Receives `[f32]` payloads with a header `H`.
 pub type SliceSubscriber<H> = SubscriberOf<Slice<H>>;
 
+/// A yield that returns later than this was preempted by another program's time slice.
+const PREEMPTED: Duration = Duration::from_micros(100);
+/// Waits that block at once after a preempted yield.
+const BLOCK_AFTER_PREEMPTION: u32 = 256;
+
+/// Whether a subscriber's waits yield now: after a preempted yield they block at once for
+/// [`BLOCK_AFTER_PREEMPTION`] waits, then try yielding again.
+#[derive(Debug, Default)]
+struct YieldState {
+    blocking_left: std::cell::Cell<u32>,
+}
+
+impl YieldState {
+    /// True while waits should skip the yield (counts one down).
+    fn skip(&self) -> bool {
+        let left = self.blocking_left.get();
+        if left > 0 {
+            self.blocking_left.set(left - 1);
+        }
+        left > 0
+    }
+
+    fn preempted(&self) {
+        self.blocking_left.set(BLOCK_AFTER_PREEMPTION);
+    }
+}
+
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
-/// Spins for `spin` first. `timed_wait` consumes pending notifications, so a stale one (for a
+/// Spins for `spin` first, then looks again after each `sched_yield` for `yield_for`. `timed_wait` consumes pending notifications, so a stale one (for a
 /// sample already taken) costs one extra pass, never a busy loop; a sample sent between the check
 /// and the wait leaves its notification pending, so the wait returns at once (no lost wake-up).
 /// No separate drain call: it cost two syscalls per message (bus/BENCHMARKS.md).
 fn wait_on<R>(
     topic: &str,
     listener: &Listener<Ipc>,
-    spin: Duration,
+    (spin, yield_for): (Duration, Duration),
+    yielding: &YieldState,
     deadline: Option<Duration>,
     mut ready: impl FnMut() -> Result<Option<R>, BusError>,
 ) -> Result<R, BusError> {
@@ -705,12 +744,33 @@ fn wait_on<R>(
         return Ok(r);
     }
     let start = Instant::now();
+    let polled = |phase: Duration| {
+        let bound = deadline.map_or(phase, |d| d.min(phase));
+        start.elapsed() < bound && !shutdown::requested()
+    };
     if !spin.is_zero() {
-        while start.elapsed() < spin && !shutdown::requested() {
+        while polled(spin) {
             if let Some(r) = ready()? {
                 return Ok(r);
             }
             std::hint::spin_loop();
+        }
+    }
+    if !yield_for.is_zero() && !yielding.skip() {
+        let until = spin + yield_for;
+        while polled(until) {
+            if let Some(r) = ready()? {
+                return Ok(r);
+            }
+            let before = Instant::now();
+            std::thread::yield_now();
+            if before.elapsed() > PREEMPTED {
+                // Another program had the core for a time slice: the machine is busy with more
+                // than this pipeline, where a yield waits for whole slices and a blocked waiter
+                // is woken sooner. Block now, and for the next waits.
+                yielding.preempted();
+                break;
+            }
         }
     }
     loop {
@@ -756,12 +816,17 @@ impl<K: TopicKind> SubscriberOf<K> {
         }
     }
 
-    /// The next message, waiting for it (spin, then block) at most `deadline` (`None`: until
+    /// The next message, waiting for it (spin, yield, then block) at most `deadline` (`None`: until
     /// shutdown). Errors with [`BusError::Shutdown`] or [`BusError::Timeout`].
     pub fn recv(&self, deadline: Option<Duration>) -> Result<K::Received, BusError> {
-        wait_on(&self.topic, &self.listener, self.spin, deadline, || {
-            self.try_recv()
-        })
+        wait_on(
+            &self.topic,
+            &self.listener,
+            (self.spin, self.yield_for),
+            &self.yielding,
+            deadline,
+            || self.try_recv(),
+        )
     }
 
     /// The wake-up listener, to attach this subscriber to an iceoryx2 `WaitSet`.
@@ -802,5 +867,67 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> SliceSample<H> {
     /// The values.
     pub fn values(&self) -> &[f32] {
         self.sample.payload()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{topics, EpisodeEvent};
+
+    #[test]
+    fn a_preempted_yield_blocks_the_next_waits_then_yields_again() {
+        let y = YieldState::default();
+        assert!(!y.skip(), "yields at first");
+        y.preempted();
+        for _ in 0..BLOCK_AFTER_PREEMPTION {
+            assert!(y.skip());
+        }
+        assert!(!y.skip(), "and yields again after them");
+    }
+
+    /// A message sent from another thread while the receiver yields, while it blocks after
+    /// the yield phase, and none at all: taken, taken, a timeout in time.
+    #[test]
+    fn a_yielding_receive_takes_what_comes_during_and_after_the_yield_and_times_out() {
+        let options = BusOptions {
+            yield_for: Duration::from_millis(20),
+            ..Default::default()
+        };
+        let name = format!("t{}-yield", std::process::id());
+        let bus = Bus::with_options(&name, "test", options).unwrap();
+        let topic = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+        let sub = topic.subscriber().unwrap();
+        std::thread::scope(|s| {
+            // The sender stays until its sample is taken: a publisher's samples go with it.
+            let send = |seq, after, taken: std::sync::mpsc::Receiver<()>| {
+                let bus = Bus::open(&name, &format!("sender{seq}")).unwrap();
+                let p = bus.topic::<EpisodeEvent>(topics::EPISODE).unwrap();
+                let p = p.publisher().unwrap();
+                std::thread::sleep(after);
+                p.send(&EpisodeEvent {
+                    seq,
+                    ..Default::default()
+                })
+                .unwrap();
+                let _ = taken.recv();
+            };
+            for (seq, after) in [(1, 5), (2, 60)] {
+                let (done, taken) = std::sync::mpsc::channel();
+                s.spawn(move || send(seq, Duration::from_millis(after), taken));
+                assert_eq!(sub.recv(Some(Duration::from_secs(5))).unwrap().seq, seq);
+                done.send(()).unwrap();
+            }
+        });
+        let t = Instant::now();
+        match sub.recv(Some(Duration::from_millis(5))) {
+            Err(BusError::Timeout { .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            t.elapsed() < Duration::from_millis(500),
+            "{:?}",
+            t.elapsed()
+        );
     }
 }

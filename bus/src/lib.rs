@@ -16,7 +16,7 @@
 //!   at run time.
 //! - [`runtime`]: the per-user runtime directory, the pipeline lock (one owner per name), and
 //!   removing a pipeline's files once nothing of it runs; [`iox2`]: an `iceoryx2.toml` so
-//!   iceoryx2's own CLI sees a pipeline.
+//!   iceoryx2's own CLI sees a pipeline; [`hop`]: one-hop latency against bare iceoryx2.
 //!
 //! ```no_run
 //! use engram_bus::{topics, Bus, SensorHeader};
@@ -37,6 +37,7 @@ pub mod channel;
 pub mod clock;
 mod error;
 pub mod guard;
+pub mod hop;
 pub mod iox2;
 pub mod lockstep;
 pub mod messages;

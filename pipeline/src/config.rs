@@ -62,6 +62,11 @@ pub struct BusSection {
     pub buffer: usize,
     /// Spin before blocking on a receive, 0..=1000 µs. Default 0 (spinning loses on 2 cores).
     pub spin_us: u64,
+    /// Then look again after each `sched_yield` for this long before blocking, 0..=100000 µs.
+    /// Default: [`DEFAULT_LOCKSTEP_YIELD_US`] in lockstep (a waiter stays runnable, so no hop
+    /// of a frame pays a wake-up), 0 in realtime (a wait there is a frame period long).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub yield_us: Option<u64>,
 }
 
 impl Default for BusSection {
@@ -69,9 +74,16 @@ impl Default for BusSection {
         Self {
             buffer: 256,
             spin_us: 0,
+            yield_us: None,
         }
     }
 }
+
+/// `bus.yield_us` when it is not set and the clock is lockstep (BENCHMARKS.md, "Where a
+/// lockstep frame's time goes").
+pub const DEFAULT_LOCKSTEP_YIELD_US: u64 = 500;
+/// The largest `bus.yield_us`.
+pub const MAX_YIELD_US: u64 = 100_000;
 
 /// Where sensor frames come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -554,6 +566,15 @@ impl PipelineConfig {
                 ),
             ));
         }
+        if self.bus.yield_us.is_some_and(|y| y > MAX_YIELD_US) {
+            return Err((
+                "bus.yield_us".into(),
+                format!(
+                    "must be 0..={MAX_YIELD_US} µs, got {}",
+                    self.bus.yield_us.unwrap_or_default()
+                ),
+            ));
+        }
         if !(self.replay.rate.is_finite() && self.replay.rate > 0.0 && self.replay.rate <= 1e6) {
             return Err((
                 "replay.rate".into(),
@@ -711,6 +732,12 @@ impl PipelineConfig {
         engram_bus::BusOptions {
             buffer: self.bus.buffer,
             spin: std::time::Duration::from_micros(self.bus.spin_us),
+            yield_for: std::time::Duration::from_micros(self.bus.yield_us.unwrap_or(
+                match self.pipeline.clock {
+                    ClockMode::Lockstep => DEFAULT_LOCKSTEP_YIELD_US,
+                    ClockMode::Realtime => 0,
+                },
+            )),
             ..Default::default()
         }
     }
@@ -906,6 +933,7 @@ mod tests {
     fn every_pipeline_bus_replay_and_learner_value_has_a_bound() {
         for (set, key) in [
             ("bus.spin_us=1001", "bus.spin_us"),
+            ("bus.yield_us=100001", "bus.yield_us"),
             ("bus.buffer=0", "bus.buffer"),
             ("pipeline.episodes=100000001", "pipeline.episodes"),
             ("pipeline.peer_timeout_ms=0", "pipeline.peer_timeout_ms"),
@@ -922,6 +950,25 @@ mod tests {
             assert!(e.message.contains("must be"), "{set}: {e}");
         }
         PipelineConfig::parse("t", "", &["bus.spin_us=1000".into()]).unwrap();
+    }
+
+    #[test]
+    fn lockstep_yields_before_it_blocks_and_realtime_does_not_unless_told() {
+        let at = |sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            PipelineConfig::parse("t", "", &sets)
+                .unwrap()
+                .bus_options()
+                .yield_for
+        };
+        let us = std::time::Duration::from_micros;
+        assert_eq!(at(&[]), us(DEFAULT_LOCKSTEP_YIELD_US));
+        assert_eq!(at(&["pipeline.clock=\"realtime\""]), us(0));
+        assert_eq!(at(&["bus.yield_us=0"]), us(0));
+        assert_eq!(
+            at(&["pipeline.clock=\"realtime\"", "bus.yield_us=50"]),
+            us(50)
+        );
     }
 
     #[test]

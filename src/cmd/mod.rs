@@ -2,6 +2,7 @@
 //! `run`, returning the exit code. (`demo`, `train`, `eval` and `node` live in their own modules
 //! beside this one.)
 
+pub mod bench;
 pub mod bus;
 pub mod config;
 pub mod echo;

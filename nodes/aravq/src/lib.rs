@@ -59,6 +59,7 @@ mod models;
 pub mod node;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod reference;
 #[cfg(feature = "node")]
 mod stage;
 
