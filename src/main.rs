@@ -9,6 +9,7 @@ mod exit;
 mod keys;
 mod launcher;
 mod node;
+mod python_learner;
 mod robot_demo;
 mod scratch;
 mod trace;

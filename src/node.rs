@@ -189,7 +189,9 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
         NodeKind::Policy => {
             let lc = &config.learner;
             let search = engram_plugin::search_path(&lc.plugin_path);
-            let plugin = engram_plugin::resolve(&lc.name, &search)?;
+            // `python:module:Class`: the Python plugin, the class in its config.
+            let (name, learner_config) = crate::python_learner::map(&lc.name, &lc.config);
+            let plugin = engram_plugin::resolve(&name, &search)?;
             let categories = match &config.extractor.models {
                 Some(p) => engram_aravq::ModelSet::load(p)?.len(),
                 None => lc.categories,
@@ -200,7 +202,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 vector_len: sensor_len()?,
                 seed: config.pipeline.seed,
             };
-            let mut learner = plugin.create(&spec, &lc.config)?;
+            let mut learner = plugin.create(&spec, &learner_config)?;
             if let Some(ckpt) = &lc.checkpoint {
                 let bytes = std::fs::read(ckpt)
                     .with_context(|| format!("reading the checkpoint {}", ckpt.display()))?;

@@ -201,6 +201,9 @@ pub fn resolve_learner(name_or_path: &str, plugin_path: &[PathBuf]) -> Result<Le
                 "\n(the built-in learners are rl-lstm and memoryless; for a plugin file add its \
                  directory with --plugin-path or ENGRAM_PLUGIN_PATH, or give its path)",
             );
+            if name_or_path == crate::python_learner::PLUGIN {
+                text.push_str(crate::python_learner::NOT_FOUND_HINT);
+            }
             Err(anyhow::anyhow!(text))
         }
         Err(e) => Err(e.into()),
@@ -222,9 +225,11 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
         options.models = Some(engram_aravq::ModelSet::load(m)?);
     }
     let data = Dataset::from_sessions(&args.sessions, &options)?;
-    let plugin = resolve_learner(&args.learner, &args.plugin_path)?;
+    // `python:module:Class`: the Python plugin, the class in its config.
+    let (learner, settings) = crate::python_learner::map(&args.learner, &args.learner_settings()?);
+    let plugin = resolve_learner(&learner, &args.plugin_path)?;
     let n_actions = data.task.behaviors().len();
-    let trainer = Trainer::new(plugin, args.learner_settings()?, n_actions);
+    let trainer = Trainer::new(plugin, settings, n_actions);
     // Refuse a bad config (unknown key, bad value) before any thread starts.
     trainer
         .plugin()

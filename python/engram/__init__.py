@@ -45,6 +45,13 @@ observation ``{"vector": model vector, "category": winner}``, actions the task's
 ``info["action_mask"]`` their feasibility, the task's rewards) or per sensor frame
 (``level="frame"``: observation the sensor values). Any task of ``BUILTIN_TASKS``.
 
+Learners in Python
+------------------
+``engram train S.mcap --learner python:module:Class`` runs a Python class (the methods of
+``Learner``: ``begin_episode``, ``action_values``, ``learn``, ``save``, ``load``, and
+``__init__(spec, config)``) through the same learner ABI as the Rust learners, in CPython
+embedded by the learner plugin ``libengram_python_learner.so``; ``help(engram.Learner)``.
+
 Errors and warnings: ``EngramError``, ``DamagedSessionWarning``.
 """
 
@@ -68,6 +75,8 @@ from ._engram import (  # noqa: F401
     read_session,
 )
 
+
+from .learner import Learner  # noqa: F401
 
 from typing import TYPE_CHECKING, Any, Optional
 
@@ -100,6 +109,7 @@ __all__ = [
     "Episode",
     "Events",
     "Frames",
+    "Learner",
     "Messages",
     "Pipeline",
     "RecordedMessage",
