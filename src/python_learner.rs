@@ -50,6 +50,9 @@ mod tests {
         assert_eq!(back["config"].as_str(), Some("k = 4\nname = \"a\""));
         let (_, text) = map("python:m:C", "");
         assert_eq!(text.trim(), "class = \"m:C\"");
-        assert_eq!(map("rl-lstm", "alpha = 1"), ("rl-lstm".into(), "alpha = 1".into()));
+        assert_eq!(
+            map("rl-lstm", "alpha = 1"),
+            ("rl-lstm".into(), "alpha = 1".into())
+        );
     }
 }

@@ -105,7 +105,12 @@ fn train(venv: &Path, out_dir: &Path, learner: &str, extra: &[&str]) -> Output {
 fn a_python_learner_trains_through_engram_train_and_drives_a_live_run() {
     let Some(venv) = venv() else { return };
     let dir = common::scratch("py-train");
-    let out = train(&venv, &dir, "python:tmaze_q:KLastQ", &["--set", "learner.k=8"]);
+    let out = train(
+        &venv,
+        &dir,
+        "python:tmaze_q:KLastQ",
+        &["--set", "learner.k=8"],
+    );
     assert!(out.status.success(), "{}", text(&out));
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(j["iterations"], 4000);
@@ -128,7 +133,10 @@ fn a_python_learner_trains_through_engram_train_and_drives_a_live_run() {
         .arg("--policy")
         .arg(&bundle)
         .args(["--episodes", "6", "--seed", "41", "--json"])
-        .args(["--set", &format!("pipeline.name=pyeval{}", std::process::id())])
+        .args([
+            "--set",
+            &format!("pipeline.name=pyeval{}", std::process::id()),
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out));
@@ -180,7 +188,11 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
         (
             "no-module",
             "no_such_module:Q",
-            &["cannot import the module `no_such_module`", "ModuleNotFoundError", "sys.path"],
+            &[
+                "cannot import the module `no_such_module`",
+                "ModuleNotFoundError",
+                "sys.path",
+            ],
         ),
         (
             "no-class",
@@ -195,12 +207,18 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
         (
             "shape",
             "bad_learners:WrongShape",
-            &["`action_values` returned an array of shape [4]", "n_actions = 3 float32"],
+            &[
+                "`action_values` returned an array of shape [4]",
+                "n_actions = 3 float32",
+            ],
         ),
         (
             "dtype",
             "bad_learners:WrongDtype",
-            &["`action_values` returned an array of dtype int64", "float32"],
+            &[
+                "`action_values` returned an array of dtype int64",
+                "float32",
+            ],
         ),
         (
             "list",
@@ -215,7 +233,10 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
         (
             "init",
             "bad_learners:RaisesInInit",
-            &["`__init__(spec, config)` raised", "ValueError: bad config text"],
+            &[
+                "`__init__(spec, config)` raised",
+                "ValueError: bad config text",
+            ],
         ),
         ("colon", "bad_learners", &["is not `module:Class`"]),
     ];
@@ -228,11 +249,59 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
 fn a_bad_return_of_learn_is_an_error_naming_learn_and_what_it_must_return() {
     let Some(venv) = venv() else { return };
     let dir = common::scratch("py-learn-return");
-    let out = train(&venv, &dir, "python:bad_learners:LearnReturnsValuesOnly", &[]);
+    let out = train(
+        &venv,
+        &dir,
+        "python:bad_learners:LearnReturnsValuesOnly",
+        &[],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
     assert!(
         err.contains("`learn` returned a `ndarray`: expected a tuple (values, td_error)"),
         "{err}"
+    );
+}
+
+#[test]
+fn a_pipeline_config_naming_a_python_learner_runs_it_in_the_live_policy_node() {
+    let Some(venv) = venv() else { return };
+    let plugin_path = format!("learner.plugin_path=[{:?}]", plugins().to_str().unwrap());
+    let out = engram(&venv)
+        .arg("run")
+        .arg(root().join("configs/sim-tmaze.toml"))
+        .args(["--episodes", "2", "--json"])
+        .args(["--set", "policy.kind=learner"])
+        .args(["--set", "learner.name=\"python:tmaze_q:KLastQ\""])
+        .args(["--set", &plugin_path])
+        .args(["--set", "learner.online=true"])
+        .args([
+            "--set",
+            &format!("pipeline.name=pyrun{}", std::process::id()),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(s["episodes"].as_array().map(Vec::len), Some(2), "{s}");
+    let policy = s["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == "policy")
+        .unwrap_or_else(|| panic!("no policy node report: {s}"));
+    let note = |k: &str| -> u64 {
+        policy["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n[0] == k)
+            .and_then(|n| n[1].as_str()?.parse().ok())
+            .unwrap_or_else(|| panic!("no note {k}: {policy}"))
+    };
+    assert!(note("decisions") > 0, "{policy}");
+    assert!(
+        note("updates") > 0,
+        "online learning through Python: {policy}"
     );
 }

@@ -39,8 +39,8 @@ impl PythonConfig {
                     .into(),
             );
         }
-        let c: PythonConfig = toml::from_str(text)
-            .map_err(|e| format!("python learner config: {}", e.message()))?;
+        let c: PythonConfig =
+            toml::from_str(text).map_err(|e| format!("python learner config: {}", e.message()))?;
         c.module_and_class()?;
         Ok(c)
     }

@@ -61,8 +61,12 @@ fn promote_libpython() -> Result<(), String> {
     }
     // SAFETY: `dli_fname` is a NUL-terminated path owned by the loader; RTLD_NOLOAD opens
     // nothing new, it only changes the flags of the library already loaded.
-    let handle =
-        unsafe { libc::dlopen(info.dli_fname, libc::RTLD_NOW | libc::RTLD_GLOBAL | libc::RTLD_NOLOAD) };
+    let handle = unsafe {
+        libc::dlopen(
+            info.dli_fname,
+            libc::RTLD_NOW | libc::RTLD_GLOBAL | libc::RTLD_NOLOAD,
+        )
+    };
     if handle.is_null() {
         // SAFETY: as above.
         let name = unsafe { std::ffi::CStr::from_ptr(info.dli_fname) };

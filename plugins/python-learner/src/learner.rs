@@ -140,9 +140,8 @@ impl PythonLearner {
         values: &mut [f32],
     ) -> Result<(), LearnerError> {
         let n = self.n_actions;
-        let expected = format!(
-            "expected a 1-D numpy array of n_actions = {n} float32 (or float64) values"
-        );
+        let expected =
+            format!("expected a 1-D numpy array of n_actions = {n} float32 (or float64) values");
         let bad = |got: String| -> LearnerError {
             format!(
                 "python learner `{}`: `{method}` returned {got}: {expected}",
@@ -159,7 +158,10 @@ impl PythonLearner {
         };
         let dtype = array.dtype().to_string();
         if array.shape() != [n] {
-            return Err(bad(format!("an array of shape {:?} ({dtype})", array.shape())));
+            return Err(bad(format!(
+                "an array of shape {:?} ({dtype})",
+                array.shape()
+            )));
         }
         if let Ok(a) = array.cast::<PyArray1<f32>>() {
             let ro = a.readonly();
@@ -248,7 +250,9 @@ impl Learner for PythonLearner {
                 }
             }
             let module = py.import(module_name).map_err(|e| {
-                let path = sys_path.str().map_or_else(|_| "?".into(), |s| s.to_string());
+                let path = sys_path
+                    .str()
+                    .map_or_else(|_| "?".into(), |s| s.to_string());
                 format!(
                     "python learner `{class}`: cannot import the module `{module_name}` \
                      (sys.path is the current directory, PYTHONPATH, python_path and \
@@ -300,7 +304,8 @@ impl Learner for PythonLearner {
     ) -> Result<(), LearnerError> {
         self.raise_pending()?;
         Python::attach(|py| {
-            let o = Self::observation(py, observation).map_err(|e| self.fail(py, "action_values", &e))?;
+            let o = Self::observation(py, observation)
+                .map_err(|e| self.fail(py, "action_values", &e))?;
             let r = self.call(py, "action_values", (o, feasible))?;
             self.values("action_values", &r, values)
         })
@@ -340,18 +345,22 @@ impl Learner for PythonLearner {
                 Ok(t) if t.len() == 2 => t.clone(),
                 Ok(t) => return Err(bad(&format!("a tuple of {} items", t.len()))),
                 Err(_) => {
-                    let ty = r.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string());
+                    let ty = r
+                        .get_type()
+                        .name()
+                        .map_or_else(|_| "?".into(), |n| n.to_string());
                     return Err(bad(&format!("a `{ty}`")));
                 }
             };
             self.values("learn", &pair.get_item(0).expect("two items"), values)?;
             let td = pair.get_item(1).expect("two items");
-            td.extract::<f64>()
-                .map(|td| td as f32)
-                .map_err(|_| {
-                    let ty = td.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string());
-                    bad(&format!("a td_error of type `{ty}`"))
-                })
+            td.extract::<f64>().map(|td| td as f32).map_err(|_| {
+                let ty = td
+                    .get_type()
+                    .name()
+                    .map_or_else(|_| "?".into(), |n| n.to_string());
+                bad(&format!("a td_error of type `{ty}`"))
+            })
         })
     }
 
@@ -361,7 +370,10 @@ impl Learner for PythonLearner {
             match r.cast::<PyBytes>() {
                 Ok(b) => Ok(b.as_bytes().to_vec()),
                 Err(_) => {
-                    let ty = r.get_type().name().map_or_else(|_| "?".into(), |n| n.to_string());
+                    let ty = r
+                        .get_type()
+                        .name()
+                        .map_or_else(|_| "?".into(), |n| n.to_string());
                     Err(format!(
                         "python learner `{}`: `save` returned a `{ty}`: expected bytes",
                         self.class
