@@ -21,7 +21,8 @@ pub struct TrainArgs {
     /// Recorded sessions (MCAP), e.g. from `engram run … --record F.mcap`.
     #[arg(required = true)]
     pub sessions: Vec<PathBuf>,
-    /// Learner plugin: a name `engram plugins` lists, or a path to its shared library.
+    /// Learner plugin: a name `engram plugins` lists, a path to its shared library, or
+    /// `python:module:Class` (a Python class, run by the plugin `python`).
     #[arg(long)]
     pub learner: String,
     /// The learner's configuration file (its own format; TOML for the built-ins).

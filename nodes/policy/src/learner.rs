@@ -16,7 +16,8 @@ use crate::Support;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearnerConfig {
-    /// Learner name (as `engram plugins` lists it) or path to its shared library. Default "rl-lstm".
+    /// Learner name (as `engram plugins` lists it), path to its shared library, or
+    /// `python:module:Class` (a Python class, run by the plugin `python`). Default "rl-lstm".
     pub name: String,
     /// Extra directories to search for plugins (before `ENGRAM_PLUGIN_PATH`).
     pub plugin_path: Vec<PathBuf>,
