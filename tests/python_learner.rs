@@ -184,7 +184,7 @@ fn refused(venv: &Path, name: &str, spec: &str, needles: &[&str]) {
 #[test]
 fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
     let Some(venv) = venv() else { return };
-    let cases: [(&str, &str, &[&str]); 9] = [
+    let cases: [(&str, &str, &[&str]); 10] = [
         (
             "no-module",
             "no_such_module:Q",
@@ -237,6 +237,11 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
                 "`__init__(spec, config)` raised",
                 "ValueError: bad config text",
             ],
+        ),
+        (
+            "begin",
+            "bad_learners:RaisesInBeginEpisode",
+            &["`begin_episode` raised an exception", "KeyError: 'no episode state'"],
         ),
         ("colon", "bad_learners", &["is not `module:Class`"]),
     ];

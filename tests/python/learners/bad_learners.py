@@ -78,3 +78,8 @@ class RaisesInLearn(Good):
 class LearnReturnsValuesOnly(Good):
     def learn(self, transition):
         return np.zeros(self.n, dtype=np.float32)
+
+
+class RaisesInBeginEpisode(Good):
+    def begin_episode(self):
+        raise KeyError("no episode state")
