@@ -16,7 +16,7 @@ export VIRTUAL_ENV="${VIRTUAL_ENV:-$PWD/.venv}"
 export PYTHONPATH="$PWD/examples/python-learner${PYTHONPATH:+:$PYTHONPATH}"
 # The binary and the plugin (libengram_python_learner.so) side by side in target/debug: the
 # plugin is found next to the executable, like every plugin.
-cargo build --quiet --bin engram -p engram-python-learner
+cargo build --quiet -p engram -p engram-python-learner
 engram="${CARGO_TARGET_DIR:-target}/debug/engram"
 "$engram" demo --iterations 2000 --eval-episodes 10 --out "$out/demo" >/dev/null
 "$engram" train "$out/demo/exploration.mcap" --learner "python:$class" \
