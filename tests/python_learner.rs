@@ -241,7 +241,10 @@ fn a_bad_python_learner_is_refused_before_any_episode_naming_the_method() {
         (
             "begin",
             "bad_learners:RaisesInBeginEpisode",
-            &["`begin_episode` raised an exception", "KeyError: 'no episode state'"],
+            &[
+                "`begin_episode` raised an exception",
+                "KeyError: 'no episode state'",
+            ],
         ),
         ("colon", "bad_learners", &["is not `module:Class`"]),
     ];
