@@ -27,13 +27,12 @@
 //! `HOP_PIN` (set: pin A to CPU 0 and every echo process to CPU 1 with `taskset`, which takes
 //! the scheduler's placement out of the comparison).
 
-use std::path::Path;
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use engram_bus::file_prefix;
 use engram_bus::hop::{
-    bare_prefix, block, echo, leftovers, pipeline, spawn, stats, stop, Res, Stats, Variant,
+    bare_prefix, block, clean_up, echo, pipeline, spawn, stats, stop, Res, Stats, Variant,
     ECHO_FLAG, VARIANTS, WARMUP,
 };
 
@@ -158,24 +157,9 @@ fn bench() -> Res<()> {
 
     // Drop every port and node before looking at what is left.
     drop(runs);
+    let left = clean_up(pid);
     let prefixes = vec![file_prefix(&pipeline(pid)), bare_prefix(pid)];
-    let mut left = Vec::new();
-    // Bare iceoryx2 keeps its default root (/tmp/iceoryx2); engram's is the runtime directory.
     let runtime = engram_bus::runtime::runtime_dir();
-    for dir in [
-        Path::new("/dev/shm"),
-        Path::new("/tmp/iceoryx2"),
-        runtime.as_path(),
-    ] {
-        for path in leftovers(dir, &prefixes) {
-            let global = path.to_string_lossy().ends_with(".global_mgmt");
-            // The per-prefix global management segment is kept by iceoryx2 by design.
-            if global && std::fs::remove_file(&path).is_ok() {
-                continue;
-            }
-            left.push(path);
-        }
-    }
     if left.is_empty() {
         println!(
             "\nclean exit: no /dev/shm, /tmp/iceoryx2 or {} entries of {prefixes:?} remain",

@@ -527,6 +527,31 @@ pub fn stats(hops: &[u64]) -> Stats {
     }
 }
 
+/// Removes what run `pid` leaves by design once its ports and echo processes are gone (bare
+/// iceoryx2's per-prefix `*.global_mgmt` segment; engram's bus sweeps its own) and returns
+/// what else is left of it in `/dev/shm`, `/tmp/iceoryx2` and the runtime directory: nothing,
+/// unless something leaked.
+pub fn clean_up(pid: u32) -> Vec<std::path::PathBuf> {
+    let prefixes = vec![crate::file_prefix(&pipeline(pid)), bare_prefix(pid)];
+    let runtime = crate::runtime::runtime_dir();
+    let mut left = Vec::new();
+    // Bare iceoryx2 keeps its default root (/tmp/iceoryx2); engram's is the runtime directory.
+    for dir in [
+        Path::new(crate::runtime::SHM_DIR),
+        Path::new("/tmp/iceoryx2"),
+        runtime.as_path(),
+    ] {
+        for path in leftovers(dir, &prefixes) {
+            let global = path.to_string_lossy().ends_with(".global_mgmt");
+            if global && std::fs::remove_file(&path).is_ok() {
+                continue;
+            }
+            left.push(path);
+        }
+    }
+    left
+}
+
 /// Entries of `dir` whose names start with one of `prefixes`.
 pub fn leftovers(dir: &Path, prefixes: &[String]) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();

@@ -245,7 +245,17 @@ fn hops(trips: usize) -> Result<Vec<(&'static str, Figure)>> {
     for run in &mut runs {
         hop::stop(run).map_err(anyhow::Error::msg)?;
     }
-    let us = |i: usize| -> Vec<f64> { runs[i].hops_ns.iter().map(|&h| h as f64 / 1e3).collect() };
+    let hops_us: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|r| r.hops_ns.iter().map(|&h| h as f64 / 1e3).collect())
+        .collect();
+    // Every port and node gone first: then nothing of the run may be left.
+    drop(runs);
+    let left = hop::clean_up(pid);
+    if !left.is_empty() {
+        bail!("the hop measurement left files behind: {left:?}");
+    }
+    let us = |i: usize| hops_us[i].clone();
     let bare = "bare iceoryx2, blocking";
     Ok(vec![
         (
