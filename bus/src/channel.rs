@@ -728,9 +728,10 @@ impl YieldState {
 }
 
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
-/// Spins for `spin` first, then looks again after each `sched_yield` for `yield_for`. `timed_wait` consumes pending notifications, so a stale one (for a
-/// sample already taken) costs one extra pass, never a busy loop; a sample sent between the check
-/// and the wait leaves its notification pending, so the wait returns at once (no lost wake-up).
+/// Spins for `spin` first, then looks again after each `sched_yield` for `yield_for`.
+/// `timed_wait` consumes pending notifications, so a stale one (for a sample already taken)
+/// costs one extra pass, never a busy loop; a sample sent between the check and the wait
+/// leaves its notification pending, so the wait returns at once (no lost wake-up).
 /// No separate drain call: it cost two syscalls per message (bus/BENCHMARKS.md).
 fn wait_on<R>(
     topic: &str,
@@ -816,8 +817,8 @@ impl<K: TopicKind> SubscriberOf<K> {
         }
     }
 
-    /// The next message, waiting for it (spin, yield, then block) at most `deadline` (`None`: until
-    /// shutdown). Errors with [`BusError::Shutdown`] or [`BusError::Timeout`].
+    /// The next message, waiting for it (spin, yield, then block) at most `deadline` (`None`:
+    /// until shutdown). Errors with [`BusError::Shutdown`] or [`BusError::Timeout`].
     pub fn recv(&self, deadline: Option<Duration>) -> Result<K::Received, BusError> {
         wait_on(
             &self.topic,
