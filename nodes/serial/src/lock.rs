@@ -299,17 +299,23 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
-    /// The CI failure of 2026-12-20: a pipeline waiting for its unplugged emulator kept the
-    /// `/dev/pts/N` that the next emulator got, and that emulator's pipeline was refused.
-    #[test]
-    fn a_device_the_link_no_longer_names_is_let_go_at_the_refresh() {
-        let dir = std::env::temp_dir().join(format!("engram-lock-reuse-{}", std::process::id()));
+    /// A scratch folder with a stand-in device `pts0` and a link `mine` to it.
+    fn device_and_link(tag: &str) -> (PathBuf, PathBuf, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("engram-lock-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let dev = dir.join("pts0");
         std::fs::write(&dev, b"").unwrap();
         let mine = dir.join("mine");
         std::os::unix::fs::symlink(&dev, &mine).unwrap();
+        (dir, dev, mine)
+    }
+
+    /// The CI failure of 2026-12-20: a pipeline waiting for its unplugged emulator kept the
+    /// `/dev/pts/N` that the next emulator got, and that emulator's pipeline was refused.
+    #[test]
+    fn a_device_the_link_no_longer_names_is_let_go_at_the_refresh() {
+        let (dir, dev, mine) = device_and_link("reuse");
         let mut a = PortLock::acquire(&serial(mine.to_str().unwrap()), "a").unwrap();
         // My robot unplugged: its link dangles; pts0 goes to another robot with its own link.
         std::fs::remove_file(&mine).unwrap();
@@ -334,13 +340,7 @@ mod tests {
     /// attempt. A lost link lets go of the device at once; the name stays held.
     #[test]
     fn a_lost_link_lets_go_of_the_device_and_keeps_the_name() {
-        let dir = std::env::temp_dir().join(format!("engram-lock-lost-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let dev = dir.join("pts0");
-        std::fs::write(&dev, b"").unwrap();
-        let mine = dir.join("mine");
-        std::os::unix::fs::symlink(&dev, &mine).unwrap();
+        let (dir, dev, mine) = device_and_link("lost");
         let mut a = PortLock::acquire(&serial(mine.to_str().unwrap()), "a").unwrap();
         assert!(PortLock::acquire(&serial(dev.to_str().unwrap()), "b").is_err());
         a.let_go_of_devices();
