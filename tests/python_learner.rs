@@ -44,11 +44,32 @@ fn venv() -> Option<PathBuf> {
         std::env::consts::DLL_PREFIX,
         std::env::consts::DLL_SUFFIX
     ));
-    assert!(
-        plugin.is_file(),
-        "{} is not built: cargo build -p engram-python-learner (cargo test --workspace builds it)",
-        plugin.display()
-    );
+    // `cargo test --workspace` builds the plugin's rlib for its tests, not always its cdylib
+    // (CI, 2026-12-24: a fresh clone had none): build it once, in this binary's profile.
+    static BUILT: OnceLock<Result<(), String>> = OnceLock::new();
+    let built = BUILT.get_or_init(|| {
+        if plugin.is_file() {
+            return Ok(());
+        }
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "-p", "engram-python-learner"]);
+        if plugins().file_name().is_some_and(|p| p == "release") {
+            cmd.arg("--release");
+        }
+        let out = cmd.output().map_err(|e| format!("cargo build: {e}"))?;
+        if !out.status.success() || !plugin.is_file() {
+            return Err(format!(
+                "cargo build -p engram-python-learner did not make {}: {}",
+                plugin.display(),
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        Ok(())
+    });
+    if let Err(e) = built {
+        panic!("{e}");
+    }
     // `.venv/bin/python` → `.venv`.
     Some(python.parent()?.parent()?.to_path_buf())
 }
