@@ -64,13 +64,7 @@ impl PortLock {
     pub fn refresh(&mut self, endpoint: &Endpoint) -> Result<(), SerialError> {
         let now = keys(endpoint);
         self.given = Some(given_key(endpoint));
-        self.files.retain(|(key, path, _)| {
-            let keep = now.contains(key);
-            if !keep {
-                let _ = std::fs::remove_file(path);
-            }
-            keep
-        });
+        self.keep_only(|key| now.iter().any(|k| k == key));
         let dir = lock_dir();
         for key in now {
             if self.files.iter().any(|(k, ..)| *k == key) {
@@ -104,13 +98,18 @@ impl PortLock {
     /// Lets go of every key but the name as given: the link is lost, and the device it went
     /// through may be the next robot's by the time it comes back (module docs).
     pub fn let_go_of_devices(&mut self) {
-        let given = self.given.as_deref();
+        let given = self.given.clone();
+        self.keep_only(|key| given.as_deref() == Some(key));
+    }
+
+    /// Lets go of (and removes the files of) the keys `keep` says no to.
+    fn keep_only(&mut self, keep: impl Fn(&str) -> bool) {
         self.files.retain(|(key, path, _)| {
-            let keep = Some(key.as_str()) == given;
-            if !keep {
+            let kept = keep(key);
+            if !kept {
                 let _ = std::fs::remove_file(path);
             }
-            keep
+            kept
         });
     }
 
