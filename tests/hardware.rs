@@ -11,7 +11,7 @@ use std::process::{Child, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use common::{engram, inspect, scratch, signal, unique, wait_exit, wait_for};
+use common::{engram, inspect, note, scratch, signal, unique, wait_exit, wait_for};
 
 /// The emulator here runs 20× faster than real time (`--speed 20`) but announces its
 /// robot-time rate: the host passes frames faster than announced (it still counts them).
@@ -143,22 +143,6 @@ fn run_json(config: &Path, pipeline: &str, extra: &[&str]) -> (i32, serde_json::
     let summary = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("run --json: {e}\nstderr: {stderr}"));
     (out.status.code().unwrap_or(-1), summary, stderr)
-}
-
-fn note(summary: &serde_json::Value, node: &str, key: &str) -> u64 {
-    let n = summary["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["node"] == node)
-        .unwrap_or_else(|| panic!("no report of {node}: {summary}"));
-    n["notes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|kv| kv[0] == key)
-        .and_then(|kv| kv[1].as_str()?.parse().ok())
-        .unwrap_or_else(|| panic!("{node} has no note {key}: {n}"))
 }
 
 fn wait_for_link(path: &Path) {

@@ -313,24 +313,9 @@ fn a_pipeline_config_naming_a_python_learner_runs_it_in_the_live_policy_node() {
     assert!(out.status.success(), "{}", text(&out));
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(s["episodes"].as_array().map(Vec::len), Some(2), "{s}");
-    let policy = s["nodes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|n| n["node"] == "policy")
-        .unwrap_or_else(|| panic!("no policy node report: {s}"));
-    let note = |k: &str| -> u64 {
-        policy["notes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|n| n[0] == k)
-            .and_then(|n| n[1].as_str()?.parse().ok())
-            .unwrap_or_else(|| panic!("no note {k}: {policy}"))
-    };
-    assert!(note("decisions") > 0, "{policy}");
+    assert!(common::note(&s, "policy", "decisions") > 0, "{s}");
     assert!(
-        note("updates") > 0,
-        "online learning through Python: {policy}"
+        common::note(&s, "policy", "updates") > 0,
+        "online learning through Python: {s}"
     );
 }

@@ -268,3 +268,21 @@ pub fn wait_for_a_chunk(file: &Path) {
         || size() > first,
     );
 }
+
+/// The note `key` of node `node`'s report in `engram run --json`'s summary, as a number;
+/// panics naming what is missing.
+pub fn note(summary: &serde_json::Value, node: &str, key: &str) -> u64 {
+    let n = summary["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == node)
+        .unwrap_or_else(|| panic!("no report of {node}: {summary}"));
+    n["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|kv| kv[0] == key)
+        .and_then(|kv| kv[1].as_str()?.parse().ok())
+        .unwrap_or_else(|| panic!("{node} has no note {key}: {n}"))
+}
