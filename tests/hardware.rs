@@ -558,7 +558,14 @@ fn hostile_robot_holds(kind: &str, serve: &[&str], link: &str) {
                 .as_u64()
         })
         .unwrap();
-    assert_eq!(note(&summary, "robot", "frames"), published + dropped);
+    // A frame read while the last end came is the run's, not an episode's (CI rehearsal
+    // 2026-12-24: frames = published + dropped + 1 when the end came during that read).
+    let after_end = note(&summary, "robot", "after_end");
+    assert!(after_end <= 1, "{summary}");
+    assert_eq!(
+        note(&summary, "robot", "frames"),
+        published + dropped + after_end
+    );
     assert_eq!(count("silences"), CYCLES, "{sent}");
     assert_eq!(note(&summary, "robot", "gaps"), CYCLES, "{summary}");
     let longest = note(&summary, "robot", "longest_gap_ms");

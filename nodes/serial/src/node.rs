@@ -120,6 +120,8 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
     let mut unanswered = 0u64;
     // Frames already read when an end came: the episode before's (with `before_ack`).
     let mut stale = 0u64;
+    // A frame read while the last episode's end came: never published.
+    let mut after_end = 0u64;
     // Ends and rewards from a person (or anyone) on `episode`; false once the episodes are done.
     let take_episode_messages =
         |book: &mut Episodes, robot: &mut Robot| -> Result<bool, SerialError> {
@@ -168,6 +170,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         }
         // Again: an end that came while the frame was awaited must not get another frame.
         if !take_episode_messages(&mut book, &mut robot)? {
+            after_end += 1;
             break;
         }
         if robot.resetting() {
@@ -249,6 +252,7 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         ("layout_mismatch", link.layout_mismatch),
         ("before_hello", link.before_hello),
         ("before_ack", link.before_ack + stale),
+        ("after_end", after_end),
         ("acks", link.acks),
         ("garbage_bytes", decode.garbage_bytes),
         ("bad_crc", decode.bad_crc),
