@@ -83,6 +83,14 @@ pub struct PythonLearner {
     pending: Option<LearnerError>,
 }
 
+/// The name of `value`'s Python type, for messages.
+fn type_name(value: &Bound<'_, PyAny>) -> String {
+    value
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".into(), |n| n.to_string())
+}
+
 /// The exception's type, message and Python traceback, as Python prints them.
 pub fn describe(py: Python<'_>, error: &PyErr) -> String {
     let formatted = (|| -> PyResult<String> {
@@ -150,11 +158,7 @@ impl PythonLearner {
             .into()
         };
         let Ok(array) = returned.cast::<PyUntypedArray>() else {
-            let ty = returned
-                .get_type()
-                .name()
-                .map_or_else(|_| "?".to_string(), |n| n.to_string());
-            return Err(bad(format!("a `{ty}`")));
+            return Err(bad(format!("a `{}`", type_name(returned))));
         };
         let dtype = array.dtype().to_string();
         if array.shape() != [n] {
@@ -345,22 +349,14 @@ impl Learner for PythonLearner {
                 Ok(t) if t.len() == 2 => t.clone(),
                 Ok(t) => return Err(bad(&format!("a tuple of {} items", t.len()))),
                 Err(_) => {
-                    let ty = r
-                        .get_type()
-                        .name()
-                        .map_or_else(|_| "?".into(), |n| n.to_string());
-                    return Err(bad(&format!("a `{ty}`")));
+                    return Err(bad(&format!("a `{}`", type_name(&r))));
                 }
             };
             self.values("learn", &pair.get_item(0).expect("two items"), values)?;
             let td = pair.get_item(1).expect("two items");
-            td.extract::<f64>().map(|td| td as f32).map_err(|_| {
-                let ty = td
-                    .get_type()
-                    .name()
-                    .map_or_else(|_| "?".into(), |n| n.to_string());
-                bad(&format!("a td_error of type `{ty}`"))
-            })
+            td.extract::<f64>()
+                .map(|td| td as f32)
+                .map_err(|_| bad(&format!("a td_error of type `{}`", type_name(&td))))
         })
     }
 
@@ -370,10 +366,7 @@ impl Learner for PythonLearner {
             match r.cast::<PyBytes>() {
                 Ok(b) => Ok(b.as_bytes().to_vec()),
                 Err(_) => {
-                    let ty = r
-                        .get_type()
-                        .name()
-                        .map_or_else(|_| "?".into(), |n| n.to_string());
+                    let ty = type_name(&r);
                     Err(format!(
                         "python learner `{}`: `save` returned a `{ty}`: expected bytes",
                         self.class
