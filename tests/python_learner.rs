@@ -45,12 +45,10 @@ fn venv() -> Option<PathBuf> {
         std::env::consts::DLL_SUFFIX
     ));
     // `cargo test --workspace` builds the plugin's rlib for its tests, not always its cdylib
-    // (CI, 2026-12-24: a fresh clone had none): build it once, in this binary's profile.
+    // (CI, 2026-12-24: a fresh clone had none), and a `.so` left from before may be stale:
+    // build it once, in this binary's profile (a no-op when it is up to date).
     static BUILT: OnceLock<Result<(), String>> = OnceLock::new();
     let built = BUILT.get_or_init(|| {
-        if plugin.is_file() {
-            return Ok(());
-        }
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "-p", "engram-python-learner"]);
