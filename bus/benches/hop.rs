@@ -32,7 +32,7 @@ use std::time::Instant;
 
 use engram_bus::file_prefix;
 use engram_bus::hop::{
-    bare_prefix, block, clean_up, echo, pipeline, spawn, stats, stop, Res, Stats, Variant,
+    bare_prefix, clean_up, echo, interleaved, pipeline, spawn, stats, stop, Res, Stats, Variant,
     ECHO_FLAG, VARIANTS, WARMUP,
 };
 
@@ -47,7 +47,6 @@ fn bench() -> Res<()> {
     let pid = std::process::id();
     let trips = env_usize("HOP_TRIPS", 50_000);
     let per_block = env_usize("HOP_BLOCK", 250).max(1);
-    let blocks = trips.div_ceil(per_block);
     let pin = std::env::var_os("HOP_PIN").is_some();
     if pin {
         let ok = Command::new("taskset")
@@ -74,16 +73,7 @@ fn bench() -> Res<()> {
         };
         runs.push(spawn(pid, v, cmd)?);
     }
-    for run in &mut runs {
-        block(run, WARMUP, false)?;
-    }
-    for b in 0..blocks {
-        let n = per_block.min(trips - b * per_block);
-        for k in 0..runs.len() {
-            let i = (b + k) % runs.len();
-            block(&mut runs[i], n, true)?;
-        }
-    }
+    interleaved(&mut runs, WARMUP, trips, per_block)?;
     let mut failures = Vec::new();
     for run in &mut runs {
         if let Err(e) = stop(run) {

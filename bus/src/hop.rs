@@ -471,6 +471,23 @@ pub fn block(run: &mut Run, trips: usize, keep: bool) -> Res<()> {
     Ok(())
 }
 
+/// `warmup` unkept round trips of each run, then `trips` kept ones each, in blocks of
+/// `per_block` that rotate which run goes first, so that every run shares the machine's noise.
+pub fn interleaved(runs: &mut [Run], warmup: usize, trips: usize, per_block: usize) -> Res<()> {
+    let per_block = per_block.max(1);
+    for run in runs.iter_mut() {
+        block(run, warmup, false)?;
+    }
+    for b in 0..trips.div_ceil(per_block) {
+        let n = per_block.min(trips - b * per_block);
+        for k in 0..runs.len() {
+            let i = (b + k) % runs.len();
+            block(&mut runs[i], n, true)?;
+        }
+    }
+    Ok(())
+}
+
 /// Tells the echo process to exit and waits for it (5 s, then kills it).
 pub fn stop(run: &mut Run) -> Res<()> {
     run.side.send(&msg(STOP))?;

@@ -219,7 +219,6 @@ fn cores() -> usize {
 /// variants run in alternating blocks so they share the machine's noise.
 fn hops(trips: usize) -> Result<Vec<(&'static str, Figure)>> {
     let pid = std::process::id();
-    let exe = std::env::current_exe().context("the engram binary")?;
     let variants = [
         Variant::EngramYield,
         Variant::EngramBlock,
@@ -227,21 +226,11 @@ fn hops(trips: usize) -> Result<Vec<(&'static str, Figure)>> {
     ];
     let mut runs = Vec::new();
     for v in variants {
-        let mut cmd = Command::new(&exe);
+        let mut cmd = engram()?;
         cmd.arg("bench");
         runs.push(hop::spawn(pid, v, cmd).map_err(anyhow::Error::msg)?);
     }
-    let per_block = 250;
-    for run in &mut runs {
-        hop::block(run, hop::WARMUP.min(trips), false).map_err(anyhow::Error::msg)?;
-    }
-    for b in 0..trips.div_ceil(per_block) {
-        let n = per_block.min(trips - b * per_block);
-        for k in 0..runs.len() {
-            let i = (b + k) % runs.len();
-            hop::block(&mut runs[i], n, true).map_err(anyhow::Error::msg)?;
-        }
-    }
+    hop::interleaved(&mut runs, hop::WARMUP.min(trips), trips, 250).map_err(anyhow::Error::msg)?;
     for run in &mut runs {
         hop::stop(run).map_err(anyhow::Error::msg)?;
     }
@@ -277,8 +266,7 @@ fn hops(trips: usize) -> Result<Vec<(&'static str, Figure)>> {
 
 /// One `engram run` of the built-in simulator: (frames/s, recording's lost messages).
 fn run_once(episodes: u32, set: &[&str], record: Option<&Path>) -> Result<(f64, u64)> {
-    let exe = std::env::current_exe().context("the engram binary")?;
-    let mut cmd = Command::new(exe);
+    let mut cmd = engram()?;
     cmd.args([
         "run",
         "sim-tmaze",
@@ -296,23 +284,31 @@ fn run_once(episodes: u32, set: &[&str], record: Option<&Path>) -> Result<(f64, 
     if let Some(f) = record {
         cmd.arg("--record").arg(f);
     }
-    let out = cmd
-        .stdin(Stdio::null())
-        .output()
-        .context("running engram run")?;
-    if !out.status.success() {
-        bail!(
-            "engram run {:?} failed: {}",
-            set,
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let s: serde_json::Value =
-        serde_json::from_slice(&out.stdout).context("engram run's --json output")?;
+    let s = json_of(cmd, &format!("engram run {set:?}"))?;
     let fps = s["frames_per_second"]
         .as_f64()
         .context("frames_per_second in engram run's output")?;
     Ok((fps, s["recording"]["lost"].as_u64().unwrap_or(0)))
+}
+
+/// This binary, to run one of its commands as a child.
+fn engram() -> Result<Command> {
+    Ok(Command::new(
+        std::env::current_exe().context("the engram binary")?,
+    ))
+}
+
+/// The one JSON object that `cmd` (an engram command with `--json`, `what` in messages)
+/// prints, or its stderr when it fails.
+fn json_of(mut cmd: Command, what: &str) -> Result<serde_json::Value> {
+    let out = cmd
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("running {what}"))?;
+    if !out.status.success() {
+        bail!("{what} failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    serde_json::from_slice(&out.stdout).with_context(|| format!("{what}'s --json output"))
 }
 
 /// Lockstep frames/s with its wait against the blocking one, and with `--record` against none,
@@ -352,27 +348,15 @@ fn lockstep(plan: &Plan, dir: &Path) -> Result<(Figure, Figure, std::path::PathB
 
 /// RL-LSTM iterations/s of `engram train` over a long and a short run of the same session.
 fn learner(plan: &Plan, session: &Path, dir: &Path) -> Result<Figure> {
-    let exe = std::env::current_exe().context("the engram binary")?;
     let rate = |iterations: u64| -> Result<f64> {
-        let out = Command::new(&exe)
-            .arg("train")
+        let mut cmd = engram()?;
+        cmd.arg("train")
             .arg(session)
             .args(["--learner", "rl-lstm", "--json"])
             .args(["--iterations", &iterations.to_string()])
             .arg("--out")
-            .arg(dir.join(format!("train-{iterations}")))
-            .stdin(Stdio::null())
-            .output()
-            .context("running engram train")?;
-        if !out.status.success() {
-            bail!(
-                "engram train failed: {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-        }
-        let s: serde_json::Value =
-            serde_json::from_slice(&out.stdout).context("engram train's --json output")?;
-        s["iterations_per_second"]
+            .arg(dir.join(format!("train-{iterations}")));
+        json_of(cmd, "engram train")?["iterations_per_second"]
             .as_f64()
             .context("iterations_per_second in engram train's output")
     };
