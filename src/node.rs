@@ -122,6 +122,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
             task.behaviors(),
             clock,
             peer_timeout,
+            Duration::from_secs_f64(config.executor.frame_period),
         )?)
     };
     let result: NodeReport = match kind {

@@ -317,3 +317,35 @@ fn a_pipeline_config_naming_a_python_learner_runs_it_in_the_live_policy_node() {
         "online learning through Python: {s}"
     );
 }
+
+#[test]
+fn a_python_learner_slower_than_the_frame_period_is_counted_as_overruns_in_realtime() {
+    let Some(venv) = venv() else { return };
+    let plugin_path = format!("learner.plugin_path=[{:?}]", plugins().to_str().unwrap());
+    // 50 Hz: a 20 ms frame period, and the learner takes 60 ms for every event.
+    let out = engram(&venv)
+        .arg("run")
+        .arg(root().join("configs/sim-tmaze.toml"))
+        .args(["--episodes", "1", "--json"])
+        .args(["--set", "pipeline.clock=\"realtime\""])
+        .args(["--set", "sim.rate_hz=50.0"])
+        .args(["--set", "policy.kind=learner"])
+        .args(["--set", "learner.name=\"python:bad_learners:Slow\""])
+        .args(["--set", &plugin_path])
+        .args([
+            "--set",
+            &format!("pipeline.name=pyslow{}", std::process::id()),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let decisions = common::note(&s, "policy", "decisions");
+    let overruns = common::note(&s, "policy", "overruns");
+    assert!(decisions > 0, "{s}");
+    assert_eq!(overruns, decisions, "every answer took 60 ms > 20 ms: {s}");
+    assert!(
+        common::note(&s, "policy", "slowest_event_us") >= 60_000,
+        "{s}"
+    );
+}

@@ -1,7 +1,7 @@
 //! The policy node loop shared by the explorer and hosted learners: one `actions` answer per
 //! ARAVQ event. The work is [`PolicyStage`]; this loop only receives, waits and sends.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use engram_bus::{
     topics, ActionValues, Bus, BusError, ClockMode, EpisodeEvent, EventHeader, MotorCommand,
@@ -76,7 +76,12 @@ pub const SUBSCRIBES: &[engram_bus::schema::Channel] = &[
 
 /// Runs `policy` on `bus` until shutdown: every event entry with `is_event` gets an `actions`
 /// answer with the same seq. `feasibility` is the task's filter (built from the pipeline's
-/// executor config) and `behaviors` its behavior set; in lockstep the loop waits for the event's `sensors` frame at most `peer_timeout`.
+/// executor config) and `behaviors` its behavior set; in lockstep the loop waits for the event's
+/// `sensors` frame at most `peer_timeout`.
+///
+/// In realtime an answer that took longer than `frame_period` (the source's frame period) is an
+/// overrun: the executor went on with the running behavior for at least one frame. The report
+/// notes `overruns` and `slowest_event_us`, whatever the learner is written in.
 pub fn run(
     bus: &Bus,
     policy: &mut dyn Policy,
@@ -84,6 +89,7 @@ pub fn run(
     behaviors: &BehaviorSet,
     clock: ClockMode,
     peer_timeout: Duration,
+    frame_period: Duration,
 ) -> Result<NodeReport, PolicyError> {
     let events = bus
         .slice_topic::<EventHeader>(topics::EVENTS)?
@@ -95,6 +101,7 @@ pub fn run(
     let motor = bus.topic::<MotorCommand>(topics::MOTOR)?.subscriber()?;
     let actions = bus.topic::<ActionValues>(topics::ACTIONS)?.publisher()?;
     let mut stage = PolicyStage::new(policy, feasibility, behaviors);
+    let mut overruns = Overruns::default();
     'frames: loop {
         let sample = match events.recv(None) {
             Ok(s) => s,
@@ -122,15 +129,38 @@ pub fn run(
         while let Some(m) = motor.try_recv()? {
             stage.motor(&m);
         }
+        let started = Instant::now();
         if let Some(msg) = stage.event(&ev, sample.values())? {
             drop(sample);
             actions.send(&msg)?;
+            overruns.answered(started.elapsed(), frame_period);
         }
     }
     while let Some(msg) = episodes.try_recv()? {
         stage.episode_message(&msg)?;
     }
-    Ok(stage.finish())
+    let mut report = stage.finish();
+    if clock == ClockMode::Realtime {
+        report.note("overruns", overruns.count);
+        report.note("slowest_event_us", overruns.slowest.as_micros() as u64);
+    }
+    Ok(report)
+}
+
+/// Answers slower than the frame period, and the slowest one.
+#[derive(Debug, Default)]
+struct Overruns {
+    count: u64,
+    slowest: Duration,
+}
+
+impl Overruns {
+    fn answered(&mut self, took: Duration, frame_period: Duration) {
+        self.slowest = self.slowest.max(took);
+        if took > frame_period {
+            self.count += 1;
+        }
+    }
 }
 
 /// The explorer as a [`Policy`].
@@ -147,5 +177,22 @@ impl Policy for crate::Explorer {
     }
     fn name(&self) -> &str {
         "explore"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_answer_slower_than_the_frame_period_is_an_overrun() {
+        let mut o = Overruns::default();
+        let period = Duration::from_millis(200);
+        o.answered(Duration::from_millis(3), period);
+        o.answered(Duration::from_millis(200), period);
+        o.answered(Duration::from_millis(450), period);
+        o.answered(Duration::from_millis(10), period);
+        assert_eq!(o.count, 1);
+        assert_eq!(o.slowest, Duration::from_millis(450));
     }
 }

@@ -83,3 +83,13 @@ class LearnReturnsValuesOnly(Good):
 class RaisesInBeginEpisode(Good):
     def begin_episode(self):
         raise KeyError("no episode state")
+
+
+class Slow(Good):
+    """Answers correctly, but takes 60 ms for each event: longer than a 50 Hz frame period."""
+
+    def action_values(self, observation, feasible):
+        import time
+
+        time.sleep(0.06)
+        return np.zeros(self.n, dtype=np.float32)
