@@ -50,7 +50,8 @@ pub struct DemoArgs {
     /// built-in T-maze, sim-tmaze (hardware-serial with --robot-emulator).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// The learner plugin (name or path).
+    /// The learner plugin (name or path), or `python:module:Class` (a Python class, run by the
+    /// plugin `python`; give it `--learner-config ""` or its own settings).
     #[arg(long, default_value = "rl-lstm")]
     pub learner: String,
     /// The learner's configuration (TOML text for the built-ins), e.g. `preset = "paper"`.
@@ -309,12 +310,11 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
         fig5(&session, &data, &png)?;
         say(format!("   wrote {}", png.display()));
     }
-    let plugin = crate::train::resolve_learner(&demo.args.learner, &demo.args.plugin_path)?;
-    let trainer = Trainer::new(
-        plugin,
-        demo.args.learner_config.clone(),
-        data.task.behaviors().len(),
-    );
+    // `python:module:Class`: the Python plugin, the class in its config (as `engram train`).
+    let (learner, settings) =
+        crate::python_learner::map(&demo.args.learner, &demo.args.learner_config);
+    let plugin = crate::train::resolve_learner(&learner, &demo.args.plugin_path)?;
+    let trainer = Trainer::new(plugin, settings, data.task.behaviors().len());
     say(format!(
         "3. offline {} training by experience replay of the {} recorded episodes ({} iterations)",
         trainer.plugin().info().name,

@@ -349,3 +349,29 @@ fn a_python_learner_slower_than_the_frame_period_is_counted_as_overruns_in_realt
         "{s}"
     );
 }
+
+#[test]
+fn engram_demo_runs_a_python_learner_from_exploration_to_the_live_evaluation() {
+    let Some(venv) = venv() else { return };
+    let dir = common::scratch("py-demo");
+    let out = engram(&venv)
+        .arg("demo")
+        .args(["--learner", "python:tmaze_q:KLastQ", "--learner-config", ""])
+        .arg("--plugin-path")
+        .arg(plugins())
+        .args(["--iterations", "5000", "--eval-episodes", "4", "--json"])
+        .arg("--out")
+        .arg(&*dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let seeds: serde_json::Value = serde_json::from_slice(
+        out.stdout
+            .split(|b| *b == b'\n')
+            .find(|l| l.starts_with(b"["))
+            .expect("the --json line"),
+    )
+    .unwrap();
+    assert_eq!(seeds[0]["evaluation"]["episodes"], 4, "{seeds}");
+    assert!(dir.join("policy.bundle").exists());
+}
