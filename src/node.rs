@@ -122,7 +122,8 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
             task.behaviors(),
             clock,
             peer_timeout,
-            Duration::from_secs_f64(config.executor.frame_period),
+            // A period that is no duration (validated elsewhere) counts nothing, never panics.
+            Duration::try_from_secs_f64(config.executor.frame_period).unwrap_or(Duration::MAX),
         )?)
     };
     let result: NodeReport = match kind {
