@@ -108,6 +108,7 @@ impl DemoArgs {
                 .robot_emulator
                 .then_some(crate::robot_demo::EmulatedRobot {
                     ir_sensors: self.ir_sensors,
+                    onboard: None,
                 }),
         };
         let results = run(&demo)?;

@@ -43,6 +43,13 @@ pub struct EvalArgs {
     /// Print one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// The robot drives itself: `engram robot-emulator --onboard LIB` (the bundle exported to
+    /// C, `engram export --c`, built as a shared library) on a pty, world seed the evaluation
+    /// seed, and the live host with `source.robot_drives = true` (default config: the built-in
+    /// hardware-serial) records nothing and ends each episode for a scripted person who
+    /// watches the robot's goal lines, as `engram demo --robot-emulator` does.
+    #[arg(long, value_name = "LIB", conflicts_with_all = ["in_process", "plot"])]
+    pub onboard: Option<PathBuf>,
 }
 
 impl EvalArgs {
@@ -101,11 +108,11 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
             set.insert(1, format!("sim.world={world:?}"));
         }
     }
-    let mut config = PipelineConfig::load_or_builtin(
-        args.config.as_deref(),
-        engram_pipeline::DEFAULT_CONFIG,
-        &set,
-    )?;
+    let builtin = match args.onboard {
+        Some(_) => "hardware-serial",
+        None => engram_pipeline::DEFAULT_CONFIG,
+    };
+    let mut config = PipelineConfig::load_or_builtin(args.config.as_deref(), builtin, &set)?;
     if !args.set.iter().any(|s| s.starts_with("pipeline.name=")) {
         // Its own bus: an evaluation never meets a pipeline the user runs.
         config.pipeline.name = format!("eval{}", std::process::id());
@@ -114,6 +121,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         .learner
         .plugin_path
         .extend(args.plugin_path.iter().map(|p| absolute(p)));
+    if let Some(lib) = &args.onboard {
+        return onboard(&config, args, seed, &absolute(lib));
+    }
     run_with_config(
         &config,
         &[],
@@ -124,6 +134,53 @@ pub fn run(args: &EvalArgs) -> Result<EvalResult> {
         args.json,
         args.plot.as_deref(),
     )
+}
+
+/// `--onboard LIB`: the emulated robot drives itself with the exported policy in `lib` (world
+/// seed `seed`); the live host of `config` (a robot's) only ends the episodes a scripted person
+/// judges at the robot's goal lines.
+fn onboard(config: &PipelineConfig, args: &EvalArgs, seed: u64, lib: &Path) -> Result<EvalResult> {
+    if !config.source.kind.is_hardware() {
+        anyhow::bail!(
+            "--onboard runs a robot's pipeline: the config needs source.kind = \"serial\" (the \
+             built-in hardware-serial)"
+        );
+    }
+    let config_file =
+        std::env::temp_dir().join(format!("engram-eval-{}-robot.toml", std::process::id()));
+    std::fs::write(&config_file, toml::to_string(config)?)
+        .with_context(|| format!("writing {}", config_file.display()))?;
+    let pty = std::env::temp_dir().join(format!("engram-eval-{}.pty", std::process::id()));
+    let name = config.pipeline.name.clone();
+    let mut config = crate::robot_demo::robot_config(config, &pty, &name, seed, args.episodes);
+    config.source.robot_drives = true;
+    let robot = crate::robot_demo::Robot::start(
+        &crate::robot_demo::EmulatedRobot {
+            ir_sensors: 4,
+            onboard: Some(lib.to_path_buf()),
+        },
+        &config_file,
+        &pty,
+        seed,
+        &name,
+    )?;
+    let result = run_with_config(
+        &config,
+        &[],
+        &args.policy,
+        args.episodes,
+        seed,
+        false,
+        args.json,
+        None,
+    );
+    let stopped = robot.stop();
+    let _ = std::fs::remove_file(&config_file);
+    let _ = engram_bus::runtime::sweep(&name, None);
+    stopped?;
+    let mut result = result?;
+    result.mode = "live, the robot driving itself (onboard)";
+    Ok(result)
 }
 
 /// Evaluates the bundle at `policy` on `config` (plus `sets`), `episodes` episodes of seed

@@ -248,6 +248,7 @@ fn run_node(args: &NodeArgs, config: &PipelineConfig) -> Result<()> {
                 motor_wait: Duration::from_millis(s.motor_wait_ms),
                 resume,
                 fast_frames: s.fast_frames,
+                robot_drives: s.robot_drives,
             };
             engram_serial::node::run(&bus, &options)?
         }

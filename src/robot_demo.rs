@@ -36,7 +36,17 @@ use engram_pipeline::PipelineConfig;
 pub struct EmulatedRobot {
     /// IR sensors it announces: 4 or 8 (then the light is the ninth value).
     pub ir_sensors: usize,
+    /// The robot drives itself with this exported policy (a shared library,
+    /// `engram robot-emulator --onboard`), at [`ONBOARD_SPEED`] times real time; `None`: the
+    /// host drives it, in lockstep.
+    pub onboard: Option<PathBuf>,
 }
+
+/// Robot time per wall time of a self-driving emulated robot: nothing answers its frames, so
+/// no lockstep; its highest `--speed` (5,000 frames/s of a 5 Hz robot), which the host's
+/// source and recorder keep up with (a frame the link cannot take is dropped, the robot drives
+/// on regardless).
+pub const ONBOARD_SPEED: u32 = 1000;
 
 /// A running `engram robot-emulator` child, killed (and reaped) on drop, and the person who
 /// watches it.
@@ -61,14 +71,21 @@ impl Robot {
         let mut command = Command::new(exe);
         // Killed with us, however we die (kill -9 of the demo leaves no robot serving).
         crate::launcher::stop_with_launcher(&mut command);
-        let mut child = command
+        command
             .arg("robot-emulator")
             .arg(config_file)
             .arg("--pty")
             .arg(pty)
             .args(["--ir-sensors", &robot.ir_sensors.to_string()])
-            .args(["--set", &format!("pipeline.seed={seed}")])
-            .args(["--lockstep", "--speed", "20"])
+            .args(["--set", &format!("pipeline.seed={seed}")]);
+        match &robot.onboard {
+            Some(lib) => command
+                .arg("--onboard")
+                .arg(lib)
+                .args(["--speed", &ONBOARD_SPEED.to_string()]),
+            None => command.args(["--lockstep", "--speed", "20"]),
+        };
+        let mut child = command
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -194,6 +211,15 @@ fn watch(lines: impl BufRead + Send + 'static, pipeline: &str, stop: &AtomicBool
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         };
         if person.is_none() {
+            // A robot that drives itself (`--onboard`) may reach its first goal before the
+            // pipeline is up: the person waits for it to exist before looking.
+            let until = Instant::now() + Duration::from_secs(60);
+            while engram_bus::runtime::pipeline_files(pipeline).is_empty()
+                && Instant::now() < until
+                && !stop.load(Ordering::SeqCst)
+            {
+                std::thread::sleep(Duration::from_millis(50));
+            }
             person = Some(Person::open(pipeline)?);
         }
         person.as_mut().expect("opened").end(&goal, stop)?;
@@ -228,7 +254,9 @@ impl Person {
     /// frame of the next episode shows the pipeline took it. False when the pipeline's
     /// episode is not the goal's (a goal line of an episode already ended) or it stopped.
     fn end(&mut self, goal: &Goal, stop: &AtomicBool) -> Result<bool> {
-        let wait = Instant::now() + Duration::from_secs(10);
+        // Long enough for a pipeline that is still starting its nodes (a self-driving robot's
+        // first goal can come before its first frame is published).
+        let wait = Instant::now() + Duration::from_secs(30);
         // The newest frame: what the person sees now.
         let frame = loop {
             match self.sensors.recv(Some(Duration::from_millis(20))) {

@@ -178,8 +178,8 @@ typedef struct engram_policy_motor {{
 }} engram_policy_motor;
 
 /* ENGRAM_N_SENSORS and sizeof(engram_policy_motor), for a host that loads the policy as a
- * shared library (`engram robot-emulator --onboard`); the motor's first three fields (left,
- * right, behavior) keep their places in every export. */
+ * shared library (`engram robot-emulator --onboard`); the motor's first five fields (left,
+ * right, behavior, feasible, decision) keep their places in every export. */
 extern const uint32_t engram_policy_n_sensors;
 extern const uint32_t engram_policy_motor_size;
 

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use engram_serial::emulator::OnboardPolicy;
+use engram_serial::emulator::{OnboardPolicy, OnboardStep};
 use engram_serial::protocol::SensorFrame;
 
 use crate::ExportError;
@@ -92,7 +92,7 @@ impl OnboardPolicy for SharedPolicy {
         unsafe { (self.reset)() }
     }
 
-    fn step(&mut self, frame: &SensorFrame) -> (f32, f32, u32) {
+    fn step(&mut self, frame: &SensorFrame) -> OnboardStep {
         let mut values = vec![f32::NAN; self.n_sensors];
         // A frame of another length: its values where they fit, the rest NaN (the sensor rule
         // holds them).
@@ -107,10 +107,18 @@ impl OnboardPolicy for SharedPolicy {
             (self.pose)(o.x as f64, o.y as f64, o.theta as f64);
             (self.step)(values.as_ptr(), out);
         }
-        // SAFETY: left, right and behavior are the struct's first three fields.
+        // SAFETY: left, right, behavior, feasible and decision are the struct's first five
+        // fields (two floats, three uint32_t) in every export.
         unsafe {
             let f = out.cast::<f32>();
-            (*f, *f.add(1), *out.cast::<u32>().add(2))
+            let u = out.cast::<u32>();
+            OnboardStep {
+                left: *f,
+                right: *f.add(1),
+                behavior: *u.add(2),
+                feasible: *u.add(3),
+                decision: *u.add(4) != 0,
+            }
         }
     }
 }

@@ -166,6 +166,10 @@ pub struct SourceSection {
     /// The robot's announced layout. `engram run` writes it from the robot's hello into the
     /// config every node reads; leave it unset.
     pub layout: Option<engram_serial::Hello>,
+    /// `serial`/`tcp`: the robot drives itself (its policy on board, `engram export --c`): the
+    /// host records its frames and its decisions (on `motor`) and begins episodes, and sends
+    /// no motor command; `engram run` starts no aravq, executor or policy node. Default false.
+    pub robot_drives: bool,
 }
 
 impl Default for SourceSection {
@@ -181,6 +185,7 @@ impl Default for SourceSection {
             motor_wait_ms: 100,
             fast_frames: engram_serial::FastFrames::Drop,
             layout: None,
+            robot_drives: false,
         }
     }
 }
@@ -617,6 +622,11 @@ impl PipelineConfig {
         })?;
         if self.source.kind.is_hardware() {
             self.validate_robot_link()?;
+        } else if self.source.robot_drives {
+            return Err((
+                "source.robot_drives".into(),
+                "only a robot drives itself: needs source.kind = \"serial\" or \"tcp\"".into(),
+            ));
         }
         // A robot's length is known once it has announced itself (`engram run` asks first);
         // until then only the declared scale's own consistency can be checked.

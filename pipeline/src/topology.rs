@@ -145,10 +145,15 @@ pub fn validate_nodes(config: &PipelineConfig) -> Result<(), (String, String)> {
 
 /// The nodes `engram run` starts on this host, in start order, the source last (it waits for
 /// the others to listen): `pipeline.nodes`, or every node but the bridge; the recorder when
-/// `recording` (or listed).
+/// `recording` (or listed). A robot that drives itself (`source.robot_drives`) needs no
+/// aravq, executor or policy: the source and the recorder only.
 pub fn pipeline_kinds(config: &PipelineConfig, recording: bool) -> Vec<NodeKind> {
     let nodes = &config.pipeline.nodes;
-    let listed = |n: &str| nodes.is_empty() || nodes.iter().any(|m| m == n);
+    let drives_itself = config.source.robot_drives;
+    let listed = |n: &str| {
+        let deciding = matches!(n, "aravq" | "executor" | "policy");
+        !(drives_itself && deciding) && (nodes.is_empty() || nodes.iter().any(|m| m == n))
+    };
     let mut kinds = Vec::new();
     for (name, kind) in [
         ("aravq", NodeKind::Aravq),
@@ -265,6 +270,25 @@ mod tests {
                 NodeKind::Recorder,
                 NodeKind::Sim
             ]
+        );
+    }
+
+    #[test]
+    fn a_robot_that_drives_itself_gets_a_source_and_a_recorder_only() {
+        let drives = config("[source]\nkind = \"serial\"\nrobot_drives = true\n");
+        assert_eq!(
+            pipeline_kinds(&drives, true),
+            [NodeKind::Recorder, NodeKind::Robot]
+        );
+        assert_eq!(pipeline_kinds(&drives, false), [NodeKind::Robot]);
+        // The recorder takes every topic, the source its own motor and episode subscriptions.
+        let w = wanted(&drives, true, true);
+        assert_eq!(w[0], ("sensors", 1));
+        assert_eq!(w[4], ("motor", 2));
+        let sim = PipelineConfig::parse("t.toml", "[source]\nrobot_drives = true\n", &[]);
+        assert!(
+            sim.unwrap_err().to_string().contains("source.robot_drives"),
+            "only a robot"
         );
     }
 

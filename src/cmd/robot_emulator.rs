@@ -52,6 +52,12 @@ pub struct RobotEmulatorArgs {
     /// With --hostile: this many cycles (counted from the host's connect), then plain frames.
     #[arg(long, value_name = "N", requires = "hostile")]
     pub hostile_cycles: Option<u64>,
+    /// The robot drives itself with this policy on board: the C of `engram export --c` built
+    /// as a shared library (`cc -std=c99 -O2 -shared -fPIC engram_policy.c -lm -o LIB`). A
+    /// host that connects records its frames and decisions (`source.robot_drives = true`) and
+    /// begins episodes; its motor commands are ignored, and the robot keeps driving without it.
+    #[arg(long, value_name = "LIB", conflicts_with_all = ["lockstep", "hostile"])]
+    pub onboard: Option<PathBuf>,
 }
 
 impl RobotEmulatorArgs {
@@ -78,7 +84,10 @@ impl RobotEmulatorArgs {
         options.stale_frames = self.stale_frames;
         options.hostile = self.hostile;
         options.hostile_cycles = self.hostile_cycles;
-        emulate(&config, &at, options)?;
+        match &self.onboard {
+            Some(lib) => emulate_onboard(&config, &at, options, lib)?,
+            None => emulate(&config, &at, options)?,
+        }
         Ok(crate::exit::OK)
     }
 }
@@ -124,6 +133,43 @@ pub fn emulate(
         config.sim.clone(),
         at,
         options,
+        &mut out,
+        &engram_bus::shutdown::requested,
+    )?;
+    println!("report {}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+/// `engram robot-emulator --onboard LIB`: as [`emulate`], the robot driving itself with the
+/// exported policy in `lib` ([`engram_serial::emulator::serve_onboard`]).
+pub fn emulate_onboard(
+    config: &PipelineConfig,
+    at: &engram_serial::emulator::Serve,
+    options: engram_serial::emulator::EmulatorOptions,
+    lib: &std::path::Path,
+) -> Result<()> {
+    // SAFETY: the user names a library built from `engram export --c` (the flag's contract);
+    // it is loaded once, in this process only.
+    let mut policy = unsafe { engram_export::SharedPolicy::load(lib) }?;
+    let announced = engram_serial::emulator::EmulatedRobot::new(config.sim.clone(), options.clone())
+        .hello()
+        .len();
+    if policy.n_sensors() != announced {
+        anyhow::bail!(
+            "the policy in {} was exported for {} sensor values, the emulated robot sends {} \
+             (--ir-sensors, or `engram export --sensor`)",
+            lib.display(),
+            policy.n_sensors(),
+            announced
+        );
+    }
+    engram_bus::shutdown::install_handler();
+    let mut out = std::io::stdout();
+    let report = engram_serial::emulator::serve_onboard(
+        config.sim.clone(),
+        at,
+        options,
+        &mut policy,
         &mut out,
         &engram_bus::shutdown::requested,
     )?;

@@ -159,6 +159,23 @@ size_t engram_encode_episode_ack(uint8_t *out, size_t cap, uint32_t episode) {
     return finish(p, 6, out, cap);
 }
 
+size_t engram_encode_decision(uint8_t *out, size_t cap, const engram_decision *d) {
+    uint8_t p[2 + 18 + 4];
+    size_t len = 0;
+    if (d->decision > 1) {
+        return 0;
+    }
+    p[len++] = ENGRAM_PROTOCOL_VERSION;
+    p[len++] = ENGRAM_DECISION;
+    len += put_u32(p + len, d->seq);
+    p[len++] = d->behavior;
+    p[len++] = d->decision;
+    len += put_u32(p + len, d->feasible);
+    len += put_f32(p + len, d->left);
+    len += put_f32(p + len, d->right);
+    return finish(p, len, out, cap);
+}
+
 void engram_episodes_init(engram_episodes *e) {
     memset(e, 0, sizeof *e);
 }

@@ -22,7 +22,8 @@ enum {
     ENGRAM_MOTOR = 0x04,
     ENGRAM_STOP = 0x05,
     ENGRAM_EPISODE = 0x06,
-    ENGRAM_EPISODE_ACK = 0x07 /* robot -> host, version 2 */
+    ENGRAM_EPISODE_ACK = 0x07, /* robot -> host, version 2 */
+    ENGRAM_DECISION = 0x08     /* robot -> host: a self-driving robot's decision (version 2) */
 };
 
 /* The longest message a robot receives (motor: 2 + 13 + 4 bytes) COBS-encoded, with room. */
@@ -38,6 +39,15 @@ typedef struct {
     uint8_t behavior; /* for a display; the speeds are what count */
     float left, right; /* wheel speeds, m/s */
 } engram_motor;
+
+/* What a robot that drives itself (its policy on board) decided at its frame `seq`. */
+typedef struct {
+    uint32_t seq;      /* the frame decided on: send this right after that frame */
+    uint8_t behavior;  /* the behavior running; 255 = none (waiting at a goal, motors off) */
+    uint8_t decision;  /* 1 when the frame was an event the policy (re)chose at, else 0 */
+    uint32_t feasible; /* bit k set when behavior k was feasible */
+    float left, right; /* the wheel speeds it drives with, m/s */
+} engram_decision;
 
 /* A message from the host. */
 typedef struct {
@@ -93,6 +103,14 @@ size_t engram_encode_episode(uint8_t *out, size_t cap, uint32_t episode);
  * every 250 ms until acknowledged) is acknowledged again without a reset:
  * engram_episode_request() says which. */
 size_t engram_encode_episode_ack(uint8_t *out, size_t cap, uint32_t episode);
+/* A robot that drives itself (the exported policy on board, engram_policy.h): after each
+ * sensor frame, what its policy decided at that frame. A host with source.robot_drives
+ * records it as the frame's motor command; an older host skips it (unknown type). Such a
+ * robot feeds its watchdog from its own policy each frame (engram_watchdog_command with the
+ * policy's speeds), ignores ENGRAM_MOTOR and ENGRAM_STOP from a host, and keeps driving when
+ * the host goes away; on ENGRAM_EPISODE it resets (engram_policy_reset()) as any robot does.
+ * Returns 0 when cap is too small or decision > 1. */
+size_t engram_encode_decision(uint8_t *out, size_t cap, const engram_decision *d);
 
 /* The robot's episode state for acknowledging resets. */
 typedef struct {

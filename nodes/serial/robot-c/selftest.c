@@ -82,6 +82,45 @@ int main(void) {
         CHECK(engram_encode_episode_ack(buf, 4, 42) == 0);
     }
     {
+        /* A self-driving robot's decision: version 2, type 8, seq, behavior, flags, feasible,
+         * left, right, little-endian, CRC; COBS. */
+        const engram_decision dec = {9, 1, 1, 5u, 0.25f, -0.5f};
+        uint8_t p[24];
+        uint8_t want[32];
+        uint32_t crc;
+        size_t wn;
+        const float lr[2] = {0.25f, -0.5f};
+        p[0] = ENGRAM_PROTOCOL_VERSION;
+        p[1] = ENGRAM_DECISION;
+        p[2] = 9;
+        p[3] = p[4] = p[5] = 0;
+        p[6] = 1;
+        p[7] = 1;
+        p[8] = 5;
+        p[9] = p[10] = p[11] = 0;
+        memcpy(p + 12, lr, 8); /* the host running this test is little-endian */
+        crc = engram_crc32(p, 20);
+        p[20] = (uint8_t)crc;
+        p[21] = (uint8_t)(crc >> 8);
+        p[22] = (uint8_t)(crc >> 16);
+        p[23] = (uint8_t)(crc >> 24);
+        wn = engram_cobs_frame(p, 24, want, sizeof want);
+        n = engram_encode_decision(buf, sizeof buf, &dec);
+        CHECK(n == wn && n > 0 && memcmp(buf, want, n) == 0);
+        CHECK(engram_encode_decision(buf, 8, &dec) == 0);
+        {
+            engram_decision bad = dec;
+            bad.decision = 2;
+            CHECK(engram_encode_decision(buf, sizeof buf, &bad) == 0);
+        }
+        /* A host never sends one: the robot's decoder skips it. */
+        {
+            engram_decoder dd;
+            engram_decoder_init(&dd);
+            CHECK(feed(&dd, buf, n, &m) == 0 && dd.skipped == 1);
+        }
+    }
+    {
         /* Resets: a new episode resets, a repeated request only acknowledges again. */
         engram_episodes e;
         engram_episodes_init(&e);

@@ -2,7 +2,9 @@
  * messages from stdin and answers on stdout.
  *   connect   -> hello: 5 sensors "a".."e", ranges [i, i + 1], 5 Hz
  *   motor     -> a sensor frame: seq = command seq + 1, values = {left, right, behavior,
- *                messages decoded, skipped frames}, odometry = {left, right, 0, 0, 0}
+ *                messages decoded, skipped frames}, odometry = {left, right, 0, 0, 0}; then
+ *                a decision for that frame: behavior, decision = behavior & 1, feasible = 5,
+ *                left, right (as a self-driving robot sends after each frame)
  *   episode   -> a reset when it is a new episode (engram_episode_request), then the
  *                acknowledgement, then a sensor frame with seq = episode, values = episode and
  *                values[4] = 1 when it reset, 0 for a repeated request
@@ -66,6 +68,17 @@ int main(void) {
         }
         n = engram_encode_sensors(out, sizeof out, seq, 1000u * seq, v, 5, odo);
         send(out, n);
+        if (m.type == ENGRAM_MOTOR) {
+            engram_decision dec;
+            dec.seq = seq;
+            dec.behavior = m.motor.behavior;
+            dec.decision = (uint8_t)(m.motor.behavior & 1u);
+            dec.feasible = 5u;
+            dec.left = m.motor.left;
+            dec.right = m.motor.right;
+            n = engram_encode_decision(out, sizeof out, &dec);
+            send(out, n);
+        }
     }
     {
         float v[5] = {0, 0, 0, 0, 0}, odo[5] = {0, 0, 0, 0, 0};

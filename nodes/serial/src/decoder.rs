@@ -226,6 +226,18 @@ mod tests {
             Just(Message::Stop),
             any::<u32>().prop_map(|episode| Message::Episode { episode }),
             any::<u32>().prop_map(|episode| Message::EpisodeAck { episode }),
+            (any::<u32>(), any::<u8>(), any::<bool>(), any::<u32>(), f, f).prop_map(
+                |(seq, behavior, decision, feasible, left, right)| {
+                    Message::Decision(crate::protocol::RobotDecision {
+                        seq,
+                        behavior,
+                        decision,
+                        feasible,
+                        left,
+                        right,
+                    })
+                }
+            ),
             (any::<u32>(), any::<u8>(), f, f).prop_map(|(seq, behavior, left, right)| {
                 Message::Motor(MotorCommand {
                     seq,
@@ -255,6 +267,12 @@ mod tests {
             (Message::Motor(x), Message::Motor(y)) => {
                 (x.seq, x.behavior, x.left.to_bits(), x.right.to_bits())
                     == (y.seq, y.behavior, y.left.to_bits(), y.right.to_bits())
+            }
+            (Message::Decision(x), Message::Decision(y)) => {
+                (x.seq, x.behavior, x.decision, x.feasible)
+                    == (y.seq, y.behavior, y.decision, y.feasible)
+                    && (x.left.to_bits(), x.right.to_bits())
+                        == (y.left.to_bits(), y.right.to_bits())
             }
             _ => a == b,
         }

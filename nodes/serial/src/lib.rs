@@ -1,7 +1,8 @@
 //! engram-serial: a real robot as the pipeline's source, on a serial line or a TCP socket.
 //!
 //! - [`protocol`] — the versioned wire protocol (`PROTOCOL.md`): [`Message`] (connect, hello,
-//!   sensor frame with odometry, motor command, stop, episode), COBS framing, CRC-32.
+//!   sensor frame with odometry, motor command, stop, episode, a self-driving robot's
+//!   decision), COBS framing, CRC-32.
 //! - [`Decoder`] — sans-io: bytes in, messages out; garbage, bad CRCs, short frames, other
 //!   versions are skipped and counted ([`DecodeCounters`]). No byte stream panics it.
 //! - [`Link`] / [`Endpoint`] — the byte pipe (the `serialport` crate, or TCP); [`Robot`] — the
@@ -50,7 +51,7 @@ pub use error::SerialError;
 pub use link::{Endpoint, Link};
 pub use lock::PortLock;
 pub use protocol::{
-    Hello, Message, MotorCommand, SensorFrame, SensorSpec, WireOdometry, MAX_SENSORS,
+    Hello, Message, MotorCommand, RobotDecision, SensorFrame, SensorSpec, WireOdometry, MAX_SENSORS,
     PROTOCOL_VERSION,
 };
 pub use rate::{FastFrames, RateCounters, RateWatch};

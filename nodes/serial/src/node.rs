@@ -6,6 +6,13 @@
 //! most `motor_wait` — and sends it to the robot. The robot paces the pipeline: the clock is
 //! realtime.
 //!
+//! **A robot that drives itself** (`robot_drives`: its policy on board, e.g. `engram export
+//! --c`): the node publishes the robot's own decision at each frame (the wire's `decision`,
+//! right after the frame) on `motor` — the same topic and fields a host-driven session has,
+//! so `engram inspect` and `engram train` read it alike — and sends no motor command and no
+//! stop: no executor or policy node runs, the host only records and begins episodes. A frame
+//! the robot decided nothing at (it waits at a goal: behavior 255) has no `motor` message.
+//!
 //! Episodes: the first frame begins episode 0. A robot does not know when an episode ends — a
 //! person does: an `End` on `episode` (from `engram reward --end-episode`) ends it; the node
 //! then tells the robot (`episode` wire message: the robot was put back at the start, sent again
@@ -26,8 +33,8 @@ use std::time::{Duration, Instant};
 
 use engram_bus::source::{SourcePorts, SourceSpec};
 use engram_bus::{
-    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, NodeReport, Odometry, Outcome,
-    SensorHeader,
+    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport,
+    Odometry, Outcome, SensorHeader,
 };
 
 use crate::link::Endpoint;
@@ -61,6 +68,9 @@ pub struct SourceOptions {
     /// Frames faster than the announced rate: dropped (default) or passed on; counted either
     /// way ([`crate::rate`]).
     pub fast_frames: FastFrames,
+    /// The robot drives itself: publish its decisions on `motor`, send it no motor command
+    /// and no stop (module docs). Default false.
+    pub robot_drives: bool,
 }
 
 /// The topics the robot source subscribes to: the executor's wheel commands and episode
@@ -95,6 +105,13 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         recorder_gate: false,
     };
     let mut ports = SourcePorts::open(bus, &spec)?;
+    // A self-driving robot's decisions, where a host-driven pipeline's executor publishes.
+    let decisions = if options.robot_drives {
+        Some(bus.topic::<MotorCommand>(topics::MOTOR)?.publisher()?)
+    } else {
+        None
+    };
+    let (mut decided, mut no_decision, mut idle) = (0u64, 0u64, 0u64);
     let episode_in = ports.episode_in.take().expect("opened with episode_in");
     ports.wait_for_peers(&options.wait_for, options.peer_timeout)?;
     // The values' check needs the announced ranges, the rate's the announced rate: from the
@@ -177,7 +194,9 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
             // Sent before the reset it just asked for: never the new episode's. Answered with
             // the motors off (a robot that waits for each answer goes on at once).
             stale += 1;
-            robot.command(crate::protocol::MotorCommand::off(frame.seq));
+            if !options.robot_drives {
+                robot.command(crate::protocol::MotorCommand::off(frame.seq));
+            }
             continue;
         }
         let episode = book.episode;
@@ -221,6 +240,31 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         let values = ports.send_sensors(&header, &frame.values)?;
         report.count(topics::SENSORS, &header, values);
 
+        if let Some(publisher) = &decisions {
+            // The robot's own decision at this frame, right behind it on the link.
+            match robot.decision_for(frame.seq, options.motor_wait) {
+                Some(d) if d.behavior == crate::protocol::MotorCommand::NO_BEHAVIOR => idle += 1,
+                Some(d) => {
+                    let m = MotorCommand {
+                        seq,
+                        stamp_ns,
+                        episode,
+                        behavior: d.behavior as u32,
+                        feasible_mask: d.feasible,
+                        decision: d.decision as u32,
+                        left: d.left,
+                        right: d.right,
+                    };
+                    publisher.send(&m)?;
+                    report.count(topics::MOTOR, &m, &[]);
+                    decided += 1;
+                }
+                None => no_decision += 1,
+            }
+            seq += 1;
+            continue;
+        }
+
         // The executor's answer to this frame, as soon as it comes.
         match ports.await_motor(seq, options.motor_wait) {
             Ok(m) => {
@@ -237,7 +281,9 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         }
         seq += 1;
     }
-    robot.send(&Message::Stop);
+    if !options.robot_drives {
+        robot.send(&Message::Stop);
+    }
     let (link, decode) = robot.counters();
     report.rejected = decode.skipped() + link.layout_mismatch;
     for (k, v) in [
@@ -254,6 +300,10 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         ("before_ack", link.before_ack + stale),
         ("after_end", after_end),
         ("acks", link.acks),
+        ("decisions", decided),
+        ("no_decision", no_decision),
+        ("idle_frames", idle),
+        ("decisions_skipped", link.decisions_skipped),
         ("garbage_bytes", decode.garbage_bytes),
         ("bad_crc", decode.bad_crc),
         ("bad_cobs", decode.bad_cobs),

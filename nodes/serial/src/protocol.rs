@@ -44,6 +44,8 @@ pub mod code {
     pub const EPISODE: u8 = 0x06;
     /// Robot → host: the reset to an episode is done; every later frame is of that episode.
     pub const EPISODE_ACK: u8 = 0x07;
+    /// Robot → host: what a robot that drives itself decided at a frame (its onboard policy).
+    pub const DECISION: u8 = 0x08;
 }
 
 /// One sensor the robot announces: its name and the range of its values.
@@ -171,6 +173,29 @@ impl MotorCommand {
     }
 }
 
+/// What a robot that drives itself (its policy on board) decided at one of its frames: sent
+/// right after that frame, so a host that only records has the robot's own choice.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotDecision {
+    /// The robot frame decided on (the `sensors` message just before).
+    pub seq: u32,
+    /// The behavior running after this frame (the one actually executed).
+    pub behavior: u8,
+    /// This frame was an event at which the policy (re)chose a behavior.
+    pub decision: bool,
+    /// Bit k set when behavior k was feasible at this frame.
+    pub feasible: u32,
+    /// Left wheel speed the robot drives with, m/s.
+    pub left: f32,
+    /// Right wheel speed, m/s.
+    pub right: f32,
+}
+
+impl RobotDecision {
+    /// Bit 0 of the flags byte: [`RobotDecision::decision`].
+    pub const FLAG_DECISION: u8 = 0x01;
+}
+
 /// A message of the protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
@@ -195,6 +220,9 @@ pub enum Message {
         /// The episode acknowledged (the one the host's [`Message::Episode`] named).
         episode: u32,
     },
+    /// Robot → host: a self-driving robot's own decision at a frame (added within version 2;
+    /// an older host skips it as an unknown type).
+    Decision(RobotDecision),
 }
 
 /// Why a received frame was skipped.
@@ -267,6 +295,19 @@ impl Message {
                 p.push(code::EPISODE_ACK);
                 p.extend_from_slice(&episode.to_le_bytes());
             }
+            Message::Decision(d) => {
+                p.push(code::DECISION);
+                p.extend_from_slice(&d.seq.to_le_bytes());
+                p.push(d.behavior);
+                p.push(if d.decision {
+                    RobotDecision::FLAG_DECISION
+                } else {
+                    0
+                });
+                p.extend_from_slice(&d.feasible.to_le_bytes());
+                put_f32(&mut p, d.left);
+                put_f32(&mut p, d.right);
+            }
         }
         let crc = crc32fast::hash(&p);
         p.extend_from_slice(&crc.to_le_bytes());
@@ -318,6 +359,22 @@ impl Message {
             code::STOP => Message::Stop,
             code::EPISODE => Message::Episode { episode: r.u32()? },
             code::EPISODE_ACK => Message::EpisodeAck { episode: r.u32()? },
+            code::DECISION => {
+                let seq = r.u32()?;
+                let behavior = r.u8()?;
+                let flags = r.u8()?;
+                if flags & !RobotDecision::FLAG_DECISION != 0 {
+                    return Err(FrameFault::Invalid);
+                }
+                Message::Decision(RobotDecision {
+                    seq,
+                    behavior,
+                    decision: flags & RobotDecision::FLAG_DECISION != 0,
+                    feasible: r.u32()?,
+                    left: r.f32()?,
+                    right: r.f32()?,
+                })
+            }
             code::MOTOR => Message::Motor(MotorCommand {
                 seq: r.u32()?,
                 behavior: r.u8()?,
@@ -473,6 +530,29 @@ pub(crate) mod tests {
         assert_eq!(&p[..6], &[2, 0x07, 4, 3, 2, 1]);
         assert_eq!(p.len(), 2 + 4 + 4);
         assert_eq!(Message::from_payload(&p), Ok(m));
+    }
+
+    #[test]
+    fn a_decision_has_the_documented_layout() {
+        let m = Message::Decision(RobotDecision {
+            seq: 7,
+            behavior: 2,
+            decision: true,
+            feasible: 0b101,
+            left: 0.25,
+            right: -0.5,
+        });
+        let p = m.payload();
+        assert_eq!(&p[..8], &[2, 0x08, 7, 0, 0, 0, 2, 1]);
+        assert_eq!(&p[8..12], &5u32.to_le_bytes());
+        assert_eq!(&p[12..16], &0.25f32.to_le_bytes());
+        assert_eq!(p.len(), 2 + 18 + 4);
+        assert_eq!(Message::from_payload(&p), Ok(m));
+        // Flags beyond bit 0 are reserved: a decision with them is not this version's.
+        let mut bad = p[..p.len() - 4].to_vec();
+        bad[7] = 0x03;
+        bad.extend_from_slice(&crc32fast::hash(&bad).to_le_bytes());
+        assert_eq!(Message::from_payload(&bad), Err(FrameFault::Invalid));
     }
 
     #[test]

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::decoder::{DecodeCounters, Decoder};
 use crate::link::{Endpoint, Link, ReadOutcome};
 use crate::lock::PortLock;
-use crate::protocol::{Hello, Message, MotorCommand, SensorFrame};
+use crate::protocol::{Hello, Message, MotorCommand, RobotDecision, SensorFrame};
 use crate::SerialError;
 
 /// How the host side talks to the robot.
@@ -65,6 +65,11 @@ pub struct LinkCounters {
     pub before_ack: u64,
     /// Episode resets acknowledged.
     pub acks: u64,
+    /// A self-driving robot's decisions taken with their frame ([`Robot::decision_for`]).
+    pub decisions: u64,
+    /// Decisions not taken with their frame: of a frame before an episode's ack, out of
+    /// order, or read by a host that drives the robot itself.
+    pub decisions_skipped: u64,
 }
 
 /// A link event the caller may want to say out loud.
@@ -305,6 +310,7 @@ impl Robot {
                         return Some(f);
                     }
                     Message::Sensors(_) => self.counters.layout_mismatch += 1,
+                    Message::Decision(_) => self.counters.decisions_skipped += 1,
                     // A robot that restarted announces itself again.
                     Message::Hello(h) => self.accept_hello(h),
                     _ => self.counters.unexpected += 1,
@@ -357,6 +363,45 @@ impl Robot {
                     }
                 }
                 Err(e) => self.lose(e.to_string()),
+            }
+        }
+    }
+
+    /// The decision a self-driving robot sent right after its frame `seq` (the frame
+    /// [`Robot::next_frame`] just gave), waiting at most `wait` for it; `None` when the next
+    /// message is something else (the robot sent none) or none came in time.
+    pub fn decision_for(&mut self, seq: u32, wait: Duration) -> Option<RobotDecision> {
+        let deadline = Instant::now() + wait;
+        let mut buf = [0u8; 4096];
+        let mut msgs = Vec::new();
+        loop {
+            match self.pending.front() {
+                Some(Message::Decision(d)) if d.seq == seq => {
+                    let d = *d;
+                    self.pending.pop_front();
+                    self.counters.decisions += 1;
+                    return Some(d);
+                }
+                // Another message first: the robot sent no decision for it.
+                Some(_) => return None,
+                None => {}
+            }
+            let now = Instant::now();
+            let link = self.link.as_mut()?;
+            if now >= deadline {
+                return None;
+            }
+            match link.read(&mut buf, deadline - now) {
+                Ok(ReadOutcome::Data(n)) => {
+                    self.last_byte = Instant::now();
+                    self.decoder.push(&buf[..n], &mut msgs);
+                    self.pending.extend(msgs.drain(..));
+                }
+                Ok(ReadOutcome::Timeout) => return None,
+                Err(e) => {
+                    self.lose(e.to_string());
+                    return None;
+                }
             }
         }
     }

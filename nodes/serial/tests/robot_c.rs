@@ -97,6 +97,22 @@ fn rust_and_c_understand_each_other_both_ways() {
     }
     let f = frames(&msgs);
     assert_eq!(f.len(), 3 + 2 + 1 + 1, "{f:?}");
+    // Each motor-answering frame is followed by the C robot's decision at it.
+    let decisions: Vec<(usize, engram_serial::RobotDecision)> = msgs
+        .iter()
+        .enumerate()
+        .filter_map(|(i, m)| match m {
+            Message::Decision(d) => Some((i, *d)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(decisions.len(), 3, "{msgs:?}");
+    for (k, (i, d)) in decisions.iter().enumerate() {
+        assert!(matches!(&msgs[i - 1], Message::Sensors(fr) if fr.seq == d.seq));
+        assert_eq!(d.seq, 11 + k as u32);
+        assert_eq!((d.behavior, d.decision, d.feasible), (k as u8, k % 2 == 1, 5));
+        assert_eq!((d.left, d.right), (0.1 * k as f32, -0.05));
+    }
     for (i, fr) in f[..3].iter().enumerate() {
         assert_eq!(fr.seq, 11 + i as u32);
         assert_eq!(fr.stamp_us, 1000 * fr.seq as u64);

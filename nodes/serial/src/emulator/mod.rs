@@ -16,7 +16,10 @@
 //!   which every frame is the new episode's (a repeated request is acknowledged again).
 //!
 //! [`run_onboard`] is the other way to run it: the policy on the robot ([`OnboardPolicy`], e.g.
-//! a policy exported to C) and no host at all.
+//! a policy exported to C) and no host at all. [`serve_onboard`] puts that robot on a link: it
+//! drives itself with its policy, and a host that connects only records (every frame is
+//! followed by the robot's `decision`) and begins episodes; the host's motor commands and
+//! stops are ignored (counted), and a host that goes away does not stop it.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -37,8 +40,8 @@ mod serve;
 
 pub use faults::fault_burst;
 pub use hostile::{Hostile, HostileReport};
-pub use onboard::{run_onboard, OnboardPolicy, OnboardReport};
-pub use serve::{serve, Serve};
+pub use onboard::{run_onboard, OnboardPolicy, OnboardReport, OnboardStep};
+pub use serve::{serve, serve_onboard, Serve};
 
 /// The emulated robot's sensor layout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -176,6 +179,12 @@ pub struct EmulatorReport {
     pub latency_p99_us: Option<f64>,
     /// Frames whose command came back.
     pub latency_samples: usize,
+    /// Frames its own policy stepped (a robot that drives itself, [`serve_onboard`]).
+    pub onboard_steps: u64,
+    /// Onboard policy resets (`engram_policy_reset()`): one per episode begun, and the first.
+    pub policy_resets: u64,
+    /// Motor commands and stops from a host that a self-driving robot ignored.
+    pub ignored_commands: u64,
     /// What the hostile cycle sent ([`EmulatorOptions::hostile`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hostile: Option<HostileReport>,
@@ -202,6 +211,9 @@ pub struct EmulatedRobot {
     /// The episode of the last reset the host asked for (a repeat is acknowledged again, the
     /// robot not moved).
     reset_to: Option<u32>,
+    /// It drives itself ([`EmulatedRobot::drive`]): a host's motor commands and stops are
+    /// ignored, and only its own policy feeds the watchdog.
+    self_driving: bool,
 }
 
 impl EmulatedRobot {
@@ -224,7 +236,26 @@ impl EmulatedRobot {
             latencies: Vec::new(),
             report: EmulatorReport::default(),
             reset_to: None,
+            self_driving: false,
         }
+    }
+
+    /// The robot drives itself from now on: motor commands and stops from a host are ignored
+    /// (counted as `ignored_commands`), its own policy's steps ([`EmulatedRobot::drive`]) set
+    /// the wheels and feed the watchdog.
+    pub fn self_driving(mut self) -> Self {
+        self.self_driving = true;
+        self
+    }
+
+    /// Its own policy's step at wall time `now`: the wheel speeds until the next frame. The
+    /// watchdog's rule holds as for a host's command: no step for the watchdog period (a
+    /// stalled policy) stops the motors.
+    pub fn drive(&mut self, step: &OnboardStep, now: Instant) {
+        self.report.onboard_steps += 1;
+        self.speeds = (step.left, step.right);
+        self.last_command = Some(now);
+        self.stopped_by_watchdog = false;
     }
 
     /// The announcement.
@@ -282,7 +313,17 @@ impl EmulatedRobot {
             Message::Connect => {
                 self.started = true;
                 self.report.connects += 1;
+                if self.self_driving {
+                    // It outlives its hosts: a host that connects (a new run begins at its
+                    // episode 0) gets its next request taken as a new episode, not a repeat.
+                    // A host that only reconnected and asks again resets it once more, from
+                    // the start: the frames before the ack are not counted either way.
+                    self.reset_to = None;
+                }
                 return vec![Message::Hello(self.hello())];
+            }
+            Message::Motor(_) | Message::Stop if self.self_driving => {
+                self.report.ignored_commands += 1;
             }
             Message::Motor(m) => {
                 self.report.commands += 1;
@@ -322,7 +363,10 @@ impl EmulatedRobot {
                 return out;
             }
             // A robot ignores what only robots send.
-            Message::Hello(_) | Message::Sensors(_) | Message::EpisodeAck { .. } => {}
+            Message::Hello(_)
+            | Message::Sensors(_)
+            | Message::EpisodeAck { .. }
+            | Message::Decision(_) => {}
         }
         Vec::new()
     }
@@ -500,6 +544,36 @@ mod tests {
         r.watchdog(t0 + Duration::from_millis(900));
         let rep = r.report(DecodeCounters::default());
         assert_eq!(rep.watchdog_stops, 1, "one stop per silence");
+    }
+
+    #[test]
+    fn a_self_driving_robot_ignores_a_hosts_commands_and_its_stalled_policy_stops_the_motors() {
+        let mut r = EmulatedRobot::new(fast(), EmulatorOptions::default()).self_driving();
+        let t0 = Instant::now();
+        let step = OnboardStep {
+            left: 0.1,
+            right: 0.1,
+            ..Default::default()
+        };
+        r.drive(&step, t0);
+        r.handle(Message::Motor(MotorCommand::off(0)), t0);
+        r.handle(Message::Stop, t0);
+        assert_eq!(r.speeds(), (0.1, 0.1), "a host does not drive it");
+        // Steps every 200 ms keep it driving, host or no host.
+        for k in 1..=5 {
+            r.drive(&step, t0 + Duration::from_millis(200 * k));
+            r.watchdog(t0 + Duration::from_millis(200 * k + 100));
+            assert_eq!(r.speeds(), (0.1, 0.1));
+        }
+        // The policy stalls: no step for longer than the watchdog period.
+        r.watchdog(t0 + Duration::from_millis(1000 + 501));
+        assert_eq!(r.speeds(), (0.0, 0.0));
+        let rep = r.report(DecodeCounters::default());
+        assert_eq!(
+            (rep.watchdog_stops, rep.ignored_commands, rep.commands),
+            (1, 2, 0)
+        );
+        assert_eq!(rep.onboard_steps, 6);
     }
 
     #[test]

@@ -24,8 +24,38 @@ use crate::SerialError;
 pub trait OnboardPolicy {
     /// An episode begins: the robot is at the start, odometry at 0.
     fn reset(&mut self);
-    /// One frame as the robot senses it: `(left, right, behavior)`, speeds in m/s.
-    fn step(&mut self, frame: &SensorFrame) -> (f32, f32, u32);
+    /// One frame as the robot senses it: what to drive with until the next frame.
+    fn step(&mut self, frame: &SensorFrame) -> OnboardStep;
+}
+
+/// What an onboard policy decided at one frame (what a self-driving robot reports to a host
+/// that records it: the wire's `decision`, [`crate::protocol::RobotDecision`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OnboardStep {
+    /// Left wheel speed, m/s.
+    pub left: f32,
+    /// Right wheel speed, m/s.
+    pub right: f32,
+    /// The behavior running (its index).
+    pub behavior: u32,
+    /// Bit k set when behavior k was feasible at this frame.
+    pub feasible: u32,
+    /// The frame was an event at which the policy (re)chose a behavior.
+    pub decision: bool,
+}
+
+impl OnboardStep {
+    /// The step as the wire's decision for robot frame `seq`.
+    pub fn decision(&self, seq: u32) -> crate::protocol::RobotDecision {
+        crate::protocol::RobotDecision {
+            seq,
+            behavior: self.behavior.min(u8::MAX as u32) as u8,
+            decision: self.decision,
+            feasible: self.feasible,
+            left: self.left,
+            right: self.right,
+        }
+    }
 }
 
 /// What an onboard run did.
@@ -89,11 +119,9 @@ pub fn run_onboard(
             policy.reset();
             continue;
         }
-        let (left, right, _behavior) = policy.step(&frame);
+        let step = policy.step(&frame);
         report.frames += 1;
-        robot.speeds = (left, right);
-        robot.last_command = Some(now);
-        robot.stopped_by_watchdog = false;
+        robot.drive(&step, now);
     }
     Ok(report)
 }

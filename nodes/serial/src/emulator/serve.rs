@@ -1,4 +1,5 @@
-//! [`serve`]: an [`EmulatedRobot`] on a pty or a TCP port, paced by its frame rate.
+//! [`serve`]: an [`EmulatedRobot`] on a pty or a TCP port, paced by its frame rate;
+//! [`serve_onboard`]: the same robot driving itself with its onboard policy.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -7,9 +8,9 @@ use std::time::{Duration, Instant};
 use engram_sim::SimConfig;
 
 use super::hostile::{After, Hostile};
-use super::{fault_burst, EmulatedRobot, EmulatorOptions, EmulatorReport};
+use super::{fault_burst, EmulatedRobot, EmulatorOptions, EmulatorReport, OnboardPolicy};
 use crate::decoder::Decoder;
-use crate::protocol::Message;
+use crate::protocol::{Message, MotorCommand, RobotDecision};
 use crate::pty::Pty;
 use crate::SerialError;
 
@@ -155,6 +156,43 @@ pub fn serve(
     out: &mut dyn Write,
     stop: &dyn Fn() -> bool,
 ) -> Result<EmulatorReport, SerialError> {
+    serve_with(config, serve, options, None, out, stop)
+}
+
+/// Serves `config`'s world at `serve` with `policy` on the robot, until `stop()` is true: the
+/// robot drives itself from its first frame, host or no host, paced by `options.speed`
+/// (`lockstep` does not apply: nothing answers its frames). Once a host connected, each frame
+/// is followed by the robot's decision at it ([`Message::Decision`]; motors off, behavior
+/// 255, while it waits at a goal). A goal stops it until a host begins the next episode:
+/// then the world is reset, `policy.reset()` called and the reset acknowledged, as
+/// [`serve`]'s robot does. A host's motor commands and stops are ignored (counted).
+pub fn serve_onboard(
+    config: SimConfig,
+    serve: &Serve,
+    options: EmulatorOptions,
+    policy: &mut dyn OnboardPolicy,
+    out: &mut dyn Write,
+    stop: &dyn Fn() -> bool,
+) -> Result<EmulatorReport, SerialError> {
+    if options.lockstep || options.hostile {
+        return Err(SerialError::InvalidConfig {
+            key: "--onboard".into(),
+            reason: "a robot that drives itself keeps its own clock: not with --lockstep or \
+                     --hostile"
+                .into(),
+        });
+    }
+    serve_with(config, serve, options, Some(policy), out, stop)
+}
+
+fn serve_with(
+    config: SimConfig,
+    serve: &Serve,
+    options: EmulatorOptions,
+    mut policy: Option<&mut dyn OnboardPolicy>,
+    out: &mut dyn Write,
+    stop: &dyn Fn() -> bool,
+) -> Result<EmulatorReport, SerialError> {
     if !(options.speed.is_finite() && options.speed > 0.0 && options.speed <= 1000.0) {
         return Err(SerialError::InvalidConfig {
             key: "--speed".into(),
@@ -196,6 +234,11 @@ pub fn serve(
         });
     }
     let mut robot = EmulatedRobot::new(config, options);
+    if let Some(p) = policy.as_mut() {
+        robot = robot.self_driving();
+        p.reset();
+        robot.report.policy_resets += 1;
+    }
     let mut hostile = robot
         .options
         .hostile
@@ -224,6 +267,22 @@ pub fn serve(
                 let _ = writeln!(out, "{g}");
                 let _ = out.flush();
             }
+            // A robot that drives itself: its policy steps every frame of an episode (the
+            // frame sensed at a goal, and those while it waits there, belong to none).
+            let decision = policy.as_mut().map(|p| {
+                if robot.at_goal() {
+                    let off = MotorCommand::off(frame.seq);
+                    RobotDecision {
+                        seq: frame.seq,
+                        behavior: off.behavior,
+                        ..Default::default()
+                    }
+                } else {
+                    let step = p.step(&frame);
+                    robot.drive(&step, now);
+                    step.decision(frame.seq)
+                }
+            });
             let mut silence = None;
             if robot.streaming() {
                 let mut frame = frame;
@@ -244,7 +303,11 @@ pub fn serve(
                 if faults {
                     port.write(&fault_burst(&frame));
                 }
-                let wire = Message::Sensors(frame).to_wire();
+                let mut wire = Message::Sensors(frame).to_wire();
+                if let Some(d) = decision {
+                    // Right after its frame, in the same write: the host reads them together.
+                    Message::Decision(d).encode(&mut wire);
+                }
                 let went = port.write(&wire);
                 if went {
                     last_sent = Instant::now();
@@ -301,7 +364,16 @@ pub fn serve(
         let now = Instant::now();
         for m in msgs.drain(..) {
             let connects = robot.report.connects;
-            for answer in robot.handle(m, now) {
+            let begun = robot.report.episodes_begun;
+            let answers = robot.handle(m, now);
+            if robot.report.episodes_begun != begun {
+                if let Some(p) = policy.as_mut() {
+                    // The person carried it back: `engram_policy_reset()` before the ack.
+                    p.reset();
+                    robot.report.policy_resets += 1;
+                }
+            }
+            for answer in answers {
                 port.write(&answer.to_wire());
             }
             if robot.report.connects != connects {
