@@ -57,7 +57,14 @@ fn policy_library() -> &'static PathBuf {
             .env_remove("ENGRAM_PLUGIN_PATH")
             .arg("train")
             .arg(&session)
-            .args(["--learner", "rl-lstm", "--iterations", "2000", "--augment", "0"])
+            .args([
+                "--learner",
+                "rl-lstm",
+                "--iterations",
+                "2000",
+                "--augment",
+                "0",
+            ])
             .args(["--json", "--out"])
             .arg(dir.join("train")));
         let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -71,7 +78,9 @@ fn policy_library() -> &'static PathBuf {
             .arg(&c_dir));
         let lib = dir.join("libengram_policy.so");
         run(Command::new("cc")
-            .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC"])
+            .args([
+                "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
+            ])
             .arg(c_dir.join("engram_policy.c"))
             .args(["-lm", "-o"])
             .arg(&lib));
@@ -161,7 +170,9 @@ impl Robot {
                 }
             }
         });
-        wait_for(Duration::from_secs(10), "the emulator's pty", || pty.exists());
+        wait_for(Duration::from_secs(10), "the emulator's pty", || {
+            pty.exists()
+        });
         Robot {
             child,
             seen,
@@ -259,7 +270,12 @@ fn a_self_driving_robot_is_recorded_by_a_host_that_runs_no_policy_and_its_resets
     let episodes = 5;
     let (code, summary, stderr) = run_json(
         &host_args(&pty, &pipeline),
-        &["--episodes", &episodes.to_string(), "--record", file.to_str().unwrap()],
+        &[
+            "--episodes",
+            &episodes.to_string(),
+            "--record",
+            file.to_str().unwrap(),
+        ],
     );
     let seen = robot.stop();
     assert_eq!(code, 0, "{stderr}\n{summary}");
@@ -292,7 +308,10 @@ fn a_self_driving_robot_is_recorded_by_a_host_that_runs_no_policy_and_its_resets
     assert_eq!(report["watchdog_stops"], 0, "{report}");
     assert_eq!(report["episodes_begun"], episodes as u64 - 1, "{report}");
     assert_eq!(report["policy_resets"], episodes as u64, "{report}");
-    assert!(report["onboard_steps"].as_u64().unwrap() >= decisions, "{report}");
+    assert!(
+        report["onboard_steps"].as_u64().unwrap() >= decisions,
+        "{report}"
+    );
 
     // The session: the person's episodes, every frame's odometry, the robot's decisions on
     // `motor`, each episode beginning at the start (no frame from before its reset).
@@ -312,7 +331,10 @@ fn a_self_driving_robot_is_recorded_by_a_host_that_runs_no_policy_and_its_resets
             "episode {k} begins at ({x}, {y}): a frame from before its reset"
         );
         // Every frame decided but those at the goal, where it waits for the person.
-        assert!(*motors > 10 && motors <= frames, "episode {k}: {motors} of {frames}");
+        assert!(
+            *motors > 10 && motors <= frames,
+            "episode {k}: {motors} of {frames}"
+        );
     }
     // The recorded behaviors read as a host-driven session's do.
     let data = engram_replay::read_session(&file).unwrap();
@@ -343,7 +365,9 @@ fn a_host_killed_mid_run_leaves_the_robot_driving_and_a_new_host_takes_it_back()
         .spawn()
         .unwrap();
     // One episode ended by the person through this host; the robot drives the next.
-    wait_for(Duration::from_secs(120), "an episode ended", || robot.ended() >= 1);
+    wait_for(Duration::from_secs(120), "an episode ended", || {
+        robot.ended() >= 1
+    });
     std::thread::sleep(Duration::from_millis(300));
     let goals_before = robot.goals();
     signal(host.id() as i32, libc::SIGKILL);
@@ -365,7 +389,12 @@ fn a_host_killed_mid_run_leaves_the_robot_driving_and_a_new_host_takes_it_back()
     // A new host connects and records; the person ends the goal reached meanwhile and the next.
     let (code, summary, stderr) = run_json(
         &host_args(&pty, &pipeline),
-        &["--episodes", "2", "--record", dir.join("second.mcap").to_str().unwrap()],
+        &[
+            "--episodes",
+            "2",
+            "--record",
+            dir.join("second.mcap").to_str().unwrap(),
+        ],
     );
     let seen = robot.stop();
     assert_eq!(code, 0, "{stderr}\n{summary}");

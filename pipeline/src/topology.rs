@@ -275,7 +275,9 @@ mod tests {
 
     #[test]
     fn a_robot_that_drives_itself_gets_a_source_and_a_recorder_only() {
-        let drives = config("[source]\nkind = \"serial\"\nrobot_drives = true\n");
+        let drives = config(
+            "[pipeline]\nclock = \"realtime\"\n[source]\nkind = \"serial\"\nrobot_drives = true\n",
+        );
         assert_eq!(
             pipeline_kinds(&drives, true),
             [NodeKind::Recorder, NodeKind::Robot]

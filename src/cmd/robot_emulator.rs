@@ -151,9 +151,10 @@ pub fn emulate_onboard(
     // SAFETY: the user names a library built from `engram export --c` (the flag's contract);
     // it is loaded once, in this process only.
     let mut policy = unsafe { engram_export::SharedPolicy::load(lib) }?;
-    let announced = engram_serial::emulator::EmulatedRobot::new(config.sim.clone(), options.clone())
-        .hello()
-        .len();
+    let announced =
+        engram_serial::emulator::EmulatedRobot::new(config.sim.clone(), options.clone())
+            .hello()
+            .len();
     if policy.n_sensors() != announced {
         anyhow::bail!(
             "the policy in {} was exported for {} sensor values, the emulated robot sends {} \

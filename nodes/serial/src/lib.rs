@@ -51,8 +51,8 @@ pub use error::SerialError;
 pub use link::{Endpoint, Link};
 pub use lock::PortLock;
 pub use protocol::{
-    Hello, Message, MotorCommand, RobotDecision, SensorFrame, SensorSpec, WireOdometry, MAX_SENSORS,
-    PROTOCOL_VERSION,
+    Hello, Message, MotorCommand, RobotDecision, SensorFrame, SensorSpec, WireOdometry,
+    MAX_SENSORS, PROTOCOL_VERSION,
 };
 pub use rate::{FastFrames, RateCounters, RateWatch};
 pub use robot::{LinkCounters, LinkEvent, Robot, RobotOptions};

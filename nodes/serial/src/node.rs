@@ -33,8 +33,8 @@ use std::time::{Duration, Instant};
 
 use engram_bus::source::{SourcePorts, SourceSpec};
 use engram_bus::{
-    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport,
-    Odometry, Outcome, SensorHeader,
+    shutdown, topics, Bus, BusError, EpisodeEvent, EpisodeKind, MotorCommand, NodeReport, Odometry,
+    Outcome, SensorHeader,
 };
 
 use crate::link::Endpoint;

@@ -110,7 +110,10 @@ fn rust_and_c_understand_each_other_both_ways() {
     for (k, (i, d)) in decisions.iter().enumerate() {
         assert!(matches!(&msgs[i - 1], Message::Sensors(fr) if fr.seq == d.seq));
         assert_eq!(d.seq, 11 + k as u32);
-        assert_eq!((d.behavior, d.decision, d.feasible), (k as u8, k % 2 == 1, 5));
+        assert_eq!(
+            (d.behavior, d.decision, d.feasible),
+            (k as u8, k % 2 == 1, 5)
+        );
         assert_eq!((d.left, d.right), (0.1 * k as f32, -0.05));
     }
     for (i, fr) in f[..3].iter().enumerate() {
