@@ -236,7 +236,7 @@ fn per_episode(file: &Path) -> Vec<((f64, f64), u64, u64)> {
     let mut out: Vec<((f64, f64), u64, u64)> = Vec::new();
     for m in &data.messages {
         match m {
-            engram_bus::Message::Odometry(o) => {
+            engram_bus::schema::Message::Odometry(o) => {
                 let e = o.episode as usize;
                 if out.len() <= e {
                     out.resize(e + 1, ((f64::NAN, f64::NAN), 0, 0));
@@ -246,7 +246,7 @@ fn per_episode(file: &Path) -> Vec<((f64, f64), u64, u64)> {
                 }
                 out[e].1 += 1;
             }
-            engram_bus::Message::Motor(c) => {
+            engram_bus::schema::Message::Motor(c) => {
                 let e = c.episode as usize;
                 if out.len() <= e {
                     out.resize(e + 1, ((f64::NAN, f64::NAN), 0, 0));
