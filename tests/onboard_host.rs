@@ -107,6 +107,9 @@ struct Robot {
     child: Child,
     seen: Arc<Mutex<Seen>>,
     stop: Arc<AtomicBool>,
+    /// While set, the person waits (a pipeline starting is refused while `engram reward`
+    /// has it open).
+    hold: Arc<AtomicBool>,
     reader: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -127,7 +130,13 @@ impl Robot {
         let out = child.stdout.take().unwrap();
         let seen = Arc::new(Mutex::new(Seen::default()));
         let stop = Arc::new(AtomicBool::new(false));
-        let (s, halt, pipeline) = (seen.clone(), stop.clone(), pipeline.to_string());
+        let hold = Arc::new(AtomicBool::new(false));
+        let (s, halt, held, pipeline) = (
+            seen.clone(),
+            stop.clone(),
+            hold.clone(),
+            pipeline.to_string(),
+        );
         let reader = std::thread::spawn(move || {
             for line in BufReader::new(out).lines().map_while(Result::ok) {
                 if let Some(json) = line.strip_prefix("report ") {
@@ -157,6 +166,10 @@ impl Robot {
                 }
                 let until = Instant::now() + Duration::from_secs(90);
                 while !halt.load(Ordering::SeqCst) && Instant::now() < until {
+                    if held.load(Ordering::SeqCst) {
+                        std::thread::sleep(Duration::from_millis(50));
+                        continue;
+                    }
                     let out = engram()
                         .args(["reward", &reward, "--end-episode", "--outcome", &outcome])
                         .args(["--pipeline", &pipeline])
@@ -177,6 +190,7 @@ impl Robot {
             child,
             seen,
             stop,
+            hold,
             reader: Some(reader),
         }
     }
@@ -305,6 +319,8 @@ fn a_self_driving_robot_is_recorded_by_a_host_that_runs_no_policy_and_its_resets
     // The robot drove itself: its own policy stepped, reset at each episode, no host command.
     let report = seen.report.expect("the emulator's report");
     assert_eq!(report["commands"], 0, "{report}");
+    // The one command that came: the stop of `engram run`'s first look at the robot's layout.
+    assert_eq!(report["ignored_commands"], 1, "{report}");
     assert_eq!(report["watchdog_stops"], 0, "{report}");
     assert_eq!(report["episodes_begun"], episodes as u64 - 1, "{report}");
     assert_eq!(report["policy_resets"], episodes as u64, "{report}");
@@ -326,8 +342,10 @@ fn a_self_driving_robot_is_recorded_by_a_host_that_runs_no_policy_and_its_resets
     let per = per_episode(&file);
     assert_eq!(per.len(), episodes, "{per:?}");
     for (k, ((x, y), frames, motors)) in per.iter().enumerate() {
+        // Episode 0 was under way before the host connected (the robot drives from power-on);
+        // every later one begins with the reset the host asked for.
         assert!(
-            x.abs() < 0.05 && y.abs() < 0.05,
+            k == 0 || (x.abs() < 0.05 && y.abs() < 0.05),
             "episode {k} begins at ({x}, {y}): a frame from before its reset"
         );
         // Every frame decided but those at the goal, where it waits for the person.
@@ -386,7 +404,27 @@ fn a_host_killed_mid_run_leaves_the_robot_driving_and_a_new_host_takes_it_back()
     let at = robot.seen.lock().unwrap().goal_times[goals_before];
     assert!(at > killed);
 
-    // A new host connects and records; the person ends the goal reached meanwhile and the next.
+    // A new host connects and records; the person ends the goal reached meanwhile and the next
+    // (holding back until the pipeline runs: a pipeline in use by `engram reward` is refused).
+    robot.hold.store(true, Ordering::SeqCst);
+    wait_for(
+        Duration::from_secs(10),
+        "the person's last try to end",
+        || common::pids_with_arg(&pipeline).is_empty(),
+    );
+    let unhold = {
+        let (hold, pipeline) = (robot.hold.clone(), pipeline.clone());
+        std::thread::spawn(move || {
+            let up = Instant::now() + Duration::from_secs(60);
+            while Instant::now() < up
+                && (common::pids_of(&pipeline, Some("robot")).is_empty()
+                    || common::leftovers(&pipeline).is_empty())
+            {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            hold.store(false, Ordering::SeqCst);
+        })
+    };
     let (code, summary, stderr) = run_json(
         &host_args(&pty, &pipeline),
         &[
@@ -396,6 +434,7 @@ fn a_host_killed_mid_run_leaves_the_robot_driving_and_a_new_host_takes_it_back()
             dir.join("second.mcap").to_str().unwrap(),
         ],
     );
+    unhold.join().unwrap();
     let seen = robot.stop();
     assert_eq!(code, 0, "{stderr}\n{summary}");
     assert_eq!(note(&summary, "robot", "episodes"), 2);

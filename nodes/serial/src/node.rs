@@ -87,6 +87,9 @@ pub fn run(bus: &Bus, options: &SourceOptions) -> Result<NodeReport, SerialError
         options.robot.clone(),
         options.layout.clone(),
     );
+    if options.robot_drives {
+        robot.drives_itself();
+    }
     // Before the first open, for the node's life: no other pipeline takes the robot, not even
     // while this one reconnects.
     robot.claim(&format!("pipeline {}", bus.pipeline()))?;

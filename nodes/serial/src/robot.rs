@@ -106,6 +106,8 @@ pub struct Robot {
     lock: Option<PortLock>,
     /// The episode reset asked for and not yet acknowledged, and when it was last sent.
     reset: Option<(u32, Option<Instant>)>,
+    /// The robot drives itself: frames before an ack get no motors-off answer.
+    drives_itself: bool,
 }
 
 /// How often an unacknowledged episode reset is sent again (as the connect is).
@@ -131,7 +133,14 @@ impl Robot {
             events: Vec::new(),
             lock: None,
             reset: None,
+            drives_itself: false,
         }
+    }
+
+    /// The robot drives itself (its policy on board): no motor command is ever sent to it,
+    /// not even the motors-off answer to a frame before an episode's ack.
+    pub fn drives_itself(&mut self) {
+        self.drives_itself = true;
     }
 
     /// Claims the robot for `owner` (e.g. `pipeline tmaze`) until this `Robot` is dropped
@@ -291,7 +300,9 @@ impl Robot {
                     // the motors off, so a robot that waits for each answer goes on at once.
                     Message::Sensors(f) if self.reset.is_some() => {
                         self.counters.before_ack += 1;
-                        self.command(MotorCommand::off(f.seq));
+                        if !self.drives_itself {
+                            self.command(MotorCommand::off(f.seq));
+                        }
                     }
                     Message::EpisodeAck { episode }
                         if self.reset.is_some_and(|(e, _)| e == episode) =>

@@ -271,6 +271,9 @@ fn serve_with(
             // frame sensed at a goal, and those while it waits there, belong to none).
             let decision = policy.as_mut().map(|p| {
                 if robot.at_goal() {
+                    // Its own decision: motors off (the watchdog is fed by it as by a step).
+                    robot.last_command = Some(now);
+                    robot.stopped_by_watchdog = false;
                     let off = MotorCommand::off(frame.seq);
                     RobotDecision {
                         seq: frame.seq,
