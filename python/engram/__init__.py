@@ -52,6 +52,15 @@ Learners in Python
 ``__init__(spec, config)``) through the same learner ABI as the Rust learners, in CPython
 embedded by the learner plugin ``libengram_python_learner.so``; ``help(engram.Learner)``.
 
+Offline-RL datasets
+-------------------
+``to_minari(paths, dataset_id)`` writes the steps ``engram train`` learns from (one per ARAVQ
+event: observations, actions, rewards, terminations, truncations, ``infos["action_mask"]``) as
+a Minari dataset that ``minari.load_dataset(dataset_id)`` reads (and d3rlpy trains on);
+``to_lerobot(paths, root)`` writes every sensor frame as a LeRobot v3.0 dataset
+(``observation.state``, ``action``, ``next.reward``, ``next.done``). Needs ``pip install
+'./python[minari]'`` / ``'./python[lerobot]'``.
+
 Errors and warnings: ``EngramError``, ``DamagedSessionWarning``.
 """
 
@@ -77,6 +86,7 @@ from ._engram import (  # noqa: F401
 
 
 from .learner import Learner  # noqa: F401
+from .export import LEROBOT_CODEBASE_VERSION, minari_episodes, to_lerobot, to_minari  # noqa: F401
 
 from typing import TYPE_CHECKING, Any, Optional
 
@@ -109,6 +119,7 @@ __all__ = [
     "Episode",
     "Events",
     "Frames",
+    "LEROBOT_CODEBASE_VERSION",
     "Learner",
     "Messages",
     "Pipeline",
@@ -119,6 +130,9 @@ __all__ = [
     "inspect",
     "make_env",
     "messages",
+    "minari_episodes",
     "read_dataset",
     "read_session",
+    "to_lerobot",
+    "to_minari",
 ]
