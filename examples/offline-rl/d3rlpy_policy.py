@@ -76,6 +76,9 @@ class D3rlpyPolicy(Learner):
 
     def _restore(self, meta, blob):
         import d3rlpy
+        import torch
+
+        torch.set_num_threads(1)  # one call per event: threads only contend with the pipeline
 
         with tempfile.NamedTemporaryFile(suffix=".d3") as f:
             f.write(blob)

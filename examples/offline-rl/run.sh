@@ -13,7 +13,8 @@
 # with `engram demo --seeds 10` when missing); OUT (default out/offline-rl); STEPS (d3rlpy
 # gradient steps, default 3000); GRU_ITERATIONS (default 20000); ENGRAM (default the release
 # build in CARGO_TARGET_DIR or target/, with the Python learner plugin beside it). The live
-# pipeline waits 60 s (not 10) for its nodes: the policy node imports torch before it subscribes.
+# pipeline waits up to 5 min (not 10 s) for its nodes: the policy node imports torch and d3rlpy
+# before it subscribes, which takes over a minute on a loaded machine.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 root=$PWD
@@ -51,7 +52,7 @@ for seed in $seeds; do
     "$engram" train "$session" "${learner[@]}" --seed "$seed" --out "$dir/$row" \
       >"$dir/$row.train.log" 2>&1
     "$engram" eval --policy "$dir/$row/policy.bundle" --episodes 1000 --seed $((seed + 1000)) \
-      --set pipeline.peer_timeout_ms=60000 --json >"$dir/$row/eval.json.tmp" 2>"$dir/$row.eval.log"
+      --set pipeline.peer_timeout_ms=300000 --json >"$dir/$row/eval.json.tmp" 2>"$dir/$row.eval.log"
     mv "$dir/$row/eval.json.tmp" "$dir/$row/eval.json"
     echo "seed $seed $row: $("$python" -c 'import json,sys; r=json.load(open(sys.argv[1])); print(r["correct"], "of", r["episodes"])' "$dir/$row/eval.json")"
   done

@@ -118,9 +118,11 @@ def to_minari(
     ]
     names = ", ".join(dataset.sessions)
     with warnings.catch_warnings():
-        # Minari's advice for datasets collected from a registered environment (an email, an
-        # eval env, an env spec): a recorded session has none of them.
-        warnings.filterwarnings("ignore", r"(`author_email`|`eval_env`|env_spec) ", UserWarning)
+        # Minari's advice for datasets collected from a registered environment (an author and
+        # email, a code permalink, an eval env, an env spec): a recorded session has none.
+        warnings.filterwarnings(
+            "ignore", r"(`author`|`author_email`|`code_permalink`|`eval_env`|env_spec) ", UserWarning
+        )
         return minari.create_dataset_from_buffers(
             dataset_id=dataset_id,
             buffer=buffers,
