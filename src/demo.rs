@@ -228,8 +228,12 @@ pub struct SeedResult {
     pub reached_at: Option<u64>,
     /// The kept network's estimate.
     pub estimated_reward: f32,
-    /// Training wall time, s.
+    /// Training wall time of every run tried, s.
     pub training_seconds: f64,
+    /// The training runs tried ([`engram_train::Restarts`]) and which one was kept.
+    pub training_runs: Vec<engram_train::Attempt>,
+    /// Index in `training_runs` of the kept run.
+    pub kept_run: usize,
     /// Live evaluation.
     pub evaluation: engram_train::Evaluation,
     /// Evaluation seed.
@@ -328,9 +332,34 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
         augmentation: engram_train::Augmentation::recommended(),
         ..TrainOptions::default()
     };
-    let report = trainer.train(&data, &options, &mut |_| {})?;
+    let search = trainer.search(
+        &data,
+        &options,
+        &engram_train::Restarts::recommended(),
+        &mut |_, _| {},
+    )?;
+    let report = &search.kept;
+    if search.attempts.len() > 1 {
+        let tried: Vec<String> = search
+            .attempts
+            .iter()
+            .map(|a| {
+                format!(
+                    "{:.2}{}",
+                    a.estimated_reward,
+                    if a.augmented { "" } else { " (recorded only)" }
+                )
+            })
+            .collect();
+        say(format!(
+            "   {} runs (other starts, and without the perturbed copies) until one reached the optimum estimate: {}; kept run {}",
+            tried.len(),
+            tried.join(", "),
+            search.kept_attempt + 1
+        ));
+    }
     let bundle = dir.join("policy.bundle");
-    bundle_of(&trainer, &data, &report, seed).save(&bundle)?;
+    bundle_of(&trainer, &data, report).save(&bundle)?;
     let curve = vec![(format!("seed {seed}"), report.curve.clone())];
     std::fs::write(
         dir.join("learning-curve.csv"),
@@ -396,7 +425,9 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
         solved_at: report.solved_at,
         reached_at: report.reached_at,
         estimated_reward: report.estimated_reward,
-        training_seconds: report.seconds,
+        training_seconds: search.attempts.iter().map(|a| a.seconds).sum(),
+        training_runs: search.attempts.clone(),
+        kept_run: search.kept_attempt,
         evaluation: eval.evaluation,
         eval_seed,
         dir,

@@ -154,9 +154,15 @@ fn onboard(config: &PipelineConfig, args: &EvalArgs, seed: u64, lib: &Path) -> R
     let name = config.pipeline.name.clone();
     let mut config = crate::robot_demo::robot_config(config, &pty, &name, seed, args.episodes);
     config.source.robot_drives = true;
+    // The emulator's layout is the one the policy was trained on (its input width).
+    let width = Bundle::load(&args.policy)?.manifest.model_dim;
+    let layout = engram_serial::emulator::IrLayout::with_sensor_values(
+        width,
+        &format!("the sensor values of {}", args.policy.display()),
+    )?;
     let robot = crate::robot_demo::Robot::start(
         &crate::robot_demo::EmulatedRobot {
-            ir_sensors: 4,
+            ir_sensors: layout.ir_sensors(),
             onboard: Some(lib.to_path_buf()),
         },
         &config_file,

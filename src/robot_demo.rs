@@ -162,26 +162,16 @@ pub struct Goal {
 }
 
 impl Goal {
-    /// The goal `line` tells of, `None` for any other line.
+    /// The goal `line` tells of ([`engram_serial::emulator::GoalReached::parse_line`]), `None`
+    /// for any other line.
     pub fn parse(line: &str) -> Option<Self> {
-        let rest = line.trim().strip_prefix("goal ")?;
-        let (mut episode, mut outcome, mut reward) = (None, None, None);
-        for field in rest.split_whitespace() {
-            match field.split_once('=')? {
-                ("episode", v) => episode = v.parse().ok(),
-                ("outcome", v) => {
-                    outcome = [Outcome::Correct, Outcome::Wrong, Outcome::Timeout]
-                        .into_iter()
-                        .find(|o| o.name() == v)
-                }
-                ("reward", v) => reward = v.parse::<f32>().ok().filter(|r| r.is_finite()),
-                _ => {}
-            }
-        }
+        let g = engram_serial::emulator::GoalReached::parse_line(line)?;
         Some(Self {
-            episode: episode?,
-            outcome: outcome?,
-            reward: reward?,
+            episode: g.episode,
+            outcome: [Outcome::Correct, Outcome::Wrong, Outcome::Timeout]
+                .into_iter()
+                .find(|o| o.name() == g.outcome_name())?,
+            reward: g.reward,
         })
     }
 }
@@ -351,10 +341,5 @@ mod tests {
             Some(Outcome::Timeout)
         );
         assert_eq!(Goal::parse("serving on /tmp/p -> /dev/pts/3"), None);
-        assert_eq!(Goal::parse("goal episode=x outcome=correct reward=1"), None);
-        assert_eq!(
-            Goal::parse("goal episode=1 outcome=correct reward=NaN"),
-            None
-        );
     }
 }

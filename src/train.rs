@@ -67,6 +67,13 @@ pub struct TrainArgs {
     /// Choose only among the actions the data took in each situation (batch-constrained).
     #[arg(long)]
     pub constrain: bool,
+    /// Initialisations of the learner tried, in turn, until one keeps a network at the optimum
+    /// estimate; the best estimate is kept (1: one run).
+    #[arg(long, default_value_t = engram_train::Restarts::recommended().starts)]
+    pub starts: u32,
+    /// Do not also try each start on the recorded episodes without perturbed copies.
+    #[arg(long)]
+    pub no_unaugmented: bool,
     /// Output directory.
     #[arg(long, default_value = "out/train")]
     pub out: PathBuf,
@@ -97,6 +104,14 @@ impl TrainArgs {
             estimate_copies: self.estimate_copies,
             pool: self.augment_pool,
             ..Default::default()
+        }
+    }
+
+    /// The runs tried per seed.
+    fn restarts(&self) -> engram_train::Restarts {
+        engram_train::Restarts {
+            starts: self.starts,
+            unaugmented: !self.no_unaugmented,
         }
     }
 
@@ -146,13 +161,19 @@ pub struct SeedRun {
     pub reached_seconds: Option<f64>,
     /// The best estimate the data allows.
     pub optimum: f32,
-    /// Wall time, s.
+    /// Wall time of every run tried, s.
     pub seconds: f64,
     /// Learning iterations per second.
     pub iterations_per_second: f64,
     /// The bundle written.
     pub bundle: PathBuf,
-    /// The learning curve.
+    /// The kept network's learner seed.
+    pub learner_seed: u64,
+    /// Index in `tried` of the kept run.
+    pub kept_run: usize,
+    /// Every run tried ([`engram_train::Restarts`]).
+    pub tried: Vec<engram_train::Attempt>,
+    /// The kept run's learning curve.
     #[serde(skip)]
     pub report: TrainReport,
 }
@@ -239,6 +260,9 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     if args.seeds == 0 {
         anyhow::bail!("--seeds 0: train at least one seed");
     }
+    if args.starts == 0 {
+        anyhow::bail!("--starts 0: train at least one start");
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let seeds: Vec<u64> = (0..args.seeds).map(|k| args.seed + k).collect();
@@ -262,12 +286,14 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
             estimator: args.estimator(),
             constrain: args.constrain,
             new_switches: true,
+            learner_seed: None,
         };
         let report = trainer
-            .train(&data, &options, &mut |p| {
+            .search(&data, &options, &args.restarts(), &mut |run, p| {
                 bar.set_position(p.iteration);
                 bar.set_message(format!(
-                    "estimate {:+.2} (best {:+.2}, {:.0} % of episodes agree)",
+                    "run {}: estimate {:+.2} (best {:+.2}, {:.0} % of episodes agree)",
+                    run + 1,
                     p.estimate.reward,
                     p.best,
                     100.0 * p.estimate.coverage
@@ -279,14 +305,15 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
     });
     let mut runs = Vec::new();
     for (seed, r) in seeds.iter().zip(results) {
-        let report = r.with_context(|| format!("training seed {seed}"))?;
+        let search = r.with_context(|| format!("training seed {seed}"))?;
+        let report = search.kept;
         let name = if args.seeds == 1 {
             "policy.bundle".to_string()
         } else {
             format!("policy-seed{seed}.bundle")
         };
         let path = args.out.join(name);
-        bundle_of(&trainer, &data, &report, *seed).save(&path)?;
+        bundle_of(&trainer, &data, &report).save(&path)?;
         runs.push(SeedRun {
             seed: *seed,
             iterations: report.iterations,
@@ -296,9 +323,12 @@ pub fn run(args: &TrainArgs) -> Result<(Dataset, Vec<SeedRun>)> {
             reached_at: report.reached_at,
             reached_seconds: report.reached_seconds,
             optimum: report.optimum,
-            seconds: report.seconds,
+            seconds: search.attempts.iter().map(|a| a.seconds).sum(),
             iterations_per_second: report.iterations_per_second,
             bundle: path,
+            learner_seed: report.learner_seed,
+            kept_run: search.kept_attempt,
+            tried: search.attempts,
             report,
         });
     }
@@ -336,6 +366,9 @@ pub fn to_json(args: &TrainArgs, data: &Dataset, runs: &[SeedRun]) -> serde_json
         "iterations_per_second": first.iterations_per_second,
         "bundle": first.bundle,
         "seed": first.seed,
+        "learner_seed": first.learner_seed,
+        "kept_run": first.kept_run,
+        "tried": first.tried,
         "curve_csv": args.out.join("learning-curve.csv"),
         "curve_png": args.out.join("learning-curve.png"),
         "dataset": dataset,
@@ -380,6 +413,24 @@ pub fn print(data: &Dataset, runs: &[SeedRun]) {
             r.estimated_reward,
             r.bundle.display()
         );
+        if r.tried.len() > 1 {
+            println!("  runs tried (the best estimate kept, ties to the earlier):");
+            for (i, a) in r.tried.iter().enumerate() {
+                println!(
+                    "  {} learner seed {}, {}: estimate {:.2} at {} ({:.1} s)",
+                    if i == r.kept_run { "*" } else { " " },
+                    a.learner_seed,
+                    if a.augmented {
+                        "augmented"
+                    } else {
+                        "recorded episodes only"
+                    },
+                    a.estimated_reward,
+                    a.kept_at,
+                    a.seconds
+                );
+            }
+        }
     }
 }
 

@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use common::{engram, inspect, note, scratch, signal, unique, wait_exit, wait_for};
+use engram_serial::emulator::GoalReached;
 
 /// The emulator here runs 20× faster than real time (`--speed 20`) but announces its
 /// robot-time rate: the host passes frames faster than announced (it still counts them).
@@ -71,19 +72,14 @@ impl Robot {
                     s.lock().unwrap().report = serde_json::from_str(json).ok();
                 } else if let Some(n) = line.strip_prefix("hostile cycle=") {
                     s.lock().unwrap().hostile_cycles = n.trim().parse().unwrap_or(0);
-                } else if line.starts_with("goal ") && pipeline.is_some() {
-                    let pipeline = pipeline.as_deref().unwrap();
-                    let field = |k: &str| {
-                        line.split_whitespace()
-                            .find_map(|w| w.strip_prefix(k))
-                            .unwrap()
-                            .to_string()
-                    };
-                    let outcome = field("outcome=");
+                } else if let (Some(goal), Some(pipeline)) =
+                    (GoalReached::parse_line(&line), pipeline.as_deref())
+                {
+                    let outcome = goal.outcome_name().to_string();
                     let reward = if outcome == "timeout" {
                         "0".to_string()
                     } else {
-                        field("reward=")
+                        goal.reward.to_string()
                     };
                     s.lock().unwrap().goals.push(outcome.clone());
                     let out = engram()

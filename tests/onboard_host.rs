@@ -16,6 +16,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use common::{engram, inspect, note, scratch, signal, stdout_and_stderr, unique, wait_for};
+use engram_serial::emulator::GoalReached;
 
 /// The host's config for a self-driving robot on a pty: the emulator runs faster than real
 /// time (`--speed`), so its frames come faster than announced (passed, counted).
@@ -143,21 +144,15 @@ impl Robot {
                     s.lock().unwrap().report = serde_json::from_str(json).ok();
                     continue;
                 }
-                let Some(rest) = line.strip_prefix("goal ") else {
+                let Some(goal) = GoalReached::parse_line(&line) else {
                     continue;
                 };
-                let field = |k: &str| {
-                    rest.split_whitespace()
-                        .find_map(|w| w.strip_prefix(k))
-                        .unwrap()
-                        .to_string()
-                };
-                let outcome = field("outcome=");
-                let episode: u32 = field("episode=").parse().unwrap();
+                let outcome = goal.outcome_name().to_string();
+                let episode = goal.episode;
                 let reward = if outcome == "timeout" {
                     "0".to_string()
                 } else {
-                    field("reward=")
+                    goal.reward.to_string()
                 };
                 {
                     let mut s = s.lock().unwrap();

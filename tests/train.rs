@@ -181,6 +181,78 @@ fn seeds_in_parallel_give_what_sequential_runs_give() {
     }
 }
 
+/// The restarts (`--starts`, and the runs without perturbed copies): runs are tried in order
+/// until one keeps a network at the optimum estimate; the best estimate is kept, a tie going to
+/// the earlier run, and the bundle carries that run's learner seed.
+#[test]
+fn runs_below_the_optimum_are_trained_again_and_the_best_estimate_kept() {
+    let dir = scratch("restarts");
+    let j = json(&train(&dir, "rl-lstm", &["--seed", "2"]));
+    let tried = j["tried"].as_array().unwrap();
+    let optimum = j["optimum"].as_f64().unwrap();
+    let estimate = |a: &serde_json::Value| a["estimated_reward"].as_f64().unwrap();
+    // Three starts, each augmented and then on the recorded episodes alone, in that order.
+    assert!((1..=6).contains(&tried.len()), "{j}");
+    for (i, a) in tried.iter().enumerate() {
+        assert_eq!(a["augmented"], i % 2 == 0, "run {i}: {j}");
+        if i + 1 < tried.len() {
+            assert!(
+                estimate(a) < optimum - 1e-4,
+                "went on after the optimum: {j}"
+            );
+        }
+    }
+    if tried.len() < 6 {
+        assert!(
+            estimate(tried.last().unwrap()) >= optimum - 1e-4,
+            "stopped early: {j}"
+        );
+    }
+    let seeds: std::collections::BTreeSet<u64> = tried
+        .iter()
+        .map(|a| a["learner_seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        seeds.len(),
+        tried.len().div_ceil(2),
+        "one seed per start: {j}"
+    );
+    assert_eq!(
+        tried[0]["learner_seed"], 2,
+        "start 0 is the seed's own: {j}"
+    );
+    let kept = j["kept_run"].as_u64().unwrap() as usize;
+    let best = tried.iter().map(estimate).fold(f64::MIN, f64::max);
+    assert!(estimate(&tried[kept]) >= best - 1e-4, "not the best: {j}");
+    assert!(
+        tried[..kept].iter().all(|a| estimate(a) < best - 1e-4),
+        "a tie went to the later run: {j}"
+    );
+    assert_eq!(
+        j["estimated_reward"].as_f64().unwrap(),
+        estimate(&tried[kept])
+    );
+    let bundle = engram_train::Bundle::load(Path::new(j["bundle"].as_str().unwrap())).unwrap();
+    assert_eq!(
+        bundle.manifest.spec.seed,
+        tried[kept]["learner_seed"].as_u64().unwrap()
+    );
+
+    let one = scratch("no-restarts");
+    let j1 = json(&train(
+        &one,
+        "rl-lstm",
+        &["--seed", "2", "--starts", "1", "--no-unaugmented"],
+    ));
+    assert_eq!(j1["tried"].as_array().unwrap().len(), 1, "{j1}");
+    for key in ["learner_seed", "augmented", "estimated_reward", "kept_at"] {
+        assert_eq!(
+            j1["tried"][0][key], tried[0][key],
+            "the first run is the same either way"
+        );
+    }
+}
+
 /// Runs `engram train` expecting a failure whose message holds every one of `needles`, and no
 /// file written in the output directory.
 fn refused(name: &str, sessions: &[&Path], extra: &[&str], needles: &[&str]) {

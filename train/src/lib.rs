@@ -24,7 +24,7 @@
 //! let options = TrainOptions { iterations: 50_000, ..TrainOptions::default() };
 //! let report = trainer.train(&data, &options, &mut |p| eprintln!("{} {:.2}", p.iteration, p.estimate.reward))?;
 //! println!("solved at {:?}, {:.0} iterations/s", report.solved_at, report.iterations_per_second);
-//! bundle_of(&trainer, &data, &report, options.seed).save(Path::new("policy.bundle"))?;
+//! bundle_of(&trainer, &data, &report).save(Path::new("policy.bundle"))?;
 //! # Ok(())
 //! # }
 //! ```
@@ -58,13 +58,16 @@ pub use estimate::{
 };
 pub use evaluate::{wilson_interval, Counts, EpisodeOutcome, Evaluation};
 pub use layout::{Role, SensorChannel, SensorLayout, Side};
-pub use trainer::{CurvePoint, Progress, TrainOptions, TrainReport, Trainer};
+pub use trainer::{
+    Attempt, CurvePoint, Progress, Restarts, Search, TrainOptions, TrainReport, Trainer,
+};
 
-/// The bundle of a training run: `trainer`'s learner (and where it was loaded from) and config, `report`'s kept checkpoint,
-/// `data`'s ARAVQ config, frozen model vectors and sessions.
-pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport, seed: u64) -> Bundle {
+/// The bundle of a training run: `trainer`'s learner (and where it was loaded from) and config,
+/// `report`'s kept checkpoint and learner seed, `data`'s ARAVQ config, frozen model vectors and
+/// sessions.
+pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport) -> Bundle {
     let info = trainer.plugin().info();
-    let spec = data.spec(trainer.n_actions(), seed);
+    let spec = data.spec(trainer.n_actions(), report.learner_seed);
     Bundle {
         manifest: BundleManifest {
             learner: LearnerIdentity::of(info),

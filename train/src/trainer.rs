@@ -50,6 +50,10 @@ pub struct TrainOptions {
     /// Start a new turn only after as many earlier turns as the data did (the bundle carries
     /// it to the live policy). Default true.
     pub new_switches: bool,
+    /// The learner's own seed (its initialisation), when it is not `seed`: [`Restarts`] sets it
+    /// so that a restart changes the network's start and nothing else (the perturbed copies
+    /// and the episodes the estimate judges stay those of `seed`, so estimates compare).
+    pub learner_seed: Option<u64>,
 }
 
 impl Default for TrainOptions {
@@ -63,8 +67,90 @@ impl Default for TrainOptions {
             estimator: None,
             constrain: false,
             new_switches: true,
+            learner_seed: None,
         }
     }
+}
+
+/// Training again when a run's kept network falls short of the optimum estimate: other
+/// initialisations of the learner, and the recorded episodes without perturbed copies. The
+/// runs are tried in order, (start 0, augmented), (start 0, unaugmented), (start 1,
+/// augmented), …, until one keeps a network at the optimum; the network with the best
+/// estimate is kept, a tie going to the earlier run. Only the estimate chooses, which reads
+/// nothing a robot cannot know (docs/selection.md).
+///
+/// Why: on long memories whether a run finds the memory depends on its start, and the copies
+/// help some sessions and hide the cue in others; the estimate tells the networks that found it
+/// from those that did not (docs/tasks-results.md, "The recipe's restarts").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Restarts {
+    /// Initialisations of the learner to try (at least 1: the seed's own).
+    pub starts: u32,
+    /// Also try each start on the recorded episodes alone, when the options have copies.
+    pub unaugmented: bool,
+}
+
+impl Restarts {
+    /// One run: the options as given.
+    pub const NONE: Restarts = Restarts {
+        starts: 1,
+        unaugmented: false,
+    };
+
+    /// The recipe's (`engram train` and `engram demo` defaults).
+    pub fn recommended() -> Self {
+        Self {
+            starts: 3,
+            unaugmented: true,
+        }
+    }
+
+    /// The learner seed of start `k` of `seed`: the seed itself for start 0, then values far
+    /// from every small seed (a golden-ratio stride), so no restart repeats another seed's start.
+    pub fn learner_seed(seed: u64, k: u32) -> u64 {
+        seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    }
+
+    /// The runs to try, in order, from `options`.
+    pub fn runs(&self, options: &TrainOptions) -> Vec<TrainOptions> {
+        let mut runs = Vec::new();
+        for k in 0..self.starts.max(1) {
+            let mut run = options.clone();
+            run.learner_seed = Some(Self::learner_seed(options.seed, k));
+            runs.push(run.clone());
+            if self.unaugmented && options.augmentation.copies > 0 {
+                run.augmentation.copies = 0;
+                runs.push(run);
+            }
+        }
+        runs
+    }
+}
+
+/// One run of a [`Restarts`] search.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Attempt {
+    /// The learner's seed.
+    pub learner_seed: u64,
+    /// Whether the run replayed perturbed copies.
+    pub augmented: bool,
+    /// Its kept network's estimate.
+    pub estimated_reward: f32,
+    /// Iteration of its kept network.
+    pub kept_at: u64,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// What a [`Restarts`] search produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Search {
+    /// The kept run's report.
+    pub kept: TrainReport,
+    /// Index in `attempts` of the kept run.
+    pub kept_attempt: usize,
+    /// Every run tried, in order.
+    pub attempts: Vec<Attempt>,
 }
 
 /// A point of the learning curve.
@@ -123,6 +209,8 @@ pub struct TrainReport {
     pub constrained: bool,
     /// Whether the policy starts new turns only where the data did.
     pub new_switches: bool,
+    /// The learner's seed (its spec's; the bundle carries it).
+    pub learner_seed: u64,
 }
 
 /// Trains learners of one plugin with one configuration.
@@ -182,7 +270,8 @@ impl Trainer {
             });
         }
         let started = Instant::now();
-        let spec = data.spec(self.n_actions, options.seed);
+        let learner_seed = options.learner_seed.unwrap_or(options.seed);
+        let spec = data.spec(self.n_actions, learner_seed);
         let mut learner = self.plugin.create(&spec, &self.config)?;
         let mut judge = self.plugin.create(&spec, &self.config)?;
         let best_possible = optimum(data);
@@ -295,6 +384,47 @@ impl Trainer {
             iterations_per_second: done as f64 / learning.as_secs_f64().max(1e-9),
             constrained: options.constrain,
             new_switches: options.new_switches,
+            learner_seed,
+        })
+    }
+
+    /// Trains the runs of `restarts` in order until one keeps a network at the optimum
+    /// estimate; keeps the best (ties to the earlier). `progress` gets every run's estimates
+    /// with the run's index.
+    pub fn search(
+        &self,
+        data: &Dataset,
+        options: &TrainOptions,
+        restarts: &Restarts,
+        progress: &mut dyn FnMut(usize, &Progress),
+    ) -> Result<Search, TrainError> {
+        let mut attempts = Vec::new();
+        let mut kept: Option<(usize, TrainReport)> = None;
+        for (i, run) in restarts.runs(options).iter().enumerate() {
+            let report = self.train(data, run, &mut |p| progress(i, p))?;
+            attempts.push(Attempt {
+                learner_seed: report.learner_seed,
+                augmented: run.augmentation.copies > 0,
+                estimated_reward: report.estimated_reward,
+                kept_at: report.kept_at,
+                seconds: report.seconds,
+            });
+            let at_optimum = report.estimated_reward >= report.optimum - AT_OPTIMUM;
+            let better = kept
+                .as_ref()
+                .is_none_or(|(_, k)| report.estimated_reward > k.estimated_reward + AT_OPTIMUM);
+            if better {
+                kept = Some((i, report));
+            }
+            if at_optimum {
+                break;
+            }
+        }
+        let (kept_attempt, kept) = kept.expect("at least one run");
+        Ok(Search {
+            kept,
+            kept_attempt,
+            attempts,
         })
     }
 }

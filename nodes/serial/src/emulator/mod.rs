@@ -67,6 +67,30 @@ impl IrLayout {
             }),
         }
     }
+
+    /// The layout whose frames hold `n` sensor values (5 or 9: the IR sensors and the light),
+    /// e.g. a policy's input width; `what` names where `n` came from in the error.
+    pub fn with_sensor_values(n: usize, what: &str) -> Result<Self, SerialError> {
+        match n {
+            5 => Ok(Self::Four),
+            9 => Ok(Self::Eight),
+            _ => Err(SerialError::InvalidConfig {
+                key: what.into(),
+                reason: format!(
+                    "the emulator's layouts send 5 or 9 sensor values (4 or 8 IR and the \
+                     light), got {n}"
+                ),
+            }),
+        }
+    }
+
+    /// Its IR sensors.
+    pub fn ir_sensors(self) -> usize {
+        match self {
+            Self::Four => 4,
+            Self::Eight => 8,
+        }
+    }
 }
 
 /// Extra beams of [`IrLayout::Eight`]: name, angle from forward (rad, + left).
@@ -139,13 +163,51 @@ pub struct GoalReached {
     pub frames: u32,
 }
 
+/// The outcomes' names on a goal line.
+const OUTCOME_NAMES: [(EpisodeEnd, &str); 3] = [
+    (EpisodeEnd::Correct, "correct"),
+    (EpisodeEnd::Wrong, "wrong"),
+    (EpisodeEnd::Timeout, "timeout"),
+];
+
+impl GoalReached {
+    /// The goal a line of the emulator's output tells of (what [`Display`](std::fmt::Display)
+    /// writes: `goal episode=E outcome=O reward=R frames=F`); `None` for any other line, or a
+    /// goal line with a field missing, unparsable or not finite.
+    pub fn parse_line(line: &str) -> Option<Self> {
+        let rest = line.trim().strip_prefix("goal ")?;
+        let (mut episode, mut outcome, mut reward, mut frames) = (None, None, None, None);
+        for field in rest.split_whitespace() {
+            match field.split_once('=')? {
+                ("episode", v) => episode = v.parse().ok(),
+                ("outcome", v) => {
+                    outcome = OUTCOME_NAMES.iter().find(|(_, n)| *n == v).map(|(o, _)| *o)
+                }
+                ("reward", v) => reward = v.parse::<f32>().ok().filter(|r| r.is_finite()),
+                ("frames", v) => frames = v.parse().ok(),
+                _ => {}
+            }
+        }
+        Some(Self {
+            episode: episode?,
+            outcome: outcome?,
+            reward: reward?,
+            frames: frames?,
+        })
+    }
+
+    /// The outcome's name on a goal line: correct, wrong or timeout.
+    pub fn outcome_name(&self) -> &'static str {
+        OUTCOME_NAMES
+            .iter()
+            .find(|(o, _)| *o == self.outcome)
+            .map_or("timeout", |(_, n)| n)
+    }
+}
+
 impl std::fmt::Display for GoalReached {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let o = match self.outcome {
-            EpisodeEnd::Correct => "correct",
-            EpisodeEnd::Wrong => "wrong",
-            EpisodeEnd::Timeout => "timeout",
-        };
+        let o = self.outcome_name();
         write!(
             f,
             "goal episode={} outcome={o} reward={} frames={}",
@@ -494,6 +556,28 @@ mod tests {
         assert!(r.streaming());
         let (f, _) = r.tick(Instant::now());
         assert_eq!((f.seq, f.values.len()), (0, 5));
+    }
+
+    #[test]
+    fn a_goal_line_reads_back_what_it_wrote_and_nothing_else() {
+        for outcome in [EpisodeEnd::Correct, EpisodeEnd::Wrong, EpisodeEnd::Timeout] {
+            let g = GoalReached {
+                episode: 3,
+                outcome,
+                reward: -0.5,
+                frames: 120,
+            };
+            assert_eq!(GoalReached::parse_line(&g.to_string()), Some(g));
+        }
+        for line in [
+            "serving on /tmp/p -> /dev/pts/3",
+            "goal episode=x outcome=correct reward=1 frames=3",
+            "goal episode=1 outcome=correct reward=NaN frames=3",
+            "goal episode=1 outcome=lost reward=1 frames=3",
+            "goal episode=1 outcome=correct reward=1",
+        ] {
+            assert_eq!(GoalReached::parse_line(line), None, "{line}");
+        }
     }
 
     #[test]
