@@ -26,7 +26,7 @@ pub struct EvalArgs {
     /// Episodes.
     #[arg(long, default_value_t = 1000)]
     pub episodes: u32,
-    /// Evaluation seed; default: the bundle's seed + 1000, one its sessions never used.
+    /// Evaluation seed; default: the bundle's training seed + 1000, one its sessions never used.
     #[arg(long)]
     pub seed: Option<u64>,
     /// In one process (fast) instead of the live pipeline.
@@ -99,7 +99,7 @@ fn outcome_of(outcome: Outcome) -> Outcome {
 /// Runs `engram eval`.
 pub fn run(args: &EvalArgs) -> Result<EvalResult> {
     let bundle = Bundle::load(&args.policy)?;
-    let seed = args.seed.unwrap_or(bundle.manifest.spec.seed + 1000);
+    let seed = args.seed.unwrap_or(bundle.manifest.training_seed() + 1000);
     // With no config, the bundle's own task and world (a `--set` still wins).
     let mut set = args.set.clone();
     if args.config.is_none() {

@@ -12,8 +12,10 @@ use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-/// The demo's learner settings (README "Choices we made").
-pub const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"";
+/// The demo's learner settings (README "Choices we made"): α = 0.001 on the model vector, and
+/// 8 memory cells and 6 hidden units (the plugin's defaults are 4 and 3), which the long
+/// corridor's memory needs (docs/tasks-results.md).
+pub const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"\ncells = 8\nhidden = 6";
 
 /// `engram train`: a learner plugin trained offline from recorded sessions.
 #[derive(Debug, Clone, clap::Args)]

@@ -49,8 +49,9 @@ for seed in $seeds; do
                   --learner-config "$dir/d3rlpy/$row/learner.conf"
                   --iterations 1 --augment 0 --estimate-copies 0) ;;
     esac
-    "$engram" train "$session" "${learner[@]}" --seed "$seed" --out "$dir/$row" \
-      >"$dir/$row.train.log" 2>&1
+    # One training run per row (no restarts), as the README's figures were measured.
+    "$engram" train "$session" "${learner[@]}" --seed "$seed" --starts 1 --no-unaugmented \
+      --out "$dir/$row" >"$dir/$row.train.log" 2>&1
     "$engram" eval --policy "$dir/$row/policy.bundle" --episodes 1000 --seed $((seed + 1000)) \
       --set pipeline.peer_timeout_ms=300000 --json >"$dir/$row/eval.json.tmp" 2>"$dir/$row.eval.log"
     mv "$dir/$row/eval.json.tmp" "$dir/$row/eval.json"

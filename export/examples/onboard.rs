@@ -49,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .ok_or("the bundle's learner is not built in")?;
     let (mut robot_total, mut host_total, mut same_total) = (0u32, 0u32, 0u32);
     for seed in 1..=seeds {
-        let world_seed = b.manifest.spec.seed + 1000 + seed;
+        let world_seed = b.manifest.training_seed() + 1000 + seed;
         let started = std::time::Instant::now();
         let onboard = run_onboard(
             Default::default(),

@@ -113,6 +113,7 @@ fn bundle(learner: &str, config: &str) -> Bundle {
                 estimated_reward: 0.0,
                 kept_at: 0,
                 optimum: 1.0,
+                seed: None,
             },
             engram_version: "test".into(),
         },

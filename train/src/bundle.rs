@@ -276,6 +276,18 @@ pub struct TrainingSummary {
     pub kept_at: u64,
     /// The best estimate the data allowed.
     pub optimum: f32,
+    /// The training run's seed (`engram train --seed`), when a restart gave the kept network
+    /// another learner seed than it (`spec.seed`); `None` in bundles before restarts, where the
+    /// two were one. The evaluation's default world seed is this seed + 1000.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+impl BundleManifest {
+    /// The training run's seed: [`TrainingSummary::seed`], else the learner's.
+    pub fn training_seed(&self) -> u64 {
+        self.training.seed.unwrap_or(self.spec.seed)
+    }
 }
 
 /// Everything in a bundle but the checkpoint.
@@ -735,6 +747,7 @@ mod tests {
                     estimated_reward: 0.25,
                     kept_at: 10,
                     optimum: 1.0,
+                    seed: None,
                 },
                 engram_version: "0.1.0".into(),
             },

@@ -87,6 +87,7 @@ pub fn bundle_of(trainer: &Trainer, data: &Dataset, report: &TrainReport) -> Bun
                 estimated_reward: report.estimated_reward,
                 kept_at: report.kept_at,
                 optimum: report.optimum,
+                seed: (report.seed != report.learner_seed).then_some(report.seed),
             },
             engram_version: env!("CARGO_PKG_VERSION").to_string(),
         },

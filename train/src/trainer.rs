@@ -211,6 +211,8 @@ pub struct TrainReport {
     pub new_switches: bool,
     /// The learner's seed (its spec's; the bundle carries it).
     pub learner_seed: u64,
+    /// The run's seed ([`TrainOptions::seed`]).
+    pub seed: u64,
 }
 
 /// Trains learners of one plugin with one configuration.
@@ -385,6 +387,7 @@ impl Trainer {
             constrained: options.constrain,
             new_switches: options.new_switches,
             learner_seed,
+            seed: options.seed,
         })
     }
 
