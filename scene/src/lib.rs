@@ -9,11 +9,13 @@
 //! | channel | type | when |
 //! |---|---|---|
 //! | `/scene/maze` | `visualization_msgs/msg/MarkerArray` | each episode start (latched): walls, goals, lamp on/off, a label |
-//! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry; [`Scene::finish`] gives the last frame's) |
-//! | `/scene/true_pose` | `geometry_msgs/msg/PoseStamped` | each frame with a `true_pose` (simulator) |
-//! | `/scene/odometry_pose` | `geometry_msgs/msg/PoseStamped` | each frame: the odometry placed at the nominal start |
-//! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, IR beams, light |
-//! | `/scene/status` | `visualization_msgs/msg/MarkerArray` | each `motor` command: the current event and behavior as text |
+//! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry placed at the nominal start; [`Scene::finish`] gives the last frame's) |
+//! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, the IR beams (one line list), light |
+//! | `/scene/status` | `visualization_msgs/msg/MarkerArray` | each `motor` command whose text differs from the last: the current event and behavior |
+//!
+//! The robot's and the status's markers are frame-locked to `base_link` and stamped 0 (the
+//! latest transform, as ROS has it): only `/tf` carries a frame's time. Values are on a grid
+//! finer than a viewer shows ([`ros`]), so that a recording compresses them.
 //!
 //! Frames: `map` is the world's frame (m; in the T-maze x = 0 is the stem's centre line, y = 0
 //! the start wall); `base_link` the robot (x forward, y left). The walls, goals and lamps drawn
@@ -30,7 +32,7 @@
 //! let pose = TruePose { seq: 0, x: 0.0, y: 0.3, theta: 1.57, ..Default::default() };
 //! let topics: Vec<SceneTopic> =
 //!     scene.observe(&Message::TruePose(pose)).iter().map(|m| m.topic).collect();
-//! assert_eq!(topics, [SceneTopic::Tf, SceneTopic::TruePose]);
+//! assert_eq!(topics, [SceneTopic::Tf]);
 //! ```
 #![deny(missing_docs)]
 
@@ -48,27 +50,21 @@ pub enum SceneTopic {
     Maze,
     /// `/tf`: `map` → `base_link`.
     Tf,
-    /// `/scene/true_pose`: where the robot really is (simulator).
-    TruePose,
-    /// `/scene/odometry_pose`: where its odometry says it is.
-    OdometryPose,
     /// `/scene/robot`: body, heading, IR beams, light reading.
     Robot,
-    /// `/scene/status`: the current event and behavior, as text above the robot.
+    /// `/scene/status`: the current event and behavior, as text above the robot (written when
+    /// it changes).
     Status,
 }
 
 const MARKER_ARRAY: &str = include_str!("msg/MarkerArray.msg");
 const TF_MESSAGE: &str = include_str!("msg/TFMessage.msg");
-const POSE_STAMPED: &str = include_str!("msg/PoseStamped.msg");
 
 impl SceneTopic {
     /// Every scene channel.
-    pub const ALL: [SceneTopic; 6] = [
+    pub const ALL: [SceneTopic; 4] = [
         SceneTopic::Maze,
         SceneTopic::Tf,
-        SceneTopic::TruePose,
-        SceneTopic::OdometryPose,
         SceneTopic::Robot,
         SceneTopic::Status,
     ];
@@ -78,8 +74,6 @@ impl SceneTopic {
         match self {
             SceneTopic::Maze => "/scene/maze",
             SceneTopic::Tf => "/tf",
-            SceneTopic::TruePose => "/scene/true_pose",
-            SceneTopic::OdometryPose => "/scene/odometry_pose",
             SceneTopic::Robot => "/scene/robot",
             SceneTopic::Status => "/scene/status",
         }
@@ -92,7 +86,6 @@ impl SceneTopic {
                 "visualization_msgs/msg/MarkerArray"
             }
             SceneTopic::Tf => "tf2_msgs/msg/TFMessage",
-            SceneTopic::TruePose | SceneTopic::OdometryPose => "geometry_msgs/msg/PoseStamped",
         }
     }
 
@@ -101,7 +94,6 @@ impl SceneTopic {
         match self {
             SceneTopic::Maze | SceneTopic::Robot | SceneTopic::Status => MARKER_ARRAY,
             SceneTopic::Tf => TF_MESSAGE,
-            SceneTopic::TruePose | SceneTopic::OdometryPose => POSE_STAMPED,
         }
     }
 
@@ -260,10 +252,18 @@ pub struct Scene {
     out: Vec<SceneMessage>,
     used: usize,
     markers: Vec<Marker>,
+    /// The status text last written (a status is written when it differs).
+    status: String,
 }
 
 const MAP: &str = "map";
 const BASE: &str = "base_link";
+/// The header of a marker frame-locked to `base_link`: stamp 0, the latest transform (the
+/// frame's time is in `/tf`; a constant header lets the compressor skip it).
+const LATEST: Header = Header {
+    stamp_ns: 0,
+    frame_id: BASE,
+};
 const WALL: Color = Color::rgba(0.55, 0.57, 0.62, 1.0);
 const RIGHT_GOAL: Color = Color::rgba(0.20, 0.75, 0.30, 0.6);
 const WRONG_GOAL: Color = Color::rgba(0.85, 0.25, 0.20, 0.35);
@@ -281,6 +281,7 @@ impl Scene {
             out: Vec::new(),
             used: 0,
             markers: Vec::new(),
+            status: String::new(),
         }
     }
 
@@ -473,11 +474,6 @@ impl Scene {
             PoseFrom::Odometry => self.tf(header, placed),
             PoseFrom::TruePose => self.pending_tf.push_back((o.seq, header, placed)),
         }
-        ros::pose_stamped(
-            header,
-            placed,
-            self.push(SceneTopic::OdometryPose, o.stamp_ns),
-        );
     }
 
     fn true_pose(&mut self, p: &TruePose) {
@@ -491,7 +487,6 @@ impl Scene {
             self.pending_tf.retain(|&(seq, ..)| seq != p.seq);
             self.tf(header, pose);
         }
-        ros::pose_stamped(header, pose, self.push(SceneTopic::TruePose, p.stamp_ns));
     }
 
     fn tf(&mut self, header: Header, pose: Pose2) {
@@ -504,13 +499,9 @@ impl Scene {
     }
 
     fn robot(&mut self, stamp_ns: u64, values: &[f32]) {
-        let header = Header {
-            stamp_ns,
-            frame_id: BASE,
-        };
         let r = self.geometry.robot_radius;
         let mut body = Marker::new(
-            header,
+            LATEST,
             "body",
             0,
             Shape::Cylinder,
@@ -520,7 +511,7 @@ impl Scene {
         body.color = Color::rgba(0.20, 0.45, 0.90, 0.9);
         body.frame_locked = true;
         let mut heading = Marker::new(
-            header,
+            LATEST,
             "body",
             1,
             Shape::Arrow,
@@ -531,34 +522,30 @@ impl Scene {
         heading.frame_locked = true;
         self.markers.push(body);
         self.markers.push(heading);
-        for k in 0..self.geometry.ir.len() {
-            let b = self.geometry.ir[k];
+        // The beams: one line list, a segment and its colour per sensor.
+        let mut beams = Marker::new(LATEST, "ir", 0, Shape::LineList, Pose2::default());
+        beams.scale = Point::new(0.01, 0.0, 0.0);
+        beams.frame_locked = true;
+        for b in &self.geometry.ir {
             let Some(&reading) = values.get(b.index) else {
                 continue;
             };
-            let d = b.distance(reading);
-            let mut beam = Marker::new(
-                header,
-                "ir",
-                b.index as i32,
-                Shape::LineList,
-                Pose2::default(),
-            );
-            beam.points = vec![
-                Point::new(b.forward, b.left, 0.08),
-                Point::new(b.forward, b.left + b.side * d, 0.08),
-            ];
-            beam.scale = Point::new(0.01, 0.0, 0.0);
-            // Red as the reading rises (a wall near), faint when nothing is seen.
-            let v = reading.clamp(0.0, 1.0);
-            beam.color = Color::rgba(1.0, 0.2 + 0.6 * (1.0 - v), 0.1, 0.35 + 0.65 * v);
-            beam.frame_locked = true;
-            self.markers.push(beam);
+            // To the millimetre; red as the reading rises (a wall near), faint when nothing is
+            // seen, in 16 shades.
+            let d = (b.distance(reading) * 1024.0).round() / 1024.0;
+            beams.points.push(Point::new(b.forward, b.left, 0.08));
+            beams.points.push(Point::new(b.forward, b.left + b.side * d, 0.08));
+            let v = shade(reading);
+            let color = Color::rgba(1.0, 0.2 + 0.6 * (1.0 - v), 0.1, 0.35 + 0.65 * v);
+            beams.colors.extend([color, color]);
+        }
+        if !beams.points.is_empty() {
+            self.markers.push(beams);
         }
         if let Some(&light) = self.geometry.light_index.and_then(|i| values.get(i)) {
-            let v = light.clamp(0.0, 1.0);
+            let v = shade(light);
             let mut bulb = Marker::new(
-                header,
+                LATEST,
                 "light",
                 0,
                 Shape::Sphere,
@@ -579,10 +566,6 @@ impl Scene {
     }
 
     fn status(&mut self, m: &MotorCommand) {
-        let header = Header {
-            stamp_ns: m.stamp_ns,
-            frame_id: BASE,
-        };
         let behavior = self
             .geometry
             .behaviors
@@ -593,23 +576,34 @@ impl Scene {
             Some((w, n, false)) => format!("event {w} of {n}"),
             None => "no event yet".to_string(),
         };
-        let mut text = Marker::new(
-            header,
+        let text = format!(
+            "episode {} · {event} · {behavior}{}",
+            m.episode,
+            if m.decision != 0 { " (chosen)" } else { "" }
+        );
+        // The text stays drawn until replaced: an unchanged one is not written again.
+        if text == self.status {
+            return;
+        }
+        let mut marker = Marker::new(
+            LATEST,
             "status",
             0,
             Shape::Text,
             Pose2::new(0.0, 0.0, 0.35, 0.0),
         );
-        text.scale = Point::new(0.0, 0.0, 0.08);
-        text.text = format!(
-            "episode {} · {event} · {behavior}{}",
-            m.episode,
-            if m.decision != 0 { " (chosen)" } else { "" }
-        );
-        text.frame_locked = true;
-        self.markers.push(text);
+        marker.scale = Point::new(0.0, 0.0, 0.08);
+        marker.text.clone_from(&text);
+        marker.frame_locked = true;
+        self.status = text;
+        self.markers.push(marker);
         self.marker_array(SceneTopic::Status, m.stamp_ns);
     }
+}
+
+/// A reading in 0..=1 in 16 shades (for a colour).
+fn shade(reading: f32) -> f32 {
+    (reading.clamp(0.0, 1.0) * 15.0).round() / 15.0
 }
 
 #[cfg(test)]

@@ -1,9 +1,26 @@
 //! The standard ROS 2 messages a scene is made of (as ROS 2 Humble and later define them), each
-//! with its CDR encoding: `visualization_msgs/msg/MarkerArray`, `tf2_msgs/msg/TFMessage`,
-//! `geometry_msgs/msg/PoseStamped` and what they contain. Only the fields a scene sets are
-//! fields here; the others (a marker's texture and mesh) are written empty.
+//! with its CDR encoding: `visualization_msgs/msg/MarkerArray`, `tf2_msgs/msg/TFMessage` and
+//! what they contain. Only the fields a scene sets are fields here; the others (a marker's
+//! texture and mesh) are written empty.
+//!
+//! Values are written on a grid finer than anything a viewer shows, so that a recording's
+//! compressor finds them (the low bytes of each `float64` are zero): positions and sizes to
+//! [`POSITION_STEP`] (2⁻¹⁴ m, 61 µm), quaternion components to [`ROTATION_STEP`] (2⁻¹⁶; the
+//! quaternion's norm stays within 2⁻¹⁵ of 1), colours to 1/256 (8 bits a channel).
 
 use crate::cdr::Writer;
+
+/// The grid positions and sizes are written on, m (2⁻¹⁴ m, 61 µm).
+pub const POSITION_STEP: f64 = 1.0 / 16384.0;
+/// The grid quaternion components are written on (2⁻¹⁶).
+pub const ROTATION_STEP: f64 = 1.0 / 65536.0;
+/// The grid colour channels are written on (8 bits).
+const COLOR_STEP: f32 = 1.0 / 256.0;
+
+/// `v` rounded to the nearest multiple of `step` (a power of two: exact in binary).
+fn on_grid(v: f64, step: f64) -> f64 {
+    (v / step).round() * step
+}
 
 /// `builtin_interfaces/Time` from a stamp in ns.
 fn time(w: &mut Writer<'_>, stamp_ns: u64) {
@@ -44,9 +61,9 @@ impl Point {
         Point { x, y, z }
     }
     fn write(&self, w: &mut Writer<'_>) {
-        w.f64(self.x);
-        w.f64(self.y);
-        w.f64(self.z);
+        for v in [self.x, self.y, self.z] {
+            w.f64(on_grid(v, POSITION_STEP));
+        }
     }
 }
 
@@ -73,7 +90,7 @@ impl Pose2 {
         Point::new(self.x, self.y, self.z).write(w);
         let (s, c) = (self.yaw / 2.0).sin_cos();
         for q in [0.0, 0.0, s, c] {
-            w.f64(q);
+            w.f64(on_grid(q, ROTATION_STEP));
         }
     }
 }
@@ -98,7 +115,7 @@ impl Color {
     }
     fn write(&self, w: &mut Writer<'_>) {
         for v in [self.r, self.g, self.b, self.a] {
-            w.f32(v);
+            w.f32((v / COLOR_STEP).round() * COLOR_STEP);
         }
     }
 }
@@ -142,6 +159,8 @@ pub struct Marker {
     pub frame_locked: bool,
     /// Points of a line list.
     pub points: Vec<Point>,
+    /// A colour per point (empty: every point has `color`).
+    pub colors: Vec<Color>,
     /// Text of a text marker.
     pub text: String,
 }
@@ -159,6 +178,7 @@ impl Marker {
             color: Color::rgba(1.0, 1.0, 1.0, 1.0),
             frame_locked: false,
             points: Vec::new(),
+            colors: Vec::new(),
             text: String::new(),
         }
     }
@@ -178,7 +198,10 @@ impl Marker {
         for p in &self.points {
             p.write(w);
         }
-        w.len(0); // colors
+        w.len(self.colors.len());
+        for c in &self.colors {
+            c.write(w);
+        }
         w.string(""); // texture_resource
         Header {
             stamp_ns: 0,
@@ -225,11 +248,4 @@ pub fn tf_message(transforms: &[Transform], out: &mut Vec<u8>) {
         w.string(t.child);
         t.pose.write(&mut w);
     }
-}
-
-/// Appends the CDR of a `geometry_msgs/msg/PoseStamped` to `out`.
-pub fn pose_stamped(header: Header, pose: Pose2, out: &mut Vec<u8>) {
-    let mut w = Writer::new(out);
-    header.write(&mut w);
-    pose.write(&mut w);
 }

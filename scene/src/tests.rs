@@ -104,15 +104,48 @@ fn a_simulated_session_has_every_channel_at_its_rate() {
     }
     let c = counts(&mut Scene::new(sim()), &messages);
     assert_eq!(c[&SceneTopic::Maze], 2, "once per episode");
-    for t in [
-        SceneTopic::Tf,
-        SceneTopic::TruePose,
-        SceneTopic::OdometryPose,
-        SceneTopic::Robot,
-        SceneTopic::Status,
-    ] {
+    for t in [SceneTopic::Tf, SceneTopic::Robot] {
         assert_eq!(c[&t], 15, "{t:?}: one per frame");
     }
+    // The status text changes when a frame's event does (`is_event` every third frame) and at
+    // the new episode.
+    assert_eq!(c[&SceneTopic::Status], 10, "one per change");
+}
+
+#[test]
+fn a_status_is_written_when_its_text_changes() {
+    let mut scene = Scene::new(sim().with_behaviors(vec!["forward".into(), "turn".into()]));
+    scene.observe(&start(0, 0, 1));
+    let motor = |seq: u64, behavior: u32, episode: u32| {
+        Message::Motor(MotorCommand {
+            seq,
+            episode,
+            behavior,
+            ..Default::default()
+        })
+    };
+    assert_eq!(scene.observe(&motor(0, 1, 0)).len(), 1, "the first");
+    assert!(scene.observe(&motor(1, 1, 0)).is_empty(), "the same text");
+    assert_eq!(scene.observe(&motor(2, 0, 0)).len(), 1, "another behavior");
+    scene.observe(&start(3, 1, 0));
+    assert_eq!(scene.observe(&motor(3, 0, 1)).len(), 1, "another episode");
+}
+
+#[test]
+fn the_robot_is_its_body_heading_one_line_list_of_beams_and_its_light() {
+    let mut scene = Scene::new(sim());
+    scene.observe(&start(0, 0, 1));
+    let out = scene.observe(&frame(0, 0)[0]);
+    assert_eq!(out.len(), 1);
+    let data = &out[0].data;
+    assert_eq!(&data[4..8], &4u32.to_le_bytes(), "four markers");
+    let text = |s: &str| data.windows(s.len()).filter(|w| *w == s.as_bytes()).count();
+    assert_eq!(text("ir\0"), 1, "the beams in one marker");
+    assert_eq!((text("body\0"), text("light\0")), (2, 1));
+    // Each marker's header: stamp 0 (the latest transform) in base_link.
+    let header = [&0i32.to_le_bytes()[..], &0u32.to_le_bytes(), &10u32.to_le_bytes(), b"base_link\0"]
+        .concat();
+    assert_eq!(data.windows(header.len()).filter(|w| *w == header).count(), 4);
 }
 
 #[test]
@@ -128,9 +161,8 @@ fn a_robot_without_a_maze_gets_its_odometry_as_tf_and_no_maze() {
     }
     let c = counts(&mut Scene::new(SceneGeometry::robot(0.1)), &messages);
     assert_eq!(c.get(&SceneTopic::Maze), None);
-    assert_eq!(c.get(&SceneTopic::TruePose), None);
     assert_eq!(c[&SceneTopic::Tf], 4);
-    assert_eq!(c[&SceneTopic::OdometryPose], 4);
+    assert_eq!(c[&SceneTopic::Robot], 4);
 }
 
 #[test]
@@ -157,8 +189,12 @@ fn the_transform_carries_the_true_pose() {
     // padding to 8, then x, y, z, qx, qy, qz, qw.
     let f = |i: usize| f64::from_le_bytes(b[i..i + 8].try_into().unwrap());
     assert_eq!((f(40), f(48), f(56)), (0.25, 1.5, 0.0));
+    // The quaternion on its grid (2^-16): within half a step of sin, cos of yaw / 2.
     let half = std::f64::consts::FRAC_PI_4;
-    assert!((f(80) - half.sin()).abs() < 1e-12 && (f(88) - half.cos()).abs() < 1e-12);
+    let step = ros::ROTATION_STEP;
+    assert!((f(80) - half.sin()).abs() <= step / 2.0 && (f(88) - half.cos()).abs() <= step / 2.0);
+    assert_eq!(f(80) / step, (f(80) / step).round(), "on the grid");
+    assert!((f(80).powi(2) + f(88).powi(2) - 1.0).abs() < 2.0 * step);
     assert_eq!(b.len(), 96);
 }
 
@@ -169,7 +205,6 @@ fn the_schemas_are_the_standard_ones() {
         let expected = match t.schema_name() {
             "visualization_msgs/msg/MarkerArray" => "visualization_msgs/Marker[] markers",
             "tf2_msgs/msg/TFMessage" => "geometry_msgs/TransformStamped[] transforms",
-            "geometry_msgs/msg/PoseStamped" => "std_msgs/Header header",
             other => panic!("unexpected schema {other}"),
         };
         assert_eq!(first, expected);
