@@ -88,9 +88,9 @@ fn client(url: &str, stop: Arc<AtomicBool>, frames: Arc<AtomicU64>) -> std::thre
     ws.get_ref()
         .set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
-    // Every topic (channels 1..=7) and the scene's six channels, as Foxglove's 3D panel with
+    // Every topic (channels 1..=7) and the scene's four channels, as Foxglove's 3D panel with
     // the plots would.
-    let all: Vec<String> = (1..=13)
+    let all: Vec<String> = (1..=11)
         .map(|c| format!("{{\"id\":{c},\"channelId\":{c}}}"))
         .collect();
     ws.send(Message::text(format!(

@@ -220,7 +220,6 @@ fn the_paper_pipeline_runs_on_the_emulator_over_a_pty_and_a_person_ends_its_epis
     let odometry = common::recorded(&i, "odometry");
     assert!(odometry > 100);
     assert_eq!(common::recorded(&i, "tf"), odometry, "{i}");
-    assert_eq!(common::recorded(&i, "scene/odometry_pose"), odometry);
     assert_eq!(
         common::recorded(&i, "scene/robot"),
         common::recorded(&i, "sensors")

@@ -41,16 +41,12 @@ fn a_recorded_session_has_a_scene_frame_by_frame_that_standard_ros2_readers_deco
     let i = inspect(&file);
     let frames = recorded(&i, "sensors");
     assert!(frames > 100, "{i}");
-    for topic in [
-        "tf",
-        "true_pose",
-        "scene/true_pose",
-        "scene/odometry_pose",
-        "scene/robot",
-    ] {
+    for topic in ["tf", "true_pose", "scene/robot"] {
         assert_eq!(recorded(&i, topic), frames, "{topic}: one per frame; {i}");
     }
-    assert_eq!(recorded(&i, "scene/status"), recorded(&i, "motor"));
+    // The status when its text changes: at least once an episode, at most once a command.
+    let status = recorded(&i, "scene/status");
+    assert!(status >= 4 && status < recorded(&i, "motor"), "{i}");
     assert_eq!(recorded(&i, "scene/maze"), 4, "one per episode");
 
     match std::env::var_os("ENGRAM_PYTHON") {

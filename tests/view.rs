@@ -157,8 +157,8 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
     let adv = next_text(&mut ws);
     assert_eq!(adv["op"], "advertise");
     let channels = adv["channels"].as_array().unwrap();
-    // Seven topics, then the six scene channels.
-    assert_eq!(channels.len(), 13);
+    // Seven topics, then the four scene channels.
+    assert_eq!(channels.len(), 11);
     let sensors = channels.iter().find(|c| c["topic"] == "/sensors").unwrap();
     assert_eq!(sensors["encoding"], "cdr");
     assert_eq!(sensors["schemaName"], "engram_msgs/msg/SensorFrame");

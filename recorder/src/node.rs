@@ -20,6 +20,16 @@ use crate::RecorderError;
 /// when idle: nothing next to a pipeline's own).
 const POLL: Duration = Duration::from_millis(20);
 
+/// In lockstep, while frames stream, the recorder sleeps this long between drains instead of
+/// waking at each frame's notification: one wake-up takes a batch of frames (≈ 15 at 30k
+/// frames/s), far fewer than the source may run ahead of the acknowledgement (`bus.buffer` / 2
+/// − 2 frames). A source that does get that far ahead waits, as before: nothing is lost.
+const PACE: Duration = Duration::from_micros(500);
+
+/// Frames stream while the last message came at most this long ago; after that the recorder
+/// waits for a notification again (a pipeline that paused costs it no wake-ups).
+const STREAMING: Duration = Duration::from_millis(5);
+
 /// Options of [`run_recorder`].
 #[derive(Clone)]
 pub struct RecorderOptions {
@@ -570,6 +580,10 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
             timeout = timeout.min(at.saturating_duration_since(now));
         }
         if !idle {
+            continue;
+        }
+        if options.acknowledge && last_message.is_some_and(|t| t.elapsed() < STREAMING) {
+            std::thread::sleep(PACE.min(timeout));
             continue;
         }
         // Wake-ups are drained above; the callback has nothing to do.

@@ -100,7 +100,8 @@ pub struct SessionOptions {
     pub chunk_size: u64,
     /// Compress chunks with zstd. Default: true.
     pub zstd: bool,
-    /// zstd level; 0 means zstd's default (3). Default: 0.
+    /// zstd level; 0 means zstd's default (3). Default: 1, zstd's fastest, which on a session
+    /// also makes a smaller file than 3 (BENCHMARKS.md, issue 24).
     pub compression_level: u32,
     /// zstd worker threads; 0 compresses on the writing thread. Default: 0 (a pipeline host has
     /// few cores to spare).
@@ -118,7 +119,7 @@ impl Default for SessionOptions {
             flush_interval: Duration::from_millis(500),
             chunk_size: 1024 * 1024,
             zstd: true,
-            compression_level: 0,
+            compression_level: 1,
             compression_threads: 0,
             channels: Channel::ALL.to_vec(),
             metadata: SessionMetadata::default(),

@@ -8,12 +8,12 @@
 //!
 //! | channel | type | when |
 //! |---|---|---|
-//! | `/scene/maze` | `visualization_msgs/msg/MarkerArray` | each episode start (latched): walls, goals, lamp on/off, a label |
+//! | `/scene/maze` | `visualization_msgs/msg/MarkerArray` | each episode start (latched): walls, goals, lamp on/off, a label, and the robot's body and heading |
 //! | `/tf` | `tf2_msgs/msg/TFMessage` | each frame: `map` → `base_link` (the true pose, else the odometry placed at the nominal start; [`Scene::finish`] gives the last frame's) |
-//! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: body, heading, the IR beams (one line list), light |
+//! | `/scene/robot` | `visualization_msgs/msg/MarkerArray` | each `sensors` frame: the IR beams (one line list), light; body and heading too when no world is known (else they are the maze's) |
 //! | `/scene/status` | `visualization_msgs/msg/MarkerArray` | each `motor` command whose text differs from the last: the current event and behavior |
 //!
-//! The robot's and the status's markers are frame-locked to `base_link` and stamped 0 (the
+//! The robot's markers (the maze's body and heading too) and the status's are frame-locked to `base_link` and stamped 0 (the
 //! latest transform, as ROS has it): only `/tf` carries a frame's time. Values are on a grid
 //! finer than a viewer shows ([`ros`]), so that a recording compresses them.
 //!
@@ -454,7 +454,36 @@ impl Scene {
             (false, _) => format!("episode {}", e.episode),
         };
         self.markers.push(label);
+        // The robot's shape does not change: drawn with the world, frame-locked to base_link.
+        self.body();
         self.marker_array(SceneTopic::Maze, e.stamp_ns);
+    }
+
+    /// The robot's body and heading (frame-locked to `base_link`).
+    fn body(&mut self) {
+        let r = self.geometry.robot_radius;
+        let mut body = Marker::new(
+            LATEST,
+            "body",
+            0,
+            Shape::Cylinder,
+            Pose2::new(0.0, 0.0, 0.05, 0.0),
+        );
+        body.scale = Point::new(2.0 * r, 2.0 * r, 0.1);
+        body.color = Color::rgba(0.20, 0.45, 0.90, 0.9);
+        body.frame_locked = true;
+        let mut heading = Marker::new(
+            LATEST,
+            "body",
+            1,
+            Shape::Arrow,
+            Pose2::new(0.0, 0.0, 0.11, 0.0),
+        );
+        heading.scale = Point::new(1.3 * r, 0.03, 0.03);
+        heading.color = Color::rgba(1.0, 1.0, 1.0, 1.0);
+        heading.frame_locked = true;
+        self.markers.push(body);
+        self.markers.push(heading);
     }
 
     fn odometry(&mut self, o: &Odometry) {
@@ -499,29 +528,10 @@ impl Scene {
     }
 
     fn robot(&mut self, stamp_ns: u64, values: &[f32]) {
-        let r = self.geometry.robot_radius;
-        let mut body = Marker::new(
-            LATEST,
-            "body",
-            0,
-            Shape::Cylinder,
-            Pose2::new(0.0, 0.0, 0.05, 0.0),
-        );
-        body.scale = Point::new(2.0 * r, 2.0 * r, 0.1);
-        body.color = Color::rgba(0.20, 0.45, 0.90, 0.9);
-        body.frame_locked = true;
-        let mut heading = Marker::new(
-            LATEST,
-            "body",
-            1,
-            Shape::Arrow,
-            Pose2::new(0.0, 0.0, 0.11, 0.0),
-        );
-        heading.scale = Point::new(1.3 * r, 0.03, 0.03);
-        heading.color = Color::rgba(1.0, 1.0, 1.0, 1.0);
-        heading.frame_locked = true;
-        self.markers.push(body);
-        self.markers.push(heading);
+        if self.geometry.world.is_none() {
+            // No maze to draw it with (a robot's world is not known): with each frame.
+            self.body();
+        }
         // The beams: one line list, a segment and its colour per sensor.
         let mut beams = Marker::new(LATEST, "ir", 0, Shape::LineList, Pose2::default());
         beams.scale = Point::new(0.01, 0.0, 0.0);

@@ -132,20 +132,30 @@ fn a_status_is_written_when_its_text_changes() {
 }
 
 #[test]
-fn the_robot_is_its_body_heading_one_line_list_of_beams_and_its_light() {
+fn the_robot_is_one_line_list_of_beams_and_its_light_its_body_is_drawn_with_the_maze() {
+    let header = [
+        &0i32.to_le_bytes()[..],
+        &0u32.to_le_bytes(),
+        &10u32.to_le_bytes(),
+        b"base_link\0",
+    ]
+    .concat();
+    let count = |data: &[u8], s: &[u8]| data.windows(s.len()).filter(|w| *w == s).count();
     let mut scene = Scene::new(sim());
-    scene.observe(&start(0, 0, 1));
+    let maze = scene.observe(&start(0, 0, 1))[0].data.clone();
+    assert_eq!(count(&maze, b"body\0"), 2, "body and heading, once an episode");
     let out = scene.observe(&frame(0, 0)[0]);
     assert_eq!(out.len(), 1);
     let data = &out[0].data;
-    assert_eq!(&data[4..8], &4u32.to_le_bytes(), "four markers");
-    let text = |s: &str| data.windows(s.len()).filter(|w| *w == s.as_bytes()).count();
-    assert_eq!(text("ir\0"), 1, "the beams in one marker");
-    assert_eq!((text("body\0"), text("light\0")), (2, 1));
+    assert_eq!(&data[4..8], &2u32.to_le_bytes(), "two markers");
+    assert_eq!(count(data, b"ir\0"), 1, "the beams in one marker");
+    assert_eq!((count(data, b"body\0"), count(data, b"light\0")), (0, 1));
     // Each marker's header: stamp 0 (the latest transform) in base_link.
-    let header = [&0i32.to_le_bytes()[..], &0u32.to_le_bytes(), &10u32.to_le_bytes(), b"base_link\0"]
-        .concat();
-    assert_eq!(data.windows(header.len()).filter(|w| *w == header).count(), 4);
+    assert_eq!(count(data, &header), 2);
+    // Without a world there is no maze: the body comes with each frame.
+    let mut robot = Scene::new(SceneGeometry::robot(0.1));
+    let out = robot.observe(&frame(0, 0)[0]);
+    assert_eq!(count(&out[0].data, b"body\0"), 2);
 }
 
 #[test]

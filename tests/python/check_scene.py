@@ -9,13 +9,16 @@ Checks, each failure printed, exit status 0 when all hold:
   2. `rosbags` decodes every scene message with its *own* ROS 2 Humble types (not the file's
      schema text), and the file's schema text equals the definition rosbags generates for the
      type: the scene is standard ROS 2, not merely self-consistent;
-  3. the counts match the frames: /tf, /scene/true_pose, /scene/odometry_pose and /scene/robot one
-     per /sensors frame, /scene/status one per /motor command, /scene/maze one per episode start;
+  3. the counts match the frames: /tf and /scene/robot one per /sensors frame, /scene/status at
+     most one per /motor command (it is written when its text changes) and at least one per
+     episode, /scene/maze one per episode start;
   4. rosbags' MCAP storage reader (rosbag2's `mcap` plugin, types registered from the file's
      schemas, as check_session.py does) reads the whole file, every channel;
   5. what they show is what happened: each frame's transform map -> base_link is that frame's
-     /true_pose; the maze holds 8 walls, 2 goals, the lamp and a label, and its lamp is lit
-     exactly in the episodes whose cue was on; every IR beam starts on the robot.
+     /true_pose (within half the scene's grid step, 2^-15 m); the maze holds 8 walls, 2 goals,
+     the lamp, a label and the robot's body and heading, and its lamp is lit exactly in the
+     episodes whose cue was on; /scene/robot is one line list of the four beams, each starting
+     on the robot.
 
 Prints one JSON line of counts on success.
 Setup (once):  python3 -m venv .venv && .venv/bin/pip install mcap mcap-ros2-support rosbags
@@ -34,8 +37,6 @@ from rosbags.typesys import Stores, get_typestore
 SCENE = {
     "/scene/maze": "visualization_msgs/msg/MarkerArray",
     "/tf": "tf2_msgs/msg/TFMessage",
-    "/scene/true_pose": "geometry_msgs/msg/PoseStamped",
-    "/scene/odometry_pose": "geometry_msgs/msg/PoseStamped",
     "/scene/robot": "visualization_msgs/msg/MarkerArray",
     "/scene/status": "visualization_msgs/msg/MarkerArray",
 }
@@ -83,20 +84,25 @@ def main(path):
                     failures.append(f"/tf: {t.header.frame_id} -> {t.child_frame_id}")
                 tf[message.log_time] = (t.transform.translation.x, t.transform.translation.y)
                 q = t.transform.rotation
-                if abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) > 1e-9:
+                # Components on a grid of 2^-16: the norm is within 2^-15 of 1.
+                if abs(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w - 1.0) > 2.0**-15:
                     failures.append(f"/tf @ {message.log_time}: rotation is not a unit quaternion")
             elif topic == "/scene/maze":
                 mazes.append((message.log_time, own.markers))
             elif topic == "/scene/robot":
-                for m in own.markers:
-                    if m.ns == "ir":
-                        p = m.points[0]
+                beams = [m for m in own.markers if m.ns == "ir"]
+                if len(beams) != 1 or len(beams[0].points) != 8 or len(beams[0].colors) != 8:
+                    failures.append(f"/scene/robot @ {message.log_time}: not one line list of four beams")
+                for m in beams:
+                    # Each segment starts at its sensor, on the robot.
+                    for p in m.points[0::2]:
                         if math.hypot(p.x, p.y) > 0.2 or m.header.frame_id != "base_link":
                             beams_off_robot += 1
             # mcap-ros2-support's decoding (from the file's schema) agrees with rosbags'.
-            if topic in ("/scene/true_pose", "/scene/odometry_pose"):
-                a, b = decoded.pose.position, own.pose.position
-                if (a.x, a.y, a.z) != (b.x, b.y, b.z):
+            if topic == "/scene/robot":
+                a = [(p.x, p.y) for m in decoded.markers for p in m.points]
+                b = [(p.x, p.y) for m in own.markers for p in m.points]
+                if a != b:
                     failures.append(f"{topic} @ {message.log_time}: the two readers disagree")
 
     # The file as rosbag2 tooling reads it: every message of every channel, the scene's too.
@@ -111,24 +117,24 @@ def main(path):
     starts = len(cues)
     want = {
         "/tf": frames,
-        "/scene/true_pose": frames,
-        "/scene/odometry_pose": frames,
         "/scene/robot": frames,
-        "/scene/status": motors,
         "/scene/maze": starts,
     }
+    if not starts <= counts["/scene/status"] <= motors:
+        failures.append(f"/scene/status: {counts['/scene/status']} messages, expected {starts}..={motors}")
     if frames == 0:
         failures.append("no /sensors frames")
     for topic, n in want.items():
         if counts[topic] != n:
             failures.append(f"{topic}: {counts[topic]} messages, expected {n}")
     for stamp, xy in true_pose.items():
-        if tf.get(stamp) != xy:
+        got = tf.get(stamp)
+        if got is None or max(abs(got[0] - xy[0]), abs(got[1] - xy[1])) > 2.0**-15:
             failures.append(f"/tf @ {stamp}: {tf.get(stamp)}, the true pose is {xy}")
             break
     for i, (stamp, markers) in enumerate(mazes):
         by_ns = collections.Counter(m.ns for m in markers)
-        if by_ns != {"walls": 8, "goals": 2, "lamp": 1, "label": 1}:
+        if by_ns != {"walls": 8, "goals": 2, "lamp": 1, "label": 1, "body": 2}:
             failures.append(f"/scene/maze @ {stamp}: markers {dict(by_ns)}")
         lamp = next(m for m in markers if m.ns == "lamp")
         lit = lamp.color.r > 0.5
