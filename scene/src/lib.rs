@@ -544,7 +544,9 @@ impl Scene {
             // seen, in 16 shades.
             let d = (b.distance(reading) * 1024.0).round() / 1024.0;
             beams.points.push(Point::new(b.forward, b.left, 0.08));
-            beams.points.push(Point::new(b.forward, b.left + b.side * d, 0.08));
+            beams
+                .points
+                .push(Point::new(b.forward, b.left + b.side * d, 0.08));
             let v = shade(reading);
             let color = Color::rgba(1.0, 0.2 + 0.6 * (1.0 - v), 0.1, 0.35 + 0.65 * v);
             beams.colors.extend([color, color]);

@@ -143,7 +143,11 @@ fn the_robot_is_one_line_list_of_beams_and_its_light_its_body_is_drawn_with_the_
     let count = |data: &[u8], s: &[u8]| data.windows(s.len()).filter(|w| *w == s).count();
     let mut scene = Scene::new(sim());
     let maze = scene.observe(&start(0, 0, 1))[0].data.clone();
-    assert_eq!(count(&maze, b"body\0"), 2, "body and heading, once an episode");
+    assert_eq!(
+        count(&maze, b"body\0"),
+        2,
+        "body and heading, once an episode"
+    );
     let out = scene.observe(&frame(0, 0)[0]);
     assert_eq!(out.len(), 1);
     let data = &out[0].data;
