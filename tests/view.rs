@@ -231,8 +231,9 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
         let body = &frame[13..];
         match u32::from_le_bytes(frame[1..5].try_into().unwrap()) {
             1 => {
-                // Twelve markers: eight walls, two goals, the lamp, the label.
-                assert_eq!(u32::from_le_bytes(body[4..8].try_into().unwrap()), 12);
+                // Fourteen markers: eight walls, two goals, the lamp, the label, the robot's
+                // body and heading.
+                assert_eq!(u32::from_le_bytes(body[4..8].try_into().unwrap()), 14);
                 mazes += 1;
             }
             2 => {
