@@ -116,7 +116,10 @@ async def main():
             else:
                 t = m.stamp
             got = t.sec * 1_000_000_000 + t.nanosec
-            if got != stamp:
+            # The robot's markers are frame-locked to base_link and stamped 0 (the latest
+            # transform): the frame's time is the message's and /tf's.
+            locked = hasattr(m, "markers") and all(x.frame_locked for x in m.markers)
+            if got != stamp and not (locked and got == 0):
                 fail(f"{topic}: frame stamp {stamp}, message stamp {got}")
             if not hasattr(m, "seq"):
                 counts[topic] += 1
