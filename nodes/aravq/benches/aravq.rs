@@ -1,6 +1,8 @@
 //! Frames per second of `Aravq::step` for 5-dim (the paper's robot) and 1,000-dim
-//! (lidar-sized) input with 8 and 64 model vectors, against a naive baseline that recomputes
-//! the buffer mean from the n buffered frames every frame (O(n·dim) instead of O(dim)).
+//! (lidar-sized) input with 8 and 64 model vectors, against two baselines: `before`, the
+//! extractor as it was at f69a49b (one distance at a time; `reference::Before`, same results
+//! bit for bit), and `naive_mean`, which recomputes the buffer mean from the n buffered frames
+//! every frame (O(n·dim) instead of O(dim)).
 //!
 //! Two groups: `aravq_step` (wall time, criterion's default) and `aravq_step_cpu` (this
 //! thread's CPU time), because the shared 2-core dev machine is often oversubscribed and wall
@@ -13,7 +15,7 @@ use std::time::Duration;
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use engram_aravq::reference::{config, frames, models, Naive, FRAMES};
+use engram_aravq::reference::{config, frames, models, Before, Naive, FRAMES};
 use engram_aravq::{Aravq, Novelty};
 
 fn bench<M: Measurement>(c: &mut Criterion<M>, name: &str) {
@@ -39,6 +41,15 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, name: &str) {
                 })
             });
 
+            let mut before = Before::with_models(cfg.clone(), m.clone()).unwrap();
+            group.bench_function(BenchmarkId::new("before", &id), |b| {
+                b.iter(|| {
+                    for f in &data {
+                        black_box(before.step(black_box(f)).unwrap());
+                    }
+                })
+            });
+
             let mut naive = Naive::new(&cfg, &m);
             group.bench_function(BenchmarkId::new("naive_mean", &id), |b| {
                 b.iter(|| {
@@ -51,6 +62,14 @@ fn bench<M: Measurement>(c: &mut Criterion<M>, name: &str) {
             if count == 8 {
                 let mut s = Aravq::with_models(config(count, Novelty::Set), m.clone()).unwrap();
                 group.bench_function(BenchmarkId::new("set_novelty", &id), |b| {
+                    b.iter(|| {
+                        for f in &data {
+                            black_box(s.step(black_box(f)).unwrap());
+                        }
+                    })
+                });
+                let mut s = Before::with_models(config(count, Novelty::Set), m.clone()).unwrap();
+                group.bench_function(BenchmarkId::new("set_novelty_before", &id), |b| {
                     b.iter(|| {
                         for f in &data {
                             black_box(s.step(black_box(f)).unwrap());

@@ -1,5 +1,6 @@
 //! [`Aravq`]: the extractor state and one step of eq. 1–3 per frame.
 
+use crate::columns::{Columns, NARROW_BELOW};
 use crate::{AravqConfig, AravqError, ModelSet, Novelty};
 
 /// Frames between exact recomputations of the running sum from the buffer, so rounding in
@@ -28,7 +29,7 @@ pub struct Step {
 }
 
 impl Step {
-    fn filling() -> Self {
+    pub(crate) fn filling() -> Self {
         Self {
             winner: None,
             is_event: false,
@@ -45,6 +46,12 @@ impl Step {
 /// Keeps the last n scaled frames in a ring buffer with their running sum, so x̄(t) costs
 /// O(dim) per frame; d_x costs O(n·dim), the winner search O(models·dim), set novelty
 /// O(n·models·dim). `step` never allocates except when a model vector is added.
+///
+/// Below 16 components (the paper's robot has 5) the buffer and the model vectors are also
+/// kept component-major, and d_x and the winner search compute 8 distances at a time, each
+/// the same float as [`sq_dist`] of that pair (a lane sums the components in the same order),
+/// so every result is bit for bit what the one-distance-at-a-time code gives
+/// ([`crate::reference::Before`], checked by `tests/bit_identity.rs`).
 #[derive(Debug, Clone)]
 pub struct Aravq {
     config: AravqConfig,
@@ -60,7 +67,8 @@ pub struct Aravq {
     /// Σ of the buffered frames, in f64 so the add/subtract update stays exact far longer.
     sum: Vec<f64>,
     since_resync: u32,
-    /// Scratch: the scaled incoming frame, then reused for nothing else.
+    /// Scratch: the scaled incoming frame (unused with the identity scale, which buffers the
+    /// raw frame as it is).
     frame: Vec<f32>,
     /// Scratch: x̄(t).
     mean: Vec<f32>,
@@ -68,6 +76,14 @@ pub struct Aravq {
     rejected: u64,
     /// Frames whose x̄ was novel and stable enough to allocate, refused at the cap.
     refused: u64,
+    /// dim < 16: `columns` and `buffer_columns` mirror `models` and `buffer`.
+    narrow: bool,
+    /// The model vectors component-major (narrow only; else empty).
+    columns: Columns,
+    /// The buffered frames component-major, slot i = vector i (narrow only; else empty).
+    buffer_columns: Columns,
+    /// Scratch: one squared distance per lane of `columns` or `buffer_columns`.
+    dists: Vec<f32>,
 }
 
 /// The squared Euclidean distance of `a` and `b` (of equal length) as ARAVQ computes it: the
@@ -142,6 +158,16 @@ impl Aravq {
                 .collect();
             (s.min.clone(), inv)
         };
+        let narrow = dim < NARROW_BELOW;
+        let (columns, buffer_columns) = if narrow {
+            (
+                Columns::from_rows(dim, models.as_flat()),
+                Columns::from_rows(dim, &vec![0.0; n * dim]),
+            )
+        } else {
+            (Columns::new(dim), Columns::new(dim))
+        };
+        let dists = vec![0.0; columns.stride().max(buffer_columns.stride())];
         Self {
             dim,
             models,
@@ -158,10 +184,15 @@ impl Aravq {
             rejected: 0,
             refused: 0,
             config,
+            narrow,
+            columns,
+            buffer_columns,
+            dists,
         }
     }
 
-    /// Scales `raw` into the frame scratch; on a bad frame counts it and returns the error.
+    /// Checks `raw` and scales it into the frame scratch (the identity leaves it where it
+    /// is); on a bad frame counts it and returns the error.
     fn load_frame(&mut self, raw: &[f32]) -> Result<(), AravqError> {
         if raw.len() != self.dim {
             self.rejected += 1;
@@ -178,9 +209,7 @@ impl Aravq {
                 stage: "",
             });
         }
-        if self.offset.is_empty() {
-            self.frame.copy_from_slice(raw);
-        } else {
+        if !self.offset.is_empty() {
             for (((o, &x), &lo), &inv) in self
                 .frame
                 .iter_mut()
@@ -209,21 +238,31 @@ impl Aravq {
     /// counted in [`Aravq::rejected`] and leaves the state untouched.
     pub fn step(&mut self, frame: &[f32]) -> Result<Step, AravqError> {
         self.load_frame(frame)?;
+        let frame = if self.offset.is_empty() {
+            frame
+        } else {
+            &self.frame[..]
+        };
         let (n, dim) = (self.config.buffer_len, self.dim);
 
-        // Buffer the frame and update the running sum in O(dim).
+        // Buffer the frame and update the running sum in O(dim). (Stores in the loop rather
+        // than a `copy_from_slice`, which is a call to memmove for a few floats.)
         let slot = &mut self.buffer[self.head * dim..(self.head + 1) * dim];
         if self.filled == n {
-            for ((s, &new), &old) in self.sum.iter_mut().zip(&self.frame).zip(slot.iter()) {
-                *s += f64::from(new) - f64::from(old);
+            for ((s, &new), old) in self.sum.iter_mut().zip(frame).zip(slot.iter_mut()) {
+                *s += f64::from(new) - f64::from(*old);
+                *old = new;
             }
         } else {
-            for (s, &new) in self.sum.iter_mut().zip(&self.frame) {
+            for ((s, &new), old) in self.sum.iter_mut().zip(frame).zip(slot.iter_mut()) {
                 *s += f64::from(new);
+                *old = new;
             }
             self.filled += 1;
         }
-        slot.copy_from_slice(&self.frame);
+        if self.narrow {
+            self.buffer_columns.set(self.head, frame);
+        }
         self.head += 1;
         if self.head == n {
             self.head = 0;
@@ -241,21 +280,41 @@ impl Aravq {
         for (m, &s) in self.mean.iter_mut().zip(&self.sum) {
             *m = (s * inv_n) as f32;
         }
+        // The distances of the n frames summed in slot order, as the one-at-a-time loop did.
         let mut dx_sum = 0.0f32;
-        for x in self.buffer.chunks_exact(dim) {
-            dx_sum += sq_dist(x, &self.mean).sqrt();
+        if self.narrow {
+            self.buffer_columns.sq_dists(&self.mean, &mut self.dists);
+            // The roots four at a time (sqrtps, correctly rounded as sqrtss is), then the sum.
+            let dists = &mut self.dists[..self.buffer_columns.stride()];
+            dists.iter_mut().for_each(|d2| *d2 = d2.sqrt());
+            for &d in &dists[..n] {
+                dx_sum += d;
+            }
+        } else {
+            for x in self.buffer.chunks_exact(dim) {
+                dx_sum += sq_dist(x, &self.mean).sqrt();
+            }
         }
         let d_x = dx_sum / n as f32;
 
         // d_M(t) against M(t).
-        let near = nearest(&self.models, &self.mean);
+        let near = if self.narrow {
+            self.columns.nearest(&self.mean, &mut self.dists)
+        } else {
+            nearest(&self.models, &self.mean)
+        };
         let d_m = match (near, self.config.novelty) {
             (None, _) => f32::INFINITY,
             (Some((_, d2)), Novelty::Mean) => d2.sqrt(),
             (Some(_), Novelty::Set) => {
                 let mut total = 0.0f32;
                 for x in self.buffer.chunks_exact(dim) {
-                    total += nearest(&self.models, x).map_or(0.0, |(_, d2)| d2).sqrt();
+                    let near_x = if self.narrow {
+                        self.columns.nearest(x, &mut self.dists)
+                    } else {
+                        nearest(&self.models, x)
+                    };
+                    total += near_x.map_or(0.0, |(_, d2)| d2).sqrt();
                 }
                 total / n as f32
             }
@@ -276,6 +335,12 @@ impl Aravq {
         self.refused += (novel && !room) as u64;
         if allocated {
             self.models.push(&self.mean);
+            if self.narrow {
+                self.columns.push(&self.mean);
+                if self.dists.len() < self.columns.stride() {
+                    self.dists.resize(self.columns.stride(), 0.0);
+                }
+            }
         }
 
         let stable = d_x <= eps;
@@ -301,6 +366,9 @@ impl Aravq {
                         if moved.is_finite() {
                             *m = moved;
                         }
+                    }
+                    if self.narrow {
+                        self.columns.set(w, self.models.get_mut(w));
                     }
                 }
             }

@@ -52,6 +52,7 @@
 #![deny(missing_docs)]
 
 mod aravq;
+mod columns;
 mod config;
 mod error;
 mod models;

@@ -15,6 +15,9 @@
 
 use crate::{sq_dist, AravqConfig, ModelSet, Novelty};
 
+mod before;
+pub use before::Before;
+
 /// Frames in one [`frames`] workload.
 pub const FRAMES: usize = 4096;
 
