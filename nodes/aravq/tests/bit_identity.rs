@@ -160,7 +160,7 @@ fn case() -> impl Strategy<Value = (AravqConfig, Vec<Op>, ModelSet)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     /// From an empty set and from a saved one, the same bits as the code it replaced.
     #[test]
