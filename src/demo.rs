@@ -352,7 +352,7 @@ fn one_seed(demo: &Demo, seed: u64, verbose: bool) -> Result<SeedResult> {
             })
             .collect();
         say(format!(
-            "   {} runs (other starts, and without the perturbed copies) until one reached the optimum estimate: {}; kept run {}",
+            "   the first run's estimate was below the optimum, so {} runs (other starts, and without the perturbed copies): {}; kept run {}",
             tried.len(),
             tried.join(", "),
             search.kept_attempt + 1

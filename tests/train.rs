@@ -279,6 +279,16 @@ fn refused(name: &str, sessions: &[&Path], extra: &[&str], needles: &[&str]) {
 }
 
 #[test]
+fn zero_starts_are_refused_naming_the_flag() {
+    refused(
+        "zero-starts",
+        &[session()],
+        &["--learner", "rl-lstm", "--starts", "0"],
+        &["--starts 0"],
+    );
+}
+
+#[test]
 fn a_file_that_is_not_mcap_is_refused_naming_it() {
     let dir = scratch("not-mcap");
     let f = dir.join("notes.mcap");

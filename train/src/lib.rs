@@ -7,7 +7,8 @@
 //! - [`Trainer`] — replays a dataset through a learner loaded by the plugin loader (built-ins
 //!   go through the same ABI path as a third party's): iterations, evaluation interval,
 //!   keep-best, seed → [`TrainReport`] with the Fig. 6 curve, `solved_at`, the best checkpoint,
-//!   wall time and iterations/s. The estimator is in [`estimate`].
+//!   wall time and iterations/s. The estimator is in [`estimate`]. [`Trainer::search`] trains
+//!   again from other starts ([`Restarts`]) while the kept estimate is below the optimum.
 //! - [`Bundle`] — one file with the learner's identity, config and checkpoint, the ARAVQ
 //!   config, the frozen model vectors and the hashes of the sessions.
 //! - [`Evaluation`] — correct / wrong / timeout with a Wilson interval, from the live pipeline

@@ -81,7 +81,7 @@ impl Default for TrainOptions {
 ///
 /// Why: on long memories whether a run finds the memory depends on its start, and the copies
 /// help some sessions and hide the cue in others; the estimate tells the networks that found it
-/// from those that did not (docs/tasks-results.md, "The recipe's restarts").
+/// from those that did not (docs/tasks-results.md, "The recipe of 2026-12-25").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Restarts {
     /// Initialisations of the learner to try (at least 1: the seed's own).
