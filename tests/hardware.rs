@@ -338,7 +338,7 @@ fn the_robot_unplugged_mid_run_is_reported_and_reconnected_with_backoff() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_a_chunk(&file);
+    common::wait_for_recorded_frames(&file);
     // Unplugged, as udev does it: the link goes, then the device. A link left dangling would
     // name the next test's emulator once it gets the freed `/dev/pts/N` (CI, 2026-12-24: this
     // pipeline connected to that robot and counted 2 disconnects).
@@ -805,7 +805,7 @@ fn a_robot_that_hangs_is_declared_lost_after_its_silence_and_taken_back_when_it_
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_a_chunk(&file);
+    common::wait_for_recorded_frames(&file);
     // The robot's firmware hangs for 2 s: no byte, no answer to a connect.
     signal(robot.child.id() as i32, libc::SIGSTOP);
     std::thread::sleep(Duration::from_secs(2));
@@ -856,7 +856,7 @@ fn a_second_pipeline_on_a_robot_in_use_is_refused_naming_the_port() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    common::wait_for_a_chunk(&file);
+    common::wait_for_recorded_frames(&file);
     let second = unique("hw-two-b");
     let out = engram()
         .arg("run")
@@ -1023,7 +1023,7 @@ fn second_pipeline_refused_while_the_first_reconnects(
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_a_chunk(&file);
+    common::wait_for_recorded_frames(&file);
     assert!(
         run.try_wait().unwrap().is_none(),
         "pipeline 1 ended its episode before its robot was killed: the test proves nothing"

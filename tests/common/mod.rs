@@ -269,6 +269,35 @@ pub fn wait_for_a_chunk(file: &Path) {
     );
 }
 
+/// Waits until the session being recorded at `file` holds a `/sensors` frame in a whole chunk:
+/// the source is connected and streaming. (A first chunk alone may hold only what the pipeline
+/// records before its source connects: CI, 2026-12-25, a test unplugged a robot the pipeline
+/// had not yet opened.)
+pub fn wait_for_recorded_frames(file: &Path) {
+    wait_for(
+        Duration::from_secs(60),
+        "the recording to hold sensor frames",
+        || {
+            let out = engram()
+                .arg("inspect")
+                .arg(file)
+                .arg("--json")
+                .output()
+                .unwrap();
+            serde_json::from_slice::<serde_json::Value>(&out.stdout)
+                .ok()
+                .and_then(|i| {
+                    i["channels"].as_array().map(|c| {
+                        c.iter().any(|c| {
+                            c["topic"] == "/sensors" && c["messages"].as_u64().unwrap_or(0) > 0
+                        })
+                    })
+                })
+                .unwrap_or(false)
+        },
+    );
+}
+
 /// The note `key` of node `node`'s report in `engram run --json`'s summary, as a number;
 /// panics naming what is missing.
 pub fn note(summary: &serde_json::Value, node: &str, key: &str) -> u64 {
