@@ -214,21 +214,21 @@ pub fn published(s: &serde_json::Value, node: &str, topic: &str) -> Option<(u64,
         .map(|t| (t["count"].as_u64().unwrap(), t["digest"].as_u64().unwrap()))
 }
 
-/// Messages per topic in a session, from `engram inspect --json`, with its status.
-pub fn inspect(file: &Path) -> serde_json::Value {
+/// `engram inspect --json` of `file`: its JSON, or why there is none (the error and stderr).
+pub fn try_inspect(file: &Path) -> Result<serde_json::Value, String> {
     let out = engram()
         .arg("inspect")
         .arg(file)
         .arg("--json")
         .output()
         .unwrap();
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "inspect {}: {e}: {}",
-            file.display(),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    })
+    serde_json::from_slice(&out.stdout)
+        .map_err(|e| format!("{e}: {}", String::from_utf8_lossy(&out.stderr)))
+}
+
+/// Messages per topic in a session, from `engram inspect --json`, with its status.
+pub fn inspect(file: &Path) -> serde_json::Value {
+    try_inspect(file).unwrap_or_else(|e| panic!("inspect {}: {e}", file.display()))
 }
 
 /// Messages on `topic` in an inspection.
@@ -277,24 +277,7 @@ pub fn wait_for_recorded_frames(file: &Path) {
     wait_for(
         Duration::from_secs(60),
         "the recording to hold sensor frames",
-        || {
-            let out = engram()
-                .arg("inspect")
-                .arg(file)
-                .arg("--json")
-                .output()
-                .unwrap();
-            serde_json::from_slice::<serde_json::Value>(&out.stdout)
-                .ok()
-                .and_then(|i| {
-                    i["channels"].as_array().map(|c| {
-                        c.iter().any(|c| {
-                            c["topic"] == "/sensors" && c["messages"].as_u64().unwrap_or(0) > 0
-                        })
-                    })
-                })
-                .unwrap_or(false)
-        },
+        || try_inspect(file).is_ok_and(|i| i["channels"].is_array() && recorded(&i, "sensors") > 0),
     );
 }
 
