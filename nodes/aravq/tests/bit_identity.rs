@@ -6,8 +6,10 @@
 //! frames.
 
 use engram_aravq::reference::Before;
-use engram_aravq::{Aravq, AravqConfig, InputScale, ModelSet, Novelty, Step};
+use engram_aravq::{Aravq, AravqConfig, ModelSet, Novelty, Step};
 use proptest::prelude::*;
+
+mod common;
 
 #[derive(Debug, Clone)]
 enum Op {
@@ -73,25 +75,7 @@ fn config_strategy(dim: usize) -> impl Strategy<Value = AravqConfig> {
         prop_oneof![2 => Just(0usize), 1 => 1usize..80],
         proptest::option::of(proptest::collection::vec((-5.0f32..5.0, 0.5f32..10.0), dim)),
     )
-        .prop_map(
-            |(delta, epsilon, buffer_len, beta, novelty, adapt, max_models, scale)| {
-                let scale = scale.map_or_else(InputScale::default, |v| InputScale {
-                    min: v.iter().map(|p| p.0).collect(),
-                    max: v.iter().map(|p| p.0 + p.1).collect(),
-                });
-                AravqConfig {
-                    delta,
-                    epsilon,
-                    buffer_len,
-                    beta,
-                    novelty,
-                    scale,
-                    weights: Default::default(),
-                    adapt,
-                    max_models,
-                }
-            },
-        )
+        .prop_map(common::config_of)
 }
 
 /// Regimes of 1–40 frames (levels in scaled units, noise), mapped back to raw units, with

@@ -7,6 +7,8 @@ use std::collections::VecDeque;
 use engram_aravq::{Aravq, AravqConfig, AravqError, InputScale, ModelSet, Novelty, Step};
 use proptest::prelude::*;
 
+mod common;
+
 const TOL: f64 = 1e-4;
 
 #[derive(Debug, Clone)]
@@ -200,25 +202,7 @@ fn config_strategy(dim: usize) -> impl Strategy<Value = AravqConfig> {
         prop_oneof![3 => Just(0usize), 1 => 1usize..5],
         proptest::option::of(proptest::collection::vec((-5.0f32..5.0, 0.5f32..10.0), dim)),
     )
-        .prop_map(
-            |(delta, epsilon, buffer_len, beta, novelty, adapt, max_models, scale)| {
-                let scale = scale.map_or_else(InputScale::default, |v| InputScale {
-                    min: v.iter().map(|p| p.0).collect(),
-                    max: v.iter().map(|p| p.0 + p.1).collect(),
-                });
-                AravqConfig {
-                    delta,
-                    epsilon,
-                    buffer_len,
-                    beta,
-                    novelty,
-                    scale,
-                    weights: Default::default(),
-                    adapt,
-                    max_models,
-                }
-            },
-        )
+        .prop_map(common::config_of)
 }
 
 /// Piecewise-constant regimes in scaled units with noise, mapped back to raw units, plus
