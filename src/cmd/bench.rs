@@ -8,6 +8,8 @@
 //! - **record**: the same runs with `--record`, against none;
 //! - **learner**: RL-LSTM iterations/s over a long run against a short one, on a session the
 //!   record runs wrote (a slowdown late in a run shows as a ratio below 1);
+//! - **seeds**: `engram train --seeds K` (K = this machine's cores, at least 2) against the
+//!   same K seeds trained one after the other: the speed-up of training seeds at once;
 //! - **aravq**: frames/s of `Aravq::step` at 5 dims and 8 model vectors against the naive mean
 //!   (`engram_aravq::reference`).
 //!
@@ -91,6 +93,7 @@ struct Plan {
     episodes: u32,
     short_iterations: u64,
     long_iterations: u64,
+    seeds_iterations: u64,
     aravq_passes: usize,
 }
 
@@ -111,6 +114,7 @@ impl BenchArgs {
                 episodes: 40,
                 short_iterations: 50_000,
                 long_iterations: 400_000,
+                seeds_iterations: 100_000,
                 aravq_passes: 100,
             }
         } else {
@@ -120,6 +124,7 @@ impl BenchArgs {
                 episodes: 300,
                 short_iterations: 100_000,
                 long_iterations: 2_000_000,
+                seeds_iterations: 400_000,
                 aravq_passes: 500,
             }
         };
@@ -140,6 +145,8 @@ impl BenchArgs {
         figures.push(("record", record));
         say("learner");
         figures.push(("learner", learner(&plan, &session, scratch.path())?));
+        say("training seeds at once");
+        figures.push(("seeds", seeds(&plan, &session, scratch.path())?));
         say("ARAVQ");
         figures.push(("aravq", aravq(plan.aravq_passes)));
 
@@ -367,6 +374,51 @@ fn learner(plan: &Plan, session: &Path, dir: &Path) -> Result<Figure> {
         vec![long],
         &format!("the first {} iterations", plan.short_iterations),
         vec![short],
+    ))
+}
+
+/// Seeds trained per minute by one `engram train --seeds K` (K = the cores, at least 2)
+/// against K one-seed runs one after the other, `rounds` interleaved rounds: the ratio is the
+/// speed-up a user gets from `--seeds K`. One start each (no restarts: a restart would make
+/// the seeds' work unequal), on the session the record runs wrote.
+fn seeds(plan: &Plan, session: &Path, dir: &Path) -> Result<Figure> {
+    let k = cores().max(2) as u64;
+    let train = |seed: u64, seeds: u64| -> Result<f64> {
+        let mut cmd = engram()?;
+        cmd.arg("train")
+            .arg(session)
+            .args([
+                "--learner",
+                "rl-lstm",
+                "--json",
+                "--starts",
+                "1",
+                "--no-unaugmented",
+            ])
+            .args(["--iterations", &plan.seeds_iterations.to_string()])
+            .args(["--seed", &seed.to_string(), "--seeds", &seeds.to_string()])
+            .arg("--out")
+            .arg(dir.join(format!("seeds-{seed}-{seeds}")));
+        let t = Instant::now();
+        json_of(cmd, "engram train --seeds")?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let (mut together, mut apart) = (Vec::new(), Vec::new());
+    for _ in 0..plan.rounds.min(3) {
+        let t = train(1, k)?;
+        together.push(60.0 * k as f64 / t);
+        let mut t = 0.0;
+        for seed in 1..=k {
+            t += train(seed, 1)?;
+        }
+        apart.push(60.0 * k as f64 / t);
+    }
+    Ok(Figure::new(
+        &format!("train --seeds {k}, {} iterations", plan.seeds_iterations),
+        "seeds/min",
+        together,
+        &format!("the {k} seeds one after the other"),
+        apart,
     ))
 }
 
