@@ -246,6 +246,40 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
             assert_eq!(mazes, 1, "the latched maze comes first");
         }
     }
+
+    // The status text is latched too (drawn only when it changes): with the source stopped,
+    // so nothing new is drawn, a client that joins now still gets the current text at once.
+    let sims = pids_of(&name, Some("sim"));
+    assert_eq!(sims.len(), 1, "one sim node: {sims:?}");
+    signal(sims[0], libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    let mut late = connect(&url, Some("foxglove.websocket.v1")).unwrap();
+    next_text(&mut late);
+    next_text(&mut late);
+    let status = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{"id": 7, "channelId": id_of("/scene/status")}],
+    });
+    late.send(Message::text(status.to_string())).unwrap();
+    let latched = loop {
+        match late.read() {
+            Ok(Message::Binary(frame)) => break frame,
+            Ok(_) => continue,
+            Err(e) => {
+                signal(sims[0], libc::SIGCONT);
+                panic!("no latched /scene/status for a late client: {e}");
+            }
+        }
+    };
+    signal(sims[0], libc::SIGCONT);
+    assert_eq!(u32::from_le_bytes(latched[1..5].try_into().unwrap()), 7);
+    assert!(
+        latched.windows(8).any(|w| w == b"episode "),
+        "the status text: {:?}",
+        String::from_utf8_lossy(&latched)
+    );
+    late.close(None).unwrap();
+    drop(late);
     ws.close(None).unwrap();
     drop(ws);
 
@@ -338,11 +372,12 @@ fn a_foxglove_client_gets_the_channels_and_decodes_live_sensor_frames() {
         "{summary}"
     );
     assert_eq!(leftovers(&name), Vec::<PathBuf>::new());
-    // The Rust client, the scene's, the three that vanished, the one after them, and Python's.
+    // The Rust client, the scene's, the late one of the status, the three that vanished, the
+    // one after them, and Python's.
     let clients = if std::env::var_os("ENGRAM_PYTHON").is_some() {
-        7
+        8
     } else {
-        6
+        7
     };
     assert_eq!(figure_before(&summary, "clients"), clients, "{summary}");
     assert!(figure_before(&summary, "messages sent") >= 20, "{summary}");

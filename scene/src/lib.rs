@@ -97,9 +97,11 @@ impl SceneTopic {
         }
     }
 
-    /// Published once per episode and meant to be kept (ROS 2 `transient_local` durability).
+    /// Published only when it changes and meant to be kept until the next one (ROS 2
+    /// `transient_local` durability): the maze (once an episode) and the status text (when its
+    /// text changes), so a viewer that joins late is sent the latest of each.
     pub const fn latched(self) -> bool {
-        matches!(self, SceneTopic::Maze)
+        matches!(self, SceneTopic::Maze | SceneTopic::Status)
     }
 
     /// The channel named `topic` (`/scene/maze`), if it is one.

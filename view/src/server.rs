@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use engram_bus::schema::{self as schema, Channel};
 use engram_bus::{shutdown, AnySubscriber, Bus, Ipc};
-use engram_scene::{Scene, SceneGeometry};
+use engram_scene::{Scene, SceneGeometry, SceneTopic};
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use tungstenite::handshake::server::{ErrorResponse, Request, Response};
 use tungstenite::http::{HeaderValue, StatusCode};
@@ -119,9 +119,10 @@ struct Counters {
     sent: AtomicU64,
     /// Dropped in a client thread (its unsent bytes over the limit).
     dropped_unsent: AtomicU64,
-    /// The latest message of the latched scene channel (the maze, drawn at each episode
-    /// start), sent to a client as it subscribes to it, as a ROS 2 transient-local topic is.
-    latched: Mutex<Option<Outgoing>>,
+    /// The latest message of each latched scene channel (the maze, drawn at each episode
+    /// start; the status, drawn when it changes), sent to a client as it subscribes to that
+    /// channel, as a ROS 2 transient-local topic is.
+    latched: Mutex<Vec<Outgoing>>,
 }
 
 /// A bound Foxglove WebSocket server of one pipeline's bus.
@@ -355,6 +356,14 @@ fn drain(
                     subs().any(|s| s.wants_scene()),
                 )
             };
+            if !scene_wanted {
+                // Undrawn, the status goes stale: a client that comes later gets the next one.
+                counters
+                    .latched
+                    .lock()
+                    .unwrap()
+                    .retain(|l| l.channel == ViewChannel::Scene(SceneTopic::Maze));
+            }
             let draw = scene.is_some() && (scene_wanted || topic == Channel::Episode);
             let mut cdr = Vec::new();
             let Some(stamp_ns) = recv_one(port, wanted || draw, &mut cdr)? else {
@@ -372,7 +381,9 @@ fn drain(
                             cdr: Arc::new(drawn.data.clone()),
                         };
                         if drawn.topic.latched() {
-                            *counters.latched.lock().unwrap() = Some(out.clone());
+                            let mut latched = counters.latched.lock().unwrap();
+                            latched.retain(|l| l.channel != out.channel);
+                            latched.push(out.clone());
                         }
                         let at = protocol::channel_id(out.channel) as usize - 1;
                         stats[at].received += 1;
@@ -566,14 +577,14 @@ fn serve_client(
                     // A latched channel's last message goes to a new subscriber at once.
                     if let Ok(ClientRequest::Subscribe(pairs)) = request {
                         let latched = counters.latched.lock().unwrap().clone();
-                        let id = latched
-                            .as_ref()
-                            .filter(|l| {
-                                let asked = |&(_, c): &(u32, u32)| protocol::channel_of(c);
-                                pairs.iter().any(|p| asked(p) == Some(l.channel))
-                            })
-                            .and_then(|l| subscriptions.lock().unwrap().id_of(l.channel));
-                        if let (Some(out), Some(id)) = (latched, id) {
+                        let asked = |&(_, c): &(u32, u32)| protocol::channel_of(c);
+                        for out in latched {
+                            if !pairs.iter().any(|p| asked(p) == Some(out.channel)) {
+                                continue;
+                            }
+                            let Some(id) = subscriptions.lock().unwrap().id_of(out.channel) else {
+                                continue;
+                            };
                             let mut frame = Vec::new();
                             protocol::message_data(id, out.stamp_ns, &out.cdr, &mut frame);
                             if ws.write(Message::binary(frame)).is_ok() {
