@@ -727,6 +727,67 @@ impl YieldState {
     }
 }
 
+/// Looks with `ready` after each `sched_yield` while `more()` holds; `Ok(None)`: nothing came
+/// (or a yield was preempted, which makes the next waits of `yielding` block at once).
+fn yield_phase<R, E>(
+    yielding: &YieldState,
+    mut more: impl FnMut() -> bool,
+    mut ready: impl FnMut() -> Result<Option<R>, E>,
+) -> Result<Option<R>, E> {
+    if yielding.skip() {
+        return Ok(None);
+    }
+    while more() {
+        if let Some(r) = ready()? {
+            return Ok(Some(r));
+        }
+        let before = Instant::now();
+        std::thread::yield_now();
+        if before.elapsed() > PREEMPTED {
+            // Another program had the core for a time slice: the machine is busy with more
+            // than this pipeline, where a yield waits for whole slices and a blocked waiter
+            // is woken sooner. Block now, and for the next waits.
+            yielding.preempted();
+            break;
+        }
+    }
+    Ok(None)
+}
+
+/// The yield phase of a subscriber's receive, for a waiter that is not one subscriber: the
+/// bridge waits on several subscribers at once (a `WaitSet`) and on a thread's channel, and
+/// yields before it blocks on them by the same rule as [`SubscriberOf::recv`] — look, yield,
+/// look again, for up to [`BusOptions::yield_for`]; after a yield preempted by another program
+/// (> 100 µs) the next 256 phases end at once, so the waiter blocks.
+#[derive(Debug, Default)]
+pub struct YieldPhase {
+    state: YieldState,
+}
+
+impl YieldPhase {
+    /// Calls `ready` until it returns `Some`, then after each `sched_yield` for up to
+    /// `yield_for` or until shutdown is requested. `Ok(None)`: nothing came; block now.
+    /// A zero `yield_for` looks once.
+    pub fn run<R, E>(
+        &self,
+        yield_for: Duration,
+        mut ready: impl FnMut() -> Result<Option<R>, E>,
+    ) -> Result<Option<R>, E> {
+        if let Some(r) = ready()? {
+            return Ok(Some(r));
+        }
+        if yield_for.is_zero() {
+            return Ok(None);
+        }
+        let start = Instant::now();
+        yield_phase(
+            &self.state,
+            || start.elapsed() < yield_for && !shutdown::requested(),
+            ready,
+        )
+    }
+}
+
 /// Blocks on `listener` until `ready()` yields, `deadline` passes, or shutdown is requested.
 /// Spins for `spin` first, then looks again after each `sched_yield` for `yield_for`.
 /// `timed_wait` consumes pending notifications, so a stale one (for a sample already taken)
@@ -757,21 +818,9 @@ fn wait_on<R>(
             std::hint::spin_loop();
         }
     }
-    if !yield_for.is_zero() && !yielding.skip() {
-        let until = spin + yield_for;
-        while polled(until) {
-            if let Some(r) = ready()? {
-                return Ok(r);
-            }
-            let before = Instant::now();
-            std::thread::yield_now();
-            if before.elapsed() > PREEMPTED {
-                // Another program had the core for a time slice: the machine is busy with more
-                // than this pipeline, where a yield waits for whole slices and a blocked waiter
-                // is woken sooner. Block now, and for the next waits.
-                yielding.preempted();
-                break;
-            }
+    if !yield_for.is_zero() {
+        if let Some(r) = yield_phase(yielding, || polled(spin + yield_for), &mut ready)? {
+            return Ok(r);
         }
     }
     loop {
@@ -885,6 +934,39 @@ mod tests {
             assert!(y.skip());
         }
         assert!(!y.skip(), "and yields again after them");
+    }
+
+    /// A phase takes what another thread makes ready while it yields, ends with `None` after
+    /// its time when nothing comes, and looks only once with a zero time.
+    #[test]
+    fn a_yield_phase_takes_what_comes_while_it_yields_and_ends_in_time() {
+        let phase = YieldPhase::default();
+        let flag = std::sync::atomic::AtomicBool::new(false);
+        let look = || Ok::<_, ()>(flag.load(std::sync::atomic::Ordering::SeqCst).then_some(()));
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                std::thread::sleep(Duration::from_millis(5));
+                flag.store(true, std::sync::atomic::Ordering::SeqCst);
+            });
+            // Preempted yields on a loaded machine end the phase early: look again then.
+            let start = Instant::now();
+            while phase.run(Duration::from_secs(5), look) != Ok(Some(())) {
+                assert!(
+                    start.elapsed() < Duration::from_secs(10),
+                    "never saw the flag"
+                );
+            }
+        });
+        flag.store(false, std::sync::atomic::Ordering::SeqCst);
+        let start = Instant::now();
+        assert_eq!(phase.run(Duration::from_millis(20), look), Ok(None));
+        assert!(start.elapsed() < Duration::from_secs(5));
+        let mut looks = 0;
+        let counted = phase.run(Duration::ZERO, || {
+            looks += 1;
+            Ok::<Option<()>, ()>(None)
+        });
+        assert_eq!((counted, looks), (Ok(None), 1));
     }
 
     /// A message sent from another thread while the receiver yields, while it blocks after

@@ -52,7 +52,7 @@ pub mod topics;
 pub use channel::{
     file_prefix, iceoryx2_config, validate_pipeline_name, wait_for_subscribers, Bus, BusOptions,
     Fixed, Ipc, Publisher, PublisherOf, Slice, SlicePublisher, SliceSample, SliceSubscriber,
-    SliceTopic, SliceWire, Subscriber, SubscriberOf, Topic, TopicKind, TopicOf, Wire,
+    SliceTopic, SliceWire, Subscriber, SubscriberOf, Topic, TopicKind, TopicOf, Wire, YieldPhase,
 };
 pub use clock::{ClockMode, Ticker};
 pub use error::{BusError, Iceoryx2Error};

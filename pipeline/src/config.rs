@@ -898,6 +898,13 @@ mod tests {
     }
 
     #[test]
+    fn a_malformed_bridge_express_names_file_line_and_key() {
+        let e = err("[bridge]\nside = \"robot\"\nexpress = \"yes\"\n");
+        assert_eq!((e.key.as_str(), e.line), ("bridge.express", Some(3)), "{e}");
+        assert_eq!(e.origin, "test.toml", "{e}");
+    }
+
+    #[test]
     fn a_syntax_error_names_the_key_of_its_line() {
         let e = err("[pipeline]\nname = \"x\"\nseed = = 3\n");
         assert_eq!((e.key.as_str(), e.line), ("pipeline.seed", Some(3)), "{e}");

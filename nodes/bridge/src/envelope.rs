@@ -7,6 +7,8 @@
 //!   schema version is refused rather than misread ([`Attachment`]).
 //! - Payload: the message as CDR, exactly as recordings hold it ([`crate::registry::encode`]).
 
+use std::sync::OnceLock;
+
 use sha2::{Digest, Sha256};
 
 use crate::registry::{self, Channel, Message};
@@ -143,6 +145,22 @@ impl Refusal {
     }
 }
 
+/// The attachment engram sends with `channel`'s samples ([`Attachment::of`], encoded),
+/// computed once per process: a received sample's is compared with it, instead of hashing the
+/// schema text again for every sample.
+fn sent_attachment(channel: Channel) -> &'static [u8] {
+    static SENT: OnceLock<Vec<(Channel, Vec<u8>)>> = OnceLock::new();
+    SENT.get_or_init(|| {
+        Channel::ALL
+            .iter()
+            .map(|&c| (c, Attachment::of(c).encode()))
+            .collect()
+    })
+    .iter()
+    .find(|(c, _)| *c == channel)
+    .map_or(&[], |(_, a)| a.as_slice())
+}
+
 fn short_hex(h: &[u8; 32]) -> String {
     h[..4].iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -154,21 +172,26 @@ pub fn accept(
     attachment: Option<&[u8]>,
     payload: &[u8],
 ) -> Result<Message, Refusal> {
-    let att = Attachment::parse(attachment.ok_or(Refusal::NoAttachment)?)?;
-    let expected = registry::type_name(channel);
-    if att.type_name != expected {
-        return Err(Refusal::ForeignType {
-            got: att.type_name,
-            expected,
-        });
-    }
-    let ours = schema_hash(channel);
-    if att.schema_sha256 != ours {
-        return Err(Refusal::SchemaMismatch {
-            type_name: expected,
-            got: short_hex(&att.schema_sha256),
-            expected: short_hex(&ours),
-        });
+    let attachment = attachment.ok_or(Refusal::NoAttachment)?;
+    // Our own attachment, byte for byte, passes without a parse or a hash; anything else is
+    // parsed and checked, to say what is wrong with it.
+    if attachment != sent_attachment(channel) {
+        let att = Attachment::parse(attachment)?;
+        let expected = registry::type_name(channel);
+        if att.type_name != expected {
+            return Err(Refusal::ForeignType {
+                got: att.type_name,
+                expected,
+            });
+        }
+        let ours = schema_hash(channel);
+        if att.schema_sha256 != ours {
+            return Err(Refusal::SchemaMismatch {
+                type_name: expected,
+                got: short_hex(&att.schema_sha256),
+                expected: short_hex(&ours),
+            });
+        }
     }
     registry::decode(channel, payload).map_err(|e| Refusal::Garbage(e.to_string()))
 }

@@ -18,9 +18,13 @@
 //!    where frames published before the peer is there would go nowhere.
 //! 5. Out: the bridge waits on all its local subscribers at once (an iceoryx2 WaitSet), takes
 //!    every sample until a pass finds none, sorts them in lockstep order (seq, rank in frame),
-//!    and puts them in that order on one session, so they arrive in the order they were
-//!    published. In: samples are checked ([`crate::envelope::accept`]) and republished locally
-//!    in arrival order by one thread; refused ones are counted and dropped with a warning.
+//!    and puts them in that order on one session (Zenoh express unless
+//!    [`BridgeConfig::express`] is off), so they arrive in the order they were published.
+//!    In: samples are checked ([`crate::envelope::accept`]) and republished locally in arrival
+//!    order by one thread; refused ones are counted and dropped with a warning. Both waits
+//!    yield before they block for the bus's `yield_for` (lockstep's `bus.yield_us`, 500 µs),
+//!    as a node's receive does ([`engram_bus::YieldPhase`]): a frame's next sample is then
+//!    seen without a wake-up.
 //!
 //! In lockstep the far nodes then wait for the republished messages exactly as they wait for a
 //! local publisher. When this half records, the bridge plays the source's part towards the
@@ -77,7 +81,7 @@ use std::sync::mpsc;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use engram_bus::{shutdown, Bus, BusError, ClockMode, NodeReport, RecorderGate};
+use engram_bus::{shutdown, Bus, BusError, ClockMode, NodeReport, RecorderGate, YieldPhase};
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, SampleKind};
@@ -524,6 +528,7 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
             .declare_publisher(key.clone())
             // Lossless like the local bus: a slow link slows the run, it drops nothing.
             .congestion_control(CongestionControl::Block)
+            .express(config.express)
             .allowed_destination(Locality::Remote)
             .wait()
             .map_err(|e| BridgeError::zenoh(format!("declaring a publisher on {key}"), e))?;
@@ -623,26 +628,13 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
     let mut batch: Vec<Message> = Vec::new();
     let mut buf = Vec::new();
     let mut done_at: Option<Instant> = None;
+    let yielding = YieldPhase::default();
+    let yield_for = bus.options().yield_for;
     loop {
-        // Wake-ups first, then the samples: one sent after this look leaves its wake-up pending.
-        for l in &locals {
-            l.listener()
-                .try_wait(|_| {})
-                .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
-        }
         // Take until a pass finds nothing: then every message published before any taken one
         // is taken too, and sorting restores the order they were published in.
-        loop {
-            let before = batch.len();
-            for l in &locals {
-                while let Some(m) = l.try_recv()? {
-                    batch.push(m);
-                }
-            }
-            if batch.len() == before {
-                break;
-            }
-        }
+        while take_pass(&locals, &mut batch)? {}
+        let took = !batch.is_empty();
         batch.sort_by_key(registry::order_key);
         for msg in batch.drain(..) {
             let ch = msg.topic();
@@ -716,10 +708,32 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
             // The receiving thread stopped (an error it reports itself).
             break;
         }
+        if took {
+            // More may have come while this batch went out: look again before waiting.
+            continue;
+        }
         if locals.is_empty() {
             // A half that only receives (a remote recorder): nothing to wait on but the clock.
             std::thread::sleep(POLL);
-        } else {
+            continue;
+        }
+        // The wait: in lockstep first yield (`bus.yield_us`) as the nodes' receives do — the
+        // next sample usually comes within a frame, seen without a wake-up — then block.
+        if yielding
+            .run(yield_for, || {
+                take_pass(&locals, &mut batch).map(|t| t.then_some(()))
+            })?
+            .is_some()
+        {
+            continue;
+        }
+        // Wake-ups first, then the samples: one sent after this look leaves its wake-up pending.
+        for l in &locals {
+            l.listener()
+                .try_wait(|_| {})
+                .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
+        }
+        if !take_pass(&locals, &mut batch)? {
             waitset
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, POLL)
                 .map_err(|e| BridgeError::Bus(waitset_err(e)))?;
@@ -727,6 +741,17 @@ fn send_loop(half: Half<'_>) -> Result<Sent, BridgeError> {
     }
     let lost = locals.iter().map(|l| l.lost()).sum();
     Ok((lost, shared.peer() == Peer::Lost))
+}
+
+/// Takes every sample waiting on `locals` into `batch`; whether there was any.
+fn take_pass(locals: &[AnySubscriber], batch: &mut Vec<Message>) -> Result<bool, BusError> {
+    let before = batch.len();
+    for l in locals {
+        while let Some(m) = l.try_recv()? {
+            batch.push(m);
+        }
+    }
+    Ok(batch.len() > before)
 }
 
 fn waitset_err(e: impl std::error::Error + Send + Sync + 'static) -> BusError {
@@ -779,14 +804,27 @@ fn receive(
     // The frame last ended by a `motor` republished, and the one the gate last waited for.
     let mut motor_seq: Option<u64> = None;
     let mut waited: Option<u64> = None;
+    let yielding = YieldPhase::default();
+    let yield_for = bus.options().yield_for;
     loop {
         if shared.stop.load(Ordering::SeqCst) {
             break;
         }
-        let msg = match rx.recv_timeout(POLL) {
-            Ok(m) => m,
-            Err(mpsc::RecvTimeoutError::Timeout) => continue,
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        // In lockstep yield first (`bus.yield_us`), as the nodes' receives do: the Zenoh
+        // thread's next sample is then seen without a wake-up.
+        let looked = yielding.run(yield_for, || match rx.try_recv() {
+            Ok(m) => Ok(Some(m)),
+            Err(mpsc::TryRecvError::Empty) => Ok(None),
+            Err(mpsc::TryRecvError::Disconnected) => Err(()),
+        });
+        let msg = match looked {
+            Ok(Some(m)) => m,
+            Err(()) => break,
+            Ok(None) => match rx.recv_timeout(POLL) {
+                Ok(m) => m,
+                Err(mpsc::RecvTimeoutError::Timeout) => continue,
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            },
         };
         if let Some(gate) = gate.as_mut() {
             // What follows `motor` k (the episode's end, frame k + 1) waits for the recorder,
