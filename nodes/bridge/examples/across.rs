@@ -9,15 +9,16 @@
 //! ```
 //!
 //! `zenoh-*` is the equivalent of Zenoh's `z_ping` / `z_pong` with this build's `zenoh` crate:
-//! the ping puts a payload the size of a bridged `sensors` frame (express, lossless), the pong's
+//! the ping puts a payload the size of a bridged `sensors` frame (lossless), the pong's
 //! callback puts it back at once, the ping waits for it, one at a time. `bridge-*` is the same
 //! round trip through engram: the ping's bus gets a `sensors` frame (5 values), its bridge sends
 //! it, the pong's bridge republishes it on the pong's bus, an echo thread answers with a
 //! `motor` command of the same seq, which crosses back the same way to the ping's bus. Both
 //! buses run lockstep's waits (`bus.yield_us` = 500). Half a round trip is one hop; 500 warm-up
-//! round trips are not counted. `ACROSS_NO_EXPRESS=1` turns express off on both sides of
-//! either (the bridge's `express = false`); `ACROSS_BRIDGE_YIELD_US=0` makes both bridges block
-//! at once on their waits, as they did before issue 24.
+//! round trips are not counted. Express: on for Zenoh's ping-pong (as `z_ping`'s default), off
+//! for the bridge (its default, `express = false`); `ACROSS_EXPRESS=1` or `0` sets it for both
+//! sides of either. `ACROSS_BRIDGE_YIELD_US=0` makes both bridges block at once on their waits,
+//! as they did before issue 24.
 
 use std::time::{Duration, Instant};
 
@@ -42,7 +43,12 @@ fn main() {
         [r, e, n] => (r.as_str(), e.clone(), n.parse::<usize>().expect(usage)),
         _ => panic!("{usage}"),
     };
-    let express = std::env::var_os("ACROSS_NO_EXPRESS").is_none();
+    // Zenoh's ping-pong is express by default (as z_ping's), the bridge is not (its default).
+    let express = match std::env::var("ACROSS_EXPRESS").as_deref() {
+        Ok("1") => true,
+        Ok("0") => false,
+        _ => role.starts_with("zenoh"),
+    };
     match role {
         "zenoh-ping" => report(&zenoh_ping(&endpoint, frames, express)),
         "zenoh-pong" => zenoh_pong(&endpoint, frames, express),

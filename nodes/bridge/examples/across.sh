@@ -3,9 +3,9 @@
 # namespaces (as root). From the repository, after
 #   cargo build --release -p engram-bridge --example across
 # run `nodes/bridge/examples/across.sh [rounds] [round trips]` (default 3 rounds of 5000).
-# Each round runs, one after the other: Zenoh ping-pong (express), the bridge as shipped
-# (yield, express), the bridge blocking with Zenoh's batching (as before issue 24), and the
-# two levers one at a time. Leaves no namespace behind.
+# Each round runs, one after the other: Zenoh's ping-pong with and without express, the
+# bridge as shipped (its waits yield, Zenoh batching), the bridge blocking (as before issue
+# 24), and the bridge with express. Leaves no namespace behind.
 set -eu
 ROUNDS=${1:-3}
 N=${2:-5000}
@@ -32,11 +32,10 @@ pair() { # <label> <zenoh|bridge> [env assignments]
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 for r in $(seq "$ROUNDS"); do
   echo "round $r"
-  pair "zenoh ping-pong" zenoh
-  pair "bridge, yield + express (shipped)" bridge
-  pair "bridge, block + batching (before)" bridge ACROSS_BRIDGE_YIELD_US=0 ACROSS_NO_EXPRESS=1
-  pair "bridge, yield + batching" bridge ACROSS_NO_EXPRESS=1
-  pair "bridge, block + express" bridge ACROSS_BRIDGE_YIELD_US=0
-  pair "zenoh ping-pong, no express" zenoh ACROSS_NO_EXPRESS=1
+  pair "zenoh ping-pong, express" zenoh
+  pair "zenoh ping-pong, batching" zenoh ACROSS_EXPRESS=0
+  pair "bridge, yield + batching (shipped)" bridge
+  pair "bridge, block + batching (before)" bridge ACROSS_BRIDGE_YIELD_US=0
+  pair "bridge, yield + express" bridge ACROSS_EXPRESS=1
 done
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"

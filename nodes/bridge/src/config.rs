@@ -63,10 +63,11 @@ pub struct BridgeConfig {
     /// gives up: it stops this half's nodes, removes their shared memory, starts them again and
     /// their bridge waits this long for the peer. 0 (default): the half stops at once.
     pub rejoin_ms: u64,
-    /// Zenoh express: each sample leaves at once in its own TCP write instead of waiting in
-    /// Zenoh's batch for more. Default true: lockstep sends one frame's few samples, then
-    /// waits for the answer, so nothing comes to batch with (BENCHMARKS.md, "issue 24: across
-    /// hosts"); false may save writes for a fast realtime stream of many topics.
+    /// Zenoh express: each sample goes to the link on its own instead of into Zenoh's open
+    /// batch. Default false: Zenoh's transmit task takes a lone sample's batch at once anyway
+    /// (it holds a batch back only while more bytes keep coming), and a frame's samples
+    /// queued while it writes go out in one write; express measured no faster, hop or
+    /// pipeline (BENCHMARKS.md, "issue 24: across hosts").
     pub express: bool,
 }
 
@@ -85,7 +86,7 @@ impl Default for BridgeConfig {
             join_timeout_ms: 0,
             multicast_scouting: false,
             rejoin_ms: 0,
-            express: true,
+            express: false,
         }
     }
 }

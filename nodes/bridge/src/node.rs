@@ -18,8 +18,8 @@
 //!    where frames published before the peer is there would go nowhere.
 //! 5. Out: the bridge waits on all its local subscribers at once (an iceoryx2 WaitSet), takes
 //!    every sample until a pass finds none, sorts them in lockstep order (seq, rank in frame),
-//!    and puts them in that order on one session (Zenoh express unless
-//!    [`BridgeConfig::express`] is off), so they arrive in the order they were published.
+//!    and puts them in that order on one session (Zenoh batching, or express with
+//!    [`BridgeConfig::express`]), so they arrive in the order they were published.
 //!    In: samples are checked ([`crate::envelope::accept`]) and republished locally in arrival
 //!    order by one thread; refused ones are counted and dropped with a warning. Both waits
 //!    yield before they block for the bus's `yield_for` (lockstep's `bus.yield_us`, 500 µs),
