@@ -227,6 +227,28 @@ mod tests {
         assert_eq!(accept(Channel::Sensors, Some(&att), &payload), Ok(msg));
     }
 
+    /// Ours byte for byte passes without a parse; the same type and hash written otherwise
+    /// (upper-case hex) still passes the parsing path: both paths accept the same samples.
+    #[test]
+    fn an_attachment_equal_to_ours_and_one_written_otherwise_both_pass() {
+        let msg = sensors(3, vec![0.5; 5]);
+        let mut payload = Vec::new();
+        registry::encode(&msg, &mut payload).unwrap();
+        let ours = Attachment::of(Channel::Sensors).encode();
+        assert_eq!(sent_attachment(Channel::Sensors), &ours[..]);
+        assert_eq!(
+            accept(Channel::Sensors, Some(&ours), &payload),
+            Ok(msg.clone())
+        );
+        let text = String::from_utf8(ours).unwrap();
+        let (name, hash) = text.split_once(";sha256=").unwrap();
+        let upper = format!("{name};sha256={}", hash.to_uppercase());
+        assert_eq!(
+            accept(Channel::Sensors, Some(upper.as_bytes()), &payload),
+            Ok(msg)
+        );
+    }
+
     #[test]
     fn the_attachment_is_readable_text() {
         let att = String::from_utf8(Attachment::of(Channel::Motor).encode()).unwrap();

@@ -12,6 +12,9 @@
 //!   again and wait for the peer to come back ([`node`]); a fresh run of a half that died gets
 //!   the survivor's episode count ([`handover`]).
 //! - [`registry`] is the only module that knows engram's topics, types and ports.
+//! - `examples/across.rs` (run by `examples/across.sh` between two network namespaces): the
+//!   bridge's round trip beside Zenoh's own ping-pong, in one run (BENCHMARKS.md, "issue 24:
+//!   across hosts").
 //!
 //! ```
 //! use engram_bridge::envelope::{accept, key_expr, Attachment};
