@@ -63,6 +63,12 @@ pub struct BridgeConfig {
     /// gives up: it stops this half's nodes, removes their shared memory, starts them again and
     /// their bridge waits this long for the peer. 0 (default): the half stops at once.
     pub rejoin_ms: u64,
+    /// Zenoh express: each sample goes to the link on its own instead of into Zenoh's open
+    /// batch. Default false: Zenoh's transmit task takes a lone sample's batch at once anyway
+    /// (it holds a batch back only while more bytes keep coming), and a frame's samples
+    /// queued while it writes go out in one write; express measured no faster, hop or
+    /// pipeline (BENCHMARKS.md, "issue 24: across hosts").
+    pub express: bool,
 }
 
 impl Default for BridgeConfig {
@@ -80,6 +86,7 @@ impl Default for BridgeConfig {
             join_timeout_ms: 0,
             multicast_scouting: false,
             rejoin_ms: 0,
+            express: false,
         }
     }
 }

@@ -7,6 +7,8 @@
 //!   schema version is refused rather than misread ([`Attachment`]).
 //! - Payload: the message as CDR, exactly as recordings hold it ([`crate::registry::encode`]).
 
+use std::sync::OnceLock;
+
 use sha2::{Digest, Sha256};
 
 use crate::registry::{self, Channel, Message};
@@ -143,6 +145,22 @@ impl Refusal {
     }
 }
 
+/// The attachment engram sends with `channel`'s samples ([`Attachment::of`], encoded),
+/// computed once per process: a received sample's is compared with it, instead of hashing the
+/// schema text again for every sample.
+fn sent_attachment(channel: Channel) -> &'static [u8] {
+    static SENT: OnceLock<Vec<(Channel, Vec<u8>)>> = OnceLock::new();
+    SENT.get_or_init(|| {
+        Channel::ALL
+            .iter()
+            .map(|&c| (c, Attachment::of(c).encode()))
+            .collect()
+    })
+    .iter()
+    .find(|(c, _)| *c == channel)
+    .map_or(&[], |(_, a)| a.as_slice())
+}
+
 fn short_hex(h: &[u8; 32]) -> String {
     h[..4].iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -154,21 +172,26 @@ pub fn accept(
     attachment: Option<&[u8]>,
     payload: &[u8],
 ) -> Result<Message, Refusal> {
-    let att = Attachment::parse(attachment.ok_or(Refusal::NoAttachment)?)?;
-    let expected = registry::type_name(channel);
-    if att.type_name != expected {
-        return Err(Refusal::ForeignType {
-            got: att.type_name,
-            expected,
-        });
-    }
-    let ours = schema_hash(channel);
-    if att.schema_sha256 != ours {
-        return Err(Refusal::SchemaMismatch {
-            type_name: expected,
-            got: short_hex(&att.schema_sha256),
-            expected: short_hex(&ours),
-        });
+    let attachment = attachment.ok_or(Refusal::NoAttachment)?;
+    // Our own attachment, byte for byte, passes without a parse or a hash; anything else is
+    // parsed and checked, to say what is wrong with it.
+    if attachment != sent_attachment(channel) {
+        let att = Attachment::parse(attachment)?;
+        let expected = registry::type_name(channel);
+        if att.type_name != expected {
+            return Err(Refusal::ForeignType {
+                got: att.type_name,
+                expected,
+            });
+        }
+        let ours = schema_hash(channel);
+        if att.schema_sha256 != ours {
+            return Err(Refusal::SchemaMismatch {
+                type_name: expected,
+                got: short_hex(&att.schema_sha256),
+                expected: short_hex(&ours),
+            });
+        }
     }
     registry::decode(channel, payload).map_err(|e| Refusal::Garbage(e.to_string()))
 }
@@ -202,6 +225,28 @@ mod tests {
         let msg = sensors(7, vec![0.1, 0.2, 0.3, 0.4, 1.0]);
         let (att, payload) = wire(&msg);
         assert_eq!(accept(Channel::Sensors, Some(&att), &payload), Ok(msg));
+    }
+
+    /// Ours byte for byte passes without a parse; the same type and hash written otherwise
+    /// (upper-case hex) still passes the parsing path: both paths accept the same samples.
+    #[test]
+    fn an_attachment_equal_to_ours_and_one_written_otherwise_both_pass() {
+        let msg = sensors(3, vec![0.5; 5]);
+        let mut payload = Vec::new();
+        registry::encode(&msg, &mut payload).unwrap();
+        let ours = Attachment::of(Channel::Sensors).encode();
+        assert_eq!(sent_attachment(Channel::Sensors), &ours[..]);
+        assert_eq!(
+            accept(Channel::Sensors, Some(&ours), &payload),
+            Ok(msg.clone())
+        );
+        let text = String::from_utf8(ours).unwrap();
+        let (name, hash) = text.split_once(";sha256=").unwrap();
+        let upper = format!("{name};sha256={}", hash.to_uppercase());
+        assert_eq!(
+            accept(Channel::Sensors, Some(upper.as_bytes()), &payload),
+            Ok(msg)
+        );
     }
 
     #[test]
