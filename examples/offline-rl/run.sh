@@ -9,7 +9,8 @@
 #   SEEDS="1 2" ROWS="cql-k4 gru" bash examples/offline-rl/run.sh
 #
 # Environment: VIRTUAL_ENV (default .venv-torch) holds torch, d3rlpy, minari and engram's
-# package (pip install torch d3rlpy minari ./python); DEMO (default out/offline-rl/demo: made
+# package (pip install torch d3rlpy './python[minari]': the extra brings minari's Arrow storage
+# and pillow, which minari imports); DEMO (default out/offline-rl/demo: made
 # with `engram demo --seeds 10` when missing); OUT (default out/offline-rl); STEPS (d3rlpy
 # gradient steps, default 3000); GRU_ITERATIONS (default 20000); ENGRAM (default the release
 # build in CARGO_TARGET_DIR or target/, with the Python learner plugin beside it). The live
