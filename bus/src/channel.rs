@@ -700,8 +700,11 @@ pub type Subscriber<T> = SubscriberOf<Fixed<T>>;
 /// Receives `[f32]` payloads with a header `H`.
 pub type SliceSubscriber<H> = SubscriberOf<Slice<H>>;
 
-/// A yield that returns later than this was preempted by another program's time slice.
-const PREEMPTED: Duration = Duration::from_micros(100);
+/// A yield that returns later than this was preempted by another program's time slice (a
+/// scheduler slice is ≥ 0.75 ms). Shorter stalls are the pipeline's own: the recorder's
+/// compression bursts take a core for 0.1–0.5 ms, and at 100 µs they sent every node to the
+/// blocking wait, which halved a recorded run's frame rate (BENCHMARKS.md, issue 24).
+const PREEMPTED: Duration = Duration::from_micros(1000);
 /// Waits that block at once after a preempted yield.
 const BLOCK_AFTER_PREEMPTION: u32 = 256;
 
@@ -758,7 +761,7 @@ fn yield_phase<R, E>(
 /// bridge waits on several subscribers at once (a `WaitSet`) and on a thread's channel, and
 /// yields before it blocks on them by the same rule as [`SubscriberOf::recv`] — look, yield,
 /// look again, for up to [`BusOptions::yield_for`]; after a yield preempted by another program
-/// (> 100 µs) the next 256 phases end at once, so the waiter blocks.
+/// (> 1 ms) the next 256 phases end at once, so the waiter blocks.
 #[derive(Debug, Default)]
 pub struct YieldPhase {
     state: YieldState,

@@ -505,7 +505,14 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
             }
         }
         let mut idle = !got;
-        if idle {
+        // While frames stream in lockstep the recorder only naps (`PACE`) and never waits on
+        // its listeners, so it leaves their wake-ups pending: consuming them was a system call
+        // per port and nap, and a third of the recorder's CPU at 25k frames/s. A pending
+        // wake-up costs a publisher nothing (iceoryx2 sends one only to a listener that took
+        // the last), and the WaitSet finds it at once should the recorder block on a stale one.
+        let streaming =
+            options.acknowledge && last_message.is_some_and(|t| t.elapsed() < STREAMING);
+        if idle && !streaming {
             // Going to sleep: consume the wake-ups only now. While the recorder is busy, a
             // publisher's notification stays pending and further ones cost it no system call.
             // Samples that came between the last look and the drain are picked up here.
@@ -582,7 +589,7 @@ pub fn run_recorder(options: RecorderOptions) -> Result<RecordSummary, RecorderE
         if !idle {
             continue;
         }
-        if options.acknowledge && last_message.is_some_and(|t| t.elapsed() < STREAMING) {
+        if streaming {
             std::thread::sleep(PACE.min(timeout));
             continue;
         }
