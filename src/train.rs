@@ -12,10 +12,12 @@ use engram_train::{bundle_of, Dataset, DatasetOptions, TrainOptions, TrainReport
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-/// The demo's learner settings (README "Choices we made"): α = 0.001 on the model vector, and
+/// The demo's learner settings (README "Choices we made"): α = 0.001 on the model vector;
 /// 8 memory cells and 6 hidden units (the plugin's defaults are 4 and 3), which the long
-/// corridor's memory needs (docs/tasks-results.md).
-pub const DEMO_LEARNER_CONFIG: &str = "alpha = 0.001\nencoding = \"vector\"\ncells = 8\nhidden = 6";
+/// corridor's memory needs; and γ = 0.98, λ = 0.95 (the paper's 0.95 and 0.8), whose longer
+/// traces the double T-maze's first decision needs (docs/tasks-results.md).
+pub const DEMO_LEARNER_CONFIG: &str =
+    "alpha = 0.001\nencoding = \"vector\"\ncells = 8\nhidden = 6\ngamma = 0.98\nlambda = 0.95";
 
 /// `engram train`: a learner plugin trained offline from recorded sessions.
 #[derive(Debug, Clone, clap::Args)]
